@@ -1,0 +1,248 @@
+use super::*;
+
+fn read(text: &str) -> Result<(Vec<Frame>, Vocab), InputError> {
+    read_opts(text, ReaderOptions::default())
+}
+
+fn read_opts(text: &str, opts: ReaderOptions) -> Result<(Vec<Frame>, Vocab), InputError> {
+    let mut r = FrameReader::new(text.as_bytes(), opts);
+    let frames = r.by_ref().collect::<Result<Vec<_>, _>>()?;
+    Ok((frames, r.vocab().clone()))
+}
+
+fn err(text: &str) -> String {
+    read(text).unwrap_err().to_string()
+}
+
+const DESIGN_EXAMPLE: &str = r#"{"header": {"source": "react", "fps": 30, "classes": ["person", "hand", "cup"], "predicates": ["on", "holding", "next to"], "agent_classes": ["person", "hand"]}}
+{"frame": 0, "t": 0.0, "objects": [{"id": 1, "label": "hand", "box": [10, 20, 60, 80], "score": 0.91}, {"id": 2, "label": "cup", "box": [100, 120, 140, 180], "score": 0.88}], "relations": [{"subject": 1, "object": 2, "predicate": "holding", "score": 0.74}]}
+"#;
+
+#[test]
+fn reads_the_design_example() {
+    let mut r = FrameReader::new(DESIGN_EXAMPLE.as_bytes(), ReaderOptions::default());
+    let f = r.next().unwrap().unwrap();
+    assert!(r.next().is_none());
+    assert_eq!(r.header().fps, Some(30.0));
+    assert_eq!(
+        r.header().agent_classes.as_deref(),
+        Some(&["person".to_string(), "hand".to_string()][..])
+    );
+    assert_eq!(r.format(), Some(Format::Native));
+    assert_eq!(r.has_ids(), Some(true));
+    assert_eq!(f.index, 0);
+    assert_eq!(f.objects.len(), 2);
+    assert_eq!(f.objects[0].id, Some(1));
+    assert_eq!(r.vocab().class_name(f.objects[1].class), "cup");
+    assert_eq!(f.objects[1].bbox, BBox::new(100.0, 120.0, 140.0, 180.0));
+    assert_eq!(f.relations.len(), 1);
+    assert_eq!((f.relations[0].subject, f.relations[0].object), (0, 1));
+    match &f.relations[0].scores {
+        RelScores::Single {
+            predicate,
+            score,
+            layer,
+        } => {
+            assert_eq!(r.vocab().predicate_name(*predicate), "holding");
+            assert_eq!(*score, 0.74);
+            assert_eq!(*layer, None);
+        }
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn time_defaults_to_frame_over_fps() {
+    let (f, _) = read("{\"header\": {\"fps\": 10}}\n{\"frame\": 5, \"objects\": []}\n").unwrap();
+    assert_eq!(f[0].t, 0.5);
+    let (f, _) = read("{\"frame\": 60}\n").unwrap();
+    assert_eq!(f[0].t, 2.0);
+}
+
+#[test]
+fn distributions_as_object_or_header_aligned_array() {
+    let text = r#"{"header": {"predicates": ["on", "holding"]}}
+{"frame": 0, "objects": [{"label": "hand", "box": [0,0,1,1]}, {"label": "cup", "box": [0,0,2,2]}], "relations": [{"subject": 0, "object": 1, "scores": [0.2, 0.7]}, {"subject": 1, "object": 0, "scores": {"on": 0.9, "near": 0.1}}]}
+"#;
+    let (f, v) = read(text).unwrap();
+    let RelScores::Dist(d) = &f[0].relations[0].scores else {
+        panic!()
+    };
+    assert_eq!(
+        d.iter()
+            .map(|(p, s)| (v.predicate_name(*p), *s))
+            .collect::<Vec<_>>(),
+        [("on", 0.2), ("holding", 0.7)]
+    );
+    let RelScores::Dist(d) = &f[0].relations[1].scores else {
+        panic!()
+    };
+    assert_eq!(d.len(), 2);
+    assert_eq!(f[0].objects[0].id, None);
+    assert_eq!(f[0].objects[0].score, 1.0);
+}
+
+#[test]
+fn bad_inputs_name_the_line_frame_and_field() {
+    let cases = [
+        ("{\"frame\": 12, \"objects\": [{\"id\": 1, \"label\": \"a\", \"box\": [5, 0, 1, 1]}]}", "line 1 (frame 12), objects[0].box: x2 < x1"),
+        ("{\"frame\": 1, \"objects\": [{\"id\": 1, \"label\": \"a\", \"box\": [0, 5, 1, 1]}]}", "objects[0].box: y2 < y1"),
+        ("{\"frame\": 1, \"objects\": [{\"id\": 1, \"label\": \"a\", \"box\": [0, 0, 1]}]}", "objects[0].box: expected [x1, y1, x2, y2]"),
+        ("{\"frame\": 1, \"objects\": [{\"id\": 1, \"label\": \"a\", \"box\": [0, 0, 1, null]}]}", "objects[0].box[3]: null"),
+        ("{\"frame\": 1, \"objects\": [{\"id\": 1, \"label\": \"a\", \"box\": [0, 0, 1, \"NaN\"]}]}", "objects[0].box[3]: \"NaN\" is not a finite number"),
+        ("{\"frame\": 1, \"objects\": [{\"id\": 1, \"label\": \"a\", \"box\": [0, 0, 1, 1], \"score\": 1.5}]}", "objects[0].score: score 1.5 outside [0, 1]"),
+        ("{\"frame\": 1, \"objects\": [{\"id\": 1, \"box\": [0, 0, 1, 1]}]}", "objects[0].label: missing"),
+        ("{\"frame\": 1, \"objects\": [{\"id\": 1, \"label\": \"a\", \"box\": [0, 0, 1, 1]}, {\"id\": 1, \"label\": \"b\", \"box\": [0, 0, 1, 1]}]}", "objects[1].id: duplicate id 1"),
+        ("{\"frame\": 1, \"objects\": [{\"id\": 1, \"label\": \"a\", \"box\": [0, 0, 1, 1]}, {\"label\": \"b\", \"box\": [0, 0, 1, 1]}]}", "objects[].id: 1 objects have an id and 1 have none"),
+        ("{\"frame\": 1, \"objects\": [{\"id\": 1, \"label\": \"a\", \"box\": [0, 0, 1, 1]}], \"relations\": [{\"subject\": 1, \"object\": 7, \"predicate\": \"on\"}]}", "relations[0].object: no object with id 7"),
+        ("{\"frame\": 1, \"objects\": [{\"label\": \"a\", \"box\": [0, 0, 1, 1]}], \"relations\": [{\"subject\": 0, \"object\": 3, \"predicate\": \"on\"}]}", "relations[0].object: object position 3 out of range"),
+        ("{\"frame\": 1, \"objects\": [{\"id\": 1, \"label\": \"a\", \"box\": [0, 0, 1, 1]}, {\"id\": 2, \"label\": \"b\", \"box\": [0, 0, 1, 1]}], \"relations\": [{\"subject\": 1, \"object\": 2}]}", "relations[0].predicate: missing"),
+        ("{\"frame\": 1, \"objects\": [{\"id\": 1, \"label\": \"a\", \"box\": [0, 0, 1, 1]}, {\"id\": 2, \"label\": \"b\", \"box\": [0, 0, 1, 1]}], \"relations\": [{\"subject\": 1, \"object\": 2, \"scores\": [0.5]}]}", "needs the header's \"predicates\""),
+        ("{\"frame\": 1, \"objects\": [{\"id\": 1, \"label\": \"a\", \"box\": [0, 0, 1, 1]}, {\"id\": 2, \"label\": \"b\", \"box\": [0, 0, 1, 1]}], \"relations\": [{\"subject\": 1, \"object\": 2, \"predicate\": \"on\", \"layer\": \"spatial\"}]}", "relations[0].layer: unknown layer"),
+        ("{\"frame\": 2}\n{\"frame\": 2}", "line 2 (frame 2), frame: frame 2 comes after frame 2"),
+        ("{\"frame\": -1}", "line 1, frame: expected a non-negative integer"),
+        ("{\"objects\": []}", "line 1, frame: missing"),
+        ("{\"frame\": 1, \"t\": \"x\"}", "line 1 (frame 1), t: expected a number"),
+        ("{\"frame\": 1}\n{\"frame\": 2, \"objects\": [{\"label\": \"a\", \"box\": [0, 0, 1, 1}", "line 2: not valid JSON"),
+        ("[1, 2]", "line 1, line: expected a JSON object"),
+        ("{\"frame\": 1}\n{\"header\": {}}", "line 2, header: a header must be the first line"),
+        ("{\"header\": {\"fps\": 0}}", "header.fps: 0 is not a positive rate"),
+    ];
+    for (text, want) in cases {
+        let got = err(text);
+        assert!(
+            got.contains(want),
+            "input {text}\n  got:  {got}\n  want: {want}"
+        );
+    }
+}
+
+#[test]
+fn ids_must_stay_present_or_absent_across_frames() {
+    let text = "{\"frame\": 0, \"objects\": [{\"id\": 1, \"label\": \"a\", \"box\": [0, 0, 1, 1]}]}\n{\"frame\": 1, \"objects\": [{\"label\": \"a\", \"box\": [0, 0, 1, 1]}]}\n";
+    assert!(err(text).contains(
+        "line 2 (frame 1), objects[].id: objects have no id, but earlier frames have ids"
+    ));
+}
+
+#[test]
+fn unknown_fields_are_ignored() {
+    let (f, _) = read("{\"frame\": 0, \"camera\": \"left\", \"objects\": [{\"id\": 3, \"label\": \"a\", \"box\": [0, 0, 1, 1], \"mask\": [1]}]}\n").unwrap();
+    assert_eq!(f[0].objects[0].id, Some(3));
+}
+
+#[test]
+fn lenient_reader_drops_and_counts() {
+    let text = r#"{"frame": 0, "objects": [{"label": "a", "box": [0, 0, 1, 1]}, {"label": "b", "box": [5, 0, 1, 1]}, {"label": "c", "box": [0, 0, 2, 2]}], "relations": [{"subject": 0, "object": 2, "predicate": "on"}, {"subject": 0, "object": 1, "predicate": "on"}]}
+{"frame": 0}
+{"frame": 3}
+"#;
+    let mut r = FrameReader::new(
+        text.as_bytes(),
+        ReaderOptions {
+            lenient: true,
+            ..Default::default()
+        },
+    );
+    let frames: Vec<_> = r.by_ref().collect::<Result<_, _>>().unwrap();
+    assert_eq!(frames.len(), 2);
+    assert_eq!(frames[0].objects.len(), 2);
+    // relation 0 -> 2 now points at position 1 (object 1 was dropped)
+    assert_eq!(frames[0].relations.len(), 1);
+    assert_eq!(
+        (
+            frames[0].relations[0].subject,
+            frames[0].relations[0].object
+        ),
+        (0, 1)
+    );
+    let d = r.dropped();
+    assert_eq!(d.counts["objects"], 1);
+    assert_eq!(d.counts["relations"], 1);
+    assert_eq!(d.counts["out-of-order frames"], 1);
+    assert_eq!(d.total(), 3);
+}
+
+#[test]
+fn react_torch_dump_with_background_column() {
+    let text = r#"{"header": {"classes": ["hand", "cup", "table"], "predicates": ["on", "holding"]}}
+{"boxes": [[0, 0, 10, 10], [5, 5, 20, 20]], "pred_labels": [1, 2], "pred_scores": [0.9, 0.8], "rel_pair_idxs": [[0, 1], [1, 0]], "pred_rel_scores": [[0.5, 0.1, 0.4], [0.2, 0.7, 0.1]]}
+{"boxes": [], "pred_labels": [], "pred_scores": [], "rel_pair_idxs": [], "pred_rel_scores": []}
+"#;
+    let mut r = FrameReader::new(text.as_bytes(), ReaderOptions::default());
+    let frames: Vec<_> = r.by_ref().collect::<Result<_, _>>().unwrap();
+    assert_eq!(r.format(), Some(Format::ReactTorch));
+    assert_eq!(frames.len(), 2);
+    assert_eq!((frames[0].index, frames[1].index), (0, 1));
+    let v = r.vocab();
+    assert_eq!(v.class_name(frames[0].objects[0].class), "hand");
+    assert_eq!(v.class_name(frames[0].objects[1].class), "cup");
+    let RelScores::Dist(d) = &frames[0].relations[0].scores else {
+        panic!()
+    };
+    let named: Vec<_> = d.iter().map(|(p, s)| (v.predicate_name(*p), *s)).collect();
+    assert_eq!(named, [("on", 0.1), ("holding", 0.4)]);
+}
+
+#[test]
+fn react_torch_class_list_with_background_is_indexed_directly() {
+    let text = r#"{"ind_to_classes": ["__background__", "hand", "cup"], "ind_to_predicates": ["__background__", "on"], "boxes": [[0, 0, 1, 1]], "pred_labels": [2], "pred_scores": [0.5], "rel_pair_idxs": [], "pred_rel_scores": []}"#;
+    let (f, v) = read(text).unwrap();
+    assert_eq!(v.class_name(f[0].objects[0].class), "cup");
+}
+
+#[test]
+fn react_torch_errors() {
+    let head = r#"{"header": {"classes": ["hand", "cup"], "predicates": ["on", "holding"]}}"#;
+    let cases = [
+        (
+            r#"{"boxes": [[0, 0, 1, 1]], "pred_labels": [3], "pred_scores": [0.5]}"#,
+            "pred_labels[0]: label 3 names no class",
+        ),
+        (
+            r#"{"boxes": [[0, 0, 1, 1]], "pred_labels": [1, 2], "pred_scores": [0.5]}"#,
+            "1 boxes, 2 labels",
+        ),
+        (
+            r#"{"boxes": [[0, 0, 1, 1], [0, 0, 1, 1]], "pred_labels": [1, 2], "pred_scores": [0.5, 0.5], "rel_pair_idxs": [[0, 1]], "pred_rel_scores": [[0.1, 0.9]]}"#,
+            "pred_rel_scores[0]: 2 columns, expected 3",
+        ),
+        (
+            r#"{"boxes": [[0, 0, 1, 1]], "pred_labels": [1], "pred_scores": [0.5], "rel_pair_idxs": [[0, 4]], "pred_rel_scores": [[0.1, 0.4, 0.5]]}"#,
+            "rel_pair_idxs[0][1]: box 4 out of range",
+        ),
+    ];
+    for (line, want) in cases {
+        let got = err(&format!("{head}\n{line}\n"));
+        assert!(got.contains(want), "got {got}, want {want}");
+        assert!(got.starts_with("line 2 (frame 0)"), "{got}");
+    }
+}
+
+#[test]
+fn react_onnx_dump_and_letterbox() {
+    let text = r#"{"header": {"classes": ["hand", "cup"], "predicates": ["on", "holding"], "image_size": [1280, 640]}}
+{"boxes": [[0, 160, 640, 480, 1, 0.9], [320, 160, 640, 320, 2, 0.8]], "rels": [[0, 1, 2, 0.6, 0.7]]}
+"#;
+    let mut r = FrameReader::new(text.as_bytes(), ReaderOptions::default());
+    let frames: Vec<_> = r.by_ref().collect::<Result<_, _>>().unwrap();
+    assert_eq!(r.format(), Some(Format::ReactOnnx));
+    // scale 0.5, padding (0, 160)
+    assert_eq!(
+        frames[0].objects[0].bbox,
+        BBox::new(0.0, 0.0, 1280.0, 640.0)
+    );
+    assert_eq!(
+        frames[0].objects[1].bbox,
+        BBox::new(640.0, 0.0, 1280.0, 320.0)
+    );
+    match &frames[0].relations[0].scores {
+        RelScores::Single {
+            predicate, score, ..
+        } => {
+            assert_eq!(r.vocab().predicate_name(*predicate), "holding");
+            assert_eq!(*score, 0.7);
+        }
+        other => panic!("{other:?}"),
+    }
+}

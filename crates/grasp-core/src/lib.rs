@@ -1,0 +1,20 @@
+//! The data model of grasp and the formats it reads.
+//!
+//! Everything downstream (tracking, the scene graphs, action extraction) speaks in
+//! these plain types. Class labels and predicates are interned into a [`Vocab`] so
+//! that the per-frame hot path compares small integers, not strings.
+//!
+//! * [`model`]: boxes, detected objects, relation scores, frames, layers.
+//! * [`vocab`]: the class and predicate interners.
+//! * [`layers`]: the predicate-to-layer table (paper III-A) with per-triplet overrides.
+//! * [`input`]: readers for the native JSONL format and REACT dumps, with errors
+//!   that name the line and field.
+
+pub mod input;
+pub mod layers;
+pub mod model;
+pub mod vocab;
+
+pub use layers::{LayerTable, LayerTableError};
+pub use model::{BBox, ClassId, Frame, Layer, NodeId, Object, PredId, RelScores, Relation, Triple};
+pub use vocab::{Interner, Vocab};

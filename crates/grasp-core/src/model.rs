@@ -1,0 +1,259 @@
+//! Plain data types of one frame of perception: the input of the multi-layer scene
+//! graph (paper III-A, `v = (b, c, w)` for nodes, scored predicates for pairs).
+
+use serde::{Deserialize, Serialize};
+use std::fmt;
+
+/// Interned class label (see [`crate::Vocab`]).
+pub type ClassId = u32;
+/// Interned relation predicate (see [`crate::Vocab`]).
+pub type PredId = u32;
+/// Persistent node id: the track id of an object (paper III-B, `v = (b, c, w, i)`).
+pub type NodeId = u64;
+
+/// An axis-aligned box in pixels, `[x1, y1, x2, y2]` with `x1 <= x2`, `y1 <= y2`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(from = "[f64; 4]", into = "[f64; 4]")]
+pub struct BBox {
+    pub x1: f64,
+    pub y1: f64,
+    pub x2: f64,
+    pub y2: f64,
+}
+
+impl BBox {
+    pub const fn new(x1: f64, y1: f64, x2: f64, y2: f64) -> Self {
+        Self { x1, y1, x2, y2 }
+    }
+    pub fn width(&self) -> f64 {
+        self.x2 - self.x1
+    }
+    pub fn height(&self) -> f64 {
+        self.y2 - self.y1
+    }
+    pub fn area(&self) -> f64 {
+        self.width().max(0.0) * self.height().max(0.0)
+    }
+    pub fn center(&self) -> (f64, f64) {
+        ((self.x1 + self.x2) * 0.5, (self.y1 + self.y2) * 0.5)
+    }
+    /// Intersection over union; 0 when both boxes are empty.
+    pub fn iou(&self, other: &BBox) -> f64 {
+        let iw = (self.x2.min(other.x2) - self.x1.max(other.x1)).max(0.0);
+        let ih = (self.y2.min(other.y2) - self.y1.max(other.y1)).max(0.0);
+        let inter = iw * ih;
+        let union = self.area() + other.area() - inter;
+        if union <= 0.0 {
+            0.0
+        } else {
+            inter / union
+        }
+    }
+    pub fn to_array(self) -> [f64; 4] {
+        [self.x1, self.y1, self.x2, self.y2]
+    }
+}
+
+impl From<[f64; 4]> for BBox {
+    fn from(a: [f64; 4]) -> Self {
+        Self::new(a[0], a[1], a[2], a[3])
+    }
+}
+
+impl From<BBox> for [f64; 4] {
+    fn from(b: BBox) -> Self {
+        b.to_array()
+    }
+}
+
+/// The four relation layers of the multi-layer scene graph (paper III-A).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Layer {
+    /// Agent actions and affordances: holding, using, eating.
+    Functional,
+    /// Spatial relations: on, in, next to, left of, above.
+    Topological,
+    /// Part-whole: part of, has.
+    PartWhole,
+    /// Non-invariant attributes: wearing.
+    Attributive,
+}
+
+impl Layer {
+    pub const ALL: [Layer; 4] = [
+        Layer::Functional,
+        Layer::Topological,
+        Layer::PartWhole,
+        Layer::Attributive,
+    ];
+
+    /// Dense index, for per-layer arrays.
+    pub const fn index(self) -> usize {
+        self as usize
+    }
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Layer::Functional => "functional",
+            Layer::Topological => "topological",
+            Layer::PartWhole => "part_whole",
+            Layer::Attributive => "attributive",
+        }
+    }
+
+    /// Parses the snake_case name, also accepting `part-whole` and `partwhole`.
+    pub fn parse(s: &str) -> Option<Layer> {
+        match s.to_ascii_lowercase().replace(['-', ' '], "_").as_str() {
+            "functional" => Some(Layer::Functional),
+            "topological" => Some(Layer::Topological),
+            "part_whole" | "partwhole" => Some(Layer::PartWhole),
+            "attributive" => Some(Layer::Attributive),
+            _ => None,
+        }
+    }
+}
+
+impl fmt::Display for Layer {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// One detected object in a frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Object {
+    /// Track id when the input carries one; `None` until the tracker assigns it.
+    pub id: Option<NodeId>,
+    pub class: ClassId,
+    pub bbox: BBox,
+    /// Detector confidence in [0, 1].
+    pub score: f64,
+}
+
+/// The scores of one ordered pair.
+#[derive(Debug, Clone, PartialEq)]
+pub enum RelScores {
+    /// One predicate, as REACT's ONNX export or a hand-written stream gives. `layer`
+    /// forces the layer; else the layer table decides.
+    Single {
+        predicate: PredId,
+        score: f64,
+        layer: Option<Layer>,
+    },
+    /// A full predicate distribution, from which the per-layer argmax picks one
+    /// predicate per layer (paper III-A).
+    Dist(Vec<(PredId, f64)>),
+}
+
+/// Scores of the relations from `subject` to `object`.
+///
+/// `subject` and `object` index into the frame's `objects` (positions, not ids):
+/// the readers resolve ids to positions so that every later stage works the same
+/// whether or not the input carried track ids.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Relation {
+    pub subject: usize,
+    pub object: usize,
+    pub scores: RelScores,
+}
+
+/// A relation instance `<subject, predicate, object>` between two persistent nodes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct Triple {
+    pub subject: NodeId,
+    pub predicate: PredId,
+    pub object: NodeId,
+}
+
+/// One frame of perception.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Frame {
+    /// Frame number, strictly increasing along a stream.
+    pub index: u64,
+    /// Time in seconds.
+    pub t: f64,
+    pub objects: Vec<Object>,
+    pub relations: Vec<Relation>,
+}
+
+impl Frame {
+    /// Keeps the objects for which `keep` is true and drops the relations that touch
+    /// the others, renumbering the positions the relations refer to.
+    pub fn retain_objects(&mut self, mut keep: impl FnMut(&Object) -> bool) {
+        let mut map = Vec::with_capacity(self.objects.len());
+        let mut n = 0;
+        for o in &self.objects {
+            if keep(o) {
+                map.push(Some(n));
+                n += 1;
+            } else {
+                map.push(None);
+            }
+        }
+        if n == self.objects.len() {
+            return;
+        }
+        let mut i = 0;
+        self.objects.retain(|_| {
+            i += 1;
+            map[i - 1].is_some()
+        });
+        self.relations
+            .retain_mut(|r| match (map[r.subject], map[r.object]) {
+                (Some(s), Some(o)) => {
+                    r.subject = s;
+                    r.object = o;
+                    true
+                }
+                _ => false,
+            });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn iou_of_half_overlap() {
+        let a = BBox::new(0.0, 0.0, 2.0, 2.0);
+        let b = BBox::new(1.0, 0.0, 3.0, 2.0);
+        assert!((a.iou(&b) - 2.0 / 6.0).abs() < 1e-12);
+        assert_eq!(a.iou(&BBox::new(5.0, 5.0, 6.0, 6.0)), 0.0);
+    }
+
+    #[test]
+    fn retain_objects_renumbers_relations() {
+        let obj = |c| Object {
+            id: None,
+            class: c,
+            bbox: BBox::new(0.0, 0.0, 1.0, 1.0),
+            score: c as f64 / 10.0,
+        };
+        let rel = |s, o| Relation {
+            subject: s,
+            object: o,
+            scores: RelScores::Dist(vec![]),
+        };
+        let mut f = Frame {
+            index: 0,
+            t: 0.0,
+            objects: vec![obj(1), obj(5), obj(9)],
+            relations: vec![rel(0, 1), rel(2, 0), rel(1, 2)],
+        };
+        f.retain_objects(|o| o.score > 0.2);
+        assert_eq!(f.objects.len(), 2);
+        // (1, 2) survives and becomes (0, 1); the two relations touching object 0 go.
+        assert_eq!(f.relations, vec![rel(0, 1)]);
+    }
+
+    #[test]
+    fn layer_names_round_trip() {
+        for l in Layer::ALL {
+            assert_eq!(Layer::parse(l.as_str()), Some(l));
+        }
+        assert_eq!(Layer::parse("part-whole"), Some(Layer::PartWhole));
+        assert_eq!(Layer::parse("spatial"), None);
+    }
+}

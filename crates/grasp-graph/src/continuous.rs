@@ -1,0 +1,416 @@
+//! The continuous scene graph `G+` (paper III-B).
+//!
+//! Nodes persist through time by their track id. Each ordered pair of nodes owns, for
+//! each of the four layers, a cell holding the *refined* state of the relation (one
+//! predicate, or none) with a short history of its changes: the paper's `n x m`
+//! matrix per pair, cut to the last [`GraphConfig::history_frames`] frames so that
+//! memory is bounded by the window, not by the length of the stream.
+//!
+//! Per frame and cell the observation is one of: a predicate (the frame graph has an
+//! edge in that layer), *absent* (both nodes were detected but no edge), or *unseen*
+//! (a node was not detected). Then:
+//!
+//! * **State refinement** (theta): a state change is accepted only once the same new
+//!   label (a predicate, or absent) has been observed theta times in a row. Unseen
+//!   frames neither confirm nor break a run. The change takes effect at the frame
+//!   that confirms it, so every query is causal.
+//! * **Confidence** (paper eq. for `w_r`): the refined relation starts with the
+//!   detector's score of the confirming observation; on each re-detection
+//!   `w_r = w_(r-1) + sigma (tau_c - tau_r)`, with tau in seconds (the paper gives no
+//!   unit; in frames a single re-detection at sigma = 0.5 would saturate w). The
+//!   paper gives no rule for a relation that is not seen again yet removes relations
+//!   of low confidence: here w decays by `decay_per_s` per second while the relation
+//!   is not observed, is clamped to [0, 1], and the relation is removed when w drops
+//!   below `remove_below`.
+//! * **Nodes** not detected for `node_ttl_s` seconds are removed with their relations.
+
+use crate::multilayer::FrameGraph;
+use grasp_core::{BBox, ClassId, Layer, NodeId, PredId, Triple};
+use serde::{Deserialize, Serialize};
+use std::collections::{BTreeMap, HashMap, VecDeque};
+
+/// Parameters of the continuous scene graph, with the paper's defaults.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct GraphConfig {
+    /// State refinement window theta (paper: 3): observations in a row needed to
+    /// accept a change of state.
+    pub theta: u32,
+    /// Confidence gain sigma on re-detection (paper: 0.5), per second since last seen.
+    pub sigma: f64,
+    /// Confidence lost per second while a relation is not observed (not in the paper).
+    pub decay_per_s: f64,
+    /// A relation whose confidence falls below this is removed (not in the paper).
+    pub remove_below: f64,
+    /// A node not detected for this many seconds is removed with its relations.
+    pub node_ttl_s: f64,
+    /// How many frames back [`ContinuousGraph::relations_of`] can look (Algorithm 1
+    /// needs zeta + 1).
+    pub history_frames: u64,
+}
+
+impl Default for GraphConfig {
+    fn default() -> Self {
+        Self {
+            theta: 3,
+            sigma: 0.5,
+            decay_per_s: 0.5,
+            remove_below: 0.1,
+            node_ttl_s: 2.0,
+            history_frames: 11,
+        }
+    }
+}
+
+/// A persistent node of `G+`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NodeState {
+    pub id: NodeId,
+    /// The majority class over the node's detections (ties: the one seen first), so
+    /// that a detector's label flicker does not change the node.
+    pub class: ClassId,
+    pub bbox: BBox,
+    pub score: f64,
+    pub first_frame: u64,
+    pub last_frame: u64,
+    pub last_t: f64,
+    votes: Vec<(ClassId, u32)>,
+}
+
+impl NodeState {
+    fn vote(&mut self, class: ClassId) {
+        match self.votes.iter_mut().find(|(c, _)| *c == class) {
+            Some(v) => v.1 += 1,
+            None => self.votes.push((class, 1)),
+        }
+        // max_by_key returns the last maximum; scan for the first instead.
+        let mut best = self.votes[0];
+        for &v in &self.votes[1..] {
+            if v.1 > best.1 {
+                best = v;
+            }
+        }
+        self.class = best.0;
+    }
+}
+
+/// A change of a refined relation, reported by [`ContinuousGraph::update`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Change {
+    pub frame: u64,
+    pub subject: NodeId,
+    pub object: NodeId,
+    pub layer: Layer,
+    pub from: Option<PredId>,
+    pub to: Option<PredId>,
+    /// Confidence of `from` when it ended (0 when `from` is none).
+    pub from_weight: f64,
+}
+
+enum Obs {
+    Unseen,
+    Seen(Option<PredId>, f64),
+}
+
+#[derive(Debug, Clone, Default)]
+struct Cell {
+    /// Changes of the refined state: (first frame, state). The last entry is the
+    /// current state; empty means none.
+    hist: VecDeque<(u64, Option<PredId>)>,
+    weight: f64,
+    last_seen_t: f64,
+    cand: Option<Option<PredId>>,
+    run: u32,
+    cand_score: f64,
+}
+
+impl Cell {
+    fn state(&self) -> Option<PredId> {
+        self.hist.back().and_then(|h| h.1)
+    }
+
+    fn state_at(&self, frame: u64) -> Option<PredId> {
+        self.hist
+            .iter()
+            .rev()
+            .find(|h| h.0 <= frame)
+            .and_then(|h| h.1)
+    }
+
+    fn set(&mut self, frame: u64, to: Option<PredId>) {
+        self.hist.push_back((frame, to));
+    }
+
+    /// One frame of state refinement and confidence; returns `(from, to, from_weight)`
+    /// when the refined state changed.
+    fn step(
+        &mut self,
+        obs: Obs,
+        frame: u64,
+        t: f64,
+        dt: f64,
+        cfg: &GraphConfig,
+    ) -> Option<(Option<PredId>, Option<PredId>, f64)> {
+        let cur = self.state();
+        let mut change = None;
+        match obs {
+            Obs::Unseen => {
+                if cur.is_some() {
+                    self.weight -= cfg.decay_per_s * dt;
+                }
+            }
+            Obs::Seen(label, _) if label == cur => {
+                self.cand = None;
+                self.run = 0;
+                if cur.is_some() {
+                    self.weight = (self.weight + cfg.sigma * (t - self.last_seen_t)).min(1.0);
+                    self.last_seen_t = t;
+                }
+            }
+            Obs::Seen(label, score) => {
+                if cur.is_some() {
+                    self.weight -= cfg.decay_per_s * dt;
+                }
+                if self.cand == Some(label) {
+                    self.run += 1;
+                } else {
+                    self.cand = Some(label);
+                    self.run = 1;
+                }
+                self.cand_score = score;
+                if self.run >= cfg.theta.max(1) {
+                    let from_w = if cur.is_some() {
+                        self.weight.max(0.0)
+                    } else {
+                        0.0
+                    };
+                    self.set(frame, label);
+                    self.weight = if label.is_some() {
+                        self.cand_score.clamp(0.0, 1.0)
+                    } else {
+                        0.0
+                    };
+                    self.last_seen_t = t;
+                    self.cand = None;
+                    self.run = 0;
+                    change = Some((cur, label, from_w));
+                }
+            }
+        }
+        if change.is_none() && cur.is_some() && self.weight < cfg.remove_below {
+            self.set(frame, None);
+            let w = self.weight.max(0.0);
+            self.weight = 0.0;
+            change = Some((cur, None, w));
+        }
+        self.weight = self.weight.clamp(0.0, 1.0);
+        change
+    }
+
+    /// Forgets history older than `horizon`, keeping what answers queries from there.
+    fn trim(&mut self, horizon: u64) {
+        while self.hist.len() >= 2 && self.hist[1].0 <= horizon {
+            self.hist.pop_front();
+        }
+        if self.hist.len() == 1 && self.hist[0].1.is_none() && self.hist[0].0 <= horizon {
+            self.hist.pop_front();
+        }
+    }
+
+    fn is_dead(&self) -> bool {
+        self.hist.is_empty() && self.cand.is_none()
+    }
+}
+
+/// The continuous scene graph.
+#[derive(Debug, Clone)]
+pub struct ContinuousGraph {
+    pub config: GraphConfig,
+    agent_classes: Vec<ClassId>,
+    nodes: HashMap<NodeId, NodeState>,
+    cells: BTreeMap<(NodeId, NodeId), [Cell; 4]>,
+    frame: Option<u64>,
+    t: f64,
+    changes: Vec<Change>,
+}
+
+impl ContinuousGraph {
+    pub fn new(config: GraphConfig) -> Self {
+        Self {
+            config,
+            agent_classes: Vec::new(),
+            nodes: HashMap::new(),
+            cells: BTreeMap::new(),
+            frame: None,
+            t: 0.0,
+            changes: Vec::new(),
+        }
+    }
+
+    /// Classes whose nodes are agents (paper III-C: person; here also hand).
+    pub fn set_agent_classes(&mut self, classes: Vec<ClassId>) {
+        self.agent_classes = classes;
+    }
+
+    pub fn is_agent(&self, id: NodeId) -> bool {
+        self.nodes
+            .get(&id)
+            .is_some_and(|n| self.agent_classes.contains(&n.class))
+    }
+
+    /// The current frame (the last one given to [`update`](Self::update)).
+    pub fn frame(&self) -> Option<u64> {
+        self.frame
+    }
+
+    pub fn time(&self) -> f64 {
+        self.t
+    }
+
+    pub fn node(&self, id: NodeId) -> Option<&NodeState> {
+        self.nodes.get(&id)
+    }
+
+    pub fn nodes(&self) -> impl Iterator<Item = &NodeState> {
+        self.nodes.values()
+    }
+
+    /// Number of pair cells held: bounded by the live nodes, not the stream length.
+    pub fn cell_count(&self) -> usize {
+        self.cells.len()
+    }
+
+    /// Folds one frame's multi-layer graph into `G+` (the paper's update `h`) and
+    /// returns the refined-state changes it caused, in `(subject, object, layer)`
+    /// order.
+    pub fn update(&mut self, g: &FrameGraph) -> &[Change] {
+        let frame = g.index;
+        let dt = if self.frame.is_some() {
+            (g.t - self.t).max(0.0)
+        } else {
+            0.0
+        };
+        self.frame = Some(frame);
+        self.t = g.t;
+        self.changes.clear();
+        let cfg = self.config;
+
+        for n in &g.nodes {
+            let st = self.nodes.entry(n.id).or_insert_with(|| NodeState {
+                id: n.id,
+                class: n.class,
+                bbox: n.bbox,
+                score: n.score,
+                first_frame: frame,
+                last_frame: frame,
+                last_t: g.t,
+                votes: Vec::new(),
+            });
+            st.bbox = n.bbox;
+            st.score = n.score;
+            st.last_frame = frame;
+            st.last_t = g.t;
+            st.vote(n.class);
+        }
+        for e in &g.edges {
+            self.cells.entry((e.subject, e.object)).or_default();
+        }
+        let ttl = cfg.node_ttl_s;
+        let expired = |n: Option<&NodeState>| n.is_none_or(|n| g.t - n.last_t > ttl);
+        let horizon = frame.saturating_sub(cfg.history_frames);
+
+        let nodes = &self.nodes;
+        let changes = &mut self.changes;
+        let mut edges = g.edges.iter().peekable();
+        self.cells.retain(|&(s, o), cells| {
+            let (ns, no) = (nodes.get(&s), nodes.get(&o));
+            if expired(ns) || expired(no) {
+                for l in Layer::ALL {
+                    let c = &cells[l.index()];
+                    if let Some(p) = c.state() {
+                        changes.push(Change {
+                            frame,
+                            subject: s,
+                            object: o,
+                            layer: l,
+                            from: Some(p),
+                            to: None,
+                            from_weight: c.weight,
+                        });
+                    }
+                }
+                return false;
+            }
+            let present = ns.is_some_and(|n| n.last_frame == frame)
+                && no.is_some_and(|n| n.last_frame == frame);
+            let mut seen: [Option<(PredId, f64)>; 4] = [None; 4];
+            while let Some(e) = edges.next_if(|e| (e.subject, e.object) <= (s, o)) {
+                if (e.subject, e.object) == (s, o) {
+                    seen[e.layer.index()] = Some((e.predicate, e.score));
+                }
+            }
+            for l in Layer::ALL {
+                let obs = match seen[l.index()] {
+                    Some((p, score)) => Obs::Seen(Some(p), score),
+                    None if present => Obs::Seen(None, 0.0),
+                    None => Obs::Unseen,
+                };
+                let c = &mut cells[l.index()];
+                if let Some((from, to, from_weight)) = c.step(obs, frame, g.t, dt, &cfg) {
+                    changes.push(Change {
+                        frame,
+                        subject: s,
+                        object: o,
+                        layer: l,
+                        from,
+                        to,
+                        from_weight,
+                    });
+                }
+                c.trim(horizon);
+            }
+            !cells.iter().all(Cell::is_dead)
+        });
+        self.nodes.retain(|_, n| g.t - n.last_t <= ttl);
+        &self.changes
+    }
+
+    /// The refined relations of `layer` at `frame` (`Pi_(l,k)`), valid for frames
+    /// within `history_frames` of the current one.
+    pub fn relations(&self, layer: Layer, frame: u64) -> Vec<Triple> {
+        self.cells
+            .iter()
+            .filter_map(|(&(s, o), c)| {
+                c[layer.index()].state_at(frame).map(|p| Triple {
+                    subject: s,
+                    predicate: p,
+                    object: o,
+                })
+            })
+            .collect()
+    }
+
+    /// The refined relations of `layer` at `frame` whose subject is `subject`,
+    /// sorted by object id.
+    pub fn relations_of(&self, subject: NodeId, layer: Layer, frame: u64) -> Vec<Triple> {
+        self.cells
+            .range((subject, 0)..=(subject, NodeId::MAX))
+            .filter_map(|(&(s, o), c)| {
+                c[layer.index()].state_at(frame).map(|p| Triple {
+                    subject: s,
+                    predicate: p,
+                    object: o,
+                })
+            })
+            .collect()
+    }
+
+    /// The current refined predicate and confidence of a pair in a layer.
+    pub fn relation(&self, subject: NodeId, object: NodeId, layer: Layer) -> Option<(PredId, f64)> {
+        let c = &self.cells.get(&(subject, object))?[layer.index()];
+        c.state().map(|p| (p, c.weight))
+    }
+}
+
+#[cfg(test)]
+mod tests;

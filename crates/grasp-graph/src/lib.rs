@@ -1,0 +1,14 @@
+//! The scene graphs of GraSP-VLA.
+//!
+//! * [`multilayer`]: the per-frame multi-layer scene graph `G' = {V, E, L}` (paper
+//!   III-A): one argmax per layer inside that layer's predicates, so up to
+//!   `n (n - 1) x 4` edges.
+//! * [`continuous`]: the continuous scene graph `G+` (paper III-B): persistent nodes,
+//!   per pair and layer a bounded state history with state refinement (theta) and the
+//!   confidence update (sigma), plus the decay and removal the paper leaves implicit.
+
+pub mod continuous;
+pub mod multilayer;
+
+pub use continuous::{Change, ContinuousGraph, GraphConfig, NodeState};
+pub use multilayer::{Edge, FrameGraph, MultiLayerBuilder, MultiLayerConfig, Node};
