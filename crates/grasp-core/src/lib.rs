@@ -13,6 +13,7 @@
 pub mod input;
 pub mod layers;
 pub mod model;
+pub mod output;
 pub mod vocab;
 
 pub use layers::{LayerTable, LayerTableError};
