@@ -159,7 +159,7 @@ pub struct Relation {
 }
 
 /// A relation instance `<subject, predicate, object>` between two persistent nodes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 pub struct Triple {
     pub subject: NodeId,
     pub predicate: PredId,

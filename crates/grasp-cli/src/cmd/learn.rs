@@ -1,0 +1,350 @@
+//! `grasp learn`: Phase I on a stream of frames.
+
+use crate::progress;
+use crate::BadInput;
+use anyhow::{anyhow, Context, Result};
+use clap::ValueEnum;
+use grasp_core::input::{Format, FrameReader, ReaderOptions};
+use grasp_core::LayerTable;
+use grasp_learn::report::{ontology_json, report_json, write_all_atomic};
+use grasp_learn::{ActionModel, ExtractMode, LearnConfig, Learned, Learner};
+use serde_json::json;
+use std::fs::File;
+use std::io::{BufRead, BufReader};
+use std::path::PathBuf;
+use std::time::Instant;
+
+#[derive(Clone, Copy, ValueEnum)]
+pub enum FormatArg {
+    /// Recognize the format from the first frame line.
+    Auto,
+    /// grasp's JSON Lines frames.
+    Native,
+    /// REACT / SGG-Benchmark PyTorch post-processor dumps, one JSON per line.
+    ReactTorch,
+    /// REACT ONNX dumps, one JSON per line.
+    ReactOnnx,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+pub enum ModeArg {
+    /// One action per functional-relation episode (onset to end).
+    Episode,
+    /// Algorithm 1 literally, at every frame (identical actions merged).
+    Literal,
+}
+
+/// Learn a PDDL domain from one demonstration.
+///
+/// Reads frames (detections, optionally with relation scores), builds the
+/// multi-layer and continuous scene graphs, extracts actions with Algorithm 1, and
+/// writes domain.pddl, problem.pddl, ontology.json and report.json into --out. Nothing
+/// is written when the input has an error.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Frames to learn from: a file, or - for standard input.
+    pub frames: PathBuf,
+
+    /// Folder for the outputs (created if missing).
+    #[arg(long, short)]
+    pub out: PathBuf,
+
+    /// Input format.
+    #[arg(long, value_enum, default_value = "auto")]
+    pub format: FormatArg,
+
+    /// Frames per second, when frames carry no time "t" (default: the header's, else 30).
+    #[arg(long)]
+    pub fps: Option<f64>,
+
+    /// Drop bad objects, relations and out-of-order frames with a warning instead of failing.
+    #[arg(long)]
+    pub lenient: bool,
+
+    /// Parameters from a TOML file (the layout of `grasp learn --print-config`); flags override it.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+
+    /// Print the effective parameters as TOML and exit.
+    #[arg(long)]
+    pub print_config: bool,
+
+    /// Object detection score threshold alpha [paper: 0.194].
+    #[arg(long)]
+    pub alpha: Option<f64>,
+
+    /// State refinement window theta: a change of state is accepted after this many equal observations in a row [paper: 3].
+    #[arg(long)]
+    pub theta: Option<u32>,
+
+    /// Confidence gain sigma per second since a relation was last seen [paper: 0.5].
+    #[arg(long)]
+    pub sigma: Option<f64>,
+
+    /// Look-back / look-ahead window zeta of Algorithm 1, in frames [paper: 10].
+    #[arg(long)]
+    pub zeta: Option<u64>,
+
+    /// Minimum score of the winning predicate of a layer for an edge to exist [default: 0.1].
+    #[arg(long)]
+    pub rel_threshold: Option<f64>,
+
+    /// Confidence lost per second while a relation is not observed [default: 0.5].
+    #[arg(long)]
+    pub decay: Option<f64>,
+
+    /// Relations whose confidence falls below this are removed [default: 0.1].
+    #[arg(long)]
+    pub remove_below: Option<f64>,
+
+    /// Seconds an undetected node is kept before it is removed [default: 2].
+    #[arg(long)]
+    pub node_ttl: Option<f64>,
+
+    /// Classes whose nodes are agents, comma-separated [default: person,hand; or the header's agent_classes].
+    #[arg(long, value_delimiter = ',')]
+    pub agent_classes: Option<Vec<String>>,
+
+    /// Predicate-to-layer table (TOML; see data/layers.toml) [default: the shipped IndoorVG-style table].
+    #[arg(long)]
+    pub layers: Option<PathBuf>,
+
+    /// How Algorithm 1 is applied.
+    #[arg(long, value_enum)]
+    pub mode: Option<ModeArg>,
+
+    /// Name of the PDDL domain.
+    #[arg(long, default_value = "grasp")]
+    pub name: String,
+
+    /// No progress bar, no summary on stdout.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+impl Args {
+    /// Defaults, then the config file, then the flags.
+    pub fn learn_config(&self) -> Result<LearnConfig> {
+        let mut c = match &self.config {
+            Some(p) => {
+                let text = std::fs::read_to_string(p)
+                    .with_context(|| format!("reading {}", p.display()))?;
+                toml::from_str(&text).map_err(|e| BadInput(anyhow!("{}: {e}", p.display())))?
+            }
+            None => LearnConfig::default(),
+        };
+        let set = |dst: &mut f64, v: Option<f64>| {
+            if let Some(v) = v {
+                *dst = v;
+            }
+        };
+        set(&mut c.alpha, self.alpha);
+        set(&mut c.graph.sigma, self.sigma);
+        set(&mut c.frame_graph.rel_threshold, self.rel_threshold);
+        set(&mut c.graph.decay_per_s, self.decay);
+        set(&mut c.graph.remove_below, self.remove_below);
+        set(&mut c.graph.node_ttl_s, self.node_ttl);
+        if let Some(t) = self.theta {
+            c.graph.theta = t;
+        }
+        if let Some(z) = self.zeta {
+            c.extract.zeta = z;
+        }
+        if let Some(m) = self.mode {
+            c.extract.mode = match m {
+                ModeArg::Episode => ExtractMode::Episode,
+                ModeArg::Literal => ExtractMode::Literal,
+            };
+        }
+        if let Some(a) = &self.agent_classes {
+            c.agent_classes = a.clone();
+        }
+        check_config(&c).map_err(BadInput)?;
+        Ok(c)
+    }
+}
+
+fn check_config(c: &LearnConfig) -> Result<()> {
+    let unit = |name: &str, v: f64| {
+        if (0.0..=1.0).contains(&v) {
+            Ok(())
+        } else {
+            Err(anyhow!("{name} = {v}: expected a value in [0, 1]"))
+        }
+    };
+    unit("alpha", c.alpha)?;
+    unit("rel_threshold", c.frame_graph.rel_threshold)?;
+    unit("remove_below", c.graph.remove_below)?;
+    for (name, v) in [
+        ("sigma", c.graph.sigma),
+        ("decay", c.graph.decay_per_s),
+        ("node_ttl", c.graph.node_ttl_s),
+    ] {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(anyhow!("{name} = {v}: expected a non-negative number"));
+        }
+    }
+    if c.graph.theta == 0 {
+        return Err(anyhow!(
+            "theta = 0: the refinement window needs at least one frame"
+        ));
+    }
+    Ok(())
+}
+
+pub fn run(a: Args) -> Result<()> {
+    let mut config = a.learn_config()?;
+    if a.print_config {
+        print!("{}", toml::to_string_pretty(&config)?);
+        return Ok(());
+    }
+    let table = match &a.layers {
+        Some(p) => {
+            let text =
+                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            LayerTable::from_toml(&text).map_err(|e| BadInput(anyhow!("{}: {e}", p.display())))?
+        }
+        None => LayerTable::default_table(),
+    };
+    let stdin = a.frames.as_os_str() == "-";
+    let label = if stdin {
+        "<stdin>".to_owned()
+    } else {
+        a.frames.display().to_string()
+    };
+    let (input, total): (Box<dyn std::io::Read>, Option<u64>) = if stdin {
+        (Box::new(std::io::stdin().lock()), None)
+    } else {
+        let f = File::open(&a.frames).with_context(|| format!("opening {label}"))?;
+        let n = f.metadata().ok().map(|m| m.len());
+        (Box::new(f), n)
+    };
+    let pb = progress::bar(total, a.quiet);
+    let input: Box<dyn BufRead> = Box::new(BufReader::with_capacity(1 << 16, pb.wrap_read(input)));
+    let format = match a.format {
+        FormatArg::Auto => None,
+        FormatArg::Native => Some(Format::Native),
+        FormatArg::ReactTorch => Some(Format::ReactTorch),
+        FormatArg::ReactOnnx => Some(Format::ReactOnnx),
+    };
+    let mut reader = FrameReader::new(
+        input,
+        ReaderOptions {
+            format,
+            fps: a.fps,
+            lenient: a.lenient,
+        },
+    );
+
+    let started = Instant::now();
+    let mut learner: Option<Learner> = None;
+    let mut n_actions = 0usize;
+    while let Some(frame) = reader.next() {
+        let frame = frame.map_err(|e| BadInput(anyhow!("{label}: {e}")))?;
+        let l = learner.get_or_insert_with(|| {
+            // The header's agent classes apply unless the user named them.
+            if a.agent_classes.is_none() && a.config.is_none() {
+                if let Some(ac) = &reader.header().agent_classes {
+                    config.agent_classes = ac.clone();
+                }
+            }
+            Learner::new(config.clone(), table.clone())
+        });
+        let emitted = l
+            .push(frame, reader.vocab_mut())
+            .map_err(|e| BadInput(anyhow!("{label}: {e}")))?;
+        n_actions += emitted.len();
+        if n_actions > 0 && !emitted.is_empty() {
+            pb.set_message(format!("{n_actions} actions"));
+        }
+    }
+    pb.finish_and_clear();
+    let learner = learner.ok_or_else(|| BadInput(anyhow!("{label}: no frames")))?;
+    let learned: Learned = learner.finish();
+    let elapsed = started.elapsed();
+    if reader.dropped().total() > 0 {
+        for (kind, n) in &reader.dropped().counts {
+            eprintln!(
+                "warning: dropped {n} {kind} (first: {})",
+                reader.dropped().first[kind]
+            );
+        }
+    }
+
+    let vocab = reader.vocab();
+    let model = ActionModel::build(&learned, vocab, &a.name);
+    let extra = json!({
+        "input": label,
+        "format": reader.format().map(Format::as_str),
+        "frames": learned.frames,
+        "first_frame": learned.first_frame,
+        "last_frame": learned.last_frame,
+        "init_frame": learned.init_frame,
+        "below_alpha": learned.below_alpha,
+        "dropped": reader.dropped().counts,
+        "seconds": elapsed.as_secs_f64(),
+        "config": config,
+    });
+    let report = report_json(&model, vocab, extra);
+    let files = [
+        ("domain.pddl", model.domain.to_string()),
+        ("problem.pddl", model.problem.to_string()),
+        (
+            "ontology.json",
+            serde_json::to_string_pretty(&ontology_json(&model))? + "\n",
+        ),
+        ("report.json", serde_json::to_string_pretty(&report)? + "\n"),
+    ];
+    let written = write_all_atomic(&a.out, &files)
+        .with_context(|| format!("writing into {}", a.out.display()))?;
+
+    if !a.quiet {
+        println!(
+            "{} frames, {} actions, {} schemas ({:.2} s)",
+            learned.frames,
+            model.actions.len(),
+            model.schemas.len(),
+            elapsed.as_secs_f64()
+        );
+        for (i, b) in model.actions.iter().enumerate() {
+            let r = &report["actions"][i];
+            let fmt = |v: &serde_json::Value| -> String {
+                v.as_array()
+                    .map(|ts| {
+                        ts.iter()
+                            .map(|t| {
+                                format!(
+                                    "{}({}, {})",
+                                    t["predicate"].as_str().unwrap_or(""),
+                                    t["subject"].as_str().unwrap_or(""),
+                                    t["object"].as_str().unwrap_or("")
+                                )
+                            })
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    })
+                    .unwrap_or_default()
+            };
+            let del = fmt(&r["del"]);
+            println!(
+                "  {:>2}. {} [frames {}-{}] {}: {} -> {}{}",
+                i + 1,
+                model.schemas[b.schema].name,
+                b.action.start_frame,
+                b.action.end_frame,
+                fmt(&json!([r["trigger"]])),
+                fmt(&r["pre"]),
+                fmt(&r["add"]),
+                if del.is_empty() {
+                    String::new()
+                } else {
+                    format!(", not {del}")
+                }
+            );
+        }
+        for p in &written {
+            println!("wrote {}", p.display());
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,56 @@
+//! `grasp`: one subcommand per job. The libraries return typed errors; this binary
+//! owns the messages and exit codes (0 success, 1 failure, 2 bad usage or input).
+
+mod cmd;
+mod progress;
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(
+    name = "grasp",
+    version,
+    about = "Learn a task from one demonstration as a PDDL domain (GraSP-VLA Phase I) and reproduce it with a bank of skill policies (Phase II).",
+    long_about = None,
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Learn a PDDL domain, problem, ontology and action report from a stream of frames.
+    Learn(cmd::learn::Args),
+}
+
+/// An error whose exit code is 2: the input or the usage was wrong.
+#[derive(Debug)]
+pub struct BadInput(pub anyhow::Error);
+
+impl std::fmt::Display for BadInput {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{:#}", self.0)
+    }
+}
+
+impl std::error::Error for BadInput {}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Learn(a) => cmd::learn::run(a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            if e.downcast_ref::<BadInput>().is_some() {
+                ExitCode::from(2)
+            } else {
+                ExitCode::from(1)
+            }
+        }
+    }
+}

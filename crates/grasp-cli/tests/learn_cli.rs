@@ -1,0 +1,273 @@
+//! `grasp learn` end to end, through the real binary.
+
+mod common;
+use common::*;
+use serde_json::Value;
+use std::io::Write;
+use std::process::Stdio;
+
+fn report(dir: &std::path::Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).unwrap()).unwrap()
+}
+
+/// `(trigger, pre, add, del)` of an action, as `pred(subject, object)` strings.
+type ActionText = (String, Vec<String>, Vec<String>, Vec<String>);
+
+fn actions(r: &Value) -> Vec<ActionText> {
+    let t = |v: &Value| {
+        format!(
+            "{}({}, {})",
+            v["predicate"].as_str().unwrap(),
+            v["subject"].as_str().unwrap(),
+            v["object"].as_str().unwrap()
+        )
+    };
+    let ts = |v: &Value| v.as_array().unwrap().iter().map(t).collect::<Vec<_>>();
+    r["actions"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|a| {
+            (
+                t(&a["trigger"]),
+                ts(&a["pre"]),
+                ts(&a["add"]),
+                ts(&a["del"]),
+            )
+        })
+        .collect()
+}
+
+fn s(v: &[&str]) -> Vec<String> {
+    v.iter().map(|x| x.to_string()).collect()
+}
+
+#[test]
+fn learns_the_kitchen_fixture() {
+    // 400 noisy frames: three moves (see tests/fixtures/make_kitchen.py), a one-frame
+    // relation flicker, a one-frame false "holding" and missed detections.
+    let dir = tempfile::tempdir().unwrap();
+    let out = run(&[
+        "learn",
+        fixture("kitchen.jsonl").to_str().unwrap(),
+        "--out",
+        dir.path().to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", text(&out));
+    let got = actions(&report(dir.path()));
+    let want = vec![
+        (
+            "holding(person_1, glass_2)".to_string(),
+            s(&["on(glass_2, table_3)"]),
+            s(&["on(glass_2, shelf_4)"]),
+            s(&["on(glass_2, table_3)"]),
+        ),
+        (
+            "holding(person_1, cup_5)".to_string(),
+            s(&["on(cup_5, table_3)"]),
+            s(&["in(cup_5, sink_6)"]),
+            s(&["on(cup_5, table_3)"]),
+        ),
+        (
+            "holding(person_1, glass_2)".to_string(),
+            s(&["on(glass_2, shelf_4)"]),
+            s(&["on(glass_2, table_3)"]),
+            s(&["on(glass_2, shelf_4)"]),
+        ),
+    ];
+    assert_eq!(got, want);
+    let r = report(dir.path());
+    // The true holding spans are 60-110, 170-220 and 280-330; refinement confirms
+    // them theta - 1 = 2 frames late.
+    let spans: Vec<(u64, u64)> = r["actions"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|a| {
+            (
+                a["start_frame"].as_u64().unwrap(),
+                a["end_frame"].as_u64().unwrap(),
+            )
+        })
+        .collect();
+    assert_eq!(spans, [(62, 112), (172, 222), (282, 332)]);
+    let onto: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("ontology.json")).unwrap())
+            .unwrap();
+    assert_eq!(onto["classes"]["glass"], "movable");
+    assert_eq!(onto["classes"]["cup"], "movable");
+    assert_eq!(onto["classes"]["table"], "static");
+    assert_eq!(onto["classes"]["person"], "agent");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("3 actions"), "{stdout}");
+}
+
+#[test]
+fn reads_standard_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut child = grasp()
+        .args([
+            "learn",
+            "-",
+            "--out",
+            dir.path().to_str().unwrap(),
+            "--quiet",
+        ])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(&std::fs::read(fixture("kitchen.jsonl")).unwrap())
+        .unwrap();
+    let out = child.wait_with_output().unwrap();
+    assert!(out.status.success());
+    assert_eq!(actions(&report(dir.path())).len(), 3);
+    assert!(out.stdout.is_empty(), "--quiet prints nothing");
+}
+
+#[test]
+fn literal_mode_is_available() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = run(&[
+        "learn",
+        fixture("kitchen.jsonl").to_str().unwrap(),
+        "--out",
+        dir.path().to_str().unwrap(),
+        "--mode",
+        "literal",
+        "--quiet",
+    ]);
+    assert!(out.status.success(), "{}", text(&out));
+    // Each object is held for 50 frames > 2 zeta: the literal per-frame algorithm
+    // never sees "before" and "after" in one window (see extract.rs).
+    assert_eq!(actions(&report(dir.path())).len(), 0);
+    let out = run(&[
+        "learn",
+        fixture("kitchen.jsonl").to_str().unwrap(),
+        "--out",
+        dir.path().to_str().unwrap(),
+        "--mode",
+        "literal",
+        "--zeta",
+        "30",
+        "--quiet",
+    ]);
+    assert!(out.status.success());
+    assert_eq!(actions(&report(dir.path())).len(), 3);
+}
+
+#[test]
+fn bad_input_names_the_line_and_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut text_in = std::fs::read_to_string(fixture("kitchen.jsonl")).unwrap();
+    // Line 13 is frame 11: invert a box there.
+    let mut lines: Vec<String> = text_in.lines().map(str::to_owned).collect();
+    let mut f: Value = serde_json::from_str(&lines[12]).unwrap();
+    f["objects"][2]["box"] = serde_json::json!([10, 10, 5, 20]);
+    lines[12] = f.to_string();
+    text_in = lines.join("\n");
+    let input = dir.path().join("bad.jsonl");
+    std::fs::write(&input, text_in).unwrap();
+    let out_dir = dir.path().join("out");
+    let out = run(&[
+        "learn",
+        input.to_str().unwrap(),
+        "--out",
+        out_dir.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("line 13 (frame 11), objects[2].box: x2 < x1"),
+        "{err}"
+    );
+    assert!(!out_dir.exists(), "no output on error");
+}
+
+#[test]
+fn lenient_mode_drops_and_warns() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("bad.jsonl");
+    let mut lines: Vec<String> = std::fs::read_to_string(fixture("kitchen.jsonl"))
+        .unwrap()
+        .lines()
+        .map(str::to_owned)
+        .collect();
+    let mut f: Value = serde_json::from_str(&lines[12]).unwrap();
+    f["objects"][2]["box"] = serde_json::json!([10, 10, 5, 20]);
+    lines[12] = f.to_string();
+    std::fs::write(&input, lines.join("\n")).unwrap();
+    let out = run(&[
+        "learn",
+        input.to_str().unwrap(),
+        "--out",
+        dir.path().join("o").to_str().unwrap(),
+        "--lenient",
+    ]);
+    assert!(out.status.success(), "{}", text(&out));
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("warning: dropped 1 objects"),
+        "{}",
+        text(&out)
+    );
+}
+
+#[test]
+fn help_explains_every_flag() {
+    let out = run(&["learn", "--help"]);
+    assert!(out.status.success());
+    let h = String::from_utf8_lossy(&out.stdout);
+    for flag in [
+        "--out",
+        "--format",
+        "--theta",
+        "--sigma",
+        "--zeta",
+        "--alpha",
+        "--rel-threshold",
+        "--decay",
+        "--remove-below",
+        "--node-ttl",
+        "--layers",
+        "--mode",
+        "--agent-classes",
+        "--lenient",
+        "--config",
+    ] {
+        assert!(h.contains(flag), "{flag} missing from --help");
+    }
+}
+
+#[test]
+fn config_file_round_trips_and_flags_override_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = run(&["learn", "-", "--out", "x", "--print-config", "--theta", "5"]);
+    assert!(out.status.success(), "{}", text(&out));
+    let cfg = String::from_utf8_lossy(&out.stdout).to_string();
+    assert!(cfg.contains("theta = 5"), "{cfg}");
+    let p = dir.path().join("c.toml");
+    std::fs::write(&p, &cfg).unwrap();
+    let out = run(&[
+        "learn",
+        "-",
+        "--out",
+        "x",
+        "--print-config",
+        "--config",
+        p.to_str().unwrap(),
+        "--zeta",
+        "4",
+    ]);
+    let cfg2 = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        cfg2.contains("theta = 5") && cfg2.contains("zeta = 4"),
+        "{cfg2}"
+    );
+    let out = run(&["learn", "-", "--out", "x", "--alpha", "1.5"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(text(&out).contains("alpha = 1.5"));
+}

@@ -1,0 +1,262 @@
+//! Action extraction: Algorithm 1 of the paper (section III-C).
+//!
+//! For a functional relation `r_f = <s, p, o>` whose subject is an agent, the
+//! preconditions `P` are the topological relations of `o` zeta frames before, the
+//! effects `E` those zeta frames after that are not in `P`, and the negative effects
+//! `NE = not(r)` for the `r` in `P` that no longer hold after. An action is emitted
+//! when `P` and `E` are non-empty and differ.
+//!
+//! The paper applies the algorithm at every frame, which emits the same action many
+//! times while an object is held. Two modes:
+//!
+//! * [`ExtractMode::Episode`] (default): one action per functional-relation episode,
+//!   from the frame the refined relation appears to the frame it ends; `P` is read
+//!   zeta frames before the onset and `E` zeta frames after the end.
+//! * [`ExtractMode::Literal`]: the algorithm as written, at every frame `k` for every
+//!   functional relation in `Pi_(F,k)`, `P` at `k - zeta` and `E` at `k + zeta`;
+//!   `A` is a set, so an action equal to one already emitted (same trigger, `P` and
+//!   `E`) is not emitted again.
+//!
+//! Actions are emitted online, as soon as their look-ahead window has passed, so a
+//! caller can act before the stream ends. One reading choice: the paper's line 6
+//! takes `NE` from the `r` in `P` not in `E`; since `E` excludes `P` by construction
+//! that would negate every precondition, including those that still hold. Here `NE`
+//! negates the preconditions absent from the state after, which is what the paper's
+//! running example shows (`not on(glass_1, table_1)`).
+
+use grasp_core::{Layer, NodeId, PredId, Triple};
+use grasp_graph::{Change, ContinuousGraph};
+use serde::{Deserialize, Serialize};
+use std::collections::{HashMap, HashSet, VecDeque};
+
+/// How Algorithm 1 is applied.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ExtractMode {
+    /// One action per functional-relation episode (default).
+    #[default]
+    Episode,
+    /// The algorithm at every frame, with set semantics for the actions.
+    Literal,
+}
+
+/// Parameters of action extraction.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct ExtractConfig {
+    /// Look-back / look-ahead window zeta, in frames (paper: 10).
+    pub zeta: u64,
+    pub mode: ExtractMode,
+}
+
+impl Default for ExtractConfig {
+    fn default() -> Self {
+        Self {
+            zeta: 10,
+            mode: ExtractMode::Episode,
+        }
+    }
+}
+
+/// A grounded action `<r_f, P, E>` as Algorithm 1 produces it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GroundedAction {
+    /// The functional relation that triggered it, `<agent, predicate, object>`.
+    pub trigger: Triple,
+    /// First frame of the trigger (episode onset; in literal mode the frame `k`).
+    pub start_frame: u64,
+    /// Last frame of the trigger (in literal mode equal to `start_frame`).
+    pub end_frame: u64,
+    /// The frame at which the action was emitted (`end_frame + zeta`, or the last
+    /// frame of the stream).
+    pub emitted_frame: u64,
+    /// Confidence of the trigger relation in the continuous graph when it ended.
+    pub confidence: f64,
+    /// Preconditions `P`, sorted.
+    pub pre: Vec<Triple>,
+    /// Positive effects `E \ P`, sorted.
+    pub add: Vec<Triple>,
+    /// Negative effects `NE`, sorted.
+    pub del: Vec<Triple>,
+}
+
+#[derive(Debug, Clone)]
+struct Open {
+    start: u64,
+    pre: Vec<Triple>,
+}
+
+#[derive(Debug, Clone)]
+struct Pending {
+    trigger: Triple,
+    start: u64,
+    end: u64,
+    due: u64,
+    confidence: f64,
+    pre: Vec<Triple>,
+}
+
+/// Runs Algorithm 1 online over the changes of a [`ContinuousGraph`].
+#[derive(Debug, Clone, Default)]
+pub struct ActionExtractor {
+    pub config: ExtractConfig,
+    first_frame: Option<u64>,
+    open: HashMap<(NodeId, PredId, NodeId), Open>,
+    pending: VecDeque<Pending>,
+    /// Literal mode: the actions already emitted (Algorithm 1's set `A`).
+    emitted: HashSet<(Triple, Vec<Triple>, Vec<Triple>)>,
+}
+
+impl ActionExtractor {
+    pub fn new(config: ExtractConfig) -> Self {
+        Self {
+            config,
+            ..Default::default()
+        }
+    }
+
+    /// The frame `zeta` before `frame`, not before the stream's first frame.
+    fn back(&self, frame: u64) -> u64 {
+        frame
+            .saturating_sub(self.config.zeta)
+            .max(self.first_frame.unwrap_or(0))
+    }
+
+    /// Topological relations of `o` at `frame`.
+    fn topo(g: &ContinuousGraph, o: NodeId, frame: u64) -> Vec<Triple> {
+        g.relations_of(o, Layer::Topological, frame)
+    }
+
+    /// Call after each [`ContinuousGraph::update`] with the changes it returned;
+    /// pushes the actions whose look-ahead window has passed onto `out`.
+    pub fn step(&mut self, g: &ContinuousGraph, changes: &[Change], out: &mut Vec<GroundedAction>) {
+        let Some(now) = g.frame() else { return };
+        self.first_frame.get_or_insert(now);
+        let zeta = self.config.zeta;
+        match self.config.mode {
+            ExtractMode::Episode => {
+                for c in changes.iter().filter(|c| c.layer == Layer::Functional) {
+                    if let Some(p) = c.from {
+                        if let Some(open) = self.open.remove(&(c.subject, p, c.object)) {
+                            self.pending.push_back(Pending {
+                                trigger: Triple {
+                                    subject: c.subject,
+                                    predicate: p,
+                                    object: c.object,
+                                },
+                                start: open.start,
+                                end: c.frame,
+                                due: c.frame + zeta,
+                                confidence: c.from_weight,
+                                pre: open.pre,
+                            });
+                        }
+                    }
+                    if let Some(p) = c.to {
+                        if g.is_agent(c.subject) {
+                            let pre = Self::topo(g, c.object, self.back(c.frame));
+                            self.open.insert(
+                                (c.subject, p, c.object),
+                                Open {
+                                    start: c.frame,
+                                    pre,
+                                },
+                            );
+                        }
+                    }
+                }
+            }
+            ExtractMode::Literal => {
+                let back = self.back(now);
+                for rf in g.relations(Layer::Functional, now) {
+                    if g.is_agent(rf.subject) {
+                        let confidence = g
+                            .relation(rf.subject, rf.object, Layer::Functional)
+                            .map_or(0.0, |r| r.1);
+                        self.pending.push_back(Pending {
+                            trigger: rf,
+                            start: now,
+                            end: now,
+                            due: now + zeta,
+                            confidence,
+                            pre: Self::topo(g, rf.object, back),
+                        });
+                    }
+                }
+            }
+        }
+        while self.pending.front().is_some_and(|p| p.due <= now) {
+            let p = self.pending.pop_front().unwrap();
+            let after = Self::topo(g, p.trigger.object, p.due);
+            self.emit(p, after, now, out);
+        }
+    }
+
+    /// Lines 4-8 of Algorithm 1: effects from the state after, then the test.
+    fn emit(&mut self, p: Pending, after: Vec<Triple>, now: u64, out: &mut Vec<GroundedAction>) {
+        let add: Vec<Triple> = after
+            .iter()
+            .filter(|r| !p.pre.contains(r))
+            .copied()
+            .collect();
+        if p.pre.is_empty() || add.is_empty() || add == p.pre {
+            return;
+        }
+        let del: Vec<Triple> = p
+            .pre
+            .iter()
+            .filter(|r| !after.contains(r))
+            .copied()
+            .collect();
+        if self.config.mode == ExtractMode::Literal
+            && !self.emitted.insert((p.trigger, p.pre.clone(), add.clone()))
+        {
+            return;
+        }
+        out.push(GroundedAction {
+            trigger: p.trigger,
+            start_frame: p.start,
+            end_frame: p.end,
+            emitted_frame: now,
+            confidence: p.confidence,
+            pre: p.pre,
+            add,
+            del,
+        });
+    }
+
+    /// At the end of the stream: episodes still open end at the last frame, and
+    /// pending windows are cut short; their effects are read at the last frame.
+    pub fn finish(&mut self, g: &ContinuousGraph, out: &mut Vec<GroundedAction>) {
+        let Some(now) = g.frame() else { return };
+        let mut open: Vec<_> = self.open.drain().collect();
+        open.sort_by_key(|((s, p, o), e)| (e.start, *s, *p, *o));
+        for ((s, p, o), e) in open {
+            let confidence = g.relation(s, o, Layer::Functional).map_or(0.0, |r| r.1);
+            self.pending.push_back(Pending {
+                trigger: Triple {
+                    subject: s,
+                    predicate: p,
+                    object: o,
+                },
+                start: e.start,
+                end: now,
+                due: now,
+                confidence,
+                pre: e.pre,
+            });
+        }
+        while let Some(p) = self.pending.pop_front() {
+            let after = Self::topo(g, p.trigger.object, now);
+            self.emit(p, after, now, out);
+        }
+    }
+
+    /// Episodes open and windows pending: bounded by the live functional relations.
+    pub fn in_flight(&self) -> usize {
+        self.open.len() + self.pending.len()
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,262 @@
+//! Phase I as one streaming stage: frames in, grounded actions out.
+//!
+//! Per frame: the detector threshold alpha, tracking when the input has no ids, the
+//! relation source (the input's scores, or a caller's source such as QSR), the
+//! multi-layer graph, the continuous graph, then Algorithm 1. Memory is bounded by
+//! the windows and the live objects, not by the number of frames.
+
+use crate::extract::{ActionExtractor, ExtractConfig, GroundedAction};
+use grasp_core::{ClassId, Frame, Layer, LayerTable, NodeId, Triple, Vocab};
+use grasp_graph::{ContinuousGraph, FrameGraph, GraphConfig, MultiLayerBuilder, MultiLayerConfig};
+use serde::{Deserialize, Serialize};
+use std::collections::{BTreeMap, BTreeSet};
+use thiserror::Error;
+
+/// All Phase I parameters, with the paper's defaults.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct LearnConfig {
+    /// Object detection score threshold alpha (paper: 0.194).
+    pub alpha: f64,
+    /// Classes whose nodes are agents (paper: person; the dinner table's hand too).
+    pub agent_classes: Vec<String>,
+    pub frame_graph: MultiLayerConfig,
+    pub graph: GraphConfig,
+    pub extract: ExtractConfig,
+}
+
+impl Default for LearnConfig {
+    fn default() -> Self {
+        Self {
+            alpha: 0.194,
+            agent_classes: vec!["person".into(), "hand".into()],
+            frame_graph: MultiLayerConfig::default(),
+            graph: GraphConfig::default(),
+            extract: ExtractConfig::default(),
+        }
+    }
+}
+
+#[derive(Debug, Error, PartialEq)]
+pub enum LearnError {
+    #[error("frame {frame}: the objects have no track ids and no tracker is set")]
+    NoTrackIds { frame: u64 },
+    #[error("frame {frame}: two objects with id {id}")]
+    DuplicateId { frame: u64, id: NodeId },
+}
+
+/// Assigns track ids to a frame's objects. Objects the tracker does not confirm
+/// this frame are removed (with their relations).
+pub trait Tracker {
+    fn assign(&mut self, frame: &mut Frame);
+}
+
+/// Adds relations to a frame (a QSR source, say); predicates are interned in `vocab`.
+pub trait RelationSource {
+    fn add_relations(&mut self, frame: &mut Frame, vocab: &mut Vocab);
+}
+
+/// What Phase I learned from one stream.
+#[derive(Debug, Clone, Default)]
+pub struct Learned {
+    /// The grounded actions, in order of emission.
+    pub actions: Vec<GroundedAction>,
+    /// The refined state (every layer) before the demonstration: zeta frames before
+    /// the first action's onset, or the last frame when nothing happened.
+    pub init: Vec<(Layer, Triple)>,
+    /// The frame `init` was read at.
+    pub init_frame: u64,
+    /// The topological state at the last frame.
+    pub last: Vec<Triple>,
+    /// Class of every node named in `init`, `last` or an action.
+    pub classes: BTreeMap<NodeId, ClassId>,
+    /// The agents among them.
+    pub agents: BTreeSet<NodeId>,
+    pub first_frame: Option<u64>,
+    pub last_frame: Option<u64>,
+    pub frames: u64,
+    /// Detections under alpha, dropped before tracking.
+    pub below_alpha: u64,
+}
+
+/// The streaming learner.
+pub struct Learner {
+    pub config: LearnConfig,
+    builder: MultiLayerBuilder,
+    graph: ContinuousGraph,
+    extractor: ActionExtractor,
+    tracker: Option<Box<dyn Tracker>>,
+    source: Option<Box<dyn RelationSource>>,
+    fg: FrameGraph,
+    emitted: Vec<GroundedAction>,
+    learned: Learned,
+    agents_resolved: usize,
+    init_taken: bool,
+}
+
+impl Learner {
+    pub fn new(mut config: LearnConfig, table: LayerTable) -> Self {
+        // Algorithm 1 looks zeta frames back; the graph must remember that far.
+        config.graph.history_frames = config.graph.history_frames.max(config.extract.zeta + 1);
+        Self {
+            builder: MultiLayerBuilder::new(config.frame_graph, table),
+            graph: ContinuousGraph::new(config.graph),
+            extractor: ActionExtractor::new(config.extract),
+            tracker: None,
+            source: None,
+            fg: FrameGraph::default(),
+            emitted: Vec::new(),
+            learned: Learned::default(),
+            agents_resolved: usize::MAX,
+            init_taken: false,
+            config,
+        }
+    }
+
+    /// Tracks streams that have no ids.
+    pub fn with_tracker(mut self, t: Box<dyn Tracker>) -> Self {
+        self.tracker = Some(t);
+        self
+    }
+
+    /// Adds relations to every frame (for detection-only input).
+    pub fn with_relation_source(mut self, s: Box<dyn RelationSource>) -> Self {
+        self.source = Some(s);
+        self
+    }
+
+    /// The live continuous scene graph.
+    pub fn graph(&self) -> &ContinuousGraph {
+        &self.graph
+    }
+
+    fn resolve_agents(&mut self, vocab: &Vocab) {
+        // Re-resolve when the vocabulary grew: an agent class may appear late.
+        if self.agents_resolved != vocab.classes.len() {
+            let ids = self
+                .config
+                .agent_classes
+                .iter()
+                .filter_map(|c| vocab.classes.get(c))
+                .collect();
+            self.graph.set_agent_classes(ids);
+            self.agents_resolved = vocab.classes.len();
+        }
+    }
+
+    fn note_node(&mut self, id: NodeId) {
+        if let Some(n) = self.graph.node(id) {
+            self.learned.classes.entry(id).or_insert(n.class);
+            if self.graph.is_agent(id) {
+                self.learned.agents.insert(id);
+            }
+        }
+    }
+
+    /// Feeds one frame; returns the actions emitted at this frame.
+    pub fn push(
+        &mut self,
+        mut frame: Frame,
+        vocab: &mut Vocab,
+    ) -> Result<&[GroundedAction], LearnError> {
+        let alpha = self.config.alpha;
+        let before = frame.objects.len();
+        frame.retain_objects(|o| o.score >= alpha);
+        self.learned.below_alpha += (before - frame.objects.len()) as u64;
+        if frame.objects.iter().any(|o| o.id.is_none()) {
+            match &mut self.tracker {
+                Some(t) => t.assign(&mut frame),
+                None => return Err(LearnError::NoTrackIds { frame: frame.index }),
+            }
+        }
+        let mut ids: Vec<NodeId> = frame.objects.iter().filter_map(|o| o.id).collect();
+        ids.sort_unstable();
+        if let Some(w) = ids.windows(2).find(|w| w[0] == w[1]) {
+            return Err(LearnError::DuplicateId {
+                frame: frame.index,
+                id: w[0],
+            });
+        }
+        if let Some(s) = &mut self.source {
+            s.add_relations(&mut frame, vocab);
+        }
+        self.resolve_agents(vocab);
+        self.builder.build(&frame, vocab, &mut self.fg);
+        let changes = self.graph.update(&self.fg).to_vec();
+        // Remember the classes of agents and the objects they act on while the nodes
+        // are alive: the actions naming them are emitted zeta frames later.
+        for c in changes.iter().filter(|c| c.layer == Layer::Functional) {
+            self.note_node(c.subject);
+            self.note_node(c.object);
+        }
+
+        if !self.init_taken {
+            let onset = changes.iter().find(|c| {
+                c.layer == Layer::Functional && c.to.is_some() && self.graph.is_agent(c.subject)
+            });
+            if let Some(c) = onset {
+                let at = c
+                    .frame
+                    .saturating_sub(self.config.extract.zeta)
+                    .max(self.learned.first_frame.unwrap_or(frame.index));
+                self.take_init(at);
+            }
+        }
+        self.emitted.clear();
+        self.extractor
+            .step(&self.graph, &changes, &mut self.emitted);
+        self.record_emitted();
+        self.learned.first_frame.get_or_insert(frame.index);
+        self.learned.last_frame = Some(frame.index);
+        self.learned.frames += 1;
+        Ok(&self.emitted)
+    }
+
+    fn take_init(&mut self, at: u64) {
+        let mut init = Vec::new();
+        for l in Layer::ALL {
+            init.extend(self.graph.relations(l, at).into_iter().map(|t| (l, t)));
+        }
+        for (_, t) in &init {
+            self.note_node(t.subject);
+            self.note_node(t.object);
+        }
+        self.learned.init = init;
+        self.learned.init_frame = at;
+        self.init_taken = true;
+    }
+
+    fn record_emitted(&mut self) {
+        let emitted = std::mem::take(&mut self.emitted);
+        for a in &emitted {
+            for t in std::iter::once(&a.trigger)
+                .chain(&a.pre)
+                .chain(&a.add)
+                .chain(&a.del)
+            {
+                self.note_node(t.subject);
+                self.note_node(t.object);
+            }
+        }
+        self.learned.actions.extend(emitted.iter().cloned());
+        self.emitted = emitted;
+    }
+
+    /// Ends the stream: flushes open episodes and returns what was learned.
+    pub fn finish(mut self) -> Learned {
+        self.emitted.clear();
+        self.extractor.finish(&self.graph, &mut self.emitted);
+        self.record_emitted();
+        if let Some(now) = self.graph.frame() {
+            if !self.init_taken {
+                self.take_init(now);
+            }
+            self.learned.last = self.graph.relations(Layer::Topological, now);
+            for t in self.learned.last.clone() {
+                self.note_node(t.subject);
+                self.note_node(t.object);
+            }
+        }
+        self.learned
+    }
+}

@@ -1,0 +1,334 @@
+//! The action model: lifted schemas, the ontology, and the PDDL domain and problem
+//! built from what [`Learner`](crate::Learner) learned.
+//!
+//! Lifting: grounded actions that share the trigger predicate, the classes of their
+//! objects and the shape of `P`, `E` and `NE` once objects are replaced by typed
+//! parameters become one schema. Parameters: `?a` the agent, `?o` the object acted
+//! on, then the other objects by class, in order of first appearance.
+//!
+//! Ontology (paper VI): an object is *movable* when some action's effect changes one
+//! of its relations, *static* otherwise; agents are typed apart. A class is movable
+//! when one of its objects is.
+
+use crate::extract::GroundedAction;
+use crate::learner::Learned;
+use crate::pddl::{ident, ActionSchema, Atom, Domain, Problem};
+use grasp_core::{ClassId, NodeId, PredId, Triple, Vocab};
+use serde::Serialize;
+use std::collections::{BTreeMap, BTreeSet};
+
+/// The kind of an object in the ontology.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Kind {
+    Agent,
+    Movable,
+    Static,
+}
+
+impl Kind {
+    fn type_name(self) -> &'static str {
+        match self {
+            Kind::Agent => "agent",
+            Kind::Movable => "movable",
+            Kind::Static => "static",
+        }
+    }
+}
+
+/// One object of the demonstration.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ObjectInfo {
+    /// PDDL name, `<class>_<id>`.
+    pub name: String,
+    pub id: NodeId,
+    pub class: String,
+    pub kind: Kind,
+}
+
+/// A lifted atom: a predicate over parameter indices.
+#[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord, Hash)]
+struct LiftedAtom {
+    predicate: PredId,
+    args: [usize; 2],
+}
+
+#[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord, Hash)]
+struct SchemaKey {
+    trigger: PredId,
+    classes: Vec<ClassId>,
+    pre: Vec<LiftedAtom>,
+    add: Vec<LiftedAtom>,
+    del: Vec<LiftedAtom>,
+}
+
+/// A grounded action with its schema and parameter binding.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BoundAction {
+    pub action: GroundedAction,
+    pub schema: usize,
+    /// Object of each schema parameter.
+    pub binding: Vec<NodeId>,
+}
+
+/// Everything Phase I produces, ready to write.
+#[derive(Debug, Clone)]
+pub struct ActionModel {
+    pub objects: BTreeMap<NodeId, ObjectInfo>,
+    pub schemas: Vec<ActionSchema>,
+    pub actions: Vec<BoundAction>,
+    pub domain: Domain,
+    pub problem: Problem,
+    /// `class -> kind`.
+    pub class_kinds: BTreeMap<String, Kind>,
+}
+
+/// Class types must not be named like the ontology's own types.
+fn class_type(class: &str) -> String {
+    let t = ident(class);
+    if matches!(t.as_str(), "object" | "agent" | "movable" | "static") {
+        format!("{t}_class")
+    } else {
+        t
+    }
+}
+
+impl ActionModel {
+    /// Builds the model. `name` names the domain (`<name>`) and problem
+    /// (`<name>-demo`).
+    pub fn build(learned: &Learned, vocab: &Vocab, name: &str) -> ActionModel {
+        let class_of = |id: NodeId| learned.classes.get(&id).copied();
+        // Ontology.
+        let movable: BTreeSet<NodeId> = learned
+            .actions
+            .iter()
+            .flat_map(|a| a.add.iter().chain(&a.del).map(|t| t.subject))
+            .collect();
+        let mut objects = BTreeMap::new();
+        for (&id, &class) in &learned.classes {
+            let kind = if learned.agents.contains(&id) {
+                Kind::Agent
+            } else if movable.contains(&id) {
+                Kind::Movable
+            } else {
+                Kind::Static
+            };
+            let cname = vocab.class_name(class).to_owned();
+            objects.insert(
+                id,
+                ObjectInfo {
+                    name: format!("{}_{id}", ident(&cname)),
+                    id,
+                    class: cname,
+                    kind,
+                },
+            );
+        }
+        let mut class_kinds: BTreeMap<String, Kind> = BTreeMap::new();
+        for o in objects.values() {
+            let k = class_kinds.entry(o.class.clone()).or_insert(o.kind);
+            // agent > movable > static
+            *k = (*k).min(o.kind);
+        }
+        let pname = |p: PredId| ident(vocab.predicate_name(p));
+
+        // Lifting.
+        let mut keys: BTreeMap<SchemaKey, usize> = BTreeMap::new();
+        let mut schemas: Vec<ActionSchema> = Vec::new();
+        let mut actions = Vec::new();
+        for a in &learned.actions {
+            let (key, binding) = lift(a, &class_of);
+            let idx = *keys.entry(key.clone()).or_insert_with(|| {
+                schemas.push(schema_of(&key, vocab, &pname, &schemas));
+                schemas.len() - 1
+            });
+            actions.push(BoundAction {
+                action: a.clone(),
+                schema: idx,
+                binding,
+            });
+        }
+
+        // Types.
+        let mut types: Vec<(String, String)> = Vec::new();
+        for k in [Kind::Agent, Kind::Movable, Kind::Static] {
+            if class_kinds.values().any(|&x| x == k) {
+                types.push((k.type_name().into(), "object".into()));
+            }
+        }
+        for (c, k) in &class_kinds {
+            types.push((class_type(c), k.type_name().into()));
+        }
+
+        // Problem: init = refined state before the demonstration, goal = final
+        // topological relations of the movable objects.
+        let atom = |t: &Triple| -> Option<Atom> {
+            Some(Atom {
+                predicate: pname(t.predicate),
+                args: vec![
+                    objects.get(&t.subject)?.name.clone(),
+                    objects.get(&t.object)?.name.clone(),
+                ],
+            })
+        };
+        let init: BTreeSet<Atom> = learned.init.iter().filter_map(|(_, t)| atom(t)).collect();
+        let goal: BTreeSet<Atom> = learned
+            .last
+            .iter()
+            .filter(|t| movable.contains(&t.subject))
+            .filter_map(atom)
+            .collect();
+
+        // Predicates: all that the schemas, init and goal use.
+        let mut preds: BTreeSet<String> = BTreeSet::new();
+        for s in &schemas {
+            for a in s.pre.iter().chain(&s.neg_pre).chain(&s.add).chain(&s.del) {
+                preds.insert(a.predicate.clone());
+            }
+        }
+        preds.extend(init.iter().chain(&goal).map(|a| a.predicate.clone()));
+
+        let dname = ident(name);
+        let domain = Domain {
+            name: dname.clone(),
+            types,
+            predicates: preds.into_iter().map(|p| (p, 2)).collect(),
+            actions: schemas.clone(),
+        };
+        let problem = Problem {
+            name: format!("{dname}-demo"),
+            domain: dname,
+            objects: objects
+                .values()
+                .map(|o| (o.name.clone(), class_type(&o.class)))
+                .collect(),
+            init: init.into_iter().collect(),
+            goal: goal.into_iter().collect(),
+        };
+        ActionModel {
+            objects,
+            schemas,
+            actions,
+            domain,
+            problem,
+            class_kinds,
+        }
+    }
+}
+
+/// The schema key of a grounded action and the objects bound to its parameters.
+fn lift(
+    a: &GroundedAction,
+    class_of: &dyn Fn(NodeId) -> Option<ClassId>,
+) -> (SchemaKey, Vec<NodeId>) {
+    let mut binding = vec![a.trigger.subject, a.trigger.object];
+    let mut others: Vec<NodeId> = Vec::new();
+    for t in a.pre.iter().chain(&a.add).chain(&a.del) {
+        for n in [t.subject, t.object] {
+            if !binding.contains(&n) && !others.contains(&n) {
+                others.push(n);
+            }
+        }
+    }
+    // Order the other parameters by class, then by first appearance: stable across
+    // groundings with different track ids.
+    let cls = |n: NodeId| class_of(n).unwrap_or(ClassId::MAX);
+    others.sort_by_key(|&n| cls(n));
+    binding.extend(others);
+    let pos = |n: NodeId| binding.iter().position(|&b| b == n).expect("bound");
+    let lift_all = |ts: &[Triple]| -> Vec<LiftedAtom> {
+        let mut v: Vec<LiftedAtom> = ts
+            .iter()
+            .map(|t| LiftedAtom {
+                predicate: t.predicate,
+                args: [pos(t.subject), pos(t.object)],
+            })
+            .collect();
+        v.sort();
+        v
+    };
+    let key = SchemaKey {
+        trigger: a.trigger.predicate,
+        classes: binding.iter().map(|&n| cls(n)).collect(),
+        pre: lift_all(&a.pre),
+        add: lift_all(&a.add),
+        del: lift_all(&a.del),
+    };
+    (key, binding)
+}
+
+/// The PDDL schema of a key, named `<trigger>_<object class>_<effect>...`.
+fn schema_of(
+    key: &SchemaKey,
+    vocab: &Vocab,
+    pname: &dyn Fn(PredId) -> String,
+    existing: &[ActionSchema],
+) -> ActionSchema {
+    let cname = |c: ClassId| {
+        if c == ClassId::MAX {
+            "object".to_owned()
+        } else {
+            ident(vocab.class_name(c))
+        }
+    };
+    let mut vars: Vec<String> = Vec::new();
+    for (i, &c) in key.classes.iter().enumerate() {
+        let base = match i {
+            0 => "a".to_owned(),
+            1 => "o".to_owned(),
+            _ => cname(c),
+        };
+        let mut v = format!("?{base}");
+        let mut n = 2;
+        while vars.contains(&v) {
+            v = format!("?{base}{n}");
+            n += 1;
+        }
+        vars.push(v);
+    }
+    let atoms = |ls: &[LiftedAtom]| -> Vec<Atom> {
+        ls.iter()
+            .map(|l| Atom {
+                predicate: pname(l.predicate),
+                args: vec![vars[l.args[0]].clone(), vars[l.args[1]].clone()],
+            })
+            .collect()
+    };
+    let mut name = format!("{}_{}", pname(key.trigger), cname(key.classes[1]));
+    for l in &key.add {
+        name.push('_');
+        name.push_str(&pname(l.predicate));
+        let other = if l.args[0] == 1 { l.args[1] } else { l.args[0] };
+        if other != 1 {
+            name.push('_');
+            name.push_str(&cname(key.classes[other]));
+        }
+    }
+    let base = name.clone();
+    let mut n = 2;
+    while existing.iter().any(|s| s.name == name) {
+        name = format!("{base}_{n}");
+        n += 1;
+    }
+    ActionSchema {
+        name,
+        parameters: vars
+            .iter()
+            .zip(&key.classes)
+            .map(|(v, &c)| {
+                (
+                    v.clone(),
+                    if c == ClassId::MAX {
+                        "object".to_owned()
+                    } else {
+                        class_type(&cname(c))
+                    },
+                )
+            })
+            .collect(),
+        pre: atoms(&key.pre),
+        neg_pre: Vec::new(),
+        add: atoms(&key.add),
+        del: atoms(&key.del),
+    }
+}
