@@ -1,0 +1,238 @@
+//! Class-aware tracking and label voting.
+//!
+//! The reference tracker is class-agnostic. [`ClassAwareOcSort`] follows boxmot's
+//! `per_class` mode (`BaseTracker.per_class_decorator`): one independent OC-SORT state per
+//! class, all advanced every frame with the same frame number, ids drawn from one shared
+//! counter so they are unique across classes. [`LabelVote`] serves the class-agnostic default:
+//! it keeps the majority label of each track.
+
+use std::collections::{BTreeMap, HashMap};
+
+use crate::config::{ConfigError, OcSortConfig};
+use crate::tracker::{OcSort, TrackMatch};
+use crate::{Detection, MultiObjectTracker, Track};
+
+/// One [`OcSort`] per class (`Detection::class`; `None` is a class of its own).
+///
+/// Output order: classes in increasing order (`None` first), each in its tracker's order.
+#[derive(Debug, Clone)]
+pub struct ClassAwareOcSort {
+    cfg: OcSortConfig,
+    per_class: BTreeMap<Option<u32>, OcSort>,
+    frame_count: u64,
+    next_id: u64,
+    groups: BTreeMap<Option<u32>, Vec<usize>>,
+    buf: Vec<Track>,
+    matches: Vec<TrackMatch>,
+}
+
+impl ClassAwareOcSort {
+    /// A class-aware tracker; every class uses the same parameters.
+    pub fn new(cfg: OcSortConfig) -> Result<Self, ConfigError> {
+        cfg.validate()?;
+        Ok(Self {
+            cfg,
+            per_class: BTreeMap::new(),
+            frame_count: 0,
+            next_id: 0,
+            groups: BTreeMap::new(),
+            buf: Vec::new(),
+            matches: Vec::new(),
+        })
+    }
+
+    /// Frames processed so far.
+    pub fn frame_count(&self) -> u64 {
+        self.frame_count
+    }
+
+    /// Classes seen so far.
+    pub fn classes(&self) -> impl Iterator<Item = Option<u32>> + '_ {
+        self.per_class.keys().copied()
+    }
+
+    /// Tracklets matched or created in the last frame, over all classes.
+    pub fn frame_matches(&self) -> &[TrackMatch] {
+        &self.matches
+    }
+
+    /// Processes one frame; `det_index` of the output refers to `dets`.
+    pub fn update(&mut self, dets: &[Detection]) -> Vec<Track> {
+        let mut out = Vec::new();
+        self.update_into(dets, &mut out);
+        out
+    }
+
+    /// As [`ClassAwareOcSort::update`], writing into `out` (cleared first).
+    pub fn update_into(&mut self, dets: &[Detection], out: &mut Vec<Track>) {
+        out.clear();
+        self.matches.clear();
+        self.frame_count += 1;
+        for g in self.groups.values_mut() {
+            g.clear();
+        }
+        for (i, d) in dets.iter().enumerate() {
+            self.groups.entry(d.class).or_default().push(i);
+        }
+        for (&class, idx) in &self.groups {
+            if !idx.is_empty() && !self.per_class.contains_key(&class) {
+                // Same parameters, already validated.
+                if let Ok(t) = OcSort::new(self.cfg.clone()) {
+                    self.per_class.insert(class, t);
+                }
+            }
+        }
+        for (class, trk) in self.per_class.iter_mut() {
+            let idx = self.groups.get(class).map(Vec::as_slice).unwrap_or(&[]);
+            trk.step(
+                dets,
+                Some(idx),
+                self.frame_count,
+                &mut self.next_id,
+                &mut self.buf,
+            );
+            out.extend_from_slice(&self.buf);
+            self.matches.extend_from_slice(trk.frame_matches());
+        }
+    }
+}
+
+impl MultiObjectTracker for ClassAwareOcSort {
+    fn update_into(&mut self, dets: &[Detection], out: &mut Vec<Track>) {
+        ClassAwareOcSort::update_into(self, dets, out);
+    }
+}
+
+/// Majority label per track id, for the class-agnostic tracker.
+///
+/// Feed it the labels of the detections matched to each track (e.g. from
+/// [`OcSort::frame_matches`] or from the output tracks' `det_index`); [`LabelVote::majority`]
+/// returns the most frequent label, ties going to the label seen first.
+#[derive(Debug, Clone, Default)]
+pub struct LabelVote {
+    /// Per track: `(label, count)` in first-seen order.
+    votes: HashMap<u64, Vec<(u32, u32)>>,
+}
+
+impl LabelVote {
+    /// An empty vote.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Counts one detection labelled `label` for track `id`.
+    pub fn observe(&mut self, id: u64, label: u32) {
+        let v = self.votes.entry(id).or_default();
+        match v.iter_mut().find(|(l, _)| *l == label) {
+            Some((_, c)) => *c += 1,
+            None => v.push((label, 1)),
+        }
+    }
+
+    /// Counts the labels of the detections matched this frame (`matches` from
+    /// `frame_matches()`, `dets` the slice given to `update`). Detections without class are
+    /// skipped.
+    pub fn observe_matches(&mut self, matches: &[TrackMatch], dets: &[Detection]) {
+        for m in matches {
+            if let Some(label) = dets.get(m.det_index).and_then(|d| d.class) {
+                self.observe(m.id, label);
+            }
+        }
+    }
+
+    /// The majority label of track `id`, ties to the label seen first; `None` if no labelled
+    /// detection was observed for it.
+    pub fn majority(&self, id: u64) -> Option<u32> {
+        let v = self.votes.get(&id)?;
+        let mut best: Option<(u32, u32)> = None;
+        for &(l, c) in v {
+            if best.map_or(true, |(_, bc)| c > bc) {
+                best = Some((l, c));
+            }
+        }
+        best.map(|(l, _)| l)
+    }
+
+    /// Label counts of track `id` in first-seen order.
+    pub fn counts(&self, id: u64) -> &[(u32, u32)] {
+        self.votes.get(&id).map(Vec::as_slice).unwrap_or(&[])
+    }
+
+    /// Forgets track `id`.
+    pub fn remove(&mut self, id: u64) {
+        self.votes.remove(&id);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn label_vote_majority_and_ties() {
+        let mut v = LabelVote::new();
+        assert_eq!(v.majority(1), None);
+        v.observe(1, 5);
+        v.observe(1, 7);
+        assert_eq!(v.majority(1), Some(5), "tie goes to first seen");
+        v.observe(1, 7);
+        assert_eq!(v.majority(1), Some(7));
+        v.observe(2, 3);
+        assert_eq!(v.majority(2), Some(3));
+        assert_eq!(v.counts(1), &[(5, 1), (7, 2)]);
+        v.remove(1);
+        assert_eq!(v.majority(1), None);
+    }
+
+    #[test]
+    fn label_vote_from_frame_matches() {
+        let mut t = OcSort::new(OcSortConfig::default()).unwrap();
+        let mut votes = LabelVote::new();
+        for f in 0..5 {
+            let class = if f == 2 { 9 } else { 4 };
+            let dets = [Detection {
+                bbox: [f as f64, 0.0, f as f64 + 30.0, 60.0],
+                score: 0.9,
+                class: Some(class),
+            }];
+            t.update(&dets);
+            votes.observe_matches(t.frame_matches(), &dets);
+        }
+        assert_eq!(votes.majority(1), Some(4));
+        assert_eq!(votes.counts(1), &[(4, 4), (9, 1)]);
+    }
+
+    fn det(x: f64, class: u32) -> Detection {
+        Detection {
+            bbox: [x, 0.0, x + 20.0, 40.0],
+            score: 0.9,
+            class: Some(class),
+        }
+    }
+
+    #[test]
+    fn class_aware_ids_unique_and_classes_separate() {
+        let mut t = ClassAwareOcSort::new(OcSortConfig::default()).unwrap();
+        // Two overlapping objects of different classes at the same place.
+        let dets = [det(0.0, 1), det(0.0, 2), det(100.0, 1)];
+        let mut ids = Vec::new();
+        for _ in 0..5 {
+            let out = t.update(&dets);
+            assert_eq!(out.len(), 3);
+            for tr in &out {
+                let d = &dets[tr.det_index.unwrap()];
+                assert_eq!(tr.class, d.class);
+            }
+            let mut frame_ids: Vec<u64> = out.iter().map(|t| t.id).collect();
+            frame_ids.sort();
+            frame_ids.dedup();
+            assert_eq!(frame_ids.len(), 3);
+            ids = frame_ids;
+        }
+        assert_eq!(ids, vec![1, 2, 3]);
+        assert_eq!(t.classes().count(), 2);
+        // A class with no detection this frame still ages.
+        let out = t.update(&dets[..1]);
+        assert_eq!(out.len(), 1);
+    }
+}
