@@ -22,7 +22,9 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Learn a PDDL domain, problem, ontology and action report from a stream of frames.
-    Learn(cmd::learn::Args),
+    Learn(Box<cmd::learn::Args>),
+    /// Measure speed and memory against a baseline in the same run.
+    Bench(cmd::bench::Args),
 }
 
 /// An error whose exit code is 2: the input or the usage was wrong.
@@ -40,7 +42,8 @@ impl std::error::Error for BadInput {}
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Learn(a) => cmd::learn::run(a),
+        Command::Learn(a) => cmd::learn::run(*a),
+        Command::Bench(a) => cmd::bench::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -52,7 +52,18 @@ impl Default for MultiLayerConfig {
 pub struct MultiLayerBuilder {
     pub config: MultiLayerConfig,
     table: LayerTable,
-    cache: HashMap<(ClassId, PredId, ClassId), Option<Layer>>,
+    /// Per class pair, the layer of each predicate id: [`UNKNOWN`] until looked up,
+    /// [`NO_LAYER`] when the table drops the predicate. One hash lookup per pair,
+    /// then an index per predicate: the argmax over a full distribution is the hot
+    /// loop of the frame graph.
+    cache: HashMap<(ClassId, ClassId), Vec<u8>>,
+}
+
+const UNKNOWN: u8 = u8::MAX;
+const NO_LAYER: u8 = u8::MAX - 1;
+
+fn layer_from(code: u8) -> Option<Layer> {
+    Layer::ALL.get(code as usize).copied()
 }
 
 impl MultiLayerBuilder {
@@ -64,15 +75,33 @@ impl MultiLayerBuilder {
         }
     }
 
-    fn layer(&mut self, vocab: &Vocab, s: ClassId, p: PredId, o: ClassId) -> Option<Layer> {
+    /// The layer codes of every predicate for the class pair `(s, o)`, filling in
+    /// the predicates of `preds` not yet looked up.
+    fn layers_for(
+        &mut self,
+        vocab: &Vocab,
+        s: ClassId,
+        o: ClassId,
+        preds: impl Iterator<Item = PredId>,
+    ) -> &[u8] {
         let table = &self.table;
-        *self.cache.entry((s, p, o)).or_insert_with(|| {
-            table.layer_of(
-                vocab.class_name(s),
-                vocab.predicate_name(p),
-                vocab.class_name(o),
-            )
-        })
+        let row = self.cache.entry((s, o)).or_default();
+        if row.len() < vocab.predicates.len() {
+            row.resize(vocab.predicates.len(), UNKNOWN);
+        }
+        for p in preds {
+            let slot = &mut row[p as usize];
+            if *slot == UNKNOWN {
+                *slot = table
+                    .layer_of(
+                        vocab.class_name(s),
+                        vocab.predicate_name(p),
+                        vocab.class_name(o),
+                    )
+                    .map_or(NO_LAYER, |l| l.index() as u8);
+            }
+        }
+        row
     }
 
     /// The multi-layer graph of `frame`, whose objects must all carry ids.
@@ -104,14 +133,23 @@ impl MultiLayerBuilder {
                     score,
                     layer,
                 } => {
-                    if let Some(l) = layer.or_else(|| self.layer(vocab, sc, *predicate, oc)) {
+                    let l = match layer {
+                        Some(l) => Some(*l),
+                        None => {
+                            let row = self.layers_for(vocab, sc, oc, std::iter::once(*predicate));
+                            layer_from(row[*predicate as usize])
+                        }
+                    };
+                    if let Some(l) = l {
                         best[l.index()] = Some((*predicate, *score));
                     }
                 }
                 RelScores::Dist(d) => {
+                    let row = self.layers_for(vocab, sc, oc, d.iter().map(|x| x.0));
                     for &(p, score) in d {
-                        if let Some(l) = self.layer(vocab, sc, p, oc) {
-                            let b = &mut best[l.index()];
+                        let code = row[p as usize] as usize;
+                        if code < 4 {
+                            let b = &mut best[code];
                             if b.is_none_or(|(_, s)| score > s) {
                                 *b = Some((p, score));
                             }

@@ -1,118 +1,206 @@
 //! The JSON outputs: the report of grounded actions and the ontology, and atomic
 //! writing of every output file.
+//!
+//! The report is serialized straight from the model to the file (no JSON tree in
+//! memory), so writing it costs the same memory for 5 actions or 5,000.
 
-use crate::model::{ActionModel, Kind};
+use crate::model::{ActionModel, BoundAction, Kind};
 use grasp_core::{Triple, Vocab};
-use serde_json::{json, Value};
-use std::io::Write;
+use serde::ser::{SerializeMap, Serializer};
+use serde::Serialize;
+use serde_json::Value;
+use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
 /// Version of the report layout; readers (`grasp run`) check it.
 pub const REPORT_VERSION: u32 = 1;
 
-fn triple(m: &ActionModel, vocab: &Vocab, t: &Triple) -> Value {
-    let name = |id| {
-        m.objects
-            .get(&id)
-            .map_or_else(|| format!("node_{id}"), |o| o.name.clone())
-    };
-    json!({
-        "subject": name(t.subject),
-        "predicate": vocab.predicate_name(t.predicate),
-        "object": name(t.object),
-    })
+/// A relation with object names, as the report writes it.
+#[derive(Serialize)]
+pub struct NamedTriple<'a> {
+    pub subject: std::borrow::Cow<'a, str>,
+    pub predicate: &'a str,
+    pub object: std::borrow::Cow<'a, str>,
 }
 
-/// The report: ordered grounded actions (trigger, frame span, confidence, P, E, NE,
-/// schema and binding), the objects, and whatever the caller adds under `extra`.
-pub fn report_json(m: &ActionModel, vocab: &Vocab, extra: Value) -> Value {
-    let actions: Vec<Value> = m
-        .actions
-        .iter()
-        .enumerate()
-        .map(|(i, b)| {
-            let a = &b.action;
-            let s = &m.schemas[b.schema];
-            let binding: serde_json::Map<String, Value> = s
-                .parameters
+impl ActionModel {
+    /// The PDDL name of a node (`node_<id>` for a node the model does not know).
+    pub fn object_name(&self, id: grasp_core::NodeId) -> std::borrow::Cow<'_, str> {
+        match self.objects.get(&id) {
+            Some(o) => std::borrow::Cow::Borrowed(o.name.as_str()),
+            None => std::borrow::Cow::Owned(format!("node_{id}")),
+        }
+    }
+
+    pub fn named<'a>(&'a self, vocab: &'a Vocab, t: &Triple) -> NamedTriple<'a> {
+        NamedTriple {
+            subject: self.object_name(t.subject),
+            predicate: vocab.predicate_name(t.predicate),
+            object: self.object_name(t.object),
+        }
+    }
+}
+
+struct ActionView<'a> {
+    m: &'a ActionModel,
+    vocab: &'a Vocab,
+    index: usize,
+    b: &'a BoundAction,
+}
+
+impl Serialize for ActionView<'_> {
+    fn serialize<S: Serializer>(&self, ser: S) -> Result<S::Ok, S::Error> {
+        let (m, v, a) = (self.m, self.vocab, &self.b.action);
+        let s = &m.schemas[self.b.schema];
+        let named = |ts: &'_ [Triple]| ts.iter().map(|t| m.named(v, t)).collect::<Vec<_>>();
+        let binding: Vec<(&str, std::borrow::Cow<'_, str>)> = s
+            .parameters
+            .iter()
+            .zip(&self.b.binding)
+            .map(|((var, _), id)| (var.as_str(), m.object_name(*id)))
+            .collect();
+        let mut map = ser.serialize_map(None)?;
+        map.serialize_entry("index", &self.index)?;
+        map.serialize_entry("schema", &s.name)?;
+        map.serialize_entry(
+            "binding",
+            &binding
+                .into_iter()
+                .collect::<std::collections::BTreeMap<_, _>>(),
+        )?;
+        map.serialize_entry("trigger", &m.named(v, &a.trigger))?;
+        map.serialize_entry("start_frame", &a.start_frame)?;
+        map.serialize_entry("end_frame", &a.end_frame)?;
+        map.serialize_entry("emitted_frame", &a.emitted_frame)?;
+        map.serialize_entry("confidence", &a.confidence)?;
+        map.serialize_entry("pre", &named(&a.pre))?;
+        map.serialize_entry("add", &named(&a.add))?;
+        map.serialize_entry("del", &named(&a.del))?;
+        map.end()
+    }
+}
+
+struct ReportView<'a> {
+    m: &'a ActionModel,
+    vocab: &'a Vocab,
+    extra: &'a Value,
+}
+
+impl Serialize for ReportView<'_> {
+    fn serialize<S: Serializer>(&self, ser: S) -> Result<S::Ok, S::Error> {
+        let m = self.m;
+        let mut map = ser.serialize_map(None)?;
+        map.serialize_entry("version", &REPORT_VERSION)?;
+        map.serialize_entry("domain", &m.domain.name)?;
+        struct Actions<'b>(&'b ReportView<'b>);
+        impl Serialize for Actions<'_> {
+            fn serialize<S: Serializer>(&self, ser: S) -> Result<S::Ok, S::Error> {
+                let r = self.0;
+                ser.collect_seq(r.m.actions.iter().enumerate().map(|(index, b)| ActionView {
+                    m: r.m,
+                    vocab: r.vocab,
+                    index,
+                    b,
+                }))
+            }
+        }
+        map.serialize_entry("actions", &Actions(self))?;
+        map.serialize_entry(
+            "schemas",
+            &m.schemas
                 .iter()
-                .zip(&b.binding)
-                .map(|((v, _), id)| {
-                    (
-                        v.clone(),
-                        json!(m
-                            .objects
-                            .get(id)
-                            .map_or_else(|| format!("node_{id}"), |o| o.name.clone())),
-                    )
-                })
-                .collect();
-            json!({
-                "index": i,
-                "schema": s.name,
-                "binding": binding,
-                "trigger": triple(m, vocab, &a.trigger),
-                "start_frame": a.start_frame,
-                "end_frame": a.end_frame,
-                "emitted_frame": a.emitted_frame,
-                "confidence": a.confidence,
-                "pre": a.pre.iter().map(|t| triple(m, vocab, t)).collect::<Vec<_>>(),
-                "add": a.add.iter().map(|t| triple(m, vocab, t)).collect::<Vec<_>>(),
-                "del": a.del.iter().map(|t| triple(m, vocab, t)).collect::<Vec<_>>(),
+                .map(|s| s.name.as_str())
+                .collect::<Vec<_>>(),
+        )?;
+        #[derive(Serialize)]
+        struct Obj<'b> {
+            id: u64,
+            class: &'b str,
+            kind: Kind,
+        }
+        let objects: std::collections::BTreeMap<&str, Obj<'_>> = m
+            .objects
+            .values()
+            .map(|o| {
+                (
+                    o.name.as_str(),
+                    Obj {
+                        id: o.id,
+                        class: &o.class,
+                        kind: o.kind,
+                    },
+                )
             })
-        })
-        .collect();
-    let objects: serde_json::Map<String, Value> = m
-        .objects
-        .values()
-        .map(|o| {
-            (
-                o.name.clone(),
-                json!({"id": o.id, "class": o.class, "kind": o.kind}),
-            )
-        })
-        .collect();
-    json!({
-        "version": REPORT_VERSION,
-        "domain": m.domain.name,
-        "actions": actions,
-        "schemas": m.schemas.iter().map(|s| s.name.clone()).collect::<Vec<_>>(),
-        "objects": objects,
-        "extra": extra,
-    })
+            .collect();
+        map.serialize_entry("objects", &objects)?;
+        map.serialize_entry("extra", self.extra)?;
+        map.end()
+    }
+}
+
+/// Writes the report: ordered grounded actions (trigger, frame span, confidence, P,
+/// E, NE, schema and binding), the objects, and the caller's `extra`.
+pub fn write_report(
+    w: &mut dyn Write,
+    m: &ActionModel,
+    vocab: &Vocab,
+    extra: &Value,
+) -> std::io::Result<()> {
+    serde_json::to_writer_pretty(&mut *w, &ReportView { m, vocab, extra })?;
+    w.write_all(b"\n")
 }
 
 /// The ontology (paper VI): agents, movable and static objects, and each class's kind.
-pub fn ontology_json(m: &ActionModel) -> Value {
-    let of = |k: Kind| -> Vec<Value> {
+pub fn write_ontology(w: &mut dyn Write, m: &ActionModel) -> std::io::Result<()> {
+    #[derive(Serialize)]
+    struct Entry<'a> {
+        name: &'a str,
+        class: &'a str,
+    }
+    let of = |k: Kind| -> Vec<Entry<'_>> {
         m.objects
             .values()
             .filter(|o| o.kind == k)
-            .map(|o| json!({"name": o.name, "class": o.class}))
+            .map(|o| Entry {
+                name: &o.name,
+                class: &o.class,
+            })
             .collect()
     };
-    json!({
-        "agents": of(Kind::Agent),
-        "movable": of(Kind::Movable),
-        "static": of(Kind::Static),
-        "classes": m.class_kinds,
-    })
+    #[derive(Serialize)]
+    struct Ontology<'a> {
+        agents: Vec<Entry<'a>>,
+        movable: Vec<Entry<'a>>,
+        #[serde(rename = "static")]
+        static_: Vec<Entry<'a>>,
+        classes: &'a std::collections::BTreeMap<String, Kind>,
+    }
+    let o = Ontology {
+        agents: of(Kind::Agent),
+        movable: of(Kind::Movable),
+        static_: of(Kind::Static),
+        classes: &m.class_kinds,
+    };
+    serde_json::to_writer_pretty(&mut *w, &o)?;
+    w.write_all(b"\n")
 }
 
-/// Writes every `(file name, contents)` into `dir`, whole or not at all: all
-/// contents go to temporary files first, then each is renamed into place. On error
-/// the temporary files are removed.
-pub fn write_all_atomic(dir: &Path, files: &[(&str, String)]) -> std::io::Result<Vec<PathBuf>> {
+/// One output file: its name and how to write it.
+pub type OutputFile<'a> = (&'a str, &'a dyn Fn(&mut dyn Write) -> std::io::Result<()>);
+
+/// Writes every file into `dir`, whole or not at all: all go to temporary files
+/// first, then each is renamed into place. On error the temporary files are removed.
+pub fn write_all_atomic(dir: &Path, files: &[OutputFile<'_>]) -> std::io::Result<Vec<PathBuf>> {
     std::fs::create_dir_all(dir)?;
     let mut temps: Vec<(PathBuf, PathBuf)> = Vec::new();
     let result = (|| {
-        for (name, text) in files {
+        for (name, write) in files {
             let fin = dir.join(name);
             let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
             temps.push((tmp.clone(), fin));
-            let mut f = std::fs::File::create(&tmp)?;
-            f.write_all(text.as_bytes())?;
-            f.sync_all()?;
+            let mut f = BufWriter::new(std::fs::File::create(&tmp)?);
+            write(&mut f)?;
+            f.into_inner().map_err(|e| e.into_error())?.sync_all()?;
         }
         for (tmp, fin) in &temps {
             std::fs::rename(tmp, fin)?;
@@ -125,4 +213,25 @@ pub fn write_all_atomic(dir: &Path, files: &[(&str, String)]) -> std::io::Result
         }
     }
     result
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn atomic_write_leaves_nothing_on_error() {
+        let dir = std::env::temp_dir().join(format!("grasp-atomic-{}", std::process::id()));
+        let ok = |w: &mut dyn Write| w.write_all(b"ok");
+        let fail = |_: &mut dyn Write| Err(std::io::Error::other("disk full"));
+        assert!(write_all_atomic(&dir, &[("a.txt", &ok), ("b.txt", &fail)]).is_err());
+        assert_eq!(
+            std::fs::read_dir(&dir).unwrap().count(),
+            0,
+            "no partial or temporary file"
+        );
+        write_all_atomic(&dir, &[("a.txt", &ok), ("b.txt", &ok)]).unwrap();
+        assert_eq!(std::fs::read_to_string(dir.join("b.txt")).unwrap(), "ok");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }

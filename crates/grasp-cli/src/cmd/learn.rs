@@ -6,7 +6,7 @@ use anyhow::{anyhow, Context, Result};
 use clap::ValueEnum;
 use grasp_core::input::{Format, FrameReader, ReaderOptions};
 use grasp_core::LayerTable;
-use grasp_learn::report::{ontology_json, report_json, write_all_atomic};
+use grasp_learn::report::{write_all_atomic, write_ontology, write_report, OutputFile};
 use grasp_learn::{ActionModel, ExtractMode, LearnConfig, Learned, Learner};
 use serde_json::json;
 use std::fs::File;
@@ -285,15 +285,17 @@ pub fn run(a: Args) -> Result<()> {
         "seconds": elapsed.as_secs_f64(),
         "config": config,
     });
-    let report = report_json(&model, vocab, extra);
-    let files = [
-        ("domain.pddl", model.domain.to_string()),
-        ("problem.pddl", model.problem.to_string()),
-        (
-            "ontology.json",
-            serde_json::to_string_pretty(&ontology_json(&model))? + "\n",
-        ),
-        ("report.json", serde_json::to_string_pretty(&report)? + "\n"),
+    let domain = model.domain.to_string();
+    let problem = model.problem.to_string();
+    let w_domain = |w: &mut dyn std::io::Write| w.write_all(domain.as_bytes());
+    let w_problem = |w: &mut dyn std::io::Write| w.write_all(problem.as_bytes());
+    let w_onto = |w: &mut dyn std::io::Write| write_ontology(w, &model);
+    let w_report = |w: &mut dyn std::io::Write| write_report(w, &model, vocab, &extra);
+    let files: [OutputFile; 4] = [
+        ("domain.pddl", &w_domain),
+        ("problem.pddl", &w_problem),
+        ("ontology.json", &w_onto),
+        ("report.json", &w_report),
     ];
     let written = write_all_atomic(&a.out, &files)
         .with_context(|| format!("writing into {}", a.out.display()))?;
@@ -307,44 +309,40 @@ pub fn run(a: Args) -> Result<()> {
             elapsed.as_secs_f64()
         );
         for (i, b) in model.actions.iter().enumerate() {
-            let r = &report["actions"][i];
-            let fmt = |v: &serde_json::Value| -> String {
-                v.as_array()
-                    .map(|ts| {
-                        ts.iter()
-                            .map(|t| {
-                                format!(
-                                    "{}({}, {})",
-                                    t["predicate"].as_str().unwrap_or(""),
-                                    t["subject"].as_str().unwrap_or(""),
-                                    t["object"].as_str().unwrap_or("")
-                                )
-                            })
-                            .collect::<Vec<_>>()
-                            .join(", ")
-                    })
-                    .unwrap_or_default()
-            };
-            let del = fmt(&r["del"]);
-            println!(
-                "  {:>2}. {} [frames {}-{}] {}: {} -> {}{}",
-                i + 1,
-                model.schemas[b.schema].name,
-                b.action.start_frame,
-                b.action.end_frame,
-                fmt(&json!([r["trigger"]])),
-                fmt(&r["pre"]),
-                fmt(&r["add"]),
-                if del.is_empty() {
-                    String::new()
-                } else {
-                    format!(", not {del}")
-                }
-            );
+            println!("  {:>2}. {}", i + 1, describe(&model, vocab, b));
         }
         for p in &written {
             println!("wrote {}", p.display());
         }
     }
     Ok(())
+}
+
+/// `schema [frames a-b] trigger: pre -> add, not del` on one line.
+pub fn describe(
+    m: &ActionModel,
+    vocab: &grasp_core::Vocab,
+    b: &grasp_learn::model::BoundAction,
+) -> String {
+    let t = |t: &grasp_core::Triple| {
+        let n = m.named(vocab, t);
+        format!("{}({}, {})", n.predicate, n.subject, n.object)
+    };
+    let ts = |v: &[grasp_core::Triple]| v.iter().map(t).collect::<Vec<_>>().join(", ");
+    let a = &b.action;
+    let del = if a.del.is_empty() {
+        String::new()
+    } else {
+        format!(", not {}", ts(&a.del))
+    };
+    format!(
+        "{} [frames {}-{}] {}: {} -> {}{}",
+        m.schemas[b.schema].name,
+        a.start_frame,
+        a.end_frame,
+        t(&a.trigger),
+        ts(&a.pre),
+        ts(&a.add),
+        del
+    )
 }
