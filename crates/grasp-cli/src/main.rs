@@ -23,6 +23,8 @@ struct Cli {
 enum Command {
     /// Learn a PDDL domain, problem, ontology and action report from a stream of frames.
     Learn(Box<cmd::learn::Args>),
+    /// Track MOTChallenge detections with OC-SORT (det.txt in, tracks out).
+    Track(cmd::track::Args),
     /// Measure speed and memory against a baseline in the same run.
     Bench(cmd::bench::Args),
 }
@@ -44,6 +46,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Learn(a) => cmd::learn::run(*a),
         Command::Bench(a) => cmd::bench::run(a),
+        Command::Track(a) => cmd::track::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -271,3 +271,51 @@ fn config_file_round_trips_and_flags_override_it() {
     assert_eq!(out.status.code(), Some(2));
     assert!(text(&out).contains("alpha = 1.5"));
 }
+
+#[test]
+fn a_stream_without_ids_is_tracked() {
+    // The kitchen fixture with ids removed: relations then refer to positions, and
+    // OC-SORT gives the ids (in order of first detection, as the originals were).
+    let dir = tempfile::tempdir().unwrap();
+    let mut lines = Vec::new();
+    for line in std::fs::read_to_string(fixture("kitchen.jsonl"))
+        .unwrap()
+        .lines()
+    {
+        let mut v: Value = serde_json::from_str(line).unwrap();
+        if let Some(objs) = v.get_mut("objects").and_then(Value::as_array_mut) {
+            let ids: Vec<u64> = objs.iter().map(|o| o["id"].as_u64().unwrap()).collect();
+            for o in objs.iter_mut() {
+                o.as_object_mut().unwrap().remove("id");
+            }
+            for r in v["relations"].as_array_mut().unwrap() {
+                for end in ["subject", "object"] {
+                    let id = r[end].as_u64().unwrap();
+                    r[end] = ids.iter().position(|&x| x == id).unwrap().into();
+                }
+            }
+        }
+        lines.push(v.to_string());
+    }
+    let input = dir.path().join("noids.jsonl");
+    std::fs::write(&input, lines.join("\n")).unwrap();
+    let out = run(&[
+        "learn",
+        input.to_str().unwrap(),
+        "--out",
+        dir.path().join("o").to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(out.status.success(), "{}", text(&out));
+    let got = actions(&report(&dir.path().join("o")));
+    let with_ids = tempfile::tempdir().unwrap();
+    let out = run(&[
+        "learn",
+        fixture("kitchen.jsonl").to_str().unwrap(),
+        "--out",
+        with_ids.path().to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(out.status.success());
+    assert_eq!(got, actions(&report(with_ids.path())));
+}

@@ -23,6 +23,8 @@ pub struct LearnConfig {
     pub frame_graph: MultiLayerConfig,
     pub graph: GraphConfig,
     pub extract: ExtractConfig,
+    /// Used only for streams without track ids.
+    pub tracking: crate::tracking::TrackingConfig,
 }
 
 impl Default for LearnConfig {
@@ -33,6 +35,7 @@ impl Default for LearnConfig {
             frame_graph: MultiLayerConfig::default(),
             graph: GraphConfig::default(),
             extract: ExtractConfig::default(),
+            tracking: crate::tracking::TrackingConfig::default(),
         }
     }
 }
@@ -117,6 +120,15 @@ impl Learner {
     pub fn with_tracker(mut self, t: Box<dyn Tracker>) -> Self {
         self.tracker = Some(t);
         self
+    }
+
+    /// Sets the tracker for streams that have no ids.
+    pub fn set_tracker(&mut self, t: Box<dyn Tracker>) {
+        self.tracker = Some(t);
+    }
+
+    pub fn tracker_missing(&self) -> bool {
+        self.tracker.is_none()
     }
 
     /// Adds relations to every frame (for detection-only input).

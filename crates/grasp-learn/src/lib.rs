@@ -8,13 +8,16 @@
 //! * [`model`]: lifting, ontology, domain and problem.
 //! * [`pddl`]: PDDL data types and their text.
 //! * [`report`]: JSON report and ontology; atomic file writes.
+//! * [`tracking`]: OC-SORT as the learner's tracker, with scene-graph settings.
 
 pub mod extract;
 pub mod learner;
 pub mod model;
 pub mod pddl;
 pub mod report;
+pub mod tracking;
 
 pub use extract::{ActionExtractor, ExtractConfig, ExtractMode, GroundedAction};
 pub use learner::{LearnConfig, LearnError, Learned, Learner, RelationSource, Tracker};
 pub use model::{ActionModel, Kind, ObjectInfo};
+pub use tracking::{OcSortTracker, TrackingConfig};

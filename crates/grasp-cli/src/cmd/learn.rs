@@ -7,7 +7,7 @@ use clap::ValueEnum;
 use grasp_core::input::{Format, FrameReader, ReaderOptions};
 use grasp_core::LayerTable;
 use grasp_learn::report::{write_all_atomic, write_ontology, write_report, OutputFile};
-use grasp_learn::{ActionModel, ExtractMode, LearnConfig, Learned, Learner};
+use grasp_learn::{ActionModel, ExtractMode, LearnConfig, Learned, Learner, OcSortTracker};
 use serde_json::json;
 use std::fs::File;
 use std::io::{BufRead, BufReader};
@@ -113,6 +113,22 @@ pub struct Args {
     #[arg(long, value_enum)]
     pub mode: Option<ModeArg>,
 
+    /// Tracking (streams without ids): one OC-SORT tracker per class instead of one for all.
+    #[arg(long)]
+    pub tracker_class_aware: bool,
+
+    /// Tracking: detections above this score start tracks [default: 0.5].
+    #[arg(long)]
+    pub tracker_det_thresh: Option<f64>,
+
+    /// Tracking: frames a lost track is kept [default: 60].
+    #[arg(long)]
+    pub tracker_max_age: Option<u32>,
+
+    /// Tracking: matches before a new track is output [default: 3].
+    #[arg(long)]
+    pub tracker_min_hits: Option<u32>,
+
     /// Name of the PDDL domain.
     #[arg(long, default_value = "grasp")]
     pub name: String,
@@ -155,6 +171,16 @@ impl Args {
                 ModeArg::Episode => ExtractMode::Episode,
                 ModeArg::Literal => ExtractMode::Literal,
             };
+        }
+        if self.tracker_class_aware {
+            c.tracking.class_aware = true;
+        }
+        set(&mut c.tracking.ocsort.det_thresh, self.tracker_det_thresh);
+        if let Some(v) = self.tracker_max_age {
+            c.tracking.ocsort.max_age = v;
+        }
+        if let Some(v) = self.tracker_min_hits {
+            c.tracking.ocsort.min_hits = v;
         }
         if let Some(a) = &self.agent_classes {
             c.agent_classes = a.clone();
@@ -250,6 +276,11 @@ pub fn run(a: Args) -> Result<()> {
             }
             Learner::new(config.clone(), table.clone())
         });
+        if l.tracker_missing() {
+            let t = OcSortTracker::new(&config.tracking)
+                .map_err(|e| BadInput(anyhow!("tracker: {e}")))?;
+            l.set_tracker(Box::new(t));
+        }
         let emitted = l
             .push(frame, reader.vocab_mut())
             .map_err(|e| BadInput(anyhow!("{label}: {e}")))?;
