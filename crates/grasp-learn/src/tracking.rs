@@ -12,7 +12,9 @@
 
 use crate::learner::Tracker;
 use grasp_core::{Frame, NodeId};
-use grasp_track::{ClassAwareOcSort, ConfigError, Detection, OcSort, OcSortConfig, Track};
+use grasp_track::{
+    ClassAwareOcSort, ConfigError, Detection, MultiObjectTracker, OcSort, OcSortConfig, Track,
+};
 use serde::{Deserialize, Serialize};
 
 /// Tracker parameters for `grasp learn`.
@@ -38,24 +40,19 @@ impl Default for TrackingConfig {
     }
 }
 
-enum Inner {
-    Agnostic(OcSort),
-    ClassAware(ClassAwareOcSort),
-}
-
 /// OC-SORT over the frames' detections.
 pub struct OcSortTracker {
-    inner: Inner,
+    inner: Box<dyn MultiObjectTracker>,
     dets: Vec<Detection>,
     tracks: Vec<Track>,
 }
 
 impl OcSortTracker {
     pub fn new(cfg: &TrackingConfig) -> Result<Self, ConfigError> {
-        let inner = if cfg.class_aware {
-            Inner::ClassAware(ClassAwareOcSort::new(cfg.ocsort.clone())?)
+        let inner: Box<dyn MultiObjectTracker> = if cfg.class_aware {
+            Box::new(ClassAwareOcSort::new(cfg.ocsort.clone())?)
         } else {
-            Inner::Agnostic(OcSort::new(cfg.ocsort.clone())?)
+            Box::new(OcSort::new(cfg.ocsort.clone())?)
         };
         Ok(Self {
             inner,
@@ -75,10 +72,7 @@ impl Tracker for OcSortTracker {
             score: o.score,
             class: Some(o.class),
         }));
-        match &mut self.inner {
-            Inner::Agnostic(t) => t.update_into(&self.dets, &mut self.tracks),
-            Inner::ClassAware(t) => t.update_into(&self.dets, &mut self.tracks),
-        }
+        self.inner.update_into(&self.dets, &mut self.tracks);
         let mut ids: Vec<Option<NodeId>> = vec![None; frame.objects.len()];
         for t in &self.tracks {
             if let Some(i) = t.det_index {
