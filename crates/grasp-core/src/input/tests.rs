@@ -246,3 +246,66 @@ fn react_onnx_dump_and_letterbox() {
         other => panic!("{other:?}"),
     }
 }
+
+/// Mutation smoke test (a poor man's fuzzer that runs in every `cargo test`):
+/// thousands of corrupted variants of valid inputs must never panic, and every
+/// error must say where it is.
+#[test]
+fn corrupted_inputs_never_panic() {
+    let seeds = [
+        DESIGN_EXAMPLE.to_string(),
+        r#"{"header": {"classes": ["hand", "cup", "table"], "predicates": ["on", "holding"]}}
+{"boxes": [[0, 0, 10, 10], [5, 5, 20, 20]], "pred_labels": [1, 2], "pred_scores": [0.9, 0.8], "rel_pair_idxs": [[0, 1], [1, 0]], "pred_rel_scores": [[0.5, 0.1, 0.4], [0.2, 0.7, 0.1]]}
+"#
+        .to_string(),
+        r#"{"header": {"classes": ["hand", "cup"], "predicates": ["on", "holding"], "image_size": [1280, 640]}}
+{"boxes": [[0, 160, 640, 480, 1, 0.9], [320, 160, 640, 320, 2, 0.8]], "rels": [[0, 1, 2, 0.6, 0.7]]}
+"#
+        .to_string(),
+        r#"{"header": {"predicates": ["on", "holding"]}}
+{"frame": 0, "objects": [{"label": "hand", "box": [0,0,1,1]}, {"label": "cup", "box": [0,0,2,2]}], "relations": [{"subject": 0, "object": 1, "scores": [0.2, 0.7]}]}
+{"frame": 1, "objects": [{"label": "hand", "box": [0,0,1,1]}], "relations": []}
+"#
+        .to_string(),
+    ];
+    let inserts: [&[u8]; 12] = [b"-1", b"1e999", b"NaN", b"null", b"\"x\"", b"[]", b"{}", b",", b"]", b"\xff", b"99999999999999999999", b"\n"];
+    let mut state = 0x2545F4914F6CDD1Du64;
+    let mut rand = |n: usize| {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state % n as u64) as usize
+    };
+    let mut errors = 0;
+    for i in 0..6000 {
+        let mut bytes = seeds[i % seeds.len()].clone().into_bytes();
+        for _ in 0..1 + rand(3) {
+            if bytes.is_empty() {
+                break;
+            }
+            let at = rand(bytes.len());
+            match rand(4) {
+                0 => bytes[at] = rand(256) as u8,
+                1 => {
+                    bytes.remove(at);
+                }
+                2 => {
+                    let ins = inserts[rand(inserts.len())];
+                    bytes.splice(at..at, ins.iter().copied());
+                }
+                _ => bytes.truncate(at),
+            }
+        }
+        for lenient in [false, true] {
+            let mut r = FrameReader::new(&bytes[..], ReaderOptions { lenient, ..Default::default() });
+            for f in r.by_ref() {
+                if let Err(e) = f {
+                    errors += 1;
+                    let msg = e.to_string();
+                    assert!(msg.contains("line") || msg.starts_with("reading input"), "{msg}");
+                }
+            }
+        }
+    }
+    assert!(errors > 1000, "the mutations should break most inputs ({errors} errors)");
+}
