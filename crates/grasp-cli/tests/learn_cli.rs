@@ -319,3 +319,45 @@ fn a_stream_without_ids_is_tracked() {
     assert!(out.status.success());
     assert_eq!(got, actions(&report(with_ids.path())));
 }
+
+#[test]
+fn actions_stream_out_while_the_demonstration_is_read() {
+    let dir = tempfile::tempdir().unwrap();
+    let online = dir.path().join("actions.jsonl");
+    let out = run(&[
+        "learn",
+        fixture("kitchen.jsonl").to_str().unwrap(),
+        "--out",
+        dir.path().to_str().unwrap(),
+        "--actions-jsonl",
+        online.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(out.status.success(), "{}", text(&out));
+    let lines: Vec<Value> = std::fs::read_to_string(&online)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let r = report(dir.path());
+    let want = r["actions"].as_array().unwrap();
+    assert_eq!(lines.len(), want.len());
+    for (got, want) in lines.iter().zip(want) {
+        for key in [
+            "trigger",
+            "pre",
+            "add",
+            "del",
+            "start_frame",
+            "end_frame",
+            "emitted_frame",
+        ] {
+            assert_eq!(got[key], want[key], "{key}");
+        }
+        // emitted zeta = 10 frames after the trigger ended, long before frame 399
+        assert_eq!(
+            got["emitted_frame"].as_u64().unwrap(),
+            got["end_frame"].as_u64().unwrap() + 10
+        );
+    }
+}

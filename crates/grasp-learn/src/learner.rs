@@ -137,6 +137,20 @@ impl Learner {
         self
     }
 
+    /// What was learned so far (actions, classes of the nodes they name).
+    pub fn learned(&self) -> &Learned {
+        &self.learned
+    }
+
+    /// The name `<class>_<id>` of a node named by an action, init or goal, as the
+    /// PDDL outputs will call it.
+    pub fn node_name(&self, id: NodeId, vocab: &Vocab) -> String {
+        crate::model::node_name(
+            id,
+            self.learned.classes.get(&id).map(|&c| vocab.class_name(c)),
+        )
+    }
+
     /// The live continuous scene graph.
     pub fn graph(&self) -> &ContinuousGraph {
         &self.graph

@@ -83,6 +83,14 @@ pub struct ActionModel {
     pub class_kinds: BTreeMap<String, Kind>,
 }
 
+/// The PDDL name of a node: `<class>_<id>`, or `node_<id>` when the class is unknown.
+pub fn node_name(id: NodeId, class: Option<&str>) -> String {
+    match class {
+        Some(c) => format!("{}_{id}", ident(c)),
+        None => format!("node_{id}"),
+    }
+}
+
 /// Class types must not be named like the ontology's own types.
 fn class_type(class: &str) -> String {
     let t = ident(class);
@@ -117,7 +125,7 @@ impl ActionModel {
             objects.insert(
                 id,
                 ObjectInfo {
-                    name: format!("{}_{id}", ident(&cname)),
+                    name: node_name(id, Some(&cname)),
                     id,
                     class: cname,
                     kind,

@@ -28,7 +28,7 @@ impl ActionModel {
     pub fn object_name(&self, id: grasp_core::NodeId) -> std::borrow::Cow<'_, str> {
         match self.objects.get(&id) {
             Some(o) => std::borrow::Cow::Borrowed(o.name.as_str()),
-            None => std::borrow::Cow::Owned(format!("node_{id}")),
+            None => std::borrow::Cow::Owned(crate::model::node_name(id, None)),
         }
     }
 
@@ -234,4 +234,27 @@ mod tests {
         assert_eq!(std::fs::read_to_string(dir.join("b.txt")).unwrap(), "ok");
         std::fs::remove_dir_all(&dir).unwrap();
     }
+}
+
+/// One action as a JSON line, for consumers that act while the demonstration is
+/// still being read (`grasp learn --actions-jsonl`, open-ended imitation). Same
+/// fields as the report's actions, without the schema (lifting needs the whole
+/// demonstration).
+pub fn online_action_json(
+    a: &crate::GroundedAction,
+    name: &dyn Fn(grasp_core::NodeId) -> String,
+    vocab: &Vocab,
+) -> Value {
+    let t = |t: &Triple| serde_json::json!({"subject": name(t.subject), "predicate": vocab.predicate_name(t.predicate), "object": name(t.object)});
+    let ts = |v: &[Triple]| v.iter().map(t).collect::<Vec<_>>();
+    serde_json::json!({
+        "trigger": t(&a.trigger),
+        "start_frame": a.start_frame,
+        "end_frame": a.end_frame,
+        "emitted_frame": a.emitted_frame,
+        "confidence": a.confidence,
+        "pre": ts(&a.pre),
+        "add": ts(&a.add),
+        "del": ts(&a.del),
+    })
 }

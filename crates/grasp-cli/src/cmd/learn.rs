@@ -6,10 +6,13 @@ use anyhow::{anyhow, Context, Result};
 use clap::ValueEnum;
 use grasp_core::input::{Format, FrameReader, ReaderOptions};
 use grasp_core::LayerTable;
-use grasp_learn::report::{write_all_atomic, write_ontology, write_report, OutputFile};
+use grasp_learn::report::{
+    online_action_json, write_all_atomic, write_ontology, write_report, OutputFile,
+};
 use grasp_learn::{ActionModel, ExtractMode, LearnConfig, Learned, Learner, OcSortTracker};
 use serde_json::json;
 use std::fs::File;
+use std::io::Write as _;
 use std::io::{BufRead, BufReader};
 use std::path::PathBuf;
 use std::time::Instant;
@@ -128,6 +131,10 @@ pub struct Args {
     /// Tracking: matches before a new track is output [default: 3].
     #[arg(long)]
     pub tracker_min_hits: Option<u32>,
+
+    /// Also write each action as a JSON line the moment it is emitted (zeta frames after its trigger ends), to a file or - for standard output; for consumers that act while the demonstration is still read.
+    #[arg(long)]
+    pub actions_jsonl: Option<PathBuf>,
 
     /// Name of the PDDL domain.
     #[arg(long, default_value = "grasp")]
@@ -262,6 +269,13 @@ pub fn run(a: Args) -> Result<()> {
         },
     );
 
+    let mut online: Option<Box<dyn std::io::Write>> = match &a.actions_jsonl {
+        None => None,
+        Some(p) if p.as_os_str() == "-" => Some(Box::new(std::io::stdout())),
+        Some(p) => Some(Box::new(
+            File::create(p).with_context(|| format!("creating {}", p.display()))?,
+        )),
+    };
     let started = Instant::now();
     let mut learner: Option<Learner> = None;
     let mut n_actions = 0usize;
@@ -283,9 +297,18 @@ pub fn run(a: Args) -> Result<()> {
         }
         let emitted = l
             .push(frame, reader.vocab_mut())
-            .map_err(|e| BadInput(anyhow!("{label}: {e}")))?;
-        n_actions += emitted.len();
-        if n_actions > 0 && !emitted.is_empty() {
+            .map_err(|e| BadInput(anyhow!("{label}: {e}")))?
+            .len();
+        n_actions += emitted;
+        if let (Some(w), true) = (online.as_mut(), emitted > 0) {
+            let acts = &l.learned().actions;
+            for act in &acts[acts.len() - emitted..] {
+                let name = |id| l.node_name(id, reader.vocab());
+                writeln!(w, "{}", online_action_json(act, &name, reader.vocab()))?;
+            }
+            w.flush()?;
+        }
+        if emitted > 0 {
             pb.set_message(format!("{n_actions} actions"));
         }
     }
