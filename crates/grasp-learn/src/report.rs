@@ -215,27 +215,6 @@ pub fn write_all_atomic(dir: &Path, files: &[OutputFile<'_>]) -> std::io::Result
     result
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn atomic_write_leaves_nothing_on_error() {
-        let dir = std::env::temp_dir().join(format!("grasp-atomic-{}", std::process::id()));
-        let ok = |w: &mut dyn Write| w.write_all(b"ok");
-        let fail = |_: &mut dyn Write| Err(std::io::Error::other("disk full"));
-        assert!(write_all_atomic(&dir, &[("a.txt", &ok), ("b.txt", &fail)]).is_err());
-        assert_eq!(
-            std::fs::read_dir(&dir).unwrap().count(),
-            0,
-            "no partial or temporary file"
-        );
-        write_all_atomic(&dir, &[("a.txt", &ok), ("b.txt", &ok)]).unwrap();
-        assert_eq!(std::fs::read_to_string(dir.join("b.txt")).unwrap(), "ok");
-        std::fs::remove_dir_all(&dir).unwrap();
-    }
-}
-
 /// One action as a JSON line, for consumers that act while the demonstration is
 /// still being read (`grasp learn --actions-jsonl`, open-ended imitation). Same
 /// fields as the report's actions, without the schema (lifting needs the whole
@@ -257,4 +236,25 @@ pub fn online_action_json(
         "add": ts(&a.add),
         "del": ts(&a.del),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn atomic_write_leaves_nothing_on_error() {
+        let dir = std::env::temp_dir().join(format!("grasp-atomic-{}", std::process::id()));
+        let ok = |w: &mut dyn Write| w.write_all(b"ok");
+        let fail = |_: &mut dyn Write| Err(std::io::Error::other("disk full"));
+        assert!(write_all_atomic(&dir, &[("a.txt", &ok), ("b.txt", &fail)]).is_err());
+        assert_eq!(
+            std::fs::read_dir(&dir).unwrap().count(),
+            0,
+            "no partial or temporary file"
+        );
+        write_all_atomic(&dir, &[("a.txt", &ok), ("b.txt", &ok)]).unwrap();
+        assert_eq!(std::fs::read_to_string(dir.join("b.txt")).unwrap(), "ok");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }
