@@ -9,6 +9,8 @@
 
 pub mod continuous;
 pub mod multilayer;
+pub mod qsr;
 
 pub use continuous::{Change, ContinuousGraph, GraphConfig, NodeState};
 pub use multilayer::{Edge, FrameGraph, MultiLayerBuilder, MultiLayerConfig, Node};
+pub use qsr::{QsrConfig, QsrSource};

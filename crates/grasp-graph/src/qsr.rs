@@ -1,0 +1,665 @@
+//! Qualitative spatial relations (QSR) from boxes: the relation source for
+//! detection-only input (paper V-C).
+//!
+//! The paper's dinner-table experiment drops REACT's relation head and keeps only the
+//! detector; relations come from the boxes in a reference system centred on the plate
+//! (after Moratz and Ragni): `left_of`, `right_of`, `above`, `below`, `inside` in the
+//! topological layer, and `<hand, holding, object>` in the functional layer from the
+//! IoU of the hand's box with the objects' boxes, "removing duplicates if necessary".
+//!
+//! The rules, made explicit here because the paper only names them:
+//!
+//! * **Reference.** The objects of [`QsrConfig::reference_class`]; when several are in
+//!   view the one with the highest detection score is the reference (ties: the first).
+//!   Every other non-agent object gets exactly one topological relation to it (other
+//!   objects of the reference class included). Agents get none.
+//! * **Inside** wins over the directions: an object whose box centre lies in the
+//!   reference box shrunk by [`InsideRule::margin`] (a fraction of the reference's
+//!   width and height, on each side) is `inside`, and gets no directional relation.
+//! * **Directions** come from the offset of the object's centre from the reference's
+//!   centre, in image coordinates (y grows downwards, so `above` means a smaller y).
+//!   See [`DirectionRule`]; the default is the dominant axis of the offset, measured in
+//!   units of the reference's width and height (so that a wide table has
+//!   proportionally wide `left_of`/`right_of` sectors).
+//! * **Holding.** A pair (agent, object) is a candidate when the IoU of their boxes is
+//!   at least [`QsrConfig::holding_iou`]; objects of the reference class are not
+//!   holdable unless [`QsrConfig::hold_reference`] (the plate is static, and a hand
+//!   placing a fork on it overlaps it). Candidates are taken greedily by decreasing IoU
+//!   so that each agent holds at most one object (its best) and each object is held by
+//!   at most one agent: the paper's duplicate removal.
+//! * **Score** of a relation: the smaller of the two detection scores (a relation is
+//!   no more certain than its least certain end). Relations scoring below
+//!   [`QsrConfig::min_score`] are dropped.
+
+use grasp_core::{ClassId, Frame, Layer, PredId, RelScores, Relation, Vocab};
+use serde::{Deserialize, Serialize};
+use std::fmt;
+
+/// Predicate names produced by the QSR source (in the default layer table, `left_of`
+/// normalises to `left of`, and so on).
+pub const LEFT_OF: &str = "left_of";
+pub const RIGHT_OF: &str = "right_of";
+pub const ABOVE: &str = "above";
+pub const BELOW: &str = "below";
+pub const INSIDE: &str = "inside";
+pub const HOLDING: &str = "holding";
+
+/// How the direction of an object from the reference is decided.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "rule", rename_all = "snake_case")]
+pub enum DirectionRule {
+    /// The axis with the larger (scaled) offset wins: `|dx| >= |dy|` gives
+    /// `left_of`/`right_of` (ties go to the horizontal), else `above`/`below`. Exactly
+    /// one relation per object (none only for an offset of zero). Equal to `Sectors`
+    /// with a half angle of 45 degrees.
+    DominantAxis,
+    /// Four cones around the axes: the direction is given when the angle of the offset
+    /// is within `half_angle_deg` of that axis. Below 45 degrees diagonal offsets get
+    /// no directional relation; above 45 they get two (e.g. `left_of` and `below`).
+    Sectors { half_angle_deg: f64 },
+}
+
+/// When an object is `inside` the reference.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct InsideRule {
+    /// The object's centre must lie in the reference box shrunk on each side by this
+    /// fraction of its width (left, right) and height (top, bottom). 0 is the whole
+    /// box; must be below 0.5.
+    pub margin: f64,
+}
+
+impl Default for InsideRule {
+    fn default() -> Self {
+        Self { margin: 0.15 }
+    }
+}
+
+/// Parameters of the QSR relation source.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct QsrConfig {
+    /// Class of the reference object (paper: the plate). `None`: no topological
+    /// relations, only holding.
+    pub reference_class: Option<String>,
+    /// Classes whose objects are agents (they hold, and get no topological relation).
+    pub agent_classes: Vec<String>,
+    /// Minimum IoU of an agent's box and an object's box for `holding`.
+    pub holding_iou: f64,
+    /// Whether objects of the reference class can be held.
+    pub hold_reference: bool,
+    pub inside: InsideRule,
+    pub direction: DirectionRule,
+    /// Direction offsets are divided by the reference's width (x) and height (y).
+    pub scale_by_reference: bool,
+    /// Relations scoring below this are dropped.
+    pub min_score: f64,
+}
+
+impl Default for QsrConfig {
+    fn default() -> Self {
+        Self {
+            reference_class: Some("plate".to_owned()),
+            agent_classes: vec!["hand".to_owned(), "person".to_owned()],
+            holding_iou: 0.1,
+            hold_reference: false,
+            inside: InsideRule::default(),
+            direction: DirectionRule::DominantAxis,
+            scale_by_reference: true,
+            min_score: 0.0,
+        }
+    }
+}
+
+/// An invalid [`QsrConfig`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct QsrConfigError(pub String);
+
+impl fmt::Display for QsrConfigError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "qsr config: {}", self.0)
+    }
+}
+
+impl std::error::Error for QsrConfigError {}
+
+impl QsrConfig {
+    /// Checks the numeric parameters.
+    pub fn validate(&self) -> Result<(), QsrConfigError> {
+        let bad = |m: String| Err(QsrConfigError(m));
+        if !(self.holding_iou > 0.0 && self.holding_iou <= 1.0) {
+            return bad(format!("holding_iou {} not in (0, 1]", self.holding_iou));
+        }
+        if !(0.0..0.5).contains(&self.inside.margin) {
+            return bad(format!(
+                "inside.margin {} not in [0, 0.5)",
+                self.inside.margin
+            ));
+        }
+        if let DirectionRule::Sectors { half_angle_deg } = self.direction {
+            if !(half_angle_deg > 0.0 && half_angle_deg <= 90.0) {
+                return bad(format!(
+                    "direction.half_angle_deg {half_angle_deg} not in (0, 90]"
+                ));
+            }
+        }
+        if !(0.0..=1.0).contains(&self.min_score) {
+            return bad(format!("min_score {} not in [0, 1]", self.min_score));
+        }
+        Ok(())
+    }
+}
+
+/// The interned ids of the QSR predicates.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct QsrPredicates {
+    pub left_of: PredId,
+    pub right_of: PredId,
+    pub above: PredId,
+    pub below: PredId,
+    pub inside: PredId,
+    pub holding: PredId,
+}
+
+impl QsrPredicates {
+    /// Interns the six predicate names.
+    pub fn intern(vocab: &mut Vocab) -> Self {
+        let mut p = |n| vocab.predicates.intern(n);
+        Self {
+            left_of: p(LEFT_OF),
+            right_of: p(RIGHT_OF),
+            above: p(ABOVE),
+            below: p(BELOW),
+            inside: p(INSIDE),
+            holding: p(HOLDING),
+        }
+    }
+}
+
+/// The QSR relation source with its classes and predicates interned once.
+#[derive(Debug, Clone)]
+pub struct QsrSource {
+    cfg: QsrConfig,
+    reference: Option<ClassId>,
+    agents: Vec<ClassId>,
+    preds: QsrPredicates,
+}
+
+impl QsrSource {
+    /// Interns the configured reference and agent classes and the six predicates
+    /// into `vocab` (so it works before the stream has shown those classes).
+    pub fn new(cfg: QsrConfig, vocab: &mut Vocab) -> Self {
+        let reference = cfg
+            .reference_class
+            .as_deref()
+            .map(|c| vocab.classes.intern(c));
+        let agents = cfg
+            .agent_classes
+            .iter()
+            .map(|c| vocab.classes.intern(c))
+            .collect();
+        Self::with_classes(cfg, reference, agents, vocab)
+    }
+
+    /// Like [`new`](Self::new), with the reference and agent classes given as ids
+    /// (overriding the names in `cfg`).
+    pub fn with_classes(
+        cfg: QsrConfig,
+        reference: Option<ClassId>,
+        agents: Vec<ClassId>,
+        vocab: &mut Vocab,
+    ) -> Self {
+        Self {
+            cfg,
+            reference,
+            agents,
+            preds: QsrPredicates::intern(vocab),
+        }
+    }
+
+    pub fn config(&self) -> &QsrConfig {
+        &self.cfg
+    }
+
+    pub fn predicates(&self) -> &QsrPredicates {
+        &self.preds
+    }
+
+    pub fn reference_class(&self) -> Option<ClassId> {
+        self.reference
+    }
+
+    pub fn agent_classes(&self) -> &[ClassId] {
+        &self.agents
+    }
+
+    /// The QSR relations of `frame`; positions index `frame.objects`.
+    pub fn relations(&self, frame: &Frame) -> Vec<Relation> {
+        let mut out = Vec::new();
+        self.relations_into(frame, &mut out);
+        out
+    }
+
+    /// Replaces `frame.relations` with its QSR relations.
+    pub fn annotate(&self, frame: &mut Frame) {
+        let mut out = std::mem::take(&mut frame.relations);
+        self.relations_into(frame, &mut out);
+        frame.relations = out;
+    }
+
+    /// Appends the QSR relations of `frame` to `out` (cleared first): topological ones
+    /// in object order, then holding ones by decreasing IoU.
+    pub fn relations_into(&self, frame: &Frame, out: &mut Vec<Relation>) {
+        out.clear();
+        let objs = &frame.objects;
+        let is_agent = |c: ClassId| self.agents.contains(&c);
+        let single = |s: usize, o: usize, predicate: PredId, layer: Layer| Relation {
+            subject: s,
+            object: o,
+            scores: RelScores::Single {
+                predicate,
+                score: objs[s].score.min(objs[o].score),
+                layer: Some(layer),
+            },
+        };
+
+        // Topological: every non-agent object w.r.t. the best-scored reference.
+        let reference = self.reference.and_then(|rc| {
+            objs.iter()
+                .enumerate()
+                .filter(|(_, o)| o.class == rc)
+                .fold(None::<(usize, f64)>, |best, (i, o)| match best {
+                    Some((_, s)) if s >= o.score => best,
+                    _ => Some((i, o.score)),
+                })
+                .map(|(i, _)| i)
+        });
+        if let Some(r) = reference {
+            let rb = objs[r].bbox;
+            let (rcx, rcy) = rb.center();
+            let (mx, my) = (
+                rb.width() * self.cfg.inside.margin,
+                rb.height() * self.cfg.inside.margin,
+            );
+            let (sx, sy) = if self.cfg.scale_by_reference {
+                (rb.width().max(1e-9), rb.height().max(1e-9))
+            } else {
+                (1.0, 1.0)
+            };
+            for (i, o) in objs.iter().enumerate() {
+                if i == r || is_agent(o.class) {
+                    continue;
+                }
+                let (cx, cy) = o.bbox.center();
+                if cx >= rb.x1 + mx && cx <= rb.x2 - mx && cy >= rb.y1 + my && cy <= rb.y2 - my {
+                    out.push(single(i, r, self.preds.inside, Layer::Topological));
+                    continue;
+                }
+                let (dx, dy) = ((cx - rcx) / sx, (cy - rcy) / sy);
+                for p in self.directions(dx, dy).into_iter().flatten() {
+                    out.push(single(i, r, p, Layer::Topological));
+                }
+            }
+        }
+
+        // Functional: holding by IoU, one object per agent and one agent per object.
+        let mut cands: Vec<(f64, usize, usize)> = Vec::new();
+        for (a, ao) in objs.iter().enumerate() {
+            if !is_agent(ao.class) {
+                continue;
+            }
+            for (o, oo) in objs.iter().enumerate() {
+                if is_agent(oo.class)
+                    || (!self.cfg.hold_reference && Some(oo.class) == self.reference)
+                {
+                    continue;
+                }
+                let iou = ao.bbox.iou(&oo.bbox);
+                if iou >= self.cfg.holding_iou {
+                    cands.push((iou, a, o));
+                }
+            }
+        }
+        cands.sort_by(|x, y| y.0.total_cmp(&x.0).then((x.1, x.2).cmp(&(y.1, y.2))));
+        let mut agent_used = vec![false; objs.len()];
+        let mut obj_used = vec![false; objs.len()];
+        for (_, a, o) in cands {
+            if agent_used[a] || obj_used[o] {
+                continue;
+            }
+            agent_used[a] = true;
+            obj_used[o] = true;
+            out.push(single(a, o, self.preds.holding, Layer::Functional));
+        }
+
+        let min = self.cfg.min_score;
+        if min > 0.0 {
+            out.retain(|r| matches!(r.scores, RelScores::Single { score, .. } if score >= min));
+        }
+    }
+
+    /// Directional predicates of a (scaled) centre offset; image y grows downwards.
+    fn directions(&self, dx: f64, dy: f64) -> [Option<PredId>; 2] {
+        let p = &self.preds;
+        let horiz = if dx < 0.0 { p.left_of } else { p.right_of };
+        let vert = if dy < 0.0 { p.above } else { p.below };
+        if dx == 0.0 && dy == 0.0 {
+            return [None, None];
+        }
+        match self.cfg.direction {
+            DirectionRule::DominantAxis => {
+                if dx.abs() >= dy.abs() {
+                    [Some(horiz), None]
+                } else {
+                    [Some(vert), None]
+                }
+            }
+            DirectionRule::Sectors { half_angle_deg } => {
+                // Angle from the horizontal axis, in [0, 90] degrees.
+                let a = dy.abs().atan2(dx.abs()).to_degrees();
+                [
+                    (a <= half_angle_deg).then_some(horiz),
+                    (90.0 - a <= half_angle_deg).then_some(vert),
+                ]
+            }
+        }
+    }
+}
+
+/// One-shot form of [`QsrSource::relations`]: interns the configured classes and the
+/// predicates into `vocab` and returns the relations of `frame`.
+pub fn qsr_relations(frame: &Frame, vocab: &mut Vocab, cfg: &QsrConfig) -> Vec<Relation> {
+    QsrSource::new(cfg.clone(), vocab).relations(frame)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use grasp_core::{BBox, Object};
+
+    struct Scene {
+        vocab: Vocab,
+        src: QsrSource,
+        frame: Frame,
+    }
+
+    fn scene(cfg: QsrConfig, objs: &[(&str, [f64; 4], f64)]) -> Scene {
+        let mut vocab = Vocab::default();
+        let src = QsrSource::new(cfg, &mut vocab);
+        let objects = objs
+            .iter()
+            .map(|(c, b, s)| Object {
+                id: None,
+                class: vocab.classes.intern(c),
+                bbox: BBox::from(*b),
+                score: *s,
+            })
+            .collect();
+        Scene {
+            vocab,
+            src,
+            frame: Frame {
+                index: 0,
+                t: 0.0,
+                objects,
+                relations: vec![],
+            },
+        }
+    }
+
+    /// `(subject position, predicate, object position, layer, score)` of each relation.
+    fn rels(s: &Scene) -> Vec<(usize, String, usize, Layer, f64)> {
+        s.src
+            .relations(&s.frame)
+            .into_iter()
+            .map(|r| match r.scores {
+                RelScores::Single {
+                    predicate,
+                    score,
+                    layer,
+                } => (
+                    r.subject,
+                    s.vocab.predicate_name(predicate).to_owned(),
+                    r.object,
+                    layer.unwrap(),
+                    score,
+                ),
+                RelScores::Dist(_) => unreachable!(),
+            })
+            .collect()
+    }
+
+    const PLATE: [f64; 4] = [240.0, 110.0, 400.0, 270.0]; // centre (320, 190)
+
+    fn box_at(cx: f64, cy: f64, w: f64, h: f64) -> [f64; 4] {
+        [cx - w / 2.0, cy - h / 2.0, cx + w / 2.0, cy + h / 2.0]
+    }
+
+    #[test]
+    fn each_direction_and_inside() {
+        let s = scene(
+            QsrConfig::default(),
+            &[
+                ("plate", PLATE, 0.9),
+                ("fork", box_at(200.0, 190.0, 24.0, 96.0), 0.8), // left
+                ("knife", box_at(450.0, 200.0, 24.0, 96.0), 0.7), // right
+                ("spoon", box_at(330.0, 30.0, 24.0, 40.0), 0.95), // above (smaller y)
+                ("cup", box_at(300.0, 400.0, 30.0, 30.0), 0.6),  // below
+                ("bowl", box_at(350.0, 200.0, 40.0, 30.0), 0.85), // inside
+            ],
+        );
+        let r = rels(&s);
+        let t = Layer::Topological;
+        assert_eq!(
+            r,
+            vec![
+                (1, "left_of".into(), 0, t, 0.8),
+                (2, "right_of".into(), 0, t, 0.7),
+                (3, "above".into(), 0, t, 0.9),
+                (4, "below".into(), 0, t, 0.6),
+                (5, "inside".into(), 0, t, 0.85),
+            ]
+        );
+    }
+
+    #[test]
+    fn inside_margin_shrinks_the_reference() {
+        // Centre at x = 250: inside the plate box, but not in the box shrunk by 15%
+        // (264..376), so it is left_of.
+        let objs = [
+            ("plate", PLATE, 0.9),
+            ("fork", box_at(250.0, 190.0, 10.0, 10.0), 0.9),
+        ];
+        let r = rels(&scene(QsrConfig::default(), &objs));
+        assert_eq!(r[0].1, "left_of");
+        let cfg = QsrConfig {
+            inside: InsideRule { margin: 0.0 },
+            ..QsrConfig::default()
+        };
+        assert_eq!(rels(&scene(cfg, &objs))[0].1, "inside");
+    }
+
+    #[test]
+    fn dominant_axis_and_sectors() {
+        // Offset (-100, +60): mostly left, somewhat below.
+        let objs = [
+            ("plate", PLATE, 0.9),
+            ("fork", box_at(220.0, 250.0, 10.0, 10.0), 0.9),
+        ];
+        let names = |cfg| {
+            rels(&scene(cfg, &objs))
+                .into_iter()
+                .map(|r| r.1)
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(names(QsrConfig::default()), vec!["left_of"]);
+        let sectors = |h| QsrConfig {
+            direction: DirectionRule::Sectors { half_angle_deg: h },
+            ..QsrConfig::default()
+        };
+        // atan(60/100) = 31 degrees from the horizontal.
+        assert_eq!(names(sectors(45.0)), vec!["left_of"]);
+        assert!(names(sectors(20.0)).is_empty());
+        assert_eq!(names(sectors(60.0)), vec!["left_of", "below"]);
+    }
+
+    #[test]
+    fn scaling_by_a_wide_reference() {
+        // A 400 x 100 table; offset (+150, -60): in pixels mostly right, in units of
+        // the table (0.375, -0.6) mostly above.
+        let table = [100.0, 200.0, 500.0, 300.0];
+        let objs = [
+            ("table", table, 0.9),
+            ("cup", box_at(450.0, 190.0, 10.0, 10.0), 0.9),
+        ];
+        let cfg = |scale| QsrConfig {
+            reference_class: Some("table".into()),
+            scale_by_reference: scale,
+            ..QsrConfig::default()
+        };
+        assert_eq!(rels(&scene(cfg(true), &objs))[0].1, "above");
+        assert_eq!(rels(&scene(cfg(false), &objs))[0].1, "right_of");
+    }
+
+    #[test]
+    fn highest_scored_reference_wins() {
+        let s = scene(
+            QsrConfig::default(),
+            &[
+                ("plate", [270.0, 0.0, 370.0, 40.0], 0.5),
+                ("fork", box_at(200.0, 190.0, 24.0, 96.0), 0.8),
+                ("plate", PLATE, 0.9),
+            ],
+        );
+        let r = rels(&s);
+        // Both the fork and the weaker plate relate to plate #2.
+        assert_eq!(r.len(), 2);
+        assert_eq!((r[0].0, r[0].1.as_str(), r[0].2), (0, "above", 2));
+        assert_eq!((r[1].0, r[1].1.as_str(), r[1].2), (1, "left_of", 2));
+    }
+
+    #[test]
+    fn holding_one_object_per_hand_one_hand_per_object() {
+        let s = scene(
+            QsrConfig {
+                reference_class: None,
+                ..QsrConfig::default()
+            },
+            &[
+                ("hand", box_at(200.0, 190.0, 56.0, 56.0), 0.9),
+                ("fork", box_at(200.0, 190.0, 24.0, 96.0), 0.8),
+                ("knife", box_at(225.0, 190.0, 24.0, 96.0), 0.7),
+                ("hand", box_at(205.0, 190.0, 56.0, 40.0), 0.6),
+                ("spoon", box_at(500.0, 190.0, 24.0, 96.0), 0.9), // far from both
+            ],
+        );
+        let iou = |a: usize, b: usize| s.frame.objects[a].bbox.iou(&s.frame.objects[b].bbox);
+        // Both hands overlap both the fork and the knife; each hand's best is the fork,
+        // and hand 0 overlaps it most.
+        assert!(iou(0, 1) > iou(3, 1) && iou(3, 1) > iou(3, 2) && iou(3, 2) > iou(0, 2));
+        assert!(iou(0, 2) > 0.1);
+        let r = rels(&s);
+        let f = Layer::Functional;
+        // Hand 0 takes the fork; hand 3 then takes the knife, because the fork is
+        // taken; nobody holds the spoon.
+        assert_eq!(
+            r,
+            vec![
+                (0, "holding".into(), 1, f, 0.8),
+                (3, "holding".into(), 2, f, 0.6)
+            ]
+        );
+        // With a single hand, it holds only its best object.
+        let mut one = scene(
+            QsrConfig {
+                reference_class: None,
+                ..QsrConfig::default()
+            },
+            &[],
+        );
+        one.frame = s.frame.clone();
+        one.frame.objects.truncate(3);
+        let r = rels(&one);
+        assert_eq!(r, vec![(0, "holding".into(), 1, f, 0.8)]);
+    }
+
+    #[test]
+    fn holding_threshold_agents_and_reference() {
+        let s = scene(
+            QsrConfig::default(),
+            &[
+                ("plate", PLATE, 0.9),
+                ("hand", box_at(320.0, 190.0, 56.0, 56.0), 0.9), // on the plate
+                ("fork", box_at(355.0, 190.0, 24.0, 96.0), 0.9), // touches the hand a bit
+            ],
+        );
+        let r = rels(&s);
+        // The hand gets no topological relation, does not hold the plate (static), and
+        // the fork's IoU (about 0.05) is under the threshold.
+        assert_eq!(r.len(), 1);
+        assert_eq!((r[0].0, r[0].1.as_str()), (2, "inside"));
+        let cfg = QsrConfig {
+            hold_reference: true,
+            ..QsrConfig::default()
+        };
+        let mut s2 = scene(cfg, &[]);
+        s2.frame = s.frame.clone();
+        let r2 = rels(&s2);
+        assert!(r2.iter().any(|x| x.1 == "holding" && x.2 == 0));
+    }
+
+    #[test]
+    fn min_score_drops_weak_relations() {
+        let cfg = QsrConfig {
+            min_score: 0.5,
+            ..QsrConfig::default()
+        };
+        let s = scene(
+            cfg,
+            &[
+                ("plate", PLATE, 0.9),
+                ("fork", box_at(200.0, 190.0, 24.0, 96.0), 0.4),
+                ("knife", box_at(450.0, 190.0, 24.0, 96.0), 0.6),
+            ],
+        );
+        let r = rels(&s);
+        assert_eq!(r.len(), 1);
+        assert_eq!(r[0].0, 2);
+    }
+
+    #[test]
+    fn annotate_and_one_shot_agree() {
+        let mut s = scene(
+            QsrConfig::default(),
+            &[
+                ("plate", PLATE, 0.9),
+                ("fork", box_at(200.0, 190.0, 24.0, 96.0), 0.8),
+            ],
+        );
+        let one = qsr_relations(&s.frame, &mut s.vocab, &QsrConfig::default());
+        let mut f = s.frame.clone();
+        s.src.annotate(&mut f);
+        assert_eq!(f.relations, one);
+        assert_eq!(one.len(), 1);
+    }
+
+    #[test]
+    fn config_validation() {
+        assert!(QsrConfig::default().validate().is_ok());
+        let bad = |c: QsrConfig| assert!(c.validate().is_err());
+        bad(QsrConfig {
+            holding_iou: 0.0,
+            ..QsrConfig::default()
+        });
+        bad(QsrConfig {
+            inside: InsideRule { margin: 0.5 },
+            ..QsrConfig::default()
+        });
+        bad(QsrConfig {
+            direction: DirectionRule::Sectors {
+                half_angle_deg: 95.0,
+            },
+            ..QsrConfig::default()
+        });
+    }
+}

@@ -1,0 +1,712 @@
+//! The dinner-table scenario (paper V-C), the built-in default.
+//!
+//! A 640x480 camera looks down on a table. A static plate sits in the middle; fork,
+//! knife and spoon lie in a loading area below it (larger y in image coordinates, so
+//! the QSR source calls them `below` the plate). A hand picks one object at a time and
+//! places it `left_of`, `right_of` or `inside` the plate: 1 to 6 pick-and-places, in
+//! any order, an object possibly moved more than once, each target differing from the
+//! object's current place.
+//!
+//! The layout keeps the QSR truth unambiguous and lets the learner see clean episodes:
+//!
+//! * places are slots (three left, three right, three inside the plate, one per
+//!   object in the loading area), so that placed objects never overlap;
+//! * the hand rests at the right edge, in a free horizontal "lane" between the plate
+//!   row and the loading row, and travels in that lane, entering the rows only in the
+//!   column of the slot it goes to: an empty hand never overlaps an object it is not
+//!   about to grasp, so the noiseless `holding` episodes are exactly the actions;
+//! * every movement follows a minimum-jerk profile on a path with rounded corners
+//!   (see [`crate::traj`]); the hand stays still for `grasp_s` after reaching the
+//!   object and `release_s` after placing it, the carry lasts at least `carry_min_s` (1.2 s by default), and the hand
+//!   rests between actions. Algorithm 1 reads P zeta = 10 frames before a holding
+//!   episode starts and E zeta frames after it ends, and state refinement needs
+//!   theta = 3 frames to accept a change: with these timings the object is static in
+//!   both windows, and a relation change persists for seconds.
+
+use crate::noise::{Detector, NoiseConfig, TrueBox as DetBox};
+use crate::rng::SimRng;
+use crate::traj::{move_frames, Path, Pt};
+use crate::truth::{
+    run_around, FrameTruth, GroundTruth, ObjectRelation, TrueAction, TrueBox, TrueObject,
+    TrueRelation,
+};
+use crate::{check_count, check_fps, Demo, SimError};
+use grasp_core::input::Header;
+use grasp_core::{BBox, ClassId, Frame, Layer, NodeId, Object, RelScores, Vocab};
+use grasp_graph::qsr::{self, QsrConfig, QsrSource};
+use serde::{Deserialize, Serialize};
+
+/// The movable objects, in loading-area order (left to right).
+pub const OBJECTS: [&str; 3] = ["fork", "knife", "spoon"];
+pub const HAND: &str = "hand";
+pub const PLATE: &str = "plate";
+/// Image size in pixels.
+pub const IMAGE: (f64, f64) = (640.0, 480.0);
+
+/// True ids: hand 1, plate 2, fork 3, knife 4, spoon 5.
+const HAND_ID: NodeId = 1;
+const PLATE_ID: NodeId = 2;
+const OBJ_IDS: [NodeId; 3] = [3, 4, 5];
+
+const PLATE_CENTER: Pt = (320.0, 190.0);
+const PLATE_SIZE: (f64, f64) = (160.0, 160.0);
+/// Centre y of the objects left of, right of and inside the plate.
+const ROW_Y: f64 = 190.0;
+/// Centre y of the loading area.
+const LOADING_Y: f64 = 370.0;
+/// The free lane between the two rows (the hand's box spans 252..308; objects of the
+/// plate row end at 242, those of the loading row start at 318).
+const LANE_Y: f64 = 280.0;
+const REST: Pt = (606.0, LANE_Y);
+/// Corners of the hand's paths are rounded with this radius; 30 px keeps the hand
+/// out of the neighbouring slots while it turns from the lane into a column.
+const CORNER_RADIUS: f64 = 30.0;
+const HAND_SIZE: (f64, f64) = (56.0, 56.0);
+/// Fork, knife, spoon.
+const SIZES: [(f64, f64); 3] = [(26.0, 92.0), (24.0, 104.0), (30.0, 90.0)];
+const LOADING_X: [f64; 3] = [260.0, 320.0, 380.0];
+/// Slot centres, nearest to the plate first. The hand (56 px) entering one column
+/// never overlaps an object in the next one.
+const LEFT_X: [f64; 3] = [200.0, 155.0, 110.0];
+const RIGHT_X: [f64; 3] = [440.0, 485.0, 530.0];
+const INSIDE_X: [f64; 3] = [320.0, 276.0, 364.0];
+
+/// Where an object is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Place {
+    /// The loading area below the plate (start only; not a place target).
+    Loading,
+    #[serde(alias = "left_of")]
+    Left,
+    #[serde(alias = "right_of")]
+    Right,
+    #[serde(alias = "in")]
+    Inside,
+}
+
+impl Place {
+    /// The places a task can target.
+    pub const TARGETS: [Place; 3] = [Place::Left, Place::Right, Place::Inside];
+
+    /// The QSR predicate of an object at this place, w.r.t. the plate.
+    pub fn predicate(self) -> &'static str {
+        match self {
+            Place::Loading => qsr::BELOW,
+            Place::Left => qsr::LEFT_OF,
+            Place::Right => qsr::RIGHT_OF,
+            Place::Inside => qsr::INSIDE,
+        }
+    }
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Place::Loading => "loading",
+            Place::Left => "left",
+            Place::Right => "right",
+            Place::Inside => "inside",
+        }
+    }
+
+    /// Parses `left`/`left_of`, `right`/`right_of`, `inside`/`in`, `loading`/`below`.
+    pub fn parse(s: &str) -> Option<Place> {
+        match s
+            .trim()
+            .to_ascii_lowercase()
+            .replace([' ', '-'], "_")
+            .as_str()
+        {
+            "left" | "left_of" => Some(Place::Left),
+            "right" | "right_of" => Some(Place::Right),
+            "inside" | "in" => Some(Place::Inside),
+            "loading" | "below" => Some(Place::Loading),
+            _ => None,
+        }
+    }
+
+    fn slot(self, k: usize, obj: usize) -> Pt {
+        match self {
+            Place::Loading => (LOADING_X[obj], LOADING_Y),
+            Place::Left => (LEFT_X[k], ROW_Y),
+            Place::Right => (RIGHT_X[k], ROW_Y),
+            Place::Inside => (INSIDE_X[k], ROW_Y),
+        }
+    }
+}
+
+/// One pick-and-place: move `object` (fork, knife or spoon) to `target`.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct DinnerTask {
+    pub object: String,
+    pub target: Place,
+}
+
+/// Timing of the hand, in seconds and pixels per second.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct DinnerTiming {
+    /// Still scene before the first movement (the tracker and refinement settle).
+    pub start_idle_s: f64,
+    /// Minimum durations of the empty-hand movements to and from the object.
+    pub approach_min_s: f64,
+    pub retreat_min_s: f64,
+    /// Minimum duration of the carry.
+    pub carry_min_s: f64,
+    /// Still time after reaching the object, before lifting it.
+    pub grasp_s: f64,
+    /// Still time after placing the object, before leaving it.
+    pub release_s: f64,
+    /// Rest between two pick-and-places.
+    pub rest_s: f64,
+    /// Still scene after the last movement.
+    pub end_idle_s: f64,
+    /// Average speed of the empty hand and of the carrying hand. With the plate
+    /// 160 px wide (about 26 cm), the default carry of 120 px/s is about 20 cm/s, a
+    /// careful demonstration; at the minimum-jerk peak (1.875 x the average) the
+    /// 24 px wide knife then moves 7.5 px a frame, under a third of its width, which
+    /// a constant-velocity tracker can follow through a missed detection.
+    pub hand_speed: f64,
+    pub carry_speed: f64,
+    /// Each duration and speed is scaled by a random factor in
+    /// `[1 - variability, 1 + variability]` (a human is not a metronome).
+    pub variability: f64,
+}
+
+impl Default for DinnerTiming {
+    fn default() -> Self {
+        Self {
+            start_idle_s: 1.0,
+            approach_min_s: 0.8,
+            retreat_min_s: 0.8,
+            carry_min_s: 1.2,
+            grasp_s: 0.5,
+            release_s: 0.5,
+            rest_s: 0.7,
+            end_idle_s: 1.5,
+            hand_speed: 300.0,
+            carry_speed: 120.0,
+            variability: 0.15,
+        }
+    }
+}
+
+impl DinnerTiming {
+    fn validate(&self) -> Result<(), SimError> {
+        for (n, x) in [
+            ("start_idle_s", self.start_idle_s),
+            ("approach_min_s", self.approach_min_s),
+            ("retreat_min_s", self.retreat_min_s),
+            ("carry_min_s", self.carry_min_s),
+            ("grasp_s", self.grasp_s),
+            ("release_s", self.release_s),
+            ("rest_s", self.rest_s),
+            ("end_idle_s", self.end_idle_s),
+        ] {
+            if !(x.is_finite() && (0.0..=600.0).contains(&x)) {
+                return Err(SimError::Config(format!(
+                    "timing.{n} = {x}: must be in [0, 600] s"
+                )));
+            }
+        }
+        for (n, x) in [
+            ("hand_speed", self.hand_speed),
+            ("carry_speed", self.carry_speed),
+        ] {
+            if !(x.is_finite() && x > 0.0) {
+                return Err(SimError::Config(format!(
+                    "timing.{n} = {x}: must be > 0 px/s"
+                )));
+            }
+        }
+        if !(0.0..=0.5).contains(&self.variability) {
+            return Err(SimError::Config(format!(
+                "timing.variability = {}: must be in [0, 0.5]",
+                self.variability
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// Configuration of the dinner-table scenario.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct DinnerConfig {
+    /// Number of random pick-and-places (1 to 6), when `tasks` is not given.
+    pub actions: usize,
+    /// An explicit task list, played in order (overrides `actions`).
+    pub tasks: Option<Vec<DinnerTask>>,
+    pub fps: f64,
+    pub timing: DinnerTiming,
+    pub noise: NoiseConfig,
+    /// The QSR parameters of the ground truth (holding IoU, inside margin, direction
+    /// rule). The reference is always the plate and the agent the hand. Use the same
+    /// parameters in the learner for the truth to be its noiseless counterpart.
+    pub qsr: QsrConfig,
+}
+
+impl Default for DinnerConfig {
+    fn default() -> Self {
+        Self {
+            actions: 3,
+            tasks: None,
+            fps: 30.0,
+            timing: DinnerTiming::default(),
+            noise: NoiseConfig::default(),
+            qsr: QsrConfig::default(),
+        }
+    }
+}
+
+fn object_index(name: &str) -> Option<usize> {
+    let n = name.trim().to_ascii_lowercase();
+    OBJECTS.iter().position(|o| *o == n)
+}
+
+/// The task list of a demonstration: `cfg.tasks` checked, or `cfg.actions` random
+/// tasks (uniform object, uniform target among those differing from its place).
+pub fn plan(cfg: &DinnerConfig, seed: u64) -> Result<Vec<DinnerTask>, SimError> {
+    let mut place = [Place::Loading; 3];
+    if let Some(tasks) = &cfg.tasks {
+        check_count(tasks.len())?;
+        for (index, t) in tasks.iter().enumerate() {
+            let o = object_index(&t.object).ok_or_else(|| SimError::UnknownObject {
+                index,
+                object: t.object.clone(),
+                expected: OBJECTS.join(", "),
+            })?;
+            if t.target == Place::Loading {
+                return Err(SimError::UnknownTarget {
+                    index,
+                    target: "loading".into(),
+                    expected: "left, right, inside".into(),
+                });
+            }
+            if place[o] == t.target {
+                return Err(SimError::NoMove {
+                    index,
+                    object: OBJECTS[o].into(),
+                    place: t.target.as_str().into(),
+                });
+            }
+            place[o] = t.target;
+        }
+        return Ok(tasks
+            .iter()
+            .map(|t| DinnerTask {
+                object: OBJECTS[object_index(&t.object).unwrap_or(0)].into(),
+                target: t.target,
+            })
+            .collect());
+    }
+    check_count(cfg.actions)?;
+    let mut rng = SimRng::stream(seed, "dinner/tasks");
+    let mut tasks = Vec::with_capacity(cfg.actions);
+    for _ in 0..cfg.actions {
+        let o = rng.below(3) as usize;
+        let targets: Vec<Place> = Place::TARGETS
+            .into_iter()
+            .filter(|&p| p != place[o])
+            .collect();
+        let target = *rng.pick(&targets).unwrap_or(&Place::Left);
+        place[o] = target;
+        tasks.push(DinnerTask {
+            object: OBJECTS[o].into(),
+            target,
+        });
+    }
+    Ok(tasks)
+}
+
+/// The scene at one frame.
+#[derive(Debug, Clone, Copy)]
+struct Snap {
+    hand: Pt,
+    objs: [Pt; 3],
+    held: Option<usize>,
+}
+
+/// Builds the frame-by-frame scene.
+struct Script {
+    fps: f64,
+    var: f64,
+    rng: SimRng,
+    cur: Snap,
+    snaps: Vec<Snap>,
+}
+
+impl Script {
+    fn vary(&mut self, x: f64) -> f64 {
+        x * (1.0 + self.var * self.rng.uniform(-1.0, 1.0))
+    }
+
+    fn hold(&mut self, secs: f64) {
+        let s = self.vary(secs);
+        let n = (s * self.fps).round() as usize;
+        for _ in 0..n {
+            self.snaps.push(self.cur);
+        }
+    }
+
+    /// Moves the hand along `pts`; a held object keeps its offset from the hand.
+    fn move_hand(&mut self, pts: &[Pt], speed: f64, min_s: f64, carry: Option<(usize, Pt)>) {
+        let path = Path::rounded(pts, CORNER_RADIUS);
+        let (speed, min_s) = (self.vary(speed), self.vary(min_s));
+        let n = move_frames(path.len(), speed, min_s, self.fps);
+        for i in 1..=n {
+            let p = path.at_time(i as f64 / n as f64);
+            self.cur.hand = p;
+            if let Some((o, off)) = carry {
+                self.cur.objs[o] = (p.0 - off.0, p.1 - off.1);
+            }
+            self.snaps.push(self.cur);
+        }
+    }
+}
+
+fn centered(c: Pt, (w, h): (f64, f64)) -> BBox {
+    crate::round_box(BBox::new(
+        c.0 - w / 2.0,
+        c.1 - h / 2.0,
+        c.0 + w / 2.0,
+        c.1 + h / 2.0,
+    ))
+}
+
+/// Generates one demonstration.
+pub fn generate(cfg: &DinnerConfig, seed: u64) -> Result<Demo, SimError> {
+    check_fps(cfg.fps)?;
+    cfg.timing.validate()?;
+    let tasks = plan(cfg, seed)?;
+    let qcfg = QsrConfig {
+        reference_class: Some(PLATE.into()),
+        agent_classes: vec![HAND.into()],
+        ..cfg.qsr.clone()
+    };
+    qcfg.validate()
+        .map_err(|e| SimError::Config(e.to_string()))?;
+
+    let mut vocab = Vocab::default();
+    let hand_c = vocab.classes.intern(HAND);
+    let plate_c = vocab.classes.intern(PLATE);
+    let obj_c: Vec<ClassId> = OBJECTS.iter().map(|o| vocab.classes.intern(o)).collect();
+    let qsr = QsrSource::new(qcfg, &mut vocab);
+    cfg.noise.validate(&vocab)?;
+
+    // The motion script.
+    let t = &cfg.timing;
+    let mut sc = Script {
+        fps: cfg.fps,
+        var: t.variability,
+        rng: SimRng::stream(seed, "dinner/motion"),
+        cur: Snap {
+            hand: REST,
+            objs: [0, 1, 2].map(|o| Place::Loading.slot(0, o)),
+            held: None,
+        },
+        snaps: Vec::new(),
+    };
+    let mut place = [Place::Loading; 3];
+    let mut slot = [0usize; 3];
+    // (object, from, to, grasp frame, release frame)
+    let mut spans = Vec::with_capacity(tasks.len());
+    sc.hold(t.start_idle_s);
+    for (k, task) in tasks.iter().enumerate() {
+        let o = object_index(&task.object).unwrap_or(0);
+        let from = place[o];
+        let s = (0..3)
+            .find(|&s| !(0..3).any(|q| q != o && place[q] == task.target && slot[q] == s))
+            .unwrap_or(0);
+        let src = sc.cur.objs[o];
+        let dst0 = task.target.slot(s, o);
+        // A human does not hit the slot centre exactly.
+        let dst = (
+            dst0.0 + sc.rng.uniform(-2.0, 2.0),
+            dst0.1 + sc.rng.uniform(-3.0, 3.0),
+        );
+        // The hand takes the object a little off its centre, along its long axis.
+        let off = (0.0, sc.rng.uniform(-8.0, 8.0));
+        let grip = (src.0 + off.0, src.1 + off.1);
+        let drop = (dst.0 + off.0, dst.1 + off.1);
+
+        let h = sc.cur.hand;
+        sc.move_hand(
+            &[h, (grip.0, LANE_Y), grip],
+            t.hand_speed,
+            t.approach_min_s,
+            None,
+        );
+        let grasp_frame = sc.snaps.len() as u64;
+        sc.cur.held = Some(o);
+        sc.hold(t.grasp_s);
+        sc.move_hand(
+            &[grip, (grip.0, LANE_Y), (drop.0, LANE_Y), drop],
+            t.carry_speed,
+            t.carry_min_s,
+            Some((o, off)),
+        );
+        sc.hold(t.release_s);
+        let release_frame = sc.snaps.len() as u64 - 1;
+        sc.cur.held = None;
+        place[o] = task.target;
+        slot[o] = s;
+        sc.move_hand(
+            &[drop, (drop.0, LANE_Y), REST],
+            t.hand_speed,
+            t.retreat_min_s,
+            None,
+        );
+        sc.hold(if k + 1 == tasks.len() {
+            t.end_idle_s
+        } else {
+            t.rest_s
+        });
+        spans.push((o, from, task.target, grasp_frame, release_frame));
+    }
+
+    // Noiseless truth (QSR on exact boxes) and noisy detections, frame by frame.
+    let ids: [NodeId; 5] = [HAND_ID, PLATE_ID, OBJ_IDS[0], OBJ_IDS[1], OBJ_IDS[2]];
+    let classes = [hand_c, plate_c, obj_c[0], obj_c[1], obj_c[2]];
+    let mut sizes = vec![(hand_c, HAND_SIZE), (plate_c, PLATE_SIZE)];
+    sizes.extend(obj_c.iter().zip(SIZES).map(|(&c, s)| (c, s)));
+    let mut det = Detector::new(
+        &cfg.noise,
+        &vocab,
+        sizes,
+        IMAGE,
+        SimRng::stream(seed, "dinner/noise"),
+    );
+    let mut frames = Vec::with_capacity(sc.snaps.len());
+    let mut truth_frames = Vec::with_capacity(sc.snaps.len());
+    let mut exact = Frame {
+        index: 0,
+        t: 0.0,
+        objects: Vec::with_capacity(5),
+        relations: Vec::new(),
+    };
+    for (f, snap) in sc.snaps.iter().enumerate() {
+        let t = crate::frame_time(f, cfg.fps);
+        let mut boxes = [
+            centered(snap.hand, HAND_SIZE),
+            centered(PLATE_CENTER, PLATE_SIZE),
+            BBox::new(0.0, 0.0, 0.0, 0.0),
+            BBox::new(0.0, 0.0, 0.0, 0.0),
+            BBox::new(0.0, 0.0, 0.0, 0.0),
+        ];
+        for o in 0..3 {
+            boxes[2 + o] = centered(snap.objs[o], SIZES[o]);
+        }
+        exact.index = f as u64;
+        exact.t = t;
+        exact.objects.clear();
+        for i in 0..5 {
+            exact.objects.push(Object {
+                id: Some(ids[i]),
+                class: classes[i],
+                bbox: boxes[i],
+                score: 1.0,
+            });
+        }
+        qsr.annotate(&mut exact);
+        let mut relations: Vec<TrueRelation> = exact
+            .relations
+            .iter()
+            .filter_map(|r| match r.scores {
+                RelScores::Single {
+                    predicate, layer, ..
+                } => Some(TrueRelation {
+                    subject: ids[r.subject],
+                    predicate: vocab.predicate_name(predicate).to_owned(),
+                    object: ids[r.object],
+                    layer: layer.unwrap_or(Layer::Topological),
+                }),
+                RelScores::Dist(_) => None,
+            })
+            .collect();
+        relations.sort();
+        truth_frames.push(FrameTruth {
+            frame: f as u64,
+            boxes: (0..5)
+                .map(|i| TrueBox {
+                    id: ids[i],
+                    bbox: boxes[i].to_array(),
+                })
+                .collect(),
+            relations,
+        });
+
+        let held = |i: usize| i >= 2 && snap.held == Some(i - 2);
+        let dboxes: Vec<DetBox> = (0..5)
+            .map(|i| DetBox {
+                class: classes[i],
+                bbox: boxes[i],
+                held: held(i),
+            })
+            .collect();
+        let (objects, _) = det.detect(&dboxes);
+        frames.push(Frame {
+            index: f as u64,
+            t,
+            objects,
+            relations: Vec::new(),
+        });
+    }
+
+    let plate_rel = |p: Place| ObjectRelation {
+        predicate: p.predicate().to_owned(),
+        other: PLATE_ID,
+        other_class: PLATE.to_owned(),
+    };
+    let actions = spans
+        .iter()
+        .enumerate()
+        .map(|(index, &(o, from, to, g, r))| {
+            let rel = TrueRelation {
+                subject: HAND_ID,
+                predicate: qsr::HOLDING.to_owned(),
+                object: OBJ_IDS[o],
+                layer: Layer::Functional,
+            };
+            let mid = ((g + r) / 2) as usize;
+            let holding = run_around(&truth_frames, &rel, mid).unwrap_or([g, r]);
+            let mut a = TrueAction {
+                index,
+                agent: HAND_ID,
+                agent_class: HAND.into(),
+                object: OBJ_IDS[o],
+                object_class: OBJECTS[o].into(),
+                trigger: qsr::HOLDING.into(),
+                grasp_frame: g,
+                release_frame: r,
+                holding,
+                pre: vec![plate_rel(from)],
+                add: vec![plate_rel(to)],
+                del: vec![plate_rel(from)],
+                description: String::new(),
+            };
+            a.describe();
+            a
+        })
+        .collect();
+
+    let mut objects = vec![
+        TrueObject {
+            id: HAND_ID,
+            class: HAND.into(),
+            agent: true,
+            movable: false,
+        },
+        TrueObject {
+            id: PLATE_ID,
+            class: PLATE.into(),
+            agent: false,
+            movable: false,
+        },
+    ];
+    for o in 0..3 {
+        objects.push(TrueObject {
+            id: OBJ_IDS[o],
+            class: OBJECTS[o].into(),
+            agent: false,
+            movable: true,
+        });
+    }
+
+    let header = Header {
+        source: Some("grasp-sim dinner".into()),
+        fps: Some(cfg.fps),
+        classes: vocab.classes.names().to_vec(),
+        predicates: Vec::new(),
+        agent_classes: Some(vec![HAND.into()]),
+        label_base: None,
+        image_size: None,
+    };
+    let truth = GroundTruth {
+        scenario: "dinner".into(),
+        seed,
+        fps: cfg.fps,
+        image_size: [IMAGE.0, IMAGE.1],
+        objects,
+        actions,
+        frames: truth_frames,
+        noise: det.stats.clone(),
+    };
+    Ok(Demo {
+        header,
+        vocab,
+        frames,
+        truth,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn plan_checks_explicit_tasks() {
+        let task = |o: &str, p| DinnerTask {
+            object: o.into(),
+            target: p,
+        };
+        let mut cfg = DinnerConfig {
+            tasks: Some(vec![task("Fork", Place::Left), task("fork", Place::Inside)]),
+            ..DinnerConfig::default()
+        };
+        let p = plan(&cfg, 0).unwrap();
+        assert_eq!(p[0].object, "fork");
+        cfg.tasks = Some(vec![task("fork", Place::Left), task("fork", Place::Left)]);
+        assert!(matches!(
+            plan(&cfg, 0),
+            Err(SimError::NoMove { index: 1, .. })
+        ));
+        cfg.tasks = Some(vec![task("cup", Place::Left)]);
+        assert!(matches!(
+            plan(&cfg, 0),
+            Err(SimError::UnknownObject { index: 0, .. })
+        ));
+        cfg.tasks = Some(vec![task("knife", Place::Loading)]);
+        assert!(matches!(plan(&cfg, 0), Err(SimError::UnknownTarget { .. })));
+        cfg.tasks = Some(vec![]);
+        assert!(matches!(
+            plan(&cfg, 0),
+            Err(SimError::ActionCount { got: 0, .. })
+        ));
+        cfg.tasks = None;
+        cfg.actions = 7;
+        assert!(matches!(
+            plan(&cfg, 0),
+            Err(SimError::ActionCount { got: 7, .. })
+        ));
+    }
+
+    #[test]
+    fn random_plans_move_objects_somewhere_new() {
+        for seed in 0..50 {
+            let cfg = DinnerConfig {
+                actions: 6,
+                ..DinnerConfig::default()
+            };
+            let p = plan(&cfg, seed).unwrap();
+            assert_eq!(p.len(), 6);
+            let mut place = [Place::Loading; 3];
+            for t in &p {
+                let o = object_index(&t.object).unwrap();
+                assert_ne!(place[o], t.target);
+                assert_ne!(t.target, Place::Loading);
+                place[o] = t.target;
+            }
+        }
+    }
+
+    #[test]
+    fn place_names() {
+        assert_eq!(Place::parse("left_of"), Some(Place::Left));
+        assert_eq!(Place::parse("Right"), Some(Place::Right));
+        assert_eq!(Place::parse("in"), Some(Place::Inside));
+        assert_eq!(Place::parse("up"), None);
+        let t: DinnerTask =
+            serde_json::from_str(r#"{"object": "fork", "target": "left_of"}"#).unwrap();
+        assert_eq!(t.target, Place::Left);
+    }
+}

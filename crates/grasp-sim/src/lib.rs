@@ -1,0 +1,204 @@
+//! The simulated tabletop of grasp: demonstrations with realistic perception noise and
+//! their ground truth, to run and score Phase I (paper III) end to end without a
+//! camera.
+//!
+//! * [`dinner`]: the paper's real-world scenario (V-C), the built-in default. A hand
+//!   moves fork, knife and spoon from a loading area to the left of, the right of or
+//!   inside a static plate, 1 to 6 pick-and-places. Frames are detections only; the
+//!   relations come from the QSR source ([`grasp_graph::qsr`]) after tracking.
+//! * [`kitchen`]: a person moves cup, bowl and bottle between table, shelf, sink and
+//!   counter, seen through a scene-graph model: frames carry full predicate
+//!   distributions with REACT's long-tailed bias toward coarse predicates (V-A, V-B).
+//! * [`noise`]: the simulated detector (jitter, misses, occlusions, false positives,
+//!   label confusions, scores, threshold alpha).
+//! * [`truth`]: the true action sequence and per-frame relations.
+//! * [`score`]: learned actions against the truth (TP / FP / FN, action accuracy).
+//!
+//! Everything is a pure function of the configuration and a `u64` seed. The library
+//! never prints and never exits; bad configurations are [`SimError`]s.
+
+pub mod dinner;
+pub mod kitchen;
+pub mod noise;
+pub mod rng;
+pub mod score;
+pub mod traj;
+pub mod truth;
+
+pub use dinner::{DinnerConfig, DinnerTask, DinnerTiming, Place};
+pub use kitchen::{KitchenConfig, KitchenTask, KitchenTiming, SggNoise};
+pub use noise::{Confusion, NoiseConfig, NoiseStats, ScoreDist};
+pub use score::{score_demo, score_demos, ActionKey, DemoScore, Tally, TallySummary};
+pub use truth::{FrameTruth, GroundTruth, ObjectRelation, TrueAction, TrueObject, TrueRelation};
+
+use grasp_core::input::Header;
+use grasp_core::{Frame, Vocab};
+use serde::{Deserialize, Serialize};
+use std::io::{self, Write};
+use thiserror::Error;
+
+/// Most pick-and-places in one demonstration (paper V-C: 1 to 6 in a row).
+pub const MAX_ACTIONS: usize = 6;
+
+/// Why a demonstration cannot be generated.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum SimError {
+    #[error("the number of pick-and-places must be 1 to {max}, got {got}")]
+    ActionCount { got: usize, max: usize },
+    #[error("task {index}: unknown object {object:?} (this scenario has {expected})")]
+    UnknownObject {
+        index: usize,
+        object: String,
+        expected: String,
+    },
+    #[error("task {index}: unknown target {target:?} (this scenario has {expected})")]
+    UnknownTarget {
+        index: usize,
+        target: String,
+        expected: String,
+    },
+    #[error("task {index}: the {object} is already {place}; a place target must differ from the object's current location")]
+    NoMove {
+        index: usize,
+        object: String,
+        place: String,
+    },
+    #[error("invalid configuration: {0}")]
+    Config(String),
+}
+
+/// One simulated demonstration.
+#[derive(Debug, Clone)]
+pub struct Demo {
+    /// Header of the native stream (source, fps, classes, predicates, agent classes).
+    pub header: Header,
+    pub vocab: Vocab,
+    /// Detections without ids (the tracker assigns them). Dinner: no relations (the
+    /// QSR source makes them). Kitchen: predicate distributions, `subject`/`object`
+    /// being positions in `objects`.
+    pub frames: Vec<Frame>,
+    pub truth: GroundTruth,
+}
+
+impl Demo {
+    /// Writes the frames as native JSONL (header line first).
+    pub fn write_frames<W: Write>(&self, w: W) -> io::Result<()> {
+        grasp_core::output::write_jsonl(w, Some(&self.header), &self.frames, &self.vocab)
+    }
+
+    /// Writes the ground truth as pretty JSON.
+    pub fn write_truth<W: Write>(&self, w: W) -> serde_json::Result<()> {
+        serde_json::to_writer_pretty(w, &self.truth)
+    }
+
+    /// The true action sequence in the comparable form of [`score`].
+    pub fn truth_keys(&self) -> Vec<ActionKey> {
+        self.truth.action_keys()
+    }
+}
+
+/// A scenario and its configuration, tagged by name in JSON:
+/// `{"scenario": "dinner", "actions": 4}`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "scenario", rename_all = "snake_case")]
+pub enum ScenarioConfig {
+    Dinner(DinnerConfig),
+    Kitchen(KitchenConfig),
+}
+
+impl Default for ScenarioConfig {
+    fn default() -> Self {
+        ScenarioConfig::Dinner(DinnerConfig::default())
+    }
+}
+
+impl ScenarioConfig {
+    /// Names accepted by [`from_name`](Self::from_name).
+    pub const NAMES: [&'static str; 2] = ["dinner", "kitchen"];
+
+    /// The default configuration of a scenario by name.
+    pub fn from_name(name: &str) -> Option<Self> {
+        match name {
+            "dinner" => Some(ScenarioConfig::Dinner(DinnerConfig::default())),
+            "kitchen" => Some(ScenarioConfig::Kitchen(KitchenConfig::default())),
+            _ => None,
+        }
+    }
+
+    pub fn name(&self) -> &'static str {
+        match self {
+            ScenarioConfig::Dinner(_) => "dinner",
+            ScenarioConfig::Kitchen(_) => "kitchen",
+        }
+    }
+
+    /// Sets the number of random pick-and-places (and drops an explicit task list).
+    pub fn set_actions(&mut self, n: usize) {
+        match self {
+            ScenarioConfig::Dinner(c) => {
+                c.actions = n;
+                c.tasks = None;
+            }
+            ScenarioConfig::Kitchen(c) => {
+                c.actions = n;
+                c.tasks = None;
+            }
+        }
+    }
+
+    /// The detector noise of the scenario.
+    pub fn noise_mut(&mut self) -> &mut NoiseConfig {
+        match self {
+            ScenarioConfig::Dinner(c) => &mut c.noise,
+            ScenarioConfig::Kitchen(c) => &mut c.noise,
+        }
+    }
+
+    pub fn generate(&self, seed: u64) -> Result<Demo, SimError> {
+        match self {
+            ScenarioConfig::Dinner(c) => dinner::generate(c, seed),
+            ScenarioConfig::Kitchen(c) => kitchen::generate(c, seed),
+        }
+    }
+}
+
+/// Rounds to `1 / scale` (e.g. 100 for 0.01). Simulated numbers are rounded so that
+/// they print short and parse back to the same `f64` (serde_json's default parser is
+/// exact for short decimals), as a detector's float32 output would be.
+pub(crate) fn round(x: f64, scale: f64) -> f64 {
+    (x * scale).round() / scale
+}
+
+/// A box rounded to 0.01 px.
+pub(crate) fn round_box(b: grasp_core::BBox) -> grasp_core::BBox {
+    grasp_core::BBox::new(
+        round(b.x1, 100.0),
+        round(b.y1, 100.0),
+        round(b.x2, 100.0),
+        round(b.y2, 100.0),
+    )
+}
+
+/// Frame time in seconds, rounded to the microsecond.
+pub(crate) fn frame_time(f: usize, fps: f64) -> f64 {
+    round(f as f64 / fps, 1e6)
+}
+
+pub(crate) fn check_fps(fps: f64) -> Result<(), SimError> {
+    if fps.is_finite() && fps > 0.0 && fps <= 1000.0 {
+        Ok(())
+    } else {
+        Err(SimError::Config(format!("fps {fps} must be in (0, 1000]")))
+    }
+}
+
+pub(crate) fn check_count(n: usize) -> Result<(), SimError> {
+    if (1..=MAX_ACTIONS).contains(&n) {
+        Ok(())
+    } else {
+        Err(SimError::ActionCount {
+            got: n,
+            max: MAX_ACTIONS,
+        })
+    }
+}
