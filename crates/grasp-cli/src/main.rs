@@ -2,6 +2,7 @@
 //! owns the messages and exit codes (0 success, 1 failure, 2 bad usage or input).
 
 mod cmd;
+mod pipeline;
 mod progress;
 
 use clap::{Parser, Subcommand};
@@ -21,10 +22,16 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// The built-in default: learn the simulated dinner-table demonstration end to end.
+    Demo(cmd::demo::Args),
     /// Learn a PDDL domain, problem, ontology and action report from a stream of frames.
     Learn(Box<cmd::learn::Args>),
     /// Track MOTChallenge detections with OC-SORT (det.txt in, tracks out).
     Track(cmd::track::Args),
+    /// Write a simulated demonstration (frames) and its ground truth to files.
+    Sim(cmd::sim::Args),
+    /// Score learned actions (report.json) against the ground truth (truth.json).
+    Eval(cmd::eval::Args),
     /// Measure speed and memory against a baseline in the same run.
     Bench(cmd::bench::Args),
 }
@@ -44,9 +51,12 @@ impl std::error::Error for BadInput {}
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Demo(a) => cmd::demo::run(a),
         Command::Learn(a) => cmd::learn::run(*a),
         Command::Bench(a) => cmd::bench::run(a),
         Command::Track(a) => cmd::track::run(a),
+        Command::Sim(a) => cmd::sim::run(a),
+        Command::Eval(a) => cmd::eval::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -7,10 +7,25 @@
 
 use crate::extract::{ActionExtractor, ExtractConfig, GroundedAction};
 use grasp_core::{ClassId, Frame, Layer, LayerTable, NodeId, Triple, Vocab};
+use grasp_graph::qsr::{QsrConfig, QsrSource};
 use grasp_graph::{ContinuousGraph, FrameGraph, GraphConfig, MultiLayerBuilder, MultiLayerConfig};
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, BTreeSet};
 use thiserror::Error;
+
+/// Where the relations of a frame come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RelationMode {
+    /// The input's relations; QSR for detection-only input: frames get QSR relations
+    /// until the stream carries a relation of its own, and never after.
+    #[default]
+    Auto,
+    /// Only the input's relations.
+    Input,
+    /// Only QSR relations from the boxes (the input's are replaced).
+    Qsr,
+}
 
 /// All Phase I parameters, with the paper's defaults.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -18,6 +33,10 @@ use thiserror::Error;
 pub struct LearnConfig {
     /// Object detection score threshold alpha (paper: 0.194).
     pub alpha: f64,
+    pub relations: RelationMode,
+    /// The QSR source (paper V-C) for detection-only input; its agent classes are
+    /// those of the learner.
+    pub qsr: QsrConfig,
     /// Classes whose nodes are agents (paper: person; the dinner table's hand too).
     pub agent_classes: Vec<String>,
     pub frame_graph: MultiLayerConfig,
@@ -31,6 +50,8 @@ impl Default for LearnConfig {
     fn default() -> Self {
         Self {
             alpha: 0.194,
+            relations: RelationMode::Auto,
+            qsr: QsrConfig::default(),
             agent_classes: vec!["person".into(), "hand".into()],
             frame_graph: MultiLayerConfig::default(),
             graph: GraphConfig::default(),
@@ -42,8 +63,8 @@ impl Default for LearnConfig {
 
 #[derive(Debug, Error, PartialEq)]
 pub enum LearnError {
-    #[error("frame {frame}: the objects have no track ids and no tracker is set")]
-    NoTrackIds { frame: u64 },
+    #[error("tracker: {0}")]
+    Tracker(String),
     #[error("frame {frame}: two objects with id {id}")]
     DuplicateId { frame: u64, id: NodeId },
 }
@@ -51,7 +72,7 @@ pub enum LearnError {
 /// Assigns track ids to a frame's objects. Objects the tracker does not confirm
 /// this frame are removed (with their relations).
 pub trait Tracker {
-    fn assign(&mut self, frame: &mut Frame);
+    fn assign(&mut self, frame: &mut Frame, vocab: &Vocab);
 }
 
 /// Adds relations to a frame (a QSR source, say); predicates are interned in `vocab`.
@@ -90,6 +111,8 @@ pub struct Learner {
     extractor: ActionExtractor,
     tracker: Option<Box<dyn Tracker>>,
     source: Option<Box<dyn RelationSource>>,
+    qsr: Option<QsrSource>,
+    input_relations_seen: bool,
     fg: FrameGraph,
     emitted: Vec<GroundedAction>,
     learned: Learned,
@@ -107,6 +130,8 @@ impl Learner {
             extractor: ActionExtractor::new(config.extract),
             tracker: None,
             source: None,
+            qsr: None,
+            input_relations_seen: false,
             fg: FrameGraph::default(),
             emitted: Vec::new(),
             learned: Learned::default(),
@@ -116,19 +141,11 @@ impl Learner {
         }
     }
 
-    /// Tracks streams that have no ids.
+    /// Tracks streams that have no ids with `t` instead of OC-SORT with
+    /// [`LearnConfig::tracking`].
     pub fn with_tracker(mut self, t: Box<dyn Tracker>) -> Self {
         self.tracker = Some(t);
         self
-    }
-
-    /// Sets the tracker for streams that have no ids.
-    pub fn set_tracker(&mut self, t: Box<dyn Tracker>) {
-        self.tracker = Some(t);
-    }
-
-    pub fn tracker_missing(&self) -> bool {
-        self.tracker.is_none()
     }
 
     /// Adds relations to every frame (for detection-only input).
@@ -190,9 +207,16 @@ impl Learner {
         frame.retain_objects(|o| o.score >= alpha);
         self.learned.below_alpha += (before - frame.objects.len()) as u64;
         if frame.objects.iter().any(|o| o.id.is_none()) {
-            match &mut self.tracker {
-                Some(t) => t.assign(&mut frame),
-                None => return Err(LearnError::NoTrackIds { frame: frame.index }),
+            if self.tracker.is_none() {
+                let t = crate::tracking::OcSortTracker::new(
+                    &self.config.tracking,
+                    &self.config.agent_classes,
+                )
+                .map_err(|e| LearnError::Tracker(e.to_string()))?;
+                self.tracker = Some(Box::new(t));
+            }
+            if let Some(t) = &mut self.tracker {
+                t.assign(&mut frame, vocab);
             }
         }
         let mut ids: Vec<NodeId> = frame.objects.iter().filter_map(|o| o.id).collect();
@@ -202,6 +226,24 @@ impl Learner {
                 frame: frame.index,
                 id: w[0],
             });
+        }
+        self.input_relations_seen |= !frame.relations.is_empty();
+        let use_qsr = match self.config.relations {
+            RelationMode::Input => false,
+            RelationMode::Qsr => true,
+            RelationMode::Auto => !self.input_relations_seen,
+        };
+        if use_qsr {
+            let cfg = &self.config;
+            let q = self.qsr.get_or_insert_with(|| {
+                let qcfg = QsrConfig {
+                    agent_classes: cfg.agent_classes.clone(),
+                    ..cfg.qsr.clone()
+                };
+                QsrSource::new(qcfg, vocab)
+            });
+            frame.relations.clear();
+            q.annotate(&mut frame);
         }
         if let Some(s) = &mut self.source {
             s.add_relations(&mut frame, vocab);

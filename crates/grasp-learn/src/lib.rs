@@ -14,10 +14,13 @@ pub mod extract;
 pub mod learner;
 pub mod model;
 pub mod pddl;
+pub mod reid;
 pub mod report;
 pub mod tracking;
 
 pub use extract::{ActionExtractor, ExtractConfig, ExtractMode, GroundedAction};
-pub use learner::{LearnConfig, LearnError, Learned, Learner, RelationSource, Tracker};
+pub use learner::{
+    LearnConfig, LearnError, Learned, Learner, RelationMode, RelationSource, Tracker,
+};
 pub use model::{ActionModel, Kind, ObjectInfo};
-pub use tracking::{OcSortTracker, TrackingConfig};
+pub use tracking::{Grouping, OcSortTracker, TrackingConfig};

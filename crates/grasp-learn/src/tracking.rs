@@ -11,25 +11,43 @@
 //! Everything else is the reference default.
 
 use crate::learner::Tracker;
-use grasp_core::{Frame, NodeId};
+use grasp_core::{Frame, NodeId, Vocab};
 use grasp_track::{
     ClassAwareOcSort, ConfigError, Detection, MultiObjectTracker, OcSort, OcSortConfig, Track,
 };
 use serde::{Deserialize, Serialize};
 
+/// Which detections share one OC-SORT tracker.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Grouping {
+    /// One tracker for everything (OC-SORT's class-agnostic mode).
+    All,
+    /// One tracker for the agents and one for the objects: a hand never takes over
+    /// the detection of the object it holds, and an object's label flicker (fork /
+    /// spoon) still keeps one node.
+    AgentsApart,
+    /// One tracker per class (boxmot's per-class mode).
+    #[default]
+    PerClass,
+}
+
 /// Tracker parameters for `grasp learn`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct TrackingConfig {
-    /// One tracker per class instead of one for all.
-    pub class_aware: bool,
+    pub grouping: Grouping,
+    /// Frames a lost node can be continued by a new track of its class (see
+    /// [`crate::reid`]); 0 turns re-identification off.
+    pub reid_window: u64,
     pub ocsort: OcSortConfig,
 }
 
 impl Default for TrackingConfig {
     fn default() -> Self {
         Self {
-            class_aware: false,
+            grouping: Grouping::PerClass,
+            reid_window: 60,
             ocsort: OcSortConfig {
                 det_thresh: 0.5,
                 max_age: 60,
@@ -43,21 +61,35 @@ impl Default for TrackingConfig {
 /// OC-SORT over the frames' detections.
 pub struct OcSortTracker {
     inner: Box<dyn MultiObjectTracker>,
+    grouping: Grouping,
+    /// Agent class names, for [`Grouping::AgentsApart`], and their ids once the
+    /// vocabulary has them.
+    agent_names: Vec<String>,
+    agents: Vec<u32>,
+    resolved: usize,
     dets: Vec<Detection>,
     tracks: Vec<Track>,
+    reid: crate::reid::ReId,
 }
 
 impl OcSortTracker {
-    pub fn new(cfg: &TrackingConfig) -> Result<Self, ConfigError> {
-        let inner: Box<dyn MultiObjectTracker> = if cfg.class_aware {
-            Box::new(ClassAwareOcSort::new(cfg.ocsort.clone())?)
-        } else {
-            Box::new(OcSort::new(cfg.ocsort.clone())?)
+    /// `agent_classes`: the classes [`Grouping::AgentsApart`] tracks apart.
+    pub fn new(cfg: &TrackingConfig, agent_classes: &[String]) -> Result<Self, ConfigError> {
+        let inner: Box<dyn MultiObjectTracker> = match cfg.grouping {
+            Grouping::All => Box::new(OcSort::new(cfg.ocsort.clone())?),
+            Grouping::AgentsApart | Grouping::PerClass => {
+                Box::new(ClassAwareOcSort::new(cfg.ocsort.clone())?)
+            }
         };
         Ok(Self {
             inner,
+            grouping: cfg.grouping,
+            agent_names: agent_classes.to_vec(),
+            agents: Vec::new(),
+            resolved: usize::MAX,
             dets: Vec::new(),
             tracks: Vec::new(),
+            reid: crate::reid::ReId::new(cfg.reid_window),
         })
     }
 }
@@ -65,12 +97,25 @@ impl OcSortTracker {
 impl Tracker for OcSortTracker {
     /// Gives each detection the id of the track it was matched to; detections that
     /// no output track claims this frame (unconfirmed new tracks) are dropped.
-    fn assign(&mut self, frame: &mut Frame) {
+    fn assign(&mut self, frame: &mut Frame, vocab: &Vocab) {
+        if self.resolved != vocab.classes.len() {
+            self.agents = self
+                .agent_names
+                .iter()
+                .filter_map(|n| vocab.classes.get(n))
+                .collect();
+            self.resolved = vocab.classes.len();
+        }
         self.dets.clear();
+        let (grouping, agents) = (self.grouping, &self.agents);
         self.dets.extend(frame.objects.iter().map(|o| Detection {
             bbox: o.bbox.to_array(),
             score: o.score,
-            class: Some(o.class),
+            class: match grouping {
+                Grouping::All => Some(o.class),
+                Grouping::AgentsApart => Some(u32::from(agents.contains(&o.class))),
+                Grouping::PerClass => Some(o.class),
+            },
         }));
         self.inner.update_into(&self.dets, &mut self.tracks);
         let mut ids: Vec<Option<NodeId>> = vec![None; frame.objects.len()];
@@ -83,6 +128,7 @@ impl Tracker for OcSortTracker {
             o.id = *id;
         }
         frame.retain_objects(|o| o.id.is_some());
+        self.reid.map(frame.index, &mut frame.objects);
     }
 }
 
@@ -110,8 +156,58 @@ mod tests {
     }
 
     #[test]
-    fn ids_persist_while_objects_move_and_labels_flicker() {
-        let mut t = OcSortTracker::new(&TrackingConfig::default()).unwrap();
+    fn class_agnostic_ids_persist_while_objects_move_and_labels_flicker() {
+        for grouping in [Grouping::All, Grouping::AgentsApart] {
+            flicker(grouping);
+        }
+    }
+
+    #[test]
+    fn per_class_ids_persist_through_occasional_label_errors() {
+        // Per class, a mislabeled detection is a miss for the object's own track
+        // (which coasts; OC-SORT outputs it again after min_hits new matches) and a
+        // one-frame track of the other class that min_hits keeps from being output.
+        let mut t = OcSortTracker::new(&TrackingConfig::default(), &[]).unwrap();
+        let vocab = Vocab::default();
+        let mut ids_of_0 = std::collections::BTreeSet::new();
+        let mut outputs = 0;
+        for k in 0..60u64 {
+            let mut f = frame(
+                k,
+                &[
+                    [10.0 + k as f64, 10.0, 50.0 + k as f64, 50.0],
+                    [200.0, 200.0, 260.0, 260.0],
+                ],
+            );
+            if k % 10 == 5 {
+                f.objects[0].class = 7;
+            }
+            t.assign(&mut f, &vocab);
+            for o in &f.objects {
+                if o.bbox.x1 < 150.0 {
+                    assert_ne!(
+                        o.class, 7,
+                        "frame {k}: a mislabeled one-frame track was output"
+                    );
+                    ids_of_0.insert(o.id.unwrap());
+                    outputs += 1;
+                }
+            }
+        }
+        assert_eq!(ids_of_0.len(), 1, "{ids_of_0:?}");
+        assert!(outputs >= 40, "{outputs}");
+    }
+
+    fn flicker(grouping: Grouping) {
+        let mut t = OcSortTracker::new(
+            &TrackingConfig {
+                grouping,
+                ..Default::default()
+            },
+            &[],
+        )
+        .unwrap();
+        let vocab = Vocab::default();
         let mut first = None;
         for k in 0..40u64 {
             let dx = k as f64 * 2.0;
@@ -126,7 +222,7 @@ mod tests {
             if k % 3 == 0 {
                 f.objects[0].class = 7;
             }
-            t.assign(&mut f);
+            t.assign(&mut f, &vocab);
             let ids: Vec<_> = f.objects.iter().map(|o| o.id.unwrap()).collect();
             assert_eq!(ids.len(), 2, "frame {k}");
             assert_ne!(ids[0], ids[1]);

@@ -17,6 +17,8 @@ pub struct Args {
 pub enum What {
     /// `grasp learn` end to end on a long synthetic stream and a short one: wall time and peak memory of each.
     Stream(StreamArgs),
+    /// Phase I on simulated demonstrations: precision, recall and action accuracy per task length (and --noise levels).
+    Sweep(SweepArgs),
 }
 
 #[derive(clap::Args)]
@@ -38,6 +40,7 @@ pub struct StreamArgs {
 pub fn run(a: Args) -> Result<()> {
     match a.what {
         What::Stream(s) => stream(s),
+        What::Sweep(s) => sweep(s),
     }
 }
 
@@ -191,4 +194,212 @@ fn tempdir() -> Result<TempDir> {
     let p = std::env::temp_dir().join(format!("grasp-bench-{}", std::process::id()));
     std::fs::create_dir_all(&p)?;
     Ok(TempDir(p))
+}
+
+/// Phase I on simulated demonstrations: precision, recall and action accuracy per
+/// task length, then the noise levels at which they break.
+#[derive(clap::Args)]
+pub struct SweepArgs {
+    /// Scenario: dinner (detections + QSR) or kitchen (scene-graph distributions).
+    #[arg(long, default_value = "dinner")]
+    pub scenario: String,
+    /// Seeds per task length.
+    #[arg(long, default_value_t = 50)]
+    pub seeds: u64,
+    /// Task lengths (pick-and-places), comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "1,2,3,4,5,6")]
+    pub lengths: Vec<usize>,
+    /// Also scale each kind of noise up until precision or recall fall below 0.9.
+    #[arg(long)]
+    pub noise: bool,
+    /// Task length used by the noise sweep.
+    #[arg(long, default_value_t = 4)]
+    pub noise_length: usize,
+    /// Phase I parameters (TOML, as `grasp learn --print-config` prints).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Worker threads [default: the number of cores].
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// Print the true and learned actions of every demonstration that is not all right.
+    #[arg(long, short)]
+    pub verbose: bool,
+}
+
+/// Scores `seeds` demonstrations of `scenario`, on `jobs` threads.
+pub fn score_scenario(
+    scenario: &grasp_sim::ScenarioConfig,
+    seeds: std::ops::Range<u64>,
+    config: &grasp_learn::LearnConfig,
+    jobs: usize,
+    verbose: bool,
+) -> Result<grasp_sim::Tally> {
+    let table = grasp_core::LayerTable::default_table();
+    let next = std::sync::atomic::AtomicU64::new(seeds.start);
+    let results = std::sync::Mutex::new(Vec::new());
+    std::thread::scope(|s| -> Result<()> {
+        let workers: Vec<_> = (0..jobs.max(1))
+            .map(|_| {
+                s.spawn(|| -> Result<()> {
+                    loop {
+                        let seed = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                        if seed >= seeds.end {
+                            return Ok(());
+                        }
+                        let demo = scenario.generate(seed)?;
+                        let truth = demo.truth_keys();
+                        let mut vocab = demo.vocab.clone();
+                        let learned =
+                            crate::pipeline::learn_frames(demo.frames, &mut vocab, config, &table)?;
+                        let keys = crate::pipeline::action_keys(&learned, &vocab);
+                        let score = grasp_sim::score_demo(&keys, &truth);
+                        if verbose && !score.all_right {
+                            let mut msg = format!(
+                                "seed {seed}: tp {} fp {} fn {}\n",
+                                score.tp, score.fp, score.fn_
+                            );
+                            for (i, t) in truth.iter().enumerate() {
+                                msg += &format!("  true    {i}: {t}\n");
+                            }
+                            for (k, a) in keys.iter().zip(&learned.actions) {
+                                msg +=
+                                    &format!("  learned {}-{}: {k}\n", a.start_frame, a.end_frame);
+                            }
+                            eprint!("{msg}");
+                        }
+                        results.lock().unwrap().push(score);
+                    }
+                })
+            })
+            .collect();
+        for w in workers {
+            w.join().expect("worker panicked")?;
+        }
+        Ok(())
+    })?;
+    let mut t = grasp_sim::Tally::default();
+    for r in results.into_inner().unwrap() {
+        t.add(&r);
+    }
+    Ok(t)
+}
+
+fn sweep(a: SweepArgs) -> Result<()> {
+    let base = grasp_sim::ScenarioConfig::from_name(&a.scenario).ok_or_else(|| {
+        crate::BadInput(anyhow::anyhow!(
+            "--scenario {}: expected one of {:?}",
+            a.scenario,
+            grasp_sim::ScenarioConfig::NAMES
+        ))
+    })?;
+    let config = match &a.config {
+        Some(p) => toml::from_str(&std::fs::read_to_string(p)?)
+            .map_err(|e| crate::BadInput(anyhow::anyhow!("{}: {e}", p.display())))?,
+        None => grasp_learn::LearnConfig::default(),
+    };
+    let jobs = a
+        .jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    // Table IV of the paper: action accuracy for 2 / 4 / 6 pick-and-places (real robot, 10 runs).
+    let paper = |n: usize| match n {
+        2 | 4 => "1.0",
+        6 => "0.9",
+        _ => "-",
+    };
+    println!(
+        "scenario {}, {} seeds per length, default noise",
+        a.scenario, a.seeds
+    );
+    println!(
+        "{:>7} {:>6} {:>5} {:>5} {:>10} {:>8} {:>10} {:>13}",
+        "length", "TP", "FP", "FN", "precision", "recall", "accuracy", "paper acc."
+    );
+    let started = Instant::now();
+    for &n in &a.lengths {
+        let mut s = base.clone();
+        s.set_actions(n);
+        let t = score_scenario(&s, 0..a.seeds, &config, jobs, a.verbose)?;
+        println!(
+            "{n:>7} {:>6} {:>5} {:>5} {:>10.3} {:>8.3} {:>10.3} {:>13}",
+            t.tp,
+            t.fp,
+            t.fn_,
+            t.precision(),
+            t.recall(),
+            t.action_accuracy(),
+            paper(n)
+        );
+    }
+    eprintln!("({:.1} s)", started.elapsed().as_secs_f64());
+    if a.noise {
+        noise_sweep(&base, &a, &config, jobs)?;
+    }
+    Ok(())
+}
+
+/// Scales one kind of noise at a time (the rest at default) until precision or
+/// recall fall below 0.9, and prints each level's figures.
+fn noise_sweep(
+    base: &grasp_sim::ScenarioConfig,
+    a: &SweepArgs,
+    config: &grasp_learn::LearnConfig,
+    jobs: usize,
+) -> Result<()> {
+    type Knob = (&'static str, fn(&mut grasp_sim::NoiseConfig, f64), f64);
+    let knobs: [Knob; 5] = [
+        ("jitter px (+2% of size)", |n, x| n.jitter_px = x, 1.5),
+        ("miss probability", |n, x| n.miss_prob = x, 0.03),
+        (
+            "occlusion starts / frame",
+            |n, x| n.occlusion_prob = x,
+            0.003,
+        ),
+        (
+            "false positives / frame",
+            |n, x| n.false_positive_rate = x,
+            0.05,
+        ),
+        (
+            "fork/spoon confusion",
+            |n, x| {
+                for c in &mut n.confusions {
+                    c.prob = x;
+                }
+            },
+            0.02,
+        ),
+    ];
+    println!(
+        "\nnoise sweep at length {}, {} seeds per level (one kind scaled, the rest default)",
+        a.noise_length, a.seeds
+    );
+    println!(
+        "{:>26} {:>9} {:>10} {:>8} {:>10}",
+        "noise", "level", "precision", "recall", "accuracy"
+    );
+    for (name, set, default) in knobs {
+        let mut broke = None;
+        for factor in [1.0, 2.0, 4.0, 8.0, 16.0, 32.0] {
+            let level = default * factor;
+            let mut s = base.clone();
+            s.set_actions(a.noise_length);
+            set(s.noise_mut(), level);
+            let t = score_scenario(&s, 0..a.seeds, config, jobs, a.verbose)?;
+            println!(
+                "{name:>26} {level:>9.4} {:>10.3} {:>8.3} {:>10.3}",
+                t.precision(),
+                t.recall(),
+                t.action_accuracy()
+            );
+            if t.precision() < 0.9 || t.recall() < 0.9 {
+                broke = Some(level);
+                break;
+            }
+        }
+        match broke {
+            Some(l) => println!("{name:>26} -> precision or recall below 0.9 at {l}"),
+            None => println!("{name:>26} -> still at least 0.9 at {}", default * 32.0),
+        }
+    }
+    Ok(())
 }

@@ -9,7 +9,7 @@ use grasp_core::LayerTable;
 use grasp_learn::report::{
     online_action_json, write_all_atomic, write_ontology, write_report, OutputFile,
 };
-use grasp_learn::{ActionModel, ExtractMode, LearnConfig, Learned, Learner, OcSortTracker};
+use grasp_learn::{ActionModel, ExtractMode, Grouping, LearnConfig, Learned, Learner};
 use serde_json::json;
 use std::fs::File;
 use std::io::Write as _;
@@ -27,6 +27,16 @@ pub enum FormatArg {
     ReactTorch,
     /// REACT ONNX dumps, one JSON per line.
     ReactOnnx,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+pub enum GroupingArg {
+    /// One tracker for all detections (class-agnostic OC-SORT).
+    All,
+    /// One tracker for agents, one for objects.
+    AgentsApart,
+    /// One tracker per class.
+    PerClass,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -116,9 +126,9 @@ pub struct Args {
     #[arg(long, value_enum)]
     pub mode: Option<ModeArg>,
 
-    /// Tracking (streams without ids): one OC-SORT tracker per class instead of one for all.
-    #[arg(long)]
-    pub tracker_class_aware: bool,
+    /// Tracking (streams without ids): which detections share a tracker [default: agents-apart: one for agents, one for objects].
+    #[arg(long, value_enum)]
+    pub tracker_grouping: Option<GroupingArg>,
 
     /// Tracking: detections above this score start tracks [default: 0.5].
     #[arg(long)]
@@ -179,8 +189,12 @@ impl Args {
                 ModeArg::Literal => ExtractMode::Literal,
             };
         }
-        if self.tracker_class_aware {
-            c.tracking.class_aware = true;
+        if let Some(g) = self.tracker_grouping {
+            c.tracking.grouping = match g {
+                GroupingArg::All => Grouping::All,
+                GroupingArg::AgentsApart => Grouping::AgentsApart,
+                GroupingArg::PerClass => Grouping::PerClass,
+            };
         }
         set(&mut c.tracking.ocsort.det_thresh, self.tracker_det_thresh);
         if let Some(v) = self.tracker_max_age {
@@ -290,11 +304,6 @@ pub fn run(a: Args) -> Result<()> {
             }
             Learner::new(config.clone(), table.clone())
         });
-        if l.tracker_missing() {
-            let t = OcSortTracker::new(&config.tracking)
-                .map_err(|e| BadInput(anyhow!("tracker: {e}")))?;
-            l.set_tracker(Box::new(t));
-        }
         let emitted = l
             .push(frame, reader.vocab_mut())
             .map_err(|e| BadInput(anyhow!("{label}: {e}")))?

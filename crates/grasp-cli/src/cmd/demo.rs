@@ -1,0 +1,103 @@
+//! `grasp demo`: the built-in default. A simulated demonstration of the paper's
+//! dinner-table task is learned end to end and scored against its ground truth.
+
+use crate::cmd::learn::describe;
+use anyhow::{Context, Result};
+use grasp_core::LayerTable;
+use grasp_learn::report::{write_all_atomic, write_ontology, write_report, OutputFile};
+use grasp_learn::{ActionModel, LearnConfig};
+use grasp_sim::{score_demo, ScenarioConfig};
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// Run the built-in dinner-table demonstration end to end.
+///
+/// A simulated hand places fork, knife and spoon left of, right of or inside a plate
+/// (the paper's real-world scenario) while a noisy simulated detector watches at 30 fps.
+/// grasp tracks the detections (OC-SORT), derives relations (QSR), builds the continuous
+/// scene graph, extracts the actions (Algorithm 1), writes the PDDL domain and problem,
+/// and scores the actions against the simulator's ground truth.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Number of pick-and-places in the demonstration, 1 to 6.
+    #[arg(long, default_value_t = 4)]
+    pub actions: usize,
+    /// Seed of the demonstration (same seed, same demonstration).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Folder for the outputs: frames.jsonl, truth.json, domain.pddl, problem.pddl, ontology.json, report.json.
+    #[arg(long, short, default_value = "grasp-demo")]
+    pub out: PathBuf,
+    /// A perfect simulated detector.
+    #[arg(long)]
+    pub no_noise: bool,
+}
+
+pub fn run(a: Args) -> Result<()> {
+    let started = Instant::now();
+    let scenario: ScenarioConfig =
+        crate::cmd::sim::scenario_of("dinner", a.actions, None, a.no_noise)?;
+    let demo = scenario
+        .generate(a.seed)
+        .map_err(|e| crate::BadInput(anyhow::anyhow!("{e}")))?;
+    println!(
+        "Phase I: learning from a simulated demonstration ({} frames, {:.1} s at 30 fps, seed {})",
+        demo.frames.len(),
+        demo.frames.len() as f64 / 30.0,
+        a.seed
+    );
+    println!("  the demonstrator:");
+    for (i, t) in demo.truth.actions.iter().enumerate() {
+        println!("    {}. {}", i + 1, t.description);
+    }
+    let truth = demo.truth_keys();
+    let mut vocab = demo.vocab.clone();
+    let config = LearnConfig::default();
+    let learned = crate::pipeline::learn_frames(
+        demo.frames.iter().cloned(),
+        &mut vocab,
+        &config,
+        &LayerTable::default_table(),
+    )?;
+    let model = ActionModel::build(&learned, &vocab, "dinner-table");
+    println!(
+        "  learned {} actions ({} schemas):",
+        model.actions.len(),
+        model.schemas.len()
+    );
+    for (i, b) in model.actions.iter().enumerate() {
+        println!("    {}. {}", i + 1, describe(&model, &vocab, b));
+    }
+    let score = score_demo(&crate::pipeline::action_keys(&learned, &vocab), &truth);
+    println!(
+        "  score: {} right, {} wrong, {} missed; the whole sequence is {}",
+        score.tp,
+        score.fp,
+        score.fn_,
+        if score.all_right { "right" } else { "wrong" }
+    );
+
+    let extra = serde_json::json!({"scenario": "dinner", "seed": a.seed, "frames": learned.frames, "config": config});
+    let domain = model.domain.to_string();
+    let problem = model.problem.to_string();
+    let w_frames = |w: &mut dyn std::io::Write| demo.write_frames(w);
+    let w_truth =
+        |w: &mut dyn std::io::Write| demo.write_truth(&mut *w).map_err(std::io::Error::from);
+    let w_domain = |w: &mut dyn std::io::Write| w.write_all(domain.as_bytes());
+    let w_problem = |w: &mut dyn std::io::Write| w.write_all(problem.as_bytes());
+    let w_onto = |w: &mut dyn std::io::Write| write_ontology(w, &model);
+    let w_report = |w: &mut dyn std::io::Write| write_report(w, &model, &vocab, &extra);
+    let files: [OutputFile; 6] = [
+        ("frames.jsonl", &w_frames),
+        ("truth.json", &w_truth),
+        ("domain.pddl", &w_domain),
+        ("problem.pddl", &w_problem),
+        ("ontology.json", &w_onto),
+        ("report.json", &w_report),
+    ];
+    write_all_atomic(&a.out, &files)
+        .with_context(|| format!("writing into {}", a.out.display()))?;
+    println!("  wrote {0}/domain.pddl, {0}/problem.pddl, {0}/ontology.json, {0}/report.json (and the demonstration: frames.jsonl, truth.json)", a.out.display());
+    println!("done in {:.2} s", started.elapsed().as_secs_f64());
+    Ok(())
+}

@@ -1,0 +1,207 @@
+//! The simulated dinner table through the real binary: `grasp sim`, `grasp learn`,
+//! `grasp eval`, `grasp demo`, and the PDDL they produce checked by Fast Downward
+//! and VAL.
+
+mod common;
+use common::*;
+use serde_json::{json, Value};
+use std::path::Path;
+use std::process::Command;
+
+fn ok(args: &[&str]) -> String {
+    let o = run(args);
+    assert!(o.status.success(), "grasp {args:?}:\n{}", text(&o));
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn sim_and_learn(dir: &Path, seed: u64, actions: usize) {
+    let d = dir.to_str().unwrap();
+    ok(&[
+        "sim",
+        "--out",
+        d,
+        "--seed",
+        &seed.to_string(),
+        "--actions",
+        &actions.to_string(),
+    ]);
+    ok(&[
+        "learn",
+        &format!("{d}/frames.jsonl"),
+        "--out",
+        &format!("{d}/out"),
+        "--quiet",
+    ]);
+}
+
+#[test]
+fn simulated_demonstrations_are_learned_right() {
+    // The sweep (`grasp bench sweep`) measures this over hundreds of seeds; here a
+    // few through the binary, so that a regression in any stage shows.
+    let dir = tempfile::tempdir().unwrap();
+    let mut args = vec!["eval".to_string()];
+    for seed in 0..4u64 {
+        let d = dir.path().join(format!("s{seed}"));
+        sim_and_learn(&d, seed, 3);
+        args.extend([
+            "--truth".into(),
+            d.join("truth.json").display().to_string(),
+            "--report".into(),
+            d.join("out/report.json").display().to_string(),
+        ]);
+    }
+    args.push("--json".into());
+    let refs: Vec<&str> = args.iter().map(String::as_str).collect();
+    let v: Value = serde_json::from_str(&ok(&refs)).unwrap();
+    assert_eq!(v["total"]["tp"], 12, "{v:#}");
+    assert_eq!(v["total"]["fp"], 0, "{v:#}");
+    assert_eq!(v["total"]["fn"], 0, "{v:#}");
+    assert_eq!(v["total"]["action_accuracy"], 1.0);
+}
+
+#[test]
+fn eval_counts_hand_made_cases() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    ok(&[
+        "sim",
+        "--out",
+        d.to_str().unwrap(),
+        "--seed",
+        "3",
+        "--actions",
+        "2",
+        "--no-noise",
+    ]);
+    let truth: Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("truth.json")).unwrap()).unwrap();
+    let t = &truth["actions"];
+    let rel = |p: &str, o: &str| json!({"subject": "x_9", "predicate": p, "object": o});
+    // Build a report from the truth's own descriptions: the first action right, the
+    // second with a wrong destination, and one extra action.
+    let parse = |a: &Value| -> (String, String, String) {
+        // "hand holding knife: below plate -> inside plate"
+        let d = a["description"].as_str().unwrap();
+        let (head, rest) = d.split_once(": ").unwrap();
+        let obj = head.rsplit(' ').next().unwrap().to_owned();
+        let (from, to) = rest.split_once(" -> ").unwrap();
+        (
+            obj,
+            from.split(' ').next().unwrap().to_owned(),
+            to.split(' ').next().unwrap().to_owned(),
+        )
+    };
+    let action = |obj: &str, from: &str, to: &str| {
+        json!({"trigger": {"subject": "hand_1", "predicate": "holding", "object": format!("{obj}_9")},
+               "pre": [rel(from, "plate_2")], "add": [rel(to, "plate_2")], "del": [rel(from, "plate_2")]})
+    };
+    let (o0, f0, t0) = parse(&t[0]);
+    let (o1, f1, t1) = parse(&t[1]);
+    let wrong = if t1 == "inside" { "left_of" } else { "inside" };
+    let report = json!({
+        "actions": [action(&o0, &f0, &t0), action(&o1, &f1, wrong), action("spoon", "below", "inside")],
+        "objects": {"hand_1": {"class": "hand"}, "plate_2": {"class": "plate"}, format!("{o0}_9"): {"class": o0}, format!("{o1}_9"): {"class": o1}, "spoon_9": {"class": "spoon"}, "x_9": {"class": o0}},
+    });
+    // the subject of the relations is the moved object
+    let mut report = report;
+    for a in report["actions"].as_array_mut().unwrap() {
+        let obj = a["trigger"]["object"].clone();
+        for part in ["pre", "add", "del"] {
+            for r in a[part].as_array_mut().unwrap() {
+                r["subject"] = obj.clone();
+            }
+        }
+    }
+    let rp = d.join("report.json");
+    std::fs::write(&rp, report.to_string()).unwrap();
+    let v: Value = serde_json::from_str(&ok(&[
+        "eval",
+        "--truth",
+        d.join("truth.json").to_str().unwrap(),
+        "--report",
+        rp.to_str().unwrap(),
+        "--json",
+    ]))
+    .unwrap();
+    assert_eq!(
+        (
+            v["total"]["tp"].as_u64(),
+            v["total"]["fp"].as_u64(),
+            v["total"]["fn"].as_u64()
+        ),
+        (Some(1), Some(2), Some(1)),
+        "{v:#}"
+    );
+    assert_eq!(v["total"]["action_accuracy"], 0.0);
+    // mismatched numbers of files are a usage error
+    let o = run(&[
+        "eval",
+        "--truth",
+        d.join("truth.json").to_str().unwrap(),
+        "--truth",
+        "x",
+        "--report",
+        rp.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+}
+
+#[test]
+fn demo_runs_end_to_end() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = ok(&["demo", "--out", dir.path().to_str().unwrap()]);
+    assert!(out.contains("learned 4 actions"), "{out}");
+    assert!(out.contains("the whole sequence is right"), "{out}");
+    for f in [
+        "frames.jsonl",
+        "truth.json",
+        "domain.pddl",
+        "problem.pddl",
+        "ontology.json",
+        "report.json",
+    ] {
+        assert!(dir.path().join(f).exists(), "{f}");
+    }
+}
+
+#[test]
+fn learned_dinner_domains_pass_val_and_fast_downward() {
+    for seed in [1u64, 7, 12] {
+        let dir = tempfile::tempdir().unwrap();
+        sim_and_learn(dir.path(), seed, 5);
+        let out = dir.path().join("out");
+        let p = val("Parser")
+            .arg(out.join("domain.pddl"))
+            .arg(out.join("problem.pddl"))
+            .output()
+            .unwrap();
+        assert!(
+            text(&p).contains("Errors: 0, warnings: 0"),
+            "seed {seed}: {}",
+            text(&p)
+        );
+        let plan = out.join("plan.txt");
+        let fd = Command::new(python())
+            .arg(fast_downward())
+            .arg("--plan-file")
+            .arg(&plan)
+            .args(["--alias", "lama-first"])
+            .arg(out.join("domain.pddl"))
+            .arg(out.join("problem.pddl"))
+            .current_dir(&out)
+            .output()
+            .unwrap();
+        assert_eq!(fd.status.code(), Some(0), "seed {seed}: {}", text(&fd));
+        let v = val("Validate")
+            .arg(out.join("domain.pddl"))
+            .arg(out.join("problem.pddl"))
+            .arg(&plan)
+            .output()
+            .unwrap();
+        assert!(
+            v.status.success() && text(&v).contains("Plan valid"),
+            "seed {seed}: {}",
+            text(&v)
+        );
+    }
+}
