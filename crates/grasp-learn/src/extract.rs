@@ -47,6 +47,11 @@ pub struct ExtractConfig {
     /// Look-back / look-ahead window zeta, in frames (paper: 10).
     pub zeta: u64,
     pub mode: ExtractMode,
+    /// Episode mode: when the object has no topological relation at the window's
+    /// edge (it left the table before the grasp was confirmed, or has not settled
+    /// when the window ends), look up to this many frames further out for its last
+    /// state before (and first state after). 0 keeps the paper's fixed windows.
+    pub slack: u64,
 }
 
 impl Default for ExtractConfig {
@@ -54,6 +59,7 @@ impl Default for ExtractConfig {
         Self {
             zeta: 10,
             mode: ExtractMode::Episode,
+            slack: 30,
         }
     }
 }
@@ -122,6 +128,25 @@ impl ActionExtractor {
             .max(self.first_frame.unwrap_or(0))
     }
 
+    /// `P` of an episode: the topological relations of `o` at `frame`, or, when it
+    /// has none there, at the latest frame up to `slack` earlier where it has some.
+    fn before(&self, g: &ContinuousGraph, o: NodeId, frame: u64) -> Vec<Triple> {
+        let first = self.first_frame.unwrap_or(0);
+        let slack = if self.config.mode == ExtractMode::Episode {
+            self.config.slack
+        } else {
+            0
+        };
+        let mut f = frame;
+        loop {
+            let r = Self::topo(g, o, f);
+            if !r.is_empty() || f == first || frame - f >= slack {
+                return r;
+            }
+            f -= 1;
+        }
+    }
+
     /// Topological relations of `o` at `frame`.
     fn topo(g: &ContinuousGraph, o: NodeId, frame: u64) -> Vec<Triple> {
         g.relations_of(o, Layer::Topological, frame)
@@ -154,7 +179,7 @@ impl ActionExtractor {
                     }
                     if let Some(p) = c.to {
                         if g.is_agent(c.subject) {
-                            let pre = Self::topo(g, c.object, self.back(c.frame));
+                            let pre = self.before(g, c.object, self.back(c.frame));
                             self.open.insert(
                                 (c.subject, p, c.object),
                                 Open {
@@ -185,9 +210,21 @@ impl ActionExtractor {
                 }
             }
         }
+        // Emit in order; an episode whose object has not settled yet (no
+        // topological relation at the window's end) waits up to `slack` frames.
+        let slack = if self.config.mode == ExtractMode::Episode {
+            self.config.slack
+        } else {
+            0
+        };
         while self.pending.front().is_some_and(|p| p.due <= now) {
+            let p = self.pending.front().unwrap();
+            let at = if now > p.due { now } else { p.due };
+            let after = Self::topo(g, p.trigger.object, at);
+            if after.is_empty() && now < p.due + slack && g.node(p.trigger.object).is_some() {
+                break;
+            }
             let p = self.pending.pop_front().unwrap();
-            let after = Self::topo(g, p.trigger.object, p.due);
             self.emit(p, after, now, out);
         }
     }

@@ -122,8 +122,11 @@ pub struct Learner {
 
 impl Learner {
     pub fn new(mut config: LearnConfig, table: LayerTable) -> Self {
-        // Algorithm 1 looks zeta frames back; the graph must remember that far.
-        config.graph.history_frames = config.graph.history_frames.max(config.extract.zeta + 1);
+        // Algorithm 1 looks zeta (+ slack) frames back; the graph must remember that far.
+        config.graph.history_frames = config
+            .graph
+            .history_frames
+            .max(config.extract.zeta + config.extract.slack + 1);
         Self {
             builder: MultiLayerBuilder::new(config.frame_graph, table),
             graph: ContinuousGraph::new(config.graph),

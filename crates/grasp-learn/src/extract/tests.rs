@@ -58,7 +58,11 @@ fn scene(k: u64, pick: u64, place: u64) -> FrameGraph {
 fn run(mode: ExtractMode, frames: u64, pick: u64, place: u64) -> (Vec<GroundedAction>, Vec<u64>) {
     let mut g = ContinuousGraph::new(GraphConfig::default());
     g.set_agent_classes(vec![AGENT_CLASS]);
-    let mut x = ActionExtractor::new(ExtractConfig { zeta: 10, mode });
+    let mut x = ActionExtractor::new(ExtractConfig {
+        zeta: 10,
+        mode,
+        slack: 0,
+    });
     let mut out = Vec::new();
     let mut emitted_at = Vec::new();
     for k in 0..frames {
@@ -179,4 +183,50 @@ fn in_flight_state_is_bounded() {
         assert!(x.in_flight() <= 2);
     }
     assert!(out.len() >= 199, "{}", out.len());
+}
+
+/// glass on table until `leave`, nothing (hand occluded) until `pick`, held until
+/// `place`, nothing until `settle`, then on the shelf.
+fn gappy(k: u64, leave: u64, pick: u64, place: u64, settle: u64) -> FrameGraph {
+    let mut f = scene(k, pick, place);
+    f.edges.retain(|e| {
+        !(k >= leave && k < pick && e.subject == GLASS)
+            && !(k >= place && k < settle && e.subject == GLASS)
+    });
+    f
+}
+
+fn run_gappy(slack: u64) -> Vec<GroundedAction> {
+    let mut g = ContinuousGraph::new(GraphConfig {
+        history_frames: 10 + slack + 1,
+        ..GraphConfig::default()
+    });
+    g.set_agent_classes(vec![AGENT_CLASS]);
+    let mut x = ActionExtractor::new(ExtractConfig {
+        zeta: 10,
+        mode: ExtractMode::Episode,
+        slack,
+    });
+    let mut out = Vec::new();
+    for k in 0..200 {
+        let changes = g.update(&gappy(k, 40, 60, 100, 115)).to_vec();
+        x.step(&g, &changes, &mut out);
+    }
+    x.finish(&g, &mut out);
+    out
+}
+
+#[test]
+fn slack_finds_the_state_beyond_a_gap_the_fixed_window_misses() {
+    // The glass leaves the table 20 frames before the grasp is seen and settles on
+    // the shelf 15 frames after the release: both beyond zeta = 10.
+    assert!(
+        run_gappy(0).is_empty(),
+        "the paper's fixed windows see nothing"
+    );
+    let a = run_gappy(30);
+    assert_eq!(a.len(), 1, "{a:#?}");
+    assert_eq!(a[0].pre, [t(GLASS, ON, TABLE)]);
+    assert_eq!(a[0].add, [t(GLASS, ON, SHELF)]);
+    assert_eq!(a[0].del, [t(GLASS, ON, TABLE)]);
 }
