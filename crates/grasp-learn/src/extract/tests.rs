@@ -189,10 +189,8 @@ fn in_flight_state_is_bounded() {
 /// `place`, nothing until `settle`, then on the shelf.
 fn gappy(k: u64, leave: u64, pick: u64, place: u64, settle: u64) -> FrameGraph {
     let mut f = scene(k, pick, place);
-    f.edges.retain(|e| {
-        !(k >= leave && k < pick && e.subject == GLASS)
-            && !(k >= place && k < settle && e.subject == GLASS)
-    });
+    let hidden = (leave..pick).contains(&k) || (place..settle).contains(&k);
+    f.edges.retain(|e| !(hidden && e.subject == GLASS));
     f
 }
 
