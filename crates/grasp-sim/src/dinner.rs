@@ -44,32 +44,32 @@ pub const PLATE: &str = "plate";
 pub const IMAGE: (f64, f64) = (640.0, 480.0);
 
 /// True ids: hand 1, plate 2, fork 3, knife 4, spoon 5.
-const HAND_ID: NodeId = 1;
-const PLATE_ID: NodeId = 2;
-const OBJ_IDS: [NodeId; 3] = [3, 4, 5];
+pub(crate) const HAND_ID: NodeId = 1;
+pub(crate) const PLATE_ID: NodeId = 2;
+pub(crate) const OBJ_IDS: [NodeId; 3] = [3, 4, 5];
 
-const PLATE_CENTER: Pt = (320.0, 190.0);
-const PLATE_SIZE: (f64, f64) = (160.0, 160.0);
+pub(crate) const PLATE_CENTER: Pt = (320.0, 190.0);
+pub(crate) const PLATE_SIZE: (f64, f64) = (160.0, 160.0);
 /// Centre y of the objects left of, right of and inside the plate.
-const ROW_Y: f64 = 190.0;
+pub(crate) const ROW_Y: f64 = 190.0;
 /// Centre y of the loading area.
-const LOADING_Y: f64 = 370.0;
+pub(crate) const LOADING_Y: f64 = 370.0;
 /// The free lane between the two rows (the hand's box spans 252..308; objects of the
 /// plate row end at 242, those of the loading row start at 318).
-const LANE_Y: f64 = 280.0;
-const REST: Pt = (606.0, LANE_Y);
+pub(crate) const LANE_Y: f64 = 280.0;
+pub(crate) const REST: Pt = (606.0, LANE_Y);
 /// Corners of the hand's paths are rounded with this radius; 30 px keeps the hand
 /// out of the neighbouring slots while it turns from the lane into a column.
 const CORNER_RADIUS: f64 = 30.0;
-const HAND_SIZE: (f64, f64) = (56.0, 56.0);
+pub(crate) const HAND_SIZE: (f64, f64) = (56.0, 56.0);
 /// Fork, knife, spoon.
-const SIZES: [(f64, f64); 3] = [(26.0, 92.0), (24.0, 104.0), (30.0, 90.0)];
-const LOADING_X: [f64; 3] = [260.0, 320.0, 380.0];
+pub(crate) const SIZES: [(f64, f64); 3] = [(26.0, 92.0), (24.0, 104.0), (30.0, 90.0)];
+pub(crate) const LOADING_X: [f64; 3] = [260.0, 320.0, 380.0];
 /// Slot centres, nearest to the plate first. The hand (56 px) entering one column
 /// never overlaps an object in the next one.
-const LEFT_X: [f64; 3] = [200.0, 155.0, 110.0];
-const RIGHT_X: [f64; 3] = [440.0, 485.0, 530.0];
-const INSIDE_X: [f64; 3] = [320.0, 276.0, 364.0];
+pub(crate) const LEFT_X: [f64; 3] = [200.0, 155.0, 110.0];
+pub(crate) const RIGHT_X: [f64; 3] = [440.0, 485.0, 530.0];
+pub(crate) const INSIDE_X: [f64; 3] = [320.0, 276.0, 364.0];
 
 /// Where an object is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -124,7 +124,7 @@ impl Place {
         }
     }
 
-    fn slot(self, k: usize, obj: usize) -> Pt {
+    pub(crate) fn slot(self, k: usize, obj: usize) -> Pt {
         match self {
             Place::Loading => (LOADING_X[obj], LOADING_Y),
             Place::Left => (LEFT_X[k], ROW_Y),

@@ -22,14 +22,18 @@ pub mod kitchen;
 pub mod noise;
 pub mod rng;
 pub mod score;
+pub mod skills;
 pub mod traj;
 pub mod truth;
+pub mod world;
 
 pub use dinner::{DinnerConfig, DinnerTask, DinnerTiming, Place};
 pub use kitchen::{KitchenConfig, KitchenTask, KitchenTiming, SggNoise};
 pub use noise::{Confusion, NoiseConfig, NoiseStats, ScoreDist};
 pub use score::{score_demo, score_demos, ActionKey, DemoScore, Tally, TallySummary};
+pub use skills::{OutcomeModel, SkillKind};
 pub use truth::{FrameTruth, GroundTruth, ObjectRelation, TrueAction, TrueObject, TrueRelation};
+pub use world::{SimView, World, WorldConfig};
 
 use grasp_core::input::Header;
 use grasp_core::{Frame, Vocab};

@@ -1,0 +1,273 @@
+//! Scripted skill policies for the simulated tabletop, with the paper's outcome
+//! model (Table III: pick knife 0.8, fork 0.6, spoon 0.7; place 1.0).
+//!
+//! A policy sees the world's true state ([`SimView`]) when the skill starts and
+//! plans the whole motion: approach, grasp or release, retreat. Whether the skill
+//! works is drawn once from the outcome model; a failing pick closes the gripper
+//! beside the object, a failing place lets go above the table's lane, so the
+//! failure shows in the scene, where the orchestrator must notice it.
+
+use crate::dinner::{Place, INSIDE_X, LEFT_X, OBJECTS, REST, RIGHT_X, ROW_Y};
+use crate::rng::SimRng;
+use crate::traj::Pt;
+use crate::world::{SimView, LANE};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+/// Success probability per skill name.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OutcomeModel {
+    pub success: BTreeMap<String, f64>,
+}
+
+impl Default for OutcomeModel {
+    /// The paper's Table III (SmolVLA policies on the real robot, 10 runs each).
+    fn default() -> Self {
+        let success = [
+            ("pick_knife", 0.8),
+            ("pick_fork", 0.6),
+            ("pick_spoon", 0.7),
+            ("place_left", 1.0),
+            ("place_right", 1.0),
+            ("place_inside", 1.0),
+        ]
+        .into_iter()
+        .map(|(k, v)| (k.to_owned(), v))
+        .collect();
+        Self { success }
+    }
+}
+
+impl OutcomeModel {
+    /// Every skill always works.
+    pub fn perfect() -> Self {
+        let mut m = Self::default();
+        m.success.values_mut().for_each(|v| *v = 1.0);
+        m
+    }
+
+    pub fn probability(&self, skill: &str) -> f64 {
+        self.success.get(skill).copied().unwrap_or(1.0)
+    }
+}
+
+/// What a sim skill does.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum SkillKind {
+    /// Pick the object of this class.
+    Pick(String),
+    /// Place the held object there.
+    Place(Place),
+}
+
+/// `pick_<object>` or `place_<left|right|inside>`.
+pub fn skill_kind(name: &str) -> Option<SkillKind> {
+    if let Some(o) = name.strip_prefix("pick_") {
+        return OBJECTS.contains(&o).then(|| SkillKind::Pick(o.to_owned()));
+    }
+    let p = Place::parse(name.strip_prefix("place_")?)?;
+    (p != Place::Loading).then_some(SkillKind::Place(p))
+}
+
+const SPEED: f64 = 6.0;
+const DWELL: usize = 8;
+/// How far beside the object a failing pick closes the gripper.
+const MISS_PX: f64 = 25.0;
+
+fn go(rows: &mut Vec<[f32; 6]>, from: &mut Pt, to: Pt, grip: bool) {
+    let d = (to.0 - from.0).hypot(to.1 - from.1);
+    let n = (d / SPEED).ceil().max(1.0) as usize;
+    for i in 1..=n {
+        let s = i as f64 / n as f64;
+        rows.push([
+            (from.0 + (to.0 - from.0) * s) as f32,
+            (from.1 + (to.1 - from.1) * s) as f32,
+            if grip { 1.0 } else { 0.0 },
+            0.0,
+            0.0,
+            0.0,
+        ]);
+    }
+    *from = to;
+}
+
+fn dwell(rows: &mut Vec<[f32; 6]>, at: Pt, grip: bool) {
+    for _ in 0..DWELL {
+        rows.push([
+            at.0 as f32,
+            at.1 as f32,
+            if grip { 1.0 } else { 0.0 },
+            0.0,
+            0.0,
+            0.0,
+        ]);
+    }
+}
+
+/// The free slot of `place` nearest its first, given where the objects are.
+fn free_slot(place: Place, view: &SimView) -> Pt {
+    let xs = match place {
+        Place::Left => LEFT_X,
+        Place::Right => RIGHT_X,
+        _ => INSIDE_X,
+    };
+    let held = view.held.as_deref();
+    xs.iter()
+        .map(|&x| (x, ROW_Y))
+        .find(|s| {
+            view.objects
+                .iter()
+                .filter(|(c, _)| Some(c.as_str()) != held)
+                .all(|(_, p)| (p.0 - s.0).hypot(p.1 - s.1) > 20.0)
+        })
+        .unwrap_or((xs[0], ROW_Y))
+}
+
+/// The motion of a skill from `view`; `success` says whether it will work.
+pub fn plan(kind: &SkillKind, view: &SimView, success: bool) -> Vec<[f32; 6]> {
+    let mut rows = Vec::new();
+    let mut at = view.hand;
+    match kind {
+        SkillKind::Pick(class) => {
+            let Some(&(_, obj)) = view.objects.iter().find(|(c, _)| c == class) else {
+                return rows;
+            };
+            let target = if success {
+                obj
+            } else {
+                (obj.0 + MISS_PX, obj.1)
+            };
+            let up = (at.0, LANE);
+            go(&mut rows, &mut at, up, view.grip);
+            go(&mut rows, &mut at, (target.0, LANE), false);
+            go(&mut rows, &mut at, target, false);
+            dwell(&mut rows, at, true);
+            go(&mut rows, &mut at, (target.0, LANE), true);
+            dwell(&mut rows, at, true);
+        }
+        SkillKind::Place(place) => {
+            let slot = free_slot(*place, view);
+            // The held object hangs off the hand's centre; bring the object, not the hand, to the slot.
+            let off = view
+                .held
+                .as_ref()
+                .and_then(|h| view.objects.iter().find(|(c, _)| c == h))
+                .map_or((0.0, 0.0), |(_, p)| (p.0 - view.hand.0, p.1 - view.hand.1));
+            let drop = (slot.0 - off.0, slot.1 - off.1);
+            let up = (at.0, LANE);
+            go(&mut rows, &mut at, up, view.grip);
+            go(&mut rows, &mut at, (drop.0, LANE), view.grip);
+            if success {
+                go(&mut rows, &mut at, drop, view.grip);
+            }
+            dwell(&mut rows, at, false);
+            let up = (at.0, LANE);
+            go(&mut rows, &mut at, up, false);
+            go(&mut rows, &mut at, REST, false);
+            dwell(&mut rows, at, false);
+        }
+    }
+    rows
+}
+
+/// Draws the outcome of one skill call and plans it.
+pub fn run_skill(
+    name: &str,
+    view: &SimView,
+    outcomes: &OutcomeModel,
+    rng: &mut SimRng,
+) -> Option<(bool, Vec<[f32; 6]>)> {
+    let kind = skill_kind(name)?;
+    let ok = rng.chance(outcomes.probability(name));
+    Some((ok, plan(&kind, view, ok)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::world::{World, WorldConfig};
+    use crate::NoiseConfig;
+
+    fn world() -> World {
+        World::new(
+            WorldConfig {
+                noise: NoiseConfig::none(),
+                ..Default::default()
+            },
+            0,
+            [Place::Loading; 3],
+        )
+        .unwrap()
+    }
+
+    fn exec(w: &mut World, rows: &[[f32; 6]]) {
+        for r in rows {
+            w.step(r);
+        }
+    }
+
+    #[test]
+    fn pick_then_place_moves_the_object() {
+        let mut w = world();
+        let rows = plan(&SkillKind::Pick("knife".into()), &w.view(), true);
+        exec(&mut w, &rows);
+        assert_eq!(w.view().held.as_deref(), Some("knife"));
+        let rows = plan(&SkillKind::Place(Place::Right), &w.view(), true);
+        exec(&mut w, &rows);
+        assert_eq!(w.view().held, None);
+        let places = w.places();
+        assert_eq!(places[1], ("knife".to_string(), Some(Place::Right)));
+        assert_eq!(places[0].1, Some(Place::Loading));
+        // and a second object to the same place takes the next slot
+        let rows = plan(&SkillKind::Pick("fork".into()), &w.view(), true);
+        exec(&mut w, &rows);
+        let rows = plan(&SkillKind::Place(Place::Right), &w.view(), true);
+        exec(&mut w, &rows);
+        assert_eq!(w.places()[0].1, Some(Place::Right));
+        let v = w.view();
+        assert!(
+            (v.objects[0].1 .0 - v.objects[1].1 .0).abs() > 30.0,
+            "{v:?}"
+        );
+    }
+
+    #[test]
+    fn failing_skills_leave_the_scene_unchanged_or_visibly_wrong() {
+        let mut w = world();
+        let rows = plan(&SkillKind::Pick("fork".into()), &w.view(), false);
+        exec(&mut w, &rows);
+        assert_eq!(w.view().held, None, "a failed pick holds nothing");
+        assert_eq!(w.places()[0].1, Some(Place::Loading));
+        let rows = plan(&SkillKind::Pick("fork".into()), &w.view(), true);
+        exec(&mut w, &rows);
+        let rows = plan(&SkillKind::Place(Place::Inside), &w.view(), false);
+        exec(&mut w, &rows);
+        assert_eq!(w.view().held, None);
+        assert_ne!(
+            w.places()[0].1,
+            Some(Place::Inside),
+            "a failed place drops it elsewhere"
+        );
+    }
+
+    #[test]
+    fn outcome_model_has_the_papers_rates() {
+        let m = OutcomeModel::default();
+        assert_eq!(m.probability("pick_knife"), 0.8);
+        assert_eq!(m.probability("pick_fork"), 0.6);
+        assert_eq!(m.probability("pick_spoon"), 0.7);
+        assert_eq!(m.probability("place_left"), 1.0);
+        let mut rng = SimRng::seed_from_u64(3);
+        let w = world();
+        let n = 4000;
+        let ok = (0..n)
+            .filter(|_| run_skill("pick_fork", &w.view(), &m, &mut rng).unwrap().0)
+            .count();
+        assert!((ok as f64 / n as f64 - 0.6).abs() < 0.03, "{ok}");
+        assert!(run_skill("wave", &w.view(), &m, &mut rng).is_none());
+        assert_eq!(
+            skill_kind("place_left_of"),
+            Some(SkillKind::Place(Place::Left))
+        );
+    }
+}

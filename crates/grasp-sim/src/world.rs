@@ -1,0 +1,261 @@
+//! The dinner table as a world a robot acts in (Phase II, paper III-D and V-C).
+//!
+//! A hand (the robot's gripper) moves toward commanded positions, closes on an
+//! object whose centre is within reach, carries it, and releases it where it is.
+//! Every step is watched by the same simulated detector as the demonstrations
+//! ([`crate::noise`]), so the orchestrator checks preconditions and effects on a
+//! continuous scene graph built from noisy detections, as on a real robot.
+//!
+//! An action row is `[x, y, grip, 0, 0, 0]`: the hand's target centre in pixels and
+//! the gripper (above 0.5 closed), one row per frame at 30 fps.
+
+use crate::dinner::{
+    Place, HAND, HAND_SIZE, IMAGE, LANE_Y, OBJECTS, PLATE, PLATE_CENTER, PLATE_SIZE, REST, SIZES,
+};
+use crate::noise::{Detector, NoiseConfig, TrueBox};
+use crate::rng::SimRng;
+use crate::traj::Pt;
+use crate::SimError;
+use grasp_core::{BBox, ClassId, Frame, Vocab};
+use serde::{Deserialize, Serialize};
+
+/// Parameters of the world.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct WorldConfig {
+    /// The simulated detector that watches the robot.
+    pub noise: NoiseConfig,
+    pub fps: f64,
+    /// Fastest the hand moves, pixels per frame.
+    pub max_speed_px: f64,
+    /// The gripper closes on an object whose centre is at most this far from its own.
+    pub grasp_radius_px: f64,
+}
+
+impl Default for WorldConfig {
+    fn default() -> Self {
+        Self {
+            noise: NoiseConfig::default(),
+            fps: 30.0,
+            max_speed_px: 8.0,
+            grasp_radius_px: 14.0,
+        }
+    }
+}
+
+/// What the scripted sim policies see: the world's true state (a policy in
+/// simulation may be privileged; its failures come from the outcome model).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SimView {
+    pub hand: Pt,
+    pub grip: bool,
+    /// The held object's class.
+    pub held: Option<String>,
+    /// `(class, centre)` of fork, knife and spoon.
+    pub objects: Vec<(String, Pt)>,
+}
+
+/// The tabletop world.
+#[derive(Debug, Clone)]
+pub struct World {
+    cfg: WorldConfig,
+    vocab: Vocab,
+    classes: Vec<ClassId>,
+    /// Centres of fork, knife, spoon.
+    objs: [Pt; 3],
+    hand: Pt,
+    grip: bool,
+    /// Held object and its offset from the hand's centre.
+    held: Option<(usize, Pt)>,
+    detector: Detector,
+    frame: u64,
+}
+
+impl World {
+    /// A world with fork, knife and spoon at `start` (their loading slots when
+    /// `Place::Loading`, else the first free slot of that place).
+    pub fn new(cfg: WorldConfig, seed: u64, start: [Place; 3]) -> Result<Self, SimError> {
+        let mut vocab = Vocab::default();
+        let mut classes = vec![vocab.classes.intern(HAND), vocab.classes.intern(PLATE)];
+        classes.extend(OBJECTS.iter().map(|o| vocab.classes.intern(o)));
+        cfg.noise.validate(&vocab)?;
+        let mut objs = [(0.0, 0.0); 3];
+        let mut used: Vec<(Place, usize)> = Vec::new();
+        for (o, &p) in start.iter().enumerate() {
+            let k = (0..3).find(|k| !used.contains(&(p, *k))).unwrap_or(0);
+            used.push((p, k));
+            objs[o] = p.slot(k, o);
+        }
+        let fp = vec![
+            (classes[2], SIZES[0]),
+            (classes[3], SIZES[1]),
+            (classes[4], SIZES[2]),
+            (classes[0], HAND_SIZE),
+        ];
+        let detector = Detector::new(
+            &cfg.noise,
+            &vocab,
+            fp,
+            IMAGE,
+            SimRng::stream(seed, "world/detector"),
+        );
+        Ok(Self {
+            cfg,
+            vocab,
+            classes,
+            objs,
+            hand: REST,
+            grip: false,
+            held: None,
+            detector,
+            frame: 0,
+        })
+    }
+
+    pub fn vocab(&self) -> &Vocab {
+        &self.vocab
+    }
+
+    pub fn frame(&self) -> u64 {
+        self.frame
+    }
+
+    pub fn fps(&self) -> f64 {
+        self.cfg.fps
+    }
+
+    /// Proprioception: `[hand x, hand y, grip, 0, 0, 0]`.
+    pub fn state(&self) -> [f32; 6] {
+        [
+            self.hand.0 as f32,
+            self.hand.1 as f32,
+            if self.grip { 1.0 } else { 0.0 },
+            0.0,
+            0.0,
+            0.0,
+        ]
+    }
+
+    pub fn view(&self) -> SimView {
+        SimView {
+            hand: self.hand,
+            grip: self.grip,
+            held: self.held.map(|(o, _)| OBJECTS[o].to_owned()),
+            objects: OBJECTS
+                .iter()
+                .zip(self.objs)
+                .map(|(c, p)| (c.to_string(), p))
+                .collect(),
+        }
+    }
+
+    fn boxes(&self) -> Vec<TrueBox> {
+        let c = |p: Pt, (w, h): (f64, f64)| {
+            BBox::new(p.0 - w / 2.0, p.1 - h / 2.0, p.0 + w / 2.0, p.1 + h / 2.0)
+        };
+        let mut v = vec![
+            TrueBox {
+                class: self.classes[0],
+                bbox: c(self.hand, HAND_SIZE),
+                held: false,
+            },
+            TrueBox {
+                class: self.classes[1],
+                bbox: c(PLATE_CENTER, PLATE_SIZE),
+                held: false,
+            },
+        ];
+        for (o, (&centre, &size)) in self.objs.iter().zip(&SIZES).enumerate() {
+            v.push(TrueBox {
+                class: self.classes[2 + o],
+                bbox: c(centre, size),
+                held: self.held.is_some_and(|h| h.0 == o),
+            });
+        }
+        v
+    }
+
+    /// One frame: the hand moves toward `cmd` (at most `max_speed_px`), the gripper
+    /// closes or opens, and the detector watches. Returns the frame's detections
+    /// (no ids, no relations: a tracker and QSR make them).
+    pub fn step(&mut self, cmd: &[f32]) -> Frame {
+        if cmd.len() >= 2 && cmd[0].is_finite() && cmd[1].is_finite() {
+            let (tx, ty) = (
+                f64::from(cmd[0]).clamp(0.0, IMAGE.0),
+                f64::from(cmd[1]).clamp(0.0, IMAGE.1),
+            );
+            let (dx, dy) = (tx - self.hand.0, ty - self.hand.1);
+            let d = dx.hypot(dy);
+            let k = if d > self.cfg.max_speed_px {
+                self.cfg.max_speed_px / d
+            } else {
+                1.0
+            };
+            self.hand = (self.hand.0 + dx * k, self.hand.1 + dy * k);
+        }
+        let close = cmd.get(2).is_some_and(|g| *g > 0.5);
+        if close && !self.grip {
+            // The gripper closes on the nearest object within reach, if any.
+            let near = (0..3)
+                .map(|o| {
+                    (
+                        o,
+                        (self.objs[o].0 - self.hand.0).hypot(self.objs[o].1 - self.hand.1),
+                    )
+                })
+                .filter(|&(_, d)| d <= self.cfg.grasp_radius_px)
+                .min_by(|a, b| a.1.total_cmp(&b.1));
+            if let Some((o, _)) = near {
+                self.held = Some((
+                    o,
+                    (self.objs[o].0 - self.hand.0, self.objs[o].1 - self.hand.1),
+                ));
+            }
+        } else if !close && self.grip {
+            self.held = None;
+        }
+        self.grip = close;
+        if let Some((o, off)) = self.held {
+            self.objs[o] = (self.hand.0 + off.0, self.hand.1 + off.1);
+        }
+        let (objects, _) = self.detector.detect(&self.boxes());
+        let f = Frame {
+            index: self.frame,
+            t: self.frame as f64 / self.cfg.fps,
+            objects,
+            relations: Vec::new(),
+        };
+        self.frame += 1;
+        f
+    }
+
+    /// Where each object truly is w.r.t. the plate, by the same rule as QSR on exact
+    /// boxes (`None` while held or when no rule applies).
+    pub fn places(&self) -> Vec<(String, Option<Place>)> {
+        let (pw, ph) = PLATE_SIZE;
+        (0..3)
+            .map(|o| {
+                let (x, y) = self.objs[o];
+                let place = if self.held.is_some_and(|h| h.0 == o) {
+                    None
+                } else {
+                    let (dx, dy) = ((x - PLATE_CENTER.0) / pw, (y - PLATE_CENTER.1) / ph);
+                    let margin = 0.15;
+                    if dx.abs() <= 0.5 - margin && dy.abs() <= 0.5 - margin {
+                        Some(Place::Inside)
+                    } else if dx.abs() >= dy.abs() {
+                        Some(if dx < 0.0 { Place::Left } else { Place::Right })
+                    } else if dy > 0.0 {
+                        Some(Place::Loading)
+                    } else {
+                        None
+                    }
+                };
+                (OBJECTS[o].to_owned(), place)
+            })
+            .collect()
+    }
+}
+
+/// The hand's lane between the rows, where it travels.
+pub(crate) const LANE: f64 = LANE_Y;
