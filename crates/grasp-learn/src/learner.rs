@@ -71,12 +71,12 @@ pub enum LearnError {
 
 /// Assigns track ids to a frame's objects. Objects the tracker does not confirm
 /// this frame are removed (with their relations).
-pub trait Tracker {
+pub trait Tracker: Send {
     fn assign(&mut self, frame: &mut Frame, vocab: &Vocab);
 }
 
 /// Adds relations to a frame (a QSR source, say); predicates are interned in `vocab`.
-pub trait RelationSource {
+pub trait RelationSource: Send {
     fn add_relations(&mut self, frame: &mut Frame, vocab: &mut Vocab);
 }
 

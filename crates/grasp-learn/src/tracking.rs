@@ -60,7 +60,7 @@ impl Default for TrackingConfig {
 
 /// OC-SORT over the frames' detections.
 pub struct OcSortTracker {
-    inner: Box<dyn MultiObjectTracker>,
+    inner: Box<dyn MultiObjectTracker + Send>,
     grouping: Grouping,
     /// Agent class names, for [`Grouping::AgentsApart`], and their ids once the
     /// vocabulary has them.
@@ -75,7 +75,7 @@ pub struct OcSortTracker {
 impl OcSortTracker {
     /// `agent_classes`: the classes [`Grouping::AgentsApart`] tracks apart.
     pub fn new(cfg: &TrackingConfig, agent_classes: &[String]) -> Result<Self, ConfigError> {
-        let inner: Box<dyn MultiObjectTracker> = match cfg.grouping {
+        let inner: Box<dyn MultiObjectTracker + Send> = match cfg.grouping {
             Grouping::All => Box::new(OcSort::new(cfg.ocsort.clone())?),
             Grouping::AgentsApart | Grouping::PerClass => {
                 Box::new(ClassAwareOcSort::new(cfg.ocsort.clone())?)

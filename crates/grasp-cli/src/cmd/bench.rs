@@ -19,6 +19,8 @@ pub enum What {
     Stream(StreamArgs),
     /// Phase I on simulated demonstrations: precision, recall and action accuracy per task length (and --noise levels).
     Sweep(SweepArgs),
+    /// Phase II in simulation, the paper's Table IV: action accuracy and task success for 2/4/6 skills, retries off and on.
+    Table4(Table4Args),
 }
 
 #[derive(clap::Args)]
@@ -41,6 +43,7 @@ pub fn run(a: Args) -> Result<()> {
     match a.what {
         What::Stream(s) => stream(s),
         What::Sweep(s) => sweep(s),
+        What::Table4(s) => table4(s),
     }
 }
 
@@ -402,4 +405,122 @@ fn noise_sweep(
         }
     }
     Ok(())
+}
+
+/// Phase II in simulation (the paper's Table IV): learn a demonstration, reproduce it
+/// through a policy bank with the paper's skill success rates, with retries off and on.
+#[derive(clap::Args)]
+pub struct Table4Args {
+    /// Episodes per task length.
+    #[arg(long, default_value_t = 200)]
+    pub episodes: u64,
+    /// Task lengths (pick-and-places; the paper's "skills"), comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "2,4,6")]
+    pub lengths: Vec<usize>,
+    /// Retry settings to compare, comma-separated (0 is the paper's orchestrator).
+    #[arg(long, value_delimiter = ',', default_value = "0,2")]
+    pub retries: Vec<u32>,
+    /// Concurrent episodes.
+    #[arg(long, default_value_t = 2)]
+    pub jobs: usize,
+    /// Every skill always works (isolates perception and orchestration).
+    #[arg(long)]
+    pub perfect_skills: bool,
+    /// Print the outcome of every action of the episodes whose task failed.
+    #[arg(long, short)]
+    pub verbose: bool,
+}
+
+/// Wilson 95% interval of a proportion.
+fn wilson(k: u64, n: u64) -> (f64, f64) {
+    if n == 0 {
+        return (0.0, 1.0);
+    }
+    let (z, n, p) = (1.96f64, n as f64, k as f64 / n as f64);
+    let d = 1.0 + z * z / n;
+    let c = (p + z * z / (2.0 * n)) / d;
+    let h = z * (p * (1.0 - p) / n + z * z / (4.0 * n * n)).sqrt() / d;
+    ((c - h).max(0.0), (c + h).min(1.0))
+}
+
+fn table4(a: Table4Args) -> Result<()> {
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(a.jobs.max(1))
+        .enable_all()
+        .build()?;
+    rt.block_on(async {
+        let outcomes = if a.perfect_skills { grasp_sim::OutcomeModel::perfect() } else { grasp_sim::OutcomeModel::default() };
+        let handle = grasp_run::episode::serve_sim_bank(outcomes, 11, std::net::SocketAddr::from(([127, 0, 0, 1], 0)))
+            .await
+            .map_err(|e| anyhow::anyhow!("starting the bank: {e}"))?;
+        let url = format!("ws://{}", handle.local_addr());
+        let paper = |n: usize| match n {
+            2 => ("1.0", "0.6", "0.2"),
+            4 => ("1.0", "0.4", "0.1"),
+            6 => ("0.9", "0.4", "0.0"),
+            _ => ("-", "-", "-"),
+        };
+        println!("Phase II in simulation: {} episodes per row, skill success pick knife 0.8 / fork 0.6 / spoon 0.7, place 1.0", a.episodes);
+        println!("{:>7} {:>8} {:>22} {:>22} {:>11} {:>10} {:>11} {:>8}", "skills", "retries", "action acc. [95% CI]", "task success [95% CI]", "skill calls", "paper acc", "paper succ", "full FT");
+        let started = Instant::now();
+        for &n in &a.lengths {
+            for &retries in &a.retries {
+                let next = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
+                let mut tasks = Vec::new();
+                for _ in 0..a.jobs.max(1) {
+                    let (next, url, episodes, verbose) = (next.clone(), url.clone(), a.episodes, a.verbose);
+                    tasks.push(tokio::spawn(async move {
+                        let mut acc = (0u64, 0u64, 0u64); // actions right, task success, skill calls
+                        loop {
+                            let seed = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                            if seed >= episodes {
+                                return Ok::<_, anyhow::Error>(acc);
+                            }
+                            let mut s = grasp_sim::ScenarioConfig::from_name("dinner").expect("dinner");
+                            s.set_actions(n);
+                            let demo = s.generate(seed)?;
+                            let truth = demo.truth_keys();
+                            let mut vocab = demo.vocab.clone();
+                            let learned = crate::pipeline::learn_frames(demo.frames.iter().cloned(), &mut vocab, &grasp_learn::LearnConfig::default(), &grasp_core::LayerTable::default_table())?;
+                            let keys = crate::pipeline::action_keys(&learned, &vocab);
+                            acc.0 += grasp_sim::score_demo(&keys, &truth).all_right as u64;
+                            let model = grasp_learn::ActionModel::build(&learned, &vocab, "dinner");
+                            let mut buf = Vec::new();
+                            grasp_learn::report::write_report(&mut buf, &model, &vocab, &serde_json::Value::Null)?;
+                            let actions = grasp_run::task::actions_from_report(&serde_json::from_slice(&buf)?)?;
+                            let cfg = grasp_run::RunConfig { retries, ..Default::default() };
+                            let e = grasp_run::episode::reproduce(&actions, grasp_run::episode::final_places(&demo.truth), grasp_sim::WorldConfig::default(), seed ^ 0xABCD, &url, cfg).await?;
+                            acc.1 += e.task_success as u64;
+                            if verbose && !e.task_success {
+                                let mut msg = format!("seed {seed}, {n} skills, retries {retries}: ends {:?}\n", e.places);
+                                for x in &e.run.actions {
+                                    let calls: Vec<String> = x.calls.iter().map(|c| format!("{}{}", c.skill, if c.effects_seen { "+" } else { "-" })).collect();
+                                    msg += &format!("  {} -> {:?} after {} attempts [{}]\n", x.action, x.outcome, x.attempts, calls.join(" "));
+                                }
+                                eprint!("{msg}");
+                            }
+                            acc.2 += e.run.actions.iter().map(|x| x.calls.len() as u64).sum::<u64>();
+                        }
+                    }));
+                }
+                let mut tot = (0u64, 0u64, 0u64);
+                for t in tasks {
+                    let r = t.await??;
+                    tot = (tot.0 + r.0, tot.1 + r.1, tot.2 + r.2);
+                }
+                let (alo, ahi) = wilson(tot.0, a.episodes);
+                let (slo, shi) = wilson(tot.1, a.episodes);
+                let (pa, ps, pf) = paper(n);
+                println!(
+                    "{n:>7} {retries:>8} {:>8.3} [{alo:.2}, {ahi:.2}] {:>8.3} [{slo:.2}, {shi:.2}] {:>11.1} {pa:>10} {ps:>11} {pf:>8}",
+                    tot.0 as f64 / a.episodes as f64,
+                    tot.1 as f64 / a.episodes as f64,
+                    tot.2 as f64 / a.episodes as f64
+                );
+            }
+        }
+        eprintln!("({:.1} s)", started.elapsed().as_secs_f64());
+        handle.shutdown().await.map_err(|e| anyhow::anyhow!("{e}"))?;
+        Ok(())
+    })
 }

@@ -1,0 +1,562 @@
+//! The action orchestrator (paper III-D, Fig. 2 left).
+//!
+//! For each learned action, in order:
+//! 1. **Map** it to skills of the policy bank by their signatures: first a skill whose
+//!    effects bring about the trigger (`holding(hand, knife)` -> `pick_knife`), then
+//!    one whose effects include every positive effect of the action
+//!    (`right_of(knife, plate)` -> `place_right`). Parameters are bound by unifying
+//!    the skills' effects with the action's atoms and checked against the objects'
+//!    classes and kinds (`?o - movable` takes a knife).
+//! 2. **Check the preconditions** `P` on the live continuous scene graph, built from
+//!    the robot's perception with the same Phase I stack (tracking, QSR, refinement).
+//!    The paper skips an action whose preconditions fail; so does this.
+//! 3. **Call** each skill through the bank until it says done, executing its action
+//!    chunks, then let perception settle and **check its effects** on the live graph.
+//!    Going past the paper (its section VI proposes it): when effects are missing
+//!    the action is attempted again, up to [`RunConfig::retries`] times (0 is the
+//!    paper's behaviour); skills whose effects already hold are skipped, so a failed
+//!    place leads to a new pick first.
+
+use crate::env::Environment;
+use crate::task::{Atom, TaskAction};
+use grasp_bank::{Client, ClientError, Literal, NdArray, SkillSpec, Value};
+use grasp_core::{Layer, NodeId, Vocab};
+use grasp_learn::{LearnConfig, Learner};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::time::Instant;
+use thiserror::Error;
+
+/// Orchestrator parameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct RunConfig {
+    /// Extra attempts of an action whose effects are missing (0: the paper).
+    pub retries: u32,
+    /// Control steps to hold still after a skill before its effects are checked
+    /// (state refinement needs theta frames to confirm a change).
+    pub settle_frames: usize,
+    /// Bound on the bank calls of one skill run, whatever the bank's own limits.
+    pub max_calls_per_skill: usize,
+    /// When an action's preconditions do not hold, keep watching for up to this
+    /// many control steps before skipping it (perception may not have confirmed the
+    /// state yet: a missed detection, refinement's theta frames).
+    pub precondition_wait: usize,
+    /// The perception stack of the live scene graph.
+    pub perception: LearnConfig,
+}
+
+impl Default for RunConfig {
+    fn default() -> Self {
+        Self {
+            retries: 2,
+            settle_frames: 12,
+            max_calls_per_skill: 200,
+            precondition_wait: 30,
+            perception: LearnConfig::default(),
+        }
+    }
+}
+
+#[derive(Debug, Error)]
+pub enum RunError {
+    #[error("policy bank: {0}")]
+    Bank(#[from] ClientError),
+    #[error("perception: {0}")]
+    Perception(#[from] grasp_learn::LearnError),
+    #[error("environment: {0}")]
+    Env(String),
+}
+
+/// One call of a skill (one run, until it said done).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SkillCall {
+    pub skill: String,
+    pub attempt: u32,
+    /// Bank calls (action chunks) of the run.
+    pub calls: usize,
+    /// Control steps executed.
+    pub steps: usize,
+    /// Why the bank ended the run (`completed`, `step_limit`, `time_limit`...).
+    pub done_reason: Option<String>,
+    /// The skill's effects held on the live graph afterwards.
+    pub effects_seen: bool,
+    pub seconds: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "outcome", rename_all = "snake_case")]
+pub enum ActionOutcome {
+    /// Every effect holds on the live graph.
+    Done,
+    /// Skipped: these preconditions did not hold.
+    PreconditionsFailed { missing: Vec<String> },
+    /// All attempts made; these effects still missing.
+    EffectsMissing { missing: Vec<String> },
+    /// No skill of the bank brings the action about.
+    NoSkill { reason: String },
+    /// The bank failed (an error reply, a dead connection).
+    BankError { message: String },
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ActionResult {
+    pub index: usize,
+    pub action: String,
+    /// The skills the action maps to.
+    pub plan: Vec<String>,
+    #[serde(flatten)]
+    pub outcome: ActionOutcome,
+    pub attempts: u32,
+    pub calls: Vec<SkillCall>,
+    pub seconds: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RunResult {
+    pub actions: Vec<ActionResult>,
+    /// Control steps executed in all.
+    pub steps: u64,
+    pub seconds: f64,
+}
+
+impl RunResult {
+    pub fn all_done(&self) -> bool {
+        self.actions
+            .iter()
+            .all(|a| a.outcome == ActionOutcome::Done)
+    }
+}
+
+/// A skill bound to the action's objects.
+#[derive(Debug, Clone)]
+struct BoundSkill {
+    spec: SkillSpec,
+    pre: Vec<(Atom, bool)>,
+    effects: Vec<(Atom, bool)>,
+}
+
+/// Whether an object of `class` and `kind` fits a parameter of type `ty`.
+fn fits(ty: &str, class: &str, kind: &str) -> bool {
+    let norm = |s: &str| s.to_ascii_lowercase().replace([' ', '-'], "_");
+    let (ty, class) = (norm(ty), norm(class));
+    ty == "object" || ty == class || ty == kind || (ty == "agent" && kind == "agent")
+}
+
+fn norm_pred(p: &str) -> String {
+    p.to_ascii_lowercase().replace([' ', '-'], "_")
+}
+
+/// Extends `binding` so that `lit` (positive) equals `atom`; false if it cannot.
+fn unify(
+    lit: &Literal,
+    atom: &Atom,
+    binding: &mut BTreeMap<String, String>,
+    skill: &SkillSpec,
+    action: &TaskAction,
+) -> bool {
+    if lit.negated || norm_pred(&lit.predicate) != norm_pred(&atom.predicate) || lit.args.len() != 2
+    {
+        return false;
+    }
+    let mut b = binding.clone();
+    for (var, name) in lit.args.iter().zip([&atom.subject, &atom.object]) {
+        if let Some(prev) = b.get(var) {
+            if prev != name {
+                return false;
+            }
+            continue;
+        }
+        let Some((class, kind)) = action.objects.get(name) else {
+            return false;
+        };
+        let ty = skill
+            .parameters
+            .iter()
+            .find(|p| &p.name == var)
+            .map_or("object", |p| p.ty.as_str());
+        if !fits(ty, class, kind) {
+            return false;
+        }
+        b.insert(var.clone(), name.clone());
+    }
+    *binding = b;
+    true
+}
+
+/// Binds the skill so that its effects include every atom of `goals`; parameters
+/// left over are bound to the action's objects by type (the agent for `?h - hand`).
+fn bind(skill: &SkillSpec, goals: &[&Atom], action: &TaskAction) -> Option<BoundSkill> {
+    let mut binding = BTreeMap::new();
+    for g in goals {
+        if !skill
+            .effects
+            .iter()
+            .any(|l| unify(l, g, &mut binding, skill, action))
+        {
+            return None;
+        }
+    }
+    for p in &skill.parameters {
+        if binding.contains_key(&p.name) {
+            continue;
+        }
+        let bound: Vec<&String> = binding.values().collect();
+        let candidate = action
+            .objects
+            .iter()
+            .find(|(n, (c, k))| !bound.contains(n) && fits(&p.ty, c, k))
+            .map(|(n, _)| n.clone())?;
+        binding.insert(p.name.clone(), candidate);
+    }
+    let ground = |l: &Literal| -> Option<(Atom, bool)> {
+        let arg = |i: usize| binding.get(l.args.get(i)?).cloned();
+        Some((
+            Atom {
+                predicate: l.predicate.clone(),
+                subject: arg(0)?,
+                object: arg(1)?,
+            },
+            !l.negated,
+        ))
+    };
+    Some(BoundSkill {
+        spec: skill.clone(),
+        pre: skill
+            .preconditions
+            .iter()
+            .map(ground)
+            .collect::<Option<_>>()?,
+        effects: skill.effects.iter().map(ground).collect::<Option<_>>()?,
+    })
+}
+
+/// The skills that reproduce `action`: one for the trigger, one for the effects
+/// (or a single skill doing both).
+fn plan(skills: &[SkillSpec], action: &TaskAction) -> Result<Vec<BoundSkill>, String> {
+    let adds: Vec<&Atom> = action.add.iter().collect();
+    // A single skill that does it all.
+    let all: Vec<&Atom> = std::iter::once(&action.trigger)
+        .chain(adds.iter().copied())
+        .collect();
+    if let Some(s) = skills.iter().find_map(|s| bind(s, &all, action)) {
+        return Ok(vec![s]);
+    }
+    let first = skills
+        .iter()
+        .find_map(|s| bind(s, &[&action.trigger], action))
+        .ok_or_else(|| format!("no skill brings about {}", action.trigger))?;
+    let second = skills
+        .iter()
+        .find_map(|s| bind(s, &adds, action))
+        .ok_or_else(|| {
+            format!(
+                "no skill brings about {}",
+                adds.iter()
+                    .map(|a| a.to_string())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )
+        })?;
+    Ok(vec![first, second])
+}
+
+/// Reproduces actions in an environment, calling skills through a policy bank.
+pub struct Orchestrator<E: Environment> {
+    pub config: RunConfig,
+    env: E,
+    client: Client,
+    skills: Vec<SkillSpec>,
+    live: Learner,
+    vocab: Vocab,
+    steps: u64,
+}
+
+impl<E: Environment> Orchestrator<E> {
+    /// Connects the pieces and lets perception see the scene for a moment.
+    pub fn new(env: E, client: Client, config: RunConfig) -> Result<Self, RunError> {
+        let skills = client.skills();
+        let vocab = env.vocab().clone();
+        let live = Learner::new(
+            config.perception.clone(),
+            grasp_core::LayerTable::default_table(),
+        );
+        let mut o = Self {
+            config,
+            env,
+            client,
+            skills,
+            live,
+            vocab,
+            steps: 0,
+        };
+        let frames = o.env.hold(o.config.settle_frames.max(1));
+        o.perceive(frames)?;
+        Ok(o)
+    }
+
+    pub fn env(&self) -> &E {
+        &self.env
+    }
+
+    pub fn skills(&self) -> &[SkillSpec] {
+        &self.skills
+    }
+
+    fn perceive(&mut self, frames: Vec<grasp_core::Frame>) -> Result<(), RunError> {
+        for f in frames {
+            self.steps += 1;
+            self.live.push(f, &mut self.vocab)?;
+        }
+        Ok(())
+    }
+
+    /// The live node of an action's object: among the nodes of its class seen in
+    /// the last second, the longest-lived (a false detection makes a short-lived
+    /// node; the real object keeps being seen).
+    fn node(&self, name: &str, action: &TaskAction) -> Option<NodeId> {
+        let class = action.class_of(name)?;
+        let cid = self.vocab.classes.get(class)?;
+        let g = self.live.graph();
+        let now = g.frame()?;
+        let recent = self.env.fps().round() as u64;
+        g.nodes()
+            .filter(|n| n.class == cid && now - n.last_frame <= recent)
+            .min_by_key(|n| (n.first_frame, n.id))
+            .map(|n| n.id)
+    }
+
+    /// Whether `atom` holds on the live graph now.
+    fn holds(&self, atom: &Atom, action: &TaskAction) -> bool {
+        let (Some(s), Some(o)) = (
+            self.node(&atom.subject, action),
+            self.node(&atom.object, action),
+        ) else {
+            return false;
+        };
+        let want = norm_pred(&atom.predicate);
+        Layer::ALL.iter().any(|&l| {
+            self.live
+                .graph()
+                .relation(s, o, l)
+                .is_some_and(|(p, _)| norm_pred(self.vocab.predicate_name(p)) == want)
+        })
+    }
+
+    fn unmet(&self, lits: &[(Atom, bool)], action: &TaskAction) -> Vec<String> {
+        lits.iter()
+            .filter(|(a, positive)| self.holds(a, action) != *positive)
+            .map(|(a, positive)| {
+                if *positive {
+                    a.to_string()
+                } else {
+                    format!("not {a}")
+                }
+            })
+            .collect()
+    }
+
+    /// Runs one skill until the bank says done; then lets perception settle.
+    async fn call(&mut self, skill: &BoundSkill, attempt: u32) -> Result<SkillCall, RunError> {
+        let started = Instant::now();
+        let mut call = SkillCall {
+            skill: skill.spec.name.clone(),
+            attempt,
+            calls: 0,
+            steps: 0,
+            done_reason: None,
+            effects_seen: false,
+            seconds: 0.0,
+        };
+        while call.calls < self.config.max_calls_per_skill {
+            let mut obs = self.env.observe().to_value();
+            obs.insert("skill", Value::from(skill.spec.name.as_str()));
+            obs.insert("prompt", Value::from(skill.spec.instruction.as_str()));
+            if call.calls == 0 {
+                obs.insert("restart", Value::Bool(true));
+            }
+            let reply = self.client.infer(&obs).await?;
+            call.calls += 1;
+            let rows = chunk_rows(&reply.actions);
+            call.steps += rows.len();
+            let frames = self.env.act(&rows);
+            self.perceive(frames)?;
+            if reply.done || rows.is_empty() {
+                call.done_reason = reply.done_reason.clone();
+                break;
+            }
+        }
+        let frames = self.env.hold(self.config.settle_frames);
+        self.perceive(frames)?;
+        call.seconds = started.elapsed().as_secs_f64();
+        Ok(call)
+    }
+
+    /// Reproduces one action (see the module doc).
+    pub async fn run_action(&mut self, index: usize, action: &TaskAction) -> ActionResult {
+        let started = Instant::now();
+        let mut result = ActionResult {
+            index,
+            action: action.describe(),
+            plan: Vec::new(),
+            outcome: ActionOutcome::Done,
+            attempts: 0,
+            calls: Vec::new(),
+            seconds: 0.0,
+        };
+        let skills = match plan(&self.skills, action) {
+            Ok(s) => s,
+            Err(reason) => {
+                result.outcome = ActionOutcome::NoSkill { reason };
+                return result;
+            }
+        };
+        result.plan = skills.iter().map(|s| s.spec.name.clone()).collect();
+        let pre: Vec<(Atom, bool)> = action.pre.iter().map(|a| (a.clone(), true)).collect();
+        let mut missing = self.unmet(&pre, action);
+        let mut waited = 0;
+        while !missing.is_empty() && waited < self.config.precondition_wait {
+            let frames = self.env.hold(5);
+            waited += 5;
+            if let Err(e) = self.perceive(frames) {
+                result.outcome = ActionOutcome::BankError {
+                    message: e.to_string(),
+                };
+                return result;
+            }
+            missing = self.unmet(&pre, action);
+        }
+        if !missing.is_empty() {
+            result.outcome = ActionOutcome::PreconditionsFailed { missing };
+            result.seconds = started.elapsed().as_secs_f64();
+            return result;
+        }
+        let goal: Vec<(Atom, bool)> = action
+            .add
+            .iter()
+            .map(|a| (a.clone(), true))
+            .chain(action.del.iter().map(|a| (a.clone(), false)))
+            .collect();
+        for attempt in 0..=self.config.retries {
+            result.attempts = attempt + 1;
+            for s in &skills {
+                if self.unmet(&s.effects, action).is_empty() {
+                    continue; // already true (a pick that worked before a failed place)
+                }
+                if !self.unmet(&s.pre, action).is_empty() {
+                    break; // this attempt cannot go on; the next starts over
+                }
+                match self.call(s, attempt).await {
+                    Ok(mut c) => {
+                        c.effects_seen = self.unmet(&s.effects, action).is_empty();
+                        let ok = c.effects_seen;
+                        result.calls.push(c);
+                        if !ok {
+                            break;
+                        }
+                    }
+                    Err(e) => {
+                        result.outcome = ActionOutcome::BankError {
+                            message: e.to_string(),
+                        };
+                        result.seconds = started.elapsed().as_secs_f64();
+                        return result;
+                    }
+                }
+            }
+            if self.unmet(&goal, action).is_empty() {
+                result.outcome = ActionOutcome::Done;
+                result.seconds = started.elapsed().as_secs_f64();
+                return result;
+            }
+        }
+        result.outcome = ActionOutcome::EffectsMissing {
+            missing: self.unmet(&goal, action),
+        };
+        result.seconds = started.elapsed().as_secs_f64();
+        result
+    }
+
+    /// Reproduces the actions in order.
+    pub async fn run(&mut self, actions: &[TaskAction]) -> RunResult {
+        let started = Instant::now();
+        let mut out = Vec::with_capacity(actions.len());
+        for (i, a) in actions.iter().enumerate() {
+            out.push(self.run_action(i, a).await);
+        }
+        RunResult {
+            actions: out,
+            steps: self.steps,
+            seconds: started.elapsed().as_secs_f64(),
+        }
+    }
+
+    /// Control steps executed so far.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+}
+
+/// The rows of a `[horizon, dim]` chunk.
+fn chunk_rows(a: &NdArray) -> Vec<Vec<f32>> {
+    let shape = a.shape();
+    let Some(values) = a.to_f64_vec() else {
+        return Vec::new();
+    };
+    let dim = if shape.len() == 2 {
+        shape[1]
+    } else {
+        values.len()
+    };
+    if dim == 0 {
+        return Vec::new();
+    }
+    values
+        .chunks(dim)
+        .map(|r| r.iter().map(|&x| x as f32).collect())
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::task::action_from_json;
+
+    fn skills() -> Vec<SkillSpec> {
+        grasp_bank::Registry::from_toml_str(include_str!(
+            "../../grasp-bank/data/dinner_skills.toml"
+        ))
+        .unwrap()
+        .skills()
+        .to_vec()
+    }
+
+    fn action(obj: &str, from: &str, to: &str) -> TaskAction {
+        let a = serde_json::json!({
+            "trigger": {"subject": "hand_1", "predicate": "holding", "object": format!("{obj}_4")},
+            "pre": [{"subject": format!("{obj}_4"), "predicate": from, "object": "plate_2"}],
+            "add": [{"subject": format!("{obj}_4"), "predicate": to, "object": "plate_2"}],
+            "del": [{"subject": format!("{obj}_4"), "predicate": from, "object": "plate_2"}],
+        });
+        action_from_json(&a, 0, None).unwrap()
+    }
+
+    #[test]
+    fn actions_map_to_pick_then_place() {
+        let s = skills();
+        let p = plan(&s, &action("knife", "below", "right_of")).unwrap();
+        let names: Vec<_> = p.iter().map(|b| b.spec.name.as_str()).collect();
+        assert_eq!(names, ["pick_knife", "place_right"]);
+        assert_eq!(p[1].effects[0].0.to_string(), "right_of(knife_4, plate_2)");
+        assert_eq!(p[1].pre[0].0.to_string(), "holding(hand_1, knife_4)");
+        let p = plan(&s, &action("spoon", "right_of", "inside")).unwrap();
+        assert_eq!(
+            p.iter().map(|b| b.spec.name.as_str()).collect::<Vec<_>>(),
+            ["pick_spoon", "place_inside"]
+        );
+        let e = plan(&s, &action("cup", "below", "inside")).unwrap_err();
+        assert!(e.contains("holding(hand_1, cup_4)"), "{e}");
+        let e = plan(&s, &action("fork", "below", "above")).unwrap_err();
+        assert!(e.contains("above(fork_4, plate_2)"), "{e}");
+    }
+}

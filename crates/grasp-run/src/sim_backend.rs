@@ -1,0 +1,106 @@
+//! The policy bank's `sim` backend: scripted skills on the simulated tabletop.
+//!
+//! At the first call of a run it reads the world's true state from the
+//! observation's `sim` entry, draws whether the skill works from the outcome model
+//! (default: the paper's Table III), plans the motion, then serves it chunk by chunk;
+//! the last chunk says done (`completed`). The bank enforces the step and time limits.
+
+use crate::env::view_from_value;
+use grasp_bank::{Backend, BackendError, BoxFuture, NdArray, Session, SkillSpec, Step, Value};
+use grasp_sim::rng::SimRng;
+use grasp_sim::skills::{run_skill, skill_kind, OutcomeModel};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
+
+/// Rows per action chunk (openpi's usual horizon).
+pub const HORIZON: usize = 50;
+
+/// One backend for every sim skill of a bank.
+pub struct SimBackend {
+    outcomes: OutcomeModel,
+    seed: u64,
+    runs: AtomicU64,
+}
+
+impl SimBackend {
+    pub fn new(outcomes: OutcomeModel, seed: u64) -> Arc<Self> {
+        Arc::new(Self {
+            outcomes,
+            seed,
+            runs: AtomicU64::new(0),
+        })
+    }
+}
+
+struct SimSession {
+    skill: String,
+    outcomes: OutcomeModel,
+    rng: SimRng,
+    plan: Option<Vec<[f32; 6]>>,
+    next: usize,
+}
+
+impl Backend for SimBackend {
+    fn start<'a>(
+        &'a self,
+        skill: &'a SkillSpec,
+    ) -> BoxFuture<'a, Result<Box<dyn Session>, BackendError>> {
+        Box::pin(async move {
+            if skill_kind(&skill.name).is_none() {
+                return Err(BackendError::Config {
+                    field: "kind".into(),
+                    message: format!("the sim backend knows pick_<fork|knife|spoon> and place_<left|right|inside>, not {:?}", skill.name),
+                });
+            }
+            let run = self.runs.fetch_add(1, Ordering::Relaxed);
+            let rng = SimRng::stream(
+                self.seed ^ run.wrapping_mul(0x9E37_79B9_7F4A_7C15),
+                "bank/sim",
+            );
+            Ok(Box::new(SimSession {
+                skill: skill.name.clone(),
+                outcomes: self.outcomes.clone(),
+                rng,
+                plan: None,
+                next: 0,
+            }) as Box<dyn Session>)
+        })
+    }
+
+    fn describe(&self) -> String {
+        "sim (scripted tabletop skills with an outcome model)".into()
+    }
+}
+
+impl Session for SimSession {
+    fn infer<'a>(
+        &'a mut self,
+        observation: &'a Value,
+    ) -> BoxFuture<'a, Result<Step, BackendError>> {
+        Box::pin(async move {
+            if self.plan.is_none() {
+                let view = observation
+                    .get("sim")
+                    .and_then(view_from_value)
+                    .ok_or_else(|| BackendError::BadObservation("the sim backend needs the simulator's `sim` entry (hand, grip, held, objects)".into()))?;
+                let (_, rows) = run_skill(&self.skill, &view, &self.outcomes, &mut self.rng)
+                    .ok_or_else(|| {
+                        BackendError::Policy(format!("unknown sim skill {}", self.skill))
+                    })?;
+                self.plan = Some(rows);
+            }
+            let plan = self.plan.as_ref().expect("planned");
+            let end = (self.next + HORIZON).min(plan.len());
+            let chunk: Vec<f32> = plan[self.next..end].iter().flatten().copied().collect();
+            let rows = end - self.next;
+            self.next = end;
+            let actions = NdArray::from_slice(vec![rows, 6], &chunk)
+                .map_err(|e| BackendError::Policy(e.to_string()))?;
+            let mut step = Step::actions(actions);
+            if self.next >= plan.len() {
+                step.done = Some("completed".into());
+            }
+            Ok(step)
+        })
+    }
+}

@@ -1,0 +1,153 @@
+//! Phase II end to end in simulation: a demonstration is learned, then reproduced by
+//! the orchestrator through a real policy-bank server (websocket on loopback) with
+//! the `sim` backend, on a fresh simulated tabletop watched by a noisy detector.
+
+use grasp_core::LayerTable;
+use grasp_learn::report::write_report;
+use grasp_learn::{ActionModel, LearnConfig, Learner};
+use grasp_run::episode::{final_places, reproduce, serve_sim_bank};
+use grasp_run::task::actions_from_report;
+use grasp_run::{ActionOutcome, RunConfig, TaskAction};
+use grasp_sim::skills::OutcomeModel;
+use grasp_sim::{DinnerConfig, GroundTruth, ScenarioConfig, WorldConfig};
+use std::net::SocketAddr;
+
+fn learn(seed: u64, actions: usize) -> (Vec<TaskAction>, GroundTruth) {
+    let s = ScenarioConfig::Dinner(DinnerConfig {
+        actions,
+        ..DinnerConfig::default()
+    });
+    let demo = s.generate(seed).unwrap();
+    let mut vocab = demo.vocab.clone();
+    let mut l = Learner::new(LearnConfig::default(), LayerTable::default_table());
+    for f in demo.frames.iter().cloned() {
+        l.push(f, &mut vocab).unwrap();
+    }
+    let model = ActionModel::build(&l.finish(), &vocab, "dinner");
+    let mut buf = Vec::new();
+    write_report(&mut buf, &model, &vocab, &serde_json::Value::Null).unwrap();
+    let report: serde_json::Value = serde_json::from_slice(&buf).unwrap();
+    (actions_from_report(&report).unwrap(), demo.truth)
+}
+
+async fn bank(outcomes: OutcomeModel) -> (grasp_bank::ServerHandle, String) {
+    let h = serve_sim_bank(outcomes, 7, SocketAddr::from(([127, 0, 0, 1], 0)))
+        .await
+        .unwrap();
+    let url = format!("ws://{}", h.local_addr());
+    (h, url)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn perfect_skills_reproduce_the_demonstration() {
+    let (_h, url) = bank(OutcomeModel::perfect()).await;
+    for seed in [1u64, 2, 3] {
+        let (actions, truth) = learn(seed, 4);
+        assert_eq!(actions.len(), 4, "seed {seed}: Phase I");
+        let e = reproduce(
+            &actions,
+            final_places(&truth),
+            WorldConfig::default(),
+            seed,
+            &url,
+            RunConfig {
+                retries: 0,
+                ..Default::default()
+            },
+        )
+        .await
+        .unwrap();
+        for a in &e.run.actions {
+            assert_eq!(a.outcome, ActionOutcome::Done, "seed {seed}: {a:#?}");
+            assert_eq!(a.attempts, 1);
+            assert_eq!(a.plan.len(), 2);
+        }
+        assert!(e.task_success, "seed {seed}: {:?}", e.places);
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_skill_that_always_fails_is_retried_then_reported() {
+    let mut outcomes = OutcomeModel::perfect();
+    outcomes.success.insert("pick_fork".into(), 0.0);
+    let (_h, url) = bank(outcomes).await;
+    // find a demonstration that moves the fork
+    let (seed, (actions, truth)) = (0u64..)
+        .map(|s| (s, learn(s, 3)))
+        .find(|(_, (a, _))| a.iter().any(|a| a.trigger.object.starts_with("fork")))
+        .unwrap();
+    let e = reproduce(
+        &actions,
+        final_places(&truth),
+        WorldConfig::default(),
+        seed,
+        &url,
+        RunConfig {
+            retries: 2,
+            ..Default::default()
+        },
+    )
+    .await
+    .unwrap();
+    assert!(!e.task_success);
+    let fork = e
+        .run
+        .actions
+        .iter()
+        .find(|a| a.action.contains("fork"))
+        .unwrap();
+    assert!(
+        matches!(
+            fork.outcome,
+            ActionOutcome::EffectsMissing { .. } | ActionOutcome::PreconditionsFailed { .. }
+        ),
+        "{fork:#?}"
+    );
+    if let ActionOutcome::EffectsMissing { .. } = fork.outcome {
+        assert_eq!(fork.attempts, 3);
+        assert_eq!(
+            fork.calls.iter().filter(|c| c.skill == "pick_fork").count(),
+            3,
+            "{fork:#?}"
+        );
+        assert!(fork.calls.iter().all(|c| !c.effects_seen));
+    }
+    // actions on other objects still succeed
+    assert!(
+        e.run
+            .actions
+            .iter()
+            .filter(|a| !a.action.contains("fork"))
+            .all(|a| a.outcome == ActionOutcome::Done),
+        "{:#?}",
+        e.run.actions
+    );
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn retries_recover_from_unreliable_picks() {
+    // The paper's rates; with 2 retries most episodes succeed where with 0 few do.
+    let (_h, url) = bank(OutcomeModel::default()).await;
+    let mut ok = [0usize; 2];
+    for seed in 0..6u64 {
+        let (actions, truth) = learn(seed, 3);
+        for (i, retries) in [0u32, 2].into_iter().enumerate() {
+            let e = reproduce(
+                &actions,
+                final_places(&truth),
+                WorldConfig::default(),
+                seed * 10 + i as u64,
+                &url,
+                RunConfig {
+                    retries,
+                    ..Default::default()
+                },
+            )
+            .await
+            .unwrap();
+            ok[i] += e.task_success as usize;
+        }
+    }
+    assert!(ok[1] >= ok[0], "{ok:?}");
+    assert!(ok[1] >= 4, "{ok:?}");
+}
