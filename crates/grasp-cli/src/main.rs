@@ -32,6 +32,10 @@ enum Command {
     Sim(cmd::sim::Args),
     /// Score learned actions (report.json) against the ground truth (truth.json).
     Eval(cmd::eval::Args),
+    /// The policy bank: serve skill policies over the openpi protocol.
+    Bank(cmd::bank::Args),
+    /// Phase II: reproduce learned actions with the skills of a policy bank.
+    Run(cmd::run::Args),
     /// Measure speed and memory against a baseline in the same run.
     Bench(cmd::bench::Args),
 }
@@ -57,6 +61,8 @@ fn main() -> ExitCode {
         Command::Track(a) => cmd::track::run(a),
         Command::Sim(a) => cmd::sim::run(a),
         Command::Eval(a) => cmd::eval::run(a),
+        Command::Bank(a) => cmd::bank::run(a),
+        Command::Run(a) => cmd::run::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

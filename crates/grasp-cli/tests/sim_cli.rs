@@ -149,9 +149,22 @@ fn eval_counts_hand_made_cases() {
 #[test]
 fn demo_runs_end_to_end() {
     let dir = tempfile::tempdir().unwrap();
-    let out = ok(&["demo", "--out", dir.path().to_str().unwrap()]);
+    let out = ok(&[
+        "demo",
+        "--out",
+        dir.path().to_str().unwrap(),
+        "--perfect-skills",
+    ]);
     assert!(out.contains("learned 4 actions"), "{out}");
     assert!(out.contains("the whole sequence is right"), "{out}");
+    // Phase II through an in-process bank: with skills that always work, every action
+    // is done on the first attempt and the table ends as demonstrated.
+    assert!(
+        out.contains("Phase II: reproducing with the policy bank at ws://127.0.0.1:"),
+        "{out}"
+    );
+    assert_eq!(out.matches("(1 attempts").count(), 4, "{out}");
+    assert!(out.contains("task succeeded"), "{out}");
     for f in [
         "frames.jsonl",
         "truth.json",

@@ -10,13 +10,17 @@ use grasp_sim::{score_demo, ScenarioConfig};
 use std::path::PathBuf;
 use std::time::Instant;
 
-/// Run the built-in dinner-table demonstration end to end.
+/// Run the built-in dinner-table demonstration end to end: learn it, then reproduce it.
 ///
-/// A simulated hand places fork, knife and spoon left of, right of or inside a plate
-/// (the paper's real-world scenario) while a noisy simulated detector watches at 30 fps.
-/// grasp tracks the detections (OC-SORT), derives relations (QSR), builds the continuous
-/// scene graph, extracts the actions (Algorithm 1), writes the PDDL domain and problem,
-/// and scores the actions against the simulator's ground truth.
+/// Phase I: a simulated hand places fork, knife and spoon left of, right of or inside a
+/// plate (the paper's real-world scenario) while a noisy simulated detector watches at
+/// 30 fps. grasp tracks the detections (OC-SORT), derives relations (QSR), builds the
+/// continuous scene graph, extracts the actions (Algorithm 1), writes the PDDL domain and
+/// problem, and scores the actions against the simulator's ground truth.
+///
+/// Phase II: a policy bank of simulated skills starts on a loopback port, and the
+/// orchestrator reproduces the actions on a fresh table through it, checking
+/// preconditions and effects on the robot's own (noisy) perception.
 #[derive(clap::Args)]
 pub struct Args {
     /// Number of pick-and-places in the demonstration, 1 to 6.
@@ -31,6 +35,15 @@ pub struct Args {
     /// A perfect simulated detector.
     #[arg(long)]
     pub no_noise: bool,
+    /// Phase II: extra attempts of an action whose effects are missing (0 = the paper's orchestrator).
+    #[arg(long, default_value_t = 2)]
+    pub retries: u32,
+    /// Phase II: every skill always works (default: the paper's rates, pick knife 0.8, fork 0.6, spoon 0.7, place 1.0).
+    #[arg(long)]
+    pub perfect_skills: bool,
+    /// Stop after Phase I (learning).
+    #[arg(long)]
+    pub learn_only: bool,
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -98,6 +111,88 @@ pub fn run(a: Args) -> Result<()> {
     write_all_atomic(&a.out, &files)
         .with_context(|| format!("writing into {}", a.out.display()))?;
     println!("  wrote {0}/domain.pddl, {0}/problem.pddl, {0}/ontology.json, {0}/report.json (and the demonstration: frames.jsonl, truth.json)", a.out.display());
+    if !a.learn_only {
+        reproduce(&a, &model, &vocab, &extra, &demo.truth)?;
+    }
     println!("done in {:.2} s", started.elapsed().as_secs_f64());
     Ok(())
+}
+
+/// Phase II: a policy bank with the simulated skills starts in this process (a real
+/// websocket server on a loopback port), and the orchestrator reproduces the learned
+/// actions on a fresh simulated table through it.
+fn reproduce(
+    a: &Args,
+    model: &ActionModel,
+    vocab: &grasp_core::Vocab,
+    extra: &serde_json::Value,
+    truth: &grasp_sim::GroundTruth,
+) -> Result<()> {
+    let mut buf = Vec::new();
+    write_report(&mut buf, model, vocab, extra)?;
+    let actions = grasp_run::task::actions_from_report(&serde_json::from_slice(&buf)?)?;
+    let outcomes = if a.perfect_skills {
+        grasp_sim::OutcomeModel::perfect()
+    } else {
+        grasp_sim::OutcomeModel::default()
+    };
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()?;
+    rt.block_on(async {
+        let handle = grasp_run::episode::serve_sim_bank(
+            outcomes,
+            a.seed,
+            std::net::SocketAddr::from(([127, 0, 0, 1], 0)),
+        )
+        .await
+        .map_err(|e| anyhow::anyhow!("starting the policy bank: {e}"))?;
+        let url = format!("ws://{}", handle.local_addr());
+        println!(
+            "Phase II: reproducing with the policy bank at {url} (simulated skills, {})",
+            if a.perfect_skills {
+                "always successful"
+            } else {
+                "the paper's success rates"
+            }
+        );
+        let cfg = grasp_run::RunConfig {
+            retries: a.retries,
+            ..Default::default()
+        };
+        let goal = grasp_run::episode::final_places(truth);
+        let e = grasp_run::episode::reproduce(
+            &actions,
+            goal,
+            grasp_sim::WorldConfig::default(),
+            a.seed ^ 0x5EED,
+            &url,
+            cfg,
+        )
+        .await?;
+        for r in &e.run.actions {
+            crate::cmd::run::print_result(r);
+        }
+        println!(
+            "  task {} ({} skill calls, {:.1} s of robot time); objects end {}",
+            if e.task_success {
+                "succeeded: every object where the demonstration left it"
+            } else {
+                "failed: the end differs from the demonstration"
+            },
+            e.run.actions.iter().map(|r| r.calls.len()).sum::<usize>(),
+            e.run.steps as f64 / 30.0,
+            e.places
+                .iter()
+                .map(|(o, p)| format!("{o} {}", p.map_or("held", |p| p.as_str())))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+        handle
+            .shutdown()
+            .await
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
+        Ok(())
+    })
 }

@@ -1,0 +1,126 @@
+//! `grasp bank serve`: the policy bank as an openpi-compatible server.
+
+use crate::BadInput;
+use anyhow::{anyhow, Context, Result};
+use grasp_bank::{Backend, BackendSpec, Bank, Registry, Server, ServerConfig};
+use grasp_run::SimBackend;
+use grasp_sim::OutcomeModel;
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::sync::Arc;
+
+#[derive(clap::Args)]
+pub struct Args {
+    #[command(subcommand)]
+    pub what: What,
+}
+
+#[derive(clap::Subcommand)]
+pub enum What {
+    /// Serve the skills of a registry over the openpi policy-server protocol.
+    Serve(ServeArgs),
+}
+
+/// Serve a bank of skill policies over the openpi policy-server protocol (websocket,
+/// msgpack with numpy arrays, metadata on connect, GET /healthz), so openpi's
+/// WebsocketClientPolicy and `grasp run` can call it.
+///
+/// Every backend is loaded before the first connection is accepted. A request picks its
+/// skill by the `skill` key, else by matching `prompt` to the instructions; `restart: true`
+/// starts the skill over; a request for another skill preempts the running one. Replies
+/// carry `actions` ([horizon, dim] f32), `done`, `done_reason`, `skill` and `server_timing`.
+#[derive(clap::Args)]
+pub struct ServeArgs {
+    /// Skill registry (TOML; see crates/grasp-bank/data/dinner_skills.toml).
+    #[arg(long)]
+    pub skills: PathBuf,
+    /// Address to listen on. Anything but loopback needs --api-key.
+    #[arg(long, default_value = "127.0.0.1:8000")]
+    pub listen: SocketAddr,
+    /// Key clients must send (`Authorization: Api-Key <key>`, `Bearer <key>` or `x-api-key`).
+    #[arg(long, env = "GRASP_BANK_API_KEY")]
+    pub api_key: Option<String>,
+    /// Largest request accepted, in bytes.
+    #[arg(long, default_value_t = 2 << 20)]
+    pub max_message_bytes: usize,
+    /// Serve every skill with the simulated tabletop's scripted policies, whatever the registry's backends.
+    #[arg(long)]
+    pub sim: bool,
+    /// Sim backend: every skill always works (default: the paper's rates, pick knife 0.8, fork 0.6, spoon 0.7, place 1.0).
+    #[arg(long)]
+    pub perfect_skills: bool,
+    /// Sim backend: seed of the skill outcomes.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+}
+
+pub fn run(a: Args) -> Result<()> {
+    match a.what {
+        What::Serve(s) => serve(s),
+    }
+}
+
+fn serve(a: ServeArgs) -> Result<()> {
+    let registry = Registry::load(&a.skills).map_err(|e| BadInput(anyhow!("{e}")))?;
+    let outcomes = if a.perfect_skills {
+        OutcomeModel::perfect()
+    } else {
+        OutcomeModel::default()
+    };
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()?;
+    rt.block_on(async move {
+        let sim: Arc<dyn Backend> = SimBackend::new(outcomes, a.seed);
+        let mut b = Bank::builder();
+        if a.sim {
+            for s in registry.skills() {
+                let mut spec = s.clone();
+                spec.backend = BackendSpec::kind("sim");
+                b = b.skill(spec, sim.clone());
+            }
+        } else {
+            let sim = sim.clone();
+            b = b
+                .factory("sim", move |_| Ok(sim.clone()))
+                .registry(registry);
+        }
+        let bank = Arc::new(
+            b.build()
+                .await
+                .map_err(|e| anyhow!("loading the skills: {e}"))?,
+        );
+        let names: Vec<String> = bank
+            .skills()
+            .iter()
+            .map(|s| format!("{} ({})", s.name, s.backend.kind))
+            .collect();
+        let cfg = ServerConfig {
+            addr: a.listen,
+            api_key: a.api_key.clone(),
+            max_message_bytes: a.max_message_bytes,
+            ..ServerConfig::default()
+        };
+        let server = Server::bind(bank, cfg)
+            .await
+            .map_err(|e| BadInput(anyhow!("{e}")))?
+            .on_event(Arc::new(|e| eprintln!("{e:?}")));
+        eprintln!(
+            "policy bank: {} skills loaded: {}",
+            names.len(),
+            names.join(", ")
+        );
+        eprintln!(
+            "listening on ws://{} (GET /healthz); Ctrl-C stops",
+            server.local_addr()
+        );
+        server
+            .serve_with_shutdown(async {
+                let _ = tokio::signal::ctrl_c().await;
+            })
+            .await;
+        eprintln!("stopped");
+        Ok::<_, anyhow::Error>(())
+    })
+    .context("policy bank")
+}

@@ -1,0 +1,245 @@
+//! `grasp run`: Phase II, reproduce learned actions with a policy bank.
+
+use crate::BadInput;
+use anyhow::{anyhow, Context, Result};
+use grasp_bank::{Client, ClientConfig};
+use grasp_learn::report::write_all_atomic;
+use grasp_run::episode::final_places;
+use grasp_run::task::{action_from_json, actions_from_report};
+use grasp_run::{ActionOutcome, ActionResult, Orchestrator, RunConfig, SimEnv, TaskAction};
+use grasp_sim::{GroundTruth, NoiseConfig, Place, WorldConfig};
+use std::io::BufRead;
+use std::path::PathBuf;
+
+/// Reproduce learned actions, one by one, with the skills of a policy bank.
+///
+/// Each action is mapped to skills by their signatures (a move of the knife from below the
+/// plate to its right becomes pick_knife then place_right). Its preconditions are checked
+/// on the live continuous scene graph, built from the environment's perception with the
+/// Phase I stack; an action whose preconditions fail is skipped (the paper's behaviour).
+/// Each skill runs until the bank says done; then its effects are checked, and the action is
+/// attempted again up to --retries times.
+///
+/// --actions takes a report.json of `grasp learn`, or a JSON Lines stream of actions
+/// (`grasp learn --actions-jsonl`), read as it grows: with `-` the actions are reproduced
+/// while `grasp learn` is still reading the demonstration (open-ended imitation).
+#[derive(clap::Args)]
+pub struct Args {
+    /// Actions: report.json, or a JSON Lines action stream; - for standard input.
+    #[arg(long)]
+    pub actions: PathBuf,
+    /// The policy bank (`grasp bank serve`), an openpi-compatible websocket URL.
+    #[arg(long, default_value = "ws://127.0.0.1:8000")]
+    pub bank: String,
+    /// Key for the bank, when it requires one.
+    #[arg(long, env = "GRASP_BANK_API_KEY")]
+    pub api_key: Option<String>,
+    /// Environment: sim (the simulated dinner table).
+    #[arg(long, default_value = "sim")]
+    pub env: String,
+    /// Extra attempts of an action whose effects are missing (0 = the paper's orchestrator).
+    #[arg(long, default_value_t = 2)]
+    pub retries: u32,
+    /// Seed of the simulated world's perception noise.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// A perfect simulated detector.
+    #[arg(long)]
+    pub no_noise: bool,
+    /// Ground truth of the demonstration (truth.json of `grasp sim`): report whether the task ended as demonstrated.
+    #[arg(long)]
+    pub truth: Option<PathBuf>,
+    /// Write the results (per action and skill: attempts, outcome, durations) here as JSON.
+    #[arg(long, short)]
+    pub out: Option<PathBuf>,
+}
+
+fn outcome_text(r: &ActionResult) -> String {
+    match &r.outcome {
+        ActionOutcome::Done => "done".into(),
+        ActionOutcome::PreconditionsFailed { missing } => {
+            format!("skipped, preconditions not seen: {}", missing.join(", "))
+        }
+        ActionOutcome::EffectsMissing { missing } => {
+            format!("failed, effects not seen: {}", missing.join(", "))
+        }
+        ActionOutcome::NoSkill { reason } => format!("no skill: {reason}"),
+        ActionOutcome::BankError { message } => format!("bank error: {message}"),
+    }
+}
+
+pub fn print_result(r: &ActionResult) {
+    let calls: Vec<String> = r
+        .calls
+        .iter()
+        .map(|c| {
+            format!(
+                "{}{}",
+                c.skill,
+                if c.effects_seen { " ok" } else { " failed" }
+            )
+        })
+        .collect();
+    println!(
+        "  {:>2}. {}\n      {} [{}] ({} attempts, {:.2} s)",
+        r.index + 1,
+        r.action,
+        outcome_text(r),
+        calls.join(", "),
+        r.attempts,
+        r.seconds
+    );
+}
+
+pub fn run(a: Args) -> Result<()> {
+    if a.env != "sim" {
+        return Err(BadInput(anyhow!("--env {}: the built-in environment is sim; a real robot implements grasp_run::Environment", a.env)).into());
+    }
+    let goal = match &a.truth {
+        Some(p) => {
+            let text =
+                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            let t: GroundTruth = serde_json::from_str(&text)
+                .map_err(|e| BadInput(anyhow!("{}: {e}", p.display())))?;
+            Some(final_places(&t))
+        }
+        None => None,
+    };
+    let mut world = WorldConfig::default();
+    if a.no_noise {
+        world.noise = NoiseConfig::none();
+    }
+    let label = a.actions.display().to_string();
+    let input: Box<dyn BufRead> = if a.actions.as_os_str() == "-" {
+        Box::new(std::io::BufReader::new(std::io::stdin()))
+    } else {
+        Box::new(std::io::BufReader::new(
+            std::fs::File::open(&a.actions).with_context(|| format!("opening {label}"))?,
+        ))
+    };
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()?;
+    let results = rt.block_on(async {
+        let env = SimEnv::new(world, a.seed, [Place::Loading; 3]).map_err(|e| anyhow!("{e}"))?;
+        let client = Client::connect(
+            &a.bank,
+            ClientConfig {
+                api_key: a.api_key.clone(),
+                ..ClientConfig::default()
+            },
+        )
+        .await
+        .with_context(|| format!("connecting to the policy bank at {}", a.bank))?;
+        let mut o = Orchestrator::new(
+            env,
+            client,
+            RunConfig {
+                retries: a.retries,
+                ..RunConfig::default()
+            },
+        )?;
+        println!(
+            "Phase II: {} skills in the bank at {}",
+            o.skills().len(),
+            a.bank
+        );
+        let mut results = Vec::new();
+        let next = |lines: &mut dyn Iterator<Item = std::io::Result<String>>,
+                    index: usize|
+         -> Result<Option<Vec<TaskAction>>> {
+            // One JSON document per line (an action stream), or a whole report.
+            #[allow(clippy::while_let_on_iterator)] // `lines` is unsized: no by_ref
+            while let Some(line) = lines.next() {
+                let line = line?;
+                if line.trim().is_empty() {
+                    continue;
+                }
+                let v: serde_json::Value = serde_json::from_str(&line)
+                    .map_err(|e| BadInput(anyhow!("{label}: line {}: {e}", index + 1)))?;
+                if v.get("actions").is_some() {
+                    return Ok(Some(
+                        actions_from_report(&v).map_err(|e| BadInput(anyhow!("{label}: {e}")))?,
+                    ));
+                }
+                return Ok(Some(vec![action_from_json(&v, index, None)
+                    .map_err(|e| BadInput(anyhow!("{label}: {e}")))?]));
+            }
+            Ok(None)
+        };
+        // A pretty-printed report spans many lines: read it whole.
+        let mut lines: Box<dyn Iterator<Item = std::io::Result<String>>> = Box::new(input.lines());
+        let mut first = String::new();
+        let mut pending: Vec<String> = Vec::new();
+        for l in lines.by_ref() {
+            let l = l?;
+            if l.trim().is_empty() {
+                continue;
+            }
+            first = l;
+            break;
+        }
+        if first.trim() == "{" {
+            pending.push(first);
+            for l in lines.by_ref() {
+                pending.push(l?);
+            }
+            let v: serde_json::Value = serde_json::from_str(&pending.join("\n"))
+                .map_err(|e| BadInput(anyhow!("{label}: {e}")))?;
+            lines = Box::new(std::iter::once(Ok(v.to_string())));
+        } else if !first.is_empty() {
+            lines = Box::new(std::iter::once(Ok(first)).chain(lines));
+        }
+        let mut index = 0;
+        while let Some(actions) = next(&mut *lines, index)? {
+            for act in actions {
+                let r = o.run_action(index, &act).await;
+                print_result(&r);
+                results.push(r);
+                index += 1;
+            }
+        }
+        let places = o.env().world.places();
+        Ok::<_, anyhow::Error>((results, places, o.steps()))
+    })?;
+    let (results, places, steps) = results;
+    let done = results
+        .iter()
+        .filter(|r| r.outcome == ActionOutcome::Done)
+        .count();
+    let success = goal.map(|g| places.iter().zip(g).all(|((_, p), g)| *p == Some(g)));
+    println!(
+        "{done}/{} actions done, {} skill calls, {steps} control steps ({:.1} s at 30 Hz); objects end {}",
+        results.len(),
+        results.iter().map(|r| r.calls.len()).sum::<usize>(),
+        steps as f64 / 30.0,
+        places.iter().map(|(o, p)| format!("{o} {}", p.map_or("held", |p| p.as_str()))).collect::<Vec<_>>().join(", ")
+    );
+    if let Some(s) = success {
+        println!(
+            "task {}",
+            if s {
+                "succeeded: every object where the demonstration left it"
+            } else {
+                "failed: the end differs from the demonstration"
+            }
+        );
+    }
+    if let Some(out) = &a.out {
+        let v = serde_json::json!({"actions": results, "steps": steps, "task_success": success, "places": places});
+        let dir = out
+            .parent()
+            .filter(|p| !p.as_os_str().is_empty())
+            .unwrap_or(std::path::Path::new("."));
+        let name = out
+            .file_name()
+            .ok_or_else(|| BadInput(anyhow!("--out {}: not a file name", out.display())))?
+            .to_string_lossy()
+            .into_owned();
+        let text = serde_json::to_string_pretty(&v)? + "\n";
+        let w = |w: &mut dyn std::io::Write| w.write_all(text.as_bytes());
+        write_all_atomic(dir, &[(&name, &w)])?;
+        println!("wrote {}", out.display());
+    }
+    Ok(())
+}

@@ -1,0 +1,212 @@
+//! `grasp bank serve` and `grasp run` through the real binaries: the orchestrator,
+//! openpi's Python client, and the open-ended pipe from `grasp learn`.
+
+mod common;
+use common::*;
+use std::io::{Read, Write};
+use std::net::TcpStream;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// A `grasp bank serve --sim` child on a free loopback port, killed on drop.
+struct Bank {
+    child: Child,
+    port: u16,
+}
+
+impl Drop for Bank {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn healthz(port: u16) -> bool {
+    let Ok(mut s) = TcpStream::connect(("127.0.0.1", port)) else {
+        return false;
+    };
+    let _ = s.set_read_timeout(Some(Duration::from_secs(2)));
+    if s.write_all(b"GET /healthz HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n")
+        .is_err()
+    {
+        return false;
+    }
+    let mut out = String::new();
+    let _ = s.read_to_string(&mut out);
+    out.starts_with("HTTP/1.1 200")
+}
+
+fn bank(extra: &[&str]) -> Bank {
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let skills = workspace().join("crates/grasp-bank/data/dinner_skills.toml");
+    let child = grasp()
+        .args([
+            "bank",
+            "serve",
+            "--skills",
+            skills.to_str().unwrap(),
+            "--sim",
+            "--listen",
+            &format!("127.0.0.1:{port}"),
+        ])
+        .args(extra)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let b = Bank { child, port };
+    let t = Instant::now();
+    while !healthz(port) {
+        assert!(t.elapsed() < Duration::from_secs(20), "bank did not start");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    b
+}
+
+fn sim_and_learn(dir: &std::path::Path, seed: &str) {
+    let d = dir.to_str().unwrap();
+    let o = run(&["sim", "--out", d, "--seed", seed, "--actions", "3"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let o = run(&[
+        "learn",
+        &format!("{d}/frames.jsonl"),
+        "--out",
+        &format!("{d}/out"),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+}
+
+#[test]
+fn grasp_run_reproduces_a_learned_task_through_the_bank() {
+    let b = bank(&["--perfect-skills"]);
+    let dir = tempfile::tempdir().unwrap();
+    sim_and_learn(dir.path(), "4");
+    let d = dir.path();
+    let results = d.join("results.json");
+    let o = run(&[
+        "run",
+        "--actions",
+        d.join("out/report.json").to_str().unwrap(),
+        "--bank",
+        &format!("ws://127.0.0.1:{}", b.port),
+        "--truth",
+        d.join("truth.json").to_str().unwrap(),
+        "--out",
+        results.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("3/3 actions done"), "{stdout}");
+    assert!(stdout.contains("task succeeded"), "{stdout}");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&results).unwrap()).unwrap();
+    assert_eq!(v["task_success"], true);
+    assert_eq!(v["actions"].as_array().unwrap().len(), 3);
+    assert!(v["actions"][0]["calls"][0]["skill"]
+        .as_str()
+        .unwrap()
+        .starts_with("pick_"));
+}
+
+#[test]
+fn grasp_run_acts_while_grasp_learn_still_reads() {
+    let b = bank(&["--perfect-skills"]);
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path().to_str().unwrap();
+    let o = run(&["sim", "--out", d, "--seed", "9", "--actions", "2"]);
+    assert!(o.status.success());
+    let mut learn = grasp()
+        .args([
+            "learn",
+            &format!("{d}/frames.jsonl"),
+            "--out",
+            &format!("{d}/out"),
+            "--quiet",
+            "--actions-jsonl",
+            "-",
+        ])
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let o = grasp()
+        .args([
+            "run",
+            "--actions",
+            "-",
+            "--bank",
+            &format!("ws://127.0.0.1:{}", b.port),
+            "--truth",
+            &format!("{d}/truth.json"),
+        ])
+        .stdin(learn.stdout.take().unwrap())
+        .output()
+        .unwrap();
+    assert!(learn.wait().unwrap().success());
+    assert!(o.status.success(), "{}", text(&o));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.contains("2/2 actions done") && stdout.contains("task succeeded"),
+        "{stdout}"
+    );
+}
+
+#[test]
+fn openpi_client_calls_grasp_bank_serve() {
+    let b = bank(&[]);
+    let script = r#"
+import sys, numpy as np
+from openpi_client import websocket_client_policy as wcp
+p = wcp.WebsocketClientPolicy(host="127.0.0.1", port=int(sys.argv[1]))
+meta = p.get_server_metadata()
+names = [s["name"] for s in meta["skills"]]
+assert "pick_knife" in names, names
+obs = {"skill": "pick_knife", "state": np.zeros(6, dtype=np.float32),
+       "image": np.zeros((224, 224, 3), dtype=np.uint8),
+       "sim": {"hand": [606.0, 280.0], "grip": False, "held": None,
+               "objects": {"fork": [260.0, 370.0], "knife": [320.0, 370.0], "spoon": [380.0, 370.0]}}}
+r = p.infer(obs)
+a = r["actions"]
+assert a.dtype == np.float32 and a.ndim == 2 and a.shape[1] == 6 and 0 < a.shape[0] <= 50, (a.dtype, a.shape)
+print("ok", a.shape, r["skill"], r["done"])
+"#;
+    let o = Command::new(python())
+        .args(["-c", script, &b.port.to_string()])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(
+        String::from_utf8_lossy(&o.stdout).starts_with("ok (50, 6) pick_knife"),
+        "{}",
+        text(&o)
+    );
+}
+
+#[test]
+fn a_dead_bank_is_a_clear_error() {
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let dir = tempfile::tempdir().unwrap();
+    sim_and_learn(dir.path(), "2");
+    let o = run(&[
+        "run",
+        "--actions",
+        dir.path().join("out/report.json").to_str().unwrap(),
+        "--bank",
+        &format!("ws://127.0.0.1:{port}"),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        text(&o).contains("connecting to the policy bank"),
+        "{}",
+        text(&o)
+    );
+}
