@@ -210,7 +210,7 @@ fn lenient_mode_drops_and_warns() {
     ]);
     assert!(out.status.success(), "{}", text(&out));
     assert!(
-        String::from_utf8_lossy(&out.stderr).contains("warning: dropped 1 objects"),
+        String::from_utf8_lossy(&out.stderr).contains("dropped 1 objects"),
         "{}",
         text(&out)
     );

@@ -218,3 +218,64 @@ fn learned_dinner_domains_pass_val_and_fast_downward() {
         );
     }
 }
+
+#[test]
+fn several_demonstrations_merge_into_one_domain() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut frames = Vec::new();
+    let mut total = 0;
+    for seed in [1u64, 2, 3] {
+        let d = dir.path().join(format!("d{seed}"));
+        let o = ok(&[
+            "sim",
+            "--out",
+            d.to_str().unwrap(),
+            "--seed",
+            &seed.to_string(),
+            "--actions",
+            "4",
+        ]);
+        assert!(o.contains("4 true actions"), "{o}");
+        total += 4;
+        frames.push(d.join("frames.jsonl").display().to_string());
+    }
+    let out = dir.path().join("out");
+    let mut args = vec!["learn".to_string()];
+    args.extend(frames.iter().cloned());
+    args.extend(["--out".into(), out.display().to_string(), "--quiet".into()]);
+    ok(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    let r: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(r["demonstrations"], 3);
+    assert_eq!(r["extra"]["merge"], "sam");
+    let support: u64 = r["schema_support"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_u64().unwrap())
+        .sum();
+    assert_eq!(support, total, "every observation behind some schema");
+    // SAM: one schema per (object class, destination): at most 3 x 3.
+    let schemas = r["schemas"].as_array().unwrap().len();
+    assert!((1..=9).contains(&schemas), "{schemas}");
+    let p = val("Parser")
+        .arg(out.join("domain.pddl"))
+        .arg(out.join("problem.pddl"))
+        .output()
+        .unwrap();
+    assert!(text(&p).contains("Errors: 0, warnings: 0"), "{}", text(&p));
+    let fd = Command::new(python())
+        .arg(fast_downward())
+        .args([
+            "--plan-file",
+            out.join("plan.txt").to_str().unwrap(),
+            "--alias",
+            "lama-first",
+        ])
+        .arg(out.join("domain.pddl"))
+        .arg(out.join("problem.pddl"))
+        .current_dir(&out)
+        .output()
+        .unwrap();
+    assert_eq!(fd.status.code(), Some(0), "{}", text(&fd));
+}

@@ -316,6 +316,19 @@ impl<R: BufRead> FrameReader<R> {
         }
     }
 
+    /// A reader that continues `vocab` (so that class and predicate ids agree across
+    /// several streams).
+    pub fn with_vocab(input: R, opts: ReaderOptions, vocab: Vocab) -> Self {
+        let mut r = Self::new(input, opts);
+        r.vocab = vocab;
+        r
+    }
+
+    /// The vocabulary, for the next stream.
+    pub fn into_vocab(self) -> Vocab {
+        self.vocab
+    }
+
     /// The header, once read (empty before the first frame or when there is none).
     pub fn header(&self) -> &Header {
         &self.header

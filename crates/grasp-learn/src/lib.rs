@@ -16,6 +16,7 @@ pub mod model;
 pub mod pddl;
 pub mod reid;
 pub mod report;
+pub mod sam;
 pub mod tracking;
 
 pub use extract::{ActionExtractor, ExtractConfig, ExtractMode, GroundedAction};

@@ -81,6 +81,12 @@ pub struct ActionModel {
     pub problem: Problem,
     /// `class -> kind`.
     pub class_kinds: BTreeMap<String, Kind>,
+    /// Grounded actions behind each schema (all demonstrations).
+    pub support: Vec<usize>,
+    /// Observations that contradict each other (SAM merging).
+    pub conflicts: Vec<String>,
+    /// Demonstrations the schemas come from.
+    pub demos: usize,
 }
 
 /// The PDDL name of a node: `<class>_<id>`, or `node_<id>` when the class is unknown.
@@ -92,7 +98,7 @@ pub fn node_name(id: NodeId, class: Option<&str>) -> String {
 }
 
 /// Class types must not be named like the ontology's own types.
-fn class_type(class: &str) -> String {
+pub fn class_type(class: &str) -> String {
     let t = ident(class);
     if matches!(t.as_str(), "object" | "agent" | "movable" | "static") {
         format!("{t}_class")
@@ -101,11 +107,29 @@ fn class_type(class: &str) -> String {
     }
 }
 
+/// How the grounded actions become schemas.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Merge {
+    /// One schema per distinct lifted action (same trigger, classes, P, E, NE).
+    #[default]
+    Exact,
+    /// SAM (see [`crate::sam`]): one schema per lifted effect, preconditions
+    /// intersected and effects united over the observations.
+    Sam,
+}
+
 impl ActionModel {
-    /// Builds the model. `name` names the domain (`<name>`) and problem
-    /// (`<name>-demo`).
+    /// Builds the model of one demonstration. `name` names the domain (`<name>`) and
+    /// problem (`<name>-demo`).
     pub fn build(learned: &Learned, vocab: &Vocab, name: &str) -> ActionModel {
-        let class_of = |id: NodeId| learned.classes.get(&id).copied();
+        Self::build_many(std::slice::from_ref(learned), vocab, name, Merge::Exact)
+    }
+
+    /// Builds the model of several demonstrations: schemas from all of them, the
+    /// objects, report actions and problem from the first.
+    pub fn build_many(demos: &[Learned], vocab: &Vocab, name: &str, merge: Merge) -> ActionModel {
+        let learned = &demos[0];
         // Ontology.
         let movable: BTreeSet<NodeId> = learned
             .actions
@@ -138,23 +162,79 @@ impl ActionModel {
             // agent > movable > static
             *k = (*k).min(o.kind);
         }
+        // Classes of the other demonstrations.
+        for d in &demos[1..] {
+            let moved: BTreeSet<NodeId> = d
+                .actions
+                .iter()
+                .flat_map(|a| a.add.iter().chain(&a.del).map(|t| t.subject))
+                .collect();
+            for (&id, &class) in &d.classes {
+                let kind = if d.agents.contains(&id) {
+                    Kind::Agent
+                } else if moved.contains(&id) {
+                    Kind::Movable
+                } else {
+                    Kind::Static
+                };
+                let k = class_kinds
+                    .entry(vocab.class_name(class).to_owned())
+                    .or_insert(kind);
+                *k = (*k).min(kind);
+            }
+        }
         let pname = |p: PredId| ident(vocab.predicate_name(p));
 
         // Lifting.
-        let mut keys: BTreeMap<SchemaKey, usize> = BTreeMap::new();
         let mut schemas: Vec<ActionSchema> = Vec::new();
         let mut actions = Vec::new();
-        for a in &learned.actions {
-            let (key, binding) = lift(a, &class_of);
-            let idx = *keys.entry(key.clone()).or_insert_with(|| {
-                schemas.push(schema_of(&key, vocab, &pname, &schemas));
-                schemas.len() - 1
-            });
-            actions.push(BoundAction {
-                action: a.clone(),
-                schema: idx,
-                binding,
-            });
+        let mut support: Vec<usize> = Vec::new();
+        let mut conflicts = Vec::new();
+        match merge {
+            Merge::Exact => {
+                let mut keys: BTreeMap<SchemaKey, usize> = BTreeMap::new();
+                for (d, demo) in demos.iter().enumerate() {
+                    let class_of = |id: NodeId| demo.classes.get(&id).copied();
+                    for a in &demo.actions {
+                        let (key, binding) = lift(a, &class_of);
+                        let idx = *keys.entry(key.clone()).or_insert_with(|| {
+                            schemas.push(schema_of(&key, vocab, &pname, &schemas));
+                            support.push(0);
+                            schemas.len() - 1
+                        });
+                        support[idx] += 1;
+                        if d == 0 {
+                            actions.push(BoundAction {
+                                action: a.clone(),
+                                schema: idx,
+                                binding,
+                            });
+                        }
+                    }
+                }
+            }
+            Merge::Sam => {
+                let obs: Vec<crate::sam::Observation<'_>> = demos
+                    .iter()
+                    .flat_map(|d| {
+                        d.actions.iter().map(move |a| crate::sam::Observation {
+                            action: a,
+                            classes: &d.classes,
+                        })
+                    })
+                    .collect();
+                let m = crate::sam::merge(&obs, vocab, &class_type);
+                for (a, (idx, binding)) in learned.actions.iter().zip(&m.assignment) {
+                    actions.push(BoundAction {
+                        action: a.clone(),
+                        schema: *idx,
+                        binding: binding.clone(),
+                    });
+                }
+                schemas = m.schemas;
+                support = m.support;
+                conflicts = m.conflicts;
+            }
         }
 
         // Types.
@@ -220,6 +300,9 @@ impl ActionModel {
             domain,
             problem,
             class_kinds,
+            support,
+            conflicts,
+            demos: demos.len(),
         }
     }
 }

@@ -156,11 +156,15 @@ impl fmt::Display for Domain {
                 .collect();
             s.push_str(&params.join(" "));
             s.push_str(")\n");
-            if !(a.pre.is_empty() && a.neg_pre.is_empty()) {
-                s.push_str("    :precondition ");
+            // VAL's parser rejects an action without :precondition; an empty
+            // conjunction says "always applicable" to every tool.
+            s.push_str("    :precondition ");
+            if a.pre.is_empty() && a.neg_pre.is_empty() {
+                s.push_str("(and)");
+            } else {
                 conj(&mut s, &a.pre, &a.neg_pre, "    ");
-                s.push('\n');
             }
+            s.push('\n');
             s.push_str("    :effect ");
             conj(&mut s, &a.add, &a.del, "    ");
             s.push_str(")\n");

@@ -112,6 +112,9 @@ impl Serialize for ReportView<'_> {
                 .map(|s| s.name.as_str())
                 .collect::<Vec<_>>(),
         )?;
+        map.serialize_entry("schema_support", &m.support)?;
+        map.serialize_entry("demonstrations", &m.demos)?;
+        map.serialize_entry("conflicts", &m.conflicts)?;
         #[derive(Serialize)]
         struct Obj<'b> {
             id: u64,

@@ -6,6 +6,7 @@ use anyhow::{anyhow, Context, Result};
 use clap::ValueEnum;
 use grasp_core::input::{Format, FrameReader, ReaderOptions};
 use grasp_core::LayerTable;
+use grasp_learn::model::Merge;
 use grasp_learn::report::{
     online_action_json, write_all_atomic, write_ontology, write_report, OutputFile,
 };
@@ -40,6 +41,12 @@ pub enum GroupingArg {
 }
 
 #[derive(Clone, Copy, ValueEnum)]
+pub enum MergeArg {
+    Exact,
+    Sam,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
 pub enum ModeArg {
     /// One action per functional-relation episode (onset to end).
     Episode,
@@ -55,8 +62,17 @@ pub enum ModeArg {
 /// is written when the input has an error.
 #[derive(clap::Args)]
 pub struct Args {
-    /// Frames to learn from: a file, or - for standard input.
-    pub frames: PathBuf,
+    /// Frames to learn from: a file, or - for standard input. Several demonstrations of one
+    /// task: give several files; their actions are merged (see --merge), and the problem and
+    /// the report's actions come from the first.
+    #[arg(required = true)]
+    pub frames: Vec<PathBuf>,
+
+    /// How grounded actions become schemas: exact (one schema per distinct lifted action) or
+    /// sam (one per lifted effect; preconditions intersected, effects united over all
+    /// observations, as safe action-model learning does) [default: exact for one file, sam for several].
+    #[arg(long, value_enum)]
+    pub merge: Option<MergeArg>,
 
     /// Folder for the outputs (created if missing).
     #[arg(long, short)]
@@ -253,36 +269,12 @@ pub fn run(a: Args) -> Result<()> {
         }
         None => LayerTable::default_table(),
     };
-    let stdin = a.frames.as_os_str() == "-";
-    let label = if stdin {
-        "<stdin>".to_owned()
-    } else {
-        a.frames.display().to_string()
-    };
-    let (input, total): (Box<dyn std::io::Read>, Option<u64>) = if stdin {
-        (Box::new(std::io::stdin().lock()), None)
-    } else {
-        let f = File::open(&a.frames).with_context(|| format!("opening {label}"))?;
-        let n = f.metadata().ok().map(|m| m.len());
-        (Box::new(f), n)
-    };
-    let pb = progress::bar(total, a.quiet);
-    let input: Box<dyn BufRead> = Box::new(BufReader::with_capacity(1 << 16, pb.wrap_read(input)));
     let format = match a.format {
         FormatArg::Auto => None,
         FormatArg::Native => Some(Format::Native),
         FormatArg::ReactTorch => Some(Format::ReactTorch),
         FormatArg::ReactOnnx => Some(Format::ReactOnnx),
     };
-    let mut reader = FrameReader::new(
-        input,
-        ReaderOptions {
-            format,
-            fps: a.fps,
-            lenient: a.lenient,
-        },
-    );
-
     let mut online: Option<Box<dyn std::io::Write>> = match &a.actions_jsonl {
         None => None,
         Some(p) if p.as_os_str() == "-" => Some(Box::new(std::io::stdout())),
@@ -291,60 +283,104 @@ pub fn run(a: Args) -> Result<()> {
         )),
     };
     let started = Instant::now();
-    let mut learner: Option<Learner> = None;
-    let mut n_actions = 0usize;
-    while let Some(frame) = reader.next() {
-        let frame = frame.map_err(|e| BadInput(anyhow!("{label}: {e}")))?;
-        let l = learner.get_or_insert_with(|| {
-            // The header's agent classes apply unless the user named them.
-            if a.agent_classes.is_none() && a.config.is_none() {
-                if let Some(ac) = &reader.header().agent_classes {
-                    config.agent_classes = ac.clone();
+    let mut vocab = grasp_core::Vocab::default();
+    let mut demos: Vec<Learned> = Vec::new();
+    let mut inputs = Vec::new();
+    for path in &a.frames {
+        let stdin = path.as_os_str() == "-";
+        let label = if stdin {
+            "<stdin>".to_owned()
+        } else {
+            path.display().to_string()
+        };
+        let (input, total): (Box<dyn std::io::Read>, Option<u64>) = if stdin {
+            (Box::new(std::io::stdin().lock()), None)
+        } else {
+            let f = File::open(path).with_context(|| format!("opening {label}"))?;
+            let n = f.metadata().ok().map(|m| m.len());
+            (Box::new(f), n)
+        };
+        let pb = progress::bar(total, a.quiet);
+        let input: Box<dyn BufRead> =
+            Box::new(BufReader::with_capacity(1 << 16, pb.wrap_read(input)));
+        let mut reader = FrameReader::with_vocab(
+            input,
+            ReaderOptions {
+                format,
+                fps: a.fps,
+                lenient: a.lenient,
+            },
+            std::mem::take(&mut vocab),
+        );
+        let mut learner: Option<Learner> = None;
+        let mut n_actions = 0usize;
+        while let Some(frame) = reader.next() {
+            let frame = frame.map_err(|e| BadInput(anyhow!("{label}: {e}")))?;
+            let l = learner.get_or_insert_with(|| {
+                // The header's agent classes apply unless the user named them.
+                if a.agent_classes.is_none() && a.config.is_none() {
+                    if let Some(ac) = &reader.header().agent_classes {
+                        config.agent_classes = ac.clone();
+                    }
                 }
+                Learner::new(config.clone(), table.clone())
+            });
+            let emitted = l
+                .push(frame, reader.vocab_mut())
+                .map_err(|e| BadInput(anyhow!("{label}: {e}")))?
+                .len();
+            n_actions += emitted;
+            if let (Some(w), true) = (online.as_mut(), emitted > 0) {
+                let acts = &l.learned().actions;
+                for act in &acts[acts.len() - emitted..] {
+                    let name = |id| l.node_name(id, reader.vocab());
+                    writeln!(w, "{}", online_action_json(act, &name, reader.vocab()))?;
+                }
+                w.flush()?;
             }
-            Learner::new(config.clone(), table.clone())
-        });
-        let emitted = l
-            .push(frame, reader.vocab_mut())
-            .map_err(|e| BadInput(anyhow!("{label}: {e}")))?
-            .len();
-        n_actions += emitted;
-        if let (Some(w), true) = (online.as_mut(), emitted > 0) {
-            let acts = &l.learned().actions;
-            for act in &acts[acts.len() - emitted..] {
-                let name = |id| l.node_name(id, reader.vocab());
-                writeln!(w, "{}", online_action_json(act, &name, reader.vocab()))?;
+            if emitted > 0 {
+                pb.set_message(format!("{n_actions} actions"));
             }
-            w.flush()?;
         }
-        if emitted > 0 {
-            pb.set_message(format!("{n_actions} actions"));
-        }
-    }
-    pb.finish_and_clear();
-    let learner = learner.ok_or_else(|| BadInput(anyhow!("{label}: no frames")))?;
-    let learned: Learned = learner.finish();
-    let elapsed = started.elapsed();
-    if reader.dropped().total() > 0 {
+        pb.finish_and_clear();
+        let learner = learner.ok_or_else(|| BadInput(anyhow!("{label}: no frames")))?;
+        let learned = learner.finish();
         for (kind, n) in &reader.dropped().counts {
             eprintln!(
-                "warning: dropped {n} {kind} (first: {})",
+                "warning: {label}: dropped {n} {kind} (first: {})",
                 reader.dropped().first[kind]
             );
         }
+        inputs.push(json!({
+            "input": label,
+            "format": reader.format().map(Format::as_str),
+            "frames": learned.frames,
+            "first_frame": learned.first_frame,
+            "last_frame": learned.last_frame,
+            "init_frame": learned.init_frame,
+            "below_alpha": learned.below_alpha,
+            "dropped": reader.dropped().counts,
+            "actions": learned.actions.len(),
+        }));
+        demos.push(learned);
+        vocab = reader.into_vocab();
     }
-
-    let vocab = reader.vocab();
-    let model = ActionModel::build(&learned, vocab, &a.name);
+    let elapsed = started.elapsed();
+    let learned = &demos[0];
+    let merge = match a.merge {
+        Some(MergeArg::Exact) => Merge::Exact,
+        Some(MergeArg::Sam) => Merge::Sam,
+        None if demos.len() > 1 => Merge::Sam,
+        None => Merge::Exact,
+    };
+    let vocab = &vocab;
+    let model = ActionModel::build_many(&demos, vocab, &a.name, merge);
+    for c in &model.conflicts {
+        eprintln!("warning: conflicting observations: {c}");
+    }
     let extra = json!({
-        "input": label,
-        "format": reader.format().map(Format::as_str),
-        "frames": learned.frames,
-        "first_frame": learned.first_frame,
-        "last_frame": learned.last_frame,
-        "init_frame": learned.init_frame,
-        "below_alpha": learned.below_alpha,
-        "dropped": reader.dropped().counts,
+        "inputs": inputs,
+        "merge": merge,
         "seconds": elapsed.as_secs_f64(),
         "config": config,
     });
@@ -364,6 +400,16 @@ pub fn run(a: Args) -> Result<()> {
         .with_context(|| format!("writing into {}", a.out.display()))?;
 
     if !a.quiet {
+        if demos.len() > 1 {
+            println!(
+                "{} demonstrations ({} frames, {} actions in all) merged ({:?}) into {} schemas; the first demonstration's actions:",
+                demos.len(),
+                demos.iter().map(|d| d.frames).sum::<u64>(),
+                demos.iter().map(|d| d.actions.len()).sum::<usize>(),
+                merge,
+                model.schemas.len()
+            );
+        }
         println!(
             "{} frames, {} actions, {} schemas ({:.2} s)",
             learned.frames,

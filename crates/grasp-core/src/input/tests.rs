@@ -268,7 +268,20 @@ fn corrupted_inputs_never_panic() {
 "#
         .to_string(),
     ];
-    let inserts: [&[u8]; 12] = [b"-1", b"1e999", b"NaN", b"null", b"\"x\"", b"[]", b"{}", b",", b"]", b"\xff", b"99999999999999999999", b"\n"];
+    let inserts: [&[u8]; 12] = [
+        b"-1",
+        b"1e999",
+        b"NaN",
+        b"null",
+        b"\"x\"",
+        b"[]",
+        b"{}",
+        b",",
+        b"]",
+        b"\xff",
+        b"99999999999999999999",
+        b"\n",
+    ];
     let mut state = 0x2545F4914F6CDD1Du64;
     let mut rand = |n: usize| {
         state ^= state << 13;
@@ -297,15 +310,27 @@ fn corrupted_inputs_never_panic() {
             }
         }
         for lenient in [false, true] {
-            let mut r = FrameReader::new(&bytes[..], ReaderOptions { lenient, ..Default::default() });
+            let mut r = FrameReader::new(
+                &bytes[..],
+                ReaderOptions {
+                    lenient,
+                    ..Default::default()
+                },
+            );
             for f in r.by_ref() {
                 if let Err(e) = f {
                     errors += 1;
                     let msg = e.to_string();
-                    assert!(msg.contains("line") || msg.starts_with("reading input"), "{msg}");
+                    assert!(
+                        msg.contains("line") || msg.starts_with("reading input"),
+                        "{msg}"
+                    );
                 }
             }
         }
     }
-    assert!(errors > 1000, "the mutations should break most inputs ({errors} errors)");
+    assert!(
+        errors > 1000,
+        "the mutations should break most inputs ({errors} errors)"
+    );
 }
