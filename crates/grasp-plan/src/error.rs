@@ -1,0 +1,160 @@
+//! Error and diagnostic types.
+//!
+//! The library never prints: everything that can go wrong comes back as one of these
+//! values, with enough position information for a caller to print a compiler-style message.
+
+use crate::lexer::Pos;
+use crate::search::SearchStats;
+use std::fmt;
+use std::path::PathBuf;
+use std::time::Duration;
+
+/// A syntax error, or a construct outside the supported PDDL subset, at a position.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{}:{}: {message}", .file.as_deref().unwrap_or("<input>"), .pos)]
+pub struct ParseError {
+    /// The file the text came from, when known (set by the `*_file` readers or [`ParseError::in_file`]).
+    pub file: Option<String>,
+    pub pos: Pos,
+    /// What was expected and what was found, or which feature is unsupported.
+    pub message: String,
+}
+
+impl ParseError {
+    pub(crate) fn new(pos: Pos, message: impl Into<String>) -> Self {
+        ParseError {
+            file: None,
+            pos,
+            message: message.into(),
+        }
+    }
+
+    /// Attaches a file name so that the message reads `file:line:col: ...`.
+    pub fn in_file(mut self, file: impl Into<String>) -> Self {
+        self.file = Some(file.into());
+        self
+    }
+}
+
+/// How serious a [`Diagnostic`] is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Severity {
+    /// The text is accepted and planned for, but other tools may complain (for example a
+    /// feature used without declaring its requirement, which VAL reports as a warning).
+    Warning,
+    /// The domain or problem is meaningless as written (undeclared symbol, arity mismatch...).
+    Error,
+}
+
+/// A semantic problem found by [`crate::check_domain`] / [`crate::check_problem`].
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Diagnostic {
+    pub severity: Severity,
+    pub file: Option<String>,
+    pub pos: Pos,
+    pub message: String,
+}
+
+impl fmt::Display for Diagnostic {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let sev = match self.severity {
+            Severity::Warning => "warning",
+            Severity::Error => "error",
+        };
+        write!(
+            f,
+            "{}:{}: {sev}: {}",
+            self.file.as_deref().unwrap_or("<input>"),
+            self.pos,
+            self.message
+        )
+    }
+}
+
+/// A list of diagnostics, displayed one per line.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct Diagnostics(pub Vec<Diagnostic>);
+
+impl Diagnostics {
+    /// True when at least one diagnostic is an [`Severity::Error`].
+    pub fn has_errors(&self) -> bool {
+        self.0.iter().any(|d| d.severity == Severity::Error)
+    }
+
+    /// Only the errors.
+    pub fn errors(&self) -> impl Iterator<Item = &Diagnostic> {
+        self.0.iter().filter(|d| d.severity == Severity::Error)
+    }
+
+    /// Only the warnings.
+    pub fn warnings(&self) -> impl Iterator<Item = &Diagnostic> {
+        self.0.iter().filter(|d| d.severity == Severity::Warning)
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.0.is_empty()
+    }
+}
+
+impl fmt::Display for Diagnostics {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        for (i, d) in self.0.iter().enumerate() {
+            if i > 0 {
+                writeln!(f)?;
+            }
+            write!(f, "{d}")?;
+        }
+        Ok(())
+    }
+}
+
+/// Which search limit stopped the planner.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Limit {
+    /// [`crate::PlanOptions::max_expansions`] states were expanded.
+    Expansions(u64),
+    /// [`crate::PlanOptions::time_limit`] elapsed.
+    Time(Duration),
+    /// Grounding produced more than [`crate::PlanOptions::max_ground_actions`] actions.
+    GroundActions(usize),
+}
+
+impl fmt::Display for Limit {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Limit::Expansions(n) => write!(f, "expansion limit of {n} states"),
+            Limit::Time(d) => write!(f, "time limit of {:.3} s", d.as_secs_f64()),
+            Limit::GroundActions(n) => write!(f, "grounding limit of {n} actions"),
+        }
+    }
+}
+
+/// Why [`crate::plan`] returned no plan.
+#[derive(Debug, Clone, thiserror::Error)]
+pub enum PlanError {
+    /// The domain or problem has errors (warnings alone never cause this).
+    #[error("invalid domain or problem:\n{0}")]
+    Invalid(Diagnostics),
+    /// The goal is provably unreachable: the whole reachable state space was searched (or the
+    /// relaxation already shows the goal unreachable). Not a failure of the planner.
+    #[error("the problem is unsolvable (proved after {} expanded states)", .stats.expanded)]
+    Unsolvable { stats: SearchStats },
+    /// A limit stopped the search before a plan was found or unsolvability proved.
+    #[error("no plan found within the {limit} ({} expanded states)", .stats.expanded)]
+    LimitReached { limit: Limit, stats: SearchStats },
+}
+
+/// Errors of the file-reading helpers: I/O, syntax, or planning.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    #[error("cannot read {}: {source}", .path.display())]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error(transparent)]
+    Parse(#[from] ParseError),
+    #[error(transparent)]
+    Plan(#[from] PlanError),
+}

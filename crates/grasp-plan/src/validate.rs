@@ -1,0 +1,172 @@
+//! A plan simulator on the lifted domain, independent of grounding and search.
+//!
+//! It applies each step's schema to a set of ground atoms (deletes first, then adds, as PDDL
+//! prescribes), checking argument types and preconditions, and checks the goal at the end.
+//! Because it shares no code with [`crate::ground`] or [`crate::search`], agreeing with it
+//! (and with VAL in the tests) is meaningful evidence that plans are right.
+
+use crate::ast::{Domain, Literal, Problem, Term};
+use crate::check::TypeTable;
+use crate::hash::{FxMap, FxSet};
+use crate::Plan;
+
+/// Why a plan does not solve a problem. Steps are numbered from 1.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum ValidationError {
+    #[error("step {step}: unknown action `{action}`")]
+    UnknownAction { step: usize, action: String },
+    #[error("step {step}: `{action}` takes {expected} arguments, found {found}")]
+    Arity {
+        step: usize,
+        action: String,
+        expected: usize,
+        found: usize,
+    },
+    #[error("step {step}: unknown object `{object}`")]
+    UnknownObject { step: usize, object: String },
+    #[error("step {step}: `{object}` is not of type `{expected}` required by `{param}`")]
+    WrongType {
+        step: usize,
+        object: String,
+        param: String,
+        expected: String,
+    },
+    #[error("step {step} {action}: precondition {literal} does not hold")]
+    Precondition {
+        step: usize,
+        action: String,
+        literal: String,
+    },
+    #[error("goal {literal} does not hold after the plan")]
+    Goal { literal: String },
+}
+
+type GroundAtom = (String, Vec<String>);
+
+fn ground(l: &Literal, binding: &FxMap<&str, &str>) -> GroundAtom {
+    (
+        l.atom.predicate.name.clone(),
+        l.atom
+            .args
+            .iter()
+            .map(|t| match t {
+                Term::Var(v) => binding
+                    .get(v.name.as_str())
+                    .copied()
+                    .unwrap_or("")
+                    .to_string(),
+                Term::Name(n) => n.name.clone(),
+            })
+            .collect(),
+    )
+}
+
+fn show(positive: bool, (p, args): &GroundAtom) -> String {
+    let atom = if args.is_empty() {
+        format!("({p})")
+    } else {
+        format!("({p} {})", args.join(" "))
+    };
+    if positive {
+        atom
+    } else {
+        format!("(not {atom})")
+    }
+}
+
+/// Simulates `plan` from the problem's initial state. Returns the final state's atoms
+/// (sorted, as `(pred arg...)` strings) when every step is applicable and the goal holds.
+pub fn validate_plan(
+    domain: &Domain,
+    problem: &Problem,
+    plan: &Plan,
+) -> Result<Vec<String>, ValidationError> {
+    let types = TypeTable::new(domain, &mut Vec::new());
+    let objects: FxMap<&str, usize> = domain
+        .constants
+        .iter()
+        .chain(&problem.objects)
+        .map(|o| (o.name.name.as_str(), types.get(o.type_name()).unwrap_or(0)))
+        .collect();
+    let actions: FxMap<&str, &crate::ast::Action> = domain
+        .actions
+        .iter()
+        .map(|a| (a.name.name.as_str(), a))
+        .collect();
+    let mut state: FxSet<GroundAtom> = problem
+        .init
+        .iter()
+        .map(|a| {
+            (
+                a.predicate.name.clone(),
+                a.args.iter().map(|t| t.ident().name.clone()).collect(),
+            )
+        })
+        .collect();
+
+    for (i, s) in plan.steps.iter().enumerate() {
+        let step = i + 1;
+        let Some(a) = actions.get(s.action.as_str()) else {
+            return Err(ValidationError::UnknownAction {
+                step,
+                action: s.action.clone(),
+            });
+        };
+        if a.parameters.len() != s.args.len() {
+            return Err(ValidationError::Arity {
+                step,
+                action: s.action.clone(),
+                expected: a.parameters.len(),
+                found: s.args.len(),
+            });
+        }
+        let mut binding: FxMap<&str, &str> = FxMap::default();
+        for (p, o) in a.parameters.iter().zip(&s.args) {
+            let Some(&ot) = objects.get(o.as_str()) else {
+                return Err(ValidationError::UnknownObject {
+                    step,
+                    object: o.clone(),
+                });
+            };
+            let pt = types.get(p.type_name()).unwrap_or(0);
+            if !types.is_subtype(ot, pt) {
+                return Err(ValidationError::WrongType {
+                    step,
+                    object: o.clone(),
+                    param: p.name.name.clone(),
+                    expected: p.type_name().to_string(),
+                });
+            }
+            binding.insert(&p.name.name, o);
+        }
+        for l in &a.precondition {
+            let g = ground(l, &binding);
+            if state.contains(&g) != l.positive {
+                return Err(ValidationError::Precondition {
+                    step,
+                    action: s.to_string(),
+                    literal: show(l.positive, &g),
+                });
+            }
+        }
+        let (adds, dels): (Vec<&Literal>, Vec<&Literal>) =
+            a.effect.iter().partition(|l| l.positive);
+        for l in dels {
+            state.remove(&ground(l, &binding));
+        }
+        for l in adds {
+            state.insert(ground(l, &binding));
+        }
+    }
+    for l in &problem.goal {
+        let g = ground(l, &FxMap::default());
+        if state.contains(&g) != l.positive {
+            return Err(ValidationError::Goal {
+                literal: show(l.positive, &g),
+            });
+        }
+    }
+    let mut out: Vec<String> = state.iter().map(|g| show(true, g)).collect();
+    out.sort();
+    Ok(out)
+}
