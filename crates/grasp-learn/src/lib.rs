@@ -10,6 +10,7 @@
 //! * [`report`]: JSON report and ontology; atomic file writes.
 //! * [`tracking`]: OC-SORT as the learner's tracker, with scene-graph settings.
 
+pub mod amscore;
 pub mod extract;
 pub mod learner;
 pub mod model;

@@ -5,7 +5,8 @@ use anyhow::{anyhow, Context, Result};
 use grasp_sim::{score_demo, GroundTruth, Tally};
 use std::path::PathBuf;
 
-/// Score learned actions against the ground truth, per demonstration and over all.
+/// Score learned actions against the ground truth, per demonstration and over all; or
+/// (with --reference) a learned domain against a reference domain.
 ///
 /// Each --report (a report.json of `grasp learn`) is paired with the --truth (a truth.json
 /// of `grasp sim`) at the same position. Actions are compared at class level (trigger,
@@ -13,14 +14,27 @@ use std::path::PathBuf;
 /// alignment of the two sequences gives true positives; learned actions left over are false
 /// positives, true ones left over false negatives. A demonstration is right when the whole
 /// sequence is (the paper's action accuracy, Table IV).
+///
+/// With --reference REF.pddl --domain LEARNED.pddl: the syntactic measures of action-model
+/// learning. For each action (matched by name) and each part (positive and negative
+/// preconditions, add and delete effects), TP / FP / FN of the learned literals against the
+/// reference's, with parameters aligned by type and position; precision and recall pooled
+/// over all actions (micro) and averaged per action (macro). The simulator's true dinner-table
+/// domain ships as crates/grasp-sim/data/dinner_reference.pddl.
 #[derive(clap::Args)]
 pub struct Args {
     /// Ground truth files (truth.json), one per demonstration.
-    #[arg(long, required = true)]
+    #[arg(long, required_unless_present = "reference")]
     pub truth: Vec<PathBuf>,
     /// Reports (report.json), in the same order as --truth.
-    #[arg(long, required = true)]
+    #[arg(long, required_unless_present = "reference")]
     pub report: Vec<PathBuf>,
+    /// A reference domain to score learned domains against.
+    #[arg(long, requires = "domain")]
+    pub reference: Option<PathBuf>,
+    /// Learned domains (domain.pddl) to score against --reference.
+    #[arg(long)]
+    pub domain: Vec<PathBuf>,
     /// Print the scores as JSON instead of a table.
     #[arg(long)]
     pub json: bool,
@@ -31,7 +45,61 @@ fn read_json(p: &PathBuf) -> Result<serde_json::Value> {
     serde_json::from_str(&text).map_err(|e| BadInput(anyhow!("{}: {e}", p.display())).into())
 }
 
+fn read_domain(p: &std::path::Path) -> Result<grasp_plan::Domain> {
+    grasp_plan::read_domain(p).map_err(|e| BadInput(anyhow!("{e}")).into())
+}
+
+fn model_scores(reference: &std::path::Path, domains: &[PathBuf], json: bool) -> Result<()> {
+    let r = read_domain(reference)?;
+    let mut all = Vec::new();
+    for d in domains {
+        let s = grasp_learn::amscore::score(&read_domain(d)?, &r);
+        if !json {
+            println!("{} against {}:", d.display(), reference.display());
+            println!(
+                "  {:>8} {:>5} {:>5} {:>5} {:>10} {:>8} {:>10} {:>8}",
+                "part", "TP", "FP", "FN", "micro P", "micro R", "macro P", "macro R"
+            );
+            for p in &s.parts {
+                println!(
+                    "  {:>8} {:>5} {:>5} {:>5} {:>10.3} {:>8.3} {:>10.3} {:>8.3}",
+                    p.part,
+                    p.counts.tp,
+                    p.counts.fp,
+                    p.counts.fn_,
+                    p.micro_precision,
+                    p.micro_recall,
+                    p.macro_precision,
+                    p.macro_recall
+                );
+            }
+            let only = |w: &str| {
+                s.actions
+                    .iter()
+                    .filter(|a| a.found_in == w)
+                    .map(|a| a.action.as_str())
+                    .collect::<Vec<_>>()
+            };
+            let (nl, nr) = (only("learned"), only("reference"));
+            if !nr.is_empty() {
+                println!("  never learned: {}", nr.join(", "));
+            }
+            if !nl.is_empty() {
+                println!("  not in the reference: {}", nl.join(", "));
+            }
+        }
+        all.push(serde_json::json!({"domain": d.display().to_string(), "score": s}));
+    }
+    if json {
+        println!("{}", serde_json::to_string_pretty(&all)?);
+    }
+    Ok(())
+}
+
 pub fn run(a: Args) -> Result<()> {
+    if let Some(r) = &a.reference {
+        return model_scores(r, &a.domain, a.json);
+    }
     if a.truth.len() != a.report.len() {
         return Err(BadInput(anyhow!(
             "{} --truth files for {} --report files: give one truth per report",
