@@ -36,6 +36,8 @@ enum Command {
     Bank(cmd::bank::Args),
     /// Phase II: reproduce learned actions with the skills of a policy bank.
     Run(cmd::run::Args),
+    /// Plan with a learned domain (output for VAL's Validate; exit 11 when unsolvable).
+    Plan(cmd::plan::Args),
     /// Measure speed and memory against a baseline in the same run.
     Bench(cmd::bench::Args),
 }
@@ -52,6 +54,18 @@ impl std::fmt::Display for BadInput {
 
 impl std::error::Error for BadInput {}
 
+/// An error with its own exit code (`grasp plan`: 11 unsolvable, 12 limit reached).
+#[derive(Debug)]
+pub struct ExitWith(pub u8, pub anyhow::Error);
+
+impl std::fmt::Display for ExitWith {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{:#}", self.1)
+    }
+}
+
+impl std::error::Error for ExitWith {}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
@@ -63,12 +77,15 @@ fn main() -> ExitCode {
         Command::Eval(a) => cmd::eval::run(a),
         Command::Bank(a) => cmd::bank::run(a),
         Command::Run(a) => cmd::run::run(a),
+        Command::Plan(a) => cmd::plan::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");
-            if e.downcast_ref::<BadInput>().is_some() {
+            if let Some(ExitWith(code, _)) = e.downcast_ref::<ExitWith>() {
+                ExitCode::from(*code)
+            } else if e.downcast_ref::<BadInput>().is_some() {
                 ExitCode::from(2)
             } else {
                 ExitCode::from(1)

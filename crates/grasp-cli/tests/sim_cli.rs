@@ -279,3 +279,61 @@ fn several_demonstrations_merge_into_one_domain() {
         .unwrap();
     assert_eq!(fd.status.code(), Some(0), "{}", text(&fd));
 }
+
+#[test]
+fn grasp_plan_solves_learned_problems_and_val_accepts_the_plans() {
+    for seed in [2u64, 8] {
+        let dir = tempfile::tempdir().unwrap();
+        sim_and_learn(dir.path(), seed, 5);
+        let out = dir.path().join("out");
+        let plan = out.join("grasp-plan.txt");
+        ok(&[
+            "plan",
+            "--domain",
+            out.join("domain.pddl").to_str().unwrap(),
+            "--problem",
+            out.join("problem.pddl").to_str().unwrap(),
+            "--out",
+            plan.to_str().unwrap(),
+        ]);
+        let v = val("Validate")
+            .arg(out.join("domain.pddl"))
+            .arg(out.join("problem.pddl"))
+            .arg(&plan)
+            .output()
+            .unwrap();
+        assert!(
+            v.status.success() && text(&v).contains("Plan valid"),
+            "seed {seed}: {}",
+            text(&v)
+        );
+        // Unsolvable: ask for the plate inside itself, which no action brings about.
+        let problem = std::fs::read_to_string(out.join("problem.pddl")).unwrap();
+        let plate = problem
+            .lines()
+            .find_map(|l| l.trim().strip_suffix(" - plate"))
+            .expect("a plate object")
+            .to_owned();
+        let goal_at = problem.find("(:goal (and").unwrap() + "(:goal (and".len();
+        let bad = format!(
+            "{}\n    (inside {plate} {plate}){}",
+            &problem[..goal_at],
+            &problem[goal_at..]
+        );
+        let bp = out.join("bad.pddl");
+        std::fs::write(&bp, bad).unwrap();
+        let o = run(&[
+            "plan",
+            "--domain",
+            out.join("domain.pddl").to_str().unwrap(),
+            "--problem",
+            bp.to_str().unwrap(),
+        ]);
+        assert_eq!(o.status.code(), Some(11), "seed {seed}: {}", text(&o));
+        assert!(
+            text(&o).to_lowercase().contains("unsolvable"),
+            "{}",
+            text(&o)
+        );
+    }
+}

@@ -1,0 +1,91 @@
+//! `grasp plan`: plan with a learned (or any STRIPS + typing) domain.
+
+use crate::{BadInput, ExitWith};
+use anyhow::{anyhow, Context, Result};
+use grasp_learn::report::write_all_atomic;
+use grasp_plan::{PlanError, PlanOptions, Strategy};
+use std::path::PathBuf;
+use std::time::Duration;
+
+/// Find a plan for a PDDL problem with a PDDL domain (the subset grasp writes: STRIPS,
+/// typing, negative preconditions).
+///
+/// The plan goes to standard output (or --out) as one `(action arg ...)` per line and a
+/// `; cost = N (unit cost)` line: the format VAL's Validate reads. Exit codes follow Fast
+/// Downward: 0 a plan, 11 the problem is provably unsolvable, 12 a search limit was reached,
+/// 2 invalid input (the message names the file, line and column).
+#[derive(clap::Args)]
+pub struct Args {
+    /// The domain file.
+    #[arg(long)]
+    pub domain: PathBuf,
+    /// The problem file.
+    #[arg(long)]
+    pub problem: PathBuf,
+    /// Write the plan to this file instead of standard output.
+    #[arg(long, short)]
+    pub out: Option<PathBuf>,
+    /// Shortest plan (A* with h_max): slower, for small problems.
+    #[arg(long)]
+    pub optimal: bool,
+    /// Stop searching after this many seconds.
+    #[arg(long)]
+    pub time_limit: Option<f64>,
+}
+
+pub fn run(a: Args) -> Result<()> {
+    let domain = grasp_plan::read_domain(&a.domain).map_err(|e| BadInput(anyhow!("{e}")))?;
+    let problem = grasp_plan::read_problem(&a.problem).map_err(|e| BadInput(anyhow!("{e}")))?;
+    let mut opts = if a.optimal {
+        PlanOptions::optimal()
+    } else {
+        PlanOptions::default()
+    };
+    if let Some(t) = a.time_limit {
+        if !(t.is_finite() && t > 0.0) {
+            return Err(BadInput(anyhow!(
+                "--time-limit {t}: expected a positive number of seconds"
+            ))
+            .into());
+        }
+        opts.time_limit = Some(Duration::from_secs_f64(t));
+    }
+    if a.optimal {
+        opts.strategy = Strategy::Optimal;
+    }
+    match grasp_plan::plan(&domain, &problem, &opts) {
+        Ok(sol) => {
+            for w in &sol.warnings.0 {
+                eprintln!("warning: {w}");
+            }
+            let text = sol.plan.to_string();
+            match &a.out {
+                None => print!("{text}"),
+                Some(p) => {
+                    let dir = p
+                        .parent()
+                        .filter(|d| !d.as_os_str().is_empty())
+                        .unwrap_or(std::path::Path::new("."));
+                    let name = p
+                        .file_name()
+                        .ok_or_else(|| BadInput(anyhow!("--out {}: not a file name", p.display())))?
+                        .to_string_lossy()
+                        .into_owned();
+                    let w = |w: &mut dyn std::io::Write| w.write_all(text.as_bytes());
+                    write_all_atomic(dir, &[(&name, &w)])
+                        .with_context(|| format!("writing {}", p.display()))?;
+                }
+            }
+            eprintln!(
+                "plan of {} steps ({} states expanded, {:.1} ms)",
+                sol.plan.len(),
+                sol.stats.expanded,
+                (sol.stats.ground_time + sol.stats.search_time).as_secs_f64() * 1e3
+            );
+            Ok(())
+        }
+        Err(PlanError::Invalid(d)) => Err(BadInput(anyhow!("{d}")).into()),
+        Err(e @ PlanError::Unsolvable { .. }) => Err(ExitWith(11, anyhow!("{e}")).into()),
+        Err(e @ PlanError::LimitReached { .. }) => Err(ExitWith(12, anyhow!("{e}")).into()),
+    }
+}
