@@ -210,3 +210,54 @@ fn a_dead_bank_is_a_clear_error() {
         text(&o)
     );
 }
+
+#[test]
+fn goal_mode_plans_and_reaches_the_demonstrated_end() {
+    let b = bank(&["--perfect-skills"]);
+    let dir = tempfile::tempdir().unwrap();
+    sim_and_learn(dir.path(), "6");
+    let out = dir.path().join("out");
+    let o = run(&[
+        "run",
+        "--goal",
+        out.join("problem.pddl").to_str().unwrap(),
+        "--domain",
+        out.join("domain.pddl").to_str().unwrap(),
+        "--bank",
+        &format!("ws://127.0.0.1:{}", b.port),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(
+        String::from_utf8_lossy(&o.stdout).contains("Reached after 1 plan(s)"),
+        "{}",
+        text(&o)
+    );
+    // A goal no learned action can reach: exit 1, outcome unsolvable.
+    let problem = std::fs::read_to_string(out.join("problem.pddl")).unwrap();
+    let plate = problem
+        .lines()
+        .find_map(|l| l.trim().strip_suffix(" - plate"))
+        .unwrap()
+        .to_owned();
+    let goal_at = problem.find("(:goal (and").unwrap() + "(:goal (and".len();
+    std::fs::write(
+        out.join("bad.pddl"),
+        format!(
+            "{}\n    (above {plate} {plate}){}",
+            &problem[..goal_at],
+            &problem[goal_at..]
+        ),
+    )
+    .unwrap();
+    let o = run(&[
+        "run",
+        "--goal",
+        out.join("bad.pddl").to_str().unwrap(),
+        "--domain",
+        out.join("domain.pddl").to_str().unwrap(),
+        "--bank",
+        &format!("ws://127.0.0.1:{}", b.port),
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(text(&o).contains("Unsolvable"), "{}", text(&o));
+}

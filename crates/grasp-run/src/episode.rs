@@ -99,3 +99,34 @@ pub async fn reproduce(
         task_success,
     })
 }
+
+/// One goal-based episode: from `start`, reach `goal` (the object places of another
+/// demonstration) by planning with `domain`, replanning up to `max_replans` times.
+#[allow(clippy::too_many_arguments)]
+pub async fn reach_goal(
+    domain: &grasp_plan::ast::Domain,
+    goal: [Place; 3],
+    start: [Place; 3],
+    world: WorldConfig,
+    seed: u64,
+    url: &str,
+    config: RunConfig,
+    max_replans: u32,
+) -> Result<(crate::goal::GoalResult, bool), RunError> {
+    let env = SimEnv::new(world, seed, start).map_err(|e| RunError::Env(e.to_string()))?;
+    let client = Client::connect(url, ClientConfig::default()).await?;
+    let mut o = Orchestrator::new(env, client, config)?;
+    let atoms: Vec<crate::goal::ClassAtom> = grasp_sim::dinner::OBJECTS
+        .iter()
+        .zip(goal)
+        .map(|(c, p)| crate::goal::ClassAtom {
+            predicate: p.predicate().to_owned(),
+            subject_class: c.to_string(),
+            object_class: "plate".into(),
+        })
+        .collect();
+    let r = crate::goal::run_goal(&mut o, domain, &atoms, max_replans).await;
+    let places = o.env().world.places();
+    let ok = places.iter().zip(goal).all(|((_, p), g)| *p == Some(g));
+    Ok((r, ok))
+}

@@ -12,6 +12,7 @@
 
 pub mod env;
 pub mod episode;
+pub mod goal;
 pub mod orchestrator;
 pub mod sim_backend;
 pub mod task;

@@ -495,6 +495,51 @@ impl<E: Environment> Orchestrator<E> {
     pub fn steps(&self) -> u64 {
         self.steps
     }
+
+    /// The objects of the live scene graph seen in the last second, named
+    /// `<class>_<id>` as the learned PDDL names objects: `(name, class)`.
+    pub fn live_objects(&self) -> Vec<(String, String)> {
+        let g = self.live.graph();
+        let Some(now) = g.frame() else {
+            return Vec::new();
+        };
+        let recent = self.env.fps().round() as u64;
+        let mut v: Vec<(String, String)> = g
+            .nodes()
+            .filter(|n| now - n.last_frame <= recent)
+            .map(|n| {
+                let c = self.vocab.class_name(n.class).to_owned();
+                (grasp_learn::model::node_name(n.id, Some(&c)), c)
+            })
+            .collect();
+        v.sort();
+        v
+    }
+
+    /// The refined topological relations among the live objects, now.
+    pub fn live_state(&self) -> Vec<Atom> {
+        let g = self.live.graph();
+        let Some(now) = g.frame() else {
+            return Vec::new();
+        };
+        let live: std::collections::BTreeSet<String> =
+            self.live_objects().into_iter().map(|o| o.0).collect();
+        let name = |id| {
+            g.node(id)
+                .map(|n| grasp_learn::model::node_name(id, Some(self.vocab.class_name(n.class))))
+        };
+        g.relations(Layer::Topological, now)
+            .into_iter()
+            .filter_map(|t| {
+                let (s, o) = (name(t.subject)?, name(t.object)?);
+                (live.contains(&s) && live.contains(&o)).then(|| Atom {
+                    predicate: grasp_learn::pddl::ident(self.vocab.predicate_name(t.predicate)),
+                    subject: s,
+                    object: o,
+                })
+            })
+            .collect()
+    }
 }
 
 /// The rows of a `[horizon, dim]` chunk.

@@ -21,6 +21,8 @@ pub enum What {
     Sweep(SweepArgs),
     /// Phase II in simulation, the paper's Table IV: action accuracy and task success for 2/4/6 skills, retries off and on.
     Table4(Table4Args),
+    /// Goal-based imitation: reach another demonstration's end from a shuffled start by planning, with and without replanning.
+    Goal(GoalArgs),
 }
 
 #[derive(clap::Args)]
@@ -44,6 +46,7 @@ pub fn run(a: Args) -> Result<()> {
         What::Stream(s) => stream(s),
         What::Sweep(s) => sweep(s),
         What::Table4(s) => table4(s),
+        What::Goal(s) => goal_bench(s),
     }
 }
 
@@ -520,6 +523,140 @@ fn table4(a: Table4Args) -> Result<()> {
             }
         }
         eprintln!("({:.1} s)", started.elapsed().as_secs_f64());
+        handle.shutdown().await.map_err(|e| anyhow::anyhow!("{e}"))?;
+        Ok(())
+    })
+}
+
+/// Goal-based imitation in simulation: learn the domain from demonstrations, then reach
+/// the end configuration of a different demonstration from a shuffled start by planning,
+/// with and without replanning.
+#[derive(clap::Args)]
+pub struct GoalArgs {
+    /// Episodes per task length.
+    #[arg(long, default_value_t = 100)]
+    pub episodes: u64,
+    /// Pick-and-places of the demonstrations learned from, comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "2,3,4,5,6")]
+    pub lengths: Vec<usize>,
+    /// Demonstrations learned from (merged SAM-style when more than one).
+    #[arg(long, default_value_t = 1)]
+    pub demos: u64,
+    /// Replanning limits to compare, comma-separated (0: execute the first plan only).
+    #[arg(long, value_delimiter = ',', default_value = "0,3")]
+    pub replans: Vec<u32>,
+    /// Retries of a failed action before replanning (0: a failed step replans at once).
+    #[arg(long, default_value_t = 0)]
+    pub retries: u32,
+    /// Concurrent episodes.
+    #[arg(long, default_value_t = 2)]
+    pub jobs: usize,
+}
+
+fn learn_domain(seeds: &[u64], n: usize) -> Result<(grasp_plan::Domain, grasp_sim::GroundTruth)> {
+    let mut vocab = grasp_core::Vocab::default();
+    let mut demos = Vec::new();
+    let mut first_truth = None;
+    for &seed in seeds {
+        let mut s = grasp_sim::ScenarioConfig::from_name("dinner").expect("dinner");
+        s.set_actions(n);
+        let demo = s.generate(seed)?;
+        // one vocabulary for all: re-intern the demo's names
+        let mut v = std::mem::take(&mut vocab);
+        if v.classes.is_empty() {
+            v = demo.vocab.clone();
+        }
+        let frames: Vec<grasp_core::Frame> = demo
+            .frames
+            .iter()
+            .map(|f| {
+                let mut f = f.clone();
+                for o in &mut f.objects {
+                    o.class = v.classes.intern(demo.vocab.class_name(o.class));
+                }
+                f
+            })
+            .collect();
+        demos.push(crate::pipeline::learn_frames(
+            frames,
+            &mut v,
+            &grasp_learn::LearnConfig::default(),
+            &grasp_core::LayerTable::default_table(),
+        )?);
+        vocab = v;
+        first_truth.get_or_insert(demo.truth);
+    }
+    let model = grasp_learn::ActionModel::build_many(
+        &demos,
+        &vocab,
+        "dinner",
+        grasp_learn::model::Merge::Sam,
+    );
+    let domain = grasp_plan::parse_domain(&model.domain.to_string())
+        .map_err(|e| anyhow::anyhow!("learned domain: {e}"))?;
+    Ok((domain, first_truth.expect("a demo")))
+}
+
+fn goal_bench(a: GoalArgs) -> Result<()> {
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(a.jobs.max(1))
+        .enable_all()
+        .build()?;
+    rt.block_on(async {
+        let handle = grasp_run::episode::serve_sim_bank(grasp_sim::OutcomeModel::default(), 13, std::net::SocketAddr::from(([127, 0, 0, 1], 0)))
+            .await
+            .map_err(|e| anyhow::anyhow!("starting the bank: {e}"))?;
+        let url = format!("ws://{}", handle.local_addr());
+        println!(
+            "Goal-based imitation in simulation: domain learned from {} demonstration(s), goal = the end of another demonstration, start shuffled; {} episodes per row, paper's skill rates, {} retries per action",
+            a.demos, a.episodes, a.retries
+        );
+        println!("{:>7} {:>8} {:>22} {:>12} {:>14} {:>10}", "length", "replans", "success [95% CI]", "unsolvable", "step failed", "plans");
+        for &n in &a.lengths {
+            for &replans in &a.replans {
+                let next = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
+                let mut tasks = Vec::new();
+                for _ in 0..a.jobs.max(1) {
+                    let (next, url, episodes, demos, retries) = (next.clone(), url.clone(), a.episodes, a.demos, a.retries);
+                    tasks.push(tokio::spawn(async move {
+                        let mut acc = (0u64, 0u64, 0u64, 0u64); // success, unsolvable, step failed, plans
+                        loop {
+                            let e = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                            if e >= episodes {
+                                return Ok::<_, anyhow::Error>(acc);
+                            }
+                            let seeds: Vec<u64> = (0..demos).map(|d| e * 1000 + d).collect();
+                            let (domain, _) = learn_domain(&seeds, n)?;
+                            let mut s = grasp_sim::ScenarioConfig::from_name("dinner").expect("dinner");
+                            s.set_actions(n);
+                            let other = s.generate(e * 1000 + 999)?;
+                            let goal = grasp_run::episode::final_places(&other.truth);
+                            // shuffled start: each object at a random place
+                            let mut x = e.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                            let mut start = [grasp_sim::Place::Loading; 3];
+                            for p in &mut start {
+                                x = x.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                                *p = [grasp_sim::Place::Loading, grasp_sim::Place::Left, grasp_sim::Place::Right, grasp_sim::Place::Inside][((x >> 33) % 4) as usize];
+                            }
+                            let (r, ok) = grasp_run::episode::reach_goal(&domain, goal, start, grasp_sim::WorldConfig::default(), e ^ 0x600D, &url, grasp_run::RunConfig { retries, ..Default::default() }, replans).await?;
+                            if std::env::var("GRASP_DEBUG").is_ok() { eprintln!("ep {e} start {start:?} goal {goal:?} ok {ok} -> {:?} steps {}", r.outcome, r.steps.len()); }
+                            acc.0 += ok as u64;
+                            acc.1 += matches!(r.outcome, grasp_run::goal::GoalOutcome::Unsolvable) as u64;
+                            acc.2 += matches!(r.outcome, grasp_run::goal::GoalOutcome::StepFailed { .. }) as u64;
+                            acc.3 += r.plans as u64;
+                        }
+                    }));
+                }
+                let mut t = (0u64, 0u64, 0u64, 0u64);
+                for task in tasks {
+                    let r = task.await??;
+                    t = (t.0 + r.0, t.1 + r.1, t.2 + r.2, t.3 + r.3);
+                }
+                let (lo, hi) = wilson(t.0, a.episodes);
+                let f = |k: u64| k as f64 / a.episodes as f64;
+                println!("{n:>7} {replans:>8} {:>8.3} [{lo:.2}, {hi:.2}] {:>12.3} {:>14.3} {:>10.2}", f(t.0), f(t.1), f(t.2), t.3 as f64 / a.episodes as f64);
+            }
+        }
         handle.shutdown().await.map_err(|e| anyhow::anyhow!("{e}"))?;
         Ok(())
     })

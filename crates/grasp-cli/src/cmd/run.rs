@@ -26,8 +26,18 @@ use std::path::PathBuf;
 #[derive(clap::Args)]
 pub struct Args {
     /// Actions: report.json, or a JSON Lines action stream; - for standard input.
+    #[arg(long, required_unless_present = "goal")]
+    pub actions: Option<PathBuf>,
+    /// Goal mode: a PDDL problem whose goal to reach (objects matched by class); plans from the
+    /// live scene with --domain, executes the plan through the skills, replans when a step fails.
+    #[arg(long, requires = "domain", conflicts_with = "actions")]
+    pub goal: Option<PathBuf>,
+    /// The learned domain for --goal.
     #[arg(long)]
-    pub actions: PathBuf,
+    pub domain: Option<PathBuf>,
+    /// Goal mode: plans after the first when a step fails.
+    #[arg(long, default_value_t = 3)]
+    pub replans: u32,
     /// The policy bank (`grasp bank serve`), an openpi-compatible websocket URL.
     #[arg(long, default_value = "ws://127.0.0.1:8000")]
     pub bank: String,
@@ -109,12 +119,19 @@ pub fn run(a: Args) -> Result<()> {
     if a.no_noise {
         world.noise = NoiseConfig::none();
     }
-    let label = a.actions.display().to_string();
-    let input: Box<dyn BufRead> = if a.actions.as_os_str() == "-" {
+    if let Some(goal) = &a.goal {
+        return run_goal(&a, goal, world, goal_places_of(goal)?);
+    }
+    let actions = a
+        .actions
+        .clone()
+        .expect("clap requires --actions without --goal");
+    let label = actions.display().to_string();
+    let input: Box<dyn BufRead> = if actions.as_os_str() == "-" {
         Box::new(std::io::BufReader::new(std::io::stdin()))
     } else {
         Box::new(std::io::BufReader::new(
-            std::fs::File::open(&a.actions).with_context(|| format!("opening {label}"))?,
+            std::fs::File::open(&actions).with_context(|| format!("opening {label}"))?,
         ))
     };
     let rt = tokio::runtime::Builder::new_multi_thread()
@@ -242,4 +259,96 @@ pub fn run(a: Args) -> Result<()> {
         println!("wrote {}", out.display());
     }
     Ok(())
+}
+
+/// The goal's atoms, read from a problem file.
+fn goal_places_of(goal: &std::path::Path) -> Result<Vec<grasp_run::goal::ClassAtom>> {
+    let p = grasp_plan::read_problem(goal).map_err(|e| BadInput(anyhow!("{e}")))?;
+    let atoms = grasp_run::goal::goal_of(&p);
+    if atoms.is_empty() {
+        return Err(BadInput(anyhow!(
+            "{}: the goal names no relation between typed objects",
+            goal.display()
+        ))
+        .into());
+    }
+    Ok(atoms)
+}
+
+fn run_goal(
+    a: &Args,
+    goal: &std::path::Path,
+    world: WorldConfig,
+    atoms: Vec<grasp_run::goal::ClassAtom>,
+) -> Result<()> {
+    let dpath = a
+        .domain
+        .as_ref()
+        .expect("clap requires --domain with --goal");
+    let domain = grasp_plan::read_domain(dpath).map_err(|e| BadInput(anyhow!("{e}")))?;
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()?;
+    let (r, places) = rt.block_on(async {
+        let env = SimEnv::new(world, a.seed, [Place::Loading; 3]).map_err(|e| anyhow!("{e}"))?;
+        let client = Client::connect(
+            &a.bank,
+            ClientConfig {
+                api_key: a.api_key.clone(),
+                ..ClientConfig::default()
+            },
+        )
+        .await
+        .with_context(|| format!("connecting to the policy bank at {}", a.bank))?;
+        let mut o = Orchestrator::new(
+            env,
+            client,
+            RunConfig {
+                retries: a.retries,
+                ..RunConfig::default()
+            },
+        )?;
+        println!(
+            "Goal mode: reaching the goal of {} with {} ({} skills in the bank)",
+            goal.display(),
+            dpath.display(),
+            o.skills().len()
+        );
+        let r = grasp_run::goal::run_goal(&mut o, &domain, &atoms, a.replans).await;
+        Ok::<_, anyhow::Error>((r, o.env().world.places()))
+    })?;
+    for s in &r.steps {
+        print_result(s);
+    }
+    println!(
+        "{:?} after {} plan(s), {} steps; objects end {}",
+        r.outcome,
+        r.plans,
+        r.steps.len(),
+        places
+            .iter()
+            .map(|(o, p)| format!("{o} {}", p.map_or("held", |p| p.as_str())))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    if let Some(out) = &a.out {
+        let text =
+            serde_json::to_string_pretty(&serde_json::json!({"goal": r, "places": places}))? + "\n";
+        let dir = out
+            .parent()
+            .filter(|p| !p.as_os_str().is_empty())
+            .unwrap_or(std::path::Path::new("."));
+        let name = out
+            .file_name()
+            .ok_or_else(|| BadInput(anyhow!("--out {}: not a file name", out.display())))?
+            .to_string_lossy()
+            .into_owned();
+        let w = |w: &mut dyn std::io::Write| w.write_all(text.as_bytes());
+        write_all_atomic(dir, &[(&name, &w)])?;
+    }
+    if r.outcome == grasp_run::goal::GoalOutcome::Reached {
+        Ok(())
+    } else {
+        Err(crate::ExitWith(1, anyhow!("the goal was not reached: {:?}", r.outcome)).into())
+    }
 }
