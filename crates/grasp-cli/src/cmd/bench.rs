@@ -23,6 +23,8 @@ pub enum What {
     Table4(Table4Args),
     /// Goal-based imitation: reach another demonstration's end from a shuffled start by planning, with and without replanning.
     Goal(GoalArgs),
+    /// Domains learned from 1, 3, 10 simulated demonstrations scored against the true dinner-table domain.
+    Models(ModelsArgs),
 }
 
 #[derive(clap::Args)]
@@ -47,6 +49,7 @@ pub fn run(a: Args) -> Result<()> {
         What::Sweep(s) => sweep(s),
         What::Table4(s) => table4(s),
         What::Goal(s) => goal_bench(s),
+        What::Models(s) => models_bench(s),
     }
 }
 
@@ -639,7 +642,6 @@ fn goal_bench(a: GoalArgs) -> Result<()> {
                                 *p = [grasp_sim::Place::Loading, grasp_sim::Place::Left, grasp_sim::Place::Right, grasp_sim::Place::Inside][((x >> 33) % 4) as usize];
                             }
                             let (r, ok) = grasp_run::episode::reach_goal(&domain, goal, start, grasp_sim::WorldConfig::default(), e ^ 0x600D, &url, grasp_run::RunConfig { retries, ..Default::default() }, replans).await?;
-                            if std::env::var("GRASP_DEBUG").is_ok() { eprintln!("ep {e} start {start:?} goal {goal:?} ok {ok} -> {:?} steps {}", r.outcome, r.steps.len()); }
                             acc.0 += ok as u64;
                             acc.1 += matches!(r.outcome, grasp_run::goal::GoalOutcome::Unsolvable) as u64;
                             acc.2 += matches!(r.outcome, grasp_run::goal::GoalOutcome::StepFailed { .. }) as u64;
@@ -660,4 +662,68 @@ fn goal_bench(a: GoalArgs) -> Result<()> {
         handle.shutdown().await.map_err(|e| anyhow::anyhow!("{e}"))?;
         Ok(())
     })
+}
+
+/// Action-model scores of domains learned from several demonstrations (SAM merging)
+/// against the simulator's true domain.
+#[derive(clap::Args)]
+pub struct ModelsArgs {
+    /// Numbers of demonstrations, comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "1,3,10")]
+    pub demos: Vec<u64>,
+    /// Pick-and-places per demonstration.
+    #[arg(long, default_value_t = 4)]
+    pub length: usize,
+    /// Repetitions (different demonstrations) per row; counts are pooled.
+    #[arg(long, default_value_t = 20)]
+    pub runs: u64,
+}
+
+/// The true dinner-table domain (`crates/grasp-sim/data/dinner_reference.pddl`).
+pub const DINNER_REFERENCE: &str = include_str!("../../../grasp-sim/data/dinner_reference.pddl");
+
+fn models_bench(a: ModelsArgs) -> Result<()> {
+    let reference = grasp_plan::parse_domain(DINNER_REFERENCE)
+        .map_err(|e| anyhow::anyhow!("reference: {e}"))?;
+    println!("learned dinner-table domains (SAM merging, {} pick-and-places per demonstration, {} runs pooled) against the true domain", a.length, a.runs);
+    println!(
+        "{:>6} {:>8} {:>6} {:>6} {:>6} {:>10} {:>8} {:>10} {:>8}",
+        "demos", "part", "TP", "FP", "FN", "micro P", "micro R", "macro P", "macro R"
+    );
+    for &n in &a.demos {
+        let mut pooled: Vec<grasp_learn::amscore::PartSummary> = Vec::new();
+        let mut macro_sum = [[0.0f64; 2]; 4];
+        for run in 0..a.runs {
+            let seeds: Vec<u64> = (0..n).map(|d| 50_000 + run * 100 + d).collect();
+            let (domain, _) = learn_domain(&seeds, a.length)?;
+            let s = grasp_learn::amscore::score(&domain, &reference);
+            for (i, p) in s.parts.iter().enumerate() {
+                macro_sum[i][0] += p.macro_precision;
+                macro_sum[i][1] += p.macro_recall;
+                match pooled.get_mut(i) {
+                    Some(q) => {
+                        q.counts.tp += p.counts.tp;
+                        q.counts.fp += p.counts.fp;
+                        q.counts.fn_ += p.counts.fn_;
+                    }
+                    None => pooled.push(p.clone()),
+                }
+            }
+        }
+        for (i, p) in pooled.iter().enumerate() {
+            let r = a.runs as f64;
+            println!(
+                "{n:>6} {:>8} {:>6} {:>6} {:>6} {:>10.3} {:>8.3} {:>10.3} {:>8.3}",
+                p.part,
+                p.counts.tp,
+                p.counts.fp,
+                p.counts.fn_,
+                p.counts.precision(),
+                p.counts.recall(),
+                macro_sum[i][0] / r,
+                macro_sum[i][1] / r
+            );
+        }
+    }
+    Ok(())
 }
