@@ -42,6 +42,26 @@ enum Command {
     Bench(cmd::bench::Args),
 }
 
+/// Writes one output file whole or not at all (through a temporary file in its folder).
+pub fn write_file(
+    path: &std::path::Path,
+    write: &dyn Fn(&mut dyn std::io::Write) -> std::io::Result<()>,
+) -> anyhow::Result<()> {
+    use anyhow::Context;
+    let dir = path
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(std::path::Path::new("."));
+    let name = path
+        .file_name()
+        .ok_or_else(|| BadInput(anyhow::anyhow!("{}: not a file name", path.display())))?
+        .to_string_lossy()
+        .into_owned();
+    grasp_learn::report::write_all_atomic(dir, &[(&name, write)])
+        .with_context(|| format!("writing {}", path.display()))?;
+    Ok(())
+}
+
 /// An error whose exit code is 2: the input or the usage was wrong.
 #[derive(Debug)]
 pub struct BadInput(pub anyhow::Error);

@@ -1,8 +1,7 @@
 //! `grasp plan`: plan with a learned (or any STRIPS + typing) domain.
 
 use crate::{BadInput, ExitWith};
-use anyhow::{anyhow, Context, Result};
-use grasp_learn::report::write_all_atomic;
+use anyhow::{anyhow, Result};
 use grasp_plan::{PlanError, PlanOptions, Strategy};
 use std::path::PathBuf;
 use std::time::Duration;
@@ -62,18 +61,8 @@ pub fn run(a: Args) -> Result<()> {
             match &a.out {
                 None => print!("{text}"),
                 Some(p) => {
-                    let dir = p
-                        .parent()
-                        .filter(|d| !d.as_os_str().is_empty())
-                        .unwrap_or(std::path::Path::new("."));
-                    let name = p
-                        .file_name()
-                        .ok_or_else(|| BadInput(anyhow!("--out {}: not a file name", p.display())))?
-                        .to_string_lossy()
-                        .into_owned();
                     let w = |w: &mut dyn std::io::Write| w.write_all(text.as_bytes());
-                    write_all_atomic(dir, &[(&name, &w)])
-                        .with_context(|| format!("writing {}", p.display()))?;
+                    crate::write_file(p, &w)?;
                 }
             }
             eprintln!(

@@ -3,7 +3,6 @@
 use crate::BadInput;
 use anyhow::{anyhow, Context, Result};
 use grasp_bank::{Client, ClientConfig};
-use grasp_learn::report::write_all_atomic;
 use grasp_run::episode::final_places;
 use grasp_run::task::{action_from_json, actions_from_report};
 use grasp_run::{ActionOutcome, ActionResult, Orchestrator, RunConfig, SimEnv, TaskAction};
@@ -244,18 +243,9 @@ pub fn run(a: Args) -> Result<()> {
     }
     if let Some(out) = &a.out {
         let v = serde_json::json!({"actions": results, "steps": steps, "task_success": success, "places": places});
-        let dir = out
-            .parent()
-            .filter(|p| !p.as_os_str().is_empty())
-            .unwrap_or(std::path::Path::new("."));
-        let name = out
-            .file_name()
-            .ok_or_else(|| BadInput(anyhow!("--out {}: not a file name", out.display())))?
-            .to_string_lossy()
-            .into_owned();
         let text = serde_json::to_string_pretty(&v)? + "\n";
         let w = |w: &mut dyn std::io::Write| w.write_all(text.as_bytes());
-        write_all_atomic(dir, &[(&name, &w)])?;
+        crate::write_file(out, &w)?;
         println!("wrote {}", out.display());
     }
     Ok(())
@@ -334,17 +324,8 @@ fn run_goal(
     if let Some(out) = &a.out {
         let text =
             serde_json::to_string_pretty(&serde_json::json!({"goal": r, "places": places}))? + "\n";
-        let dir = out
-            .parent()
-            .filter(|p| !p.as_os_str().is_empty())
-            .unwrap_or(std::path::Path::new("."));
-        let name = out
-            .file_name()
-            .ok_or_else(|| BadInput(anyhow!("--out {}: not a file name", out.display())))?
-            .to_string_lossy()
-            .into_owned();
         let w = |w: &mut dyn std::io::Write| w.write_all(text.as_bytes());
-        write_all_atomic(dir, &[(&name, &w)])?;
+        crate::write_file(out, &w)?;
     }
     if r.outcome == grasp_run::goal::GoalOutcome::Reached {
         Ok(())

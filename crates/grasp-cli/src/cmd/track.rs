@@ -3,7 +3,6 @@
 use crate::BadInput;
 use anyhow::{anyhow, Context, Result};
 use clap::ValueEnum;
-use grasp_learn::report::write_all_atomic;
 use grasp_track::mot::{self, MotRow};
 use grasp_track::{AssoFunc, ClassAwareOcSort, MultiObjectTracker, OcSort, OcSortConfig};
 use std::path::PathBuf;
@@ -115,19 +114,8 @@ pub fn run(a: Args) -> Result<()> {
     if a.out.as_os_str() == "-" {
         mot::write_rows(std::io::stdout().lock(), &rows)?;
     } else {
-        let dir = a
-            .out
-            .parent()
-            .filter(|p| !p.as_os_str().is_empty())
-            .unwrap_or(std::path::Path::new("."));
-        let name = a
-            .out
-            .file_name()
-            .ok_or_else(|| BadInput(anyhow!("--out {}: not a file name", a.out.display())))?;
-        let name = name.to_string_lossy();
         let write = |w: &mut dyn std::io::Write| mot::write_rows(w, &rows);
-        write_all_atomic(dir, &[(&name, &write)])
-            .with_context(|| format!("writing {}", a.out.display()))?;
+        crate::write_file(&a.out, &write)?;
         eprintln!(
             "{} frames, {} detections, {} track rows -> {}",
             seq.num_frames(),
