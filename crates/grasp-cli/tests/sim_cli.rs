@@ -163,7 +163,7 @@ fn demo_runs_end_to_end() {
         out.contains("Phase II: reproducing with the policy bank at ws://127.0.0.1:"),
         "{out}"
     );
-    assert_eq!(out.matches("(1 attempts").count(), 4, "{out}");
+    assert_eq!(out.matches("(1 attempt,").count(), 4, "{out}");
     assert!(out.contains("task succeeded"), "{out}");
     for f in [
         "frames.jsonl",

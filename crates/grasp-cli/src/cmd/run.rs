@@ -89,14 +89,17 @@ pub fn print_result(r: &ActionResult) {
             )
         })
         .collect();
+    // Robot time: control steps at 30 Hz (the simulator runs far faster than that).
+    let steps: usize = r.calls.iter().map(|c| c.steps).sum();
     println!(
-        "  {:>2}. {}\n      {} [{}] ({} attempts, {:.2} s)",
+        "  {:>2}. {}\n      {} [{}] ({} attempt{}, {:.1} s of robot time)",
         r.index + 1,
         r.action,
         outcome_text(r),
         calls.join(", "),
         r.attempts,
-        r.seconds
+        if r.attempts == 1 { "" } else { "s" },
+        steps as f64 / 30.0
     );
 }
 
