@@ -2,7 +2,6 @@
 
 use grasp_core::{BBox, ClassId, Frame, Layer, LayerTable, NodeId, PredId, RelScores, Vocab};
 use serde::{Deserialize, Serialize};
-use std::collections::HashMap;
 
 /// A node `v = (b, c, w, i)`: box, class, confidence and persistent id.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -52,15 +51,15 @@ impl Default for MultiLayerConfig {
 pub struct MultiLayerBuilder {
     pub config: MultiLayerConfig,
     table: LayerTable,
-    /// Per class pair, the layer of each predicate id: [`UNKNOWN`] until looked up,
-    /// [`NO_LAYER`] when the table drops the predicate. One hash lookup per pair,
-    /// then an index per predicate: the argmax over a full distribution is the hot
+    /// `cache[s][o][p]`: the layer of predicate `p` between classes `s` and `o`
+    /// ([`NO_LAYER`] when the table drops it), filled for every predicate of the
+    /// vocabulary the first time a pair is seen and again when the vocabulary grows.
+    /// Plain indexing, no hashing: the argmax over a full distribution is the hot
     /// loop of the frame graph.
-    cache: HashMap<(ClassId, ClassId), Vec<u8>>,
+    cache: Vec<Vec<Vec<u8>>>,
 }
 
-const UNKNOWN: u8 = u8::MAX;
-const NO_LAYER: u8 = u8::MAX - 1;
+const NO_LAYER: u8 = u8::MAX;
 
 fn layer_from(code: u8) -> Option<Layer> {
     Layer::ALL.get(code as usize).copied()
@@ -71,34 +70,33 @@ impl MultiLayerBuilder {
         Self {
             config,
             table,
-            cache: HashMap::new(),
+            cache: Vec::new(),
         }
     }
 
-    /// The layer codes of every predicate for the class pair `(s, o)`, filling in
-    /// the predicates of `preds` not yet looked up.
-    fn layers_for(
-        &mut self,
-        vocab: &Vocab,
-        s: ClassId,
-        o: ClassId,
-        preds: impl Iterator<Item = PredId>,
-    ) -> &[u8] {
-        let table = &self.table;
-        let row = self.cache.entry((s, o)).or_default();
-        if row.len() < vocab.predicates.len() {
-            row.resize(vocab.predicates.len(), UNKNOWN);
+    /// The layer codes of every predicate of the vocabulary for the class pair
+    /// `(s, o)`.
+    fn layers_for(&mut self, vocab: &Vocab, s: ClassId, o: ClassId) -> &[u8] {
+        let (si, oi) = (s as usize, o as usize);
+        if self.cache.len() <= si {
+            self.cache.resize_with(si + 1, Vec::new);
         }
-        for p in preds {
-            let slot = &mut row[p as usize];
-            if *slot == UNKNOWN {
-                *slot = table
+        if self.cache[si].len() <= oi {
+            self.cache[si].resize_with(oi + 1, Vec::new);
+        }
+        let n = vocab.predicates.len();
+        let table = &self.table;
+        let row = &mut self.cache[si][oi];
+        if row.len() < n {
+            for p in row.len()..n {
+                let code = table
                     .layer_of(
                         vocab.class_name(s),
-                        vocab.predicate_name(p),
+                        vocab.predicate_name(p as PredId),
                         vocab.class_name(o),
                     )
                     .map_or(NO_LAYER, |l| l.index() as u8);
+                row.push(code);
             }
         }
         row
@@ -136,7 +134,7 @@ impl MultiLayerBuilder {
                     let l = match layer {
                         Some(l) => Some(*l),
                         None => {
-                            let row = self.layers_for(vocab, sc, oc, std::iter::once(*predicate));
+                            let row = self.layers_for(vocab, sc, oc);
                             layer_from(row[*predicate as usize])
                         }
                     };
@@ -145,7 +143,7 @@ impl MultiLayerBuilder {
                     }
                 }
                 RelScores::Dist(d) => {
-                    let row = self.layers_for(vocab, sc, oc, d.iter().map(|x| x.0));
+                    let row = self.layers_for(vocab, sc, oc);
                     for &(p, score) in d {
                         let code = row[p as usize] as usize;
                         if code < 4 {
