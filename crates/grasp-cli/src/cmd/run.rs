@@ -140,24 +140,7 @@ pub fn run(a: Args) -> Result<()> {
         .enable_all()
         .build()?;
     let results = rt.block_on(async {
-        let env = SimEnv::new(world, a.seed, [Place::Loading; 3]).map_err(|e| anyhow!("{e}"))?;
-        let client = Client::connect(
-            &a.bank,
-            ClientConfig {
-                api_key: a.api_key.clone(),
-                ..ClientConfig::default()
-            },
-        )
-        .await
-        .with_context(|| format!("connecting to the policy bank at {}", a.bank))?;
-        let mut o = Orchestrator::new(
-            env,
-            client,
-            RunConfig {
-                retries: a.retries,
-                ..RunConfig::default()
-            },
-        )?;
+        let mut o = orchestrator(&a, world).await?;
         println!(
             "Phase II: {} skills in the bank at {}",
             o.skills().len(),
@@ -254,6 +237,28 @@ pub fn run(a: Args) -> Result<()> {
     Ok(())
 }
 
+/// The simulated table, the bank's client and the orchestrator over them.
+async fn orchestrator(a: &Args, world: WorldConfig) -> Result<Orchestrator<SimEnv>> {
+    let env = SimEnv::new(world, a.seed, [Place::Loading; 3]).map_err(|e| anyhow!("{e}"))?;
+    let client = Client::connect(
+        &a.bank,
+        ClientConfig {
+            api_key: a.api_key.clone(),
+            ..ClientConfig::default()
+        },
+    )
+    .await
+    .with_context(|| format!("connecting to the policy bank at {}", a.bank))?;
+    Ok(Orchestrator::new(
+        env,
+        client,
+        RunConfig {
+            retries: a.retries,
+            ..RunConfig::default()
+        },
+    )?)
+}
+
 /// The goal's atoms, read from a problem file.
 fn goal_places_of(goal: &std::path::Path) -> Result<Vec<grasp_run::goal::ClassAtom>> {
     let p = grasp_plan::read_problem(goal).map_err(|e| BadInput(anyhow!("{e}")))?;
@@ -283,24 +288,7 @@ fn run_goal(
         .enable_all()
         .build()?;
     let (r, places) = rt.block_on(async {
-        let env = SimEnv::new(world, a.seed, [Place::Loading; 3]).map_err(|e| anyhow!("{e}"))?;
-        let client = Client::connect(
-            &a.bank,
-            ClientConfig {
-                api_key: a.api_key.clone(),
-                ..ClientConfig::default()
-            },
-        )
-        .await
-        .with_context(|| format!("connecting to the policy bank at {}", a.bank))?;
-        let mut o = Orchestrator::new(
-            env,
-            client,
-            RunConfig {
-                retries: a.retries,
-                ..RunConfig::default()
-            },
-        )?;
+        let mut o = orchestrator(a, world).await?;
         println!(
             "Goal mode: reaching the goal of {} with {} ({} skills in the bank)",
             goal.display(),
