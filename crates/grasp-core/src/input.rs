@@ -854,29 +854,57 @@ impl<R: BufRead> FrameReader<R> {
     /// The class name of a REACT label. Labels are 1-based (background is 0) unless
     /// the header says `label_base: 0`; a class list that starts with a background
     /// entry is indexed directly.
-    fn react_class(
+    /// The name a REACT label gives in `names` (`what`: "class" or "predicate").
+    /// Labels are 1-based (background is 0) unless the header says `label_base: 0`;
+    /// a list that starts with a background entry is indexed directly.
+    fn react_name(
         &self,
-        classes: &[String],
+        names: &[String],
         label: u64,
+        what: &str,
         at: &Location,
         field: &str,
     ) -> Result<String, InputError> {
-        let idx = if classes.first().is_some_and(|c| is_background(c)) {
+        let idx = if names.first().is_some_and(|c| is_background(c)) {
             label as i64
         } else {
             label as i64 - self.header.label_base.unwrap_or(1) as i64
         };
-        if idx < 0 || idx as usize >= classes.len() || is_background(&classes[idx as usize]) {
+        if idx < 0 || idx as usize >= names.len() || is_background(&names[idx as usize]) {
             return Err(invalid(
                 at,
                 field,
                 format!(
-                    "label {label} names no class (the class list has {} names)",
-                    classes.len()
+                    "label {label} names no {what} (the {what} list has {} names)",
+                    names.len()
                 ),
             ));
         }
-        Ok(classes[idx as usize].clone())
+        Ok(names[idx as usize].clone())
+    }
+
+    /// What both REACT dumps start with: frame number and time, no ids, and the
+    /// class and predicate names. `Ok(None)` for a dropped out-of-order frame.
+    #[allow(clippy::type_complexity)]
+    fn react_prologue(
+        &mut self,
+        obj: &Map<String, Value>,
+        at: &mut Location,
+    ) -> Result<Option<(u64, f64, Vec<String>, Vec<String>)>, InputError> {
+        let Some((index, t)) = self.frame_index(obj, at, false)? else {
+            return Ok(None);
+        };
+        self.check_ids(0, 1, at)?;
+        let classes = self.class_list(obj, at)?;
+        let predicates = self.predicate_list(obj, at)?;
+        if classes.is_empty() {
+            return Err(invalid(
+                at,
+                "classes",
+                "no class names: give \"classes\" in the dump or in a header line",
+            ));
+        }
+        Ok(Some((index, t, classes, predicates)))
     }
 
     fn rows<'v>(
@@ -911,29 +939,21 @@ impl<R: BufRead> FrameReader<R> {
         obj: &Map<String, Value>,
         mut at: Location,
     ) -> Result<Option<Frame>, InputError> {
-        let Some((index, t)) = self.frame_index(obj, &mut at, false)? else {
+        let Some((index, t, classes, predicates)) = self.react_prologue(obj, &mut at)? else {
             return Ok(None);
         };
-        self.check_ids(0, 1, &at)?;
-        let classes = self.class_list(obj, &at)?;
-        let predicates = self.predicate_list(obj, &at)?;
-        if classes.is_empty() {
-            return Err(invalid(
-                &at,
-                "classes",
-                "no class names: give \"classes\" in the dump or in a header line",
-            ));
-        }
         let boxes = self.rows(obj, "boxes", 4, &at)?;
         let labels = match obj.get("pred_labels") {
-            Some(v) => array(v, &at, "pred_labels")?.clone(),
+            Some(v) => array(v, &at, "pred_labels")?,
             None => return Err(invalid(&at, "pred_labels", "missing")),
         };
+        // Scores default to 1 when the dump has none.
         let scores = match obj.get("pred_scores") {
-            Some(v) => array(v, &at, "pred_scores")?.clone(),
-            None => vec![Value::from(1.0); labels.len()],
+            Some(v) => Some(array(v, &at, "pred_scores")?),
+            None => None,
         };
-        if labels.len() != boxes.len() || scores.len() != boxes.len() {
+        let n_scores = scores.map_or(labels.len(), |s| s.len());
+        if labels.len() != boxes.len() || n_scores != boxes.len() {
             return Err(invalid(
                 &at,
                 "pred_labels",
@@ -941,7 +961,7 @@ impl<R: BufRead> FrameReader<R> {
                     "{} boxes, {} labels, {} scores: they must be equal",
                     boxes.len(),
                     labels.len(),
-                    scores.len()
+                    n_scores
                 ),
             ));
         }
@@ -953,12 +973,16 @@ impl<R: BufRead> FrameReader<R> {
             }
             let bbox = check_box(BBox::from(c), &at, &format!("boxes[{i}]"))?;
             let label = uint(&labels[i], &at, &format!("pred_labels[{i}]"))?;
-            let name = self.react_class(&classes, label, &at, &format!("pred_labels[{i}]"))?;
+            let name =
+                self.react_name(&classes, label, "class", &at, &format!("pred_labels[{i}]"))?;
             objects.push(Object {
                 id: None,
                 class: self.vocab.classes.intern(&name),
                 bbox,
-                score: score01(&scores[i], &at, &format!("pred_scores[{i}]"))?,
+                score: match scores {
+                    Some(sc) => score01(&sc[i], &at, &format!("pred_scores[{i}]"))?,
+                    None => 1.0,
+                },
             });
         }
         let pairs = self.rows(obj, "rel_pair_idxs", 2, &at)?;
@@ -1034,19 +1058,9 @@ impl<R: BufRead> FrameReader<R> {
         obj: &Map<String, Value>,
         mut at: Location,
     ) -> Result<Option<Frame>, InputError> {
-        let Some((index, t)) = self.frame_index(obj, &mut at, false)? else {
+        let Some((index, t, classes, predicates)) = self.react_prologue(obj, &mut at)? else {
             return Ok(None);
         };
-        self.check_ids(0, 1, &at)?;
-        let classes = self.class_list(obj, &at)?;
-        let predicates = self.predicate_list(obj, &at)?;
-        if classes.is_empty() {
-            return Err(invalid(
-                &at,
-                "classes",
-                "no class names: give \"classes\" in the dump or in a header line",
-            ));
-        }
         // Undo the 640x640 letterbox when the original size is known.
         let unletterbox = self.header.image_size.map(|[w, h]| {
             let scale = (640.0 / w).min(640.0 / h);
@@ -1069,7 +1083,7 @@ impl<R: BufRead> FrameReader<R> {
             }
             let bbox = check_box(BBox::from(c), &at, &format!("boxes[{i}]"))?;
             let label = uint(&b[4], &at, &format!("boxes[{i}][4]"))?;
-            let name = self.react_class(&classes, label, &at, &format!("boxes[{i}][4]"))?;
+            let name = self.react_name(&classes, label, "class", &at, &format!("boxes[{i}][4]"))?;
             objects.push(Object {
                 id: None,
                 class: self.vocab.classes.intern(&name),
@@ -1092,22 +1106,14 @@ impl<R: BufRead> FrameReader<R> {
                 }
             }
             let label = uint(&r[2], &at, &format!("rels[{i}][2]"))?;
-            let idx = if predicates.first().is_some_and(|p| is_background(p)) {
-                label as i64
-            } else {
-                label as i64 - self.header.label_base.unwrap_or(1) as i64
-            };
-            if idx < 0 || idx as usize >= predicates.len() {
-                return Err(invalid(
-                    &at,
-                    format!("rels[{i}][2]"),
-                    format!(
-                        "label {label} names no predicate ({} predicates)",
-                        predicates.len()
-                    ),
-                ));
-            }
-            let predicate = self.vocab.predicates.intern(&predicates[idx as usize]);
+            let name = self.react_name(
+                &predicates,
+                label,
+                "predicate",
+                &at,
+                &format!("rels[{i}][2]"),
+            )?;
+            let predicate = self.vocab.predicates.intern(&name);
             let score = score01(&r[4], &at, &format!("rels[{i}][4]"))?;
             score01(&r[3], &at, &format!("rels[{i}][3]"))?;
             if s != o {
