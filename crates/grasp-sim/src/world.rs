@@ -16,7 +16,8 @@ use crate::noise::{Detector, NoiseConfig, TrueBox};
 use crate::rng::SimRng;
 use crate::traj::Pt;
 use crate::SimError;
-use grasp_core::{BBox, ClassId, Frame, Vocab};
+use grasp_core::{BBox, ClassId, Frame, Object, RelScores, Vocab};
+use grasp_graph::qsr::{QsrConfig, QsrSource};
 use serde::{Deserialize, Serialize};
 
 /// Parameters of the world.
@@ -68,6 +69,8 @@ pub struct World {
     /// Held object and its offset from the hand's centre.
     held: Option<(usize, Pt)>,
     detector: Detector,
+    /// QSR on the true boxes tells where the objects truly are.
+    qsr: QsrSource,
     frame: u64,
 }
 
@@ -92,6 +95,12 @@ impl World {
             (classes[4], SIZES[2]),
             (classes[0], HAND_SIZE),
         ];
+        let qsr_cfg = QsrConfig {
+            reference_class: Some(PLATE.into()),
+            agent_classes: vec![HAND.into()],
+            ..QsrConfig::default()
+        };
+        let qsr = QsrSource::new(qsr_cfg, &mut vocab);
         let detector = Detector::new(
             &cfg.noise,
             &vocab,
@@ -108,6 +117,7 @@ impl World {
             grip: false,
             held: None,
             detector,
+            qsr,
             frame: 0,
         })
     }
@@ -229,27 +239,38 @@ impl World {
         f
     }
 
-    /// Where each object truly is w.r.t. the plate, by the same rule as QSR on exact
-    /// boxes (`None` while held or when no rule applies).
+    /// Where each object truly is w.r.t. the plate: QSR on the exact boxes, the
+    /// rule perception uses (`None` while held, or for a relation that is no place).
     pub fn places(&self) -> Vec<(String, Option<Place>)> {
-        let (pw, ph) = PLATE_SIZE;
+        let truth = self.boxes();
+        let frame = Frame {
+            index: self.frame,
+            t: 0.0,
+            objects: truth
+                .iter()
+                .map(|b| Object {
+                    id: None,
+                    class: b.class,
+                    bbox: b.bbox,
+                    score: 1.0,
+                })
+                .collect(),
+            relations: Vec::new(),
+        };
+        let rels = self.qsr.relations(&frame);
         (0..3)
             .map(|o| {
-                let (x, y) = self.objs[o];
                 let place = if self.held.is_some_and(|h| h.0 == o) {
                     None
                 } else {
-                    let (dx, dy) = ((x - PLATE_CENTER.0) / pw, (y - PLATE_CENTER.1) / ph);
-                    let margin = 0.15;
-                    if dx.abs() <= 0.5 - margin && dy.abs() <= 0.5 - margin {
-                        Some(Place::Inside)
-                    } else if dx.abs() >= dy.abs() {
-                        Some(if dx < 0.0 { Place::Left } else { Place::Right })
-                    } else if dy > 0.0 {
-                        Some(Place::Loading)
-                    } else {
-                        None
-                    }
+                    rels.iter()
+                        .find(|r| r.subject == 2 + o && r.object == 1)
+                        .and_then(|r| match &r.scores {
+                            RelScores::Single { predicate, .. } => {
+                                Place::parse(self.vocab.predicate_name(*predicate))
+                            }
+                            RelScores::Dist(_) => None,
+                        })
                 };
                 (OBJECTS[o].to_owned(), place)
             })
