@@ -1,0 +1,36 @@
+//! The symbolic layer of grasp as plain data: what Phase I produces and Phase II
+//! consumes.
+//!
+//! One definition of each concept, shared by every crate that deals in symbols:
+//! the learner builds these types, the planner plans on them, the policy bank's
+//! skill signatures and the orchestrator's tasks are written in them.
+//!
+//! * [`atom`]: [`Atom`] (a predicate over names or `?variables`) and [`Literal`]
+//!   (an atom or its negation), with the short text syntax the skill registry uses.
+//! * [`pddl`]: [`Domain`], [`Problem`], [`Schema`] (with its explicit trigger),
+//!   [`TypedName`], [`PredicateDecl`], and their PDDL text (`Display`).
+//! * [`kind`]: [`ObjectKind`], the ontology's agent / movable / static (paper VI).
+//! * [`name`]: the naming rules: PDDL identifiers, object names `<class>_<id>`,
+//!   type names of classes. One normaliser for the whole project.
+//! * [`report`]: the records of `report.json` and of the action stream, with the
+//!   `version` every reader checks.
+//!
+//! Nothing here does input or output beyond (de)serialising these records; the
+//! PDDL *reader* with located errors is `grasp-plan`.
+
+#![warn(missing_docs)]
+
+pub mod atom;
+pub mod kind;
+pub mod name;
+pub mod pddl;
+pub mod report;
+
+pub use atom::{Atom, Literal, LiteralSyntaxError};
+pub use kind::ObjectKind;
+pub use name::{class_type, ident, is_symbol, object_name, pred_name};
+pub use pddl::{Domain, PredicateDecl, Problem, Schema, TypedName, OBJECT, REQUIREMENTS};
+pub use report::{
+    ActionRecord, ObjectRecord, Ontology, OntologyEntry, Report, ReportAction, ReportError,
+    StreamAction, REPORT_VERSION,
+};
