@@ -17,8 +17,8 @@
 use crate::ast::{Domain, Literal, Problem, Term};
 use crate::check::TypeTable;
 use crate::error::{Limit, PlanError};
-use crate::hash::{FxMap, FxSet};
 use crate::search::SearchStats;
+use rustc_hash::{FxHashMap, FxHashSet};
 use std::fmt::Write as _;
 
 /// A fluent ground atom: predicate and object ids (see [`Task::fact_name`]).
@@ -97,7 +97,7 @@ struct LiftedLit {
 }
 
 struct Interner {
-    ids: FxMap<Fact, u32>,
+    ids: FxHashMap<Fact, u32>,
     facts: Vec<Fact>,
 }
 
@@ -141,7 +141,7 @@ pub(crate) fn ground_checked(
     // Objects: domain constants first, then the problem's objects.
     let mut object_names = Vec::new();
     let mut object_types = Vec::new();
-    let mut object_ids: FxMap<&str, u32> = FxMap::default();
+    let mut object_ids: FxHashMap<&str, u32> = FxHashMap::default();
     for o in domain.constants.iter().chain(&problem.objects) {
         if object_ids.contains_key(o.name.name.as_str()) {
             continue;
@@ -164,7 +164,7 @@ pub(crate) fn ground_checked(
         .iter()
         .map(|p| p.name.name.clone())
         .collect();
-    let pred_ids: FxMap<&str, u32> = predicate_names
+    let pred_ids: FxHashMap<&str, u32> = predicate_names
         .iter()
         .enumerate()
         .map(|(i, n)| (n.as_str(), i as u32))
@@ -190,10 +190,10 @@ pub(crate) fn ground_checked(
     };
 
     let mut interner = Interner {
-        ids: FxMap::default(),
+        ids: FxHashMap::default(),
         facts: Vec::new(),
     };
-    let mut static_facts: FxSet<Fact> = FxSet::default();
+    let mut static_facts: FxHashSet<Fact> = FxHashSet::default();
     let mut init = Vec::new();
     for a in &problem.init {
         let Some(&p) = pred_ids.get(a.predicate.name.as_str()) else {
@@ -237,7 +237,7 @@ pub(crate) fn ground_checked(
     let mut schema_names = Vec::new();
     for (si, a) in domain.actions.iter().enumerate() {
         schema_names.push(a.name.name.clone());
-        let params: FxMap<&str, usize> = a
+        let params: FxHashMap<&str, usize> = a
             .parameters
             .iter()
             .enumerate()

@@ -30,7 +30,6 @@ pub mod ast;
 mod check;
 mod error;
 mod ground;
-mod hash;
 pub mod heuristic;
 pub mod lexer;
 mod parse;

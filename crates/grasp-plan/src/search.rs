@@ -18,9 +18,9 @@
 
 use crate::error::{Limit, PlanError};
 use crate::ground::Task;
-use crate::hash::FxHasher;
 use crate::heuristic::{bit, Relaxation};
 use crate::PlanOptions;
+use rustc_hash::FxHasher;
 use std::cmp::Reverse;
 use std::collections::{BinaryHeap, VecDeque};
 use std::hash::Hasher;

@@ -7,8 +7,8 @@
 
 use crate::ast::{Domain, Literal, Problem, Term};
 use crate::check::TypeTable;
-use crate::hash::{FxMap, FxSet};
 use crate::Plan;
+use rustc_hash::{FxHashMap, FxHashSet};
 
 /// Why a plan does not solve a problem. Steps are numbered from 1.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -43,7 +43,7 @@ pub enum ValidationError {
 
 type GroundAtom = (String, Vec<String>);
 
-fn ground(l: &Literal, binding: &FxMap<&str, &str>) -> GroundAtom {
+fn ground(l: &Literal, binding: &FxHashMap<&str, &str>) -> GroundAtom {
     (
         l.atom.predicate.name.clone(),
         l.atom
@@ -82,18 +82,18 @@ pub fn validate_plan(
     plan: &Plan,
 ) -> Result<Vec<String>, ValidationError> {
     let types = TypeTable::new(domain, &mut Vec::new());
-    let objects: FxMap<&str, usize> = domain
+    let objects: FxHashMap<&str, usize> = domain
         .constants
         .iter()
         .chain(&problem.objects)
         .map(|o| (o.name.name.as_str(), types.get(o.type_name()).unwrap_or(0)))
         .collect();
-    let actions: FxMap<&str, &crate::ast::Action> = domain
+    let actions: FxHashMap<&str, &crate::ast::Action> = domain
         .actions
         .iter()
         .map(|a| (a.name.name.as_str(), a))
         .collect();
-    let mut state: FxSet<GroundAtom> = problem
+    let mut state: FxHashSet<GroundAtom> = problem
         .init
         .iter()
         .map(|a| {
@@ -120,7 +120,7 @@ pub fn validate_plan(
                 found: s.args.len(),
             });
         }
-        let mut binding: FxMap<&str, &str> = FxMap::default();
+        let mut binding: FxHashMap<&str, &str> = FxHashMap::default();
         for (p, o) in a.parameters.iter().zip(&s.args) {
             let Some(&ot) = objects.get(o.as_str()) else {
                 return Err(ValidationError::UnknownObject {
@@ -159,7 +159,7 @@ pub fn validate_plan(
         }
     }
     for l in &problem.goal {
-        let g = ground(l, &FxMap::default());
+        let g = ground(l, &FxHashMap::default());
         if state.contains(&g) != l.positive {
             return Err(ValidationError::Goal {
                 literal: show(l.positive, &g),
