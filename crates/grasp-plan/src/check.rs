@@ -1,17 +1,20 @@
-//! Semantic checks of a parsed domain and problem.
+//! Semantic checks of a domain and problem.
 //!
 //! The parser only knows the grammar; this module knows the symbols. It reports undeclared
 //! types, predicates, constants, objects and variables, arity mismatches and duplicates as
 //! [`Severity::Error`]; features used without their `:requirements` entry, arguments whose
-//! type does not fit the predicate's declaration, a problem naming another domain and
-//! objects named like types as [`Severity::Warning`]. Warnings mark text that Fast Downward
-//! plans and VAL accepts (at most with a warning), so they should not stop planning, but a
-//! caller writing PDDL wants to know.
+//! type does not fit the predicate's declaration, a problem naming another domain, objects
+//! named like types and a schema trigger over non-parameters as [`Severity::Warning`].
+//! Warnings mark text that Fast Downward plans and VAL accepts (at most with a warning), so
+//! they should not stop planning, but a caller writing PDDL wants to know.
+//!
+//! The checks work on the plain [`Domain`] and [`Problem`]; positions come from the spans
+//! of a [`crate::LoadedDomain`] / [`crate::LoadedProblem`] when there are any.
 
-use crate::ast::{Atom, Domain, Ident, Problem, Term, Typed};
 use crate::error::{Diagnostic, Diagnostics, Severity};
 use crate::lexer::Pos;
-use crate::OBJECT;
+use crate::spans::{nth, AsDomain, AsProblem, AtomSpan, DomainSpans, ProblemSpans, TypedSpan};
+use grasp_domain::{Atom, Domain, Problem, TypedName, OBJECT};
 use std::collections::HashMap;
 
 /// The type hierarchy: ids, with `object` = 0 as the root.
@@ -23,16 +26,22 @@ pub(crate) struct TypeTable {
 }
 
 impl TypeTable {
+    /// The table of a checked domain (its diagnostics dropped).
+    pub fn new(d: &Domain) -> Self {
+        Self::build(d, None, &mut Vec::new())
+    }
+
     /// Builds the table, reporting duplicates and cycles. Parents that are never declared
     /// themselves (`a b - t` without `t` on its own) become subtypes of `object`, as Fast
     /// Downward and VAL accept.
-    pub fn new(d: &Domain, diags: &mut Vec<Diagnostic>) -> Self {
+    fn build(d: &Domain, spans: Option<&DomainSpans>, diags: &mut Vec<Diagnostic>) -> Self {
         let mut t = TypeTable {
             names: vec![OBJECT.to_string()],
             parent: vec![None],
             index: HashMap::from([(OBJECT.to_string(), 0)]),
         };
-        let file = d.source.clone();
+        let file = file_of(spans);
+        let type_spans = spans.map(|s| s.types.as_slice());
         let add = |t: &mut TypeTable, n: &str| -> usize {
             if let Some(&i) = t.index.get(n) {
                 return i;
@@ -42,14 +51,15 @@ impl TypeTable {
             t.index.insert(n.to_string(), t.names.len() - 1);
             t.names.len() - 1
         };
-        let mut declared: HashMap<&str, Pos> = HashMap::new();
-        for ty in &d.types {
-            let n = ty.name.name.as_str();
+        let mut declared: HashMap<&str, Option<Pos>> = HashMap::new();
+        for (i, ty) in d.types.iter().enumerate() {
+            let n = ty.name.as_str();
+            let pos = nth(type_spans, i).map(|s| s.name);
             if n == OBJECT {
-                if ty.type_name() != OBJECT {
+                if ty.ty != OBJECT {
                     diags.push(error(
-                        &file,
-                        ty.name.pos,
+                        file,
+                        pos,
                         "`object` is the root type and cannot have a parent type",
                     ));
                 }
@@ -57,15 +67,15 @@ impl TypeTable {
             }
             if let Some(first) = declared.get(n) {
                 diags.push(error(
-                    &file,
-                    ty.name.pos,
-                    format!("type `{n}` is declared twice (first at {first})"),
+                    file,
+                    pos,
+                    format!("type `{n}` is declared twice{}", first_at(*first)),
                 ));
                 continue;
             }
-            declared.insert(n, ty.name.pos);
+            declared.insert(n, pos);
             let id = add(&mut t, n);
-            let p = add(&mut t, ty.type_name());
+            let p = add(&mut t, &ty.ty);
             t.parent[id] = Some(p);
         }
         // Cycles: walking up from any type must reach `object` within `len` steps.
@@ -76,12 +86,9 @@ impl TypeTable {
                 cur = p;
                 steps += 1;
                 if steps > t.names.len() {
-                    let pos = declared
-                        .get(t.names[start].as_str())
-                        .copied()
-                        .unwrap_or_default();
+                    let pos = declared.get(t.names[start].as_str()).copied().flatten();
                     diags.push(error(
-                        &file,
+                        file,
                         pos,
                         format!(
                             "the type hierarchy has a cycle through `{}`",
@@ -119,30 +126,59 @@ impl TypeTable {
     }
 }
 
-fn diag(file: &Option<String>, severity: Severity, pos: Pos, m: impl Into<String>) -> Diagnostic {
+fn file_of(spans: Option<&DomainSpans>) -> Option<&str> {
+    spans.and_then(|s| s.file.as_deref())
+}
+
+/// ` (first at 3:5)`, or nothing without a position.
+fn first_at(first: Option<Pos>) -> String {
+    first.map_or(String::new(), |p| format!(" (first at {p})"))
+}
+
+fn diag(
+    file: Option<&str>,
+    severity: Severity,
+    pos: Option<Pos>,
+    m: impl Into<String>,
+) -> Diagnostic {
     Diagnostic {
         severity,
-        file: file.clone(),
+        file: file.map(str::to_string),
         pos,
         message: m.into(),
     }
 }
 
-fn error(file: &Option<String>, pos: Pos, m: impl Into<String>) -> Diagnostic {
+fn error(file: Option<&str>, pos: Option<Pos>, m: impl Into<String>) -> Diagnostic {
     diag(file, Severity::Error, pos, m)
 }
 
-fn warning(file: &Option<String>, pos: Pos, m: impl Into<String>) -> Diagnostic {
+fn warning(file: Option<&str>, pos: Option<Pos>, m: impl Into<String>) -> Diagnostic {
     diag(file, Severity::Warning, pos, m)
 }
 
-fn has_requirement(reqs: &[&Ident], r: &str) -> bool {
-    reqs.iter().any(|i| i.name == r)
+fn has_requirement<'r>(mut reqs: impl Iterator<Item = &'r String>, r: &str) -> bool {
+    reqs.any(|i| i == r)
+}
+
+/// Whether a typed-list entry was written with a type: as read when there are spans, else
+/// whether its type is other than `object`.
+fn typed(t: &TypedName, span: Option<&TypedSpan>) -> bool {
+    match span {
+        Some(s) => s.ty.is_some(),
+        None => t.ty != OBJECT,
+    }
+}
+
+/// Where the type of an entry was written (its name when no type was).
+fn type_pos(span: Option<&TypedSpan>) -> Option<Pos> {
+    span.map(|s| s.ty.unwrap_or(s.name))
 }
 
 /// Shared state while checking one domain (and optionally a problem against it).
 struct Checker<'a> {
     domain: &'a Domain,
+    spans: Option<&'a DomainSpans>,
     types: TypeTable,
     /// Predicate name -> parameter type ids (`None` for an undeclared parameter type).
     predicates: HashMap<&'a str, Vec<Option<usize>>>,
@@ -152,40 +188,59 @@ struct Checker<'a> {
 }
 
 impl<'a> Checker<'a> {
-    fn new(domain: &'a Domain) -> Self {
+    fn new(domain: &'a Domain, spans: Option<&'a DomainSpans>) -> Self {
         let mut diags = Vec::new();
-        let types = TypeTable::new(domain, &mut diags);
+        let types = TypeTable::build(domain, spans, &mut diags);
         let mut c = Checker {
             domain,
+            spans,
             types,
             predicates: HashMap::new(),
             objects: HashMap::new(),
             diags,
         };
-        let file = &domain.source;
-        for p in &domain.predicates {
-            let ptypes = c.typed_vars(file, &p.params, "predicate");
-            if c.predicates.contains_key(p.name.name.as_str()) {
+        let file = file_of(spans);
+        let pred_spans = spans.map(|s| s.predicates.as_slice());
+        for (i, p) in domain.predicates.iter().enumerate() {
+            let sp = nth(pred_spans, i);
+            let ptypes = c.typed_vars(
+                file,
+                &p.params,
+                sp.map(|s| s.params.as_slice()),
+                "predicate",
+            );
+            if c.predicates.contains_key(p.name.as_str()) {
                 c.diags.push(error(
                     file,
-                    p.name.pos,
+                    sp.map(|s| s.name),
                     format!("predicate `{}` is declared twice", p.name),
                 ));
             } else {
-                c.predicates.insert(&p.name.name, ptypes);
+                c.predicates.insert(&p.name, ptypes);
             }
         }
-        c.declare_objects(file, &domain.constants, "constant");
+        c.declare_objects(
+            file,
+            &domain.constants,
+            spans.map(|s| s.constants.as_slice()),
+            "constant",
+        );
         c
     }
 
-    fn type_of(&mut self, file: &Option<String>, t: &Typed) -> Option<usize> {
-        let n = t.type_name();
-        let id = self.types.get(n);
+    fn type_of(
+        &mut self,
+        file: Option<&str>,
+        t: &TypedName,
+        span: Option<&TypedSpan>,
+    ) -> Option<usize> {
+        let id = self.types.get(&t.ty);
         if id.is_none() {
-            let pos = t.ty.as_ref().map_or(t.name.pos, |i| i.pos);
-            self.diags
-                .push(error(file, pos, format!("undeclared type `{n}`")));
+            self.diags.push(error(
+                file,
+                type_pos(span),
+                format!("undeclared type `{}`", t.ty),
+            ));
         }
         id
     }
@@ -193,31 +248,40 @@ impl<'a> Checker<'a> {
     /// Checks a typed variable list (no duplicates, declared types); returns the types.
     fn typed_vars(
         &mut self,
-        file: &Option<String>,
-        vars: &[Typed],
+        file: Option<&str>,
+        vars: &[TypedName],
+        spans: Option<&[TypedSpan]>,
         what: &str,
     ) -> Vec<Option<usize>> {
         let mut out = Vec::with_capacity(vars.len());
         for (i, v) in vars.iter().enumerate() {
-            if vars[..i].iter().any(|w| w.name.name == v.name.name) {
+            let sp = nth(spans, i);
+            if vars[..i].iter().any(|w| w.name == v.name) {
                 self.diags.push(error(
                     file,
-                    v.name.pos,
+                    sp.map(|s| s.name),
                     format!("{what} parameter `{}` is declared twice", v.name),
                 ));
             }
-            out.push(self.type_of(file, v));
+            out.push(self.type_of(file, v, sp));
         }
         out
     }
 
-    fn declare_objects(&mut self, file: &Option<String>, objs: &'a [Typed], what: &str) {
-        for o in objs {
-            let ty = self.type_of(file, o);
-            if self.objects.contains_key(o.name.name.as_str()) {
+    fn declare_objects(
+        &mut self,
+        file: Option<&str>,
+        objs: &'a [TypedName],
+        spans: Option<&[TypedSpan]>,
+        what: &str,
+    ) {
+        for (i, o) in objs.iter().enumerate() {
+            let sp = nth(spans, i);
+            let ty = self.type_of(file, o, sp);
+            if self.objects.contains_key(o.name.as_str()) {
                 self.diags.push(error(
                     file,
-                    o.name.pos,
+                    sp.map(|s| s.name),
                     format!(
                         "{what} `{}` is declared twice (as a constant or object)",
                         o.name
@@ -225,17 +289,17 @@ impl<'a> Checker<'a> {
                 ));
                 continue;
             }
-            if self.types.get(&o.name.name).is_some() {
+            if self.types.get(&o.name).is_some() {
                 self.diags.push(warning(
                     file,
-                    o.name.pos,
+                    sp.map(|s| s.name),
                     format!(
                         "{what} `{}` has the name of a type, which several PDDL tools reject",
                         o.name
                     ),
                 ));
             }
-            self.objects.insert(&o.name.name, ty);
+            self.objects.insert(&o.name, ty);
         }
     }
 
@@ -243,15 +307,17 @@ impl<'a> Checker<'a> {
     /// `vars` maps the variables in scope to their types (`None` in problems: ground).
     fn atom(
         &mut self,
-        file: &Option<String>,
+        file: Option<&str>,
         a: &Atom,
+        span: Option<&AtomSpan>,
         vars: Option<&HashMap<&str, Option<usize>>>,
         context: &str,
     ) {
-        let Some(ptypes) = self.predicates.get(a.predicate.name.as_str()).cloned() else {
+        let pred_pos = span.map(|s| s.predicate);
+        let Some(ptypes) = self.predicates.get(a.predicate.as_str()).cloned() else {
             self.diags.push(error(
                 file,
-                a.predicate.pos,
+                pred_pos,
                 format!("undeclared predicate `{}` in {context}", a.predicate),
             ));
             return;
@@ -259,7 +325,7 @@ impl<'a> Checker<'a> {
         if ptypes.len() != a.args.len() {
             self.diags.push(error(
                 file,
-                a.predicate.pos,
+                pred_pos,
                 format!(
                     "predicate `{}` takes {} argument{}, found {} in {context}",
                     a.predicate,
@@ -270,20 +336,22 @@ impl<'a> Checker<'a> {
             ));
             return;
         }
-        for (term, want) in a.args.iter().zip(ptypes) {
-            let got = match term {
-                Term::Var(v) => match vars.and_then(|m| m.get(v.name.as_str())) {
+        for (i, (term, want)) in a.args.iter().zip(ptypes).enumerate() {
+            let pos = span.and_then(|s| s.args.get(i)).copied();
+            let got = if term.starts_with('?') {
+                match vars.and_then(|m| m.get(term.as_str())) {
                     Some(t) => *t,
                     None => {
                         self.diags.push(error(
                             file,
-                            v.pos,
-                            format!("undeclared variable `{v}` in {context}"),
+                            pos,
+                            format!("undeclared variable `{term}` in {context}"),
                         ));
                         continue;
                     }
-                },
-                Term::Name(n) => match self.objects.get(n.name.as_str()) {
+                }
+            } else {
+                match self.objects.get(term.as_str()) {
                     Some(t) => *t,
                     None => {
                         let hint = if vars.is_some() {
@@ -293,12 +361,12 @@ impl<'a> Checker<'a> {
                         };
                         self.diags.push(error(
                             file,
-                            n.pos,
-                            format!("undeclared object `{n}` in {context}{hint}"),
+                            pos,
+                            format!("undeclared object `{term}` in {context}{hint}"),
                         ));
                         continue;
                     }
-                },
+                }
             };
             if let (Some(got), Some(want)) = (got, want) {
                 // A warning, not an error: Fast Downward and VAL ignore predicate argument
@@ -306,10 +374,9 @@ impl<'a> Checker<'a> {
                 if !self.types.is_subtype(got, want) {
                     self.diags.push(warning(
                         file,
-                        term.ident().pos,
+                        pos,
                         format!(
-                            "`{}` is of type `{}`, but predicate `{}` expects a `{}` there ({context})",
-                            term.ident(),
+                            "`{term}` is of type `{}`, but predicate `{}` expects a `{}` there ({context})",
                             self.types.names[got],
                             a.predicate,
                             self.types.names[want]
@@ -322,97 +389,134 @@ impl<'a> Checker<'a> {
 
     fn check_actions(&mut self) {
         let d = self.domain;
-        let file = &d.source;
-        let reqs: Vec<&Ident> = d.requirements.iter().collect();
+        let file = file_of(self.spans);
+        let action_spans = self.spans.map(|s| s.actions.as_slice());
         let mut negative_warned = false;
-        let mut names: HashMap<&str, Pos> = HashMap::new();
-        for a in &d.actions {
-            if let Some(first) = names.get(a.name.name.as_str()) {
+        let mut names: HashMap<&str, Option<Pos>> = HashMap::new();
+        for (i, a) in d.actions.iter().enumerate() {
+            let sp = nth(action_spans, i);
+            let name_pos = sp.map(|s| s.name);
+            if let Some(first) = names.get(a.name.as_str()) {
                 self.diags.push(error(
                     file,
-                    a.name.pos,
-                    format!("action `{}` is declared twice (first at {first})", a.name),
+                    name_pos,
+                    format!("action `{}` is declared twice{}", a.name, first_at(*first)),
                 ));
             }
-            names.insert(&a.name.name, a.name.pos);
-            let ptypes = self.typed_vars(file, &a.parameters, "action");
+            names.insert(&a.name, name_pos);
+            let ptypes = self.typed_vars(
+                file,
+                &a.parameters,
+                sp.map(|s| s.parameters.as_slice()),
+                "action",
+            );
             let vars: HashMap<&str, Option<usize>> = a
                 .parameters
                 .iter()
                 .zip(ptypes)
-                .map(|(p, t)| (p.name.name.as_str(), t))
+                .map(|(p, t)| (p.name.as_str(), t))
                 .collect();
             let ctx = format!("action `{}`", a.name);
-            for l in &a.precondition {
+            let pre_spans = sp.map(|s| s.precondition.as_slice());
+            for (j, l) in a.precondition.iter().enumerate() {
+                let lsp = nth(pre_spans, j);
                 self.atom(
                     file,
                     &l.atom,
+                    lsp,
                     Some(&vars),
                     &format!("the precondition of {ctx}"),
                 );
                 if !l.positive
                     && !negative_warned
-                    && !has_requirement(&reqs, ":negative-preconditions")
+                    && !has_requirement(d.requirements.iter(), ":negative-preconditions")
                 {
                     negative_warned = true;
                     self.diags.push(warning(
                         file,
-                        l.atom.predicate.pos,
+                        lsp.map(|s| s.predicate),
                         format!(
                             "negative precondition in {ctx} but `:negative-preconditions` is not in :requirements"
                         ),
                     ));
                 }
             }
-            for l in &a.effect {
-                self.atom(file, &l.atom, Some(&vars), &format!("the effect of {ctx}"));
+            let eff_spans = sp.map(|s| s.effect.as_slice());
+            for (j, l) in a.effect.iter().enumerate() {
+                self.atom(
+                    file,
+                    &l.atom,
+                    nth(eff_spans, j),
+                    Some(&vars),
+                    &format!("the effect of {ctx}"),
+                );
+            }
+            // The reader refuses such a trigger; a schema built in memory only gets a
+            // warning, since planning does not use triggers.
+            if let Some(t) = &a.trigger {
+                let tsp = sp.and_then(|s| s.trigger.as_ref());
+                for (j, arg) in t.args.iter().enumerate() {
+                    if !vars.contains_key(arg.as_str()) {
+                        self.diags.push(warning(
+                            file,
+                            tsp.and_then(|s| s.args.get(j)).copied(),
+                            format!(
+                                "the trigger {} of {ctx} names `{arg}`, which is not one of its parameters",
+                                t.pddl()
+                            ),
+                        ));
+                    }
+                }
             }
         }
     }
 
-    fn check_problem(&mut self, p: &'a Problem) {
-        let file = &p.source;
-        if p.domain.name != self.domain.name.name {
+    fn check_problem(&mut self, p: &'a Problem, spans: Option<&'a ProblemSpans>) {
+        let file = spans.and_then(|s| s.file.as_deref());
+        if p.domain != self.domain.name {
             self.diags.push(warning(
                 file,
-                p.domain.pos,
+                spans.map(|s| s.domain),
                 format!(
                     "the problem is for domain `{}` but the domain is `{}`",
                     p.domain, self.domain.name
                 ),
             ));
         }
-        self.declare_objects(file, &p.objects, "object");
+        let object_spans = spans.map(|s| s.objects.as_slice());
+        self.declare_objects(file, &p.objects, object_spans, "object");
         if !has_requirement(
-            &self.domain.requirements.iter().collect::<Vec<_>>(),
+            self.domain.requirements.iter().chain(&p.requirements),
             ":typing",
-        ) && !has_requirement(&p.requirements.iter().collect::<Vec<_>>(), ":typing")
-        {
-            if let Some(o) = p.objects.iter().find(|o| o.ty.is_some()) {
+        ) {
+            if let Some(i) =
+                (0..p.objects.len()).find(|&i| typed(&p.objects[i], nth(object_spans, i)))
+            {
                 self.diags.push(warning(
                     file,
-                    o.name.pos,
+                    nth(object_spans, i).map(|s| s.name),
                     "typed objects but `:typing` is not in :requirements",
                 ));
             }
         }
-        for a in &p.init {
-            self.atom(file, a, None, "`:init`");
+        let init_spans = spans.map(|s| s.init.as_slice());
+        for (i, a) in p.init.iter().enumerate() {
+            self.atom(file, a, nth(init_spans, i), None, "`:init`");
         }
-        let reqs: Vec<&Ident> = self
-            .domain
-            .requirements
-            .iter()
-            .chain(&p.requirements)
-            .collect();
+        let negative_ok = has_requirement(
+            self.domain.requirements.iter().chain(&p.requirements),
+            ":negative-preconditions",
+        );
+        let goal_spans = spans.map(|s| s.goal.as_slice());
         let mut warned = false;
-        for l in &p.goal {
-            self.atom(file, &l.atom, None, "`:goal`");
-            if !l.positive && !warned && !has_requirement(&reqs, ":negative-preconditions") {
+        for (i, l) in p.goal.iter().enumerate() {
+            let lsp = nth(goal_spans, i);
+            self.atom(file, &l.atom, lsp, None, "`:goal`");
+            if !l.positive && !warned && !negative_ok {
                 warned = true;
                 self.diags.push(warning(
                     file,
-                    l.atom.predicate.pos,
+                    lsp.map(|s| s.predicate),
                     "negative goal but `:negative-preconditions` is not in :requirements",
                 ));
             }
@@ -421,47 +525,64 @@ impl<'a> Checker<'a> {
 }
 
 /// Warns when typed lists are used in the domain without `:typing`.
-fn typing_warning(d: &Domain) -> Option<Diagnostic> {
-    if d.requirements.iter().any(|r| r.name == ":typing") {
+fn typing_warning(d: &Domain, spans: Option<&DomainSpans>) -> Option<Diagnostic> {
+    if has_requirement(d.requirements.iter(), ":typing") {
         return None;
     }
-    let mut typed = d
-        .types
-        .iter()
-        .chain(&d.constants)
-        .chain(d.predicates.iter().flat_map(|p| &p.params))
-        .chain(d.actions.iter().flat_map(|a| &a.parameters))
-        .filter_map(|t| t.ty.as_ref());
-    typed.next().map(|t| {
+    fn zip<'x, T, S>(
+        items: &'x [T],
+        spans: Option<&'x [S]>,
+    ) -> impl Iterator<Item = (&'x T, Option<&'x S>)> {
+        items
+            .iter()
+            .enumerate()
+            .map(move |(i, t)| (t, nth(spans, i)))
+    }
+    let types = zip(&d.types, spans.map(|s| s.types.as_slice()));
+    let constants = zip(&d.constants, spans.map(|s| s.constants.as_slice()));
+    let predicates = zip(&d.predicates, spans.map(|s| s.predicates.as_slice()))
+        .flat_map(|(p, s)| zip(&p.params, s.map(|s| s.params.as_slice())));
+    let actions = zip(&d.actions, spans.map(|s| s.actions.as_slice()))
+        .flat_map(|(a, s)| zip(&a.parameters, s.map(|s| s.parameters.as_slice())));
+    let mut written = types
+        .chain(constants)
+        .chain(predicates)
+        .chain(actions)
+        .filter(|(t, s)| typed(t, *s));
+    written.next().map(|(_, s)| {
         warning(
-            &d.source,
-            t.pos,
+            file_of(spans),
+            s.and_then(|s| s.ty),
             "typed lists but `:typing` is not in :requirements",
         )
     })
 }
 
-/// Checks a domain on its own.
-pub fn check_domain(domain: &Domain) -> Diagnostics {
-    let mut c = Checker::new(domain);
+/// Checks a domain on its own: a [`Domain`] (diagnostics without positions) or a
+/// [`crate::LoadedDomain`] (diagnostics at `file:line:col`).
+pub fn check_domain(domain: &impl AsDomain) -> Diagnostics {
+    let (d, spans) = (domain.as_domain(), domain.domain_spans());
+    let mut c = Checker::new(d, spans);
     c.check_actions();
-    c.diags.extend(typing_warning(domain));
+    c.diags.extend(typing_warning(d, spans));
     Diagnostics(c.diags)
 }
 
 /// Checks a domain and a problem written for it (the domain's own diagnostics included).
-pub fn check_problem(domain: &Domain, problem: &Problem) -> Diagnostics {
-    let mut c = Checker::new(domain);
+/// Each takes its positions from its spans, when it has any (see [`check_domain`]).
+pub fn check_problem(domain: &impl AsDomain, problem: &impl AsProblem) -> Diagnostics {
+    let (d, spans) = (domain.as_domain(), domain.domain_spans());
+    let mut c = Checker::new(d, spans);
     c.check_actions();
-    c.diags.extend(typing_warning(domain));
-    c.check_problem(problem);
+    c.diags.extend(typing_warning(d, spans));
+    c.check_problem(problem.as_problem(), problem.problem_spans());
     Diagnostics(c.diags)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::{parse_domain, parse_problem};
+    use crate::{parse_domain, parse_domain_spanned, parse_problem, parse_problem_spanned};
 
     const D: &str = "(define (domain d)
   (:requirements :strips :typing)
@@ -479,13 +600,18 @@ mod tests {
 
     #[test]
     fn missing_requirement_is_a_warning() {
-        let d = parse_domain(D).unwrap();
+        let d = parse_domain_spanned(D).unwrap();
         let diags = check_domain(&d);
         assert!(!diags.has_errors(), "{diags}");
         let w: Vec<_> = diags.warnings().collect();
         assert_eq!(w.len(), 1, "{diags}");
         assert!(w[0].message.contains(":negative-preconditions"));
-        assert_eq!(w[0].pos.line, 8);
+        assert_eq!(w[0].pos.unwrap().line, 8);
+        // The same domain without its text: the same diagnostic, without a position.
+        let plain = check_domain(&d.domain);
+        assert_eq!(plain.0.len(), 1);
+        assert_eq!(plain.0[0].pos, None);
+        assert_eq!(plain.0[0].message, w[0].message);
     }
 
     #[test]
@@ -496,7 +622,7 @@ mod tests {
                 "(clear ?p ?k) (near ?k) (on ?z ?p) (on table ?p) (on ?k foo)",
             )
             .replace("?k - knife", "?k - spork");
-        let d = parse_domain(&text).unwrap();
+        let d = parse_domain_spanned(&text).unwrap();
         let m = messages(&check_domain(&d));
         let expect = [
             "predicate `clear` takes 1 argument, found 2",
@@ -509,12 +635,21 @@ mod tests {
         for e in expect {
             assert!(m.iter().any(|x| x.contains(e)), "missing {e:?} in {m:#?}");
         }
+        // In memory, the same findings, unlocated.
+        let plain = messages(&check_domain(&d.domain));
+        assert_eq!(plain.len(), m.len());
+        for e in expect {
+            assert!(
+                plain.iter().any(|x| x.contains(e) && !x.starts_with('<')),
+                "missing {e:?} in {plain:#?}"
+            );
+        }
     }
 
     #[test]
     fn problem_checks() {
-        let d = parse_domain(D).unwrap();
-        let p = parse_problem(
+        let d = parse_domain_spanned(D).unwrap();
+        let p = parse_problem_spanned(
             "(define (problem p) (:domain other)
   (:objects knife_1 - knife plate_1 - plate knife - knife table - plate x - thing)
   (:init (on knife_1 plate_1) (on plate_1 plate_1) (clear nobody))
@@ -540,10 +675,64 @@ mod tests {
 
     #[test]
     fn type_cycles_and_duplicates() {
-        let d = parse_domain("(define (domain d) (:types a - b b - a a - c object - a))").unwrap();
+        let d = parse_domain_spanned("(define (domain d) (:types a - b b - a a - c object - a))")
+            .unwrap();
         let m = messages(&check_domain(&d));
         assert!(m.iter().any(|x| x.contains("cycle")), "{m:?}");
         assert!(m.iter().any(|x| x.contains("declared twice")), "{m:?}");
         assert!(m.iter().any(|x| x.contains("root type")), "{m:?}");
+    }
+
+    #[test]
+    fn positions_name_the_file_and_mixed_inputs() {
+        let d = parse_domain_spanned(D).unwrap().in_file("d.pddl");
+        let p = parse_problem(
+            "(define (problem p) (:domain d) (:objects k - knife) (:init) (:goal (on k nowhere)))",
+        )
+        .unwrap();
+        let m = messages(&check_problem(&d, &p));
+        assert!(
+            m.iter()
+                .any(|x| x.starts_with("d.pddl:8:") && x.contains("negative precondition")),
+            "{m:#?}"
+        );
+        // The problem was built without its text: its diagnostic has no position.
+        assert!(
+            m.contains(&"error: undeclared object `nowhere` in `:goal`".to_string()),
+            "{m:#?}"
+        );
+    }
+
+    #[test]
+    fn typing_without_the_requirement() {
+        let text = D.replace(" :typing", "");
+        let d = parse_domain_spanned(&text).unwrap();
+        let w: Vec<String> = check_domain(&d).warnings().map(|w| w.to_string()).collect();
+        assert!(
+            w.contains(
+                &"<input>:3:28: warning: typed lists but `:typing` is not in :requirements"
+                    .to_string()
+            ),
+            "{w:#?}"
+        );
+        assert!(
+            check_domain(&d.domain)
+                .warnings()
+                .any(|w| w.pos.is_none() && w.message.starts_with("typed lists")),
+            "in memory too"
+        );
+    }
+
+    #[test]
+    fn a_trigger_over_non_parameters_warns_in_memory() {
+        let mut d = parse_domain(D).unwrap();
+        d.actions[0].trigger = Some(Atom::binary("holding", "?h", "?k"));
+        let diags = check_domain(&d);
+        assert!(!diags.has_errors(), "{diags}");
+        assert!(
+            diags.warnings().any(|w| w.message
+                == "the trigger (holding ?h ?k) of action `put` names `?h`, which is not one of its parameters"),
+            "{diags}"
+        );
     }
 }

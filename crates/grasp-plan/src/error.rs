@@ -2,6 +2,8 @@
 //!
 //! The library never prints: everything that can go wrong comes back as one of these
 //! values, with enough position information for a caller to print a compiler-style message.
+//! Parse errors always have a position; diagnostics of the checks have one when the input
+//! was read from text with its spans ([`crate::LoadedDomain`], [`crate::LoadedProblem`]).
 
 use crate::lexer::Pos;
 use crate::search::SearchStats;
@@ -15,6 +17,7 @@ use std::time::Duration;
 pub struct ParseError {
     /// The file the text came from, when known (set by the `*_file` readers or [`ParseError::in_file`]).
     pub file: Option<String>,
+    /// Where in the text.
     pub pos: Pos,
     /// What was expected and what was found, or which feature is unsupported.
     pub message: String,
@@ -47,11 +50,19 @@ pub enum Severity {
 }
 
 /// A semantic problem found by [`crate::check_domain`] / [`crate::check_problem`].
+///
+/// `Display` writes `file:line:col: error: message` for input read from a file,
+/// `<input>:line:col: ...` for text of no file, and `error: message` for a domain or
+/// problem built in memory, which has no position.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Diagnostic {
+    /// Whether it stops planning.
     pub severity: Severity,
+    /// The file the offending text is in, when it was read from one.
     pub file: Option<String>,
-    pub pos: Pos,
+    /// Where in the text; `None` for input built in memory.
+    pub pos: Option<Pos>,
+    /// What is wrong.
     pub message: String,
 }
 
@@ -61,13 +72,12 @@ impl fmt::Display for Diagnostic {
             Severity::Warning => "warning",
             Severity::Error => "error",
         };
-        write!(
-            f,
-            "{}:{}: {sev}: {}",
-            self.file.as_deref().unwrap_or("<input>"),
-            self.pos,
-            self.message
-        )
+        match (&self.file, self.pos) {
+            (file, Some(pos)) => write!(f, "{}:{pos}: ", file.as_deref().unwrap_or("<input>"))?,
+            (Some(file), None) => write!(f, "{file}: ")?,
+            (None, None) => {}
+        }
+        write!(f, "{sev}: {}", self.message)
     }
 }
 
@@ -91,6 +101,7 @@ impl Diagnostics {
         self.0.iter().filter(|d| d.severity == Severity::Warning)
     }
 
+    /// True when there is no diagnostic at all.
     pub fn is_empty(&self) -> bool {
         self.0.is_empty()
     }
@@ -138,23 +149,36 @@ pub enum PlanError {
     /// The goal is provably unreachable: the whole reachable state space was searched (or the
     /// relaxation already shows the goal unreachable). Not a failure of the planner.
     #[error("the problem is unsolvable (proved after {} expanded states)", .stats.expanded)]
-    Unsolvable { stats: SearchStats },
+    Unsolvable {
+        /// What the search did before proving it.
+        stats: SearchStats,
+    },
     /// A limit stopped the search before a plan was found or unsolvability proved.
     #[error("no plan found within the {limit} ({} expanded states)", .stats.expanded)]
-    LimitReached { limit: Limit, stats: SearchStats },
+    LimitReached {
+        /// The limit.
+        limit: Limit,
+        /// What the search did until then.
+        stats: SearchStats,
+    },
 }
 
 /// Errors of the file-reading helpers: I/O, syntax, or planning.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
+    /// The file could not be read.
     #[error("cannot read {}: {source}", .path.display())]
     Io {
+        /// The file.
         path: PathBuf,
+        /// Why.
         #[source]
         source: std::io::Error,
     },
+    /// The text is not in the supported PDDL subset.
     #[error(transparent)]
     Parse(#[from] ParseError),
+    /// Planning failed (including invalid input, [`PlanError::Invalid`]).
     #[error(transparent)]
     Plan(#[from] PlanError),
 }

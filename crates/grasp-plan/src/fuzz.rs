@@ -69,6 +69,9 @@ const SNIPPETS: &[&str] = &[
     "plate",
     "hand_4",
     "(:constants c - object)",
+    "\n; trigger: (below ?o ?plate)\n",
+    "; trigger: (",
+    "; trigger: (inside ?a ?x)",
 ];
 
 struct Rng(u64);
@@ -139,13 +142,31 @@ fn mutate(text: &str, rng: &mut Rng) -> String {
     s.into_iter().collect()
 }
 
-fn exercise(domain: &str, problem: &str) -> usize {
-    let (Ok(d), Ok(p)) = (parse_domain(domain), parse_problem(problem)) else {
-        return 0;
+/// Every diagnostic of input read from text points into it.
+fn assert_located(diags: &Diagnostics, domain: &str, problem: &str) {
+    for x in &diags.0 {
+        assert!(
+            x.pos.is_some(),
+            "unlocated diagnostic {x}\nfor\n{domain}\n{problem}"
+        );
+    }
+}
+
+/// Reads, checks, prints and plans; returns the number of plans found (one per strategy) and
+/// whether the domain was read with a schema trigger.
+fn exercise(domain: &str, problem: &str) -> (usize, bool) {
+    let (Ok(d), Ok(p)) = (parse_domain_spanned(domain), parse_problem_spanned(problem)) else {
+        return (0, false);
     };
-    let _ = check_domain(&d).to_string();
-    let _ = d.to_string();
-    let _ = p.to_string();
+    let triggered = d.actions.iter().any(|a| a.trigger.is_some());
+    assert_located(&check_domain(&d), domain, problem);
+    assert_located(&check_problem(&d, &p), domain, problem);
+    // What grasp-domain writes, the reader takes back: printing is a fixpoint.
+    let (dt, pt) = (d.to_string(), p.to_string());
+    let again = parse_domain(&dt).unwrap_or_else(|e| panic!("{e}\nreading back\n{dt}"));
+    assert_eq!(again.to_string(), dt);
+    let again = parse_problem(&pt).unwrap_or_else(|e| panic!("{e}\nreading back\n{pt}"));
+    assert_eq!(again.to_string(), pt);
     let opts = PlanOptions {
         max_expansions: Some(500),
         max_ground_actions: 20_000,
@@ -159,6 +180,7 @@ fn exercise(domain: &str, problem: &str) -> usize {
         };
         match plan(&d, &p, &o) {
             Ok(s) => {
+                assert_located(&s.warnings, domain, problem);
                 // A checked, solved task's plan must replay.
                 assert!(
                     validate_plan(&d, &p, &s.plan).is_ok(),
@@ -168,11 +190,14 @@ fn exercise(domain: &str, problem: &str) -> usize {
                 planned += 1;
             }
             Err(e) => {
+                if let PlanError::Invalid(diags) = &e {
+                    assert_located(diags, domain, problem);
+                }
                 let _ = e.to_string();
             }
         }
     }
-    planned
+    (planned, triggered)
 }
 
 #[test]
@@ -189,7 +214,7 @@ fn mutated_inputs_never_panic() {
             };
             let r = std::panic::catch_unwind(|| exercise(&md, &mp));
             match r {
-                Ok(n) => planned += n,
+                Ok((n, _)) => planned += n,
                 Err(_) => panic!("panic on input:\n{md}\n---\n{mp}"),
             }
             let _ = parse_plan(&mutate("(a b c)\n(d e)\n; cost = 2", &mut rng));
@@ -200,6 +225,41 @@ fn mutated_inputs_never_panic() {
     // The mutations must not all be rejected by the parser, or the test says little.
     assert!(
         planned > 500,
+        "only {planned} mutated inputs reached a plan"
+    );
+}
+
+#[test]
+fn mutated_trigger_comments_never_panic() {
+    // A learned domain as grasp writes it, with a trigger comment in every action.
+    let (d, p) = FIXTURES[0];
+    let d = d.replace(
+        "    :parameters (?a - hand",
+        "    ; trigger: (holding ?a ?o)\n    :parameters (?a - hand",
+    );
+    assert!(parse_domain(&d)
+        .unwrap()
+        .actions
+        .iter()
+        .all(|a| a.trigger.is_some()));
+    let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
+    let (mut planned, mut triggers) = (0, 0);
+    for _ in 0..1500 {
+        let md = mutate(&d, &mut rng);
+        match std::panic::catch_unwind(|| exercise(&md, p)) {
+            Ok((n, t)) => {
+                planned += n;
+                triggers += usize::from(t);
+            }
+            Err(_) => panic!("panic on input:\n{md}\n---\n{p}"),
+        }
+    }
+    assert!(
+        triggers > 100,
+        "only {triggers} mutated domains kept a trigger"
+    );
+    assert!(
+        planned > 100,
         "only {planned} mutated inputs reached a plan"
     );
 }

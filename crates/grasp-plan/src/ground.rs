@@ -14,17 +14,19 @@
 //!
 //! The input is expected to have passed [`crate::check_problem`] without errors.
 
-use crate::ast::{Domain, Literal, Problem, Term};
 use crate::check::TypeTable;
 use crate::error::{Limit, PlanError};
 use crate::search::SearchStats;
+use grasp_domain::{Domain, Literal, Problem};
 use rustc_hash::{FxHashMap, FxHashSet};
 use std::fmt::Write as _;
 
 /// A fluent ground atom: predicate and object ids (see [`Task::fact_name`]).
 #[derive(Debug, Clone, PartialEq, Eq, Hash)]
 pub struct Fact {
+    /// Index into [`Task::predicate_names`].
     pub predicate: u32,
+    /// Indices into [`Task::object_names`].
     pub args: Vec<u32>,
 }
 
@@ -35,8 +37,11 @@ pub struct GroundAction {
     pub schema: u32,
     /// Object ids bound to the schema's parameters, in order.
     pub args: Vec<u32>,
+    /// Facts that must be true before.
     pub pre_pos: Vec<u32>,
+    /// Facts that must be false before.
     pub pre_neg: Vec<u32>,
+    /// Facts made true.
     pub add: Vec<u32>,
     /// Deletes that are not also added (PDDL applies deletes first, then adds).
     pub del: Vec<u32>,
@@ -46,14 +51,21 @@ pub struct GroundAction {
 /// the initial state) get ids; static facts were compiled away.
 #[derive(Debug, Clone)]
 pub struct Task {
+    /// Objects by id: the domain's constants, then the problem's objects.
     pub object_names: Vec<String>,
+    /// Predicates by id, as declared.
     pub predicate_names: Vec<String>,
+    /// Schemas by id, as declared.
     pub schema_names: Vec<String>,
+    /// Fluent facts by id.
     pub facts: Vec<Fact>,
+    /// Ground actions by id.
     pub actions: Vec<GroundAction>,
     /// Facts true initially, sorted.
     pub init: Vec<u32>,
+    /// Facts the goal wants true, sorted.
     pub goal_pos: Vec<u32>,
+    /// Facts the goal wants false, sorted.
     pub goal_neg: Vec<u32>,
     /// Set when grounding alone proves the goal unreachable: a positive goal fact that no
     /// action can ever add, or a static goal literal that is false.
@@ -136,19 +148,19 @@ pub(crate) fn ground_checked(
     problem: &Problem,
     max_actions: usize,
 ) -> Result<Task, PlanError> {
-    let types = TypeTable::new(domain, &mut Vec::new());
+    let types = TypeTable::new(domain);
 
     // Objects: domain constants first, then the problem's objects.
     let mut object_names = Vec::new();
     let mut object_types = Vec::new();
     let mut object_ids: FxHashMap<&str, u32> = FxHashMap::default();
     for o in domain.constants.iter().chain(&problem.objects) {
-        if object_ids.contains_key(o.name.name.as_str()) {
+        if object_ids.contains_key(o.name.as_str()) {
             continue;
         }
-        object_ids.insert(&o.name.name, object_names.len() as u32);
-        object_names.push(o.name.name.clone());
-        object_types.push(types.get(o.type_name()).unwrap_or(0));
+        object_ids.insert(&o.name, object_names.len() as u32);
+        object_names.push(o.name.clone());
+        object_types.push(types.get(&o.ty).unwrap_or(0));
     }
     // objects_of_type[t]: every object whose type is `t` or below, in declaration order.
     let objects_of_type: Vec<Vec<u32>> = (0..types.names.len())
@@ -159,11 +171,7 @@ pub(crate) fn ground_checked(
         })
         .collect();
 
-    let predicate_names: Vec<String> = domain
-        .predicates
-        .iter()
-        .map(|p| p.name.name.clone())
-        .collect();
+    let predicate_names: Vec<String> = domain.predicates.iter().map(|p| p.name.clone()).collect();
     let pred_ids: FxHashMap<&str, u32> = predicate_names
         .iter()
         .enumerate()
@@ -172,20 +180,15 @@ pub(crate) fn ground_checked(
     let mut fluent = vec![false; predicate_names.len()];
     for a in &domain.actions {
         for l in &a.effect {
-            if let Some(&p) = pred_ids.get(l.atom.predicate.name.as_str()) {
+            if let Some(&p) = pred_ids.get(l.atom.predicate.as_str()) {
                 fluent[p as usize] = true;
             }
         }
     }
 
-    let ground_args = |args: &[Term]| -> Vec<u32> {
+    let ground_args = |args: &[String]| -> Vec<u32> {
         args.iter()
-            .map(|t| {
-                object_ids
-                    .get(t.ident().name.as_str())
-                    .copied()
-                    .unwrap_or(0)
-            })
+            .map(|t| object_ids.get(t.as_str()).copied().unwrap_or(0))
             .collect()
     };
 
@@ -196,7 +199,7 @@ pub(crate) fn ground_checked(
     let mut static_facts: FxHashSet<Fact> = FxHashSet::default();
     let mut init = Vec::new();
     for a in &problem.init {
-        let Some(&p) = pred_ids.get(a.predicate.name.as_str()) else {
+        let Some(&p) = pred_ids.get(a.predicate.as_str()) else {
             continue;
         };
         let args = ground_args(&a.args);
@@ -212,7 +215,7 @@ pub(crate) fn ground_checked(
     let mut goal_pos = Vec::new();
     let mut goal_neg = Vec::new();
     for l in &problem.goal {
-        let Some(&p) = pred_ids.get(l.atom.predicate.name.as_str()) else {
+        let Some(&p) = pred_ids.get(l.atom.predicate.as_str()) else {
             continue;
         };
         let args = ground_args(&l.atom.args);
@@ -236,27 +239,26 @@ pub(crate) fn ground_checked(
     let mut actions = Vec::new();
     let mut schema_names = Vec::new();
     for (si, a) in domain.actions.iter().enumerate() {
-        schema_names.push(a.name.name.clone());
+        schema_names.push(a.name.clone());
         let params: FxHashMap<&str, usize> = a
             .parameters
             .iter()
             .enumerate()
-            .map(|(i, p)| (p.name.name.as_str(), i))
+            .map(|(i, p)| (p.name.as_str(), i))
             .collect();
         let lift = |l: &Literal| -> Option<LiftedLit> {
             Some(LiftedLit {
-                predicate: *pred_ids.get(l.atom.predicate.name.as_str())?,
+                predicate: *pred_ids.get(l.atom.predicate.as_str())?,
                 positive: l.positive,
                 args: l
                     .atom
                     .args
                     .iter()
-                    .map(|t| match t {
-                        Term::Var(v) => {
-                            Arg::Param(params.get(v.name.as_str()).copied().unwrap_or(0))
-                        }
-                        Term::Name(n) => {
-                            Arg::Obj(object_ids.get(n.name.as_str()).copied().unwrap_or(0))
+                    .map(|t| {
+                        if t.starts_with('?') {
+                            Arg::Param(params.get(t.as_str()).copied().unwrap_or(0))
+                        } else {
+                            Arg::Obj(object_ids.get(t.as_str()).copied().unwrap_or(0))
                         }
                     })
                     .collect(),
@@ -283,7 +285,7 @@ pub(crate) fn ground_checked(
         let domains: Vec<&[u32]> = a
             .parameters
             .iter()
-            .map(|p| objects_of_type[types.get(p.type_name()).unwrap_or(0)].as_slice())
+            .map(|p| objects_of_type[types.get(&p.ty).unwrap_or(0)].as_slice())
             .collect();
         let holds = |l: &LiftedLit, binding: &[u32]| {
             static_facts.contains(&Fact {

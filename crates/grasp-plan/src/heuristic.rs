@@ -84,6 +84,7 @@ pub(crate) fn bit(state: &[u64], f: u32) -> bool {
 }
 
 impl Relaxation {
+    /// Prepares the relaxation of a task (its actions indexed by precondition).
     pub fn new(task: &Task) -> Self {
         let n = task.facts.len();
         let mut comp = vec![INF; n];

@@ -1,10 +1,70 @@
 //! grasp's planner: reads the typed STRIPS domains grasp learns (plus negative
-//! preconditions), grounds them and searches for a plan, in process.
+//! preconditions), checks them, grounds them and searches for a plan, in process.
 //!
 //! Fast Downward and VAL remain the reference tools (the tests and the benchmark run them),
 //! but they start a Python interpreter and translate the task for every call, about a quarter
 //! of a second; planning online, between two skills, needs an answer in milliseconds and
 //! without a Python installation.
+//!
+//! # Types
+//!
+//! The planner reads into and plans on [`grasp_domain`]'s [`Domain`] and [`Problem`]
+//! (re-exported here), the types the learner builds: a domain learned in process is planned
+//! on as it is, without going through text.
+//!
+//! ```
+//! use grasp_domain::{Atom, Literal, PredicateDecl, Schema, TypedName};
+//! use grasp_plan::{plan, Domain, PlanOptions, Problem};
+//!
+//! let atom = |p: &str, a: &[&str]| Atom::new(p, a.iter().map(|s| s.to_string()).collect());
+//! let domain = Domain {
+//!     name: "d".into(),
+//!     requirements: vec![":strips".into(), ":typing".into()],
+//!     types: vec![TypedName::new("knife", "object"), TypedName::new("plate", "object")],
+//!     predicates: vec![PredicateDecl::untyped("below", 2), PredicateDecl::untyped("inside", 2)],
+//!     actions: vec![Schema {
+//!         name: "put_inside".into(),
+//!         parameters: vec![TypedName::new("?o", "knife"), TypedName::new("?p", "plate")],
+//!         precondition: vec![Literal::pos(atom("below", &["?o", "?p"]))],
+//!         effect: vec![
+//!             Literal::pos(atom("inside", &["?o", "?p"])),
+//!             Literal::neg(atom("below", &["?o", "?p"])),
+//!         ],
+//!         trigger: None,
+//!     }],
+//!     ..Domain::default()
+//! };
+//! let problem = Problem {
+//!     name: "p".into(),
+//!     domain: "d".into(),
+//!     objects: vec![TypedName::new("knife_1", "knife"), TypedName::new("plate_1", "plate")],
+//!     init: vec![atom("below", &["knife_1", "plate_1"])],
+//!     goal: vec![Literal::pos(atom("inside", &["knife_1", "plate_1"]))],
+//!     ..Problem::default()
+//! };
+//! let solution = plan(&domain, &problem, &PlanOptions::default()).unwrap();
+//! assert_eq!(solution.plan.to_string(), "(put_inside knife_1 plate_1)\n; cost = 1 (unit cost)\n");
+//!
+//! // A mistake in memory is reported without a position.
+//! let mut broken = problem.clone();
+//! broken.goal[0].atom.predicate = "on".into();
+//! let e = plan(&domain, &broken, &PlanOptions::default()).unwrap_err();
+//! assert_eq!(e.to_string(), "invalid domain or problem:\nerror: undeclared predicate `on` in `:goal`");
+//! ```
+//!
+//! # Text
+//!
+//! [`parse_domain`] and [`parse_problem`] read PDDL text into the same types (names
+//! lower-cased, variables with their `?`, untyped entries of type `object`, a
+//! `; trigger: (holding ?a ?o)` comment inside an action as that schema's
+//! [`trigger`](grasp_domain::Schema::trigger)); grasp-domain's `Display` writes them back.
+//! Positions are not part of those types: [`parse_domain_spanned`] and
+//! [`parse_problem_spanned`] return them beside the value, as a [`LoadedDomain`] /
+//! [`LoadedProblem`] (a value and its [`DomainSpans`] / [`ProblemSpans`]). The checks and
+//! the planner take either kind of input ([`AsDomain`], [`AsProblem`]); given loaded ones,
+//! their diagnostics say where. [`read_domain`] and [`read_problem`] read files into loaded
+//! values that name the file, so `plan(&read_domain(d)?, &read_problem(p)?, &options)`
+//! reports `domain.pddl:12:5: error: ...`.
 //!
 //! ```
 //! let domain = grasp_plan::parse_domain(
@@ -21,12 +81,21 @@
 //! ).unwrap();
 //! let solution = grasp_plan::plan(&domain, &problem, &Default::default()).unwrap();
 //! assert_eq!(solution.plan.to_string(), "(put_inside knife_1 plate_1)\n; cost = 1 (unit cost)\n");
+//! // Written back and read again, the domain is the same value.
+//! assert_eq!(grasp_plan::parse_domain(&domain.to_string()).unwrap(), domain);
+//!
+//! // With spans, a check points into the text.
+//! let text = "(define (problem p) (:domain d) (:objects knife_1 - knife)\n  (:init) (:goal (on knife_1)))";
+//! let problem = grasp_plan::parse_problem_spanned(text).unwrap().in_file("p.pddl");
+//! let diags = grasp_plan::check_problem(&domain, &problem);
+//! assert_eq!(diags.to_string(), "p.pddl:2:19: error: undeclared predicate `on` in `:goal`");
 //! ```
 //!
 //! The pipeline is [`parse_domain`]/[`parse_problem`] → [`check_problem`] → [`ground`] →
 //! [`search()`], wrapped by [`plan`]; [`validate_plan`] replays a plan on the lifted domain.
 
-pub mod ast;
+#![warn(missing_docs)]
+
 mod check;
 mod error;
 mod ground;
@@ -34,27 +103,33 @@ pub mod heuristic;
 pub mod lexer;
 mod parse;
 pub mod search;
+mod spans;
 mod validate;
 
-pub use ast::{Domain, Problem};
 pub use check::{check_domain, check_problem};
 pub use error::{Diagnostic, Diagnostics, Error, Limit, ParseError, PlanError, Severity};
+pub use grasp_domain::{Domain, Problem, OBJECT};
 pub use ground::{Fact, GroundAction, Task};
 pub use lexer::Pos;
-pub use parse::{parse_domain, parse_plan, parse_problem, SUPPORTED_REQUIREMENTS};
+pub use parse::{
+    parse_domain, parse_domain_spanned, parse_plan, parse_problem, parse_problem_spanned,
+    SUPPORTED_REQUIREMENTS,
+};
 pub use search::{search, SearchStats, Strategy};
+pub use spans::{
+    AsDomain, AsProblem, AtomSpan, DomainSpans, LoadedDomain, LoadedProblem, PredicateSpans,
+    ProblemSpans, SchemaSpans, TypedSpan,
+};
 pub use validate::{validate_plan, ValidationError};
 
 use std::fmt;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-/// The root of every type hierarchy.
-pub const OBJECT: &str = "object";
-
 /// How [`plan`] searches and when it gives up.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct PlanOptions {
+    /// How the search orders states.
     pub strategy: Strategy,
     /// Use the relaxed plan's applicable actions as preferred operators
     /// ([`Strategy::Greedy`] only). On by default: it usually cuts expansions severalfold.
@@ -92,7 +167,9 @@ impl PlanOptions {
 /// One plan step: a schema name and its object arguments, lower-case.
 #[derive(Debug, Clone, PartialEq, Eq, Hash)]
 pub struct PlanStep {
+    /// The schema's name.
     pub action: String,
+    /// The objects bound to its parameters, in order.
     pub args: Vec<String>,
 }
 
@@ -110,14 +187,17 @@ impl fmt::Display for PlanStep {
 /// one `(action arg...)` per line, then `; cost = N (unit cost)`.
 #[derive(Debug, Clone, PartialEq, Eq, Default)]
 pub struct Plan {
+    /// The steps, in order.
     pub steps: Vec<PlanStep>,
 }
 
 impl Plan {
+    /// The number of steps.
     pub fn len(&self) -> usize {
         self.steps.len()
     }
 
+    /// True for the empty plan (the goal holds initially).
     pub fn is_empty(&self) -> bool {
         self.steps.is_empty()
     }
@@ -162,7 +242,9 @@ impl Task {
 /// A plan and how it was found.
 #[derive(Debug, Clone)]
 pub struct Solution {
+    /// The plan.
     pub plan: Plan,
+    /// What grounding and search did.
     pub stats: SearchStats,
     /// Warning-level diagnostics of the input (errors prevent planning).
     pub warnings: Diagnostics,
@@ -171,25 +253,27 @@ pub struct Solution {
 /// Checks and grounds a domain and problem. Fails with [`PlanError::Invalid`] when the check
 /// finds errors, or [`PlanError::LimitReached`] past `max_ground_actions`.
 pub fn ground(
-    domain: &Domain,
-    problem: &Problem,
+    domain: &impl AsDomain,
+    problem: &impl AsProblem,
     max_ground_actions: usize,
 ) -> Result<Task, PlanError> {
     let diags = check_problem(domain, problem);
     if diags.has_errors() {
         return Err(PlanError::Invalid(diags));
     }
-    ground::ground_checked(domain, problem, max_ground_actions)
+    ground::ground_checked(domain.as_domain(), problem.as_problem(), max_ground_actions)
 }
 
 /// Plans for `problem` in `domain`.
 ///
-/// Returns [`PlanError::Invalid`] when the input has errors, [`PlanError::Unsolvable`] when
-/// the goal is provably unreachable, and [`PlanError::LimitReached`] when a limit of
-/// `options` stopped the search first.
+/// Either may be a plain [`Domain`] / [`Problem`], as goal mode builds in memory, or a
+/// [`LoadedDomain`] / [`LoadedProblem`] read from text, whose diagnostics then carry
+/// positions. Returns [`PlanError::Invalid`] when the input has errors,
+/// [`PlanError::Unsolvable`] when the goal is provably unreachable, and
+/// [`PlanError::LimitReached`] when a limit of `options` stopped the search first.
 pub fn plan(
-    domain: &Domain,
-    problem: &Problem,
+    domain: &impl AsDomain,
+    problem: &impl AsProblem,
     options: &PlanOptions,
 ) -> Result<Solution, PlanError> {
     let start = Instant::now();
@@ -201,7 +285,11 @@ pub fn plan(
         s.ground_time = start.elapsed().saturating_sub(s.search_time);
         s
     };
-    let task = ground::ground_checked(domain, problem, options.max_ground_actions)?;
+    let task = ground::ground_checked(
+        domain.as_domain(),
+        problem.as_problem(),
+        options.max_ground_actions,
+    )?;
     match search(&task, options) {
         Ok((actions, stats)) => Ok(Solution {
             plan: task.to_plan(&actions),
@@ -226,20 +314,21 @@ fn read(path: &Path) -> Result<String, Error> {
     })
 }
 
-/// Reads and parses a domain file; errors and diagnostics name the file.
-pub fn read_domain(path: &Path) -> Result<Domain, Error> {
+/// Reads and parses a domain file, keeping positions: parse errors, and the diagnostics of
+/// [`check_domain`], [`check_problem`] and [`plan`] given the result, name the file, line and
+/// column. The result dereferences to the [`Domain`]; [`LoadedDomain::into_inner`] drops the
+/// positions.
+pub fn read_domain(path: &Path) -> Result<LoadedDomain, Error> {
     let name = path.display().to_string();
-    let mut d = parse_domain(&read(path)?).map_err(|e| e.in_file(&name))?;
-    d.source = Some(name);
-    Ok(d)
+    let d = parse_domain_spanned(&read(path)?).map_err(|e| e.in_file(&name))?;
+    Ok(d.in_file(name))
 }
 
-/// Reads and parses a problem file; errors and diagnostics name the file.
-pub fn read_problem(path: &Path) -> Result<Problem, Error> {
+/// Reads and parses a problem file, keeping positions (see [`read_domain`]).
+pub fn read_problem(path: &Path) -> Result<LoadedProblem, Error> {
     let name = path.display().to_string();
-    let mut p = parse_problem(&read(path)?).map_err(|e| e.in_file(&name))?;
-    p.source = Some(name);
-    Ok(p)
+    let p = parse_problem_spanned(&read(path)?).map_err(|e| e.in_file(&name))?;
+    Ok(p.in_file(name))
 }
 
 /// Reads a plan file (one `(action arg...)` per line).

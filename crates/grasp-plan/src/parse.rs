@@ -5,10 +5,20 @@
 //! fluents, disjunctions, `either` types, durative actions...) is rejected here with an error
 //! that names the feature, because silently ignoring it would produce wrong plans.
 //! Semantic checks (undeclared symbols, arities, requirements) are in [`crate::check_problem`].
+//!
+//! The parsers build [`grasp_domain`]'s plain types and, beside them, the positions of every
+//! name in a [`DomainSpans`] / [`ProblemSpans`]. One comment is read rather than skipped: a
+//! line `; trigger: (holding ?a ?o)` inside an `(:action ...)` is that schema's
+//! [`Schema::trigger`], as grasp-domain's writer puts it ([`TRIGGER_COMMENT`]).
 
-use crate::ast::{Action, Atom, Domain, Ident, Literal, PredicateDecl, Problem, Term, Typed};
 use crate::error::ParseError;
-use crate::lexer::{tokenize, Pos, TokenKind};
+use crate::lexer::{tokenize, tokenize_at, tokenize_with_comments, Pos, TokenKind};
+use crate::spans::{
+    AtomSpan, DomainSpans, LoadedDomain, LoadedProblem, PredicateSpans, ProblemSpans, SchemaSpans,
+    TypedSpan,
+};
+use grasp_domain::pddl::TRIGGER_COMMENT;
+use grasp_domain::{Atom, Domain, Literal, PredicateDecl, Problem, Schema, TypedName, OBJECT};
 
 /// Lists nested deeper than this are refused: real domains need a handful of levels, and the
 /// bound keeps the recursive parsers below far from any stack limit on hostile input.
@@ -39,11 +49,40 @@ const UNSUPPORTED_REQUIREMENTS: &[&str] = &[
     ":action-costs",
 ];
 
-/// A parsed s-expression: a word or a parenthesised list.
+/// A word and where it was read.
+#[derive(Debug, Clone)]
+struct Ident {
+    name: String,
+    pos: Pos,
+}
+
+/// A parsed s-expression: a word or a parenthesised list (`pos` its `(`, `end` its `)`).
 #[derive(Debug, Clone)]
 enum Sx {
     Word(Ident),
-    List { items: Vec<Sx>, pos: Pos },
+    List { items: Vec<Sx>, pos: Pos, end: Pos },
+}
+
+/// A `; trigger:` comment: where its `;` is, and its atom's text and where that starts.
+#[derive(Debug, Clone)]
+struct TriggerComment {
+    pos: Pos,
+    text: String,
+    start: Pos,
+}
+
+/// The text after a trigger comment's `;`-prefix, when `comment` (the text after `;`) is
+/// one: `;`, optional spaces, `trigger:` in any case. Returns the number of characters
+/// before the atom too.
+fn trigger_text(comment: &str) -> Option<(usize, &str)> {
+    let prefix = TRIGGER_COMMENT.trim_start_matches(';').trim_start();
+    let body = comment.trim_start();
+    let head = body.get(..prefix.len())?;
+    if !head.eq_ignore_ascii_case(prefix) {
+        return None;
+    }
+    let skipped = comment.len() - body.len() + prefix.len();
+    Some((1 + comment[..skipped].chars().count(), &comment[skipped..]))
 }
 
 impl Sx {
@@ -78,12 +117,26 @@ fn err<T>(pos: Pos, message: impl Into<String>) -> Result<T, ParseError> {
     Err(ParseError::new(pos, message))
 }
 
-/// Reads exactly one top-level list from `text`.
-fn read_sexpr(text: &str) -> Result<Sx, ParseError> {
-    let tokens = tokenize(text)?;
+/// Reads exactly one top-level list from `text`, and the trigger comments in it.
+fn read_sexpr(text: &str) -> Result<(Sx, Vec<TriggerComment>), ParseError> {
+    let tokens = tokenize_with_comments(text)?;
     let mut stack: Vec<(Pos, Vec<Sx>)> = Vec::new();
     let mut top: Option<Sx> = None;
+    let mut triggers = Vec::new();
     for tok in tokens {
+        if let TokenKind::Comment(c) = &tok.kind {
+            if let Some((skip, t)) = trigger_text(c) {
+                triggers.push(TriggerComment {
+                    pos: tok.pos,
+                    text: t.to_string(),
+                    start: Pos {
+                        line: tok.pos.line,
+                        col: tok.pos.col + skip as u32,
+                    },
+                });
+            }
+            continue;
+        }
         if top.is_some() {
             return err(
                 tok.pos,
@@ -104,18 +157,26 @@ fn read_sexpr(text: &str) -> Result<Sx, ParseError> {
                 let Some((pos, items)) = stack.pop() else {
                     return err(tok.pos, "unexpected `)` (no list is open)");
                 };
-                let list = Sx::List { items, pos };
+                let list = Sx::List {
+                    items,
+                    pos,
+                    end: tok.pos,
+                };
                 match stack.last_mut() {
                     Some((_, parent)) => parent.push(list),
                     None => top = Some(list),
                 }
             }
             TokenKind::Word(w) => match stack.last_mut() {
-                Some((_, parent)) => parent.push(Sx::Word(Ident::new(w, tok.pos))),
+                Some((_, parent)) => parent.push(Sx::Word(Ident {
+                    name: w,
+                    pos: tok.pos,
+                })),
                 None => {
                     return err(tok.pos, format!("expected `(define`, found `{w}`"));
                 }
             },
+            TokenKind::Comment(_) => {}
         }
     }
     if let Some((pos, _)) = stack.last() {
@@ -124,18 +185,17 @@ fn read_sexpr(text: &str) -> Result<Sx, ParseError> {
             "unbalanced parentheses: this `(` is never closed (expected `)` before end of input)",
         );
     }
-    top.ok_or_else(|| {
+    let top = top.ok_or_else(|| {
         ParseError::new(
             Pos { line: 1, col: 1 },
             "expected `(define ...)`, found end of input",
         )
-    })
+    })?;
+    Ok((top, triggers))
 }
 
 fn is_name(s: &str) -> bool {
-    let mut chars = s.chars();
-    matches!(chars.next(), Some(c) if c.is_ascii_alphabetic())
-        && chars.all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+    grasp_domain::is_symbol(s)
 }
 
 /// A word that must be a PDDL name (letter first, then letters, digits, `-`, `_`).
@@ -176,9 +236,15 @@ fn list<'a>(sx: &'a Sx, what: &str) -> Result<&'a [Sx], ParseError> {
     }
 }
 
-/// `a b - t c - u d` (names) or `?a ?b - t` (variables). `either` types are refused.
-fn typed_list(items: &[Sx], variables: bool, what: &str) -> Result<Vec<Typed>, ParseError> {
-    let mut out: Vec<Typed> = Vec::new();
+/// `a b - t c - u d` (names) or `?a ?b - t` (variables), untyped entries of type `object`.
+/// `either` types are refused.
+fn typed_list(
+    items: &[Sx],
+    variables: bool,
+    what: &str,
+) -> Result<(Vec<TypedName>, Vec<TypedSpan>), ParseError> {
+    let mut out: Vec<TypedName> = Vec::new();
+    let mut spans: Vec<TypedSpan> = Vec::new();
     let mut untyped_from = 0;
     let mut i = 0;
     while i < items.len() {
@@ -190,7 +256,10 @@ fn typed_list(items: &[Sx], variables: bool, what: &str) -> Result<Vec<Typed>, P
                     "expected a type name after `-`, found the end of the list",
                 );
             };
-            if let Sx::List { items: inner, pos } = ty_sx {
+            if let Sx::List {
+                items: inner, pos, ..
+            } = ty_sx
+            {
                 if inner.first().and_then(Sx::word) == Some("either") {
                     return err(
                         *pos,
@@ -202,8 +271,12 @@ fn typed_list(items: &[Sx], variables: bool, what: &str) -> Result<Vec<Typed>, P
             if untyped_from == out.len() {
                 return err(dash, format!("expected {what} before `-`, found none"));
             }
-            for t in &mut out[untyped_from..] {
-                t.ty = Some(ty.clone());
+            for (t, sp) in out[untyped_from..]
+                .iter_mut()
+                .zip(&mut spans[untyped_from..])
+            {
+                t.ty.clone_from(&ty.name);
+                sp.ty = Some(ty.pos);
             }
             untyped_from = out.len();
             i += 2;
@@ -213,15 +286,19 @@ fn typed_list(items: &[Sx], variables: bool, what: &str) -> Result<Vec<Typed>, P
             } else {
                 name(&items[i], what)?
             };
-            out.push(Typed { name: n, ty: None });
+            out.push(TypedName::new(n.name, OBJECT));
+            spans.push(TypedSpan {
+                name: n.pos,
+                ty: None,
+            });
             i += 1;
         }
     }
-    Ok(out)
+    Ok((out, spans))
 }
 
 /// `(pred term...)`; `ground` refuses variables (problems).
-fn atom(items: &[Sx], pos: Pos, ground: bool) -> Result<Atom, ParseError> {
+fn atom(items: &[Sx], pos: Pos, ground: bool) -> Result<(Atom, AtomSpan), ParseError> {
     let Some(head) = items.first() else {
         return err(
             pos,
@@ -230,6 +307,7 @@ fn atom(items: &[Sx], pos: Pos, ground: bool) -> Result<Atom, ParseError> {
     };
     let predicate = name(head, "a predicate name")?;
     let mut args = Vec::with_capacity(items.len() - 1);
+    let mut arg_pos = Vec::with_capacity(items.len() - 1);
     for a in &items[1..] {
         match a {
             Sx::Word(w) if w.name.starts_with('?') => {
@@ -242,19 +320,31 @@ fn atom(items: &[Sx], pos: Pos, ground: bool) -> Result<Atom, ParseError> {
                         ),
                     );
                 }
-                args.push(Term::Var(variable(a, "a variable")?));
+                let v = variable(a, "a variable")?;
+                arg_pos.push(v.pos);
+                args.push(v.name);
             }
-            _ => args.push(Term::Name(name(
-                a,
-                if ground {
-                    "an object name"
-                } else {
-                    "a variable or constant"
-                },
-            )?)),
+            _ => {
+                let n = name(
+                    a,
+                    if ground {
+                        "an object name"
+                    } else {
+                        "a variable or constant"
+                    },
+                )?;
+                arg_pos.push(n.pos);
+                args.push(n.name);
+            }
         }
     }
-    Ok(Atom { predicate, args })
+    Ok((
+        Atom::new(predicate.name, args),
+        AtomSpan {
+            predicate: predicate.pos,
+            args: arg_pos,
+        },
+    ))
 }
 
 fn unsupported_condition(head: &str) -> Option<&'static str> {
@@ -286,16 +376,18 @@ fn unsupported_effect(head: &str) -> Option<&'static str> {
     })
 }
 
-/// A conjunction of literals (`()`, a literal, `(and ...)` nested freely), appended to `out`.
-/// `effect` selects the error messages for unsupported effect forms.
+/// A conjunction of literals (`()`, a literal, `(and ...)` nested freely), appended to `out`
+/// (and the literals' positions to `spans`). `effect` selects the error messages for
+/// unsupported effect forms.
 fn conjunction(
     sx: &Sx,
     out: &mut Vec<Literal>,
+    spans: &mut Vec<AtomSpan>,
     ground: bool,
     effect: bool,
 ) -> Result<(), ParseError> {
     let what = if effect { "an effect" } else { "a condition" };
-    let Sx::List { items, pos } = sx else {
+    let Sx::List { items, pos, .. } = sx else {
         return err(
             sx.pos(),
             format!("expected {what} (a list), found {}", sx.describe()),
@@ -328,7 +420,7 @@ fn conjunction(
     match head_word {
         "and" => {
             for part in &items[1..] {
-                conjunction(part, out, ground, effect)?;
+                conjunction(part, out, spans, ground, effect)?;
             }
             Ok(())
         }
@@ -360,24 +452,23 @@ fn conjunction(
                     return err(ipos, msg);
                 }
             }
-            out.push(Literal {
-                positive: false,
-                atom: atom(inner, ipos, ground)?,
-            });
+            let (a, span) = atom(inner, ipos, ground)?;
+            out.push(Literal::neg(a));
+            spans.push(span);
             Ok(())
         }
         _ => {
-            out.push(Literal {
-                positive: true,
-                atom: atom(items, *pos, ground)?,
-            });
+            let (a, span) = atom(items, *pos, ground)?;
+            out.push(Literal::pos(a));
+            spans.push(span);
             Ok(())
         }
     }
 }
 
-fn requirements(items: &[Sx]) -> Result<Vec<Ident>, ParseError> {
+fn requirements(items: &[Sx]) -> Result<(Vec<String>, Vec<Pos>), ParseError> {
     let mut out = Vec::new();
+    let mut spans = Vec::new();
     for r in items {
         let Sx::Word(w) = r else {
             return err(
@@ -389,7 +480,8 @@ fn requirements(items: &[Sx]) -> Result<Vec<Ident>, ParseError> {
             );
         };
         if SUPPORTED_REQUIREMENTS.contains(&w.name.as_str()) {
-            out.push(w.clone());
+            out.push(w.name.clone());
+            spans.push(w.pos);
         } else if UNSUPPORTED_REQUIREMENTS.contains(&w.name.as_str()) {
             return err(
                 w.pos,
@@ -410,7 +502,7 @@ fn requirements(items: &[Sx]) -> Result<Vec<Ident>, ParseError> {
             );
         }
     }
-    Ok(out)
+    Ok((out, spans))
 }
 
 /// Checks `(define (KIND name) ...)` and returns the name and the sections after it.
@@ -483,16 +575,21 @@ fn once(seen: &mut Vec<String>, kw: &Ident) -> Result<(), ParseError> {
 
 /// Parses a domain file's text.
 pub fn parse_domain(text: &str) -> Result<Domain, ParseError> {
-    let top = read_sexpr(text)?;
+    parse_domain_spanned(text).map(LoadedDomain::into_inner)
+}
+
+/// Parses a domain file's text, keeping where each part was read (for diagnostics that
+/// point into the text; name the file with [`LoadedDomain::in_file`]).
+pub fn parse_domain_spanned(text: &str) -> Result<LoadedDomain, ParseError> {
+    let (top, triggers) = read_sexpr(text)?;
     let (dname, sections) = define(&top, "domain")?;
     let mut d = Domain {
-        name: dname,
-        source: None,
-        requirements: Vec::new(),
-        types: Vec::new(),
-        constants: Vec::new(),
-        predicates: Vec::new(),
-        actions: Vec::new(),
+        name: dname.name,
+        ..Domain::default()
+    };
+    let mut sp = DomainSpans {
+        name: dname.pos,
+        ..DomainSpans::default()
     };
     let mut seen = Vec::new();
     for s in sections {
@@ -500,15 +597,15 @@ pub fn parse_domain(text: &str) -> Result<Domain, ParseError> {
         match kw.name.as_str() {
             ":requirements" => {
                 once(&mut seen, kw)?;
-                d.requirements = requirements(body)?;
+                (d.requirements, sp.requirements) = requirements(body)?;
             }
             ":types" => {
                 once(&mut seen, kw)?;
-                d.types = typed_list(body, false, "a type name")?;
+                (d.types, sp.types) = typed_list(body, false, "a type name")?;
             }
             ":constants" => {
                 once(&mut seen, kw)?;
-                d.constants = typed_list(body, false, "a constant name")?;
+                (d.constants, sp.constants) = typed_list(body, false, "a constant name")?;
             }
             ":predicates" => {
                 once(&mut seen, kw)?;
@@ -520,13 +617,24 @@ pub fn parse_domain(text: &str) -> Result<Domain, ParseError> {
                             "expected a predicate declaration `(name ?x - type ...)`, found an empty list `()`",
                         );
                     };
+                    let n = name(first, "a predicate name")?;
+                    let (params, param_spans) = typed_list(&items[1..], true, "a `?variable`")?;
                     d.predicates.push(PredicateDecl {
-                        name: name(first, "a predicate name")?,
-                        params: typed_list(&items[1..], true, "a `?variable`")?,
+                        name: n.name,
+                        params,
+                    });
+                    sp.predicates.push(PredicateSpans {
+                        name: n.pos,
+                        params: param_spans,
                     });
                 }
             }
-            ":action" => d.actions.push(action(body, kw.pos)?),
+            ":action" => {
+                let (a, a_spans) = action(body, kw.pos)?;
+                let (a, a_spans) = with_trigger(a, a_spans, s, &triggers)?;
+                d.actions.push(a);
+                sp.actions.push(a_spans);
+            }
             ":functions" => {
                 return err(
                     kw.pos,
@@ -550,18 +658,103 @@ pub fn parse_domain(text: &str) -> Result<Domain, ParseError> {
             }
         }
     }
-    Ok(d)
+    Ok(LoadedDomain {
+        domain: d,
+        spans: sp,
+    })
 }
 
-fn action(body: &[Sx], pos: Pos) -> Result<Action, ParseError> {
+/// Sets the trigger of the action read from the list `sx` from the trigger comment inside
+/// it, if any. The trigger's arguments must be parameters of the action.
+fn with_trigger(
+    mut a: Schema,
+    mut spans: SchemaSpans,
+    sx: &Sx,
+    triggers: &[TriggerComment],
+) -> Result<(Schema, SchemaSpans), ParseError> {
+    let Sx::List { pos, end, .. } = sx else {
+        return Ok((a, spans));
+    };
+    let mut inside = triggers.iter().filter(|t| *pos < t.pos && t.pos < *end);
+    let Some(t) = inside.next() else {
+        return Ok((a, spans));
+    };
+    if let Some(second) = inside.next() {
+        return err(
+            second.pos,
+            format!(
+                "action `{}` has a second `{TRIGGER_COMMENT}` comment (the first is at {})",
+                a.name, t.pos
+            ),
+        );
+    }
+    let expected = "expected `; trigger: (predicate ?param ...)`";
+    let tokens = tokenize_at(&t.text, t.start)?;
+    let mut items = Vec::new();
+    let mut it = tokens.into_iter();
+    let open = match it.next() {
+        Some(tok) if tok.kind == TokenKind::Open => tok.pos,
+        Some(tok) => return err(tok.pos, format!("{expected}, found no `(`")),
+        None => return err(t.start, format!("{expected}, found nothing")),
+    };
+    loop {
+        match it.next() {
+            Some(tok) => match tok.kind {
+                TokenKind::Word(w) => items.push(Sx::Word(Ident {
+                    name: w,
+                    pos: tok.pos,
+                })),
+                TokenKind::Close => break,
+                TokenKind::Open | TokenKind::Comment(_) => {
+                    return err(tok.pos, format!("{expected}: a trigger is one atom"))
+                }
+            },
+            None => {
+                return err(
+                    open,
+                    format!("{expected}: this `(` is never closed on its line"),
+                )
+            }
+        }
+    }
+    if let Some(tok) = it.next() {
+        return err(
+            tok.pos,
+            format!("{expected}: unexpected text after the atom"),
+        );
+    }
+    let (atom, atom_span) = atom(&items, open, false)?;
+    for (arg, at) in atom.args.iter().zip(&atom_span.args) {
+        if a.param_type(arg).is_none() {
+            return err(
+                *at,
+                format!(
+                    "the trigger of action `{}` names `{arg}`, which is not one of its parameters",
+                    a.name
+                ),
+            );
+        }
+    }
+    a.trigger = Some(atom);
+    spans.trigger = Some(atom_span);
+    Ok((a, spans))
+}
+
+fn action(body: &[Sx], pos: Pos) -> Result<(Schema, SchemaSpans), ParseError> {
     let Some(first) = body.first() else {
         return err(pos, "expected an action name after `:action`");
     };
-    let mut a = Action {
-        name: name(first, "an action name")?,
+    let n = name(first, "an action name")?;
+    let mut a = Schema {
+        name: n.name,
         parameters: Vec::new(),
         precondition: Vec::new(),
         effect: Vec::new(),
+        trigger: None,
+    };
+    let mut sp = SchemaSpans {
+        name: n.pos,
+        ..SchemaSpans::default()
     };
     let mut seen = Vec::new();
     let mut i = 1;
@@ -584,14 +777,20 @@ fn action(body: &[Sx], pos: Pos) -> Result<Action, ParseError> {
         };
         match key.name.as_str() {
             ":parameters" => {
-                a.parameters = typed_list(
+                (a.parameters, sp.parameters) = typed_list(
                     list(value, "a parameter list `(?x - type ...)`")?,
                     true,
                     "a `?variable`",
                 )?
             }
-            ":precondition" => conjunction(value, &mut a.precondition, false, false)?,
-            ":effect" => conjunction(value, &mut a.effect, false, true)?,
+            ":precondition" => conjunction(
+                value,
+                &mut a.precondition,
+                &mut sp.precondition,
+                false,
+                false,
+            )?,
+            ":effect" => conjunction(value, &mut a.effect, &mut sp.effect, false, true)?,
             ":duration" | ":condition" => {
                 return err(key.pos, "durative actions are outside the supported subset")
             }
@@ -606,13 +805,23 @@ fn action(body: &[Sx], pos: Pos) -> Result<Action, ParseError> {
         }
         i += 2;
     }
-    Ok(a)
+    Ok((a, sp))
 }
 
 /// Parses a problem file's text.
 pub fn parse_problem(text: &str) -> Result<Problem, ParseError> {
-    let top = read_sexpr(text)?;
+    parse_problem_spanned(text).map(LoadedProblem::into_inner)
+}
+
+/// Parses a problem file's text, keeping where each part was read (see
+/// [`parse_domain_spanned`]).
+pub fn parse_problem_spanned(text: &str) -> Result<LoadedProblem, ParseError> {
+    let (top, _) = read_sexpr(text)?;
     let (pname, sections) = define(&top, "problem")?;
+    let mut sp = ProblemSpans {
+        name: pname.pos,
+        ..ProblemSpans::default()
+    };
     let mut domain = None;
     let mut requirements_ = Vec::new();
     let mut objects = Vec::new();
@@ -627,15 +836,17 @@ pub fn parse_problem(text: &str) -> Result<Problem, ParseError> {
                 if body.len() != 1 {
                     return err(kw.pos, "expected `(:domain NAME)` with exactly one name");
                 }
-                domain = Some(name(&body[0], "the domain name")?);
+                let n = name(&body[0], "the domain name")?;
+                sp.domain = n.pos;
+                domain = Some(n.name);
             }
             ":requirements" => {
                 once(&mut seen, kw)?;
-                requirements_ = requirements(body)?;
+                (requirements_, sp.requirements) = requirements(body)?;
             }
             ":objects" => {
                 once(&mut seen, kw)?;
-                objects = typed_list(body, false, "an object name")?;
+                (objects, sp.objects) = typed_list(body, false, "an object name")?;
             }
             ":init" => {
                 once(&mut seen, kw)?;
@@ -668,7 +879,9 @@ pub fn parse_problem(text: &str) -> Result<Problem, ParseError> {
                         }
                         _ => {}
                     }
-                    atoms.push(atom(items, f.pos(), true)?);
+                    let (a, span) = atom(items, f.pos(), true)?;
+                    atoms.push(a);
+                    sp.init.push(span);
                 }
                 init = Some(atoms);
             }
@@ -684,7 +897,7 @@ pub fn parse_problem(text: &str) -> Result<Problem, ParseError> {
                     );
                 }
                 let mut g = Vec::new();
-                conjunction(&body[0], &mut g, true, false)?;
+                conjunction(&body[0], &mut g, &mut sp.goal, true, false)?;
                 goal = Some(g);
             }
             ":metric" => {
@@ -705,16 +918,16 @@ pub fn parse_problem(text: &str) -> Result<Problem, ParseError> {
         }
     }
     let top_pos = top.pos();
-    Ok(Problem {
-        name: pname,
-        source: None,
+    let problem = Problem {
+        name: pname.name,
         domain: domain
             .ok_or_else(|| ParseError::new(top_pos, "missing `(:domain NAME)` section"))?,
         requirements: requirements_,
         objects,
         init: init.ok_or_else(|| ParseError::new(top_pos, "missing `(:init ...)` section"))?,
         goal: goal.ok_or_else(|| ParseError::new(top_pos, "missing `(:goal ...)` section"))?,
-    })
+    };
+    Ok(LoadedProblem { problem, spans: sp })
 }
 
 /// Parses a plan as written by [`crate::Plan`]'s `Display`, Fast Downward or VAL users:
@@ -738,6 +951,7 @@ pub fn parse_plan(text: &str) -> Result<crate::Plan, ParseError> {
             match &t.kind {
                 TokenKind::Close => break,
                 TokenKind::Open => return err(t.pos, "expected a name in a plan step, found `(`"),
+                TokenKind::Comment(_) => {}
                 TokenKind::Word(w) => {
                     if !is_name(w) {
                         return err(
@@ -788,15 +1002,15 @@ mod tests {
     #[test]
     fn parses_the_learned_shape() {
         let d = parse_domain(DOMAIN).unwrap();
-        assert_eq!(d.name.name, "dinner-table");
+        assert_eq!(d.name, "dinner-table");
         assert_eq!(d.requirements.len(), 3);
         assert_eq!(d.types.len(), 8);
-        assert_eq!(d.types[0].type_name(), "object");
-        assert_eq!(d.types[3].type_name(), "movable");
+        assert_eq!(d.types[0].ty, "object");
+        assert_eq!(d.types[3].ty, "movable");
         assert_eq!(d.predicates[1].params.len(), 2);
         let a = &d.actions[0];
-        assert_eq!(a.parameters[1].name.name, "?o");
-        assert_eq!(a.parameters[1].type_name(), "knife");
+        assert_eq!(a.parameters[1].name, "?o");
+        assert_eq!(a.parameters[1].ty, "knife");
         assert_eq!(a.precondition.len(), 1);
         assert_eq!(a.effect.len(), 2);
         assert!(!a.effect[1].positive);
@@ -807,6 +1021,197 @@ mod tests {
         let d = parse_domain(DOMAIN).unwrap();
         let again = parse_domain(&d.to_string()).unwrap();
         assert_eq!(d.to_string(), again.to_string());
+        assert_eq!(again, d);
+    }
+
+    fn at(p: &str, a: &[&str]) -> Atom {
+        Atom::new(p, a.iter().map(|s| s.to_string()).collect())
+    }
+
+    /// A domain as the learner builds it: triggers, a constant, an empty precondition.
+    fn built() -> Domain {
+        Domain {
+            name: "demo".into(),
+            requirements: grasp_domain::REQUIREMENTS
+                .iter()
+                .map(|r| r.to_string())
+                .collect(),
+            types: vec![
+                TypedName::new("agent", "object"),
+                TypedName::new("movable", "object"),
+                TypedName::new("static", "object"),
+                TypedName::new("hand", "agent"),
+                TypedName::new("glass", "movable"),
+                TypedName::new("shelf", "static"),
+            ],
+            constants: vec![TypedName::new("table_1", "static")],
+            predicates: vec![
+                PredicateDecl::untyped("on", 2),
+                PredicateDecl::untyped("holding", 2),
+                PredicateDecl::untyped("free", 1),
+            ],
+            actions: vec![
+                Schema {
+                    name: "holding_glass_on_shelf".into(),
+                    parameters: vec![
+                        TypedName::new("?a", "hand"),
+                        TypedName::new("?o", "glass"),
+                        TypedName::new("?s", "shelf"),
+                    ],
+                    precondition: vec![
+                        Literal::pos(at("on", &["?o", "table_1"])),
+                        Literal::neg(at("on", &["?o", "?s"])),
+                    ],
+                    effect: vec![
+                        Literal::pos(at("on", &["?o", "?s"])),
+                        Literal::neg(at("on", &["?o", "table_1"])),
+                    ],
+                    trigger: Some(at("holding", &["?a", "?o"])),
+                },
+                Schema {
+                    name: "release".into(),
+                    parameters: vec![TypedName::new("?a", "hand")],
+                    precondition: vec![],
+                    effect: vec![Literal::pos(at("free", &["?a"]))],
+                    trigger: Some(at("free", &["?a"])),
+                },
+                Schema {
+                    name: "untriggered".into(),
+                    parameters: vec![],
+                    precondition: vec![Literal::pos(at("free", &["table_1"]))],
+                    effect: vec![Literal::neg(at("free", &["table_1"]))],
+                    trigger: None,
+                },
+            ],
+        }
+    }
+
+    #[test]
+    fn a_built_domain_round_trips_with_its_triggers() {
+        let d = built();
+        let text = d.to_string();
+        assert!(text.contains("; trigger: (holding ?a ?o)"), "{text}");
+        let back = parse_domain_spanned(&text).unwrap();
+        assert_eq!(back.domain, d, "{text}");
+        // The trigger's position is kept: the line of the first action's comment.
+        let line = text
+            .lines()
+            .position(|l| l.contains("; trigger: (holding"))
+            .unwrap() as u32
+            + 1;
+        let t = back.spans.actions[0].trigger.as_ref().unwrap();
+        assert_eq!(t.predicate.line, line);
+        assert_eq!(
+            &text.lines().nth(line as usize - 1).unwrap()[t.predicate.col as usize - 1..],
+            "holding ?a ?o)"
+        );
+        assert_eq!(back.spans.actions[2].trigger, None);
+        assert!(crate::check_domain(&back).is_empty());
+    }
+
+    #[test]
+    fn the_learner_requirements_are_supported() {
+        for r in grasp_domain::REQUIREMENTS {
+            assert!(SUPPORTED_REQUIREMENTS.contains(&r), "{r}");
+        }
+    }
+
+    #[test]
+    fn the_fixtures_round_trip() {
+        let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data");
+        let mut n = 0;
+        for entry in std::fs::read_dir(dir).unwrap() {
+            let dir = entry.unwrap().path();
+            let text = std::fs::read_to_string(dir.join("domain.pddl")).unwrap();
+            let d = parse_domain(&text).unwrap();
+            assert_eq!(
+                parse_domain(&d.to_string()).unwrap(),
+                d,
+                "{}",
+                dir.display()
+            );
+            let text = std::fs::read_to_string(dir.join("problem.pddl")).unwrap();
+            let p = parse_problem(&text).unwrap();
+            assert_eq!(
+                parse_problem(&p.to_string()).unwrap(),
+                p,
+                "{}",
+                dir.display()
+            );
+            n += 1;
+        }
+        assert_eq!(n, 7);
+    }
+
+    #[test]
+    fn trigger_comments() {
+        let with = |comment: &str| {
+            format!(
+                "(define (domain d) (:predicates (p ?x))\n  (:action a\n    {comment}\n    :parameters (?x ?y) :effect (p ?x)))"
+            )
+        };
+        // Case and spacing as people write them; other comments are ignored.
+        let d = parse_domain(&with(";Trigger:  (Holding ?x ?y) ; why")).unwrap();
+        assert_eq!(d.actions[0].trigger, Some(at("holding", &["?x", "?y"])));
+        let d = parse_domain(&with("; triggers nothing")).unwrap();
+        assert_eq!(d.actions[0].trigger, None);
+        // Outside an action, a trigger comment is just a comment.
+        let d =
+            parse_domain("; trigger: (p ?z)\n(define (domain d) (:predicates (p ?x)))").unwrap();
+        assert!(d.actions.is_empty());
+        let cases = [
+            (
+                "; trigger: (holding ?x ?z)",
+                3,
+                28,
+                "`?z`, which is not one of its parameters",
+            ),
+            (
+                "; trigger: (holding ?x knife_1)",
+                3,
+                28,
+                "`knife_1`, which is not one",
+            ),
+            ("; trigger: holding(?x)", 3, 16, "found no `(`"),
+            ("; trigger:", 3, 15, "found nothing"),
+            ("; trigger: (holding (?x))", 3, 25, "one atom"),
+            ("; trigger: (holding ?x", 3, 16, "never closed"),
+            ("; trigger: (holding ?x) (p ?y)", 3, 29, "after the atom"),
+            ("; trigger: (holding ?x é)", 3, 28, "ASCII"),
+            (
+                "; trigger: (p ?x)\n    ; trigger: (p ?y)",
+                4,
+                5,
+                "second `; trigger:`",
+            ),
+        ];
+        for (comment, line, col, needle) in cases {
+            let e = parse_domain(&with(comment)).unwrap_err();
+            assert!(e.message.contains(needle), "{comment}: {e}");
+            assert_eq!(e.pos, Pos { line, col }, "{comment}: {e}");
+        }
+    }
+
+    #[test]
+    fn spans_point_at_the_text() {
+        let l = parse_domain_spanned(DOMAIN).unwrap();
+        let s = &l.spans;
+        assert_eq!(s.name, Pos { line: 1, col: 17 });
+        assert_eq!(s.requirements[2], Pos { line: 2, col: 34 });
+        assert_eq!(s.types[4].name, Pos { line: 5, col: 10 });
+        assert_eq!(s.types[4].ty, Some(Pos { line: 5, col: 24 }));
+        let a = &s.actions[0];
+        assert_eq!(a.parameters[2].name, Pos { line: 12, col: 39 });
+        assert_eq!(
+            a.precondition[0].args,
+            [Pos { line: 13, col: 26 }, Pos { line: 13, col: 29 }]
+        );
+        assert_eq!(a.effect[1].predicate, Pos { line: 16, col: 13 });
+        let p = parse_problem_spanned("(define (problem p) (:domain d) (:objects a b - t c)\n (:init (on a b)) (:goal (not (on b a))))").unwrap();
+        assert_eq!(p.spans.objects[1].ty, Some(Pos { line: 1, col: 49 }));
+        assert_eq!(p.spans.objects[2].ty, None);
+        assert_eq!(p.spans.init[0].args[1], Pos { line: 2, col: 15 });
+        assert_eq!(p.spans.goal[0].predicate, Pos { line: 2, col: 32 });
     }
 
     #[test]
@@ -902,7 +1307,7 @@ mod tests {
              (:init (on a b)) (:goal (and (on b a) (not (on a b)))))",
         )
         .unwrap();
-        assert_eq!(p.objects[2].type_name(), "object");
+        assert_eq!(p.objects[2].ty, "object");
         assert_eq!(p.init.len(), 1);
         assert_eq!(p.goal.len(), 2);
         let bad = [

@@ -42,8 +42,9 @@ pub enum Strategy {
 /// Counters of one planner run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct SearchStats {
-    /// Ground fluent facts and actions after pruning.
+    /// Ground fluent facts after pruning.
     pub facts: usize,
+    /// Ground actions after pruning.
     pub actions: usize,
     /// States expanded (successors generated).
     pub expanded: u64,
@@ -55,6 +56,7 @@ pub struct SearchStats {
     pub dead_ends: u64,
     /// Time spent in parsing checks and grounding (set by [`crate::plan`]).
     pub ground_time: Duration,
+    /// Time spent searching.
     pub search_time: Duration,
 }
 

@@ -5,57 +5,86 @@
 //! Because it shares no code with [`crate::ground`] or [`crate::search`], agreeing with it
 //! (and with VAL in the tests) is meaningful evidence that plans are right.
 
-use crate::ast::{Domain, Literal, Problem, Term};
 use crate::check::TypeTable;
 use crate::Plan;
+use grasp_domain::{Domain, Literal, Problem, Schema};
 use rustc_hash::{FxHashMap, FxHashSet};
 
 /// Why a plan does not solve a problem. Steps are numbered from 1.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum ValidationError {
+    /// The domain has no schema of this name.
     #[error("step {step}: unknown action `{action}`")]
-    UnknownAction { step: usize, action: String },
+    UnknownAction {
+        /// The step.
+        step: usize,
+        /// The name.
+        action: String,
+    },
+    /// The step has too few or too many arguments.
     #[error("step {step}: `{action}` takes {expected} arguments, found {found}")]
     Arity {
+        /// The step.
         step: usize,
+        /// The schema.
         action: String,
+        /// Its number of parameters.
         expected: usize,
+        /// The number of arguments.
         found: usize,
     },
+    /// An argument is neither a constant nor an object.
     #[error("step {step}: unknown object `{object}`")]
-    UnknownObject { step: usize, object: String },
+    UnknownObject {
+        /// The step.
+        step: usize,
+        /// The argument.
+        object: String,
+    },
+    /// An argument's type is not the parameter's type or below.
     #[error("step {step}: `{object}` is not of type `{expected}` required by `{param}`")]
     WrongType {
+        /// The step.
         step: usize,
+        /// The argument.
         object: String,
+        /// The parameter, `?o`.
         param: String,
+        /// The parameter's type.
         expected: String,
     },
+    /// A precondition is false in the state the step is applied to.
     #[error("step {step} {action}: precondition {literal} does not hold")]
     Precondition {
+        /// The step.
         step: usize,
+        /// The step as written, `(move a b)`.
         action: String,
+        /// The ground literal, `(not (on a b))`.
         literal: String,
     },
+    /// A goal literal is false after the last step.
     #[error("goal {literal} does not hold after the plan")]
-    Goal { literal: String },
+    Goal {
+        /// The ground literal.
+        literal: String,
+    },
 }
 
 type GroundAtom = (String, Vec<String>);
 
 fn ground(l: &Literal, binding: &FxHashMap<&str, &str>) -> GroundAtom {
     (
-        l.atom.predicate.name.clone(),
+        l.atom.predicate.clone(),
         l.atom
             .args
             .iter()
-            .map(|t| match t {
-                Term::Var(v) => binding
-                    .get(v.name.as_str())
-                    .copied()
-                    .unwrap_or("")
-                    .to_string(),
-                Term::Name(n) => n.name.clone(),
+            .map(|t| {
+                if t.starts_with('?') {
+                    binding.get(t.as_str()).copied().unwrap_or("").to_string()
+                } else {
+                    t.clone()
+                }
             })
             .collect(),
     )
@@ -81,27 +110,22 @@ pub fn validate_plan(
     problem: &Problem,
     plan: &Plan,
 ) -> Result<Vec<String>, ValidationError> {
-    let types = TypeTable::new(domain, &mut Vec::new());
+    let types = TypeTable::new(domain);
     let objects: FxHashMap<&str, usize> = domain
         .constants
         .iter()
         .chain(&problem.objects)
-        .map(|o| (o.name.name.as_str(), types.get(o.type_name()).unwrap_or(0)))
+        .map(|o| (o.name.as_str(), types.get(&o.ty).unwrap_or(0)))
         .collect();
-    let actions: FxHashMap<&str, &crate::ast::Action> = domain
+    let actions: FxHashMap<&str, &Schema> = domain
         .actions
         .iter()
-        .map(|a| (a.name.name.as_str(), a))
+        .map(|a| (a.name.as_str(), a))
         .collect();
     let mut state: FxHashSet<GroundAtom> = problem
         .init
         .iter()
-        .map(|a| {
-            (
-                a.predicate.name.clone(),
-                a.args.iter().map(|t| t.ident().name.clone()).collect(),
-            )
-        })
+        .map(|a| (a.predicate.clone(), a.args.clone()))
         .collect();
 
     for (i, s) in plan.steps.iter().enumerate() {
@@ -128,16 +152,16 @@ pub fn validate_plan(
                     object: o.clone(),
                 });
             };
-            let pt = types.get(p.type_name()).unwrap_or(0);
+            let pt = types.get(&p.ty).unwrap_or(0);
             if !types.is_subtype(ot, pt) {
                 return Err(ValidationError::WrongType {
                     step,
                     object: o.clone(),
-                    param: p.name.name.clone(),
-                    expected: p.type_name().to_string(),
+                    param: p.name.clone(),
+                    expected: p.ty.clone(),
                 });
             }
-            binding.insert(&p.name.name, o);
+            binding.insert(&p.name, o);
         }
         for l in &a.precondition {
             let g = ground(l, &binding);

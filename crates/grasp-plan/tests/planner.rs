@@ -9,7 +9,7 @@ mod common;
 use common::{data, dinner_like, fast_downward, temp_dir, tools, val_parse, val_validate};
 use grasp_plan::{
     parse_domain, parse_problem, plan, read_domain, read_plan, read_problem, validate_plan, Limit,
-    PlanError, PlanOptions, Severity, Strategy,
+    LoadedDomain, LoadedProblem, PlanError, PlanOptions, Severity, Strategy,
 };
 use std::path::PathBuf;
 use std::time::Duration;
@@ -32,7 +32,7 @@ fn files(name: &str) -> (PathBuf, PathBuf) {
     )
 }
 
-fn load(name: &str) -> (grasp_plan::Domain, grasp_plan::Problem) {
+fn load(name: &str) -> (LoadedDomain, LoadedProblem) {
     let (d, p) = files(name);
     (read_domain(&d).unwrap(), read_problem(&p).unwrap())
 }
@@ -110,7 +110,8 @@ fn unsolvable_is_proved_by_every_strategy() {
 
 #[test]
 fn unreachable_goal_is_unsolvable_without_search() {
-    let (d, mut p) = load("dinner-seed3");
+    let (d, p) = load("dinner-seed3");
+    let mut p = p.into_inner();
     // No schema of this domain makes anything `below` the plate again once moved, and
     // nothing ever ends `inside` for a spoon.
     p.goal = parse_problem(
