@@ -29,25 +29,13 @@ async fn python_openpi_client_talks_to_the_bank() {
     );
     right.effects = vec![grasp_bank::Literal::parse("right_of(?o, ?p)").unwrap()];
     right.parameters = vec![
-        grasp_bank::Param {
-            name: "?o".into(),
-            ty: "movable".into(),
-        },
-        grasp_bank::Param {
-            name: "?p".into(),
-            ty: "plate".into(),
-        },
+        grasp_bank::TypedName::new("?o", "movable"),
+        grasp_bank::TypedName::new("?p", "plate"),
     ];
     let mut knife = knife;
     knife.parameters = vec![
-        grasp_bank::Param {
-            name: "?h".into(),
-            ty: "hand".into(),
-        },
-        grasp_bank::Param {
-            name: "?o".into(),
-            ty: "knife".into(),
-        },
+        grasp_bank::TypedName::new("?h", "hand"),
+        grasp_bank::TypedName::new("?o", "knife"),
     ];
     knife.effects = vec![grasp_bank::Literal::parse("holding(?h, ?o)").unwrap()];
     let bank = Bank::builder()

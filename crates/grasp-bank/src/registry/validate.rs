@@ -1,0 +1,79 @@
+//! The invariants of a skill, checked for specs read from TOML and built in code.
+
+use grasp_domain::is_symbol;
+
+use super::{RegistryError, SkillSpec};
+
+impl SkillSpec {
+    /// Checks the invariants the TOML reader checks (for specs built in code): PDDL
+    /// names, a non-empty instruction, distinct parameters, every `?variable` of a
+    /// literal declared, positive limits and action width.
+    pub fn validate(&self) -> Result<(), RegistryError> {
+        let err = |field: &str, message: String| RegistryError::Field {
+            skill: self.name.clone(),
+            field: field.to_owned(),
+            message,
+        };
+        if !is_symbol(&self.name) {
+            return Err(err(
+                "name",
+                format!(
+                    "{:?} must start with a letter and use only letters, digits, _ and -",
+                    self.name
+                ),
+            ));
+        }
+        if self.instruction.trim().is_empty() {
+            return Err(err("instruction", "must not be empty".into()));
+        }
+        for (i, p) in self.parameters.iter().enumerate() {
+            let ok = p.name.strip_prefix('?').is_some_and(is_symbol) && is_symbol(&p.ty);
+            if !ok {
+                return Err(err(
+                    &format!("parameters[{i}]"),
+                    format!("bad parameter {} - {}", p.name, p.ty),
+                ));
+            }
+            if self.parameters[..i].iter().any(|q| q.name == p.name) {
+                return Err(err(
+                    &format!("parameters[{i}]"),
+                    format!("{} is declared twice", p.name),
+                ));
+            }
+        }
+        for (field, lits) in [
+            ("preconditions", &self.preconditions),
+            ("effects", &self.effects),
+        ] {
+            for (i, l) in lits.iter().enumerate() {
+                for a in &l.atom.args {
+                    if a.starts_with('?') && !self.parameters.iter().any(|p| &p.name == a) {
+                        return Err(err(
+                            &format!("{field}[{i}]"),
+                            format!("{l}: {a} is not a parameter of the skill"),
+                        ));
+                    }
+                }
+            }
+        }
+        if self.limits.max_steps == 0 {
+            return Err(err("limits.max_steps", "must be at least 1".into()));
+        }
+        if !(self.limits.max_seconds.is_finite() && self.limits.max_seconds > 0.0) {
+            return Err(err(
+                "limits.max_seconds",
+                format!("must be a positive number, got {}", self.limits.max_seconds),
+            ));
+        }
+        if self.action_dim == 0 {
+            return Err(err("action_dim", "must be at least 1".into()));
+        }
+        if !is_symbol(&self.backend.kind) {
+            return Err(err(
+                "backend.kind",
+                format!("{:?} is not a backend kind", self.backend.kind),
+            ));
+        }
+        Ok(())
+    }
+}
