@@ -14,6 +14,7 @@
 //! <key>` (what openpi's `WebsocketClientPolicy(api_key=...)` sends) or
 //! `x-api-key: <key>`.
 
+use subtle::ConstantTimeEq;
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio_tungstenite::tungstenite::handshake::derive_accept_key;
 
@@ -180,7 +181,7 @@ fn decide(req: &httparse::Request<'_, '_>, api_key: Option<&str>) -> Decision {
                     "an API key is required (Authorization: Bearer <key>)".into(),
                 )
             }
-            Some(g) if !constant_time_eq(g.as_bytes(), expected.as_bytes()) => {
+            Some(g) if !keys_match(g, expected) => {
                 return Decision::Refuse(401, "wrong API key".into())
             }
             Some(_) => {}
@@ -189,13 +190,11 @@ fn decide(req: &httparse::Request<'_, '_>, api_key: Option<&str>) -> Decision {
     Decision::Accept(key.to_owned())
 }
 
-/// Compares without an early exit on the first differing byte, so the time taken
-/// does not tell an attacker how much of a guessed key is right.
-fn constant_time_eq(a: &[u8], b: &[u8]) -> bool {
-    if a.len() != b.len() {
-        return false;
-    }
-    a.iter().zip(b).fold(0u8, |acc, (x, y)| acc | (x ^ y)) == 0
+/// Compares in time independent of where the keys differ (`subtle`), so the time
+/// taken does not tell an attacker how much of a guessed key is right. Only the
+/// length may show.
+fn keys_match(given: &str, expected: &str) -> bool {
+    given.as_bytes().ct_eq(expected.as_bytes()).into()
 }
 
 #[cfg(test)]
