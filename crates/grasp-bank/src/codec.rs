@@ -20,6 +20,17 @@
 //!
 //! No pickle exists on this wire and none is ever used: object, void and complex
 //! dtypes are refused ([`CodecError::UnsupportedDtype`]), as msgpack-numpy does.
+//!
+//! Why hand-written rather than `rmpv` / `rmp`: measured against an `rmpv` port of
+//! this module (`read_value_ref` then conversion, array data still zero-copy with
+//! `Bytes::slice_ref`; `write_value_ref` from a borrowed tree), interleaved in one
+//! release process, rmpv decoded the benchmark observation (224x224x3 u8 + state)
+//! 1.5x slower (1.48 us against 0.98 us) and encoded a reply 2.5x slower (0.50 us
+//! against 0.20 us), because every message is built twice, as rmpv's tree and as
+//! [`Value`]; rmp's marker writers alone still encoded a reply 1.6x slower. rmpv also
+//! reads the reserved byte `0xc1` as nil instead of refusing it, and its errors carry
+//! no byte offset. The msgpack-numpy layer, [`Value`] and zero-copy slicing would
+//! stay ours either way.
 
 use bytes::{Bytes, BytesMut};
 
@@ -59,46 +70,27 @@ pub enum CodecError {
     UnsupportedDtype(String),
 }
 
-/// Decoder limits.
-#[derive(Debug, Clone, Copy)]
-pub struct DecodeLimits {
-    /// Maximum nesting of arrays and maps.
-    pub max_depth: usize,
-}
-
-impl Default for DecodeLimits {
-    fn default() -> Self {
-        DecodeLimits { max_depth: 64 }
-    }
-}
+/// Maximum nesting of arrays and maps: deeper input is refused
+/// ([`CodecError::TooDeep`]) before it can exhaust the stack.
+const MAX_DEPTH: usize = 64;
 
 /// Decodes one msgpack value that must span the whole input (bin values are
 /// copied out of `bytes`).
 pub fn decode(bytes: &[u8]) -> Result<Value, CodecError> {
-    run_decoder(bytes, None, DecodeLimits::default())
+    run_decoder(bytes, None)
 }
 
 /// Decodes a received message without copying: bin values and array data are
 /// slices sharing `bytes`' buffer.
 pub fn decode_bytes(bytes: &Bytes) -> Result<Value, CodecError> {
-    run_decoder(bytes, Some(bytes), DecodeLimits::default())
+    run_decoder(bytes, Some(bytes))
 }
 
-/// [`decode`] with explicit limits.
-pub fn decode_with(bytes: &[u8], limits: DecodeLimits) -> Result<Value, CodecError> {
-    run_decoder(bytes, None, limits)
-}
-
-fn run_decoder(
-    bytes: &[u8],
-    shared: Option<&Bytes>,
-    limits: DecodeLimits,
-) -> Result<Value, CodecError> {
+fn run_decoder(bytes: &[u8], shared: Option<&Bytes>) -> Result<Value, CodecError> {
     let mut d = Decoder {
         buf: bytes,
         shared,
         pos: 0,
-        limits,
     };
     let v = d.value(0)?;
     if d.pos != bytes.len() {
@@ -342,7 +334,6 @@ struct Decoder<'a> {
     /// The same bytes as a shared buffer, for zero-copy bin values.
     shared: Option<&'a Bytes>,
     pos: usize,
-    limits: DecodeLimits,
 }
 
 impl<'a> Decoder<'a> {
@@ -492,8 +483,8 @@ impl<'a> Decoder<'a> {
     }
 
     fn array(&mut self, n: usize, depth: usize) -> Result<Value, CodecError> {
-        if depth >= self.limits.max_depth {
-            return Err(CodecError::TooDeep(self.limits.max_depth));
+        if depth >= MAX_DEPTH {
+            return Err(CodecError::TooDeep(MAX_DEPTH));
         }
         self.check_count(n)?;
         let mut items = Vec::with_capacity(n);
@@ -504,8 +495,8 @@ impl<'a> Decoder<'a> {
     }
 
     fn map(&mut self, n: usize, depth: usize) -> Result<Value, CodecError> {
-        if depth >= self.limits.max_depth {
-            return Err(CodecError::TooDeep(self.limits.max_depth));
+        if depth >= MAX_DEPTH {
+            return Err(CodecError::TooDeep(MAX_DEPTH));
         }
         self.check_count(n.saturating_mul(2))?;
         let mut entries = Vec::with_capacity(n);
@@ -585,8 +576,7 @@ mod tests {
             .collect()
     }
 
-    /// `{'observation/state': np.array([0.5, -1.0], np.float32), 'prompt': 'pick'}`
-    /// (the example of shared/notes/openpi-protocol.md).
+    /// `{'observation/state': np.array([0.5, -1.0], np.float32), 'prompt': 'pick'}`.
     const STATE_PROMPT: &str =
         "82b16f62736572766174696f6e2f737461746584c40b5f5f6e6461727261795f5fc3c40464617461c4080000\
         003f000080bfc4056474797065a33c6634c40573686170659102a670726f6d7074a47069636b";

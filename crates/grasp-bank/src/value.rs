@@ -58,17 +58,6 @@ impl Value {
         }
     }
 
-    /// Mutable access to the value under a key of a map (see [`Value::get`]).
-    pub fn get_mut(&mut self, key: &str) -> Option<&mut Value> {
-        match self {
-            Value::Map(entries) => entries
-                .iter_mut()
-                .find(|(k, _)| k.key_is(key))
-                .map(|(_, v)| v),
-            _ => None,
-        }
-    }
-
     /// Sets `key` (a str key) in a map, replacing an existing entry. No effect on a
     /// non-map.
     pub fn insert(&mut self, key: &str, value: Value) {
@@ -423,21 +412,6 @@ impl NdArray {
     /// The raw little-endian bytes, C order.
     pub fn data(&self) -> &[u8] {
         &self.data
-    }
-
-    /// Takes the raw bytes.
-    pub fn into_data(self) -> Bytes {
-        self.data
-    }
-
-    /// Number of elements.
-    pub fn len(&self) -> usize {
-        self.data.len() / self.dtype.itemsize()
-    }
-
-    /// True when the array has no element.
-    pub fn is_empty(&self) -> bool {
-        self.data.is_empty()
     }
 
     /// The elements as `T` when the dtype is exactly `T`'s.
