@@ -3,10 +3,11 @@
 //! The orchestrator reproduces a learned task skill by skill, calling each policy
 //! "through the skill execution server": the bank. It holds named skills, each with
 //! a natural-language instruction and a symbolic signature in the learned PDDL
-//! domain ([`registry`], written in `grasp-domain`'s [`TypedName`] and [`Literal`],
-//! re-exported here with [`Atom`]), loads every policy before the first call ([`BankBuilder`]),
-//! runs one skill at a time per client with step and time limits, a new call
-//! preempting the running one ([`conn`]), and tells the client when a skill is done.
+//! domain ([`registry`]; written in `grasp-domain`'s [`TypedName`] and [`Literal`],
+//! re-exported here with [`Atom`]), loads every policy before the first call
+//! ([`BankBuilder`]), runs one skill at a time per client with step and time limits,
+//! a new call preempting the running one ([`conn`]), and tells the client when a
+//! skill is done.
 //!
 //! The wire is the openpi policy-server protocol ([`server`], [`client`], [`codec`]):
 //! a websocket with binary msgpack frames, arrays in msgpack-numpy form, metadata on

@@ -91,7 +91,7 @@ impl Registry {
             serde_path_to_error::deserialize(toml::Value::Table(root)).map_err(|e| {
                 let (field, message) = split(e);
                 RegistryError::Top {
-                    field: field.unwrap_or_else(|| "skill registry".into()),
+                    field: field.unwrap_or_else(|| "(top level)".into()),
                     message,
                 }
             })?;
