@@ -3,9 +3,11 @@
 //! The orchestrator reproduces a learned task skill by skill, calling each policy
 //! "through the skill execution server": the bank. It holds named skills, each with
 //! a natural-language instruction and a symbolic signature in the learned PDDL
-//! domain ([`registry`]), loads every policy before the first call ([`BankBuilder`]),
-//! runs one skill at a time per client with step and time limits, a new call
-//! preempting the running one ([`conn`]), and tells the client when a skill is done.
+//! domain ([`registry`]; written in `grasp-domain`'s [`TypedName`] and [`Literal`],
+//! re-exported here with [`Atom`]), loads every policy before the first call
+//! ([`BankBuilder`]), runs one skill at a time per client with step and time limits,
+//! a new call preempting the running one ([`conn`]), and tells the client when a
+//! skill is done.
 //!
 //! The wire is the openpi policy-server protocol ([`server`], [`client`], [`codec`]):
 //! a websocket with binary msgpack frames, arrays in msgpack-numpy form, metadata on
@@ -23,6 +25,8 @@
 //! Server::bind(bank, ServerConfig::default()).await?.serve().await;
 //! # Ok(()) }
 //! ```
+
+#![warn(missing_docs)]
 
 pub mod backend;
 pub mod bank;
@@ -43,7 +47,8 @@ pub use bytes::Bytes;
 pub use client::{Client, ClientConfig, ClientError, Reply};
 pub use codec::{decode, decode_bytes, encode, encode_into, CodecError, EncodeBuf};
 pub use conn::{CallError, Connection};
+pub use grasp_domain::{Atom, Literal, TypedName};
 pub use matching::MatchError;
-pub use registry::{BackendSpec, Limits, Literal, Param, Registry, RegistryError, SkillSpec};
+pub use registry::{BackendSpec, Limits, Registry, RegistryError, SkillSpec};
 pub use server::{EventHook, Server, ServerConfig, ServerError, ServerEvent, ServerHandle};
 pub use value::{DType, Element, NdArray, Value};
