@@ -1,4 +1,5 @@
 use super::*;
+use crate::model::{BBox, RelScores};
 
 fn read(text: &str) -> Result<(Vec<Frame>, Vocab), InputError> {
     read_opts(text, ReaderOptions::default())

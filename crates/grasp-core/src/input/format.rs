@@ -1,0 +1,38 @@
+//! The three input formats and their recognition from the first frame line.
+
+use serde_json::{Map, Value};
+
+/// The input formats grasp reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Format {
+    /// grasp's own JSON Lines: a header line, then one frame per line.
+    Native,
+    /// REACT / SGG-Benchmark PyTorch post-processor output, one JSON dump per line.
+    ReactTorch,
+    /// REACT ONNX output, one JSON dump per line.
+    ReactOnnx,
+}
+
+impl Format {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Format::Native => "native",
+            Format::ReactTorch => "react-torch",
+            Format::ReactOnnx => "react-onnx",
+        }
+    }
+
+    /// Recognizes the format from the keys of the first frame line.
+    pub(super) fn detect(obj: &Map<String, Value>) -> Option<Format> {
+        if obj.contains_key("frame") || obj.contains_key("objects") {
+            Some(Format::Native)
+        } else if obj.contains_key("pred_labels") || obj.contains_key("pred_rel_scores") {
+            Some(Format::ReactTorch)
+        } else if obj.contains_key("rels") || obj.contains_key("boxes") {
+            Some(Format::ReactOnnx)
+        } else {
+            None
+        }
+    }
+}

@@ -1,0 +1,93 @@
+//! REACT ONNX dumps: `boxes` (N,6) `[x1,y1,x2,y2,label,score]` in the letterboxed
+//! 640 frame, `rels` (M,5) `[subj, obj, label, triplet_score, rel_score]`.
+
+use super::check::{check_box, finite, invalid, score01, uint};
+use super::{FrameReader, InputError, Location};
+use crate::model::{BBox, Frame, Object, RelScores, Relation};
+use serde_json::{Map, Value};
+use std::io::BufRead;
+
+impl<R: BufRead> FrameReader<R> {
+    pub(super) fn react_onnx(
+        &mut self,
+        obj: &Map<String, Value>,
+        mut at: Location,
+    ) -> Result<Option<Frame>, InputError> {
+        let Some((index, t, classes, predicates)) = self.react_prologue(obj, &mut at)? else {
+            return Ok(None);
+        };
+        // Undo the 640x640 letterbox when the original size is known.
+        let unletterbox = self.header.image_size.map(|[w, h]| {
+            let scale = (640.0 / w).min(640.0 / h);
+            (scale, (640.0 - w * scale) / 2.0, (640.0 - h * scale) / 2.0)
+        });
+        let boxes = self.rows(obj, "boxes", 6, &at)?;
+        let mut objects = Vec::with_capacity(boxes.len());
+        for (i, b) in boxes.iter().enumerate() {
+            let mut c = [0.0; 4];
+            for (j, x) in b.iter().take(4).enumerate() {
+                c[j] = finite(x, &at, &format!("boxes[{i}][{j}]"))?;
+            }
+            if let Some((s, px, py)) = unletterbox {
+                c = [
+                    (c[0] - px) / s,
+                    (c[1] - py) / s,
+                    (c[2] - px) / s,
+                    (c[3] - py) / s,
+                ];
+            }
+            let bbox = check_box(BBox::from(c), &at, &format!("boxes[{i}]"))?;
+            let label = uint(&b[4], &at, &format!("boxes[{i}][4]"))?;
+            let name = self.react_name(&classes, label, "class", &at, &format!("boxes[{i}][4]"))?;
+            objects.push(Object {
+                id: None,
+                class: self.vocab.classes.intern(&name),
+                bbox,
+                score: score01(&b[5], &at, &format!("boxes[{i}][5]"))?,
+            });
+        }
+        let rels = self.rows(obj, "rels", 5, &at)?;
+        let mut relations = Vec::with_capacity(rels.len());
+        for (i, r) in rels.iter().enumerate() {
+            let s = uint(&r[0], &at, &format!("rels[{i}][0]"))? as usize;
+            let o = uint(&r[1], &at, &format!("rels[{i}][1]"))? as usize;
+            for (k, v) in [(0, s), (1, o)] {
+                if v >= objects.len() {
+                    return Err(invalid(
+                        &at,
+                        format!("rels[{i}][{k}]"),
+                        format!("box {v} out of range ({} boxes)", objects.len()),
+                    ));
+                }
+            }
+            let label = uint(&r[2], &at, &format!("rels[{i}][2]"))?;
+            let name = self.react_name(
+                &predicates,
+                label,
+                "predicate",
+                &at,
+                &format!("rels[{i}][2]"),
+            )?;
+            let predicate = self.vocab.predicates.intern(&name);
+            let score = score01(&r[4], &at, &format!("rels[{i}][4]"))?;
+            score01(&r[3], &at, &format!("rels[{i}][3]"))?;
+            if s != o {
+                relations.push(Relation {
+                    subject: s,
+                    object: o,
+                    scores: RelScores::Single {
+                        predicate,
+                        score,
+                        layer: None,
+                    },
+                });
+            }
+        }
+        Ok(Some(Frame {
+            index,
+            t,
+            objects,
+            relations,
+        }))
+    }
+}
