@@ -9,7 +9,10 @@
 //! * [`layers`]: the predicate-to-layer table (paper III-A) with per-triplet overrides.
 //! * [`input`]: readers for the native JSONL format and REACT dumps, with errors
 //!   that name the line and field.
+//! * [`output`]: the native JSONL writer.
+//! * [`files`]: all-or-nothing writes of a run's output files.
 
+pub mod files;
 pub mod input;
 pub mod layers;
 pub mod model;

@@ -1,0 +1,216 @@
+//! All-or-nothing file output.
+//!
+//! A learned domain, its problem and its report belong together: a reader that finds
+//! the domain of one run next to the report of another draws wrong conclusions. So
+//! the outputs of one run are written as a set: every file is first staged as a
+//! temporary in the target folder, then renamed into place. A file that is replaced
+//! is first moved to a backup name, so that if a rename fails midway the files
+//! already replaced get their old contents back and the new ones are removed: the
+//! folder holds either all new files or all old ones, never a mix, and no temporary
+//! or backup file is left behind.
+
+use std::fs::{self, File};
+use std::io::{self, BufWriter, Write};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+
+/// One output file: its name in the folder and how to write its contents.
+pub type OutputFile<'a> = (&'a str, &'a dyn Fn(&mut dyn Write) -> io::Result<()>);
+
+/// A tag unique to this process and call, so that concurrent writers (threads or
+/// processes) into one folder never share a temporary name.
+fn unique_tag() -> String {
+    static NEXT: AtomicU64 = AtomicU64::new(0);
+    format!(
+        "{}-{}",
+        std::process::id(),
+        NEXT.fetch_add(1, Ordering::Relaxed)
+    )
+}
+
+/// Writes `write`'s output to a new file at `path`, flushed to disk.
+fn stage(path: &Path, write: &dyn Fn(&mut dyn Write) -> io::Result<()>) -> io::Result<()> {
+    let mut f = BufWriter::new(File::create(path)?);
+    write(&mut f)?;
+    f.into_inner().map_err(|e| e.into_error())?.sync_all()
+}
+
+/// Puts the folder back as it was: each replaced file gets its backup back, each
+/// file that did not exist before is removed. Latest first.
+fn roll_back(done: &[(PathBuf, Option<PathBuf>)]) {
+    for (fin, backup) in done.iter().rev() {
+        match backup {
+            Some(b) => {
+                let _ = fs::rename(b, fin);
+            }
+            None => {
+                let _ = fs::remove_file(fin);
+            }
+        }
+    }
+}
+
+/// Writes every file into `dir` (created if missing), whole or not at all, and
+/// returns their paths in order.
+///
+/// All files are staged as temporaries (`.{name}.tmp…`) first; a failing writer
+/// removes them and leaves the folder untouched. Then each existing file is moved to
+/// a backup (`.{name}.bak…`) and its temporary renamed into place; if any of these
+/// renames fails, the files already replaced are restored from their backups, the
+/// new ones are removed, and the error is returned. On success the backups are
+/// deleted.
+pub fn write_all_atomic(dir: &Path, files: &[OutputFile<'_>]) -> io::Result<Vec<PathBuf>> {
+    fs::create_dir_all(dir)?;
+    let tag = unique_tag();
+    let mut temps: Vec<(PathBuf, PathBuf)> = Vec::with_capacity(files.len());
+    for (name, write) in files {
+        let tmp = dir.join(format!(".{name}.tmp{tag}"));
+        temps.push((tmp.clone(), dir.join(name)));
+        if let Err(e) = stage(&tmp, *write) {
+            for (tmp, _) in &temps {
+                let _ = fs::remove_file(tmp);
+            }
+            return Err(e);
+        }
+    }
+
+    // (final path, its backup when it replaced a file)
+    let mut done: Vec<(PathBuf, Option<PathBuf>)> = Vec::with_capacity(temps.len());
+    for (i, ((tmp, fin), (name, _))) in temps.iter().zip(files).enumerate() {
+        let step = (|| {
+            let backup = match fs::symlink_metadata(fin) {
+                // A directory is not replaced: the rename below fails on it.
+                Ok(m) if !m.is_dir() => {
+                    let b = dir.join(format!(".{name}.bak{tag}"));
+                    fs::rename(fin, &b)?;
+                    Some(b)
+                }
+                _ => None,
+            };
+            if let Err(e) = fs::rename(tmp, fin) {
+                if let Some(b) = &backup {
+                    let _ = fs::rename(b, fin);
+                }
+                return Err(e);
+            }
+            Ok(backup)
+        })();
+        match step {
+            Ok(backup) => done.push((fin.clone(), backup)),
+            Err(e) => {
+                roll_back(&done);
+                for (tmp, _) in &temps[i..] {
+                    let _ = fs::remove_file(tmp);
+                }
+                return Err(e);
+            }
+        }
+    }
+    for (_, backup) in &done {
+        if let Some(b) = backup {
+            let _ = fs::remove_file(b);
+        }
+    }
+    Ok(done.into_iter().map(|(fin, _)| fin).collect())
+}
+
+/// Writes one file atomically: readers see the old contents or the new ones, never
+/// a partial file. The folder of `path` is created if missing.
+pub fn write_atomic(
+    path: &Path,
+    write: impl Fn(&mut dyn Write) -> io::Result<()>,
+) -> io::Result<PathBuf> {
+    let name = path.file_name().and_then(|n| n.to_str()).ok_or_else(|| {
+        io::Error::new(
+            io::ErrorKind::InvalidInput,
+            format!("{}: not a file name", path.display()),
+        )
+    })?;
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    let mut out = write_all_atomic(dir, &[(name, &write)])?;
+    Ok(out.remove(0))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scratch(what: &str) -> PathBuf {
+        let dir =
+            std::env::temp_dir().join(format!("grasp-core-atomic-{what}-{}", std::process::id()));
+        let _ = fs::remove_dir_all(&dir);
+        dir
+    }
+
+    fn names(dir: &Path) -> Vec<String> {
+        let mut v: Vec<String> = fs::read_dir(dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        v.sort();
+        v
+    }
+
+    #[test]
+    fn atomic_write_leaves_nothing_on_error() {
+        let dir = scratch("error");
+        let ok = |w: &mut dyn Write| w.write_all(b"ok");
+        let fail = |_: &mut dyn Write| Err(io::Error::other("disk full"));
+        assert!(write_all_atomic(&dir, &[("a.txt", &ok), ("b.txt", &fail)]).is_err());
+        assert_eq!(
+            fs::read_dir(&dir).unwrap().count(),
+            0,
+            "no partial or temporary file"
+        );
+        write_all_atomic(&dir, &[("a.txt", &ok), ("b.txt", &ok)]).unwrap();
+        assert_eq!(fs::read_to_string(dir.join("b.txt")).unwrap(), "ok");
+        fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_failed_rename_restores_the_files_already_replaced() {
+        let dir = scratch("rename");
+        fs::create_dir_all(dir.join("b.txt")).unwrap();
+        fs::write(dir.join("b.txt").join("keep"), "x").unwrap();
+        fs::write(dir.join("a.txt"), "old").unwrap();
+        let new = |w: &mut dyn Write| w.write_all(b"new");
+        // a.txt is replaced first; b.txt is a non-empty directory, so its rename fails.
+        let c = |w: &mut dyn Write| w.write_all(b"new c");
+        assert!(
+            write_all_atomic(&dir, &[("a.txt", &new), ("c.txt", &c), ("b.txt", &new)]).is_err()
+        );
+        assert_eq!(fs::read_to_string(dir.join("a.txt")).unwrap(), "old");
+        assert_eq!(
+            names(&dir),
+            ["a.txt", "b.txt"],
+            "c.txt did not exist before; no temporary or backup file"
+        );
+        assert_eq!(
+            fs::read_to_string(dir.join("b.txt").join("keep")).unwrap(),
+            "x"
+        );
+
+        fs::remove_dir_all(dir.join("b.txt")).unwrap();
+        let paths = write_all_atomic(&dir, &[("a.txt", &new), ("b.txt", &new)]).unwrap();
+        assert_eq!(paths, [dir.join("a.txt"), dir.join("b.txt")]);
+        assert_eq!(fs::read_to_string(dir.join("a.txt")).unwrap(), "new");
+        assert_eq!(names(&dir), ["a.txt", "b.txt"], "backups removed");
+        fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn write_atomic_replaces_one_file() {
+        let dir = scratch("single");
+        let path = dir.join("x.json");
+        write_atomic(&path, |w| w.write_all(b"1")).unwrap();
+        assert_eq!(write_atomic(&path, |w| w.write_all(b"2")).unwrap(), path);
+        assert_eq!(fs::read_to_string(&path).unwrap(), "2");
+        assert!(write_atomic(&path, |_| Err(io::Error::other("no"))).is_err());
+        assert_eq!(fs::read_to_string(&path).unwrap(), "2");
+        assert_eq!(names(&dir), ["x.json"]);
+        fs::remove_dir_all(&dir).unwrap();
+    }
+}
