@@ -11,6 +11,7 @@
 //!   that name the line and field.
 //! * [`output`]: the native JSONL writer.
 //! * [`files`]: all-or-nothing writes of a run's output files.
+//! * [`vote`]: the majority label of a node over its detections.
 
 pub mod files;
 pub mod input;
@@ -18,7 +19,9 @@ pub mod layers;
 pub mod model;
 pub mod output;
 pub mod vocab;
+pub mod vote;
 
 pub use layers::{LayerTable, LayerTableError};
 pub use model::{BBox, ClassId, Frame, Layer, NodeId, Object, PredId, RelScores, Relation, Triple};
 pub use vocab::{Interner, Vocab};
+pub use vote::Vote;

@@ -25,7 +25,7 @@
 //! * **Nodes** not detected for `node_ttl_s` seconds are removed with their relations.
 
 use crate::multilayer::FrameGraph;
-use grasp_core::{BBox, ClassId, Layer, NodeId, PredId, Triple};
+use grasp_core::{BBox, ClassId, Layer, NodeId, PredId, Triple, Vote};
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, HashMap, VecDeque};
 
@@ -74,23 +74,12 @@ pub struct NodeState {
     pub first_frame: u64,
     pub last_frame: u64,
     pub last_t: f64,
-    votes: Vec<(ClassId, u32)>,
+    votes: Vote<ClassId>,
 }
 
 impl NodeState {
     fn vote(&mut self, class: ClassId) {
-        match self.votes.iter_mut().find(|(c, _)| *c == class) {
-            Some(v) => v.1 += 1,
-            None => self.votes.push((class, 1)),
-        }
-        // max_by_key returns the last maximum; scan for the first instead.
-        let mut best = self.votes[0];
-        for &v in &self.votes[1..] {
-            if v.1 > best.1 {
-                best = v;
-            }
-        }
-        self.class = best.0;
+        self.class = self.votes.add_and_pick(class);
     }
 }
 
@@ -304,7 +293,7 @@ impl ContinuousGraph {
                 first_frame: frame,
                 last_frame: frame,
                 last_t: g.t,
-                votes: Vec::new(),
+                votes: Vote::new(),
             });
             st.bbox = n.bbox;
             st.score = n.score;

@@ -1,12 +1,13 @@
-//! Class-aware tracking and label voting.
+//! Class-aware tracking.
 //!
 //! The reference tracker is class-agnostic. [`ClassAwareOcSort`] follows boxmot's
 //! `per_class` mode (`BaseTracker.per_class_decorator`): one independent OC-SORT state per
 //! class, all advanced every frame with the same frame number, ids drawn from one shared
-//! counter so they are unique across classes. [`LabelVote`] serves the class-agnostic default:
-//! it keeps the majority label of each track.
+//! counter so they are unique across classes. The class-agnostic default keeps each
+//! track's majority label downstream, in the continuous scene graph
+//! (`grasp_core::Vote`).
 
-use std::collections::{BTreeMap, HashMap};
+use std::collections::BTreeMap;
 
 use crate::config::{ConfigError, OcSortConfig};
 use crate::tracker::{OcSort, TrackMatch};
@@ -103,91 +104,16 @@ impl MultiObjectTracker for ClassAwareOcSort {
     }
 }
 
-/// Majority label per track id, for the class-agnostic tracker.
-///
-/// Feed it the labels of the detections matched to each track (e.g. from
-/// [`OcSort::frame_matches`] or from the output tracks' `det_index`); [`LabelVote::majority`]
-/// returns the most frequent label, ties going to the label seen first.
-#[derive(Debug, Clone, Default)]
-pub struct LabelVote {
-    /// Per track: `(label, count)` in first-seen order.
-    votes: HashMap<u64, Vec<(u32, u32)>>,
-}
-
-impl LabelVote {
-    /// An empty vote.
-    pub fn new() -> Self {
-        Self::default()
-    }
-
-    /// Counts one detection labelled `label` for track `id`.
-    pub fn observe(&mut self, id: u64, label: u32) {
-        let v = self.votes.entry(id).or_default();
-        match v.iter_mut().find(|(l, _)| *l == label) {
-            Some((_, c)) => *c += 1,
-            None => v.push((label, 1)),
-        }
-    }
-
-    /// Counts the labels of the detections matched this frame (`matches` from
-    /// `frame_matches()`, `dets` the slice given to `update`). Detections without class are
-    /// skipped.
-    pub fn observe_matches(&mut self, matches: &[TrackMatch], dets: &[Detection]) {
-        for m in matches {
-            if let Some(label) = dets.get(m.det_index).and_then(|d| d.class) {
-                self.observe(m.id, label);
-            }
-        }
-    }
-
-    /// The majority label of track `id`, ties to the label seen first; `None` if no labelled
-    /// detection was observed for it.
-    pub fn majority(&self, id: u64) -> Option<u32> {
-        let v = self.votes.get(&id)?;
-        let mut best: Option<(u32, u32)> = None;
-        for &(l, c) in v {
-            if best.map_or(true, |(_, bc)| c > bc) {
-                best = Some((l, c));
-            }
-        }
-        best.map(|(l, _)| l)
-    }
-
-    /// Label counts of track `id` in first-seen order.
-    pub fn counts(&self, id: u64) -> &[(u32, u32)] {
-        self.votes.get(&id).map(Vec::as_slice).unwrap_or(&[])
-    }
-
-    /// Forgets track `id`.
-    pub fn remove(&mut self, id: u64) {
-        self.votes.remove(&id);
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn label_vote_majority_and_ties() {
-        let mut v = LabelVote::new();
-        assert_eq!(v.majority(1), None);
-        v.observe(1, 5);
-        v.observe(1, 7);
-        assert_eq!(v.majority(1), Some(5), "tie goes to first seen");
-        v.observe(1, 7);
-        assert_eq!(v.majority(1), Some(7));
-        v.observe(2, 3);
-        assert_eq!(v.majority(2), Some(3));
-        assert_eq!(v.counts(1), &[(5, 1), (7, 2)]);
-        v.remove(1);
-        assert_eq!(v.majority(1), None);
-    }
+    use grasp_core::Vote;
 
     #[test]
     fn label_vote_from_frame_matches() {
         let mut t = OcSort::new(OcSortConfig::default()).unwrap();
-        let mut votes = LabelVote::new();
+        // The labels of the detections matched to each track, voted per track id.
+        let mut by_id: BTreeMap<u64, Vote<u32>> = BTreeMap::new();
         for f in 0..5 {
             let class = if f == 2 { 9 } else { 4 };
             let dets = [Detection {
@@ -196,10 +122,14 @@ mod tests {
                 class: Some(class),
             }];
             t.update(&dets);
-            votes.observe_matches(t.frame_matches(), &dets);
+            for m in t.frame_matches() {
+                if let Some(label) = dets.get(m.det_index).and_then(|d| d.class) {
+                    by_id.entry(m.id).or_default().add(label);
+                }
+            }
         }
-        assert_eq!(votes.majority(1), Some(4));
-        assert_eq!(votes.counts(1), &[(4, 4), (9, 1)]);
+        assert_eq!(by_id[&1].majority(), Some(4));
+        assert_eq!(by_id[&1].counts(), &[(4, 4), (9, 1)]);
     }
 
     fn det(x: f64, class: u32) -> Detection {

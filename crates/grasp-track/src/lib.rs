@@ -10,7 +10,6 @@
 //!
 //! * [`OcSort`]: the class-agnostic tracker, [`OcSort::update`] once per frame.
 //! * [`ClassAwareOcSort`]: one tracker per class, ids unique across classes.
-//! * [`LabelVote`]: majority label of a class-agnostic track.
 //! * [`association`]: the (rescaled) IoU family used by the reference.
 //! * [`kalman`]: the 7-state constant-velocity filter with freeze/unfreeze ORU.
 //! * [`mot`]: MOTChallenge `det.txt` reading and track writing.
@@ -24,7 +23,7 @@ pub mod kalman;
 pub mod mot;
 mod tracker;
 
-pub use class_aware::{ClassAwareOcSort, LabelVote};
+pub use class_aware::ClassAwareOcSort;
 pub use config::{AssoFunc, ConfigError, OcSortConfig};
 pub use tracker::{OcSort, TrackMatch};
 
