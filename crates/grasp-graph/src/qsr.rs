@@ -366,12 +366,6 @@ impl QsrSource {
     }
 }
 
-/// One-shot form of [`QsrSource::relations`]: interns the configured classes and the
-/// predicates into `vocab` and returns the relations of `frame`.
-pub fn qsr_relations(frame: &Frame, vocab: &mut Vocab, cfg: &QsrConfig) -> Vec<Relation> {
-    QsrSource::new(cfg.clone(), vocab).relations(frame)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -636,7 +630,7 @@ mod tests {
                 ("fork", box_at(200.0, 190.0, 24.0, 96.0), 0.8),
             ],
         );
-        let one = qsr_relations(&s.frame, &mut s.vocab, &QsrConfig::default());
+        let one = QsrSource::new(QsrConfig::default(), &mut s.vocab).relations(&s.frame);
         let mut f = s.frame.clone();
         s.src.annotate(&mut f);
         assert_eq!(f.relations, one);

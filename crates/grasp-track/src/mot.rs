@@ -350,19 +350,6 @@ pub fn write_rows<W: Write>(mut w: W, rows: &[MotRow]) -> io::Result<()> {
     Ok(())
 }
 
-/// Writes rows to a file.
-pub fn write_tracks_file(path: impl AsRef<Path>, rows: &[MotRow]) -> Result<(), MotError> {
-    let path = path.as_ref();
-    let io_err = |source| MotError::Io {
-        path: path.to_path_buf(),
-        source,
-    };
-    let file = std::fs::File::create(path).map_err(io_err)?;
-    let mut w = io::BufWriter::new(file);
-    write_rows(&mut w, rows).map_err(io_err)?;
-    w.flush().map_err(io_err)
-}
-
 /// Parses a tracks file's text (`frame,id,x,y,w,h,score,...`) into rows.
 pub fn parse_tracks(text: &str) -> Result<Vec<MotRow>, MotError> {
     Ok(parse_lines(text)?.iter().map(MotRow::from_line).collect())
