@@ -23,15 +23,15 @@
 //!   theta = 3 frames to accept a change: with these timings the object is static in
 //!   both windows, and a relation change persists for seconds.
 
-use crate::noise::{Detector, NoiseConfig, TrueBox as DetBox};
+use crate::noise::{Detector, NoiseConfig};
 use crate::rng::SimRng;
-use crate::traj::{move_frames, Path, Pt};
-use crate::truth::{
-    run_around, FrameTruth, GroundTruth, ObjectRelation, TrueAction, TrueBox, TrueObject,
-    TrueRelation,
+use crate::scene::{
+    centered, check_timing, det_boxes, frame_truth, free_slot, index_of, random_moves, task_object,
+    true_action, true_object, Finish, Script, Span,
 };
+use crate::traj::{move_frames, Path, Pt};
+use crate::truth::{ObjectRelation, TrueRelation};
 use crate::{check_count, check_fps, Demo, SimError};
-use grasp_core::input::Header;
 use grasp_core::{BBox, ClassId, Frame, Layer, NodeId, Object, RelScores, Vocab};
 use grasp_graph::qsr::{self, QsrConfig, QsrSource};
 use serde::{Deserialize, Serialize};
@@ -192,39 +192,23 @@ impl Default for DinnerTiming {
 
 impl DinnerTiming {
     fn validate(&self) -> Result<(), SimError> {
-        for (n, x) in [
-            ("start_idle_s", self.start_idle_s),
-            ("approach_min_s", self.approach_min_s),
-            ("retreat_min_s", self.retreat_min_s),
-            ("carry_min_s", self.carry_min_s),
-            ("grasp_s", self.grasp_s),
-            ("release_s", self.release_s),
-            ("rest_s", self.rest_s),
-            ("end_idle_s", self.end_idle_s),
-        ] {
-            if !(x.is_finite() && (0.0..=600.0).contains(&x)) {
-                return Err(SimError::Config(format!(
-                    "timing.{n} = {x}: must be in [0, 600] s"
-                )));
-            }
-        }
-        for (n, x) in [
-            ("hand_speed", self.hand_speed),
-            ("carry_speed", self.carry_speed),
-        ] {
-            if !(x.is_finite() && x > 0.0) {
-                return Err(SimError::Config(format!(
-                    "timing.{n} = {x}: must be > 0 px/s"
-                )));
-            }
-        }
-        if !(0.0..=0.5).contains(&self.variability) {
-            return Err(SimError::Config(format!(
-                "timing.variability = {}: must be in [0, 0.5]",
-                self.variability
-            )));
-        }
-        Ok(())
+        check_timing(
+            &[
+                ("start_idle_s", self.start_idle_s),
+                ("approach_min_s", self.approach_min_s),
+                ("retreat_min_s", self.retreat_min_s),
+                ("carry_min_s", self.carry_min_s),
+                ("grasp_s", self.grasp_s),
+                ("release_s", self.release_s),
+                ("rest_s", self.rest_s),
+                ("end_idle_s", self.end_idle_s),
+            ],
+            &[
+                ("hand_speed", self.hand_speed),
+                ("carry_speed", self.carry_speed),
+            ],
+            self.variability,
+        )
     }
 }
 
@@ -259,8 +243,7 @@ impl Default for DinnerConfig {
 }
 
 fn object_index(name: &str) -> Option<usize> {
-    let n = name.trim().to_ascii_lowercase();
-    OBJECTS.iter().position(|o| *o == n)
+    index_of(&OBJECTS, name)
 }
 
 /// The task list of a demonstration: `cfg.tasks` checked, or `cfg.actions` random
@@ -270,11 +253,7 @@ pub fn plan(cfg: &DinnerConfig, seed: u64) -> Result<Vec<DinnerTask>, SimError> 
     if let Some(tasks) = &cfg.tasks {
         check_count(tasks.len())?;
         for (index, t) in tasks.iter().enumerate() {
-            let o = object_index(&t.object).ok_or_else(|| SimError::UnknownObject {
-                index,
-                object: t.object.clone(),
-                expected: OBJECTS.join(", "),
-            })?;
+            let o = task_object(index, &t.object, &OBJECTS)?;
             if t.target == Place::Loading {
                 return Err(SimError::UnknownTarget {
                     index,
@@ -301,21 +280,20 @@ pub fn plan(cfg: &DinnerConfig, seed: u64) -> Result<Vec<DinnerTask>, SimError> 
     }
     check_count(cfg.actions)?;
     let mut rng = SimRng::stream(seed, "dinner/tasks");
-    let mut tasks = Vec::with_capacity(cfg.actions);
-    for _ in 0..cfg.actions {
-        let o = rng.below(3) as usize;
-        let targets: Vec<Place> = Place::TARGETS
-            .into_iter()
-            .filter(|&p| p != place[o])
-            .collect();
-        let target = *rng.pick(&targets).unwrap_or(&Place::Left);
-        place[o] = target;
-        tasks.push(DinnerTask {
+    let moves = random_moves(
+        &mut rng,
+        cfg.actions,
+        &mut place,
+        &Place::TARGETS,
+        Place::Left,
+    );
+    Ok(moves
+        .into_iter()
+        .map(|(o, target)| DinnerTask {
             object: OBJECTS[o].into(),
             target,
-        });
-    }
-    Ok(tasks)
+        })
+        .collect())
 }
 
 /// The scene at one frame.
@@ -326,28 +304,7 @@ struct Snap {
     held: Option<usize>,
 }
 
-/// Builds the frame-by-frame scene.
-struct Script {
-    fps: f64,
-    var: f64,
-    rng: SimRng,
-    cur: Snap,
-    snaps: Vec<Snap>,
-}
-
-impl Script {
-    fn vary(&mut self, x: f64) -> f64 {
-        x * (1.0 + self.var * self.rng.uniform(-1.0, 1.0))
-    }
-
-    fn hold(&mut self, secs: f64) {
-        let s = self.vary(secs);
-        let n = (s * self.fps).round() as usize;
-        for _ in 0..n {
-            self.snaps.push(self.cur);
-        }
-    }
-
+impl Script<Snap> {
     /// Moves the hand along `pts`; a held object keeps its offset from the hand.
     fn move_hand(&mut self, pts: &[Pt], speed: f64, min_s: f64, carry: Option<(usize, Pt)>) {
         let path = Path::rounded(pts, CORNER_RADIUS);
@@ -362,15 +319,6 @@ impl Script {
             self.snaps.push(self.cur);
         }
     }
-}
-
-fn centered(c: Pt, (w, h): (f64, f64)) -> BBox {
-    crate::round_box(BBox::new(
-        c.0 - w / 2.0,
-        c.1 - h / 2.0,
-        c.0 + w / 2.0,
-        c.1 + h / 2.0,
-    ))
 }
 
 /// Generates one demonstration.
@@ -395,28 +343,24 @@ pub fn generate(cfg: &DinnerConfig, seed: u64) -> Result<Demo, SimError> {
 
     // The motion script.
     let t = &cfg.timing;
-    let mut sc = Script {
-        fps: cfg.fps,
-        var: t.variability,
-        rng: SimRng::stream(seed, "dinner/motion"),
-        cur: Snap {
+    let mut sc = Script::new(
+        cfg.fps,
+        t.variability,
+        SimRng::stream(seed, "dinner/motion"),
+        Snap {
             hand: REST,
             objs: [0, 1, 2].map(|o| Place::Loading.slot(0, o)),
             held: None,
         },
-        snaps: Vec::new(),
-    };
+    );
     let mut place = [Place::Loading; 3];
     let mut slot = [0usize; 3];
-    // (object, from, to, grasp frame, release frame)
     let mut spans = Vec::with_capacity(tasks.len());
     sc.hold(t.start_idle_s);
     for (k, task) in tasks.iter().enumerate() {
         let o = object_index(&task.object).unwrap_or(0);
         let from = place[o];
-        let s = (0..3)
-            .find(|&s| !(0..3).any(|q| q != o && place[q] == task.target && slot[q] == s))
-            .unwrap_or(0);
+        let s = free_slot(o, &task.target, &place, &slot);
         let src = sc.cur.objs[o];
         let dst0 = task.target.slot(s, o);
         // A human does not hit the slot centre exactly.
@@ -436,7 +380,7 @@ pub fn generate(cfg: &DinnerConfig, seed: u64) -> Result<Demo, SimError> {
             t.approach_min_s,
             None,
         );
-        let grasp_frame = sc.snaps.len() as u64;
+        let grasp = sc.frame();
         sc.cur.held = Some(o);
         sc.hold(t.grasp_s);
         sc.move_hand(
@@ -446,7 +390,7 @@ pub fn generate(cfg: &DinnerConfig, seed: u64) -> Result<Demo, SimError> {
             Some((o, off)),
         );
         sc.hold(t.release_s);
-        let release_frame = sc.snaps.len() as u64 - 1;
+        let release = sc.frame() - 1;
         sc.cur.held = None;
         place[o] = task.target;
         slot[o] = s;
@@ -456,12 +400,14 @@ pub fn generate(cfg: &DinnerConfig, seed: u64) -> Result<Demo, SimError> {
             t.retreat_min_s,
             None,
         );
-        sc.hold(if k + 1 == tasks.len() {
-            t.end_idle_s
-        } else {
-            t.rest_s
+        sc.pause_after(k, tasks.len(), t.rest_s, t.end_idle_s);
+        spans.push(Span {
+            object: o,
+            from,
+            to: task.target,
+            grasp,
+            release,
         });
-        spans.push((o, from, task.target, grasp_frame, release_frame));
     }
 
     // Noiseless truth (QSR on exact boxes) and noisy detections, frame by frame.
@@ -508,7 +454,7 @@ pub fn generate(cfg: &DinnerConfig, seed: u64) -> Result<Demo, SimError> {
             });
         }
         qsr.annotate(&mut exact);
-        let mut relations: Vec<TrueRelation> = exact
+        let relations: Vec<TrueRelation> = exact
             .relations
             .iter()
             .filter_map(|r| match r.scores {
@@ -523,27 +469,10 @@ pub fn generate(cfg: &DinnerConfig, seed: u64) -> Result<Demo, SimError> {
                 RelScores::Dist(_) => None,
             })
             .collect();
-        relations.sort();
-        truth_frames.push(FrameTruth {
-            frame: f as u64,
-            boxes: (0..5)
-                .map(|i| TrueBox {
-                    id: ids[i],
-                    bbox: boxes[i].to_array(),
-                })
-                .collect(),
-            relations,
-        });
+        truth_frames.push(frame_truth(f, &ids, &boxes, relations));
 
         let held = |i: usize| i >= 2 && snap.held == Some(i - 2);
-        let dboxes: Vec<DetBox> = (0..5)
-            .map(|i| DetBox {
-                class: classes[i],
-                bbox: boxes[i],
-                held: held(i),
-            })
-            .collect();
-        let (objects, _) = det.detect(&dboxes);
+        let (objects, _) = det.detect(&det_boxes(&classes, &boxes, held));
         frames.push(Frame {
             index: f as u64,
             t,
@@ -560,83 +489,42 @@ pub fn generate(cfg: &DinnerConfig, seed: u64) -> Result<Demo, SimError> {
     let actions = spans
         .iter()
         .enumerate()
-        .map(|(index, &(o, from, to, g, r))| {
-            let rel = TrueRelation {
-                subject: HAND_ID,
-                predicate: qsr::HOLDING.to_owned(),
-                object: OBJ_IDS[o],
-                layer: Layer::Functional,
-            };
-            let mid = ((g + r) / 2) as usize;
-            let holding = run_around(&truth_frames, &rel, mid).unwrap_or([g, r]);
-            let mut a = TrueAction {
+        .map(|(index, sp)| {
+            let o = sp.object;
+            true_action(
                 index,
-                agent: HAND_ID,
-                agent_class: HAND.into(),
-                object: OBJ_IDS[o],
-                object_class: OBJECTS[o].into(),
-                trigger: qsr::HOLDING.into(),
-                grasp_frame: g,
-                release_frame: r,
-                holding,
-                pre: vec![plate_rel(from)],
-                add: vec![plate_rel(to)],
-                del: vec![plate_rel(from)],
-                description: String::new(),
-            };
-            a.describe();
-            a
+                (HAND_ID, HAND),
+                (OBJ_IDS[o], OBJECTS[o]),
+                qsr::HOLDING,
+                [sp.grasp, sp.release],
+                ((sp.grasp + sp.release) / 2) as usize,
+                &truth_frames,
+                plate_rel(sp.from),
+                plate_rel(sp.to),
+            )
         })
         .collect();
 
     let mut objects = vec![
-        TrueObject {
-            id: HAND_ID,
-            class: HAND.into(),
-            agent: true,
-            movable: false,
-        },
-        TrueObject {
-            id: PLATE_ID,
-            class: PLATE.into(),
-            agent: false,
-            movable: false,
-        },
+        true_object(HAND_ID, HAND, true, false),
+        true_object(PLATE_ID, PLATE, false, false),
     ];
     for o in 0..3 {
-        objects.push(TrueObject {
-            id: OBJ_IDS[o],
-            class: OBJECTS[o].into(),
-            agent: false,
-            movable: true,
-        });
+        objects.push(true_object(OBJ_IDS[o], OBJECTS[o], false, true));
     }
 
-    let header = Header {
-        source: Some("grasp-sim dinner".into()),
-        fps: Some(cfg.fps),
-        classes: vocab.classes.names().to_vec(),
-        predicates: Vec::new(),
-        agent_classes: Some(vec![HAND.into()]),
-        label_base: None,
-        image_size: None,
-    };
-    let truth = GroundTruth {
-        scenario: "dinner".into(),
+    let finish = Finish {
+        scenario: "dinner",
         seed,
         fps: cfg.fps,
-        image_size: [IMAGE.0, IMAGE.1],
+        image: IMAGE,
+        predicates: Vec::new(),
+        agent_class: HAND,
         objects,
         actions,
-        frames: truth_frames,
         noise: det.stats.clone(),
     };
-    Ok(Demo {
-        header,
-        vocab,
-        frames,
-        truth,
-    })
+    Ok(finish.demo(vocab, frames, truth_frames))
 }
 
 #[cfg(test)]

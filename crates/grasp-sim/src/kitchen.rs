@@ -26,15 +26,15 @@
 //! none while it is lifted; `holding` lasts from the grasp to the release, so during
 //! the still phases both hold, as in the paper's figure.
 
-use crate::noise::{Confusion, Detector, NoiseConfig, ScoreDist, TrueBox as DetBox};
+use crate::noise::{Confusion, Detector, NoiseConfig, ScoreDist};
 use crate::rng::SimRng;
-use crate::traj::{min_jerk, move_frames, Path, Pt};
-use crate::truth::{
-    run_around, FrameTruth, GroundTruth, ObjectRelation, TrueAction, TrueBox, TrueObject,
-    TrueRelation,
+use crate::scene::{
+    centered, check_timing, det_boxes, frame_truth, free_slot, index_of, random_moves, task_object,
+    true_action, true_object, Finish, Script, Span,
 };
+use crate::traj::{min_jerk, move_frames, Path, Pt};
+use crate::truth::{ObjectRelation, TrueRelation};
 use crate::{check_count, check_fps, Demo, SimError};
-use grasp_core::input::Header;
 use grasp_core::{BBox, ClassId, Frame, Layer, NodeId, PredId, RelScores, Relation, Vocab};
 use serde::{Deserialize, Serialize};
 
@@ -282,40 +282,20 @@ impl Default for KitchenConfig {
 
 impl KitchenTiming {
     fn validate(&self) -> Result<(), SimError> {
-        for (n, x) in [
-            ("start_idle_s", self.start_idle_s),
-            ("walk_min_s", self.walk_min_s),
-            ("grasp_s", self.grasp_s),
-            ("carry_min_s", self.carry_min_s),
-            ("release_s", self.release_s),
-            ("rest_s", self.rest_s),
-            ("end_idle_s", self.end_idle_s),
-        ] {
-            if !(x.is_finite() && (0.0..=600.0).contains(&x)) {
-                return Err(SimError::Config(format!(
-                    "timing.{n} = {x}: must be in [0, 600] s"
-                )));
-            }
-        }
-        if !(self.walk_speed.is_finite() && self.walk_speed > 0.0) {
-            return Err(SimError::Config(format!(
-                "timing.walk_speed = {}: must be > 0 px/s",
-                self.walk_speed
-            )));
-        }
-        if !(0.0..=0.5).contains(&self.variability) {
-            return Err(SimError::Config(format!(
-                "timing.variability = {}: must be in [0, 0.5]",
-                self.variability
-            )));
-        }
-        Ok(())
+        check_timing(
+            &[
+                ("start_idle_s", self.start_idle_s),
+                ("walk_min_s", self.walk_min_s),
+                ("grasp_s", self.grasp_s),
+                ("carry_min_s", self.carry_min_s),
+                ("release_s", self.release_s),
+                ("rest_s", self.rest_s),
+                ("end_idle_s", self.end_idle_s),
+            ],
+            &[("walk_speed", self.walk_speed)],
+            self.variability,
+        )
     }
-}
-
-fn index_of(list: &[&str], name: &str) -> Option<usize> {
-    let n = name.trim().to_ascii_lowercase();
-    list.iter().position(|x| *x == n)
 }
 
 /// The task list: `cfg.tasks` checked, or `cfg.actions` random ones.
@@ -325,11 +305,7 @@ pub fn plan(cfg: &KitchenConfig, seed: u64) -> Result<Vec<KitchenTask>, SimError
         check_count(tasks.len())?;
         let mut out = Vec::with_capacity(tasks.len());
         for (index, t) in tasks.iter().enumerate() {
-            let o = index_of(&MOVABLES, &t.object).ok_or_else(|| SimError::UnknownObject {
-                index,
-                object: t.object.clone(),
-                expected: MOVABLES.join(", "),
-            })?;
+            let o = task_object(index, &t.object, &MOVABLES)?;
             let s = index_of(&SUPPORTS, &t.target).ok_or_else(|| SimError::UnknownTarget {
                 index,
                 target: t.target.clone(),
@@ -352,18 +328,14 @@ pub fn plan(cfg: &KitchenConfig, seed: u64) -> Result<Vec<KitchenTask>, SimError
     }
     check_count(cfg.actions)?;
     let mut rng = SimRng::stream(seed, "kitchen/tasks");
-    let mut out = Vec::with_capacity(cfg.actions);
-    for _ in 0..cfg.actions {
-        let o = rng.below(3) as usize;
-        let targets: Vec<usize> = (0..4).filter(|&s| s != at[o]).collect();
-        let s = *rng.pick(&targets).unwrap_or(&1);
-        at[o] = s;
-        out.push(KitchenTask {
+    let moves = random_moves(&mut rng, cfg.actions, &mut at, &[0, 1, 2, 3], 1);
+    Ok(moves
+        .into_iter()
+        .map(|(o, s)| KitchenTask {
             object: MOVABLES[o].into(),
             target: SUPPORTS[s].into(),
-        });
-    }
-    Ok(out)
+        })
+        .collect())
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -377,26 +349,7 @@ struct Snap {
     support: [usize; 3],
 }
 
-struct Script {
-    fps: f64,
-    var: f64,
-    rng: SimRng,
-    cur: Snap,
-    snaps: Vec<Snap>,
-}
-
-impl Script {
-    fn vary(&mut self, x: f64) -> f64 {
-        x * (1.0 + self.var * self.rng.uniform(-1.0, 1.0))
-    }
-
-    fn hold(&mut self, secs: f64) {
-        let n = (self.vary(secs) * self.fps).round() as usize;
-        for _ in 0..n {
-            self.snaps.push(self.cur);
-        }
-    }
-
+impl Script<Snap> {
     fn walk(&mut self, to: f64, speed: f64, min_s: f64) {
         let from = self.cur.person_x;
         let (speed, min_s) = (self.vary(speed), self.vary(min_s));
@@ -440,15 +393,6 @@ fn reach_x(x: f64) -> f64 {
     } else {
         (x + 70.0).min(IMAGE.0 - 55.0)
     }
-}
-
-fn centered(c: Pt, (w, h): (f64, f64)) -> BBox {
-    crate::round_box(BBox::new(
-        c.0 - w / 2.0,
-        c.1 - h / 2.0,
-        c.0 + w / 2.0,
-        c.1 + h / 2.0,
-    ))
 }
 
 /// Draws predicate distributions for one pair.
@@ -544,19 +488,18 @@ pub fn generate(cfg: &KitchenConfig, seed: u64) -> Result<Demo, SimError> {
     let holding = pred_index(HOLDING);
 
     let t = &cfg.timing;
-    let mut sc = Script {
-        fps: cfg.fps,
-        var: t.variability,
-        rng: SimRng::stream(seed, "kitchen/motion"),
-        cur: Snap {
+    let mut sc = Script::new(
+        cfg.fps,
+        t.variability,
+        SimRng::stream(seed, "kitchen/motion"),
+        Snap {
             person_x: STANDBY_X,
             objs: [0, 1, 2].map(|o| slot_center(0, o, MOV_SIZE[o])),
             held: None,
             lifted: None,
             support: [0; 3],
         },
-        snaps: Vec::new(),
-    };
+    );
     let mut slot = [0usize, 1, 2];
     let mut spans = Vec::with_capacity(tasks.len());
     sc.hold(t.start_idle_s);
@@ -564,13 +507,11 @@ pub fn generate(cfg: &KitchenConfig, seed: u64) -> Result<Demo, SimError> {
         let o = index_of(&MOVABLES, &task.object).unwrap_or(0);
         let s = index_of(&SUPPORTS, &task.target).unwrap_or(1);
         let from = sc.cur.support[o];
-        let free = (0..3)
-            .find(|&q| !(0..3).any(|p| p != o && sc.cur.support[p] == s && slot[p] == q))
-            .unwrap_or(0);
+        let free = free_slot(o, &s, &sc.cur.support, &slot);
         let src = sc.cur.objs[o];
         let dst = slot_center(s, free, MOV_SIZE[o]);
         sc.walk(reach_x(src.0), t.walk_speed, t.walk_min_s);
-        let grasp_frame = sc.snaps.len() as u64;
+        let grasp = sc.frame();
         sc.cur.held = Some(o);
         sc.hold(t.grasp_s);
         let top = src.1.min(dst.1) - LIFT;
@@ -579,15 +520,17 @@ pub fn generate(cfg: &KitchenConfig, seed: u64) -> Result<Demo, SimError> {
         sc.cur.support[o] = s;
         slot[o] = free;
         sc.hold(t.release_s);
-        let release_frame = sc.snaps.len() as u64 - 1;
+        let release = sc.frame() - 1;
         sc.cur.held = None;
         sc.walk(STANDBY_X, t.walk_speed, t.walk_min_s);
-        sc.hold(if k + 1 == tasks.len() {
-            t.end_idle_s
-        } else {
-            t.rest_s
+        sc.pause_after(k, tasks.len(), t.rest_s, t.end_idle_s);
+        spans.push(Span {
+            object: o,
+            from,
+            to: s,
+            grasp,
+            release,
         });
-        spans.push((o, from, s, grasp_frame, release_frame));
     }
 
     // The true objects, in detector order.
@@ -672,27 +615,11 @@ pub fn generate(cfg: &KitchenConfig, seed: u64) -> Result<Demo, SimError> {
                 layer: Layer::Functional,
             });
         }
-        relations.sort();
-        truth_frames.push(FrameTruth {
-            frame: f as u64,
-            boxes: (0..n)
-                .map(|i| TrueBox {
-                    id: ids[i],
-                    bbox: boxes[i].to_array(),
-                })
-                .collect(),
-            relations,
-        });
+        truth_frames.push(frame_truth(f, &ids, &boxes, relations));
 
         // Detections, then the model's relations between detected objects.
-        let dboxes: Vec<DetBox> = (0..n)
-            .map(|i| DetBox {
-                class: classes[i],
-                bbox: boxes[i],
-                held: (M0..S0).contains(&i) && snap.held == Some(i - M0),
-            })
-            .collect();
-        let (objects, pos) = det.detect(&dboxes);
+        let held = |i: usize| (M0..S0).contains(&i) && snap.held == Some(i - M0);
+        let (objects, pos) = det.detect(&det_boxes(&classes, &boxes, held));
         let mut rels = Vec::with_capacity(pairs.len());
         for &(a, b) in &pairs {
             let (Some(pa), Some(pb)) = (pos[a], pos[b]) else {
@@ -720,90 +647,45 @@ pub fn generate(cfg: &KitchenConfig, seed: u64) -> Result<Demo, SimError> {
     let actions = spans
         .iter()
         .enumerate()
-        .map(|(index, &(o, from, to, g, r))| {
-            let rel = TrueRelation {
-                subject: PERSON_ID,
-                predicate: HOLDING.into(),
-                object: MOV_IDS[o],
-                layer: Layer::Functional,
-            };
-            let holding = run_around(&truth_frames, &rel, g as usize).unwrap_or([g, r]);
-            let mut a = TrueAction {
+        .map(|(index, sp)| {
+            let o = sp.object;
+            true_action(
                 index,
-                agent: PERSON_ID,
-                agent_class: PERSON.into(),
-                object: MOV_IDS[o],
-                object_class: MOVABLES[o].into(),
-                trigger: HOLDING.into(),
-                grasp_frame: g,
-                release_frame: r,
-                holding,
-                pre: vec![sup_rel(from)],
-                add: vec![sup_rel(to)],
-                del: vec![sup_rel(from)],
-                description: String::new(),
-            };
-            a.describe();
-            a
+                (PERSON_ID, PERSON),
+                (MOV_IDS[o], MOVABLES[o]),
+                HOLDING,
+                [sp.grasp, sp.release],
+                sp.grasp as usize,
+                &truth_frames,
+                sup_rel(sp.from),
+                sup_rel(sp.to),
+            )
         })
         .collect();
 
-    let mut objects = vec![TrueObject {
-        id: PERSON_ID,
-        class: PERSON.into(),
-        agent: true,
-        movable: false,
-    }];
+    let mut objects = vec![true_object(PERSON_ID, PERSON, true, false)];
     for m in 0..3 {
-        objects.push(TrueObject {
-            id: MOV_IDS[m],
-            class: MOVABLES[m].into(),
-            agent: false,
-            movable: true,
-        });
+        objects.push(true_object(MOV_IDS[m], MOVABLES[m], false, true));
     }
     for s in 0..4 {
-        objects.push(TrueObject {
-            id: SUP_IDS[s],
-            class: SUPPORTS[s].into(),
-            agent: false,
-            movable: false,
-        });
+        objects.push(true_object(SUP_IDS[s], SUPPORTS[s], false, false));
     }
     if cfg.bystander {
-        objects.push(TrueObject {
-            id: BYSTANDER_ID,
-            class: PERSON.into(),
-            agent: true,
-            movable: false,
-        });
+        objects.push(true_object(BYSTANDER_ID, PERSON, true, false));
     }
 
-    let header = Header {
-        source: Some("grasp-sim kitchen".into()),
-        fps: Some(cfg.fps),
-        classes: vocab.classes.names().to_vec(),
-        predicates: PREDICATES.map(String::from).to_vec(),
-        agent_classes: Some(vec![PERSON.into()]),
-        label_base: None,
-        image_size: None,
-    };
-    let truth = GroundTruth {
-        scenario: "kitchen".into(),
+    let finish = Finish {
+        scenario: "kitchen",
         seed,
         fps: cfg.fps,
-        image_size: [IMAGE.0, IMAGE.1],
+        image: IMAGE,
+        predicates: PREDICATES.map(String::from).to_vec(),
+        agent_class: PERSON,
         objects,
         actions,
-        frames: truth_frames,
         noise: det.stats.clone(),
     };
-    Ok(Demo {
-        header,
-        vocab,
-        frames,
-        truth,
-    })
+    Ok(finish.demo(vocab, frames, truth_frames))
 }
 
 #[cfg(test)]

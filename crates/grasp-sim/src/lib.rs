@@ -21,6 +21,7 @@ pub mod dinner;
 pub mod kitchen;
 pub mod noise;
 pub mod rng;
+mod scene;
 pub mod score;
 pub mod skills;
 pub mod traj;
