@@ -28,7 +28,7 @@ impl Path {
     pub fn new(pts: &[Pt]) -> Self {
         let mut p: Vec<Pt> = Vec::with_capacity(pts.len());
         for &q in pts {
-            if p.last().map_or(true, |l| dist(*l, q) > 1e-9) {
+            if p.last().is_none_or(|l| dist(*l, q) > 1e-9) {
                 p.push(q);
             }
         }
