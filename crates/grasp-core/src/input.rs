@@ -13,7 +13,7 @@
 //! length of the input. Every error names the line, the frame when known, and the
 //! field (`line 13 (frame 12), objects[3].box: x2 < x1`).
 //!
-//! Modules: [`format`] (recognition), [`header`], `native`, `react` (shared by the
+//! Modules: [`format`](mod@format) (recognition), [`header`], `native`, `react` (shared by the
 //! two dump readers), `react_torch`, `react_onnx`, `check` (field checks) and
 //! [`error`] (location and error type).
 
@@ -54,6 +54,7 @@ pub struct ReaderOptions {
 /// What a lenient reader dropped, by kind of fault.
 #[derive(Debug, Clone, Default, PartialEq, Eq, serde::Serialize)]
 pub struct Dropped {
+    /// Per kind of fault (`objects`, `relations`, `out-of-order frames`), how many were dropped.
     pub counts: BTreeMap<String, usize>,
     /// The first dropped item of each kind, for the warning message.
     pub first: BTreeMap<String, String>,
@@ -66,6 +67,7 @@ impl Dropped {
             .entry(kind.to_owned())
             .or_insert_with(|| err.to_string());
     }
+    /// How many items were dropped in all.
     pub fn total(&self) -> usize {
         self.counts.values().sum()
     }
@@ -92,6 +94,7 @@ pub struct FrameReader<R> {
 }
 
 impl<R: BufRead> FrameReader<R> {
+    /// A reader of `input` with a fresh vocabulary.
     pub fn new(input: R, opts: ReaderOptions) -> Self {
         Self {
             input,

@@ -14,14 +14,29 @@ use thiserror::Error;
 /// The default table, embedded in the binary.
 pub const DEFAULT_LAYERS_TOML: &str = include_str!("../data/layers.toml");
 
+/// Why a layer table cannot be loaded.
 #[derive(Debug, Error)]
 pub enum LayerTableError {
+    /// The TOML does not parse or has unknown keys.
     #[error("layer table: {0}")]
     Toml(#[from] toml::de::Error),
+    /// A predicate maps to an unknown layer name.
     #[error("layer table: predicate {predicate:?}: unknown layer {layer:?} (expected functional, topological, part_whole or attributive)")]
-    UnknownLayer { predicate: String, layer: String },
+    UnknownLayer {
+        /// The predicate.
+        predicate: String,
+        /// The unknown layer name.
+        layer: String,
+    },
+    /// A triplet override names an unknown layer.
     #[error("layer table: override {index}: unknown layer {layer:?}")]
-    UnknownOverrideLayer { index: usize, layer: String },
+    UnknownOverrideLayer {
+        /// Position of the override in the table.
+        index: usize,
+        /// The unknown layer name.
+        layer: String,
+    },
+    /// The `unknown_layer` default names no layer.
     #[error("layer table: unknown_layer {0:?}: expected a layer name or \"none\"")]
     UnknownDefault(String),
 }
@@ -56,9 +71,13 @@ fn star() -> String {
 /// any class.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Override {
+    /// Subject class, `None` for any.
     pub subject: Option<String>,
+    /// The predicate, normalised like the table's keys.
     pub predicate: String,
+    /// Object class, `None` for any.
     pub object: Option<String>,
+    /// The layer the triplet goes to.
     pub layer: Layer,
 }
 

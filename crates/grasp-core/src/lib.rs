@@ -13,6 +13,8 @@
 //! * [`files`]: all-or-nothing writes of a run's output files.
 //! * [`vote`]: the majority label of a node over its detections.
 
+#![warn(missing_docs)]
+
 pub mod files;
 pub mod input;
 pub mod layers;

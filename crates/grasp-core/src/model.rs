@@ -15,25 +15,34 @@ pub type NodeId = u64;
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(from = "[f64; 4]", into = "[f64; 4]")]
 pub struct BBox {
+    /// Left edge.
     pub x1: f64,
+    /// Top edge (y grows downwards).
     pub y1: f64,
+    /// Right edge.
     pub x2: f64,
+    /// Bottom edge.
     pub y2: f64,
 }
 
 impl BBox {
+    /// A box from its corners (not checked: the readers check `x1 <= x2`, `y1 <= y2`).
     pub const fn new(x1: f64, y1: f64, x2: f64, y2: f64) -> Self {
         Self { x1, y1, x2, y2 }
     }
+    /// `x2 - x1` (negative for an inverted box).
     pub fn width(&self) -> f64 {
         self.x2 - self.x1
     }
+    /// `y2 - y1` (negative for an inverted box).
     pub fn height(&self) -> f64 {
         self.y2 - self.y1
     }
+    /// The area, 0 for an empty or inverted box.
     pub fn area(&self) -> f64 {
         self.width().max(0.0) * self.height().max(0.0)
     }
+    /// The centre point, the anchor of the QSR directions.
     pub fn center(&self) -> (f64, f64) {
         ((self.x1 + self.x2) * 0.5, (self.y1 + self.y2) * 0.5)
     }
@@ -49,6 +58,7 @@ impl BBox {
             inter / union
         }
     }
+    /// `[x1, y1, x2, y2]`, the serialised form.
     pub fn to_array(self) -> [f64; 4] {
         [self.x1, self.y1, self.x2, self.y2]
     }
@@ -81,6 +91,7 @@ pub enum Layer {
 }
 
 impl Layer {
+    /// The four layers of the multi-layer graph, in [`Layer::index`] order.
     pub const ALL: [Layer; 4] = [
         Layer::Functional,
         Layer::Topological,
@@ -93,6 +104,7 @@ impl Layer {
         self as usize
     }
 
+    /// The layer's name in layer tables and reports (`part_whole`, ...).
     pub fn as_str(self) -> &'static str {
         match self {
             Layer::Functional => "functional",
@@ -125,7 +137,9 @@ impl fmt::Display for Layer {
 pub struct Object {
     /// Track id when the input carries one; `None` until the tracker assigns it.
     pub id: Option<NodeId>,
+    /// The detector's class label, interned in the stream's [`crate::Vocab`].
     pub class: ClassId,
+    /// The detection box in pixels.
     pub bbox: BBox,
     /// Detector confidence in [0, 1].
     pub score: f64,
@@ -137,8 +151,11 @@ pub enum RelScores {
     /// One predicate, as REACT's ONNX export or a hand-written stream gives. `layer`
     /// forces the layer; else the layer table decides.
     Single {
+        /// The predicate.
         predicate: PredId,
+        /// Its confidence in [0, 1].
         score: f64,
+        /// The layer, when the input forces one.
         layer: Option<Layer>,
     },
     /// A full predicate distribution, from which the per-layer argmax picks one
@@ -153,16 +170,22 @@ pub enum RelScores {
 /// whether or not the input carried track ids.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Relation {
+    /// Position of the subject in the frame's `objects`.
     pub subject: usize,
+    /// Position of the object in the frame's `objects`.
     pub object: usize,
+    /// The predicate score(s) of the pair.
     pub scores: RelScores,
 }
 
 /// A relation instance `<subject, predicate, object>` between two persistent nodes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 pub struct Triple {
+    /// The subject node (for an action trigger: the agent).
     pub subject: NodeId,
+    /// The predicate, interned in the stream's vocabulary.
     pub predicate: PredId,
+    /// The object node.
     pub object: NodeId,
 }
 
@@ -173,7 +196,9 @@ pub struct Frame {
     pub index: u64,
     /// Time in seconds.
     pub t: f64,
+    /// The detections of the frame; relations refer to them by position.
     pub objects: Vec<Object>,
+    /// Relation scores between ordered pairs of `objects`.
     pub relations: Vec<Relation>,
 }
 

@@ -10,6 +10,7 @@ pub struct Interner {
 }
 
 impl Interner {
+    /// An empty interner.
     pub fn new() -> Self {
         Self::default()
     }
@@ -35,14 +36,17 @@ impl Interner {
         &self.names[id as usize]
     }
 
+    /// How many names are interned.
     pub fn len(&self) -> usize {
         self.names.len()
     }
 
+    /// Whether no name is interned yet.
     pub fn is_empty(&self) -> bool {
         self.names.is_empty()
     }
 
+    /// All names, indexed by id.
     pub fn names(&self) -> &[String] {
         &self.names
     }
@@ -51,14 +55,18 @@ impl Interner {
 /// The vocabulary of one stream: its object classes and relation predicates.
 #[derive(Debug, Clone, Default)]
 pub struct Vocab {
+    /// Object class labels.
     pub classes: Interner,
+    /// Relation predicates.
     pub predicates: Interner,
 }
 
 impl Vocab {
+    /// The name of class `id`.
     pub fn class_name(&self, id: u32) -> &str {
         self.classes.name(id)
     }
+    /// The name of predicate `id`.
     pub fn predicate_name(&self, id: u32) -> &str {
         self.predicates.name(id)
     }

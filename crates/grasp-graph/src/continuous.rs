@@ -65,14 +65,20 @@ impl Default for GraphConfig {
 /// A persistent node of `G+`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct NodeState {
+    /// The persistent id (the track id, or the node a re-identified track continues).
     pub id: NodeId,
     /// The majority class over the node's detections (ties: the one seen first), so
     /// that a detector's label flicker does not change the node.
     pub class: ClassId,
+    /// The box of the latest detection.
     pub bbox: BBox,
+    /// The confidence of the latest detection.
     pub score: f64,
+    /// The first frame the node was seen in.
     pub first_frame: u64,
+    /// The latest frame the node was seen in.
     pub last_frame: u64,
+    /// The time of `last_frame`, to age the node out after `node_ttl_s`.
     pub last_t: f64,
     votes: Vote<ClassId>,
 }
@@ -86,11 +92,17 @@ impl NodeState {
 /// A change of a refined relation, reported by [`ContinuousGraph::update`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Change {
+    /// The frame at which the change was accepted (after theta frames of evidence).
     pub frame: u64,
+    /// The subject of the pair.
     pub subject: NodeId,
+    /// The object of the pair.
     pub object: NodeId,
+    /// The layer whose state changed.
     pub layer: Layer,
+    /// The refined state before, `None` when the pair had no relation in this layer.
     pub from: Option<PredId>,
+    /// The refined state after, `None` when the relation ended.
     pub to: Option<PredId>,
     /// Confidence of `from` when it ended (0 when `from` is none).
     pub from_weight: f64,
@@ -214,6 +226,7 @@ impl Cell {
 /// The continuous scene graph.
 #[derive(Debug, Clone)]
 pub struct ContinuousGraph {
+    /// State refinement (theta), confidence update (sigma), decay and removal.
     pub config: GraphConfig,
     agent_classes: Vec<ClassId>,
     nodes: HashMap<NodeId, NodeState>,
@@ -224,6 +237,7 @@ pub struct ContinuousGraph {
 }
 
 impl ContinuousGraph {
+    /// An empty graph.
     pub fn new(config: GraphConfig) -> Self {
         Self {
             config,
@@ -241,6 +255,7 @@ impl ContinuousGraph {
         self.agent_classes = classes;
     }
 
+    /// Whether node `id` is of an agent class (its functional relations trigger actions).
     pub fn is_agent(&self, id: NodeId) -> bool {
         self.nodes
             .get(&id)
@@ -252,14 +267,17 @@ impl ContinuousGraph {
         self.frame
     }
 
+    /// The time of the current frame, in seconds.
     pub fn time(&self) -> f64 {
         self.t
     }
 
+    /// Node `id`, while it persists.
     pub fn node(&self, id: NodeId) -> Option<&NodeState> {
         self.nodes.get(&id)
     }
 
+    /// Every persistent node, in no particular order.
     pub fn nodes(&self) -> impl Iterator<Item = &NodeState> {
         self.nodes.values()
     }

@@ -6,6 +6,11 @@
 //! * [`continuous`]: the continuous scene graph `G+` (paper III-B): persistent nodes,
 //!   per pair and layer a bounded state history with state refinement (theta) and the
 //!   confidence update (sigma), plus the decay and removal the paper leaves implicit.
+//! * [`qsr`]: qualitative spatial relations computed from boxes (left of, right of,
+//!   above, below, inside a reference; an agent holding what its box overlaps), the
+//!   relation source for detector-only input such as the dinner table.
+
+#![warn(missing_docs)]
 
 pub mod continuous;
 pub mod multilayer;

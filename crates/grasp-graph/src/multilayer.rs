@@ -6,19 +6,28 @@ use serde::{Deserialize, Serialize};
 /// A node `v = (b, c, w, i)`: box, class, confidence and persistent id.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Node {
+    /// The persistent id `i`.
     pub id: NodeId,
+    /// The class `c`.
     pub class: ClassId,
+    /// The box `b`.
     pub bbox: BBox,
+    /// The confidence `w`.
     pub score: f64,
 }
 
 /// An edge `e = (u, v, l, c, w)`: subject, object, layer, predicate and confidence.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Edge {
+    /// The subject node `u`.
     pub subject: NodeId,
+    /// The object node `v`.
     pub object: NodeId,
+    /// The layer `l`.
     pub layer: Layer,
+    /// The predicate `c`, the argmax inside the layer.
     pub predicate: PredId,
+    /// The confidence `w` of the predicate.
     pub score: f64,
 }
 
@@ -26,9 +35,13 @@ pub struct Edge {
 /// `(subject, object, layer)` with at most one edge per key.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct FrameGraph {
+    /// The frame number.
     pub index: u64,
+    /// The frame time in seconds.
     pub t: f64,
+    /// The nodes, one per tracked detection.
     pub nodes: Vec<Node>,
+    /// The edges, at most one per pair and layer.
     pub edges: Vec<Edge>,
 }
 
@@ -49,6 +62,7 @@ impl Default for MultiLayerConfig {
 /// Builds [`FrameGraph`]s, caching the layer of each `(class, predicate, class)`.
 #[derive(Debug, Clone)]
 pub struct MultiLayerBuilder {
+    /// The relation threshold.
     pub config: MultiLayerConfig,
     table: LayerTable,
     /// `cache[s][o][p]`: the layer of predicate `p` between classes `s` and `o`
@@ -66,6 +80,7 @@ fn layer_from(code: u8) -> Option<Layer> {
 }
 
 impl MultiLayerBuilder {
+    /// A builder that assigns layers with `table`.
     pub fn new(config: MultiLayerConfig, table: LayerTable) -> Self {
         Self {
             config,

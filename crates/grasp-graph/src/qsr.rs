@@ -38,10 +38,15 @@ use std::fmt;
 /// Predicate names produced by the QSR source (in the default layer table, `left_of`
 /// normalises to `left of`, and so on).
 pub const LEFT_OF: &str = "left_of";
+/// `<o, right_of, reference>`.
 pub const RIGHT_OF: &str = "right_of";
+/// `<o, above, reference>`.
 pub const ABOVE: &str = "above";
+/// `<o, below, reference>`.
 pub const BELOW: &str = "below";
+/// `<o, inside, reference>`: the object's centre lies in the (shrunk) reference box.
 pub const INSIDE: &str = "inside";
+/// `<agent, holding, o>`: the functional relation that triggers an action.
 pub const HOLDING: &str = "holding";
 
 /// How the direction of an object from the reference is decided.
@@ -56,7 +61,10 @@ pub enum DirectionRule {
     /// Four cones around the axes: the direction is given when the angle of the offset
     /// is within `half_angle_deg` of that axis. Below 45 degrees diagonal offsets get
     /// no directional relation; above 45 they get two (e.g. `left_of` and `below`).
-    Sectors { half_angle_deg: f64 },
+    Sectors {
+        /// Half the opening of each cone, in degrees.
+        half_angle_deg: f64,
+    },
 }
 
 /// When an object is `inside` the reference.
@@ -88,7 +96,9 @@ pub struct QsrConfig {
     pub holding_iou: f64,
     /// Whether objects of the reference class can be held.
     pub hold_reference: bool,
+    /// When an object is `inside` the reference.
     pub inside: InsideRule,
+    /// How the direction from the reference is decided.
     pub direction: DirectionRule,
     /// Direction offsets are divided by the reference's width (x) and height (y).
     pub scale_by_reference: bool,
@@ -153,11 +163,17 @@ impl QsrConfig {
 /// The interned ids of the QSR predicates.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct QsrPredicates {
+    /// Id of `left_of`.
     pub left_of: PredId,
+    /// Id of `right_of`.
     pub right_of: PredId,
+    /// Id of `above`.
     pub above: PredId,
+    /// Id of `below`.
     pub below: PredId,
+    /// Id of `inside`.
     pub inside: PredId,
+    /// Id of `holding`.
     pub holding: PredId,
 }
 
@@ -217,18 +233,22 @@ impl QsrSource {
         }
     }
 
+    /// The parameters.
     pub fn config(&self) -> &QsrConfig {
         &self.cfg
     }
 
+    /// The ids of the six predicates.
     pub fn predicates(&self) -> &QsrPredicates {
         &self.preds
     }
 
+    /// The id of the reference class, when there is one.
     pub fn reference_class(&self) -> Option<ClassId> {
         self.reference
     }
 
+    /// The ids of the agent classes.
     pub fn agent_classes(&self) -> &[ClassId] {
         &self.agents
     }

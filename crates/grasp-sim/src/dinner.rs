@@ -38,7 +38,9 @@ use serde::{Deserialize, Serialize};
 
 /// The movable objects, in loading-area order (left to right).
 pub const OBJECTS: [&str; 3] = ["fork", "knife", "spoon"];
+/// The agent: it holds the objects it moves.
 pub const HAND: &str = "hand";
+/// The static reference of every topological relation.
 pub const PLATE: &str = "plate";
 /// Image size in pixels.
 pub const IMAGE: (f64, f64) = (640.0, 480.0);
@@ -77,10 +79,13 @@ pub(crate) const INSIDE_X: [f64; 3] = [320.0, 276.0, 364.0];
 pub enum Place {
     /// The loading area below the plate (start only; not a place target).
     Loading,
+    /// Left of the plate.
     #[serde(alias = "left_of")]
     Left,
+    /// Right of the plate.
     #[serde(alias = "right_of")]
     Right,
+    /// Inside the plate.
     #[serde(alias = "in")]
     Inside,
 }
@@ -99,6 +104,7 @@ impl Place {
         }
     }
 
+    /// The name used in task lists and error messages.
     pub fn as_str(self) -> &'static str {
         match self {
             Place::Loading => "loading",
@@ -137,7 +143,9 @@ impl Place {
 /// One pick-and-place: move `object` (fork, knife or spoon) to `target`.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct DinnerTask {
+    /// `fork`, `knife` or `spoon` (any case).
     pub object: String,
+    /// Where it goes (not the loading area).
     pub target: Place,
 }
 
@@ -147,8 +155,9 @@ pub struct DinnerTask {
 pub struct DinnerTiming {
     /// Still scene before the first movement (the tracker and refinement settle).
     pub start_idle_s: f64,
-    /// Minimum durations of the empty-hand movements to and from the object.
+    /// Minimum duration of the empty hand's movement to the object.
     pub approach_min_s: f64,
+    /// Minimum duration of the empty hand's movement back to rest.
     pub retreat_min_s: f64,
     /// Minimum duration of the carry.
     pub carry_min_s: f64,
@@ -166,6 +175,7 @@ pub struct DinnerTiming {
     /// 24 px wide knife then moves 7.5 px a frame, under a third of its width, which
     /// a constant-velocity tracker can follow through a missed detection.
     pub hand_speed: f64,
+    /// Average speed of the carrying hand.
     pub carry_speed: f64,
     /// Each duration and speed is scaled by a random factor in
     /// `[1 - variability, 1 + variability]` (a human is not a metronome).
@@ -220,8 +230,11 @@ pub struct DinnerConfig {
     pub actions: usize,
     /// An explicit task list, played in order (overrides `actions`).
     pub tasks: Option<Vec<DinnerTask>>,
+    /// Frames per second, in (0, 1000].
     pub fps: f64,
+    /// How the hand moves.
     pub timing: DinnerTiming,
+    /// The simulated detector.
     pub noise: NoiseConfig,
     /// The QSR parameters of the ground truth (holding IoU, inside margin, direction
     /// rule). The reference is always the plate and the agent the hand. Use the same

@@ -38,13 +38,17 @@ use crate::{check_count, check_fps, Demo, SimError};
 use grasp_core::{BBox, ClassId, Frame, Layer, NodeId, PredId, RelScores, Relation, Vocab};
 use serde::{Deserialize, Serialize};
 
+/// The agent: the person holds what they carry.
 pub const PERSON: &str = "person";
 /// Objects the person moves.
 pub const MOVABLES: [&str; 3] = ["cup", "bowl", "bottle"];
 /// Static supports and the predicate of an object resting on (in) each.
 pub const SUPPORTS: [&str; 4] = ["table", "shelf", "sink", "counter"];
+/// Per support, the topological predicate of an object resting there.
 pub const SUPPORT_PREDICATES: [&str; 4] = ["on", "on", "in", "on"];
+/// The functional predicate that triggers an action.
 pub const HOLDING: &str = "holding";
+/// Image size in pixels.
 pub const IMAGE: (f64, f64) = (640.0, 480.0);
 
 /// IndoorVG-like predicates, most frequent first (the rank sets the noise prior).
@@ -118,7 +122,9 @@ const LIFT: f64 = 40.0;
 /// One pick-and-place: move `object` (cup, bowl, bottle) to the support `target`.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct KitchenTask {
+    /// `cup`, `bowl` or `bottle` (any case).
     pub object: String,
+    /// `table`, `shelf`, `sink` or `counter` (any case).
     pub target: String,
 }
 
@@ -126,14 +132,21 @@ pub struct KitchenTask {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct KitchenTiming {
+    /// Still scene before the first movement (the tracker and refinement settle).
     pub start_idle_s: f64,
     /// Average walking speed and the minimum duration of a walk.
     pub walk_speed: f64,
+    /// Minimum duration of a walk.
     pub walk_min_s: f64,
+    /// Still time after reaching the object, before lifting it.
     pub grasp_s: f64,
+    /// Minimum duration of the carry.
     pub carry_min_s: f64,
+    /// Still time after placing the object, before leaving it.
     pub release_s: f64,
+    /// Rest between two pick-and-places.
     pub rest_s: f64,
+    /// Still scene after the last movement.
     pub end_idle_s: f64,
     /// Random relative variation of each duration and speed.
     pub variability: f64,
@@ -248,11 +261,15 @@ impl SggNoise {
 pub struct KitchenConfig {
     /// Number of random pick-and-places (1 to 6), when `tasks` is not given.
     pub actions: usize,
+    /// An explicit task list, played in order (overrides `actions`).
     pub tasks: Option<Vec<KitchenTask>>,
+    /// Frames per second, in (0, 1000].
     pub fps: f64,
+    /// How the person moves.
     pub timing: KitchenTiming,
     /// Detector noise; by default as the dinner table's, with cup and bowl confused.
     pub noise: NoiseConfig,
+    /// The simulated scene-graph model's predicate scores.
     pub sgg: SggNoise,
     /// A second person stands by at the left, doing nothing: an agent with only noise
     /// relations.

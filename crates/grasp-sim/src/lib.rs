@@ -13,19 +13,31 @@
 //!   label confusions, scores, threshold alpha).
 //! * [`truth`]: the true action sequence and per-frame relations.
 //! * [`score`]: learned actions against the truth (TP / FP / FN, action accuracy).
+//! * [`traj`]: minimum-jerk movements along paths with rounded corners.
+//! * [`rng`]: the seeded generator, one independent stream per concern.
+//! * [`world`] and [`skills`]: the dinner table as a world a robot acts in (Phase II,
+//!   paper III-D), with scripted skills and the paper's outcome model.
+//! * `scene` (private): the scaffolding both generators share (motion script, frame
+//!   truth, true actions, the demo's header).
 //!
 //! Everything is a pure function of the configuration and a `u64` seed. The library
 //! never prints and never exits; bad configurations are [`SimError`]s.
+
+#![warn(missing_docs)]
 
 pub mod dinner;
 pub mod kitchen;
 pub mod noise;
 pub mod rng;
 mod scene;
+// Documented by their owners; outside this crate's missing-docs pass.
+#[allow(missing_docs)]
 pub mod score;
+#[allow(missing_docs)]
 pub mod skills;
 pub mod traj;
 pub mod truth;
+#[allow(missing_docs)]
 pub mod world;
 
 pub use dinner::{DinnerConfig, DinnerTask, DinnerTiming, Place};
@@ -48,26 +60,46 @@ pub const MAX_ACTIONS: usize = 6;
 /// Why a demonstration cannot be generated.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum SimError {
+    /// A demonstration has 1 to [`MAX_ACTIONS`] pick-and-places.
     #[error("the number of pick-and-places must be 1 to {max}, got {got}")]
-    ActionCount { got: usize, max: usize },
+    ActionCount {
+        /// The number asked for.
+        got: usize,
+        /// The most allowed.
+        max: usize,
+    },
+    /// A task names an object the scenario does not have.
     #[error("task {index}: unknown object {object:?} (this scenario has {expected})")]
     UnknownObject {
+        /// Position of the task in the list.
         index: usize,
+        /// The name given.
         object: String,
+        /// The scenario's objects.
         expected: String,
     },
+    /// A task names a target the scenario does not have.
     #[error("task {index}: unknown target {target:?} (this scenario has {expected})")]
     UnknownTarget {
+        /// Position of the task in the list.
         index: usize,
+        /// The name given.
         target: String,
+        /// The scenario's targets.
         expected: String,
     },
+    /// A task moves an object to where it already is: no relation would change, so
+    /// Algorithm 1 would see no action.
     #[error("task {index}: the {object} is already {place}; a place target must differ from the object's current location")]
     NoMove {
+        /// Position of the task in the list.
         index: usize,
+        /// The object.
         object: String,
+        /// Where it already is.
         place: String,
     },
+    /// A parameter is out of range (the message names it).
     #[error("invalid configuration: {0}")]
     Config(String),
 }
@@ -77,11 +109,13 @@ pub enum SimError {
 pub struct Demo {
     /// Header of the native stream (source, fps, classes, predicates, agent classes).
     pub header: Header,
+    /// Class and predicate names of the frames.
     pub vocab: Vocab,
     /// Detections without ids (the tracker assigns them). Dinner: no relations (the
     /// QSR source makes them). Kitchen: predicate distributions, `subject`/`object`
     /// being positions in `objects`.
     pub frames: Vec<Frame>,
+    /// What really happened, to score the learner against.
     pub truth: GroundTruth,
 }
 
@@ -107,7 +141,9 @@ impl Demo {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "scenario", rename_all = "snake_case")]
 pub enum ScenarioConfig {
+    /// The dinner table (paper V-C), the default.
     Dinner(DinnerConfig),
+    /// The kitchen seen through a scene-graph model (paper V-A, V-B).
     Kitchen(KitchenConfig),
 }
 
@@ -130,6 +166,7 @@ impl ScenarioConfig {
         }
     }
 
+    /// The scenario's name, as [`from_name`](Self::from_name) accepts it.
     pub fn name(&self) -> &'static str {
         match self {
             ScenarioConfig::Dinner(_) => "dinner",
@@ -159,6 +196,7 @@ impl ScenarioConfig {
         }
     }
 
+    /// Generates one demonstration; the same seed gives the same demonstration.
     pub fn generate(&self, seed: u64) -> Result<Demo, SimError> {
         match self {
             ScenarioConfig::Dinner(c) => dinner::generate(c, seed),

@@ -25,6 +25,7 @@ use serde::{Deserialize, Serialize};
 /// A beta distribution given by its mean and concentration (`a + b`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ScoreDist {
+    /// The mean score.
     pub mean: f64,
     /// `a + b`: larger is narrower (the standard deviation is about
     /// `sqrt(mean (1 - mean) / concentration)`). 0: always the mean.
@@ -32,6 +33,7 @@ pub struct ScoreDist {
 }
 
 impl ScoreDist {
+    /// Draws one score, rounded to 1e-4.
     pub fn sample(&self, rng: &mut SimRng) -> f64 {
         if self.concentration <= 0.0 {
             return self.mean;
@@ -55,7 +57,9 @@ impl ScoreDist {
 /// Two classes the detector mixes up, in both directions.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Confusion {
+    /// One class.
     pub a: String,
+    /// The other class.
     pub b: String,
     /// Probability per detection of either class to come out as the other.
     pub prob: f64,
@@ -203,6 +207,7 @@ impl NoiseConfig {
 /// and to report it next to the learner's results.
 #[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct NoiseStats {
+    /// Frames generated.
     pub frames: u64,
     /// True objects in view, summed over frames.
     pub true_instances: u64,
@@ -218,6 +223,7 @@ pub struct NoiseStats {
     pub confused: u64,
     /// False positives drawn, and those that passed the threshold.
     pub false_positives_drawn: u64,
+    /// False positives that passed the threshold.
     pub false_positives_kept: u64,
 }
 

@@ -20,6 +20,7 @@ fn splitmix64(x: &mut u64) -> u64 {
 }
 
 impl SimRng {
+    /// A generator seeded from one `u64` (expanded with splitmix64).
     pub fn seed_from_u64(seed: u64) -> Self {
         let mut x = seed;
         let s = [
@@ -44,6 +45,7 @@ impl SimRng {
         Self::seed_from_u64(seed ^ h.rotate_left(17))
     }
 
+    /// The next 64 random bits (xoshiro256**).
     pub fn next_u64(&mut self) -> u64 {
         let r = self.s[1].wrapping_mul(5).rotate_left(7).wrapping_mul(9);
         let t = self.s[1] << 17;

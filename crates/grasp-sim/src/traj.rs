@@ -77,14 +77,17 @@ impl Path {
         Path::new(&out)
     }
 
+    /// The arc length in pixels.
     pub fn len(&self) -> f64 {
         *self.cum.last().unwrap()
     }
 
+    /// Whether the path has no length (a single point).
     pub fn is_empty(&self) -> bool {
         self.len() == 0.0
     }
 
+    /// The last point.
     pub fn end(&self) -> Pt {
         *self.pts.last().unwrap()
     }

@@ -20,7 +20,9 @@ use serde::{Deserialize, Serialize};
 /// A true object of the scene, with its true id (the tracker's ids differ).
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct TrueObject {
+    /// The true id (the tracker's ids differ).
     pub id: NodeId,
+    /// The class name.
     pub class: String,
     /// An agent (hand, person): the subject of functional relations.
     pub agent: bool,
@@ -31,16 +33,22 @@ pub struct TrueObject {
 /// A true relation between two true objects.
 #[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 pub struct TrueRelation {
+    /// The subject's true id.
     pub subject: NodeId,
+    /// The predicate name.
     pub predicate: String,
+    /// The object's true id.
     pub object: NodeId,
+    /// The layer of the relation.
     pub layer: Layer,
 }
 
 /// A noiseless box.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct TrueBox {
+    /// The object's true id.
     pub id: NodeId,
+    /// `[x1, y1, x2, y2]` in pixels.
     #[serde(rename = "box")]
     pub bbox: [f64; 4],
 }
@@ -48,6 +56,7 @@ pub struct TrueBox {
 /// The truth of one frame.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FrameTruth {
+    /// The frame number.
     pub frame: u64,
     /// Noiseless boxes of the objects in view.
     pub boxes: Vec<TrueBox>,
@@ -58,8 +67,11 @@ pub struct FrameTruth {
 /// One relation of the moved object: `<object, predicate, other>`, e.g. `below plate`.
 #[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 pub struct ObjectRelation {
+    /// The predicate, e.g. `below`.
     pub predicate: String,
+    /// The true id of the other object.
     pub other: NodeId,
+    /// The class of the other object, which the class-level score compares.
     pub other_class: String,
 }
 
@@ -68,9 +80,13 @@ pub struct ObjectRelation {
 pub struct TrueAction {
     /// Position in the demonstration, from 0.
     pub index: usize,
+    /// The agent's true id.
     pub agent: NodeId,
+    /// The agent's class (`hand`, `person`).
     pub agent_class: String,
+    /// The moved object's true id.
     pub object: NodeId,
+    /// The moved object's class.
     pub object_class: String,
     /// The functional predicate whose episode is the action (`holding`).
     pub trigger: String,
@@ -140,10 +156,13 @@ impl TrueAction {
 pub struct GroundTruth {
     /// `dinner` or `kitchen`.
     pub scenario: String,
+    /// The seed it was generated from.
     pub seed: u64,
+    /// Frames per second.
     pub fps: f64,
     /// `[width, height]` in pixels.
     pub image_size: [f64; 2],
+    /// Every true object of the scene.
     pub objects: Vec<TrueObject>,
     /// The pick-and-places in order.
     pub actions: Vec<TrueAction>,
@@ -159,6 +178,7 @@ impl GroundTruth {
         self.actions.iter().map(TrueAction::key).collect()
     }
 
+    /// The true object `id`.
     pub fn object(&self, id: NodeId) -> Option<&TrueObject> {
         self.objects.iter().find(|o| o.id == id)
     }

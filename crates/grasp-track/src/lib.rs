@@ -13,8 +13,11 @@
 //! * [`association`]: the (rescaled) IoU family used by the reference.
 //! * [`kalman`]: the 7-state constant-velocity filter with freeze/unfreeze ORU.
 //! * [`mot`]: MOTChallenge `det.txt` reading and track writing.
+//! * [`OcSortConfig`], [`AssoFunc`]: the reference's parameters, validated.
 //!
 //! The library never prints and never exits the process.
+
+#![warn(missing_docs)]
 
 pub mod association;
 mod class_aware;

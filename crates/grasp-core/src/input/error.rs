@@ -25,14 +25,25 @@ impl fmt::Display for Location {
 /// invalid (with the line, the frame when known, and the field).
 #[derive(Debug, Error)]
 pub enum InputError {
+    /// The input could not be read.
     #[error("reading input: {0}")]
     Io(#[from] std::io::Error),
+    /// A line is not JSON.
     #[error("{at}: not valid JSON: {message}")]
-    Json { at: Location, message: String },
+    Json {
+        /// The line.
+        at: Location,
+        /// The parser's message.
+        message: String,
+    },
+    /// A field is missing, of the wrong type or out of range.
     #[error("{at}, {field}: {message}")]
     Invalid {
+        /// The line and frame.
         at: Location,
+        /// The field's path in the line, e.g. `objects[3].box`.
         field: String,
+        /// What is wrong with it.
         message: String,
     },
 }

@@ -15,6 +15,7 @@ pub enum Format {
 }
 
 impl Format {
+    /// The name used on the command line (`--format`) and in reports.
     pub fn as_str(self) -> &'static str {
         match self {
             Format::Native => "native",

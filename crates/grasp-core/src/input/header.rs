@@ -10,10 +10,16 @@ use std::io::BufRead;
 /// carry the same header line to give class and predicate names once.
 #[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
 pub struct Header {
+    /// Who produced the stream (a detector, the simulator), for the report.
     pub source: Option<String>,
+    /// Frame rate, to time frames that carry no `t`; the caller can override it.
     pub fps: Option<f64>,
+    /// Class names, so that REACT labels (integers) can be named.
     pub classes: Vec<String>,
+    /// Predicate names: REACT relation labels, and distributions given as arrays.
     pub predicates: Vec<String>,
+    /// Classes whose objects are agents (the subjects of functional relations such as
+    /// `holding`, which trigger actions in Algorithm 1).
     pub agent_classes: Option<Vec<String>>,
     /// REACT dumps: the index of the first real class in `classes` order (1 when
     /// labels are 1-based with background at 0 omitted from `classes`). Default 1.
