@@ -25,7 +25,7 @@
 //! * **Nodes** not detected for `node_ttl_s` seconds are removed with their relations.
 
 use crate::multilayer::FrameGraph;
-use grasp_core::{BBox, ClassId, Layer, NodeId, PredId, Triple};
+use grasp_core::{BBox, ClassId, Layer, NodeId, PredId, Triple, Vote};
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, HashMap, VecDeque};
 
@@ -65,43 +65,44 @@ impl Default for GraphConfig {
 /// A persistent node of `G+`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct NodeState {
+    /// The persistent id (the track id, or the node a re-identified track continues).
     pub id: NodeId,
     /// The majority class over the node's detections (ties: the one seen first), so
     /// that a detector's label flicker does not change the node.
     pub class: ClassId,
+    /// The box of the latest detection.
     pub bbox: BBox,
+    /// The confidence of the latest detection.
     pub score: f64,
+    /// The first frame the node was seen in.
     pub first_frame: u64,
+    /// The latest frame the node was seen in.
     pub last_frame: u64,
+    /// The time of `last_frame`, to age the node out after `node_ttl_s`.
     pub last_t: f64,
-    votes: Vec<(ClassId, u32)>,
+    votes: Vote<ClassId>,
 }
 
 impl NodeState {
     fn vote(&mut self, class: ClassId) {
-        match self.votes.iter_mut().find(|(c, _)| *c == class) {
-            Some(v) => v.1 += 1,
-            None => self.votes.push((class, 1)),
-        }
-        // max_by_key returns the last maximum; scan for the first instead.
-        let mut best = self.votes[0];
-        for &v in &self.votes[1..] {
-            if v.1 > best.1 {
-                best = v;
-            }
-        }
-        self.class = best.0;
+        self.class = self.votes.add_and_pick(class);
     }
 }
 
 /// A change of a refined relation, reported by [`ContinuousGraph::update`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Change {
+    /// The frame at which the change was accepted (after theta frames of evidence).
     pub frame: u64,
+    /// The subject of the pair.
     pub subject: NodeId,
+    /// The object of the pair.
     pub object: NodeId,
+    /// The layer whose state changed.
     pub layer: Layer,
+    /// The refined state before, `None` when the pair had no relation in this layer.
     pub from: Option<PredId>,
+    /// The refined state after, `None` when the relation ended.
     pub to: Option<PredId>,
     /// Confidence of `from` when it ended (0 when `from` is none).
     pub from_weight: f64,
@@ -225,6 +226,7 @@ impl Cell {
 /// The continuous scene graph.
 #[derive(Debug, Clone)]
 pub struct ContinuousGraph {
+    /// State refinement (theta), confidence update (sigma), decay and removal.
     pub config: GraphConfig,
     agent_classes: Vec<ClassId>,
     nodes: HashMap<NodeId, NodeState>,
@@ -235,6 +237,7 @@ pub struct ContinuousGraph {
 }
 
 impl ContinuousGraph {
+    /// An empty graph.
     pub fn new(config: GraphConfig) -> Self {
         Self {
             config,
@@ -252,6 +255,7 @@ impl ContinuousGraph {
         self.agent_classes = classes;
     }
 
+    /// Whether node `id` is of an agent class (its functional relations trigger actions).
     pub fn is_agent(&self, id: NodeId) -> bool {
         self.nodes
             .get(&id)
@@ -263,14 +267,17 @@ impl ContinuousGraph {
         self.frame
     }
 
+    /// The time of the current frame, in seconds.
     pub fn time(&self) -> f64 {
         self.t
     }
 
+    /// Node `id`, while it persists.
     pub fn node(&self, id: NodeId) -> Option<&NodeState> {
         self.nodes.get(&id)
     }
 
+    /// Every persistent node, in no particular order.
     pub fn nodes(&self) -> impl Iterator<Item = &NodeState> {
         self.nodes.values()
     }
@@ -304,7 +311,7 @@ impl ContinuousGraph {
                 first_frame: frame,
                 last_frame: frame,
                 last_t: g.t,
-                votes: Vec::new(),
+                votes: Vote::new(),
             });
             st.bbox = n.bbox;
             st.score = n.score;

@@ -28,7 +28,7 @@ impl Path {
     pub fn new(pts: &[Pt]) -> Self {
         let mut p: Vec<Pt> = Vec::with_capacity(pts.len());
         for &q in pts {
-            if p.last().map_or(true, |l| dist(*l, q) > 1e-9) {
+            if p.last().is_none_or(|l| dist(*l, q) > 1e-9) {
                 p.push(q);
             }
         }
@@ -77,14 +77,17 @@ impl Path {
         Path::new(&out)
     }
 
+    /// The arc length in pixels.
     pub fn len(&self) -> f64 {
         *self.cum.last().unwrap()
     }
 
+    /// Whether the path has no length (a single point).
     pub fn is_empty(&self) -> bool {
         self.len() == 0.0
     }
 
+    /// The last point.
     pub fn end(&self) -> Pt {
         *self.pts.last().unwrap()
     }

@@ -10,12 +10,14 @@
 //!
 //! * [`OcSort`]: the class-agnostic tracker, [`OcSort::update`] once per frame.
 //! * [`ClassAwareOcSort`]: one tracker per class, ids unique across classes.
-//! * [`LabelVote`]: majority label of a class-agnostic track.
 //! * [`association`]: the (rescaled) IoU family used by the reference.
 //! * [`kalman`]: the 7-state constant-velocity filter with freeze/unfreeze ORU.
 //! * [`mot`]: MOTChallenge `det.txt` reading and track writing.
+//! * [`OcSortConfig`], [`AssoFunc`]: the reference's parameters, validated.
 //!
 //! The library never prints and never exits the process.
+
+#![warn(missing_docs)]
 
 pub mod association;
 mod class_aware;
@@ -24,7 +26,7 @@ pub mod kalman;
 pub mod mot;
 mod tracker;
 
-pub use class_aware::{ClassAwareOcSort, LabelVote};
+pub use class_aware::ClassAwareOcSort;
 pub use config::{AssoFunc, ConfigError, OcSortConfig};
 pub use tracker::{OcSort, TrackMatch};
 
