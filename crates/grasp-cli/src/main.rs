@@ -57,10 +57,25 @@ pub fn write_file(
         .ok_or_else(|| BadInput(anyhow::anyhow!("{}: not a file name", path.display())))?
         .to_string_lossy()
         .into_owned();
-    grasp_learn::report::write_all_atomic(dir, &[(&name, write)])
+    grasp_core::files::write_all_atomic(dir, &[(&name, write)])
         .with_context(|| format!("writing {}", path.display()))?;
     Ok(())
 }
+
+/// Writes `value` as pretty JSON and a newline (the JSON outputs of every subcommand).
+pub fn write_json<T: serde::Serialize>(
+    w: &mut dyn std::io::Write,
+    value: &T,
+) -> std::io::Result<()> {
+    serde_json::to_writer_pretty(&mut *w, value)?;
+    w.write_all(b"\n")
+}
+
+/// One output file of a folder: its name and how to write it.
+pub type OutputFile<'a> = (
+    &'a str,
+    &'a dyn Fn(&mut dyn std::io::Write) -> std::io::Result<()>,
+);
 
 /// An error whose exit code is 2: the input or the usage was wrong.
 #[derive(Debug)]

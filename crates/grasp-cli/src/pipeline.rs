@@ -2,8 +2,9 @@
 //! (`demo`, `eval`, `bench sweep`): learn from in-memory frames, and put learned
 //! actions in the comparable form of `grasp_sim::score`.
 
-use anyhow::{anyhow, Result};
+use anyhow::Result;
 use grasp_core::{Frame, LayerTable, Triple, Vocab};
+use grasp_domain::Report;
 use grasp_learn::{LearnConfig, Learned, Learner};
 use grasp_sim::ActionKey;
 
@@ -57,43 +58,32 @@ pub fn action_keys(learned: &Learned, vocab: &Vocab) -> Vec<ActionKey> {
         .collect()
 }
 
-/// The actions of a `report.json` written by `grasp learn`, at class level.
-pub fn report_keys(report: &serde_json::Value) -> Result<Vec<ActionKey>> {
-    let objects = &report["objects"];
-    let class = |name: &serde_json::Value| -> Result<String> {
-        let n = name
-            .as_str()
-            .ok_or_else(|| anyhow!("report: object name is not a string"))?;
-        Ok(objects[n]["class"]
-            .as_str()
-            .map(str::to_owned)
-            .unwrap_or_else(|| n.rsplit_once('_').map_or(n, |x| x.0).to_owned()))
+/// The actions of a report written by `grasp learn`, at class level.
+pub fn report_keys(report: &Report) -> Vec<ActionKey> {
+    // Report::from_json checked that every object named is in the table.
+    let class = |name: &str| {
+        report
+            .objects
+            .get(name)
+            .map_or("unknown", |o| o.class.as_str())
     };
-    let rel = |v: &serde_json::Value| -> Result<Vec<(String, String)>> {
-        v.as_array()
-            .ok_or_else(|| anyhow!("report: expected an array of relations"))?
-            .iter()
-            .map(|t| {
-                Ok((
-                    t["predicate"].as_str().unwrap_or_default().to_owned(),
-                    class(&t["object"])?,
-                ))
-            })
-            .collect()
+    let rel = |v: &[grasp_domain::Atom]| {
+        v.iter()
+            .map(|t| (t.predicate.clone(), class(t.object().unwrap_or_default())))
+            .collect::<Vec<_>>()
     };
-    report["actions"]
-        .as_array()
-        .ok_or_else(|| anyhow!("report: no \"actions\" array"))?
+    report
+        .actions
         .iter()
-        .map(|a| {
-            let tr = &a["trigger"];
-            Ok(ActionKey::new(
-                tr["predicate"].as_str().unwrap_or_default(),
-                &class(&tr["object"])?,
-                rel(&a["pre"])?,
-                rel(&a["add"])?,
-                rel(&a["del"])?,
-            ))
+        .map(|r| {
+            let a = &r.action;
+            ActionKey::new(
+                &a.trigger.predicate,
+                class(a.trigger.object().unwrap_or_default()),
+                rel(&a.pre),
+                rel(&a.add),
+                rel(&a.del),
+            )
         })
         .collect()
 }

@@ -92,15 +92,21 @@ fn eval_counts_hand_made_cases() {
         )
     };
     let action = |obj: &str, from: &str, to: &str| {
-        json!({"trigger": {"subject": "hand_1", "predicate": "holding", "object": format!("{obj}_9")},
+        json!({"index": 0, "schema": "s", "binding": {},
+               "start_frame": 0, "end_frame": 1, "emitted_frame": 2, "confidence": 1.0,
+               "trigger": {"subject": "hand_1", "predicate": "holding", "object": format!("{obj}_9")},
                "pre": [rel(from, "plate_2")], "add": [rel(to, "plate_2")], "del": [rel(from, "plate_2")]})
     };
+    let obj = |class: &str| json!({"id": 9, "class": class, "kind": "movable"});
     let (o0, f0, t0) = parse(&t[0]);
     let (o1, f1, t1) = parse(&t[1]);
     let wrong = if t1 == "inside" { "left_of" } else { "inside" };
     let report = json!({
+        "version": 1, "domain": "d", "schemas": ["s"], "schema_support": [3],
+        "demonstrations": 1, "conflicts": [],
         "actions": [action(&o0, &f0, &t0), action(&o1, &f1, wrong), action("spoon", "below", "inside")],
-        "objects": {"hand_1": {"class": "hand"}, "plate_2": {"class": "plate"}, format!("{o0}_9"): {"class": o0}, format!("{o1}_9"): {"class": o1}, "spoon_9": {"class": "spoon"}, "x_9": {"class": o0}},
+        "objects": {"hand_1": {"id": 1, "class": "hand", "kind": "agent"}, "plate_2": {"id": 2, "class": "plate", "kind": "static"},
+                    format!("{o0}_9"): obj(&o0), format!("{o1}_9"): obj(&o1), "spoon_9": obj("spoon"), "x_9": obj(&o0)},
     });
     // the subject of the relations is the moved object
     let mut report = report;

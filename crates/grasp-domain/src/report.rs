@@ -27,6 +27,14 @@ pub enum ReportError {
     /// A report without its `version`.
     #[error("no \"version\": not a report written by grasp learn")]
     NoVersion,
+    /// One action of a report is malformed.
+    #[error("action {index}: {source}")]
+    Action {
+        /// Its position in `actions`.
+        index: usize,
+        /// What is wrong.
+        source: serde_json::Error,
+    },
     /// A relation names an object the report's object table lacks.
     #[error("action {index}: object {name:?} is not in the report's \"objects\"")]
     UnknownObject {
@@ -148,9 +156,30 @@ impl Report {
     }
 
     /// [`Report::from_json`] on parsed JSON.
-    pub fn from_value(v: serde_json::Value) -> Result<Report, ReportError> {
+    pub fn from_value(mut v: serde_json::Value) -> Result<Report, ReportError> {
         check_version(&v)?;
-        let r: Report = serde_json::from_value(v)?;
+        // Each action on its own, so that an error names the action.
+        let actions = match v.get_mut("actions").map(serde_json::Value::take) {
+            Some(serde_json::Value::Array(a)) => a
+                .into_iter()
+                .enumerate()
+                .map(|(index, a)| {
+                    serde_json::from_value(a)
+                        .map_err(|source| ReportError::Action { index, source })
+                })
+                .collect::<Result<Vec<ReportAction>, _>>()?,
+            Some(other) => {
+                return Err(ReportError::Json(serde::de::Error::custom(format!(
+                    "\"actions\" must be an array, got {other}"
+                ))))
+            }
+            None => Vec::new(),
+        };
+        if let Some(slot) = v.get_mut("actions") {
+            *slot = serde_json::Value::Array(Vec::new());
+        }
+        let mut r: Report = serde_json::from_value(v)?;
+        r.actions = actions;
         for a in &r.actions {
             if let Some(n) = a
                 .action

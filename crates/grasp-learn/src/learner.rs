@@ -1,7 +1,7 @@
 //! Phase I as one streaming stage: frames in, grounded actions out.
 //!
 //! Per frame: the detector threshold alpha, tracking when the input has no ids, the
-//! relation source (the input's scores, or a caller's source such as QSR), the
+//! relation source (the input's scores, or QSR for detection-only input), the
 //! multi-layer graph, the continuous graph, then Algorithm 1. Memory is bounded by
 //! the windows and the live objects, not by the number of frames.
 
@@ -75,11 +75,6 @@ pub trait Tracker: Send {
     fn assign(&mut self, frame: &mut Frame, vocab: &Vocab);
 }
 
-/// Adds relations to a frame (a QSR source, say); predicates are interned in `vocab`.
-pub trait RelationSource: Send {
-    fn add_relations(&mut self, frame: &mut Frame, vocab: &mut Vocab);
-}
-
 /// What Phase I learned from one stream.
 #[derive(Debug, Clone, Default)]
 pub struct Learned {
@@ -110,7 +105,6 @@ pub struct Learner {
     graph: ContinuousGraph,
     extractor: ActionExtractor,
     tracker: Option<Box<dyn Tracker>>,
-    source: Option<Box<dyn RelationSource>>,
     qsr: Option<QsrSource>,
     input_relations_seen: bool,
     fg: FrameGraph,
@@ -132,7 +126,6 @@ impl Learner {
             graph: ContinuousGraph::new(config.graph),
             extractor: ActionExtractor::new(config.extract),
             tracker: None,
-            source: None,
             qsr: None,
             input_relations_seen: false,
             fg: FrameGraph::default(),
@@ -151,12 +144,6 @@ impl Learner {
         self
     }
 
-    /// Adds relations to every frame (for detection-only input).
-    pub fn with_relation_source(mut self, s: Box<dyn RelationSource>) -> Self {
-        self.source = Some(s);
-        self
-    }
-
     /// What was learned so far (actions, classes of the nodes they name).
     pub fn learned(&self) -> &Learned {
         &self.learned
@@ -165,9 +152,9 @@ impl Learner {
     /// The name `<class>_<id>` of a node named by an action, init or goal, as the
     /// PDDL outputs will call it.
     pub fn node_name(&self, id: NodeId, vocab: &Vocab) -> String {
-        crate::model::node_name(
-            id,
+        grasp_domain::object_name(
             self.learned.classes.get(&id).map(|&c| vocab.class_name(c)),
+            id,
         )
     }
 
@@ -247,9 +234,6 @@ impl Learner {
             });
             frame.relations.clear();
             q.annotate(&mut frame);
-        }
-        if let Some(s) = &mut self.source {
-            s.add_relations(&mut frame, vocab);
         }
         self.resolve_agents(vocab);
         self.builder.build(&frame, vocab, &mut self.fg);

@@ -6,23 +6,19 @@
 //! * [`learner`]: frames in, grounded actions out (alpha, tracking, relation
 //!   source, both graphs, extraction).
 //! * [`model`]: lifting, ontology, domain and problem.
-//! * [`pddl`]: PDDL data types and their text.
-//! * [`report`]: JSON report and ontology; atomic file writes.
+//! * [`report`]: the report, ontology and action-stream records (`grasp_domain`'s
+//!   types) filled from the model.
 //! * [`tracking`]: OC-SORT as the learner's tracker, with scene-graph settings.
 
-pub mod amscore;
 pub mod extract;
 pub mod learner;
 pub mod model;
-pub mod pddl;
 pub mod reid;
 pub mod report;
 pub mod sam;
 pub mod tracking;
 
 pub use extract::{ActionExtractor, ExtractConfig, ExtractMode, GroundedAction};
-pub use learner::{
-    LearnConfig, LearnError, Learned, Learner, RelationMode, RelationSource, Tracker,
-};
-pub use model::{ActionModel, Kind, ObjectInfo};
+pub use learner::{LearnConfig, LearnError, Learned, Learner, RelationMode, Tracker};
+pub use model::{ActionModel, ObjectInfo};
 pub use tracking::{Grouping, OcSortTracker, TrackingConfig};

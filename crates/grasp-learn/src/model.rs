@@ -12,38 +12,21 @@
 
 use crate::extract::GroundedAction;
 use crate::learner::Learned;
-use crate::pddl::{ident, ActionSchema, Atom, Domain, Problem};
 use grasp_core::{ClassId, NodeId, PredId, Triple, Vocab};
-use serde::Serialize;
+use grasp_domain::{
+    class_type, ident, object_name, Atom, Domain, Literal, ObjectKind, PredicateDecl, Problem,
+    Schema, TypedName, REQUIREMENTS,
+};
 use std::collections::{BTreeMap, BTreeSet};
 
-/// The kind of an object in the ontology.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Kind {
-    Agent,
-    Movable,
-    Static,
-}
-
-impl Kind {
-    fn type_name(self) -> &'static str {
-        match self {
-            Kind::Agent => "agent",
-            Kind::Movable => "movable",
-            Kind::Static => "static",
-        }
-    }
-}
-
 /// One object of the demonstration.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct ObjectInfo {
     /// PDDL name, `<class>_<id>`.
     pub name: String,
     pub id: NodeId,
     pub class: String,
-    pub kind: Kind,
+    pub kind: ObjectKind,
 }
 
 /// A lifted atom: a predicate over parameter indices.
@@ -75,36 +58,18 @@ pub struct BoundAction {
 #[derive(Debug, Clone)]
 pub struct ActionModel {
     pub objects: BTreeMap<NodeId, ObjectInfo>,
-    pub schemas: Vec<ActionSchema>,
+    pub schemas: Vec<Schema>,
     pub actions: Vec<BoundAction>,
     pub domain: Domain,
     pub problem: Problem,
     /// `class -> kind`.
-    pub class_kinds: BTreeMap<String, Kind>,
+    pub class_kinds: BTreeMap<String, ObjectKind>,
     /// Grounded actions behind each schema (all demonstrations).
     pub support: Vec<usize>,
     /// Observations that contradict each other (SAM merging).
     pub conflicts: Vec<String>,
     /// Demonstrations the schemas come from.
     pub demos: usize,
-}
-
-/// The PDDL name of a node: `<class>_<id>`, or `node_<id>` when the class is unknown.
-pub fn node_name(id: NodeId, class: Option<&str>) -> String {
-    match class {
-        Some(c) => format!("{}_{id}", ident(c)),
-        None => format!("node_{id}"),
-    }
-}
-
-/// Class types must not be named like the ontology's own types.
-pub fn class_type(class: &str) -> String {
-    let t = ident(class);
-    if matches!(t.as_str(), "object" | "agent" | "movable" | "static") {
-        format!("{t}_class")
-    } else {
-        t
-    }
 }
 
 /// How the grounded actions become schemas.
@@ -139,24 +104,24 @@ impl ActionModel {
         let mut objects = BTreeMap::new();
         for (&id, &class) in &learned.classes {
             let kind = if learned.agents.contains(&id) {
-                Kind::Agent
+                ObjectKind::Agent
             } else if movable.contains(&id) {
-                Kind::Movable
+                ObjectKind::Movable
             } else {
-                Kind::Static
+                ObjectKind::Static
             };
             let cname = vocab.class_name(class).to_owned();
             objects.insert(
                 id,
                 ObjectInfo {
-                    name: node_name(id, Some(&cname)),
+                    name: object_name(Some(&cname), id),
                     id,
                     class: cname,
                     kind,
                 },
             );
         }
-        let mut class_kinds: BTreeMap<String, Kind> = BTreeMap::new();
+        let mut class_kinds: BTreeMap<String, ObjectKind> = BTreeMap::new();
         for o in objects.values() {
             let k = class_kinds.entry(o.class.clone()).or_insert(o.kind);
             // agent > movable > static
@@ -171,11 +136,11 @@ impl ActionModel {
                 .collect();
             for (&id, &class) in &d.classes {
                 let kind = if d.agents.contains(&id) {
-                    Kind::Agent
+                    ObjectKind::Agent
                 } else if moved.contains(&id) {
-                    Kind::Movable
+                    ObjectKind::Movable
                 } else {
-                    Kind::Static
+                    ObjectKind::Static
                 };
                 let k = class_kinds
                     .entry(vocab.class_name(class).to_owned())
@@ -186,7 +151,7 @@ impl ActionModel {
         let pname = |p: PredId| ident(vocab.predicate_name(p));
 
         // Lifting.
-        let mut schemas: Vec<ActionSchema> = Vec::new();
+        let mut schemas: Vec<Schema> = Vec::new();
         let mut actions = Vec::new();
         let mut support: Vec<usize> = Vec::new();
         let mut conflicts = Vec::new();
@@ -223,7 +188,7 @@ impl ActionModel {
                         })
                     })
                     .collect();
-                let m = crate::sam::merge(&obs, vocab, &class_type);
+                let m = crate::sam::merge(&obs, vocab);
                 for (a, (idx, binding)) in learned.actions.iter().zip(&m.assignment) {
                     actions.push(BoundAction {
                         action: a.clone(),
@@ -238,26 +203,24 @@ impl ActionModel {
         }
 
         // Types.
-        let mut types: Vec<(String, String)> = Vec::new();
-        for k in [Kind::Agent, Kind::Movable, Kind::Static] {
+        let mut types: Vec<TypedName> = Vec::new();
+        for k in ObjectKind::ALL {
             if class_kinds.values().any(|&x| x == k) {
-                types.push((k.type_name().into(), "object".into()));
+                types.push(TypedName::new(k.type_name(), grasp_domain::OBJECT));
             }
         }
         for (c, k) in &class_kinds {
-            types.push((class_type(c), k.type_name().into()));
+            types.push(TypedName::new(class_type(c), k.type_name()));
         }
 
         // Problem: init = refined state before the demonstration, goal = final
         // topological relations of the movable objects.
         let atom = |t: &Triple| -> Option<Atom> {
-            Some(Atom {
-                predicate: pname(t.predicate),
-                args: vec![
-                    objects.get(&t.subject)?.name.clone(),
-                    objects.get(&t.object)?.name.clone(),
-                ],
-            })
+            Some(Atom::binary(
+                pname(t.predicate),
+                objects.get(&t.subject)?.name.clone(),
+                objects.get(&t.object)?.name.clone(),
+            ))
         };
         let init: BTreeSet<Atom> = learned.init.iter().filter_map(|(_, t)| atom(t)).collect();
         let goal: BTreeSet<Atom> = learned
@@ -270,8 +233,8 @@ impl ActionModel {
         // Predicates: all that the schemas, init and goal use.
         let mut preds: BTreeSet<String> = BTreeSet::new();
         for s in &schemas {
-            for a in s.pre.iter().chain(&s.neg_pre).chain(&s.add).chain(&s.del) {
-                preds.insert(a.predicate.clone());
+            for l in s.precondition.iter().chain(&s.effect) {
+                preds.insert(l.atom.predicate.clone());
             }
         }
         preds.extend(init.iter().chain(&goal).map(|a| a.predicate.clone()));
@@ -279,19 +242,25 @@ impl ActionModel {
         let dname = ident(name);
         let domain = Domain {
             name: dname.clone(),
+            requirements: REQUIREMENTS.iter().map(|r| r.to_string()).collect(),
             types,
-            predicates: preds.into_iter().map(|p| (p, 2)).collect(),
+            constants: Vec::new(),
+            predicates: preds
+                .into_iter()
+                .map(|p| PredicateDecl::untyped(p, 2))
+                .collect(),
             actions: schemas.clone(),
         };
         let problem = Problem {
             name: format!("{dname}-demo"),
             domain: dname,
+            requirements: Vec::new(),
             objects: objects
                 .values()
-                .map(|o| (o.name.clone(), class_type(&o.class)))
+                .map(|o| TypedName::new(o.name.clone(), class_type(&o.class)))
                 .collect(),
             init: init.into_iter().collect(),
-            goal: goal.into_iter().collect(),
+            goal: goal.into_iter().map(Literal::pos).collect(),
         };
         ActionModel {
             objects,
@@ -353,8 +322,8 @@ fn schema_of(
     key: &SchemaKey,
     vocab: &Vocab,
     pname: &dyn Fn(PredId) -> String,
-    existing: &[ActionSchema],
-) -> ActionSchema {
+    existing: &[Schema],
+) -> Schema {
     let cname = |c: ClassId| {
         if c == ClassId::MAX {
             "object".to_owned()
@@ -379,9 +348,12 @@ fn schema_of(
     }
     let atoms = |ls: &[LiftedAtom]| -> Vec<Atom> {
         ls.iter()
-            .map(|l| Atom {
-                predicate: pname(l.predicate),
-                args: vec![vars[l.args[0]].clone(), vars[l.args[1]].clone()],
+            .map(|l| {
+                Atom::binary(
+                    pname(l.predicate),
+                    vars[l.args[0]].clone(),
+                    vars[l.args[1]].clone(),
+                )
             })
             .collect()
     };
@@ -401,25 +373,30 @@ fn schema_of(
         name = format!("{base}_{n}");
         n += 1;
     }
-    ActionSchema {
+    Schema {
         name,
+        trigger: Some(Atom::binary(
+            pname(key.trigger),
+            vars[0].clone(),
+            vars[1].clone(),
+        )),
         parameters: vars
             .iter()
             .zip(&key.classes)
             .map(|(v, &c)| {
-                (
-                    v.clone(),
-                    if c == ClassId::MAX {
-                        "object".to_owned()
-                    } else {
-                        class_type(&cname(c))
-                    },
-                )
+                let ty = if c == ClassId::MAX {
+                    grasp_domain::OBJECT.to_owned()
+                } else {
+                    class_type(&cname(c))
+                };
+                TypedName::new(v.clone(), ty)
             })
             .collect(),
-        pre: atoms(&key.pre),
-        neg_pre: Vec::new(),
-        add: atoms(&key.add),
-        del: atoms(&key.del),
+        precondition: atoms(&key.pre).into_iter().map(Literal::pos).collect(),
+        effect: atoms(&key.add)
+            .into_iter()
+            .map(Literal::pos)
+            .chain(atoms(&key.del).into_iter().map(Literal::neg))
+            .collect(),
     }
 }

@@ -1,263 +1,162 @@
-//! The JSON outputs: the report of grounded actions and the ontology, and atomic
-//! writing of every output file.
+//! The records of Phase I, built from the model: the report, the ontology, and one
+//! action-stream line per action as soon as it is emitted.
 //!
-//! The report is serialized straight from the model to the file (no JSON tree in
-//! memory), so writing it costs the same memory for 5 actions or 5,000.
+//! The record types are `grasp_domain`'s (one definition, versioned); this module
+//! only fills them from the learner's ids and the vocabulary.
 
-use crate::model::{ActionModel, BoundAction, Kind};
-use grasp_core::{Triple, Vocab};
-use serde::ser::{SerializeMap, Serializer};
-use serde::Serialize;
-use serde_json::Value;
-use std::io::{BufWriter, Write};
-use std::path::{Path, PathBuf};
+use crate::extract::GroundedAction;
+use crate::learner::Learner;
+use crate::model::ActionModel;
+use grasp_core::{NodeId, Triple, Vocab};
+use grasp_domain::{
+    object_name, pred_name, ActionRecord, Atom, ObjectKind, ObjectRecord, Ontology, OntologyEntry,
+    Report, ReportAction, StreamAction, REPORT_VERSION,
+};
+use std::collections::BTreeMap;
 
-/// Version of the report layout; readers (`grasp run`) check it.
-pub const REPORT_VERSION: u32 = 1;
-
-/// A relation with object names, as the report writes it.
-#[derive(Serialize)]
-pub struct NamedTriple<'a> {
-    pub subject: std::borrow::Cow<'a, str>,
-    pub predicate: &'a str,
-    pub object: std::borrow::Cow<'a, str>,
+/// A grounded action with objects named by `name`.
+fn record(a: &GroundedAction, name: &dyn Fn(NodeId) -> String, vocab: &Vocab) -> ActionRecord {
+    let atom = |t: &Triple| {
+        Atom::binary(
+            pred_name(vocab.predicate_name(t.predicate)),
+            name(t.subject),
+            name(t.object),
+        )
+    };
+    let atoms = |ts: &[Triple]| ts.iter().map(atom).collect();
+    ActionRecord {
+        trigger: atom(&a.trigger),
+        start_frame: a.start_frame,
+        end_frame: a.end_frame,
+        emitted_frame: a.emitted_frame,
+        confidence: a.confidence,
+        pre: atoms(&a.pre),
+        add: atoms(&a.add),
+        del: atoms(&a.del),
+    }
 }
 
 impl ActionModel {
     /// The PDDL name of a node (`node_<id>` for a node the model does not know).
-    pub fn object_name(&self, id: grasp_core::NodeId) -> std::borrow::Cow<'_, str> {
+    pub fn object_name(&self, id: NodeId) -> String {
         match self.objects.get(&id) {
-            Some(o) => std::borrow::Cow::Borrowed(o.name.as_str()),
-            None => std::borrow::Cow::Owned(crate::model::node_name(id, None)),
+            Some(o) => o.name.clone(),
+            None => object_name(None, id),
         }
     }
 
-    pub fn named<'a>(&'a self, vocab: &'a Vocab, t: &Triple) -> NamedTriple<'a> {
-        NamedTriple {
-            subject: self.object_name(t.subject),
-            predicate: vocab.predicate_name(t.predicate),
-            object: self.object_name(t.object),
-        }
-    }
-}
-
-struct ActionView<'a> {
-    m: &'a ActionModel,
-    vocab: &'a Vocab,
-    index: usize,
-    b: &'a BoundAction,
-}
-
-impl Serialize for ActionView<'_> {
-    fn serialize<S: Serializer>(&self, ser: S) -> Result<S::Ok, S::Error> {
-        let (m, v, a) = (self.m, self.vocab, &self.b.action);
-        let s = &m.schemas[self.b.schema];
-        let named = |ts: &'_ [Triple]| ts.iter().map(|t| m.named(v, t)).collect::<Vec<_>>();
-        let binding: Vec<(&str, std::borrow::Cow<'_, str>)> = s
-            .parameters
+    /// The report: ordered grounded actions (trigger, frame span, confidence, P, E,
+    /// NE, schema and binding), the objects, and the caller's `extra`.
+    pub fn report(&self, vocab: &Vocab, extra: serde_json::Value) -> Report {
+        let name = |id: NodeId| self.object_name(id);
+        let actions = self
+            .actions
             .iter()
-            .zip(&self.b.binding)
-            .map(|((var, _), id)| (var.as_str(), m.object_name(*id)))
+            .enumerate()
+            .map(|(index, b)| {
+                let s = &self.schemas[b.schema];
+                ReportAction {
+                    index,
+                    schema: s.name.clone(),
+                    binding: s
+                        .parameters
+                        .iter()
+                        .zip(&b.binding)
+                        .map(|(p, &id)| (p.name.clone(), name(id)))
+                        .collect(),
+                    action: record(&b.action, &name, vocab),
+                }
+            })
             .collect();
-        let mut map = ser.serialize_map(None)?;
-        map.serialize_entry("index", &self.index)?;
-        map.serialize_entry("schema", &s.name)?;
-        map.serialize_entry(
-            "binding",
-            &binding
-                .into_iter()
-                .collect::<std::collections::BTreeMap<_, _>>(),
-        )?;
-        map.serialize_entry("trigger", &m.named(v, &a.trigger))?;
-        map.serialize_entry("start_frame", &a.start_frame)?;
-        map.serialize_entry("end_frame", &a.end_frame)?;
-        map.serialize_entry("emitted_frame", &a.emitted_frame)?;
-        map.serialize_entry("confidence", &a.confidence)?;
-        map.serialize_entry("pre", &named(&a.pre))?;
-        map.serialize_entry("add", &named(&a.add))?;
-        map.serialize_entry("del", &named(&a.del))?;
-        map.end()
+        Report {
+            version: REPORT_VERSION,
+            domain: self.domain.name.clone(),
+            actions,
+            schemas: self.schemas.iter().map(|s| s.name.clone()).collect(),
+            schema_support: self.support.clone(),
+            demonstrations: self.demos,
+            conflicts: self.conflicts.clone(),
+            objects: self
+                .objects
+                .values()
+                .map(|o| {
+                    (
+                        o.name.clone(),
+                        ObjectRecord {
+                            id: o.id,
+                            class: o.class.clone(),
+                            kind: o.kind,
+                        },
+                    )
+                })
+                .collect(),
+            extra,
+        }
+    }
+
+    /// The ontology (paper VI): agents, movable and static objects, each class's kind.
+    pub fn ontology(&self) -> Ontology {
+        let of = |k: ObjectKind| -> Vec<OntologyEntry> {
+            self.objects
+                .values()
+                .filter(|o| o.kind == k)
+                .map(|o| OntologyEntry {
+                    name: o.name.clone(),
+                    class: o.class.clone(),
+                })
+                .collect()
+        };
+        Ontology {
+            agents: of(ObjectKind::Agent),
+            movable: of(ObjectKind::Movable),
+            static_: of(ObjectKind::Static),
+            classes: self.class_kinds.clone(),
+        }
     }
 }
 
-struct ReportView<'a> {
-    m: &'a ActionModel,
-    vocab: &'a Vocab,
-    extra: &'a Value,
-}
-
-impl Serialize for ReportView<'_> {
-    fn serialize<S: Serializer>(&self, ser: S) -> Result<S::Ok, S::Error> {
-        let m = self.m;
-        let mut map = ser.serialize_map(None)?;
-        map.serialize_entry("version", &REPORT_VERSION)?;
-        map.serialize_entry("domain", &m.domain.name)?;
-        struct Actions<'b>(&'b ReportView<'b>);
-        impl Serialize for Actions<'_> {
-            fn serialize<S: Serializer>(&self, ser: S) -> Result<S::Ok, S::Error> {
-                let r = self.0;
-                ser.collect_seq(r.m.actions.iter().enumerate().map(|(index, b)| ActionView {
-                    m: r.m,
-                    vocab: r.vocab,
-                    index,
-                    b,
-                }))
+impl Learner {
+    /// One action as a line of the action stream, for consumers that act while the
+    /// demonstration is still being read (`grasp learn --actions-jsonl`, open-ended
+    /// imitation). Its objects are typed with what is known when it is emitted: the
+    /// agents, the objects this action moves, the others static.
+    pub fn stream_action(&self, a: &GroundedAction, vocab: &Vocab) -> StreamAction {
+        let name = |id: NodeId| self.node_name(id, vocab);
+        let action = record(a, &name, vocab);
+        let moved: Vec<NodeId> = a.add.iter().chain(&a.del).map(|t| t.subject).collect();
+        let mut objects = BTreeMap::new();
+        for t in std::iter::once(&a.trigger)
+            .chain(&a.pre)
+            .chain(&a.add)
+            .chain(&a.del)
+        {
+            for id in [t.subject, t.object] {
+                let kind = if self.learned().agents.contains(&id) {
+                    ObjectKind::Agent
+                } else if moved.contains(&id) {
+                    ObjectKind::Movable
+                } else {
+                    ObjectKind::Static
+                };
+                let class = self
+                    .learned()
+                    .classes
+                    .get(&id)
+                    .map_or("unknown", |&c| vocab.class_name(c));
+                objects.insert(
+                    name(id),
+                    ObjectRecord {
+                        id,
+                        class: class.to_owned(),
+                        kind,
+                    },
+                );
             }
         }
-        map.serialize_entry("actions", &Actions(self))?;
-        map.serialize_entry(
-            "schemas",
-            &m.schemas
-                .iter()
-                .map(|s| s.name.as_str())
-                .collect::<Vec<_>>(),
-        )?;
-        map.serialize_entry("schema_support", &m.support)?;
-        map.serialize_entry("demonstrations", &m.demos)?;
-        map.serialize_entry("conflicts", &m.conflicts)?;
-        #[derive(Serialize)]
-        struct Obj<'b> {
-            id: u64,
-            class: &'b str,
-            kind: Kind,
+        StreamAction {
+            version: REPORT_VERSION,
+            action,
+            objects,
         }
-        let objects: std::collections::BTreeMap<&str, Obj<'_>> = m
-            .objects
-            .values()
-            .map(|o| {
-                (
-                    o.name.as_str(),
-                    Obj {
-                        id: o.id,
-                        class: &o.class,
-                        kind: o.kind,
-                    },
-                )
-            })
-            .collect();
-        map.serialize_entry("objects", &objects)?;
-        map.serialize_entry("extra", self.extra)?;
-        map.end()
-    }
-}
-
-/// Writes the report: ordered grounded actions (trigger, frame span, confidence, P,
-/// E, NE, schema and binding), the objects, and the caller's `extra`.
-pub fn write_report(
-    w: &mut dyn Write,
-    m: &ActionModel,
-    vocab: &Vocab,
-    extra: &Value,
-) -> std::io::Result<()> {
-    serde_json::to_writer_pretty(&mut *w, &ReportView { m, vocab, extra })?;
-    w.write_all(b"\n")
-}
-
-/// The ontology (paper VI): agents, movable and static objects, and each class's kind.
-pub fn write_ontology(w: &mut dyn Write, m: &ActionModel) -> std::io::Result<()> {
-    #[derive(Serialize)]
-    struct Entry<'a> {
-        name: &'a str,
-        class: &'a str,
-    }
-    let of = |k: Kind| -> Vec<Entry<'_>> {
-        m.objects
-            .values()
-            .filter(|o| o.kind == k)
-            .map(|o| Entry {
-                name: &o.name,
-                class: &o.class,
-            })
-            .collect()
-    };
-    #[derive(Serialize)]
-    struct Ontology<'a> {
-        agents: Vec<Entry<'a>>,
-        movable: Vec<Entry<'a>>,
-        #[serde(rename = "static")]
-        static_: Vec<Entry<'a>>,
-        classes: &'a std::collections::BTreeMap<String, Kind>,
-    }
-    let o = Ontology {
-        agents: of(Kind::Agent),
-        movable: of(Kind::Movable),
-        static_: of(Kind::Static),
-        classes: &m.class_kinds,
-    };
-    serde_json::to_writer_pretty(&mut *w, &o)?;
-    w.write_all(b"\n")
-}
-
-/// One output file: its name and how to write it.
-pub type OutputFile<'a> = (&'a str, &'a dyn Fn(&mut dyn Write) -> std::io::Result<()>);
-
-/// Writes every file into `dir`, whole or not at all: all go to temporary files
-/// first, then each is renamed into place. On error the temporary files are removed.
-pub fn write_all_atomic(dir: &Path, files: &[OutputFile<'_>]) -> std::io::Result<Vec<PathBuf>> {
-    std::fs::create_dir_all(dir)?;
-    let mut temps: Vec<(PathBuf, PathBuf)> = Vec::new();
-    let result = (|| {
-        for (name, write) in files {
-            let fin = dir.join(name);
-            let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
-            temps.push((tmp.clone(), fin));
-            let mut f = BufWriter::new(std::fs::File::create(&tmp)?);
-            write(&mut f)?;
-            f.into_inner().map_err(|e| e.into_error())?.sync_all()?;
-        }
-        for (tmp, fin) in &temps {
-            std::fs::rename(tmp, fin)?;
-        }
-        Ok(temps.iter().map(|(_, f)| f.clone()).collect())
-    })();
-    if result.is_err() {
-        for (tmp, _) in &temps {
-            let _ = std::fs::remove_file(tmp);
-        }
-    }
-    result
-}
-
-/// One action as a JSON line, for consumers that act while the demonstration is
-/// still being read (`grasp learn --actions-jsonl`, open-ended imitation). Same
-/// fields as the report's actions, without the schema (lifting needs the whole
-/// demonstration).
-pub fn online_action_json(
-    a: &crate::GroundedAction,
-    name: &dyn Fn(grasp_core::NodeId) -> String,
-    vocab: &Vocab,
-) -> Value {
-    let t = |t: &Triple| serde_json::json!({"subject": name(t.subject), "predicate": vocab.predicate_name(t.predicate), "object": name(t.object)});
-    let ts = |v: &[Triple]| v.iter().map(t).collect::<Vec<_>>();
-    serde_json::json!({
-        "trigger": t(&a.trigger),
-        "start_frame": a.start_frame,
-        "end_frame": a.end_frame,
-        "emitted_frame": a.emitted_frame,
-        "confidence": a.confidence,
-        "pre": ts(&a.pre),
-        "add": ts(&a.add),
-        "del": ts(&a.del),
-    })
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn atomic_write_leaves_nothing_on_error() {
-        let dir = std::env::temp_dir().join(format!("grasp-atomic-{}", std::process::id()));
-        let ok = |w: &mut dyn Write| w.write_all(b"ok");
-        let fail = |_: &mut dyn Write| Err(std::io::Error::other("disk full"));
-        assert!(write_all_atomic(&dir, &[("a.txt", &ok), ("b.txt", &fail)]).is_err());
-        assert_eq!(
-            std::fs::read_dir(&dir).unwrap().count(),
-            0,
-            "no partial or temporary file"
-        );
-        write_all_atomic(&dir, &[("a.txt", &ok), ("b.txt", &ok)]).unwrap();
-        assert_eq!(std::fs::read_to_string(dir.join("b.txt")).unwrap(), "ok");
-        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

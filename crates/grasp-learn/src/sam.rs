@@ -15,8 +15,8 @@
 //! reported, not hidden.
 
 use crate::extract::GroundedAction;
-use crate::pddl::{ident, ActionSchema, Atom};
 use grasp_core::{ClassId, NodeId, PredId, Vocab};
+use grasp_domain::{class_type, ident, Atom, Literal, Schema, TypedName};
 use std::collections::{BTreeMap, BTreeSet};
 
 /// A role of an object in an observation: a schema parameter, or the `k`-th other
@@ -52,7 +52,7 @@ pub struct Observation<'a> {
 /// What merging gave.
 #[derive(Debug, Clone, Default)]
 pub struct SamModel {
-    pub schemas: Vec<ActionSchema>,
+    pub schemas: Vec<Schema>,
     /// Number of observations behind each schema.
     pub support: Vec<usize>,
     /// Contradictions between observations, in words.
@@ -109,11 +109,7 @@ fn lift(o: &Observation<'_>) -> (Key, BTreeSet<Lifted>, BTreeSet<Lifted>, Vec<No
 }
 
 /// Merges the observations into lifted schemas.
-pub fn merge(
-    observations: &[Observation<'_>],
-    vocab: &Vocab,
-    class_type: &dyn Fn(&str) -> String,
-) -> SamModel {
+pub fn merge(observations: &[Observation<'_>], vocab: &Vocab) -> SamModel {
     let mut groups: BTreeMap<Key, Merged> = BTreeMap::new();
     let mut keys = Vec::with_capacity(observations.len());
     for o in observations {
@@ -172,11 +168,8 @@ pub fn merge(
         let atoms = |ls: &mut dyn Iterator<Item = &Lifted>,
                      vars: &mut Vec<(Role, String, String)>|
          -> Vec<Atom> {
-            ls.map(|&(p, s, o)| Atom {
-                predicate: pname(p),
-                args: vec![var_of(s, vars), var_of(o, vars)],
-            })
-            .collect()
+            ls.map(|&(p, s, o)| Atom::binary(pname(p), var_of(s, vars), var_of(o, vars)))
+                .collect()
         };
         let add_set: BTreeSet<Lifted> = key.add.iter().copied().collect();
         let pre_atoms = atoms(&mut pre.iter(), &mut vars);
@@ -206,16 +199,23 @@ pub fn merge(
                 role_text(c.2)
             ));
         }
-        out.schemas.push(ActionSchema {
+        out.schemas.push(Schema {
             name,
+            trigger: Some(Atom::binary(
+                pname(key.trigger),
+                vars[0].1.clone(),
+                vars[1].1.clone(),
+            )),
             parameters: vars
                 .iter()
-                .map(|(_, v, t)| (v.clone(), t.clone()))
+                .map(|(_, v, t)| TypedName::new(v.clone(), t.clone()))
                 .collect(),
-            pre: pre_atoms,
-            neg_pre: Vec::new(),
-            add: add_atoms,
-            del: del_atoms,
+            precondition: pre_atoms.into_iter().map(Literal::pos).collect(),
+            effect: add_atoms
+                .into_iter()
+                .map(Literal::pos)
+                .chain(del_atoms.into_iter().map(Literal::neg))
+                .collect(),
         });
         out.support.push(g.observations);
     }
@@ -296,27 +296,29 @@ mod tests {
                 classes: &classes,
             },
         ];
-        let m = merge(&obs, &v, &|c| c.to_owned());
+        let m = merge(&obs, &v);
         assert_eq!(m.schemas.len(), 1);
         let s = &m.schemas[0];
         assert_eq!(s.name, "holding_knife_right_of");
         assert_eq!(m.support, [2]);
-        let txt = |v: &[Atom]| v.iter().map(|a| a.to_string()).collect::<Vec<_>>();
+        let txt = |v: &mut dyn Iterator<Item = &Atom>| {
+            v.map(|a| a.pddl().to_string()).collect::<Vec<_>>()
+        };
         assert_eq!(
-            txt(&s.pre),
+            txt(&mut s.pre_pos()),
             ["(near ?o ?table)"],
             "only what held both times"
         );
-        assert_eq!(txt(&s.add), ["(right_of ?o ?plate)"]);
+        assert_eq!(txt(&mut s.add()), ["(right_of ?o ?plate)"]);
         assert_eq!(
-            txt(&s.del),
+            txt(&mut s.del()),
             ["(below ?o ?plate)", "(inside ?o ?plate)"],
             "every deletion seen"
         );
         assert_eq!(
             s.parameters
                 .iter()
-                .map(|p| p.1.as_str())
+                .map(|p| p.ty.as_str())
                 .collect::<Vec<_>>(),
             ["hand", "knife", "plate", "table"]
         );
@@ -339,7 +341,7 @@ mod tests {
                 classes: &classes,
             },
         ];
-        let m = merge(&obs, &v, &|c| c.to_owned());
+        let m = merge(&obs, &v);
         assert_eq!(m.conflicts.len(), 1, "{:?}", m.conflicts);
         assert!(m.conflicts[0].contains("right_of"));
     }

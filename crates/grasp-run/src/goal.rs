@@ -4,8 +4,8 @@
 
 use crate::env::Environment;
 use crate::orchestrator::{ActionOutcome, ActionResult, Orchestrator};
-use crate::task::{Atom, TaskAction};
-use grasp_plan::ast::{Domain, Term};
+use crate::task::TaskAction;
+use grasp_domain::{class_type, Atom, Domain, Literal, ObjectRecord, Problem, TypedName};
 use grasp_plan::{PlanError, PlanOptions};
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -41,156 +41,61 @@ pub struct GoalResult {
     pub steps: Vec<ActionResult>,
 }
 
-/// The goal of a problem file as class-level atoms (objects typed by class).
-pub fn goal_of(problem: &grasp_plan::Problem) -> Vec<ClassAtom> {
-    let class: BTreeMap<&str, &str> = problem
-        .objects
-        .iter()
-        .map(|o| (o.name.name.as_str(), o.type_name()))
-        .collect();
+/// The goal of a problem as class-level atoms (objects typed by class).
+pub fn goal_of(problem: &Problem) -> Vec<ClassAtom> {
     problem
         .goal
         .iter()
         .filter(|l| l.positive && l.atom.args.len() == 2)
         .filter_map(|l| {
-            let arg = |i: usize| {
-                class
-                    .get(l.atom.args[i].ident().name.as_str())
-                    .map(|c| c.to_string())
-            };
+            let class = |i: usize| problem.object_type(&l.atom.args[i]).map(str::to_owned);
             Some(ClassAtom {
-                predicate: l.atom.predicate.name.clone(),
-                subject_class: arg(0)?,
-                object_class: arg(1)?,
+                predicate: l.atom.predicate.clone(),
+                subject_class: class(0)?,
+                object_class: class(1)?,
             })
         })
         .collect()
 }
 
-/// The kind (agent / movable / static) of each type: its ancestor among those.
-fn kinds(domain: &Domain) -> BTreeMap<String, String> {
-    let parent: BTreeMap<&str, &str> = domain
-        .types
-        .iter()
-        .map(|t| (t.name.name.as_str(), t.type_name()))
-        .collect();
-    let mut out = BTreeMap::new();
-    for t in parent.keys() {
-        let mut cur = *t;
-        let mut kind = "static".to_owned();
-        for _ in 0..32 {
-            if matches!(cur, "agent" | "movable" | "static") {
-                kind = cur.to_owned();
-                break;
-            }
-            match parent.get(cur) {
-                Some(p) if *p != cur => cur = p,
-                _ => break,
-            }
-        }
-        out.insert(t.to_string(), kind);
-    }
-    out
-}
-
-/// A grounded plan step as an action for the orchestrator. The trigger is read off
-/// the schema's name (`<trigger>_<object type>_...`, as grasp names schemas) over
-/// its first two parameters (the agent and the object).
+/// A grounded plan step as an action for the orchestrator: the schema's trigger,
+/// preconditions and effects with the step's objects.
 fn step_action(
     domain: &Domain,
     step: &grasp_plan::PlanStep,
-    classes: &BTreeMap<String, String>,
-    kinds: &BTreeMap<String, String>,
-) -> Option<TaskAction> {
-    let a = domain.actions.iter().find(|a| a.name.name == step.action)?;
+    objects: &BTreeMap<String, ObjectRecord>,
+) -> Result<TaskAction, String> {
+    let a = domain
+        .schema(&step.action)
+        .ok_or_else(|| format!("the plan names no schema of the domain: {step}"))?;
     let bind: BTreeMap<&str, &str> = a
         .parameters
         .iter()
         .zip(&step.args)
-        .map(|(p, v)| (p.name.name.as_str(), v.as_str()))
+        .map(|(p, v)| (p.name.as_str(), v.as_str()))
         .collect();
-    let ground = |args: &[Term]| -> Option<(String, String)> {
-        let g = |t: &Term| match t {
-            Term::Var(v) => bind.get(v.name.as_str()).map(|s| s.to_string()),
-            Term::Name(n) => Some(n.name.clone()),
-        };
-        Some((g(args.first()?)?, g(args.get(1)?)?))
+    let ground = |atom: &Atom| {
+        atom.map_args(|t| Some(bind.get(t).map_or(t, |v| *v).to_owned()))
+            .expect("total")
     };
-    let atom = |l: &grasp_plan::ast::Literal| -> Option<Atom> {
-        let (s, o) = ground(&l.atom.args)?;
-        Some(Atom {
-            predicate: l.atom.predicate.name.clone(),
-            subject: s,
-            object: o,
-        })
-    };
-    let obj_ty = a.parameters.get(1)?.type_name();
-    let trigger_pred = step
-        .action
-        .find(&format!("_{obj_ty}"))
-        .map_or("holding", |i| &step.action[..i])
-        .to_owned();
-    let trigger = Atom {
-        predicate: trigger_pred,
-        subject: step.args.first()?.clone(),
-        object: step.args.get(1)?.clone(),
-    };
-    let mut objects = BTreeMap::new();
-    for n in &step.args {
-        let class = classes.get(n).cloned().unwrap_or_else(|| n.clone());
-        let kind = kinds
-            .get(&class)
-            .cloned()
-            .unwrap_or_else(|| "static".into());
-        objects.insert(n.clone(), (class, kind));
-    }
-    Some(TaskAction {
-        trigger,
-        pre: a
-            .precondition
-            .iter()
-            .filter(|l| l.positive)
-            .map(atom)
-            .collect::<Option<_>>()?,
-        add: a
-            .effect
-            .iter()
-            .filter(|l| l.positive)
-            .map(atom)
-            .collect::<Option<_>>()?,
-        del: a
-            .effect
-            .iter()
-            .filter(|l| !l.positive)
-            .map(atom)
-            .collect::<Option<_>>()?,
+    let trigger = a.trigger.as_ref().ok_or_else(|| {
+        format!(
+            "schema {} has no trigger (no `; trigger:` line in the domain)",
+            a.name
+        )
+    })?;
+    let objects = step
+        .args
+        .iter()
+        .filter_map(|n| Some((n.clone(), objects.get(n)?.clone())))
+        .collect();
+    Ok(TaskAction {
+        trigger: ground(trigger),
+        pre: a.pre_pos().map(ground).collect(),
+        add: a.add().map(ground).collect(),
+        del: a.del().map(ground).collect(),
         objects,
     })
-}
-
-/// The problem "from the live scene to `goal`" in PDDL text.
-fn problem_text(
-    domain: &Domain,
-    objects: &[(String, String)],
-    state: &[Atom],
-    goal: &[Atom],
-) -> String {
-    let mut s = format!(
-        "(define (problem live)\n  (:domain {})\n  (:objects",
-        domain.name
-    );
-    for (n, c) in objects {
-        s += &format!("\n    {n} - {}", grasp_learn::model::class_type(c));
-    }
-    s += ")\n  (:init";
-    for a in state {
-        s += &format!("\n    ({} {} {})", a.predicate, a.subject, a.object);
-    }
-    s += ")\n  (:goal (and";
-    for a in goal {
-        s += &format!("\n    ({} {} {})", a.predicate, a.subject, a.object);
-    }
-    s + ")))\n"
 }
 
 /// Plans with `domain` from the live scene to `goal`, executes the plan, and plans
@@ -201,33 +106,37 @@ pub async fn run_goal<E: Environment>(
     goal: &[ClassAtom],
     max_replans: u32,
 ) -> GoalResult {
-    let kinds = kinds(domain);
-    let declared: std::collections::BTreeSet<&str> = domain
-        .predicates
-        .iter()
-        .map(|p| p.name.name.as_str())
-        .collect();
+    let declared: std::collections::BTreeSet<&str> =
+        domain.predicates.iter().map(|p| p.name.as_str()).collect();
     let mut result = GoalResult {
         outcome: GoalOutcome::Unsolvable,
         plans: 0,
         steps: Vec::new(),
     };
     loop {
-        let objects: Vec<(String, String)> = o
+        // The live objects whose class is a type of the domain, with their kind.
+        let objects: BTreeMap<String, ObjectRecord> = o
             .live_objects()
             .into_iter()
-            .filter(|(_, c)| kinds.contains_key(&grasp_learn::model::class_type(c)))
+            .filter_map(|(name, class, id)| {
+                let kind = domain.kind_of_type(&class_type(&class))?;
+                Some((name, ObjectRecord { id, class, kind }))
+            })
             .collect();
-        let classes: BTreeMap<String, String> = objects.iter().cloned().collect();
-        let by_class = |c: &str| objects.iter().find(|(_, k)| k == c).map(|(n, _)| n.clone());
+        let by_class = |c: &str| {
+            objects
+                .iter()
+                .find(|(_, o)| class_type(&o.class) == class_type(c))
+                .map(|(n, _)| n.clone())
+        };
         let Some(goal_atoms) = goal
             .iter()
             .map(|g| {
-                Some(Atom {
-                    predicate: g.predicate.clone(),
-                    subject: by_class(&g.subject_class)?,
-                    object: by_class(&g.object_class)?,
-                })
+                Some(Atom::binary(
+                    g.predicate.clone(),
+                    by_class(&g.subject_class)?,
+                    by_class(&g.object_class)?,
+                ))
             })
             .collect::<Option<Vec<_>>>()
         else {
@@ -249,8 +158,7 @@ pub async fn run_goal<E: Environment>(
             .into_iter()
             .filter(|a| {
                 declared.contains(a.predicate.as_str())
-                    && classes.contains_key(&a.subject)
-                    && classes.contains_key(&a.object)
+                    && a.args.iter().all(|n| objects.contains_key(n))
             })
             .collect();
         if goal_atoms.iter().all(|g| state.contains(g)) {
@@ -263,15 +171,16 @@ pub async fn run_goal<E: Environment>(
             };
             return result;
         }
-        let text = problem_text(domain, &objects, &state, &goal_atoms);
-        let problem = match grasp_plan::parse_problem(&text) {
-            Ok(p) => p,
-            Err(e) => {
-                result.outcome = GoalOutcome::Error {
-                    message: e.to_string(),
-                };
-                return result;
-            }
+        let problem = Problem {
+            name: "live".into(),
+            domain: domain.name.clone(),
+            requirements: Vec::new(),
+            objects: objects
+                .iter()
+                .map(|(n, o)| TypedName::new(n.clone(), class_type(&o.class)))
+                .collect(),
+            init: state,
+            goal: goal_atoms.into_iter().map(Literal::pos).collect(),
         };
         result.plans += 1;
         let plan = match grasp_plan::plan(domain, &problem, &PlanOptions::default()) {
@@ -289,9 +198,12 @@ pub async fn run_goal<E: Environment>(
         };
         let mut failed = None;
         for step in &plan.steps {
-            let Some(act) = step_action(domain, step, &classes, &kinds) else {
-                failed = Some(step.to_string());
-                break;
+            let act = match step_action(domain, step, &objects) {
+                Ok(a) => a,
+                Err(message) => {
+                    result.outcome = GoalOutcome::Error { message };
+                    return result;
+                }
             };
             let r = o.run_action(result.steps.len(), &act).await;
             let ok = r.outcome == ActionOutcome::Done;

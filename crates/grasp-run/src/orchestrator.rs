@@ -18,9 +18,10 @@
 //!    place leads to a new pick first.
 
 use crate::env::Environment;
-use crate::task::{Atom, TaskAction};
-use grasp_bank::{Client, ClientError, Literal, NdArray, SkillSpec, Value};
+use crate::task::TaskAction;
+use grasp_bank::{Client, ClientError, NdArray, SkillSpec, Value};
 use grasp_core::{Layer, NodeId, Vocab};
+use grasp_domain::{object_name, pred_name, Atom, Literal, ObjectKind};
 use grasp_learn::{LearnConfig, Learner};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -120,14 +121,6 @@ pub struct RunResult {
     pub seconds: f64,
 }
 
-impl RunResult {
-    pub fn all_done(&self) -> bool {
-        self.actions
-            .iter()
-            .all(|a| a.outcome == ActionOutcome::Done)
-    }
-}
-
 /// A skill bound to the action's objects.
 #[derive(Debug, Clone)]
 struct BoundSkill {
@@ -136,15 +129,16 @@ struct BoundSkill {
     effects: Vec<(Atom, bool)>,
 }
 
-/// Whether an object of `class` and `kind` fits a parameter of type `ty`.
-fn fits(ty: &str, class: &str, kind: &str) -> bool {
-    let norm = |s: &str| s.to_ascii_lowercase().replace([' ', '-'], "_");
-    let (ty, class) = (norm(ty), norm(class));
-    ty == "object" || ty == class || ty == kind || (ty == "agent" && kind == "agent")
+/// Whether an object of `class` and `kind` fits a parameter of type `ty`: the
+/// type is `object`, the object's kind, or its class's PDDL type.
+fn fits(ty: &str, class: &str, kind: ObjectKind) -> bool {
+    let ty = grasp_domain::ident(ty);
+    ty == grasp_domain::OBJECT || ty == kind.type_name() || ty == grasp_domain::class_type(class)
 }
 
-fn norm_pred(p: &str) -> String {
-    p.to_ascii_lowercase().replace([' ', '-'], "_")
+/// Predicates compare by their PDDL names (`next to` = `next_to`).
+fn same_pred(a: &str, b: &str) -> bool {
+    a == b || pred_name(a) == pred_name(b)
 }
 
 /// Extends `binding` so that `lit` (positive) equals `atom`; false if it cannot.
@@ -155,27 +149,29 @@ fn unify(
     skill: &SkillSpec,
     action: &TaskAction,
 ) -> bool {
-    if lit.negated || norm_pred(&lit.predicate) != norm_pred(&atom.predicate) || lit.args.len() != 2
+    if !lit.positive
+        || !same_pred(&lit.atom.predicate, &atom.predicate)
+        || lit.atom.args.len() != atom.args.len()
     {
         return false;
     }
     let mut b = binding.clone();
-    for (var, name) in lit.args.iter().zip([&atom.subject, &atom.object]) {
+    for (var, name) in lit.atom.args.iter().zip(&atom.args) {
         if let Some(prev) = b.get(var) {
             if prev != name {
                 return false;
             }
             continue;
         }
-        let Some((class, kind)) = action.objects.get(name) else {
+        let Some(o) = action.objects.get(name) else {
             return false;
         };
         let ty = skill
             .parameters
             .iter()
             .find(|p| &p.name == var)
-            .map_or("object", |p| p.ty.as_str());
-        if !fits(ty, class, kind) {
+            .map_or(grasp_domain::OBJECT, |p| p.ty.as_str());
+        if !fits(ty, &o.class, o.kind) {
             return false;
         }
         b.insert(var.clone(), name.clone());
@@ -205,20 +201,12 @@ fn bind(skill: &SkillSpec, goals: &[&Atom], action: &TaskAction) -> Option<Bound
         let candidate = action
             .objects
             .iter()
-            .find(|(n, (c, k))| !bound.contains(n) && fits(&p.ty, c, k))
+            .find(|(n, o)| !bound.contains(n) && fits(&p.ty, &o.class, o.kind))
             .map(|(n, _)| n.clone())?;
         binding.insert(p.name.clone(), candidate);
     }
     let ground = |l: &Literal| -> Option<(Atom, bool)> {
-        let arg = |i: usize| binding.get(l.args.get(i)?).cloned();
-        Some((
-            Atom {
-                predicate: l.predicate.clone(),
-                subject: arg(0)?,
-                object: arg(1)?,
-            },
-            !l.negated,
-        ))
+        Some((l.atom.map_args(|a| binding.get(a).cloned())?, l.positive))
     };
     Some(BoundSkill {
         spec: skill.clone(),
@@ -329,17 +317,16 @@ impl<E: Environment> Orchestrator<E> {
     /// Whether `atom` holds on the live graph now.
     fn holds(&self, atom: &Atom, action: &TaskAction) -> bool {
         let (Some(s), Some(o)) = (
-            self.node(&atom.subject, action),
-            self.node(&atom.object, action),
+            atom.subject().and_then(|n| self.node(n, action)),
+            atom.object().and_then(|n| self.node(n, action)),
         ) else {
             return false;
         };
-        let want = norm_pred(&atom.predicate);
         Layer::ALL.iter().any(|&l| {
             self.live
                 .graph()
                 .relation(s, o, l)
-                .is_some_and(|(p, _)| norm_pred(self.vocab.predicate_name(p)) == want)
+                .is_some_and(|(p, _)| same_pred(self.vocab.predicate_name(p), &atom.predicate))
         })
     }
 
@@ -497,19 +484,19 @@ impl<E: Environment> Orchestrator<E> {
     }
 
     /// The objects of the live scene graph seen in the last second, named
-    /// `<class>_<id>` as the learned PDDL names objects: `(name, class)`.
-    pub fn live_objects(&self) -> Vec<(String, String)> {
+    /// `<class>_<id>` as the learned PDDL names objects: `(name, class, node id)`.
+    pub fn live_objects(&self) -> Vec<(String, String, u64)> {
         let g = self.live.graph();
         let Some(now) = g.frame() else {
             return Vec::new();
         };
         let recent = self.env.fps().round() as u64;
-        let mut v: Vec<(String, String)> = g
+        let mut v: Vec<(String, String, u64)> = g
             .nodes()
             .filter(|n| now - n.last_frame <= recent)
             .map(|n| {
                 let c = self.vocab.class_name(n.class).to_owned();
-                (grasp_learn::model::node_name(n.id, Some(&c)), c)
+                (object_name(Some(&c), n.id), c, n.id)
             })
             .collect();
         v.sort();
@@ -526,17 +513,14 @@ impl<E: Environment> Orchestrator<E> {
             self.live_objects().into_iter().map(|o| o.0).collect();
         let name = |id| {
             g.node(id)
-                .map(|n| grasp_learn::model::node_name(id, Some(self.vocab.class_name(n.class))))
+                .map(|n| object_name(Some(self.vocab.class_name(n.class)), id))
         };
         g.relations(Layer::Topological, now)
             .into_iter()
             .filter_map(|t| {
                 let (s, o) = (name(t.subject)?, name(t.object)?);
-                (live.contains(&s) && live.contains(&o)).then(|| Atom {
-                    predicate: grasp_learn::pddl::ident(self.vocab.predicate_name(t.predicate)),
-                    subject: s,
-                    object: o,
-                })
+                (live.contains(&s) && live.contains(&o))
+                    .then(|| Atom::binary(pred_name(self.vocab.predicate_name(t.predicate)), s, o))
             })
             .collect()
     }
@@ -565,25 +549,17 @@ fn chunk_rows(a: &NdArray) -> Vec<Vec<f32>> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::task::action_from_json;
 
     fn skills() -> Vec<SkillSpec> {
-        grasp_bank::Registry::from_toml_str(include_str!(
-            "../../grasp-bank/data/dinner_skills.toml"
-        ))
-        .unwrap()
-        .skills()
-        .to_vec()
+        grasp_bank::Registry::from_toml_str(grasp_bank::DINNER_SKILLS)
+            .unwrap()
+            .skills()
+            .to_vec()
     }
 
     fn action(obj: &str, from: &str, to: &str) -> TaskAction {
-        let a = serde_json::json!({
-            "trigger": {"subject": "hand_1", "predicate": "holding", "object": format!("{obj}_4")},
-            "pre": [{"subject": format!("{obj}_4"), "predicate": from, "object": "plate_2"}],
-            "add": [{"subject": format!("{obj}_4"), "predicate": to, "object": "plate_2"}],
-            "del": [{"subject": format!("{obj}_4"), "predicate": from, "object": "plate_2"}],
-        });
-        action_from_json(&a, 0, None).unwrap()
+        let line = crate::task::tests::line(obj, from, to).to_string();
+        TaskAction::from_json(&line).unwrap().remove(0)
     }
 
     #[test]

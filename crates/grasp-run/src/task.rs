@@ -1,49 +1,78 @@
 //! The actions to reproduce, in the terms of the learned domain.
+//!
+//! Read from `grasp learn`'s report or its action stream (the versioned records of
+//! `grasp_domain::report`), or made from a plan step in goal mode. Every object an
+//! action names comes with its class and kind from the record itself, never
+//! guessed from its name.
 
-use serde::{Deserialize, Serialize};
-use serde_json::Value;
+use grasp_domain::{ActionRecord, Atom, ObjectRecord, Report, ReportError, StreamAction};
 use std::collections::BTreeMap;
-use thiserror::Error;
-
-#[derive(Debug, Error)]
-pub enum TaskError {
-    #[error("action {index}: {message}")]
-    Action { index: usize, message: String },
-    #[error("report: {0}")]
-    Report(String),
-}
-
-/// A relation between two named objects: `right_of(knife_4, plate_2)`.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
-pub struct Atom {
-    pub predicate: String,
-    pub subject: String,
-    pub object: String,
-}
-
-impl std::fmt::Display for Atom {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{}({}, {})", self.predicate, self.subject, self.object)
-    }
-}
 
 /// One learned action: the trigger (`holding(hand_1, knife_4)`), P, E and NE, and the
 /// class and kind (agent / movable / static) of each object it names.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct TaskAction {
+    /// The functional relation whose episode the action is.
     pub trigger: Atom,
+    /// Preconditions `P`.
     pub pre: Vec<Atom>,
+    /// Positive effects `E`.
     pub add: Vec<Atom>,
+    /// Negative effects `NE`.
     pub del: Vec<Atom>,
-    /// name -> (class, kind)
-    pub objects: BTreeMap<String, (String, String)>,
+    /// The objects it names, by PDDL name.
+    pub objects: BTreeMap<String, ObjectRecord>,
 }
 
 impl TaskAction {
-    pub fn class_of(&self, name: &str) -> Option<&str> {
-        self.objects.get(name).map(|c| c.0.as_str())
+    /// An action from its record and an object table that names every object of it
+    /// (checked by the record readers of `grasp_domain`).
+    fn from_record(a: ActionRecord, table: &BTreeMap<String, ObjectRecord>) -> TaskAction {
+        let objects = a
+            .names()
+            .into_iter()
+            .filter_map(|n| Some((n.to_owned(), table.get(n)?.clone())))
+            .collect();
+        TaskAction {
+            trigger: a.trigger,
+            pre: a.pre,
+            add: a.add,
+            del: a.del,
+            objects,
+        }
     }
 
+    /// The actions of a report, in order.
+    pub fn from_report(report: &Report) -> Vec<TaskAction> {
+        report
+            .actions
+            .iter()
+            .map(|a| Self::from_record(a.action.clone(), &report.objects))
+            .collect()
+    }
+
+    /// The action of one stream line.
+    pub fn from_stream(s: StreamAction) -> TaskAction {
+        Self::from_record(s.action, &s.objects)
+    }
+
+    /// The actions of a report, or the one action of a stream line, from JSON text;
+    /// the version is checked either way.
+    pub fn from_json(text: &str) -> Result<Vec<TaskAction>, ReportError> {
+        let v: serde_json::Value = serde_json::from_str(text)?;
+        if v.get("actions").is_some() {
+            Ok(Self::from_report(&Report::from_value(v)?))
+        } else {
+            Ok(vec![Self::from_stream(StreamAction::from_value(v)?)])
+        }
+    }
+
+    /// The class of an object the action names.
+    pub fn class_of(&self, name: &str) -> Option<&str> {
+        self.objects.get(name).map(|o| o.class.as_str())
+    }
+
+    /// `trigger: P -> E`, for messages and results.
     pub fn describe(&self) -> String {
         let list = |v: &[Atom]| {
             v.iter()
@@ -60,133 +89,62 @@ impl TaskAction {
     }
 }
 
-fn atom(v: &Value, index: usize, field: &str) -> Result<Atom, TaskError> {
-    let s = |k: &str| {
-        v[k].as_str()
-            .map(str::to_owned)
-            .ok_or_else(|| TaskError::Action {
-                index,
-                message: format!("{field}.{k}: expected a string"),
-            })
-    };
-    Ok(Atom {
-        predicate: s("predicate")?,
-        subject: s("subject")?,
-        object: s("object")?,
-    })
-}
-
-/// The class of an object name `<class>_<id>` when the report does not say.
-fn class_from_name(name: &str) -> String {
-    match name.rsplit_once('_') {
-        Some((c, id)) if id.chars().all(|c| c.is_ascii_digit()) => c.to_owned(),
-        _ => name.to_owned(),
-    }
-}
-
-/// One action as the report (or the online stream) writes it; `objects` is the
-/// report's object table, if there is one.
-pub fn action_from_json(
-    v: &Value,
-    index: usize,
-    objects: Option<&Value>,
-) -> Result<TaskAction, TaskError> {
-    let list = |field: &str| -> Result<Vec<Atom>, TaskError> {
-        v[field]
-            .as_array()
-            .ok_or_else(|| TaskError::Action {
-                index,
-                message: format!("{field}: expected an array"),
-            })?
-            .iter()
-            .map(|a| atom(a, index, field))
-            .collect()
-    };
-    let trigger = atom(&v["trigger"], index, "trigger")?;
-    let (pre, add, del) = (list("pre")?, list("add")?, list("del")?);
-    let mut names = vec![trigger.subject.clone(), trigger.object.clone()];
-    for a in pre.iter().chain(&add).chain(&del) {
-        names.push(a.subject.clone());
-        names.push(a.object.clone());
-    }
-    let movable: Vec<&str> = add.iter().chain(&del).map(|a| a.subject.as_str()).collect();
-    let mut table = BTreeMap::new();
-    for n in names {
-        let (class, kind) = match objects.and_then(|o| o.get(&n)) {
-            Some(o) => (
-                o["class"]
-                    .as_str()
-                    .map_or_else(|| class_from_name(&n), str::to_owned),
-                o["kind"].as_str().unwrap_or("static").to_owned(),
-            ),
-            None => {
-                let kind = if n == trigger.subject {
-                    "agent"
-                } else if movable.contains(&n.as_str()) {
-                    "movable"
-                } else {
-                    "static"
-                };
-                (class_from_name(&n), kind.to_owned())
-            }
-        };
-        table.insert(n, (class, kind));
-    }
-    Ok(TaskAction {
-        trigger,
-        pre,
-        add,
-        del,
-        objects: table,
-    })
-}
-
-/// The actions of a `report.json`, in order.
-pub fn actions_from_report(report: &Value) -> Result<Vec<TaskAction>, TaskError> {
-    let actions = report["actions"]
-        .as_array()
-        .ok_or_else(|| TaskError::Report("no \"actions\" array".into()))?;
-    let objects = report.get("objects");
-    actions
-        .iter()
-        .enumerate()
-        .map(|(i, a)| action_from_json(a, i, objects))
-        .collect()
-}
-
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
+    use grasp_domain::ObjectKind;
+
+    /// A report-like stream line: `obj` moves from `from` to `to` of the plate.
+    pub(crate) fn line(obj: &str, from: &str, to: &str) -> serde_json::Value {
+        let o = format!("{obj}_4");
+        serde_json::json!({
+            "trigger": {"subject": "hand_1", "predicate": "holding", "object": o},
+            "start_frame": 10, "end_frame": 40, "emitted_frame": 50, "confidence": 0.9,
+            "pre": [{"subject": o, "predicate": from, "object": "plate_2"}],
+            "add": [{"subject": o, "predicate": to, "object": "plate_2"}],
+            "del": [{"subject": o, "predicate": from, "object": "plate_2"}],
+            "objects": {
+                "hand_1": {"id": 1, "class": "hand", "kind": "agent"},
+                o.clone(): {"id": 4, "class": obj, "kind": "movable"},
+                "plate_2": {"id": 2, "class": "plate", "kind": "static"}
+            }
+        })
+    }
 
     #[test]
-    fn reads_report_actions_with_and_without_an_object_table() {
-        let a = serde_json::json!({
-            "trigger": {"subject": "hand_1", "predicate": "holding", "object": "knife_4"},
-            "pre": [{"subject": "knife_4", "predicate": "below", "object": "plate_2"}],
-            "add": [{"subject": "knife_4", "predicate": "right_of", "object": "plate_2"}],
-            "del": [{"subject": "knife_4", "predicate": "below", "object": "plate_2"}],
-        });
-        let t = action_from_json(&a, 0, None).unwrap();
-        assert_eq!(
-            t.objects["knife_4"],
-            ("knife".to_string(), "movable".to_string())
-        );
-        assert_eq!(t.objects["hand_1"].1, "agent");
-        assert_eq!(
-            t.objects["plate_2"],
-            ("plate".to_string(), "static".to_string())
-        );
+    fn reads_reports_and_stream_lines() {
+        let t = TaskAction::from_json(&line("knife", "below", "right_of").to_string()).unwrap();
+        let t = &t[0];
+        assert_eq!(t.objects["knife_4"].class, "knife");
+        assert_eq!(t.objects["hand_1"].kind, ObjectKind::Agent);
+        assert_eq!(t.objects["plate_2"].kind, ObjectKind::Static);
         assert_eq!(
             t.describe(),
             "holding(hand_1, knife_4): below(knife_4, plate_2) -> right_of(knife_4, plate_2)"
         );
-        let report = serde_json::json!({"actions": [a], "objects": {"knife_4": {"class": "big knife", "kind": "movable"}}});
-        let t = actions_from_report(&report).unwrap();
+        let mut a = line("knife", "below", "right_of");
+        let objects = a.as_object_mut().unwrap().remove("objects").unwrap();
+        a["index"] = 0.into();
+        a["schema"] = "s".into();
+        a["binding"] = serde_json::json!({});
+        let mut objects = objects;
+        objects["knife_4"]["class"] = "big knife".into();
+        let report = serde_json::json!({
+            "version": 1, "domain": "d", "actions": [a], "schemas": ["s"],
+            "schema_support": [1], "demonstrations": 1, "conflicts": [], "objects": objects
+        });
+        let t = TaskAction::from_json(&report.to_string()).unwrap();
         assert_eq!(t[0].class_of("knife_4"), Some("big knife"));
-        let bad = serde_json::json!({"actions": [{"trigger": {"subject": 1}}]});
-        assert!(actions_from_report(&bad)
+        let mut bad = report.clone();
+        bad["version"] = 999.into();
+        let e = TaskAction::from_json(&bad.to_string())
             .unwrap_err()
-            .to_string()
-            .contains("action 0"));
+            .to_string();
+        assert!(e.contains("version 999"), "{e}");
+        let bad = serde_json::json!({"actions": [{"trigger": {"subject": 1}}], "version": 1});
+        let e = TaskAction::from_json(&bad.to_string())
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("action 0"), "{e}");
     }
 }

@@ -27,6 +27,8 @@
 
 pub mod dinner;
 pub mod kitchen;
+#[allow(missing_docs)] // documented in the docs pass of this change
+pub mod model_score;
 pub mod noise;
 pub mod rng;
 mod scene;

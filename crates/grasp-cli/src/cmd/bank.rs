@@ -3,8 +3,8 @@
 use crate::BadInput;
 use anyhow::{anyhow, Context, Result};
 use grasp_bank::{Backend, BackendSpec, Bank, Registry, Server, ServerConfig};
-use grasp_run::SimBackend;
 use grasp_sim::OutcomeModel;
+use grasp_sim_robot::SimBackend;
 use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::sync::Arc;

@@ -173,9 +173,9 @@ fn stream(a: StreamArgs) -> Result<()> {
                 .arg(&out)
                 .arg("--quiet"),
         )?;
-        let report: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(out.join("report.json"))?)?;
-        let actions = report["actions"].as_array().map_or(0, |v| v.len());
+        let report =
+            grasp_domain::Report::from_json(&std::fs::read_to_string(out.join("report.json"))?)?;
+        let actions = report.actions.len();
         println!(
             "{n:>10} {size:>12.1} {secs:>10.2} {:>12.1} {:>14.1}   ({actions} actions)",
             secs * 1e6 / n as f64,
@@ -456,7 +456,7 @@ fn table4(a: Table4Args) -> Result<()> {
         .build()?;
     rt.block_on(async {
         let outcomes = if a.perfect_skills { grasp_sim::OutcomeModel::perfect() } else { grasp_sim::OutcomeModel::default() };
-        let handle = grasp_run::episode::serve_sim_bank(outcomes, 11, std::net::SocketAddr::from(([127, 0, 0, 1], 0)))
+        let handle = grasp_sim_robot::episode::serve_sim_bank(outcomes, 11, std::net::SocketAddr::from(([127, 0, 0, 1], 0)))
             .await
             .map_err(|e| anyhow::anyhow!("starting the bank: {e}"))?;
         let url = format!("ws://{}", handle.local_addr());
@@ -491,11 +491,9 @@ fn table4(a: Table4Args) -> Result<()> {
                             let keys = crate::pipeline::action_keys(&learned, &vocab);
                             acc.0 += grasp_sim::score_demo(&keys, &truth).all_right as u64;
                             let model = grasp_learn::ActionModel::build(&learned, &vocab, "dinner");
-                            let mut buf = Vec::new();
-                            grasp_learn::report::write_report(&mut buf, &model, &vocab, &serde_json::Value::Null)?;
-                            let actions = grasp_run::task::actions_from_report(&serde_json::from_slice(&buf)?)?;
+                            let actions = grasp_run::TaskAction::from_report(&model.report(&vocab, serde_json::Value::Null));
                             let cfg = grasp_run::RunConfig { retries, ..Default::default() };
-                            let e = grasp_run::episode::reproduce(&actions, grasp_run::episode::final_places(&demo.truth), grasp_sim::WorldConfig::default(), seed ^ 0xABCD, &url, cfg).await?;
+                            let e = grasp_sim_robot::episode::reproduce(&actions, grasp_sim_robot::episode::final_places(&demo.truth), grasp_sim::WorldConfig::default(), seed ^ 0xABCD, &url, cfg).await?;
                             acc.1 += e.task_success as u64;
                             if verbose && !e.task_success {
                                 let mut msg = format!("seed {seed}, {n} skills, retries {retries}: ends {:?}\n", e.places);
@@ -595,9 +593,7 @@ fn learn_domain(seeds: &[u64], n: usize) -> Result<(grasp_plan::Domain, grasp_si
         "dinner",
         grasp_learn::model::Merge::Sam,
     );
-    let domain = grasp_plan::parse_domain(&model.domain.to_string())
-        .map_err(|e| anyhow::anyhow!("learned domain: {e}"))?;
-    Ok((domain, first_truth.expect("a demo")))
+    Ok((model.domain, first_truth.expect("a demo")))
 }
 
 fn goal_bench(a: GoalArgs) -> Result<()> {
@@ -606,7 +602,7 @@ fn goal_bench(a: GoalArgs) -> Result<()> {
         .enable_all()
         .build()?;
     rt.block_on(async {
-        let handle = grasp_run::episode::serve_sim_bank(grasp_sim::OutcomeModel::default(), 13, std::net::SocketAddr::from(([127, 0, 0, 1], 0)))
+        let handle = grasp_sim_robot::episode::serve_sim_bank(grasp_sim::OutcomeModel::default(), 13, std::net::SocketAddr::from(([127, 0, 0, 1], 0)))
             .await
             .map_err(|e| anyhow::anyhow!("starting the bank: {e}"))?;
         let url = format!("ws://{}", handle.local_addr());
@@ -633,7 +629,7 @@ fn goal_bench(a: GoalArgs) -> Result<()> {
                             let mut s = grasp_sim::ScenarioConfig::from_name("dinner").expect("dinner");
                             s.set_actions(n);
                             let other = s.generate(e * 1000 + 999)?;
-                            let goal = grasp_run::episode::final_places(&other.truth);
+                            let goal = grasp_sim_robot::episode::final_places(&other.truth);
                             // shuffled start: each object at a random place
                             let mut x = e.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
                             let mut start = [grasp_sim::Place::Loading; 3];
@@ -641,7 +637,7 @@ fn goal_bench(a: GoalArgs) -> Result<()> {
                                 x = x.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
                                 *p = [grasp_sim::Place::Loading, grasp_sim::Place::Left, grasp_sim::Place::Right, grasp_sim::Place::Inside][((x >> 33) % 4) as usize];
                             }
-                            let (r, ok) = grasp_run::episode::reach_goal(&domain, goal, start, grasp_sim::WorldConfig::default(), e ^ 0x600D, &url, grasp_run::RunConfig { retries, ..Default::default() }, replans).await?;
+                            let (r, ok) = grasp_sim_robot::episode::reach_goal(&domain, goal, start, grasp_sim::WorldConfig::default(), e ^ 0x600D, &url, grasp_run::RunConfig { retries, ..Default::default() }, replans).await?;
                             acc.0 += ok as u64;
                             acc.1 += matches!(r.outcome, grasp_run::goal::GoalOutcome::Unsolvable) as u64;
                             acc.2 += matches!(r.outcome, grasp_run::goal::GoalOutcome::StepFailed { .. }) as u64;
@@ -679,11 +675,8 @@ pub struct ModelsArgs {
     pub runs: u64,
 }
 
-/// The true dinner-table domain (`crates/grasp-sim/data/dinner_reference.pddl`).
-pub const DINNER_REFERENCE: &str = include_str!("../../../grasp-sim/data/dinner_reference.pddl");
-
 fn models_bench(a: ModelsArgs) -> Result<()> {
-    let reference = grasp_plan::parse_domain(DINNER_REFERENCE)
+    let reference = grasp_plan::parse_domain(grasp_sim::model_score::DINNER_REFERENCE)
         .map_err(|e| anyhow::anyhow!("reference: {e}"))?;
     println!("learned dinner-table domains (SAM merging, {} pick-and-places per demonstration, {} runs pooled) against the true domain", a.length, a.runs);
     println!(
@@ -691,12 +684,12 @@ fn models_bench(a: ModelsArgs) -> Result<()> {
         "demos", "part", "TP", "FP", "FN", "micro P", "micro R", "macro P", "macro R"
     );
     for &n in &a.demos {
-        let mut pooled: Vec<grasp_learn::amscore::PartSummary> = Vec::new();
+        let mut pooled: Vec<grasp_sim::model_score::PartSummary> = Vec::new();
         let mut macro_sum = [[0.0f64; 2]; 4];
         for run in 0..a.runs {
             let seeds: Vec<u64> = (0..n).map(|d| 50_000 + run * 100 + d).collect();
             let (domain, _) = learn_domain(&seeds, a.length)?;
-            let s = grasp_learn::amscore::score(&domain, &reference);
+            let s = grasp_sim::model_score::score(&domain, &reference);
             for (i, p) in s.parts.iter().enumerate() {
                 macro_sum[i][0] += p.macro_precision;
                 macro_sum[i][1] += p.macro_recall;

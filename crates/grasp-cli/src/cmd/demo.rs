@@ -2,10 +2,12 @@
 //! dinner-table task is learned end to end and scored against its ground truth.
 
 use crate::cmd::learn::describe;
+use crate::{write_json, OutputFile};
 use anyhow::{Context, Result};
+use grasp_core::files::write_all_atomic;
 use grasp_core::LayerTable;
-use grasp_learn::report::{write_all_atomic, write_ontology, write_report, OutputFile};
 use grasp_learn::{ActionModel, LearnConfig};
+use grasp_run::TaskAction;
 use grasp_sim::{score_demo, ScenarioConfig};
 use std::path::PathBuf;
 use std::time::Instant;
@@ -78,8 +80,10 @@ pub fn run(a: Args) -> Result<()> {
         model.actions.len(),
         model.schemas.len()
     );
-    for (i, b) in model.actions.iter().enumerate() {
-        println!("    {}. {}", i + 1, describe(&model, &vocab, b));
+    let extra = serde_json::json!({"scenario": "dinner", "seed": a.seed, "frames": learned.frames, "config": config});
+    let report = model.report(&vocab, extra);
+    for r in &report.actions {
+        println!("    {}. {}", r.index + 1, describe(r));
     }
     let score = score_demo(&crate::pipeline::action_keys(&learned, &vocab), &truth);
     println!(
@@ -90,7 +94,6 @@ pub fn run(a: Args) -> Result<()> {
         if score.all_right { "right" } else { "wrong" }
     );
 
-    let extra = serde_json::json!({"scenario": "dinner", "seed": a.seed, "frames": learned.frames, "config": config});
     let domain = model.domain.to_string();
     let problem = model.problem.to_string();
     let w_frames = |w: &mut dyn std::io::Write| demo.write_frames(w);
@@ -98,8 +101,9 @@ pub fn run(a: Args) -> Result<()> {
         |w: &mut dyn std::io::Write| demo.write_truth(&mut *w).map_err(std::io::Error::from);
     let w_domain = |w: &mut dyn std::io::Write| w.write_all(domain.as_bytes());
     let w_problem = |w: &mut dyn std::io::Write| w.write_all(problem.as_bytes());
-    let w_onto = |w: &mut dyn std::io::Write| write_ontology(w, &model);
-    let w_report = |w: &mut dyn std::io::Write| write_report(w, &model, &vocab, &extra);
+    let ontology = model.ontology();
+    let w_onto = |w: &mut dyn std::io::Write| write_json(w, &ontology);
+    let w_report = |w: &mut dyn std::io::Write| write_json(w, &report);
     let files: [OutputFile; 6] = [
         ("frames.jsonl", &w_frames),
         ("truth.json", &w_truth),
@@ -112,7 +116,7 @@ pub fn run(a: Args) -> Result<()> {
         .with_context(|| format!("writing into {}", a.out.display()))?;
     println!("  wrote {0}/domain.pddl, {0}/problem.pddl, {0}/ontology.json, {0}/report.json (and the demonstration: frames.jsonl, truth.json)", a.out.display());
     if !a.learn_only {
-        reproduce(&a, &model, &vocab, &extra, &demo.truth)?;
+        reproduce(&a, &TaskAction::from_report(&report), &demo.truth)?;
     }
     println!("done in {:.2} s", started.elapsed().as_secs_f64());
     Ok(())
@@ -121,16 +125,7 @@ pub fn run(a: Args) -> Result<()> {
 /// Phase II: a policy bank with the simulated skills starts in this process (a real
 /// websocket server on a loopback port), and the orchestrator reproduces the learned
 /// actions on a fresh simulated table through it.
-fn reproduce(
-    a: &Args,
-    model: &ActionModel,
-    vocab: &grasp_core::Vocab,
-    extra: &serde_json::Value,
-    truth: &grasp_sim::GroundTruth,
-) -> Result<()> {
-    let mut buf = Vec::new();
-    write_report(&mut buf, model, vocab, extra)?;
-    let actions = grasp_run::task::actions_from_report(&serde_json::from_slice(&buf)?)?;
+fn reproduce(a: &Args, actions: &[TaskAction], truth: &grasp_sim::GroundTruth) -> Result<()> {
     let outcomes = if a.perfect_skills {
         grasp_sim::OutcomeModel::perfect()
     } else {
@@ -141,7 +136,7 @@ fn reproduce(
         .enable_all()
         .build()?;
     rt.block_on(async {
-        let handle = grasp_run::episode::serve_sim_bank(
+        let handle = grasp_sim_robot::episode::serve_sim_bank(
             outcomes,
             a.seed,
             std::net::SocketAddr::from(([127, 0, 0, 1], 0)),
@@ -161,9 +156,9 @@ fn reproduce(
             retries: a.retries,
             ..Default::default()
         };
-        let goal = grasp_run::episode::final_places(truth);
-        let e = grasp_run::episode::reproduce(
-            &actions,
+        let goal = grasp_sim_robot::episode::final_places(truth);
+        let e = grasp_sim_robot::episode::reproduce(
+            actions,
             goal,
             grasp_sim::WorldConfig::default(),
             a.seed ^ 0x5EED,

@@ -46,14 +46,16 @@ fn read_json(p: &PathBuf) -> Result<serde_json::Value> {
 }
 
 fn read_domain(p: &std::path::Path) -> Result<grasp_plan::Domain> {
-    grasp_plan::read_domain(p).map_err(|e| BadInput(anyhow!("{e}")).into())
+    grasp_plan::read_domain(p)
+        .map(grasp_plan::LoadedDomain::into_inner)
+        .map_err(|e| BadInput(anyhow!("{e}")).into())
 }
 
 fn model_scores(reference: &std::path::Path, domains: &[PathBuf], json: bool) -> Result<()> {
     let r = read_domain(reference)?;
     let mut all = Vec::new();
     for d in domains {
-        let s = grasp_learn::amscore::score(&read_domain(d)?, &r);
+        let s = grasp_sim::model_score::score(&read_domain(d)?, &r);
         if !json {
             println!("{} against {}:", d.display(), reference.display());
             println!(
@@ -113,8 +115,11 @@ pub fn run(a: Args) -> Result<()> {
     for (t, r) in a.truth.iter().zip(&a.report) {
         let truth: GroundTruth = serde_json::from_value(read_json(t)?)
             .map_err(|e| BadInput(anyhow!("{}: not a ground truth file: {e}", t.display())))?;
-        let learned = crate::pipeline::report_keys(&read_json(r)?)
+        let text =
+            std::fs::read_to_string(r).with_context(|| format!("reading {}", r.display()))?;
+        let report = grasp_domain::Report::from_json(&text)
             .map_err(|e| BadInput(anyhow!("{}: {e}", r.display())))?;
+        let learned = crate::pipeline::report_keys(&report);
         let s = score_demo(&learned, &truth.action_keys());
         tally.add(&s);
         rows.push((r.display().to_string(), s));

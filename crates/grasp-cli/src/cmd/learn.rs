@@ -2,14 +2,14 @@
 
 use crate::progress;
 use crate::BadInput;
+use crate::{write_json, OutputFile};
 use anyhow::{anyhow, Context, Result};
 use clap::ValueEnum;
+use grasp_core::files::write_all_atomic;
 use grasp_core::input::{Format, FrameReader, ReaderOptions};
 use grasp_core::LayerTable;
+use grasp_domain::ReportAction;
 use grasp_learn::model::Merge;
-use grasp_learn::report::{
-    online_action_json, write_all_atomic, write_ontology, write_report, OutputFile,
-};
 use grasp_learn::{ActionModel, ExtractMode, Grouping, LearnConfig, Learned, Learner};
 use serde_json::json;
 use std::fs::File;
@@ -333,8 +333,8 @@ pub fn run(a: Args) -> Result<()> {
             if let (Some(w), true) = (online.as_mut(), emitted > 0) {
                 let acts = &l.learned().actions;
                 for act in &acts[acts.len() - emitted..] {
-                    let name = |id| l.node_name(id, reader.vocab());
-                    writeln!(w, "{}", online_action_json(act, &name, reader.vocab()))?;
+                    let line = serde_json::to_string(&l.stream_action(act, reader.vocab()))?;
+                    writeln!(w, "{line}")?;
                 }
                 w.flush()?;
             }
@@ -388,8 +388,10 @@ pub fn run(a: Args) -> Result<()> {
     let problem = model.problem.to_string();
     let w_domain = |w: &mut dyn std::io::Write| w.write_all(domain.as_bytes());
     let w_problem = |w: &mut dyn std::io::Write| w.write_all(problem.as_bytes());
-    let w_onto = |w: &mut dyn std::io::Write| write_ontology(w, &model);
-    let w_report = |w: &mut dyn std::io::Write| write_report(w, &model, vocab, &extra);
+    let ontology = model.ontology();
+    let report = model.report(vocab, extra);
+    let w_onto = |w: &mut dyn std::io::Write| write_json(w, &ontology);
+    let w_report = |w: &mut dyn std::io::Write| write_json(w, &report);
     let files: [OutputFile; 4] = [
         ("domain.pddl", &w_domain),
         ("problem.pddl", &w_problem),
@@ -417,8 +419,8 @@ pub fn run(a: Args) -> Result<()> {
             model.schemas.len(),
             elapsed.as_secs_f64()
         );
-        for (i, b) in model.actions.iter().enumerate() {
-            println!("  {:>2}. {}", i + 1, describe(&model, vocab, b));
+        for a in &report.actions {
+            println!("  {:>2}. {}", a.index + 1, describe(a));
         }
         for p in &written {
             println!("wrote {}", p.display());
@@ -428,17 +430,14 @@ pub fn run(a: Args) -> Result<()> {
 }
 
 /// `schema [frames a-b] trigger: pre -> add, not del` on one line.
-pub fn describe(
-    m: &ActionModel,
-    vocab: &grasp_core::Vocab,
-    b: &grasp_learn::model::BoundAction,
-) -> String {
-    let t = |t: &grasp_core::Triple| {
-        let n = m.named(vocab, t);
-        format!("{}({}, {})", n.predicate, n.subject, n.object)
+pub fn describe(r: &ReportAction) -> String {
+    let ts = |v: &[grasp_domain::Atom]| {
+        v.iter()
+            .map(|a| a.to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
     };
-    let ts = |v: &[grasp_core::Triple]| v.iter().map(t).collect::<Vec<_>>().join(", ");
-    let a = &b.action;
+    let a = &r.action;
     let del = if a.del.is_empty() {
         String::new()
     } else {
@@ -446,10 +445,10 @@ pub fn describe(
     };
     format!(
         "{} [frames {}-{}] {}: {} -> {}{}",
-        m.schemas[b.schema].name,
+        r.schema,
         a.start_frame,
         a.end_frame,
-        t(&a.trigger),
+        a.trigger,
         ts(&a.pre),
         ts(&a.add),
         del

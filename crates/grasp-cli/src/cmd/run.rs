@@ -3,10 +3,10 @@
 use crate::BadInput;
 use anyhow::{anyhow, Context, Result};
 use grasp_bank::{Client, ClientConfig};
-use grasp_run::episode::final_places;
-use grasp_run::task::{action_from_json, actions_from_report};
-use grasp_run::{ActionOutcome, ActionResult, Orchestrator, RunConfig, SimEnv, TaskAction};
+use grasp_run::{ActionOutcome, ActionResult, Orchestrator, RunConfig, TaskAction};
 use grasp_sim::{GroundTruth, NoiseConfig, Place, WorldConfig};
+use grasp_sim_robot::episode::final_places;
+use grasp_sim_robot::SimEnv;
 use std::io::BufRead;
 use std::path::PathBuf;
 
@@ -157,15 +157,9 @@ pub fn run(a: Args) -> Result<()> {
                 if line.trim().is_empty() {
                     continue;
                 }
-                let v: serde_json::Value = serde_json::from_str(&line)
-                    .map_err(|e| BadInput(anyhow!("{label}: line {}: {e}", index + 1)))?;
-                if v.get("actions").is_some() {
-                    return Ok(Some(
-                        actions_from_report(&v).map_err(|e| BadInput(anyhow!("{label}: {e}")))?,
-                    ));
-                }
-                return Ok(Some(vec![action_from_json(&v, index, None)
-                    .map_err(|e| BadInput(anyhow!("{label}: {e}")))?]));
+                return Ok(Some(TaskAction::from_json(&line).map_err(|e| {
+                    BadInput(anyhow!("{label}: action {}: {e}", index + 1))
+                })?));
             }
             Ok(None)
         };

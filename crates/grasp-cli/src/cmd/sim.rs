@@ -2,7 +2,7 @@
 
 use crate::BadInput;
 use anyhow::{anyhow, Context, Result};
-use grasp_learn::report::write_all_atomic;
+use grasp_core::files::write_all_atomic;
 use grasp_sim::{NoiseConfig, ScenarioConfig};
 use std::path::PathBuf;
 

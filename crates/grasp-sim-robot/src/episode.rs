@@ -1,25 +1,23 @@
 //! One reproduction episode on the simulated tabletop: a bank with `sim` skills,
 //! the world, the orchestrator, and whether the task came out right.
 
+use crate::backend::SimBackend;
 use crate::env::SimEnv;
-use crate::orchestrator::{Orchestrator, RunConfig, RunError, RunResult};
-use crate::sim_backend::SimBackend;
-use crate::task::TaskAction;
 use grasp_bank::{
     BackendSpec, Bank, BankError, Client, ClientConfig, Registry, Server, ServerConfig,
     ServerHandle,
 };
+use grasp_run::goal::{run_goal, ClassAtom, GoalResult};
+use grasp_run::{Orchestrator, RunConfig, RunError, RunResult, TaskAction};
 use grasp_sim::skills::OutcomeModel;
 use grasp_sim::{GroundTruth, Place, WorldConfig};
 use std::net::SocketAddr;
 use std::sync::Arc;
 
-/// The dinner-table skills (shipped with the bank), all on the `sim` backend.
-pub const DINNER_SKILLS: &str = include_str!("../../grasp-bank/data/dinner_skills.toml");
-
-/// A bank serving the dinner-table skills with the `sim` backend.
+/// A bank serving the dinner-table skills (shipped with the bank) with the `sim`
+/// backend.
 pub async fn sim_bank(outcomes: OutcomeModel, seed: u64) -> Result<Bank, BankError> {
-    let registry = Registry::from_toml_str(DINNER_SKILLS).map_err(BankError::from)?;
+    let registry = Registry::from_toml_str(grasp_bank::DINNER_SKILLS).map_err(BankError::from)?;
     let backend = SimBackend::new(outcomes, seed);
     let mut b = Bank::builder();
     for s in registry.skills() {
@@ -69,6 +67,7 @@ pub fn final_places(truth: &GroundTruth) -> [Place; 3] {
 /// What an episode gave.
 #[derive(Debug, Clone)]
 pub struct Episode {
+    /// The orchestrator's result.
     pub run: RunResult,
     /// Where the objects ended, by the world's true state.
     pub places: Vec<(String, Option<Place>)>,
@@ -104,7 +103,7 @@ pub async fn reproduce(
 /// demonstration) by planning with `domain`, replanning up to `max_replans` times.
 #[allow(clippy::too_many_arguments)]
 pub async fn reach_goal(
-    domain: &grasp_plan::ast::Domain,
+    domain: &grasp_domain::Domain,
     goal: [Place; 3],
     start: [Place; 3],
     world: WorldConfig,
@@ -112,20 +111,20 @@ pub async fn reach_goal(
     url: &str,
     config: RunConfig,
     max_replans: u32,
-) -> Result<(crate::goal::GoalResult, bool), RunError> {
+) -> Result<(GoalResult, bool), RunError> {
     let env = SimEnv::new(world, seed, start).map_err(|e| RunError::Env(e.to_string()))?;
     let client = Client::connect(url, ClientConfig::default()).await?;
     let mut o = Orchestrator::new(env, client, config)?;
-    let atoms: Vec<crate::goal::ClassAtom> = grasp_sim::dinner::OBJECTS
+    let atoms: Vec<ClassAtom> = grasp_sim::dinner::OBJECTS
         .iter()
         .zip(goal)
-        .map(|(c, p)| crate::goal::ClassAtom {
+        .map(|(c, p)| ClassAtom {
             predicate: p.predicate().to_owned(),
             subject_class: c.to_string(),
             object_class: "plate".into(),
         })
         .collect();
-    let r = crate::goal::run_goal(&mut o, domain, &atoms, max_replans).await;
+    let r = run_goal(&mut o, domain, &atoms, max_replans).await;
     let places = o.env().world.places();
     let ok = places.iter().zip(goal).all(|((_, p), g)| *p == Some(g));
     Ok((r, ok))

@@ -23,6 +23,7 @@ pub struct SimBackend {
 }
 
 impl SimBackend {
+    /// A backend drawing outcomes from `outcomes`, its runs seeded from `seed`.
     pub fn new(outcomes: OutcomeModel, seed: u64) -> Arc<Self> {
         Arc::new(Self {
             outcomes,

@@ -13,7 +13,11 @@
 //! becomes `knife#0`), so that `(inside ?o ?plate)` and `(inside ?x ?p)` agree
 //! whatever the variables are called.
 
-use grasp_plan::ast::{Action, Domain, Literal, Term};
+use grasp_domain::{Domain, Literal, Schema};
+
+/// The true model of the simulated dinner table: pick any of fork, knife and spoon
+/// from anywhere and place it left of, right of or inside the plate.
+pub const DINNER_REFERENCE: &str = include_str!("../data/dinner_reference.pddl");
 use serde::Serialize;
 use std::collections::{BTreeMap, BTreeSet};
 
@@ -83,13 +87,13 @@ pub struct ModelScore {
 type Canon = (String, Vec<String>);
 
 /// The four parts of an action as sets of canonical literals.
-fn canon(a: &Action) -> [BTreeSet<Canon>; 4] {
+fn canon(a: &Schema) -> [BTreeSet<Canon>; 4] {
     let mut rank: BTreeMap<String, usize> = BTreeMap::new();
     let mut names: BTreeMap<String, String> = BTreeMap::new();
     for p in &a.parameters {
-        let ty = p.type_name().to_owned();
+        let ty = p.ty.clone();
         let r = rank.entry(ty.clone()).or_default();
-        names.insert(p.name.name.clone(), format!("{ty}#{r}"));
+        names.insert(p.name.clone(), format!("{ty}#{r}"));
         *r += 1;
     }
     let lit = |l: &Literal| -> Canon {
@@ -97,15 +101,9 @@ fn canon(a: &Action) -> [BTreeSet<Canon>; 4] {
             .atom
             .args
             .iter()
-            .map(|t| match t {
-                Term::Var(v) => names
-                    .get(&v.name)
-                    .cloned()
-                    .unwrap_or_else(|| v.name.clone()),
-                Term::Name(n) => n.name.clone(),
-            })
+            .map(|t| names.get(t).cloned().unwrap_or_else(|| t.clone()))
             .collect();
-        (l.atom.predicate.name.clone(), args)
+        (l.atom.predicate.clone(), args)
     };
     let mut out: [BTreeSet<Canon>; 4] = Default::default();
     for l in &a.precondition {
@@ -122,7 +120,7 @@ pub fn score(learned: &Domain, reference: &Domain) -> ModelScore {
     let by_name = |d: &Domain| -> BTreeMap<String, [BTreeSet<Canon>; 4]> {
         d.actions
             .iter()
-            .map(|a| (a.name.name.clone(), canon(a)))
+            .map(|a| (a.name.clone(), canon(a)))
             .collect()
     };
     let (l, r) = (by_name(learned), by_name(reference));

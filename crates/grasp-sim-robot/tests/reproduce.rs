@@ -3,13 +3,11 @@
 //! the `sim` backend, on a fresh simulated tabletop watched by a noisy detector.
 
 use grasp_core::LayerTable;
-use grasp_learn::report::write_report;
 use grasp_learn::{ActionModel, LearnConfig, Learner};
-use grasp_run::episode::{final_places, reproduce, serve_sim_bank};
-use grasp_run::task::actions_from_report;
 use grasp_run::{ActionOutcome, RunConfig, TaskAction};
 use grasp_sim::skills::OutcomeModel;
 use grasp_sim::{DinnerConfig, GroundTruth, ScenarioConfig, WorldConfig};
+use grasp_sim_robot::episode::{final_places, reproduce, serve_sim_bank};
 use std::net::SocketAddr;
 
 fn learn(seed: u64, actions: usize) -> (Vec<TaskAction>, GroundTruth) {
@@ -24,10 +22,8 @@ fn learn(seed: u64, actions: usize) -> (Vec<TaskAction>, GroundTruth) {
         l.push(f, &mut vocab).unwrap();
     }
     let model = ActionModel::build(&l.finish(), &vocab, "dinner");
-    let mut buf = Vec::new();
-    write_report(&mut buf, &model, &vocab, &serde_json::Value::Null).unwrap();
-    let report: serde_json::Value = serde_json::from_slice(&buf).unwrap();
-    (actions_from_report(&report).unwrap(), demo.truth)
+    let report = model.report(&vocab, serde_json::Value::Null);
+    (TaskAction::from_report(&report), demo.truth)
 }
 
 async fn bank(outcomes: OutcomeModel) -> (grasp_bank::ServerHandle, String) {
@@ -74,7 +70,10 @@ async fn a_skill_that_always_fails_is_retried_then_reported() {
     // find a demonstration that moves the fork
     let (seed, (actions, truth)) = (0u64..)
         .map(|s| (s, learn(s, 3)))
-        .find(|(_, (a, _))| a.iter().any(|a| a.trigger.object.starts_with("fork")))
+        .find(|(_, (a, _))| {
+            a.iter()
+                .any(|a| a.trigger.object().is_some_and(|o| o.starts_with("fork")))
+        })
         .unwrap();
     let e = reproduce(
         &actions,
