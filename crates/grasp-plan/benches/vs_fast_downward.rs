@@ -6,7 +6,7 @@
 //! as a subprocess once (wall time: Python start-up, translation, search). Every plan is
 //! replayed by our simulator and VAL's `Validate`, and compared with the analytic optimum.
 //!
-//! `CARGO_TARGET_DIR=/work/target-plan cargo bench -p grasp-plan --bench vs_fast_downward`
+//! `cargo bench -p grasp-plan --bench vs_fast_downward`
 
 #[path = "../tests/common/mod.rs"]
 mod common;

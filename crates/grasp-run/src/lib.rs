@@ -2,7 +2,7 @@
 //!
 //! * [`task`]: the actions to reproduce, read from `grasp learn`'s report or its
 //!   online action stream.
-//! * [`env`]: the environment interface (observe, act) that a robot implements (the
+//! * [`env`](mod@env): the environment interface (observe, act) that a robot implements (the
 //!   simulated tabletop does in `grasp-sim-robot`).
 //! * [`goal`]: goal mode: plan from the live scene with the learned domain, execute,
 //!   replan.

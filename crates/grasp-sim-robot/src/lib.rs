@@ -3,7 +3,7 @@
 //! The orchestrator (`grasp-run`) knows nothing of the simulator; this crate puts
 //! the simulated dinner table behind the same interfaces a real robot uses:
 //!
-//! * [`env`]: [`SimEnv`], the world (`grasp_sim::World`) behind
+//! * [`env`](mod@env): [`SimEnv`], the world (`grasp_sim::World`) behind
 //!   [`grasp_run::Environment`], its observation carrying the world's true state
 //!   under `sim` for the scripted skills.
 //! * [`backend`]: [`SimBackend`], the policy bank's `sim` backend: scripted skills

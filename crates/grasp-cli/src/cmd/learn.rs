@@ -114,6 +114,10 @@ pub struct Args {
     #[arg(long)]
     pub zeta: Option<u64>,
 
+    /// Frames Algorithm 1 may look past its zeta windows when the held object has no relation at their edge (episode mode) [default: 30; 0 gives the paper's fixed windows].
+    #[arg(long)]
+    pub slack: Option<u64>,
+
     /// Minimum score of the winning predicate of a layer for an edge to exist [default: 0.1].
     #[arg(long)]
     pub rel_threshold: Option<f64>,
@@ -195,6 +199,9 @@ impl Args {
         set(&mut c.graph.node_ttl_s, self.node_ttl);
         if let Some(t) = self.theta {
             c.graph.theta = t;
+        }
+        if let Some(s) = self.slack {
+            c.extract.slack = s;
         }
         if let Some(z) = self.zeta {
             c.extract.zeta = z;
