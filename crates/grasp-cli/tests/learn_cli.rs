@@ -361,3 +361,31 @@ fn actions_stream_out_while_the_demonstration_is_read() {
         );
     }
 }
+
+#[test]
+fn with_the_action_stream_on_stdout_stdout_carries_only_json_lines() {
+    // The README's pipeline `grasp learn … --actions-jsonl - | grasp run --actions -`
+    // without --quiet: the summary must not reach the stream.
+    let dir = tempfile::tempdir().unwrap();
+    let out = run(&[
+        "learn",
+        fixture("kitchen.jsonl").to_str().unwrap(),
+        "--out",
+        dir.path().to_str().unwrap(),
+        "--actions-jsonl",
+        "-",
+    ]);
+    assert!(out.status.success(), "{}", text(&out));
+    let stdout = String::from_utf8(out.stdout.clone()).unwrap();
+    let n = report(dir.path())["actions"].as_array().unwrap().len();
+    let lines: Vec<&str> = stdout.lines().collect();
+    assert_eq!(lines.len(), n, "{stdout}");
+    for l in lines {
+        grasp_domain::StreamAction::from_json(l).unwrap_or_else(|e| panic!("{e}: {l}"));
+    }
+    let stderr = String::from_utf8(out.stderr).unwrap();
+    assert!(
+        stderr.contains("actions"),
+        "the summary goes to stderr: {stderr}"
+    );
+}

@@ -409,17 +409,29 @@ pub fn run(a: Args) -> Result<()> {
         .with_context(|| format!("writing into {}", a.out.display()))?;
 
     if !a.quiet {
+        // With the action stream on standard output, stdout carries JSON lines only.
+        let stream_on_stdout = a
+            .actions_jsonl
+            .as_ref()
+            .is_some_and(|p| p.as_os_str() == "-");
+        let mut summary = String::new();
+        use std::fmt::Write as _;
         if demos.len() > 1 {
-            println!(
-                "{} demonstrations ({} frames, {} actions in all) merged ({:?}) into {} schemas; the first demonstration's actions:",
+            let merge = match merge {
+                Merge::Exact => "exact",
+                Merge::Sam => "sam",
+            };
+            let _ = writeln!(
+                summary,
+                "{} demonstrations ({} frames, {} actions in all) merged ({merge}) into {} schemas; the first demonstration's actions:",
                 demos.len(),
                 demos.iter().map(|d| d.frames).sum::<u64>(),
                 demos.iter().map(|d| d.actions.len()).sum::<usize>(),
-                merge,
                 model.schemas.len()
             );
         }
-        println!(
+        let _ = writeln!(
+            summary,
             "{} frames, {} actions, {} schemas ({:.2} s)",
             learned.frames,
             model.actions.len(),
@@ -427,10 +439,15 @@ pub fn run(a: Args) -> Result<()> {
             elapsed.as_secs_f64()
         );
         for a in &report.actions {
-            println!("  {:>2}. {}", a.index + 1, describe(a));
+            let _ = writeln!(summary, "  {:>2}. {}", a.index + 1, describe(a));
         }
         for p in &written {
-            println!("wrote {}", p.display());
+            let _ = writeln!(summary, "wrote {}", p.display());
+        }
+        if stream_on_stdout {
+            eprint!("{summary}");
+        } else {
+            print!("{summary}");
         }
     }
     Ok(())
