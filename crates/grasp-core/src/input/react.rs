@@ -1,7 +1,7 @@
 //! What the two REACT dump readers share: frame numbering without ids, the class
 //! and predicate name lists, label lookup and row-shaped arrays.
 
-use super::check::{array, invalid, is_background, string_list};
+use super::check::{array, finite, invalid, is_background, string_list, uint};
 use super::{FrameReader, InputError, Location};
 use serde_json::{Map, Value};
 use std::io::BufRead;
@@ -116,4 +116,37 @@ impl<R: BufRead> FrameReader<R> {
             })
             .collect()
     }
+}
+
+/// The corners `[x1, y1, x2, y2]` of row `i` of a dump's `boxes` (its first four
+/// values), each a finite number. The caller checks the order after any rescaling.
+pub(super) fn box_corners(row: &[Value], i: usize, at: &Location) -> Result<[f64; 4], InputError> {
+    let mut c = [0.0; 4];
+    for (j, x) in row.iter().take(4).enumerate() {
+        c[j] = finite(x, at, &format!("boxes[{i}][{j}]"))?;
+    }
+    Ok(c)
+}
+
+/// The subject and object box positions of row `i` of the pair array `key`
+/// (`row[0]`, `row[1]`), each checked against the `n` boxes of the frame.
+pub(super) fn pair_ends(
+    row: &[Value],
+    key: &str,
+    i: usize,
+    n: usize,
+    at: &Location,
+) -> Result<(usize, usize), InputError> {
+    let s = uint(&row[0], at, &format!("{key}[{i}][0]"))? as usize;
+    let o = uint(&row[1], at, &format!("{key}[{i}][1]"))? as usize;
+    for (k, v) in [(0, s), (1, o)] {
+        if v >= n {
+            return Err(invalid(
+                at,
+                format!("{key}[{i}][{k}]"),
+                format!("box {v} out of range ({n} boxes)"),
+            ));
+        }
+    }
+    Ok((s, o))
 }

@@ -1,7 +1,8 @@
 //! REACT ONNX dumps: `boxes` (N,6) `[x1,y1,x2,y2,label,score]` in the letterboxed
 //! 640 frame, `rels` (M,5) `[subj, obj, label, triplet_score, rel_score]`.
 
-use super::check::{check_box, finite, invalid, score01, uint};
+use super::check::{check_box, score01, uint};
+use super::react::{box_corners, pair_ends};
 use super::{FrameReader, InputError, Location};
 use crate::model::{BBox, Frame, Object, RelScores, Relation};
 use serde_json::{Map, Value};
@@ -24,10 +25,7 @@ impl<R: BufRead> FrameReader<R> {
         let boxes = self.rows(obj, "boxes", 6, &at)?;
         let mut objects = Vec::with_capacity(boxes.len());
         for (i, b) in boxes.iter().enumerate() {
-            let mut c = [0.0; 4];
-            for (j, x) in b.iter().take(4).enumerate() {
-                c[j] = finite(x, &at, &format!("boxes[{i}][{j}]"))?;
-            }
+            let mut c = box_corners(b, i, &at)?;
             if let Some((s, px, py)) = unletterbox {
                 c = [
                     (c[0] - px) / s,
@@ -49,17 +47,7 @@ impl<R: BufRead> FrameReader<R> {
         let rels = self.rows(obj, "rels", 5, &at)?;
         let mut relations = Vec::with_capacity(rels.len());
         for (i, r) in rels.iter().enumerate() {
-            let s = uint(&r[0], &at, &format!("rels[{i}][0]"))? as usize;
-            let o = uint(&r[1], &at, &format!("rels[{i}][1]"))? as usize;
-            for (k, v) in [(0, s), (1, o)] {
-                if v >= objects.len() {
-                    return Err(invalid(
-                        &at,
-                        format!("rels[{i}][{k}]"),
-                        format!("box {v} out of range ({} boxes)", objects.len()),
-                    ));
-                }
-            }
+            let (s, o) = pair_ends(r, "rels", i, objects.len(), &at)?;
             let label = uint(&r[2], &at, &format!("rels[{i}][2]"))?;
             let name = self.react_name(
                 &predicates,

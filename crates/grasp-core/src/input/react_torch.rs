@@ -2,7 +2,8 @@
 //! `pred_labels` (N,) 1-based, `pred_scores` (N,), `rel_pair_idxs` (R,2) and
 //! `pred_rel_scores` (R,C+1) with background in column 0.
 
-use super::check::{array, check_box, finite, invalid, is_background, score01, uint};
+use super::check::{array, check_box, invalid, is_background, score01, uint};
+use super::react::{box_corners, pair_ends};
 use super::{FrameReader, InputError, Location};
 use crate::model::{BBox, Frame, Object, RelScores, Relation};
 use serde_json::{Map, Value};
@@ -42,10 +43,7 @@ impl<R: BufRead> FrameReader<R> {
         }
         let mut objects = Vec::with_capacity(boxes.len());
         for (i, b) in boxes.iter().enumerate() {
-            let mut c = [0.0; 4];
-            for (j, x) in b.iter().enumerate() {
-                c[j] = finite(x, &at, &format!("boxes[{i}][{j}]"))?;
-            }
+            let c = box_corners(b, i, &at)?;
             let bbox = check_box(BBox::from(c), &at, &format!("boxes[{i}]"))?;
             let label = uint(&labels[i], &at, &format!("pred_labels[{i}]"))?;
             let name =
@@ -82,17 +80,7 @@ impl<R: BufRead> FrameReader<R> {
             .collect();
         let mut relations = Vec::with_capacity(pairs.len());
         for (i, (pair, row)) in pairs.iter().zip(&rel_scores).enumerate() {
-            let s = uint(&pair[0], &at, &format!("rel_pair_idxs[{i}][0]"))? as usize;
-            let o = uint(&pair[1], &at, &format!("rel_pair_idxs[{i}][1]"))? as usize;
-            for (k, v) in [(0, s), (1, o)] {
-                if v >= objects.len() {
-                    return Err(invalid(
-                        &at,
-                        format!("rel_pair_idxs[{i}][{k}]"),
-                        format!("box {v} out of range ({} boxes)", objects.len()),
-                    ));
-                }
-            }
+            let (s, o) = pair_ends(pair, "rel_pair_idxs", i, objects.len(), &at)?;
             if row.len() != pred_ids.len() + 1 {
                 return Err(invalid(
                     &at,
