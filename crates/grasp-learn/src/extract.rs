@@ -11,18 +11,29 @@
 //!
 //! * [`ExtractMode::Episode`] (default): one action per functional-relation episode,
 //!   from the frame the refined relation appears to the frame it ends; `P` is read
-//!   zeta frames before the onset and `E` zeta frames after the end.
+//!   zeta frames before the onset and `E` zeta frames after the end. With the default
+//!   [`ExtractConfig::slack`] of 30 frames these windows stretch when the held object
+//!   has no topological relation at their edge: `P` is then read at the latest frame
+//!   up to `slack` earlier where it has one, `E` at the first frame up to `slack`
+//!   later where it has one (the emission waits for it). This departs from the
+//!   paper's fixed windows; `slack = 0` gives them.
 //! * [`ExtractMode::Literal`]: the algorithm as written, at every frame `k` for every
 //!   functional relation in `Pi_(F,k)`, `P` at `k - zeta` and `E` at `k + zeta`;
 //!   `A` is a set, so an action equal to one already emitted (same trigger, `P` and
 //!   `E`) is not emitted again.
 //!
-//! Actions are emitted online, as soon as their look-ahead window has passed, so a
-//! caller can act before the stream ends. One reading choice: the paper's line 6
-//! takes `NE` from the `r` in `P` not in `E`; since `E` excludes `P` by construction
-//! that would negate every precondition, including those that still hold. Here `NE`
-//! negates the preconditions absent from the state after, which is what the paper's
-//! running example shows (`not on(glass_1, table_1)`).
+//! Actions are emitted online, in order of their trigger's end, as soon as their
+//! look-ahead window has passed (plus any slack spent waiting for the object to
+//! settle), so a caller can act before the stream ends. The continuous graph must
+//! remember zeta + slack + 1 frames for the look-back; [`Learner::new`](crate::Learner::new)
+//! raises [`GraphConfig::history_frames`](grasp_graph::GraphConfig::history_frames)
+//! to that.
+//!
+//! One reading choice: the paper's line 6 takes `NE` from the `r` in `P` not in `E`;
+//! since `E` excludes `P` by construction that would negate every precondition,
+//! including those that still hold. Here `NE` negates the preconditions absent from
+//! the state after, which is what the paper's running example shows
+//! (`not on(glass_1, table_1)`).
 
 use grasp_core::{Layer, NodeId, PredId, Triple};
 use grasp_graph::{Change, ContinuousGraph};
@@ -40,17 +51,25 @@ pub enum ExtractMode {
     Literal,
 }
 
-/// Parameters of action extraction.
+/// Parameters of action extraction (Algorithm 1, paper III-C). Defaults: the paper's
+/// zeta of 10 frames, episode mode (one action per episode where the paper applies
+/// the algorithm at every frame) and a slack of 30 frames that the paper does not
+/// have (see [`slack`](Self::slack)).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct ExtractConfig {
     /// Look-back / look-ahead window zeta, in frames (paper: 10).
     pub zeta: u64,
+    /// Whether the algorithm runs once per functional-relation episode (default) or
+    /// at every frame as written.
     pub mode: ExtractMode,
-    /// Episode mode: when the object has no topological relation at the window's
-    /// edge (it left the table before the grasp was confirmed, or has not settled
-    /// when the window ends), look up to this many frames further out for its last
-    /// state before (and first state after). 0 keeps the paper's fixed windows.
+    /// Episode mode only, in frames; default 30, which departs from the paper: when
+    /// the held object has no topological relation at the window's edge (it left the
+    /// table before the grasp was confirmed, or has not settled when the window
+    /// ends), look up to this many frames further out for its last state before (and
+    /// first state after); the emission waits for that too. 0 keeps the paper's fixed
+    /// windows. The continuous graph keeps zeta + slack + 1 frames of history for it
+    /// (see [`Learner::new`](crate::Learner::new)).
     pub slack: u64,
 }
 
@@ -73,14 +92,17 @@ pub struct GroundedAction {
     pub start_frame: u64,
     /// Last frame of the trigger (in literal mode equal to `start_frame`).
     pub end_frame: u64,
-    /// The frame at which the action was emitted (`end_frame + zeta`, or the last
-    /// frame of the stream).
+    /// The frame at which the action was emitted: `end_frame + zeta`, later when the
+    /// object had not settled yet (up to `slack` more frames) or an earlier action
+    /// was still waiting, or the last frame of the stream.
     pub emitted_frame: u64,
-    /// Confidence of the trigger relation in the continuous graph when it ended.
+    /// Confidence `w` of the trigger relation in the continuous graph when it ended
+    /// (in literal mode, at frame `k`).
     pub confidence: f64,
     /// Preconditions `P`, sorted.
     pub pre: Vec<Triple>,
-    /// Positive effects `E \ P`, sorted.
+    /// Positive effects `E \ P`, sorted: the object's topological relations at
+    /// `emitted_frame` that were not preconditions.
     pub add: Vec<Triple>,
     /// Negative effects `NE`, sorted.
     pub del: Vec<Triple>,
@@ -105,6 +127,7 @@ struct Pending {
 /// Runs Algorithm 1 online over the changes of a [`ContinuousGraph`].
 #[derive(Debug, Clone, Default)]
 pub struct ActionExtractor {
+    /// The window zeta, the mode and the slack it runs with.
     pub config: ExtractConfig,
     first_frame: Option<u64>,
     open: HashMap<(NodeId, PredId, NodeId), Open>,
@@ -114,6 +137,8 @@ pub struct ActionExtractor {
 }
 
 impl ActionExtractor {
+    /// An extractor with nothing open or pending. Its graph must keep at least
+    /// `zeta + slack + 1` frames of history.
     pub fn new(config: ExtractConfig) -> Self {
         Self {
             config,

@@ -2,8 +2,10 @@
 //!
 //! Per frame: the detector threshold alpha, tracking when the input has no ids, the
 //! relation source (the input's scores, or QSR for detection-only input), the
-//! multi-layer graph, the continuous graph, then Algorithm 1. Memory is bounded by
-//! the windows and the live objects, not by the number of frames.
+//! multi-layer graph (paper III-A), the continuous graph (III-B), then Algorithm 1
+//! (III-C). Memory is bounded by the windows and the live objects, not by the number
+//! of frames: the continuous graph keeps zeta + slack + 1 frames of history (41 with
+//! the defaults; see [`Learner::new`] and [`ExtractConfig::slack`]).
 
 use crate::extract::{ActionExtractor, ExtractConfig, GroundedAction};
 use grasp_core::{ClassId, Frame, Layer, LayerTable, NodeId, Triple, Vocab};
@@ -27,20 +29,31 @@ pub enum RelationMode {
     Qsr,
 }
 
-/// All Phase I parameters, with the paper's defaults.
+/// All Phase I parameters. The defaults are the paper's where it gives one (alpha,
+/// theta, sigma, zeta); the others are this implementation's, among them the `hand`
+/// agent class, episode mode and its slack of 30 frames ([`ExtractConfig::slack`]),
+/// the confidence decay, the relation threshold and the tracking settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct LearnConfig {
     /// Object detection score threshold alpha (paper: 0.194).
     pub alpha: f64,
+    /// Where the relations come from: the input's, or QSR from the boxes (default
+    /// [`RelationMode::Auto`]).
     pub relations: RelationMode,
-    /// The QSR source (paper V-C) for detection-only input; its agent classes are
+    /// The QSR source (paper IV-C) for detection-only input; its agent classes are
     /// those of the learner.
     pub qsr: QsrConfig,
     /// Classes whose nodes are agents (paper: person; the dinner table's hand too).
     pub agent_classes: Vec<String>,
+    /// The multi-layer frame graph (paper III-A): the score a layer's winning
+    /// predicate needs to become an edge.
     pub frame_graph: MultiLayerConfig,
+    /// The continuous scene graph (paper III-B): state refinement theta, confidence
+    /// sigma, decay, node lifetime, history. Its `history_frames` is raised to
+    /// zeta + slack + 1 by [`Learner::new`].
     pub graph: GraphConfig,
+    /// Algorithm 1 (paper III-C): zeta, mode and slack.
     pub extract: ExtractConfig,
     /// Used only for streams without track ids.
     pub tracking: crate::tracking::TrackingConfig,
@@ -61,17 +74,29 @@ impl Default for LearnConfig {
     }
 }
 
+/// Why [`Learner::push`] rejected a frame.
 #[derive(Debug, Error, PartialEq)]
 pub enum LearnError {
+    /// The OC-SORT tracker could not be built from [`LearnConfig::tracking`] (the
+    /// message says which parameter).
     #[error("tracker: {0}")]
     Tracker(String),
+    /// Two objects of one frame carry the same id, so they would be one node of the
+    /// scene graph.
     #[error("frame {frame}: two objects with id {id}")]
-    DuplicateId { frame: u64, id: NodeId },
+    DuplicateId {
+        /// Index of the frame.
+        frame: u64,
+        /// The id given twice.
+        id: NodeId,
+    },
 }
 
 /// Assigns track ids to a frame's objects. Objects the tracker does not confirm
 /// this frame are removed (with their relations).
 pub trait Tracker: Send {
+    /// Sets the id of each object of `frame` to its track, and removes the objects
+    /// no confirmed track claims.
     fn assign(&mut self, frame: &mut Frame, vocab: &Vocab);
 }
 
@@ -80,26 +105,34 @@ pub trait Tracker: Send {
 pub struct Learned {
     /// The grounded actions, in order of emission.
     pub actions: Vec<GroundedAction>,
-    /// The refined state (every layer) before the demonstration: zeta frames before
-    /// the first action's onset, or the last frame when nothing happened.
+    /// The refined state (every layer) before the demonstration: zeta frames (no
+    /// slack) before the onset of the first functional relation of an agent, not
+    /// before the first frame; the last frame when no agent relation appeared.
     pub init: Vec<(Layer, Triple)>,
     /// The frame `init` was read at.
     pub init_frame: u64,
     /// The topological state at the last frame.
     pub last: Vec<Triple>,
-    /// Class of every node named in `init`, `last` or an action.
+    /// Class of every node named in `init`, `last`, an action or a functional
+    /// relation, remembered while the node was alive.
     pub classes: BTreeMap<NodeId, ClassId>,
     /// The agents among them.
     pub agents: BTreeSet<NodeId>,
+    /// Index of the first frame pushed (`None` before any).
     pub first_frame: Option<u64>,
+    /// Index of the last frame pushed.
     pub last_frame: Option<u64>,
+    /// Frames pushed.
     pub frames: u64,
     /// Detections under alpha, dropped before tracking.
     pub below_alpha: u64,
 }
 
-/// The streaming learner.
+/// The streaming learner: Phase I over one demonstration, frame by frame
+/// ([`push`](Self::push)), ending with [`finish`](Self::finish). Phase II's
+/// orchestrator runs one too, as the live scene graph of the robot's perception.
 pub struct Learner {
+    /// The parameters, with `graph.history_frames` already raised for the windows.
     pub config: LearnConfig,
     builder: MultiLayerBuilder,
     graph: ContinuousGraph,
@@ -115,6 +148,10 @@ pub struct Learner {
 }
 
 impl Learner {
+    /// A learner with `table` assigning each triplet its layer (paper III-A). Raises
+    /// the continuous graph's `history_frames` to at least zeta + slack + 1 frames,
+    /// so that Algorithm 1's look-back (zeta, stretched by up to slack) can still be
+    /// answered.
     pub fn new(mut config: LearnConfig, table: LayerTable) -> Self {
         // Algorithm 1 looks zeta (+ slack) frames back; the graph must remember that far.
         config.graph.history_frames = config

@@ -1,14 +1,20 @@
 //! Phase I of GraSP-VLA after the scene graphs: action extraction (Algorithm 1,
-//! paper III-C), the streaming learner that runs the whole stage, lifting to typed
-//! schemas, the ontology (paper VI), and PDDL and JSON outputs.
+//! paper III-C) over the continuous scene graph, the streaming learner that runs the
+//! whole stage, lifting to typed schemas, the ontology (paper V, Discussion), and the
+//! PDDL domain and problem (as `grasp_domain`'s types) and report records.
 //!
-//! * [`extract`]: Algorithm 1, online, in episode or literal mode.
+//! * [`extract`]: Algorithm 1, online, in episode or literal mode, with the
+//!   episode-mode slack that departs from the paper's fixed windows.
 //! * [`learner`]: frames in, grounded actions out (alpha, tracking, relation
-//!   source, both graphs, extraction).
+//!   source, the multi-layer and continuous graphs, extraction).
 //! * [`model`]: lifting, ontology, domain and problem.
+//! * [`sam`]: merging several demonstrations as safe action-model learning does.
 //! * [`report`]: the report, ontology and action-stream records (`grasp_domain`'s
 //!   types) filled from the model.
 //! * [`tracking`]: OC-SORT as the learner's tracker, with scene-graph settings.
+//! * [`reid`]: re-identification of a lost node by class, behind the tracker.
+
+#![warn(missing_docs)]
 
 pub mod extract;
 pub mod learner;

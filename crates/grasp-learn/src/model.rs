@@ -1,14 +1,16 @@
 //! The action model: lifted schemas, the ontology, and the PDDL domain and problem
 //! built from what [`Learner`](crate::Learner) learned.
 //!
-//! Lifting: grounded actions that share the trigger predicate, the classes of their
-//! objects and the shape of `P`, `E` and `NE` once objects are replaced by typed
-//! parameters become one schema. Parameters: `?a` the agent, `?o` the object acted
-//! on, then the other objects by class, in order of first appearance.
+//! Lifting ([`Merge::Exact`], the default): grounded actions that share the trigger
+//! predicate, the classes of their objects and the shape of `P`, `E` and `NE` once
+//! objects are replaced by typed parameters become one schema. Parameters: `?a` the
+//! agent, `?o` the object acted on, then the other objects by class, in order of
+//! first appearance. [`Merge::Sam`] merges several demonstrations instead (see
+//! [`crate::sam`]).
 //!
-//! Ontology (paper VI): an object is *movable* when some action's effect changes one
-//! of its relations, *static* otherwise; agents are typed apart. A class is movable
-//! when one of its objects is.
+//! Ontology (paper V, Discussion): an object is *movable* when some action's effect
+//! changes one of its relations, *static* otherwise; agents are typed apart. A class
+//! is movable when one of its objects is.
 
 use crate::extract::GroundedAction;
 use crate::learner::Learned;
@@ -24,8 +26,12 @@ use std::collections::{BTreeMap, BTreeSet};
 pub struct ObjectInfo {
     /// PDDL name, `<class>_<id>`.
     pub name: String,
+    /// Its node in the continuous scene graph (the track id, or the node a
+    /// re-identified track continues).
     pub id: NodeId,
+    /// The node's majority class name.
     pub class: String,
+    /// Agent, movable or static, by the ontology rule of the module doc.
     pub kind: ObjectKind,
 }
 
@@ -48,7 +54,9 @@ struct SchemaKey {
 /// A grounded action with its schema and parameter binding.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BoundAction {
+    /// The action as Algorithm 1 emitted it.
     pub action: GroundedAction,
+    /// Index of its schema in [`ActionModel::schemas`].
     pub schema: usize,
     /// Object of each schema parameter.
     pub binding: Vec<NodeId>,
@@ -57,12 +65,19 @@ pub struct BoundAction {
 /// Everything Phase I produces, ready to write.
 #[derive(Debug, Clone)]
 pub struct ActionModel {
+    /// The objects of the (first) demonstration, by node id, with PDDL name and kind.
     pub objects: BTreeMap<NodeId, ObjectInfo>,
+    /// The lifted schemas, in order of first appearance (also `domain.actions`).
     pub schemas: Vec<Schema>,
+    /// The grounded actions of the first demonstration, in order, each with its
+    /// schema and binding.
     pub actions: Vec<BoundAction>,
+    /// The typed PDDL domain: the ontology's types, the predicates used, the schemas.
     pub domain: Domain,
+    /// The PDDL problem: init = the refined state before the first action, goal =
+    /// the final topological relations of the movable objects.
     pub problem: Problem,
-    /// `class -> kind`.
+    /// `class -> kind` over all demonstrations (agent over movable over static).
     pub class_kinds: BTreeMap<String, ObjectKind>,
     /// Grounded actions behind each schema (all demonstrations).
     pub support: Vec<usize>,

@@ -47,6 +47,9 @@ pub struct ReId {
 const SPARE_IDS: NodeId = 1 << 40;
 
 impl ReId {
+    /// Re-identification over `window` frames (`grasp learn`'s default is 60, see
+    /// [`TrackingConfig::reid_window`](crate::TrackingConfig::reid_window)); 0 turns
+    /// it off.
     pub fn new(window: u64) -> Self {
         Self {
             window,
@@ -137,6 +140,7 @@ impl ReId {
         self.nodes.len()
     }
 
+    /// No node is remembered.
     pub fn is_empty(&self) -> bool {
         self.nodes.is_empty()
     }

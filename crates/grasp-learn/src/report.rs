@@ -94,7 +94,8 @@ impl ActionModel {
         }
     }
 
-    /// The ontology (paper VI): agents, movable and static objects, each class's kind.
+    /// The ontology (paper V, Discussion): agents, movable and static objects, each
+    /// class's kind.
     pub fn ontology(&self) -> Ontology {
         let of = |k: ObjectKind| -> Vec<OntologyEntry> {
             self.objects

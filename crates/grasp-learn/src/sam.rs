@@ -45,13 +45,17 @@ struct Merged {
 
 /// One observation: an action and the classes of its nodes.
 pub struct Observation<'a> {
+    /// A grounded action of one demonstration.
     pub action: &'a GroundedAction,
+    /// The classes of that demonstration's nodes
+    /// ([`Learned::classes`](crate::Learned::classes)).
     pub classes: &'a BTreeMap<NodeId, ClassId>,
 }
 
 /// What merging gave.
 #[derive(Debug, Clone, Default)]
 pub struct SamModel {
+    /// One lifted schema per group of observations, parameters typed by class.
     pub schemas: Vec<Schema>,
     /// Number of observations behind each schema.
     pub support: Vec<usize>,

@@ -2,13 +2,17 @@
 //! without them (paper III-B: "a Multi-Object Tracking algorithm is used to
 //! associate a tracking ID to each object").
 //!
-//! Settings suited to scene graphs (the defaults of [`TrackingConfig`]):
-//! class-agnostic, so a detector's label flicker (fork / spoon) does not split an
-//! object into two nodes (the continuous graph keeps each node's majority label);
-//! `max_age` 60 frames so an object occluded by the hand for two seconds keeps its
-//! id; `det_thresh` 0.5 so that a true object seen at a modest score still starts a
-//! track; BYTE on, so low-score detections of a known object keep it alive.
-//! Everything else is the reference default.
+//! Settings suited to scene graphs (the defaults of [`TrackingConfig`]): one tracker
+//! per class ([`Grouping::PerClass`]), so a hand never takes over the detection of
+//! the object it holds (a mislabeled detection is a miss for its own track, which
+//! coasts); `max_age` 60 frames so an object occluded by the hand for two seconds
+//! keeps its id; `det_thresh` 0.5 so that a true object seen at a modest score still
+//! starts a track; BYTE on, so low-score detections of a known object keep it alive;
+//! and re-identification ([`crate::reid`]) over 60 frames, so an object that comes
+//! back from the hand far from where it was lost continues its node. Everything else
+//! is the reference default. [`Grouping::All`] is OC-SORT's class-agnostic mode,
+//! where a detector's label flicker (fork / spoon) cannot split an object into two
+//! nodes (the continuous graph keeps each node's majority label).
 
 use crate::learner::Tracker;
 use grasp_core::{Frame, NodeId, Vocab};
@@ -36,10 +40,13 @@ pub enum Grouping {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct TrackingConfig {
+    /// Which detections share one tracker (default [`Grouping::PerClass`]).
     pub grouping: Grouping,
     /// Frames a lost node can be continued by a new track of its class (see
     /// [`crate::reid`]); 0 turns re-identification off.
     pub reid_window: u64,
+    /// OC-SORT's own parameters: the reference defaults except `det_thresh` 0.5,
+    /// `max_age` 60 frames and BYTE on.
     pub ocsort: OcSortConfig,
 }
 

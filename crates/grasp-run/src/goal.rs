@@ -1,6 +1,8 @@
 //! Goal-based imitation (the paper's introduction): plan from the current scene
-//! with the learned domain to a goal, execute the plan through the skills, and plan
-//! again when an effect is missing.
+//! with the learned domain to a goal, execute the plan through the skills with the
+//! [`Orchestrator`], and plan again from the scene as perceived when a step does not
+//! end [`ActionOutcome::Done`] or the goal is not seen after the plan. Goals name
+//! objects by class, so a goal from one demonstration applies to another scene.
 
 use crate::env::Environment;
 use crate::orchestrator::{ActionOutcome, ActionResult, Orchestrator};
@@ -13,8 +15,12 @@ use std::collections::BTreeMap;
 /// A goal relation between objects named by class: `right_of(knife, plate)`.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
 pub struct ClassAtom {
+    /// The predicate, as the learned domain names it (`right_of`).
     pub predicate: String,
+    /// The class of the subject (as the problem's types name it); the live object
+    /// of that class first by name stands for it.
     pub subject_class: String,
+    /// The class of the object.
     pub object_class: String,
 }
 
@@ -27,17 +33,28 @@ pub enum GoalOutcome {
     /// No plan reaches the goal from the current state with the learned domain.
     Unsolvable,
     /// A plan step failed and no replanning was left.
-    StepFailed { step: String },
-    /// The planner or the input failed.
-    Error { message: String },
+    StepFailed {
+        /// The failed step in VAL's form (`(holding_knife_right_of hand_1 knife_4
+        /// plate_2)`), or why the goal is not seen.
+        step: String,
+    },
+    /// The planner or the input failed (a goal object out of view, a schema
+    /// without a trigger).
+    Error {
+        /// The error, in words.
+        message: String,
+    },
 }
 
+/// What a goal run did.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct GoalResult {
+    /// How it ended.
     #[serde(flatten)]
     pub outcome: GoalOutcome,
     /// Plans made (1 + replans).
     pub plans: u32,
+    /// Every plan step executed, across plans, as the orchestrator reported it.
     pub steps: Vec<ActionResult>,
 }
 

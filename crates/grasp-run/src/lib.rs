@@ -1,14 +1,21 @@
-//! Phase II of GraSP-VLA (paper III-D): reproduce a learned task action by action.
+//! Phase II of GraSP-VLA (paper III-D): reproduce a learned task action by action,
+//! calling the skills of a policy bank and checking preconditions and effects on a
+//! live continuous scene graph built from the robot's perception.
 //!
 //! * [`task`]: the actions to reproduce, read from `grasp learn`'s report or its
 //!   online action stream.
-//! * [`env`]: the environment interface (observe, act) that a robot implements (the
-//!   simulated tabletop does in `grasp-sim-robot`).
-//! * [`goal`]: goal mode: plan from the live scene with the learned domain, execute,
-//!   replan.
+//! * [`env`](mod@env): the environment interface (observe, act) that a robot implements.
 //! * [`orchestrator`]: maps each action to skills by their signatures, checks the
 //!   preconditions on the live continuous scene graph, calls the skills through the
 //!   policy bank, checks the effects, retries.
+//! * [`goal`]: goal mode: plan from the live scene with the learned domain, execute,
+//!   replan.
+//!
+//! This crate knows no simulator: the simulated robot (the dinner table behind
+//! [`Environment`], the bank's `sim` backend, reproduction episodes) lives in the
+//! crate `grasp-sim-robot`.
+
+#![warn(missing_docs)]
 
 pub mod env;
 pub mod goal;

@@ -1,21 +1,24 @@
-//! The action orchestrator (paper III-D, Fig. 2 left).
+//! The action orchestrator (paper III-D, Fig. 1 left).
 //!
 //! For each learned action, in order:
-//! 1. **Map** it to skills of the policy bank by their signatures: first a skill whose
-//!    effects bring about the trigger (`holding(hand, knife)` -> `pick_knife`), then
-//!    one whose effects include every positive effect of the action
-//!    (`right_of(knife, plate)` -> `place_right`). Parameters are bound by unifying
-//!    the skills' effects with the action's atoms and checked against the objects'
-//!    classes and kinds (`?o - movable` takes a knife).
+//! 1. **Map** it to skills of the policy bank by their signatures: a single skill
+//!    whose effects bring about both the trigger and every positive effect if the
+//!    bank has one; otherwise first a skill whose effects bring about the trigger
+//!    (`holding(hand, knife)` -> `pick_knife`), then one whose effects include every
+//!    positive effect of the action (`right_of(knife, plate)` -> `place_right`).
+//!    Parameters are bound by unifying the skills' effects with the action's atoms
+//!    and checked against the objects' classes and kinds (`?o - movable` takes a
+//!    knife).
 //! 2. **Check the preconditions** `P` on the live continuous scene graph, built from
 //!    the robot's perception with the same Phase I stack (tracking, QSR, refinement).
-//!    The paper skips an action whose preconditions fail; so does this.
+//!    The paper skips an action whose preconditions fail; so does this, after
+//!    watching for up to [`RunConfig::precondition_wait`] control steps.
 //! 3. **Call** each skill through the bank until it says done, executing its action
 //!    chunks, then let perception settle and **check its effects** on the live graph.
-//!    Going past the paper (its section VI proposes it): when effects are missing
-//!    the action is attempted again, up to [`RunConfig::retries`] times (0 is the
-//!    paper's behaviour); skills whose effects already hold are skipped, so a failed
-//!    place leads to a new pick first.
+//!    Going past the paper (its Discussion, section V, proposes it): when effects
+//!    are missing the action is attempted again, up to [`RunConfig::retries`] times
+//!    (default 2; 0 is the paper's behaviour); skills whose effects already hold are
+//!    skipped, so a failed place leads to a new pick first.
 
 use crate::env::Environment;
 use crate::task::TaskAction;
@@ -28,22 +31,28 @@ use std::collections::BTreeMap;
 use std::time::Instant;
 use thiserror::Error;
 
-/// Orchestrator parameters.
+/// Orchestrator parameters. Control steps are frames of the environment
+/// ([`Environment::fps`] per second, 30 in the simulator).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct RunConfig {
-    /// Extra attempts of an action whose effects are missing (0: the paper).
+    /// Extra attempts of an action whose effects are missing; default 2, which goes
+    /// past the paper (0 is the paper's orchestrator).
     pub retries: u32,
     /// Control steps to hold still after a skill before its effects are checked
-    /// (state refinement needs theta frames to confirm a change).
+    /// (state refinement needs theta frames to confirm a change); default 12.
     pub settle_frames: usize,
-    /// Bound on the bank calls of one skill run, whatever the bank's own limits.
+    /// Bound on the bank calls (action chunks) of one skill run, whatever the bank's
+    /// own limits; default 200.
     pub max_calls_per_skill: usize,
     /// When an action's preconditions do not hold, keep watching for up to this
     /// many control steps before skipping it (perception may not have confirmed the
-    /// state yet: a missed detection, refinement's theta frames).
+    /// state yet: a missed detection, refinement's theta frames); default 30, checked
+    /// every 5 steps.
     pub precondition_wait: usize,
-    /// The perception stack of the live scene graph.
+    /// The perception stack of the live continuous scene graph: Phase I's
+    /// parameters (tracking, QSR, state refinement), default
+    /// [`LearnConfig::default`].
     pub perception: LearnConfig,
 }
 
@@ -59,12 +68,17 @@ impl Default for RunConfig {
     }
 }
 
+/// Why the orchestrator could not start or go on.
 #[derive(Debug, Error)]
 pub enum RunError {
+    /// The policy bank failed: a connection error or an error reply.
     #[error("policy bank: {0}")]
     Bank(#[from] ClientError),
+    /// The live scene graph rejected a frame of the environment's perception.
     #[error("perception: {0}")]
     Perception(#[from] grasp_learn::LearnError),
+    /// The environment failed (the message says how); for implementors of
+    /// [`Environment`].
     #[error("environment: {0}")]
     Env(String),
 }
@@ -72,7 +86,10 @@ pub enum RunError {
 /// One call of a skill (one run, until it said done).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct SkillCall {
+    /// The skill's name in the policy bank (`pick_knife`).
     pub skill: String,
+    /// The attempt of the action it belongs to, from 0 (0 is the first try, each
+    /// retry adds 1).
     pub attempt: u32,
     /// Bank calls (action chunks) of the run.
     pub calls: usize,
@@ -82,42 +99,70 @@ pub struct SkillCall {
     pub done_reason: Option<String>,
     /// The skill's effects held on the live graph afterwards.
     pub effects_seen: bool,
+    /// Wall time of the run, settling included, in seconds.
     pub seconds: f64,
 }
 
+/// How the reproduction of one action ended (serialized as `outcome` with the
+/// variant's fields alongside).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 #[serde(tag = "outcome", rename_all = "snake_case")]
 pub enum ActionOutcome {
     /// Every effect holds on the live graph.
     Done,
-    /// Skipped: these preconditions did not hold.
-    PreconditionsFailed { missing: Vec<String> },
+    /// Skipped, as the paper does: these preconditions did not hold on the live
+    /// graph after [`RunConfig::precondition_wait`].
+    PreconditionsFailed {
+        /// The preconditions that did not hold, as atoms (`below(knife_4, plate_2)`).
+        missing: Vec<String>,
+    },
     /// All attempts made; these effects still missing.
-    EffectsMissing { missing: Vec<String> },
+    EffectsMissing {
+        /// The effects not seen, as atoms, a negative one as `not <atom>`.
+        missing: Vec<String>,
+    },
     /// No skill of the bank brings the action about.
-    NoSkill { reason: String },
-    /// The bank failed (an error reply, a dead connection).
-    BankError { message: String },
+    NoSkill {
+        /// Which atom no skill's effects bring about.
+        reason: String,
+    },
+    /// The bank failed (an error reply, a dead connection), or the live graph
+    /// rejected a perception frame mid-action.
+    BankError {
+        /// The error, in words.
+        message: String,
+    },
 }
 
+/// What happened to one action.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ActionResult {
+    /// Position of the action in the run (or the goal run's step).
     pub index: usize,
+    /// The action as `trigger: P -> E` ([`TaskAction::describe`]).
     pub action: String,
     /// The skills the action maps to.
     pub plan: Vec<String>,
+    /// How it ended.
     #[serde(flatten)]
     pub outcome: ActionOutcome,
+    /// Attempts made: 1 plus the retries used; 0 when it was skipped or had no skill.
     pub attempts: u32,
+    /// Every skill run, in order, across attempts.
     pub calls: Vec<SkillCall>,
+    /// Wall time, in seconds.
     pub seconds: f64,
 }
 
+/// What happened to a whole task.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RunResult {
+    /// One result per action, in order.
     pub actions: Vec<ActionResult>,
-    /// Control steps executed in all.
+    /// Control steps executed in all since the orchestrator started (the first
+    /// settling included).
     pub steps: u64,
+    /// Wall time of [`Orchestrator::run`], in seconds.
     pub seconds: f64,
 }
 
@@ -251,6 +296,7 @@ fn plan(skills: &[SkillSpec], action: &TaskAction) -> Result<Vec<BoundSkill>, St
 
 /// Reproduces actions in an environment, calling skills through a policy bank.
 pub struct Orchestrator<E: Environment> {
+    /// The parameters it runs with.
     pub config: RunConfig,
     env: E,
     client: Client,
@@ -283,10 +329,15 @@ impl<E: Environment> Orchestrator<E> {
         Ok(o)
     }
 
+    /// The environment, to read its state after a run (the simulator's true
+    /// placement, say).
     pub fn env(&self) -> &E {
         &self.env
     }
 
+    /// The skills of the policy bank with their signatures, from the metadata it
+    /// sent on connect (none from a plain openpi server, which leaves every action
+    /// [`ActionOutcome::NoSkill`]).
     pub fn skills(&self) -> &[SkillSpec] {
         &self.skills
     }

@@ -1,4 +1,4 @@
-//! The dinner-table scenario (paper V-C), the built-in default.
+//! The dinner-table scenario (paper IV-C), the built-in default.
 //!
 //! A 640x480 camera looks down on a table. A static plate sits in the middle; fork,
 //! knife and spoon lie in a loading area below it (larger y in image coordinates, so

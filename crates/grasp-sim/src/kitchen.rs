@@ -1,5 +1,5 @@
 //! The kitchen scenario: a person moves things around, seen through a scene-graph
-//! model (paper V-A, V-B).
+//! model (paper IV-A, IV-B).
 //!
 //! A person moves cup, bowl and bottle between a table, a shelf, a sink and a counter
 //! (the running example of paper III-C: a glass from the table to a shelf). The
@@ -18,7 +18,7 @@
 //!   carried) gets a boost drawn from `true_score`, with probability `recall_*`;
 //!   otherwise the boost goes to a coarse predicate instead, the bias the paper
 //!   reports for REACT ("preferring coarse-grained ones such as next to or on",
-//!   V-B);
+//!   IV-B);
 //! * a distribution summing over 0.99 is scaled down to 0.99 (softmax scores with a
 //!   background column never sum over 1).
 //!
@@ -192,7 +192,7 @@ pub struct SggNoise {
 }
 
 impl Default for SggNoise {
-    /// The paper measures R@100 = 0.29 for `holding` on IndoorVG images (V-A); on a
+    /// The paper measures R@100 = 0.29 for `holding` on IndoorVG images (IV-A); on a
     /// video of a clear scene, frame after frame, recognition is better, and the
     /// defaults are chosen so the pipeline can still learn (90 % of the frames for
     /// holding, 95 % for support relations). The noise stays under the multi-layer

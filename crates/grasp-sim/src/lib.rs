@@ -1,45 +1,51 @@
 //! The simulated tabletop of grasp: demonstrations with realistic perception noise and
-//! their ground truth, to run and score Phase I (paper III) end to end without a
-//! camera.
+//! their ground truth, to run and score Phase I (paper III-A to III-C) end to end
+//! without a camera, and the dinner table as a world for Phase II (paper III-D).
 //!
-//! * [`dinner`]: the paper's real-world scenario (V-C), the built-in default. A hand
+//! * [`dinner`]: the paper's real-world scenario (IV-C), the built-in default. A hand
 //!   moves fork, knife and spoon from a loading area to the left of, the right of or
 //!   inside a static plate, 1 to 6 pick-and-places. Frames are detections only; the
 //!   relations come from the QSR source ([`grasp_graph::qsr`]) after tracking.
 //! * [`kitchen`]: a person moves cup, bowl and bottle between table, shelf, sink and
 //!   counter, seen through a scene-graph model: frames carry full predicate
-//!   distributions with REACT's long-tailed bias toward coarse predicates (V-A, V-B).
+//!   distributions with REACT's long-tailed bias toward coarse predicates (IV-A,
+//!   IV-B).
 //! * [`noise`]: the simulated detector (jitter, misses, occlusions, false positives,
 //!   label confusions, scores, threshold alpha).
 //! * [`truth`]: the true action sequence and per-frame relations.
 //! * [`score`]: learned actions against the truth (TP / FP / FN, action accuracy).
+//! * [`model_score`]: a learned PDDL domain against a reference one (the dinner
+//!   table's true domain ships as [`model_score::DINNER_REFERENCE`]), per action and
+//!   part, micro and macro precision and recall.
 //! * [`traj`]: minimum-jerk movements along paths with rounded corners.
 //! * [`rng`]: the seeded generator, one independent stream per concern.
-//! * [`world`] and [`skills`]: the dinner table as a world a robot acts in (Phase II,
-//!   paper III-D), with scripted skills and the paper's outcome model.
+//! * [`world`]: the dinner table as a world a robot acts in, watched by the same
+//!   simulated detector.
+//! * [`skills`]: scripted pick and place skills for that world, with the paper's
+//!   outcome model (Table III).
 //! * `scene` (private): the scaffolding both generators share (motion script, frame
 //!   truth, true actions, the demo's header).
 //!
-//! Everything is a pure function of the configuration and a `u64` seed. The library
-//! never prints and never exits; bad configurations are [`SimError`]s.
+//! The world and skills become a robot for the orchestrator (an environment and a
+//! policy-bank backend) in the crate `grasp-sim-robot`.
+//!
+//! Everything is deterministic: a demonstration is a pure function of the
+//! configuration and a `u64` seed, a world's frames of its seed and the commands it
+//! gets. The library never prints and never exits; bad configurations are
+//! [`SimError`]s.
 
 #![warn(missing_docs)]
 
 pub mod dinner;
 pub mod kitchen;
-#[allow(missing_docs)] // documented in the docs pass of this change
 pub mod model_score;
 pub mod noise;
 pub mod rng;
 mod scene;
-// Documented by their owners; outside this crate's missing-docs pass.
-#[allow(missing_docs)]
 pub mod score;
-#[allow(missing_docs)]
 pub mod skills;
 pub mod traj;
 pub mod truth;
-#[allow(missing_docs)]
 pub mod world;
 
 pub use dinner::{DinnerConfig, DinnerTask, DinnerTiming, Place};
@@ -56,7 +62,7 @@ use serde::{Deserialize, Serialize};
 use std::io::{self, Write};
 use thiserror::Error;
 
-/// Most pick-and-places in one demonstration (paper V-C: 1 to 6 in a row).
+/// Most pick-and-places in one demonstration (paper IV-C: 1 to 6 in a row).
 pub const MAX_ACTIONS: usize = 6;
 
 /// Why a demonstration cannot be generated.
@@ -143,9 +149,9 @@ impl Demo {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "scenario", rename_all = "snake_case")]
 pub enum ScenarioConfig {
-    /// The dinner table (paper V-C), the default.
+    /// The dinner table (paper IV-C), the default.
     Dinner(DinnerConfig),
-    /// The kitchen seen through a scene-graph model (paper V-A, V-B).
+    /// The kitchen seen through a scene-graph model (paper IV-A, IV-B).
     Kitchen(KitchenConfig),
 }
 
@@ -229,6 +235,7 @@ pub(crate) fn frame_time(f: usize, fps: f64) -> f64 {
     round(f as f64 / fps, 1e6)
 }
 
+/// A frame rate in (0, 1000] frames per second.
 pub(crate) fn check_fps(fps: f64) -> Result<(), SimError> {
     if fps.is_finite() && fps > 0.0 && fps <= 1000.0 {
         Ok(())
@@ -237,6 +244,7 @@ pub(crate) fn check_fps(fps: f64) -> Result<(), SimError> {
     }
 }
 
+/// A number of pick-and-places in 1 to [`MAX_ACTIONS`].
 pub(crate) fn check_count(n: usize) -> Result<(), SimError> {
     if (1..=MAX_ACTIONS).contains(&n) {
         Ok(())

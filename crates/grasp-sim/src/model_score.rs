@@ -27,16 +27,21 @@ pub const PARTS: [&str; 4] = ["pre_pos", "pre_neg", "add", "del"];
 /// Counts of one part.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
 pub struct Counts {
+    /// Learned literals the reference has too.
     pub tp: usize,
+    /// Learned literals the reference does not have.
     pub fp: usize,
+    /// Reference literals not learned (`fn` in JSON).
     #[serde(rename = "fn")]
     pub fn_: usize,
 }
 
 impl Counts {
+    /// TP / (TP + FP); 1 when nothing was learned.
     pub fn precision(&self) -> f64 {
         ratio(self.tp, self.tp + self.fp)
     }
+    /// TP / (TP + FN); 1 when the reference has nothing.
     pub fn recall(&self) -> f64 {
         ratio(self.tp, self.tp + self.fn_)
     }
@@ -58,6 +63,7 @@ fn ratio(a: usize, b: usize) -> f64 {
 /// The score of one action.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ActionScore {
+    /// The action's name, shared by the learned and the reference schema.
     pub action: String,
     /// `learned`, `reference` or `both`.
     pub found_in: &'static str,
@@ -68,17 +74,27 @@ pub struct ActionScore {
 /// Per part: micro (pooled) and macro (per action) precision and recall.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct PartSummary {
+    /// The part, one of [`PARTS`].
     pub part: &'static str,
+    /// The part's counts pooled over all actions.
     pub counts: Counts,
+    /// Precision of the pooled counts.
     pub micro_precision: f64,
+    /// Recall of the pooled counts.
     pub micro_recall: f64,
+    /// Mean precision over the actions that have this part on either side (1 when
+    /// none has).
     pub macro_precision: f64,
+    /// Mean recall over the same actions.
     pub macro_recall: f64,
 }
 
+/// A learned domain scored against a reference ([`score`]).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ModelScore {
+    /// One score per action name found in either domain, in name order.
     pub actions: Vec<ActionScore>,
+    /// One summary per part, in [`PARTS`] order.
     pub parts: Vec<PartSummary>,
     /// All parts pooled.
     pub total: Counts,

@@ -2,7 +2,7 @@
 //!
 //! The paper reports, per number of skills, the share of demonstrations whose action
 //! descriptions were all right ("Action Acc.", Table IV), and on DAHLIA true and false
-//! positives (Table III). Both need a way to call a learned action equal to a true
+//! positives (Table II). Both need a way to call a learned action equal to a true
 //! one. [`ActionKey`] is that neutral form: the trigger predicate, the class of the
 //! moved object, and the preconditions and add / delete effects as sets of
 //! `(predicate, class of the other end)` of the moved object's relations. It is at the
@@ -30,8 +30,12 @@ pub struct ActionKey {
     pub trigger: String,
     /// Class of the moved object.
     pub object_class: String,
+    /// Preconditions `P`: the moved object's relations before, each as
+    /// `(predicate, class of the other end)`.
     pub pre: BTreeSet<RelKey>,
+    /// Positive effects `E`: its relations after that were not preconditions.
     pub add: BTreeSet<RelKey>,
+    /// Negative effects `NE`: the preconditions that no longer hold after.
     pub del: BTreeSet<RelKey>,
 }
 
@@ -90,8 +94,11 @@ impl fmt::Display for ActionKey {
 /// The score of one demonstration.
 #[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct DemoScore {
+    /// True positives: learned actions aligned with an equal true one.
     pub tp: usize,
+    /// False positives: learned actions left out of the alignment.
     pub fp: usize,
+    /// False negatives: true actions left out of the alignment (`fn` in JSON).
     #[serde(rename = "fn")]
     pub fn_: usize,
     /// The learned sequence equals the true one.
@@ -169,17 +176,24 @@ pub fn score_demo(learned: &[ActionKey], truth: &[ActionKey]) -> DemoScore {
 /// Totals over many demonstrations.
 #[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Tally {
+    /// Demonstrations scored.
     pub demos: usize,
+    /// True positives over all demonstrations.
     pub tp: usize,
+    /// False positives over all demonstrations.
     pub fp: usize,
+    /// False negatives over all demonstrations (`fn` in JSON).
     #[serde(rename = "fn")]
     pub fn_: usize,
     /// Demonstrations whose whole sequence was right.
     pub all_right: usize,
+    /// FP / FN pairs that are one action found with a wrong precondition or effect
+    /// (see [`DemoScore::wrong_relations`]).
     pub wrong_relations: usize,
 }
 
 impl Tally {
+    /// Adds one demonstration's score.
     pub fn add(&mut self, s: &DemoScore) {
         self.demos += 1;
         self.tp += s.tp;
@@ -199,6 +213,7 @@ impl Tally {
         ratio(self.tp, self.tp + self.fn_)
     }
 
+    /// The harmonic mean of precision and recall; 0 when both are 0.
     pub fn f1(&self) -> f64 {
         let (p, r) = (self.precision(), self.recall());
         if p + r == 0.0 {
@@ -241,11 +256,16 @@ fn ratio(a: usize, b: usize) -> f64 {
 /// [`Tally`] with its rates.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TallySummary {
+    /// The counts (flattened into the same JSON object).
     #[serde(flatten)]
     pub tally: Tally,
+    /// [`Tally::precision`].
     pub precision: f64,
+    /// [`Tally::recall`].
     pub recall: f64,
+    /// [`Tally::f1`].
     pub f1: f64,
+    /// [`Tally::action_accuracy`] (the paper's "Action Acc.").
     pub action_accuracy: f64,
 }
 

@@ -1,11 +1,15 @@
-//! Scripted skill policies for the simulated tabletop, with the paper's outcome
-//! model (Table III: pick knife 0.8, fork 0.6, spoon 0.7; place 1.0).
+//! Scripted skill policies for the simulated tabletop, standing in for the policy
+//! bank's VLA policies (paper III-D), with the paper's outcome model (Table III:
+//! pick knife 0.8, fork 0.6, spoon 0.7; place 1.0).
 //!
-//! A policy sees the world's true state ([`SimView`]) when the skill starts and
-//! plans the whole motion: approach, grasp or release, retreat. Whether the skill
-//! works is drawn once from the outcome model; a failing pick closes the gripper
-//! beside the object, a failing place lets go above the table's lane, so the
-//! failure shows in the scene, where the orchestrator must notice it.
+//! The skills are the paper's six: `pick_fork`, `pick_knife`, `pick_spoon`,
+//! `place_left`, `place_right`, `place_inside`. A policy sees the world's true state
+//! ([`SimView`]) when the skill starts and plans the whole motion: approach, grasp or
+//! release, retreat. Whether the skill works is drawn once from the outcome model; a
+//! failing pick closes the gripper beside the object, a failing place lets go in the
+//! hand's travel lane, in the slot's column but short of it, so the failure shows in
+//! the scene, where the orchestrator must notice it on its continuous scene graph.
+//! The bank backend that serves these skills lives in the crate `grasp-sim-robot`.
 
 use crate::dinner::{Place, INSIDE_X, LEFT_X, OBJECTS, REST, RIGHT_X, ROW_Y};
 use crate::rng::SimRng;
@@ -17,6 +21,8 @@ use std::collections::BTreeMap;
 /// Success probability per skill name.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct OutcomeModel {
+    /// Probability in [0, 1] that a call of the skill works, by skill name; a skill
+    /// not listed always works.
     pub success: BTreeMap<String, f64>,
 }
 
@@ -46,6 +52,7 @@ impl OutcomeModel {
         m
     }
 
+    /// The success probability of `skill` (1 for a skill the model does not list).
     pub fn probability(&self, skill: &str) -> f64 {
         self.success.get(skill).copied().unwrap_or(1.0)
     }

@@ -1,4 +1,4 @@
-//! The dinner table as a world a robot acts in (Phase II, paper III-D and V-C).
+//! The dinner table as a world a robot acts in (Phase II, paper III-D and IV-C).
 //!
 //! A hand (the robot's gripper) moves toward commanded positions, closes on an
 //! object whose centre is within reach, carries it, and releases it where it is.
@@ -7,7 +7,9 @@
 //! continuous scene graph built from noisy detections, as on a real robot.
 //!
 //! An action row is `[x, y, grip, 0, 0, 0]`: the hand's target centre in pixels and
-//! the gripper (above 0.5 closed), one row per frame at 30 fps.
+//! the gripper (above 0.5 closed), one row per frame ([`WorldConfig::fps`], 30 by
+//! default). The crate `grasp-sim-robot` puts this world behind the orchestrator's
+//! environment interface.
 
 use crate::dinner::{
     Place, HAND, HAND_SIZE, IMAGE, LANE_Y, OBJECTS, PLATE, PLATE_CENTER, PLATE_SIZE, REST, SIZES,
@@ -26,10 +28,12 @@ use serde::{Deserialize, Serialize};
 pub struct WorldConfig {
     /// The simulated detector that watches the robot.
     pub noise: NoiseConfig,
+    /// Frames (control steps) per second; default 30, the demonstrations' rate.
     pub fps: f64,
-    /// Fastest the hand moves, pixels per frame.
+    /// Fastest the hand moves, pixels per frame; default 8.
     pub max_speed_px: f64,
-    /// The gripper closes on an object whose centre is at most this far from its own.
+    /// The gripper closes on an object whose centre is at most this far from its own,
+    /// in pixels; default 14.
     pub grasp_radius_px: f64,
 }
 
@@ -48,7 +52,9 @@ impl Default for WorldConfig {
 /// simulation may be privileged; its failures come from the outcome model).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SimView {
+    /// The hand's centre, in pixels.
     pub hand: Pt,
+    /// Whether the gripper is closed.
     pub grip: bool,
     /// The held object's class.
     pub held: Option<String>,
@@ -122,14 +128,18 @@ impl World {
         })
     }
 
+    /// The classes (hand, plate, fork, knife, spoon) and the QSR predicates its
+    /// frames refer to.
     pub fn vocab(&self) -> &Vocab {
         &self.vocab
     }
 
+    /// Frames stepped so far: the index the next [`step`](Self::step) gives its frame.
     pub fn frame(&self) -> u64 {
         self.frame
     }
 
+    /// Frames per second ([`WorldConfig::fps`]).
     pub fn fps(&self) -> f64 {
         self.cfg.fps
     }
@@ -146,6 +156,8 @@ impl World {
         ]
     }
 
+    /// The true state for the scripted skills: hand, gripper, held object, the
+    /// centres of fork, knife and spoon.
     pub fn view(&self) -> SimView {
         SimView {
             hand: self.hand,
