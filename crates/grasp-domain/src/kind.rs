@@ -1,4 +1,4 @@
-//! The ontology's kinds of object (paper VI).
+//! The ontology's kinds of object (paper V, Discussion).
 
 use serde::{Deserialize, Serialize};
 use std::fmt;

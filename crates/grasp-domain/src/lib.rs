@@ -9,7 +9,7 @@
 //!   (an atom or its negation), with the short text syntax the skill registry uses.
 //! * [`pddl`]: [`Domain`], [`Problem`], [`Schema`] (with its explicit trigger),
 //!   [`TypedName`], [`PredicateDecl`], and their PDDL text (`Display`).
-//! * [`kind`]: [`ObjectKind`], the ontology's agent / movable / static (paper VI).
+//! * [`kind`]: [`ObjectKind`], the ontology's agent / movable / static (paper V, Discussion).
 //! * [`name`]: the naming rules: PDDL identifiers, object names `<class>_<id>`,
 //!   type names of classes. One normaliser for the whole project.
 //! * [`report`]: the records of `report.json` and of the action stream, with the

@@ -252,7 +252,7 @@ pub struct OntologyEntry {
     pub class: String,
 }
 
-/// `ontology.json` (paper VI): agents, movable and static objects, each class's kind.
+/// `ontology.json` (paper V, Discussion): agents, movable and static objects, each class's kind.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Ontology {
     /// The agents.

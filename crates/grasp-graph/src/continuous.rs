@@ -44,8 +44,9 @@ pub struct GraphConfig {
     pub remove_below: f64,
     /// A node not detected for this many seconds is removed with its relations.
     pub node_ttl_s: f64,
-    /// How many frames back [`ContinuousGraph::relations_of`] can look (Algorithm 1
-    /// needs zeta + 1).
+    /// How many frames back [`ContinuousGraph::relations_of`] can look. Algorithm 1
+    /// needs zeta + slack + 1 (41 with the defaults); the learner raises this to that,
+    /// so the default of 11 (zeta + 1) is the paper's fixed windows alone.
     pub history_frames: u64,
 }
 

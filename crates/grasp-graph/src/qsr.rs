@@ -1,5 +1,5 @@
 //! Qualitative spatial relations (QSR) from boxes: the relation source for
-//! detection-only input (paper V-C).
+//! detection-only input (paper IV-C).
 //!
 //! The paper's dinner-table experiment drops REACT's relation head and keeps only the
 //! detector; relations come from the boxes in a reference system centred on the plate

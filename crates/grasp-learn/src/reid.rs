@@ -16,21 +16,9 @@ use std::collections::HashMap;
 
 #[derive(Debug, Clone)]
 struct NodeMem {
-    votes: Vec<(ClassId, u32)>,
+    votes: grasp_core::Vote<ClassId>,
     last_frame: u64,
     last_box: BBox,
-}
-
-impl NodeMem {
-    fn class(&self) -> ClassId {
-        let mut best = self.votes[0];
-        for &v in &self.votes[1..] {
-            if v.1 > best.1 {
-                best = v;
-            }
-        }
-        best.0
-    }
 }
 
 /// Maps track ids to node ids, continuing lost nodes (see the module doc).
@@ -107,14 +95,11 @@ impl ReId {
 
     fn seen(&mut self, node: NodeId, frame: u64, o: &Object) {
         let mem = self.nodes.entry(node).or_insert_with(|| NodeMem {
-            votes: Vec::new(),
+            votes: grasp_core::Vote::new(),
             last_frame: frame,
             last_box: o.bbox,
         });
-        match mem.votes.iter_mut().find(|v| v.0 == o.class) {
-            Some(v) => v.1 += 1,
-            None => mem.votes.push((o.class, 1)),
-        }
+        mem.votes.add(o.class);
         mem.last_frame = frame;
         mem.last_box = o.bbox;
     }
@@ -125,7 +110,9 @@ impl ReId {
         self.nodes
             .iter()
             .filter(|(_, m)| {
-                m.last_frame < frame && frame - m.last_frame <= self.window && m.class() == o.class
+                m.last_frame < frame
+                    && frame - m.last_frame <= self.window
+                    && m.votes.majority() == Some(o.class)
             })
             .map(|(&n, m)| {
                 let (x, y) = m.last_box.center();
