@@ -261,3 +261,110 @@ fn goal_mode_plans_and_reaches_the_demonstrated_end() {
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
     assert!(text(&o).contains("Unsolvable"), "{}", text(&o));
 }
+
+#[test]
+fn a_failed_task_exits_non_zero_and_keeps_its_results() {
+    // Every action is done (perfect skills), but the truth is another demonstration's:
+    // the task ends otherwise than demonstrated.
+    let b = bank(&["--perfect-skills"]);
+    let dir = tempfile::tempdir().unwrap();
+    sim_and_learn(dir.path(), "4");
+    let other = dir.path().join("other");
+    let o = run(&[
+        "sim",
+        "--out",
+        other.to_str().unwrap(),
+        "--seed",
+        "5",
+        "--actions",
+        "3",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let results = dir.path().join("results.json");
+    let o = run(&[
+        "run",
+        "--actions",
+        dir.path().join("out/report.json").to_str().unwrap(),
+        "--bank",
+        &format!("ws://127.0.0.1:{}", b.port),
+        "--truth",
+        other.join("truth.json").to_str().unwrap(),
+        "--out",
+        results.to_str().unwrap(),
+    ]);
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("task failed"), "{}", text(&o));
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&results).unwrap()).unwrap();
+    assert_eq!(v["task_success"], false);
+}
+
+#[test]
+fn a_bank_that_dies_during_the_run_exits_non_zero() {
+    let mut b = bank(&["--perfect-skills"]);
+    let dir = tempfile::tempdir().unwrap();
+    sim_and_learn(dir.path(), "2");
+    let report = std::fs::read_to_string(dir.path().join("out/report.json")).unwrap();
+    let mut child = grasp()
+        .args([
+            "run",
+            "--actions",
+            "-",
+            "--bank",
+            &format!("ws://127.0.0.1:{}", b.port),
+        ])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Wait until it is connected (it says so), then kill the bank and send the actions.
+    let mut stdout = child.stdout.take().unwrap();
+    let mut seen = Vec::new();
+    let mut byte = [0u8; 1];
+    let t = Instant::now();
+    while !String::from_utf8_lossy(&seen).contains("skills in the bank") {
+        assert!(
+            t.elapsed() < Duration::from_secs(30),
+            "grasp run did not connect"
+        );
+        if stdout.read(&mut byte).unwrap() == 0 {
+            break;
+        }
+        seen.push(byte[0]);
+    }
+    b.child.kill().unwrap();
+    b.child.wait().unwrap();
+    let v: serde_json::Value = serde_json::from_str(&report).unwrap();
+    {
+        let mut stdin = child.stdin.take().unwrap();
+        writeln!(stdin, "{v}").unwrap();
+    }
+    let mut rest = String::new();
+    stdout.read_to_string(&mut rest).unwrap();
+    let status = child.wait().unwrap();
+    assert!(rest.contains("bank error"), "{rest}");
+    assert_eq!(status.code(), Some(1), "{rest}");
+}
+
+#[test]
+fn grasp_run_refuses_an_unwritable_out_before_connecting() {
+    // No bank at all: the --out check comes first.
+    let dir = tempfile::tempdir().unwrap();
+    sim_and_learn(dir.path(), "2");
+    let o = run(&[
+        "run",
+        "--actions",
+        dir.path().join("out/report.json").to_str().unwrap(),
+        "--bank",
+        "ws://127.0.0.1:9",
+        "--out",
+        dir.path()
+            .join("no/such/folder/results.json")
+            .to_str()
+            .unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("does not exist"), "{}", text(&o));
+}

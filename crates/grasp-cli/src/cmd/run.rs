@@ -117,6 +117,9 @@ pub fn run(a: Args) -> Result<()> {
         }
         None => None,
     };
+    if let Some(out) = &a.out {
+        check_out(out)?;
+    }
     let mut world = WorldConfig::default();
     if a.no_noise {
         world.noise = NoiseConfig::none();
@@ -228,6 +231,41 @@ pub fn run(a: Args) -> Result<()> {
         crate::write_file(out, &w)?;
         println!("wrote {}", out.display());
     }
+    // The exit code says whether the reproduction went through: every action done
+    // and, with --truth, the task ended as demonstrated.
+    let failed = results.len() - done;
+    if success == Some(false) {
+        return Err(crate::ExitWith(
+            1,
+            anyhow!("the task failed: the end differs from the demonstration"),
+        )
+        .into());
+    }
+    if failed > 0 {
+        return Err(
+            crate::ExitWith(1, anyhow!("{failed} of {} actions not done", results.len())).into(),
+        );
+    }
+    Ok(())
+}
+
+/// Refuses an --out that cannot be written before any robot time is spent.
+fn check_out(out: &std::path::Path) -> Result<()> {
+    let dir = out
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(std::path::Path::new("."));
+    if !dir.is_dir() {
+        return Err(BadInput(anyhow!(
+            "--out {}: folder {} does not exist",
+            out.display(),
+            dir.display()
+        ))
+        .into());
+    }
+    if out.is_dir() {
+        return Err(BadInput(anyhow!("--out {}: is a folder, not a file", out.display())).into());
+    }
     Ok(())
 }
 
@@ -273,6 +311,9 @@ fn run_goal(
     world: WorldConfig,
     atoms: Vec<grasp_run::goal::ClassAtom>,
 ) -> Result<()> {
+    if let Some(out) = &a.out {
+        check_out(out)?;
+    }
     let dpath = a
         .domain
         .as_ref()
