@@ -155,8 +155,20 @@ impl ActionExtractor {
 
     /// `P` of an episode: the topological relations of `o` at `frame`, or, when it
     /// has none there, at the latest frame up to `slack` earlier where it has some.
-    fn before(&self, g: &ContinuousGraph, o: NodeId, frame: u64) -> Vec<Triple> {
+    ///
+    /// When the window reaches back to the stream's first frame (an action that
+    /// starts within zeta frames of the start) and `o` has no refined relation there
+    /// yet (state refinement needs theta frames), `P` is its first refined state
+    /// before the `onset`: the window looks only as far back as the stream goes,
+    /// and the action is kept rather than dropped for want of a `P`.
+    fn before(&self, g: &ContinuousGraph, o: NodeId, frame: u64, onset: u64) -> Vec<Triple> {
         let first = self.first_frame.unwrap_or(0);
+        if frame == first {
+            return (first..=onset)
+                .map(|f| Self::topo(g, o, f))
+                .find(|r| !r.is_empty())
+                .unwrap_or_default();
+        }
         let slack = if self.config.mode == ExtractMode::Episode {
             self.config.slack
         } else {
@@ -204,7 +216,7 @@ impl ActionExtractor {
                     }
                     if let Some(p) = c.to {
                         if g.is_agent(c.subject) {
-                            let pre = self.before(g, c.object, self.back(c.frame));
+                            let pre = self.before(g, c.object, self.back(c.frame), c.frame);
                             self.open.insert(
                                 (c.subject, p, c.object),
                                 Open {

@@ -291,7 +291,7 @@ impl Learner {
                     .frame
                     .saturating_sub(self.config.extract.zeta)
                     .max(self.learned.first_frame.unwrap_or(frame.index));
-                self.take_init(at);
+                self.take_init(at, c.frame);
             }
         }
         self.emitted.clear();
@@ -304,10 +304,25 @@ impl Learner {
         Ok(&self.emitted)
     }
 
-    fn take_init(&mut self, at: u64) {
+    /// The initial state: the refined relations at `at`. When `at` is the stream's
+    /// first frame (the first action starts within zeta frames of the start), a node
+    /// with no refined relation there yet takes its first refined ones up to `until`,
+    /// so that init always holds the state before the first action.
+    fn take_init(&mut self, at: u64, until: u64) {
         let mut init = Vec::new();
         for l in Layer::ALL {
             init.extend(self.graph.relations(l, at).into_iter().map(|t| (l, t)));
+        }
+        if Some(at) == self.learned.first_frame {
+            for f in at + 1..=until {
+                for l in Layer::ALL {
+                    for t in self.graph.relations(l, f) {
+                        if !init.iter().any(|(m, u)| *m == l && u.subject == t.subject) {
+                            init.push((l, t));
+                        }
+                    }
+                }
+            }
         }
         for (_, t) in &init {
             self.note_node(t.subject);
@@ -341,7 +356,7 @@ impl Learner {
         self.record_emitted();
         if let Some(now) = self.graph.frame() {
             if !self.init_taken {
-                self.take_init(now);
+                self.take_init(now, now);
             }
             self.learned.last = self.graph.relations(Layer::Topological, now);
             for t in self.learned.last.clone() {
