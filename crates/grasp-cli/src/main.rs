@@ -2,7 +2,6 @@
 //! owns the messages and exit codes (0 success, 1 failure, 2 bad usage or input).
 
 mod cmd;
-mod pipeline;
 mod progress;
 
 use clap::{Parser, Subcommand};

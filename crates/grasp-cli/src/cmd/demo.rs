@@ -68,7 +68,7 @@ pub fn run(a: Args) -> Result<()> {
     let truth = demo.truth_keys();
     let mut vocab = demo.vocab.clone();
     let config = LearnConfig::default();
-    let learned = crate::pipeline::learn_frames(
+    let learned = grasp_experiments::pipeline::learn_frames(
         demo.frames.iter().cloned(),
         &mut vocab,
         &config,
@@ -85,7 +85,10 @@ pub fn run(a: Args) -> Result<()> {
     for r in &report.actions {
         println!("    {}. {}", r.index + 1, describe(r));
     }
-    let score = score_demo(&crate::pipeline::action_keys(&learned, &vocab), &truth);
+    let score = score_demo(
+        &grasp_experiments::pipeline::action_keys(&learned, &vocab),
+        &truth,
+    );
     println!(
         "  score: {} right, {} wrong, {} missed; the whole sequence is {}",
         score.tp,

@@ -119,7 +119,7 @@ pub fn run(a: Args) -> Result<()> {
             std::fs::read_to_string(r).with_context(|| format!("reading {}", r.display()))?;
         let report = grasp_domain::Report::from_json(&text)
             .map_err(|e| BadInput(anyhow!("{}: {e}", r.display())))?;
-        let learned = crate::pipeline::report_keys(&report);
+        let learned = grasp_experiments::pipeline::report_keys(&report);
         let s = score_demo(&learned, &truth.action_keys());
         tally.add(&s);
         rows.push((r.display().to_string(), s));

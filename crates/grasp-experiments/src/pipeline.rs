@@ -1,11 +1,10 @@
-//! Glue shared by the subcommands that run Phase I on simulated demonstrations
-//! (`demo`, `eval`, `bench sweep`): learn from in-memory frames, and put learned
-//! actions in the comparable form of `grasp_sim::score`.
+//! Phase I on simulated demonstrations, shared by the drivers and by `grasp demo` and
+//! `grasp eval`: learn from in-memory frames, put learned actions in the comparable form
+//! of `grasp_sim::score`, and learn one domain from several demonstrations.
 
-use anyhow::Result;
 use grasp_core::{Frame, LayerTable, Triple, Vocab};
 use grasp_domain::Report;
-use grasp_learn::{LearnConfig, Learned, Learner};
+use grasp_learn::{LearnConfig, LearnError, Learned, Learner};
 use grasp_sim::ActionKey;
 
 /// Runs the whole of Phase I (alpha, tracking, relations, both graphs, Algorithm 1)
@@ -15,7 +14,7 @@ pub fn learn_frames(
     vocab: &mut Vocab,
     config: &LearnConfig,
     table: &LayerTable,
-) -> Result<Learned> {
+) -> Result<Learned, LearnError> {
     let mut l = Learner::new(config.clone(), table.clone());
     for f in frames {
         l.push(f, vocab)?;
@@ -86,4 +85,52 @@ pub fn report_keys(report: &Report) -> Vec<ActionKey> {
             )
         })
         .collect()
+}
+
+/// Learns one domain from the dinner-table demonstrations of `seeds` with `n`
+/// pick-and-places each (merged SAM-style when more than one), in one vocabulary;
+/// returns it with the ground truth of the first demonstration.
+pub fn learn_domain(
+    seeds: &[u64],
+    n: usize,
+) -> crate::error::Result<(grasp_plan::Domain, grasp_sim::GroundTruth)> {
+    let mut vocab = Vocab::default();
+    let mut demos = Vec::new();
+    let mut first_truth = None;
+    for &seed in seeds {
+        let mut s = grasp_sim::ScenarioConfig::from_name("dinner").expect("dinner");
+        s.set_actions(n);
+        let demo = s.generate(seed)?;
+        // one vocabulary for all: re-intern the demo's names
+        let mut v = std::mem::take(&mut vocab);
+        if v.classes.is_empty() {
+            v = demo.vocab.clone();
+        }
+        let frames: Vec<Frame> = demo
+            .frames
+            .iter()
+            .map(|f| {
+                let mut f = f.clone();
+                for o in &mut f.objects {
+                    o.class = v.classes.intern(demo.vocab.class_name(o.class));
+                }
+                f
+            })
+            .collect();
+        demos.push(learn_frames(
+            frames,
+            &mut v,
+            &LearnConfig::default(),
+            &LayerTable::default_table(),
+        )?);
+        vocab = v;
+        first_truth.get_or_insert(demo.truth);
+    }
+    let model = grasp_learn::ActionModel::build_many(
+        &demos,
+        &vocab,
+        "dinner",
+        grasp_learn::model::Merge::Sam,
+    );
+    Ok((model.domain, first_truth.expect("a demo")))
 }

@@ -1,0 +1,150 @@
+//! Goal-based imitation in simulation: learn the domain from demonstrations, then reach
+//! the end configuration of a different demonstration from a shuffled start by
+//! planning, with and without replanning.
+
+use crate::error::{Error, Result};
+use crate::pipeline::learn_domain;
+use grasp_run::goal::GoalOutcome;
+use grasp_sim::Place;
+use serde::Serialize;
+use std::net::SocketAddr;
+
+/// Seed of the simulated bank's skill outcomes.
+pub const BANK_SEED: u64 = 13;
+
+/// Goal mode's settings.
+#[derive(Debug, Clone, Serialize)]
+pub struct GoalConfig {
+    /// Episodes per row.
+    pub episodes: u64,
+    /// Pick-and-places of the demonstrations learned from.
+    pub lengths: Vec<usize>,
+    /// Demonstrations learned from (merged SAM-style when more than one).
+    pub demos: u64,
+    /// Replanning limits to compare (0: execute the first plan only).
+    pub replans: Vec<u32>,
+    /// Retries of a failed action before replanning.
+    pub retries: u32,
+    /// Concurrent episodes (and runtime worker threads).
+    pub jobs: usize,
+}
+
+/// One row: a task length with one replanning limit, as counts over the episodes.
+#[derive(Debug, Clone, Serialize)]
+pub struct GoalRow {
+    /// Pick-and-places of the demonstrations.
+    pub length: usize,
+    /// Replanning limit.
+    pub replans: u32,
+    /// Episodes run.
+    pub episodes: u64,
+    /// Episodes that reached the goal.
+    pub success: u64,
+    /// Episodes with no plan to the goal.
+    pub unsolvable: u64,
+    /// Episodes ended by a failed step with no replanning left.
+    pub step_failed: u64,
+    /// Plans made over all episodes.
+    pub plans: u64,
+}
+
+impl GoalRow {
+    /// `k` as a share of the episodes.
+    pub fn rate(&self, k: u64) -> f64 {
+        k as f64 / self.episodes as f64
+    }
+}
+
+/// The shuffled start of episode `e`: each object at a random place.
+pub fn shuffled_start(e: u64) -> [Place; 3] {
+    let mut x = e
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
+    let mut start = [Place::Loading; 3];
+    for p in &mut start {
+        x = x
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        *p = [Place::Loading, Place::Left, Place::Right, Place::Inside][((x >> 33) % 4) as usize];
+    }
+    start
+}
+
+/// Runs every (length, replans) row in that order against one simulated bank on a
+/// runtime of `cfg.jobs` threads; `on_row` hears each row as it is done.
+pub fn run(cfg: &GoalConfig, on_row: &mut dyn FnMut(&GoalRow)) -> Result<Vec<GoalRow>> {
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(cfg.jobs.max(1))
+        .enable_all()
+        .build()?;
+    rt.block_on(async {
+        let handle = grasp_sim_robot::episode::serve_sim_bank(
+            grasp_sim::OutcomeModel::default(),
+            BANK_SEED,
+            SocketAddr::from(([127, 0, 0, 1], 0)),
+        )
+        .await
+        .map_err(Error::BankStart)?;
+        let url = format!("ws://{}", handle.local_addr());
+        let mut rows = Vec::new();
+        for &n in &cfg.lengths {
+            for &replans in &cfg.replans {
+                let (url, demos, retries) = (url.clone(), cfg.demos, cfg.retries);
+                let per_seed = crate::par::map_seeds_async(0..cfg.episodes, cfg.jobs, move |e| {
+                    episode(e, n, demos, retries, replans, url.clone())
+                })
+                .await?;
+                let mut row = GoalRow {
+                    length: n,
+                    replans,
+                    episodes: cfg.episodes,
+                    success: 0,
+                    unsolvable: 0,
+                    step_failed: 0,
+                    plans: 0,
+                };
+                for (ok, outcome, plans) in per_seed {
+                    row.success += ok as u64;
+                    row.unsolvable += matches!(outcome, GoalOutcome::Unsolvable) as u64;
+                    row.step_failed += matches!(outcome, GoalOutcome::StepFailed { .. }) as u64;
+                    row.plans += plans as u64;
+                }
+                on_row(&row);
+                rows.push(row);
+            }
+        }
+        handle.shutdown().await?;
+        Ok(rows)
+    })
+}
+
+async fn episode(
+    e: u64,
+    n: usize,
+    demos: u64,
+    retries: u32,
+    replans: u32,
+    url: String,
+) -> Result<(bool, GoalOutcome, u32)> {
+    let seeds: Vec<u64> = (0..demos).map(|d| e * 1000 + d).collect();
+    let (domain, _) = learn_domain(&seeds, n)?;
+    let mut s = grasp_sim::ScenarioConfig::from_name("dinner").expect("dinner");
+    s.set_actions(n);
+    let other = s.generate(e * 1000 + 999)?;
+    let goal = grasp_sim_robot::episode::final_places(&other.truth);
+    let (r, ok) = grasp_sim_robot::episode::reach_goal(
+        &domain,
+        goal,
+        shuffled_start(e),
+        grasp_sim::WorldConfig::default(),
+        e ^ 0x600D,
+        &url,
+        grasp_run::RunConfig {
+            retries,
+            ..Default::default()
+        },
+        replans,
+    )
+    .await?;
+    Ok((ok, r.outcome, r.plans))
+}

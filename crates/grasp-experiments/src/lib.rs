@@ -1,0 +1,31 @@
+//! Experiment drivers behind `grasp bench`: each takes a typed config and returns typed
+//! rows (the numbers the command prints, serializable), with typed errors; none prints or
+//! exits. Role: tools (nothing in Phase I or Phase II depends on it).
+//!
+//! Modules:
+//! - [`pipeline`]: Phase I on in-memory frames and learned actions in the comparable form
+//!   of `grasp_sim::score` (shared with `grasp demo` and `grasp eval`).
+//! - [`stream`]: the synthetic long stream and the wall time and peak memory of a child
+//!   `grasp learn` on it.
+//! - [`sweep`]: Phase I accuracy over seeds per task length, and the noise sweep.
+//! - [`table4`]: Phase II success in simulation (the paper's Table IV).
+//! - [`goal`]: goal-mode reproduction, with and without replanning.
+//! - [`models`]: learned domains scored against the true dinner-table domain.
+//! - [`par`]: the one way work runs in parallel (threads, or tokio tasks), results in
+//!   seed order whatever the number of workers.
+//! - [`stats`]: the Wilson interval.
+//! - [`error`]: the error type of every driver.
+
+#![warn(missing_docs)]
+
+pub mod error;
+pub mod goal;
+pub mod models;
+pub mod par;
+pub mod pipeline;
+pub mod stats;
+pub mod stream;
+pub mod sweep;
+pub mod table4;
+
+pub use error::Error;

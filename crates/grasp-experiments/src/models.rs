@@ -1,0 +1,93 @@
+//! Domains learned from several simulated demonstrations (SAM merging) scored against
+//! the simulator's true dinner-table domain.
+
+use crate::error::{Error, Result};
+use crate::pipeline::learn_domain;
+use grasp_sim::model_score::{self, Counts};
+use serde::Serialize;
+
+/// The models benchmark's settings.
+#[derive(Debug, Clone, Serialize)]
+pub struct ModelsConfig {
+    /// Numbers of demonstrations, one row group each.
+    pub demos: Vec<u64>,
+    /// Pick-and-places per demonstration.
+    pub length: usize,
+    /// Repetitions (different demonstrations) per group; counts are pooled.
+    pub runs: u64,
+    /// Worker threads.
+    pub jobs: usize,
+}
+
+/// One part of the domain (positive and negative preconditions, add and delete
+/// effects) over the runs of a group.
+#[derive(Debug, Clone, Serialize)]
+pub struct PartRow {
+    /// The part, as `grasp_sim::model_score` names it.
+    pub part: &'static str,
+    /// Counts pooled over the runs.
+    pub counts: Counts,
+    /// Micro precision (of the pooled counts).
+    pub micro_precision: f64,
+    /// Micro recall (of the pooled counts).
+    pub micro_recall: f64,
+    /// Macro precision averaged over the runs.
+    pub macro_precision: f64,
+    /// Macro recall averaged over the runs.
+    pub macro_recall: f64,
+}
+
+/// The rows of one number of demonstrations.
+#[derive(Debug, Clone, Serialize)]
+pub struct ModelsRow {
+    /// Demonstrations merged per domain.
+    pub demos: u64,
+    /// One row per part of the domain.
+    pub parts: Vec<PartRow>,
+}
+
+/// Learns `cfg.runs` domains from `n` demonstrations each (seeds
+/// `50_000 + run * 100 + d`) and scores them against the true domain.
+pub fn group(cfg: &ModelsConfig, n: u64) -> Result<ModelsRow> {
+    let reference =
+        grasp_plan::parse_domain(model_score::DINNER_REFERENCE).map_err(Error::Reference)?;
+    let scores = crate::par::map_seeds(0..cfg.runs, cfg.jobs, |run| -> Result<_> {
+        let seeds: Vec<u64> = (0..n).map(|d| 50_000 + run * 100 + d).collect();
+        let (domain, _) = learn_domain(&seeds, cfg.length)?;
+        Ok(model_score::score(&domain, &reference))
+    })?;
+    // pooled in run order, so the sums are the same whatever the threads
+    let mut pooled: Vec<model_score::PartSummary> = Vec::new();
+    let mut macro_sum: Vec<[f64; 2]> = Vec::new();
+    for s in &scores {
+        for (i, p) in s.parts.iter().enumerate() {
+            match pooled.get_mut(i) {
+                Some(q) => {
+                    q.counts.tp += p.counts.tp;
+                    q.counts.fp += p.counts.fp;
+                    q.counts.fn_ += p.counts.fn_;
+                    macro_sum[i][0] += p.macro_precision;
+                    macro_sum[i][1] += p.macro_recall;
+                }
+                None => {
+                    pooled.push(p.clone());
+                    macro_sum.push([0.0 + p.macro_precision, 0.0 + p.macro_recall]);
+                }
+            }
+        }
+    }
+    let r = cfg.runs as f64;
+    let parts = pooled
+        .iter()
+        .zip(&macro_sum)
+        .map(|(p, m)| PartRow {
+            part: p.part,
+            counts: p.counts,
+            micro_precision: p.counts.precision(),
+            micro_recall: p.counts.recall(),
+            macro_precision: m[0] / r,
+            macro_recall: m[1] / r,
+        })
+        .collect();
+    Ok(ModelsRow { demos: n, parts })
+}
