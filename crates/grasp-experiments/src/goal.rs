@@ -55,19 +55,12 @@ impl GoalRow {
     }
 }
 
-/// The shuffled start of episode `e`: each object at a random place.
+/// The shuffled start of episode `e`: each object at a random place, drawn from the
+/// simulator's generator (its own stream, so nothing else shifts when it changes).
 pub fn shuffled_start(e: u64) -> [Place; 3] {
-    let mut x = e
-        .wrapping_mul(6364136223846793005)
-        .wrapping_add(1442695040888963407);
-    let mut start = [Place::Loading; 3];
-    for p in &mut start {
-        x = x
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        *p = [Place::Loading, Place::Left, Place::Right, Place::Inside][((x >> 33) % 4) as usize];
-    }
-    start
+    const PLACES: [Place; 4] = [Place::Loading, Place::Left, Place::Right, Place::Inside];
+    let mut rng = grasp_sim::rng::SimRng::stream(e, "bench/goal/start");
+    std::array::from_fn(|_| *rng.pick(&PLACES).expect("four places"))
 }
 
 /// Runs every (length, replans) row in that order against one simulated bank on a
@@ -147,4 +140,16 @@ async fn episode(
     )
     .await?;
     Ok((ok, r.outcome, r.plans))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_start_is_a_function_of_the_episode() {
+        assert_eq!(shuffled_start(7), shuffled_start(7));
+        let all: std::collections::HashSet<_> = (0..50).map(shuffled_start).collect();
+        assert!(all.len() > 10, "starts vary: {}", all.len());
+    }
 }
