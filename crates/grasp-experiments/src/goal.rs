@@ -2,14 +2,13 @@
 //! the end configuration of a different demonstration from a shuffled start by
 //! planning, with and without replanning.
 
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::pipeline::learn_domain;
 use grasp_run::goal::GoalOutcome;
 use grasp_sim::Place;
 use serde::Serialize;
-use std::net::SocketAddr;
 
-/// Seed of the simulated bank's skill outcomes.
+/// Seed of the simulated banks' skill outcomes (mixed with each episode's seed).
 pub const BANK_SEED: u64 = 13;
 
 /// Goal mode's settings.
@@ -63,28 +62,21 @@ pub fn shuffled_start(e: u64) -> [Place; 3] {
     std::array::from_fn(|_| *rng.pick(&PLACES).expect("four places"))
 }
 
-/// Runs every (length, replans) row in that order against one simulated bank on a
-/// runtime of `cfg.jobs` threads; `on_row` hears each row as it is done.
+/// Runs every (length, replans) row in that order on a runtime of `cfg.jobs` threads;
+/// `on_row` hears each row as it is done. Each episode has its own simulated bank (see
+/// [`crate::table4::run`]), so the figures do not depend on `jobs`.
 pub fn run(cfg: &GoalConfig, on_row: &mut dyn FnMut(&GoalRow)) -> Result<Vec<GoalRow>> {
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(cfg.jobs.max(1))
         .enable_all()
         .build()?;
     rt.block_on(async {
-        let handle = grasp_sim_robot::episode::serve_sim_bank(
-            grasp_sim::OutcomeModel::default(),
-            BANK_SEED,
-            SocketAddr::from(([127, 0, 0, 1], 0)),
-        )
-        .await
-        .map_err(Error::BankStart)?;
-        let url = format!("ws://{}", handle.local_addr());
         let mut rows = Vec::new();
         for &n in &cfg.lengths {
             for &replans in &cfg.replans {
-                let (url, demos, retries) = (url.clone(), cfg.demos, cfg.retries);
+                let (demos, retries) = (cfg.demos, cfg.retries);
                 let per_seed = crate::par::map_seeds_async(0..cfg.episodes, cfg.jobs, move |e| {
-                    episode(e, n, demos, retries, replans, url.clone())
+                    episode(e, n, demos, retries, replans)
                 })
                 .await?;
                 let mut row = GoalRow {
@@ -106,7 +98,6 @@ pub fn run(cfg: &GoalConfig, on_row: &mut dyn FnMut(&GoalRow)) -> Result<Vec<Goa
                 rows.push(row);
             }
         }
-        handle.shutdown().await?;
         Ok(rows)
     })
 }
@@ -117,7 +108,6 @@ async fn episode(
     demos: u64,
     retries: u32,
     replans: u32,
-    url: String,
 ) -> Result<(bool, GoalOutcome, u32)> {
     let seeds: Vec<u64> = (0..demos).map(|d| e * 1000 + d).collect();
     let (domain, _) = learn_domain(&seeds, n)?;
@@ -125,7 +115,9 @@ async fn episode(
     s.set_actions(n);
     let other = s.generate(e * 1000 + 999)?;
     let goal = grasp_sim_robot::episode::final_places(&other.truth);
-    let (r, ok) = grasp_sim_robot::episode::reach_goal(
+    let bank = crate::par::episode_bank(grasp_sim::OutcomeModel::default(), BANK_SEED, e).await?;
+    let url = format!("ws://{}", bank.local_addr());
+    let result = grasp_sim_robot::episode::reach_goal(
         &domain,
         goal,
         shuffled_start(e),
@@ -138,7 +130,9 @@ async fn episode(
         },
         replans,
     )
-    .await?;
+    .await;
+    bank.shutdown().await?;
+    let (r, ok) = result?;
     Ok((ok, r.outcome, r.plans))
 }
 

@@ -107,6 +107,24 @@ where
     }
 }
 
+/// Starts a simulated policy bank for one episode on a free local port, its skill
+/// outcomes seeded from `base` and the episode's `seed`, so an episode's outcomes do not
+/// depend on the episodes running beside it.
+pub async fn episode_bank(
+    outcomes: grasp_sim::OutcomeModel,
+    base: u64,
+    seed: u64,
+) -> crate::error::Result<grasp_bank::ServerHandle> {
+    let mixed = base ^ grasp_sim::rng::SimRng::stream(seed, "bench/bank").next_u64();
+    grasp_sim_robot::episode::serve_sim_bank(
+        outcomes,
+        mixed,
+        std::net::SocketAddr::from(([127, 0, 0, 1], 0)),
+    )
+    .await
+    .map_err(crate::error::Error::BankStart)
+}
+
 fn in_seed_order<T>(mut v: Vec<(u64, T)>) -> Vec<T> {
     v.sort_by_key(|(seed, _)| *seed);
     v.into_iter().map(|(_, t)| t).collect()

@@ -1,14 +1,13 @@
 //! Phase II in simulation, the paper's Table IV: learn a demonstration, reproduce it
 //! through a policy bank with the paper's skill success rates, retries off and on.
 
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::pipeline::{action_keys, learn_frames};
 use grasp_run::orchestrator::ActionResult;
 use grasp_sim::Place;
 use serde::Serialize;
-use std::net::SocketAddr;
 
-/// Seed of the simulated bank's skill outcomes.
+/// Seed of the simulated banks' skill outcomes (mixed with each episode's seed).
 pub const BANK_SEED: u64 = 11;
 
 /// Table IV's settings.
@@ -78,11 +77,10 @@ struct One {
     failure: Option<FailedEpisode>,
 }
 
-/// Runs every (length, retries) row in that order against one simulated bank on a
-/// runtime of `cfg.jobs` threads; `on_row` hears each row as it is done.
-///
-/// The bank draws each skill call's outcome from a counter shared by all connections,
-/// so with more than one job the outcomes depend on the order the calls arrive in.
+/// Runs every (length, retries) row in that order on a runtime of `cfg.jobs` threads;
+/// `on_row` hears each row as it is done. Each episode has its own simulated bank,
+/// seeded from [`BANK_SEED`] and the episode's seed: a bank draws skill outcomes in the
+/// order its calls arrive, so a shared one would make the figures depend on `jobs`.
 pub fn run(cfg: &Table4Config, on_row: &mut dyn FnMut(&Table4Row)) -> Result<Vec<Table4Row>> {
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(cfg.jobs.max(1))
@@ -94,21 +92,13 @@ pub fn run(cfg: &Table4Config, on_row: &mut dyn FnMut(&Table4Row)) -> Result<Vec
         } else {
             grasp_sim::OutcomeModel::default()
         };
-        let handle = grasp_sim_robot::episode::serve_sim_bank(
-            outcomes,
-            BANK_SEED,
-            SocketAddr::from(([127, 0, 0, 1], 0)),
-        )
-        .await
-        .map_err(Error::BankStart)?;
-        let url = format!("ws://{}", handle.local_addr());
         let mut rows = Vec::new();
         for &n in &cfg.lengths {
             for &retries in &cfg.retries {
-                let url = url.clone();
+                let outcomes = outcomes.clone();
                 let per_seed =
                     crate::par::map_seeds_async(0..cfg.episodes, cfg.jobs, move |seed| {
-                        episode(seed, n, retries, url.clone())
+                        episode(seed, n, retries, outcomes.clone())
                     })
                     .await?;
                 let mut row = Table4Row {
@@ -130,12 +120,16 @@ pub fn run(cfg: &Table4Config, on_row: &mut dyn FnMut(&Table4Row)) -> Result<Vec
                 rows.push(row);
             }
         }
-        handle.shutdown().await?;
         Ok(rows)
     })
 }
 
-async fn episode(seed: u64, n: usize, retries: u32, url: String) -> Result<One> {
+async fn episode(
+    seed: u64,
+    n: usize,
+    retries: u32,
+    outcomes: grasp_sim::OutcomeModel,
+) -> Result<One> {
     let mut s = grasp_sim::ScenarioConfig::from_name("dinner").expect("dinner");
     s.set_actions(n);
     let demo = s.generate(seed)?;
@@ -156,6 +150,8 @@ async fn episode(seed: u64, n: usize, retries: u32, url: String) -> Result<One> 
         retries,
         ..Default::default()
     };
+    let bank = crate::par::episode_bank(outcomes, BANK_SEED, seed).await?;
+    let url = format!("ws://{}", bank.local_addr());
     let e = grasp_sim_robot::episode::reproduce(
         &actions,
         grasp_sim_robot::episode::final_places(&demo.truth),
@@ -164,7 +160,9 @@ async fn episode(seed: u64, n: usize, retries: u32, url: String) -> Result<One> 
         &url,
         run,
     )
-    .await?;
+    .await;
+    bank.shutdown().await?;
+    let e = e?;
     let skill_calls = e.run.actions.iter().map(|x| x.calls.len() as u64).sum();
     let failure = (!e.task_success).then(|| FailedEpisode {
         seed,
@@ -177,4 +175,25 @@ async fn episode(seed: u64, n: usize, retries: u32, url: String) -> Result<One> 
         skill_calls,
         failure,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_figures_do_not_depend_on_the_jobs() {
+        let cfg = |jobs| Table4Config {
+            episodes: 4,
+            lengths: vec![2],
+            retries: vec![0],
+            jobs,
+            perfect_skills: false,
+        };
+        let counts = |r: &Table4Row| (r.actions_right, r.task_success, r.skill_calls);
+        let one = run(&cfg(1), &mut |_| {}).unwrap();
+        let three = run(&cfg(3), &mut |_| {}).unwrap();
+        assert_eq!(counts(&one[0]), counts(&three[0]));
+        assert_eq!(one[0].episodes, 4);
+    }
 }
