@@ -34,8 +34,10 @@ fn stream(start: u64) -> String {
 
 fn model(text: &str) -> ActionModel {
     let mut reader = FrameReader::new(text.as_bytes(), ReaderOptions::default());
-    let mut config = LearnConfig::default();
-    config.agent_classes = vec!["hand".into()];
+    let config = LearnConfig {
+        agent_classes: vec!["hand".into()],
+        ..LearnConfig::default()
+    };
     let mut l = Learner::new(config, LayerTable::default_table());
     while let Some(f) = reader.next() {
         l.push(f.unwrap(), reader.vocab_mut()).unwrap();
