@@ -28,7 +28,7 @@ pub mod report;
 
 pub use atom::{Atom, Literal, LiteralSyntaxError};
 pub use kind::ObjectKind;
-pub use name::{class_type, ident, is_symbol, object_name, pred_name};
+pub use name::{class_type, class_types, ident, is_symbol, object_name, pred_name};
 pub use pddl::{Domain, PredicateDecl, Problem, Schema, TypedName, OBJECT, REQUIREMENTS};
 pub use report::{
     ActionRecord, ObjectRecord, Ontology, OntologyEntry, Report, ReportAction, ReportError,

@@ -58,6 +58,34 @@ pub fn class_type(class: &str) -> String {
     }
 }
 
+/// The PDDL type of each class label of one domain, all distinct.
+///
+/// [`class_type`] alone maps `wine glass` and `wine_glass` to the same name; a domain
+/// with both would declare a type twice. Here a label already written as its own
+/// identifier keeps the plain name and the others get `_v2`, `_v3`, ... (a suffix
+/// that no object name `<class>_<id>` ends with). Deterministic: the result depends
+/// on the set of labels only, not on their order.
+pub fn class_types<'a>(
+    labels: impl IntoIterator<Item = &'a str>,
+) -> std::collections::BTreeMap<String, String> {
+    let mut labels: Vec<&str> = labels.into_iter().collect();
+    labels.sort_by_key(|l| (class_type(l) != *l, *l));
+    labels.dedup();
+    let mut taken = std::collections::BTreeSet::new();
+    let mut out = std::collections::BTreeMap::new();
+    for l in labels {
+        let base = class_type(l);
+        let mut name = base.clone();
+        let mut n = 2;
+        while !taken.insert(name.clone()) {
+            name = format!("{base}_v{n}");
+            n += 1;
+        }
+        out.insert(l.to_owned(), name);
+    }
+    out
+}
+
 /// Whether `s` is a PDDL name as grasp writes them: a letter, then letters, digits,
 /// `_` and `-`.
 pub fn is_symbol(s: &str) -> bool {
@@ -78,6 +106,26 @@ mod tests {
         assert_eq!(ident("not"), "not_");
         assert_eq!(ident("café"), "caf_");
         assert!(is_symbol(&ident("  wine glass ")));
+    }
+
+    #[test]
+    fn class_types_are_distinct() {
+        let t = class_types([
+            "wine glass",
+            "wine_glass",
+            "Wine-Glass",
+            "cup",
+            "wine glass",
+        ]);
+        assert_eq!(t["wine_glass"], "wine_glass");
+        assert_eq!(t["wine glass"], "wine_glass_v2");
+        assert_eq!(t["cup"], "cup");
+        let names: std::collections::BTreeSet<_> = t.values().collect();
+        assert_eq!(names.len(), t.len());
+        assert_eq!(
+            class_types(["wine_glass", "wine glass"]),
+            class_types(["wine glass", "wine_glass"])
+        );
     }
 
     #[test]

@@ -163,6 +163,14 @@ impl ActionModel {
                 *k = (*k).min(kind);
             }
         }
+        // One PDDL type per class label, all distinct (`wine glass` and `wine_glass`).
+        let type_of = grasp_domain::class_types(class_kinds.keys().map(String::as_str));
+        let ty = |label: &str| {
+            type_of
+                .get(label)
+                .cloned()
+                .unwrap_or_else(|| class_type(label))
+        };
         let pname = |p: PredId| ident(vocab.predicate_name(p));
 
         // Lifting.
@@ -178,7 +186,7 @@ impl ActionModel {
                     for a in &demo.actions {
                         let (key, binding) = lift(a, &class_of);
                         let idx = *keys.entry(key.clone()).or_insert_with(|| {
-                            schemas.push(schema_of(&key, vocab, &pname, &schemas));
+                            schemas.push(schema_of(&key, vocab, &pname, &ty, &schemas));
                             support.push(0);
                             schemas.len() - 1
                         });
@@ -203,7 +211,7 @@ impl ActionModel {
                         })
                     })
                     .collect();
-                let m = crate::sam::merge(&obs, vocab);
+                let m = crate::sam::merge(&obs, vocab, &ty);
                 for (a, (idx, binding)) in learned.actions.iter().zip(&m.assignment) {
                     actions.push(BoundAction {
                         action: a.clone(),
@@ -225,7 +233,7 @@ impl ActionModel {
             }
         }
         for (c, k) in &class_kinds {
-            types.push(TypedName::new(class_type(c), k.type_name()));
+            types.push(TypedName::new(ty(c), k.type_name()));
         }
 
         // Problem: init = refined state before the demonstration, goal = final
@@ -272,7 +280,7 @@ impl ActionModel {
             requirements: Vec::new(),
             objects: objects
                 .values()
-                .map(|o| TypedName::new(o.name.clone(), class_type(&o.class)))
+                .map(|o| TypedName::new(o.name.clone(), ty(&o.class)))
                 .collect(),
             init: init.into_iter().collect(),
             goal: goal.into_iter().map(Literal::pos).collect(),
@@ -337,6 +345,7 @@ fn schema_of(
     key: &SchemaKey,
     vocab: &Vocab,
     pname: &dyn Fn(PredId) -> String,
+    class_ty: &dyn Fn(&str) -> String,
     existing: &[Schema],
 ) -> Schema {
     let cname = |c: ClassId| {
@@ -402,7 +411,7 @@ fn schema_of(
                 let ty = if c == ClassId::MAX {
                     grasp_domain::OBJECT.to_owned()
                 } else {
-                    class_type(&cname(c))
+                    class_ty(vocab.class_name(c))
                 };
                 TypedName::new(v.clone(), ty)
             })

@@ -16,7 +16,7 @@
 
 use crate::extract::GroundedAction;
 use grasp_core::{ClassId, NodeId, PredId, Vocab};
-use grasp_domain::{class_type, ident, Atom, Literal, Schema, TypedName};
+use grasp_domain::{ident, Atom, Literal, Schema, TypedName};
 use std::collections::{BTreeMap, BTreeSet};
 
 /// A role of an object in an observation: a schema parameter, or the `k`-th other
@@ -112,8 +112,13 @@ fn lift(o: &Observation<'_>) -> (Key, BTreeSet<Lifted>, BTreeSet<Lifted>, Vec<No
     (key, pre, del, params)
 }
 
-/// Merges the observations into lifted schemas.
-pub fn merge(observations: &[Observation<'_>], vocab: &Vocab) -> SamModel {
+/// Merges the observations into lifted schemas; `class_type` names the PDDL type
+/// of a class label (the model's table of distinct types).
+pub fn merge(
+    observations: &[Observation<'_>],
+    vocab: &Vocab,
+    class_type: &dyn Fn(&str) -> String,
+) -> SamModel {
     let mut groups: BTreeMap<Key, Merged> = BTreeMap::new();
     let mut keys = Vec::with_capacity(observations.len());
     for o in observations {
@@ -300,7 +305,7 @@ mod tests {
                 classes: &classes,
             },
         ];
-        let m = merge(&obs, &v);
+        let m = merge(&obs, &v, &grasp_domain::class_type);
         assert_eq!(m.schemas.len(), 1);
         let s = &m.schemas[0];
         assert_eq!(s.name, "holding_knife_right_of");
@@ -345,7 +350,7 @@ mod tests {
                 classes: &classes,
             },
         ];
-        let m = merge(&obs, &v);
+        let m = merge(&obs, &v, &grasp_domain::class_type);
         assert_eq!(m.conflicts.len(), 1, "{:?}", m.conflicts);
         assert!(m.conflicts[0].contains("right_of"));
     }

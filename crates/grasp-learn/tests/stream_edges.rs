@@ -6,6 +6,11 @@ use grasp_learn::{ActionModel, LearnConfig, Learner};
 
 /// A hand picks the cup off the table at `start` and puts it on the shelf.
 fn stream(start: u64) -> String {
+    labelled(start, "cup", "table")
+}
+
+/// [`stream`] with other labels for the cup and the table.
+fn labelled(start: u64, cup: &str, table: &str) -> String {
     let mut out = String::from(r#"{"header": {"fps": 30, "agent_classes": ["hand"]}}"#);
     out.push('\n');
     for k in 0..80u64 {
@@ -20,8 +25,8 @@ fn stream(start: u64) -> String {
             "frame": k,
             "objects": [
                 {"id": 1, "label": "hand", "box": [0, 0, 10, 10]},
-                {"id": 2, "label": "cup", "box": [20, 20, 30, 30]},
-                {"id": 3, "label": "table", "box": [0, 50, 100, 60]},
+                {"id": 2, "label": cup, "box": [20, 20, 30, 30]},
+                {"id": 3, "label": table, "box": [0, 50, 100, 60]},
                 {"id": 4, "label": "shelf", "box": [0, 0, 100, 5]}
             ],
             "relations": [serde_json::from_str::<serde_json::Value>(rel).unwrap()]
@@ -64,4 +69,20 @@ fn an_action_within_zeta_of_the_start_is_kept_and_its_problem_solvable() {
             .unwrap_or_else(|e| panic!("start {start}: {e}"));
         assert_eq!(plan.plan.len(), 1, "start {start}");
     }
+}
+
+#[test]
+fn labels_that_name_alike_get_distinct_types() {
+    // `wine glass` and `wine_glass` are both `wine_glass` by the identifier rule.
+    let m = model(&labelled(20, "wine glass", "wine_glass"));
+    let text = m.domain.to_string();
+    let back = grasp_plan::parse_domain(&text).unwrap();
+    let diags = grasp_plan::check_problem(&back, &m.problem);
+    assert!(!diags.has_errors(), "{diags}\n{text}");
+    let types: Vec<&str> = m.domain.types.iter().map(|t| t.name.as_str()).collect();
+    assert!(
+        types.contains(&"wine_glass") && types.contains(&"wine_glass_v2"),
+        "{types:?}"
+    );
+    grasp_plan::plan(&m.domain, &m.problem, &Default::default()).unwrap();
 }
