@@ -142,13 +142,23 @@ pub struct PlanOptions {
     pub max_ground_actions: usize,
 }
 
+/// Default bound on expanded states: memory grows with the states the search
+/// keeps, so an unbounded search of a large unsolvable task grows until the
+/// machine runs out.
+pub const DEFAULT_MAX_EXPANSIONS: u64 = 2_000_000;
+
+/// Default bound on search time.
+pub const DEFAULT_TIME_LIMIT: Duration = Duration::from_secs(120);
+
 impl Default for PlanOptions {
+    /// Greedy best-first with preferred operators, bounded by
+    /// [`DEFAULT_MAX_EXPANSIONS`], [`DEFAULT_TIME_LIMIT`] and a million ground actions.
     fn default() -> Self {
         PlanOptions {
             strategy: Strategy::Greedy,
             preferred_operators: true,
-            max_expansions: None,
-            time_limit: None,
+            max_expansions: Some(DEFAULT_MAX_EXPANSIONS),
+            time_limit: Some(DEFAULT_TIME_LIMIT),
             max_ground_actions: 1_000_000,
         }
     }
@@ -346,3 +356,16 @@ pub fn plan_files(domain: &Path, problem: &Path, options: &PlanOptions) -> Resul
 
 #[cfg(test)]
 mod fuzz;
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn searches_are_bounded_by_default() {
+        for o in [super::PlanOptions::default(), super::PlanOptions::optimal()] {
+            assert!(
+                o.max_expansions.is_some() && o.time_limit.is_some(),
+                "{o:?}"
+            );
+        }
+    }
+}

@@ -27,28 +27,41 @@ pub struct Args {
     /// Shortest plan (A* with h_max): slower, for small problems.
     #[arg(long)]
     pub optimal: bool,
-    /// Stop searching after this many seconds.
-    #[arg(long)]
-    pub time_limit: Option<f64>,
+    /// Stop searching after this many seconds (exit 12).
+    #[arg(long, default_value_t = grasp_plan::DEFAULT_TIME_LIMIT.as_secs_f64())]
+    pub time_limit: f64,
+    /// Stop searching after expanding this many states (exit 12); bounds the memory the search takes.
+    #[arg(long, default_value_t = grasp_plan::DEFAULT_MAX_EXPANSIONS)]
+    pub max_expansions: u64,
 }
 
 pub fn run(a: Args) -> Result<()> {
     let domain = grasp_plan::read_domain(&a.domain).map_err(|e| BadInput(anyhow!("{e}")))?;
     let problem = grasp_plan::read_problem(&a.problem).map_err(|e| BadInput(anyhow!("{e}")))?;
+    if problem.domain != domain.name {
+        return Err(BadInput(anyhow!(
+            "{}: the problem is for domain `{}`, but {} defines domain `{}`",
+            a.problem.display(),
+            problem.domain,
+            a.domain.display(),
+            domain.name
+        ))
+        .into());
+    }
     let mut opts = if a.optimal {
         PlanOptions::optimal()
     } else {
         PlanOptions::default()
     };
-    if let Some(t) = a.time_limit {
-        if !(t.is_finite() && t > 0.0) {
-            return Err(BadInput(anyhow!(
-                "--time-limit {t}: expected a positive number of seconds"
-            ))
-            .into());
-        }
-        opts.time_limit = Some(Duration::from_secs_f64(t));
+    let t = a.time_limit;
+    if !(t.is_finite() && t > 0.0 && t <= 1e9) {
+        return Err(BadInput(anyhow!(
+            "--time-limit {t}: expected a positive number of seconds"
+        ))
+        .into());
     }
+    opts.time_limit = Some(Duration::from_secs_f64(t));
+    opts.max_expansions = Some(a.max_expansions);
     if a.optimal {
         opts.strategy = Strategy::Optimal;
     }
