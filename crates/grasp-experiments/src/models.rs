@@ -3,7 +3,7 @@
 
 use crate::error::{Error, Result};
 use crate::pipeline::learn_domain;
-use grasp_sim::model_score::{self, Counts};
+use grasp_sim::model_score;
 use serde::Serialize;
 
 /// The models benchmark's settings.
@@ -19,31 +19,15 @@ pub struct ModelsConfig {
     pub jobs: usize,
 }
 
-/// One part of the domain (positive and negative preconditions, add and delete
-/// effects) over the runs of a group.
-#[derive(Debug, Clone, Serialize)]
-pub struct PartRow {
-    /// The part, as `grasp_sim::model_score` names it.
-    pub part: &'static str,
-    /// Counts pooled over the runs.
-    pub counts: Counts,
-    /// Micro precision (of the pooled counts).
-    pub micro_precision: f64,
-    /// Micro recall (of the pooled counts).
-    pub micro_recall: f64,
-    /// Macro precision averaged over the runs.
-    pub macro_precision: f64,
-    /// Macro recall averaged over the runs.
-    pub macro_recall: f64,
-}
-
 /// The rows of one number of demonstrations.
 #[derive(Debug, Clone, Serialize)]
 pub struct ModelsRow {
     /// Demonstrations merged per domain.
     pub demos: u64,
-    /// One row per part of the domain.
-    pub parts: Vec<PartRow>,
+    /// One row per part of the domain (positive and negative preconditions, add and
+    /// delete effects): counts pooled over the runs, micro scores of the pooled
+    /// counts, macro scores averaged over the runs.
+    pub parts: Vec<model_score::PartSummary>,
 }
 
 /// Learns `cfg.runs` domains from `n` demonstrations each (seeds
@@ -80,7 +64,7 @@ pub fn group(cfg: &ModelsConfig, n: u64) -> Result<ModelsRow> {
     let parts = pooled
         .iter()
         .zip(&macro_sum)
-        .map(|(p, m)| PartRow {
+        .map(|(p, m)| model_score::PartSummary {
             part: p.part,
             counts: p.counts,
             micro_precision: p.counts.precision(),
