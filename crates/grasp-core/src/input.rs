@@ -10,7 +10,9 @@
 //!   `[subj, obj, label, triplet_score, rel_score]`.
 //!
 //! The reader streams: it holds one line at a time, so memory does not grow with the
-//! length of the input. Every error names the line, the frame when known, and the
+//! length of the input. A line is at most [`MAX_LINE_BYTES`] (64 MiB) and a frame at most
+//! [`MAX_OBJECTS_PER_FRAME`] (4,096) detections; a UTF-8 byte-order mark at the start is
+//! skipped; times (`t`) must not decrease. Every error names the line, the frame when known, and the
 //! field (`line 13 (frame 12), objects[3].box: x2 < x1`).
 //!
 //! Modules: [`format`](mod@format) (recognition), [`header`], `native`, `react` (shared by the
@@ -39,8 +41,15 @@ use std::io::BufRead;
 
 /// Default frame rate when neither the header nor the caller gives one.
 pub const DEFAULT_FPS: f64 = 30.0;
+/// The longest line a reader accepts, in bytes (64 MiB, without the newline): a longer
+/// line is an error naming it, and is never held in memory whole.
+pub const MAX_LINE_BYTES: usize = 64 << 20;
+/// The most detections (objects, or a REACT dump's boxes) one frame may carry: 4,096.
+/// The tracker's cost grows with the square of it.
+pub const MAX_OBJECTS_PER_FRAME: usize = 4096;
+
 /// How to read a stream.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 pub struct ReaderOptions {
     /// `None`: recognize the format from the first frame line.
     pub format: Option<Format>,
@@ -49,6 +58,23 @@ pub struct ReaderOptions {
     /// Drop bad objects, relations and out-of-order frames with a count instead of
     /// failing (the warning names the first item dropped of each kind).
     pub lenient: bool,
+    /// The longest line accepted, in bytes ([`MAX_LINE_BYTES`] by default).
+    pub max_line_bytes: usize,
+    /// The most detections per frame ([`MAX_OBJECTS_PER_FRAME`] by default). A lenient
+    /// reader keeps the highest-scoring ones and counts the others as dropped.
+    pub max_objects: usize,
+}
+
+impl Default for ReaderOptions {
+    fn default() -> Self {
+        Self {
+            format: None,
+            fps: None,
+            lenient: false,
+            max_line_bytes: MAX_LINE_BYTES,
+            max_objects: MAX_OBJECTS_PER_FRAME,
+        }
+    }
 }
 
 /// What a lenient reader dropped, by kind of fault.
@@ -76,7 +102,7 @@ impl Dropped {
 /// A streaming reader of frames. Iterate it to get frames in order.
 pub struct FrameReader<R> {
     input: R,
-    buf: String,
+    buf: Vec<u8>,
     line: usize,
     opts: ReaderOptions,
     format: Option<Format>,
@@ -85,6 +111,8 @@ pub struct FrameReader<R> {
     /// Whether the stream's objects carry ids; fixed by the first frame with objects.
     has_ids: Option<bool>,
     last_frame: Option<u64>,
+    /// The time of the last frame read, to check that times do not decrease.
+    last_t: Option<f64>,
     /// Frame counter for REACT dumps that carry no frame number.
     next_auto_frame: u64,
     dropped: Dropped,
@@ -98,7 +126,7 @@ impl<R: BufRead> FrameReader<R> {
     pub fn new(input: R, opts: ReaderOptions) -> Self {
         Self {
             input,
-            buf: String::new(),
+            buf: Vec::new(),
             line: 0,
             format: opts.format,
             opts,
@@ -106,6 +134,7 @@ impl<R: BufRead> FrameReader<R> {
             vocab: Vocab::default(),
             has_ids: None,
             last_frame: None,
+            last_t: None,
             next_auto_frame: 0,
             dropped: Dropped::default(),
             header_preds: Vec::new(),
@@ -164,22 +193,67 @@ impl<R: BufRead> FrameReader<R> {
     fn next_frame(&mut self) -> Result<Option<Frame>, InputError> {
         loop {
             self.buf.clear();
-            if self.input.read_line(&mut self.buf)? == 0 {
-                return Ok(None);
-            }
+            let end = read_capped(&mut self.input, &mut self.buf, self.opts.max_line_bytes)?;
+            let newline = match end {
+                LineEnd::Eof => return Ok(None),
+                LineEnd::TooLong => {
+                    self.line += 1;
+                    return Err(InputError::Line {
+                        at: Location {
+                            line: self.line,
+                            frame: None,
+                        },
+                        message: format!(
+                            "longer than the cap of {} bytes per line",
+                            self.opts.max_line_bytes
+                        ),
+                    });
+                }
+                LineEnd::Newline => true,
+                LineEnd::Unterminated => false,
+            };
             self.line += 1;
-            let text = self.buf.trim();
-            if text.is_empty() {
-                continue;
-            }
             let at = Location {
                 line: self.line,
                 frame: None,
             };
-            let value: Value = serde_json::from_str(text).map_err(|e| InputError::Json {
-                at: at.clone(),
-                message: e.to_string(),
-            })?;
+            let mut raw = &self.buf[..];
+            if self.line == 1 {
+                // A UTF-8 byte-order mark some editors write: skip it.
+                raw = raw.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(raw);
+            }
+            let parsed = match std::str::from_utf8(raw) {
+                Err(e) => Err(InputError::Line {
+                    at: at.clone(),
+                    message: format!(
+                        "not valid UTF-8 (at byte {} of the line)",
+                        e.valid_up_to() + 1
+                    ),
+                }),
+                Ok(text) => {
+                    let text = text.trim();
+                    if text.is_empty() {
+                        continue;
+                    }
+                    serde_json::from_str::<Value>(text).map_err(|e| InputError::Json {
+                        at: at.clone(),
+                        message: if newline {
+                            e.to_string()
+                        } else {
+                            format!("{e} (the last line has no newline: is the input cut?)")
+                        },
+                    })
+                }
+            };
+            let value = match parsed {
+                Ok(v) => v,
+                // A stream cut mid-line: a lenient reader drops the last line.
+                Err(e) if !newline && self.opts.lenient => {
+                    self.dropped.add("truncated last line", &e);
+                    continue;
+                }
+                Err(e) => return Err(e),
+            };
             let Value::Object(obj) = value else {
                 return Err(invalid(
                     &at,
@@ -210,11 +284,52 @@ impl<R: BufRead> FrameReader<R> {
                 Format::ReactOnnx => self.react_onnx(&obj, at),
             };
             match parsed {
-                Ok(Some(f)) => return Ok(Some(f)),
+                Ok(Some(f)) => return self.cap_objects(f, format).map(Some),
                 Ok(None) => continue, // a dropped frame
                 Err(e) => return Err(e),
             }
         }
+    }
+
+    /// At most `max_objects` detections per frame: an error, or for a lenient reader
+    /// the highest-scoring ones (in their order; relations naming a dropped one go).
+    fn cap_objects(&mut self, mut f: Frame, format: Format) -> Result<Frame, InputError> {
+        let cap = self.opts.max_objects;
+        let n = f.objects.len();
+        if n <= cap {
+            return Ok(f);
+        }
+        let e = invalid(
+            &Location {
+                line: self.line,
+                frame: Some(f.index),
+            },
+            if format == Format::Native {
+                "objects"
+            } else {
+                "boxes"
+            },
+            format!("{n} objects, more than the cap of {cap} per frame"),
+        );
+        if !self.opts.lenient {
+            return Err(e);
+        }
+        let mut order: Vec<usize> = (0..n).collect();
+        // Stable: among equal scores the earlier objects stay.
+        order.sort_by(|&a, &b| f.objects[b].score.total_cmp(&f.objects[a].score));
+        let mut keep = vec![false; n];
+        for &i in &order[..cap] {
+            keep[i] = true;
+        }
+        let mut i = 0;
+        f.retain_objects(|_| {
+            i += 1;
+            keep[i - 1]
+        });
+        for _ in cap..n {
+            self.dropped.add("objects over the per-frame cap", &e);
+        }
+        Ok(f)
     }
 
     /// Frame number and time; checks the order. `Ok(None)` when a lenient reader
@@ -251,8 +366,31 @@ impl<R: BufRead> FrameReader<R> {
         }
         let t = match obj.get("t") {
             Some(v) => finite(v, at, "t")?,
-            None => index as f64 / self.fps(),
+            None => {
+                let fps = self.fps();
+                if !(fps.is_finite() && fps > 0.0) {
+                    return Err(invalid(
+                        at,
+                        "t",
+                        format!("missing, and the frame rate {fps} is not a positive rate to time the frame by"),
+                    ));
+                }
+                index as f64 / fps
+            }
         };
+        if let Some(last) = self.last_t.filter(|&last| t < last) {
+            let e = invalid(
+                at,
+                "t",
+                format!("{t} is earlier than the previous frame's {last}: times must not decrease"),
+            );
+            if self.opts.lenient {
+                self.dropped.add("frames with decreasing t", &e);
+                return Ok(None);
+            }
+            return Err(e);
+        }
+        self.last_t = Some(t);
         self.last_frame = Some(index);
         self.next_auto_frame = index + 1;
         Ok(Some((index, t)))
@@ -288,6 +426,55 @@ impl<R: BufRead> FrameReader<R> {
             _ => {}
         }
         Ok(this)
+    }
+}
+
+/// How [`read_capped`] ended a line.
+pub(crate) enum LineEnd {
+    /// No byte left.
+    Eof,
+    /// A line and its newline.
+    Newline,
+    /// The last line, without a newline.
+    Unterminated,
+    /// The line is longer than the cap (what was read of it is discarded).
+    TooLong,
+}
+
+/// Appends one line of `input` (with its newline) to `buf`, reading at most `cap` bytes
+/// of it besides the newline, so that an endless line costs `cap` bytes, not all memory.
+pub(crate) fn read_capped<R: BufRead>(
+    input: &mut R,
+    buf: &mut Vec<u8>,
+    cap: usize,
+) -> std::io::Result<LineEnd> {
+    loop {
+        let avail = match input.fill_buf() {
+            Ok(b) => b,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+            Err(e) => return Err(e),
+        };
+        if avail.is_empty() {
+            return Ok(if buf.is_empty() {
+                LineEnd::Eof
+            } else {
+                LineEnd::Unterminated
+            });
+        }
+        let (take, done) = match avail.iter().position(|&b| b == b'\n') {
+            Some(i) => (i + 1, true),
+            None => (avail.len(), false),
+        };
+        let content = if done { take - 1 } else { take };
+        if buf.len() + content > cap {
+            buf.clear();
+            return Ok(LineEnd::TooLong);
+        }
+        buf.extend_from_slice(&avail[..take]);
+        input.consume(take);
+        if done {
+            return Ok(LineEnd::Newline);
+        }
     }
 }
 

@@ -36,6 +36,14 @@ pub enum InputError {
         /// The parser's message.
         message: String,
     },
+    /// A line as a whole cannot be read: not UTF-8, or longer than the cap.
+    #[error("{at}: {message}")]
+    Line {
+        /// The line.
+        at: Location,
+        /// What is wrong with it.
+        message: String,
+    },
     /// A field is missing, of the wrong type or out of range.
     #[error("{at}, {field}: {message}")]
     Invalid {
@@ -53,7 +61,9 @@ impl InputError {
     pub fn location(&self) -> Option<&Location> {
         match self {
             InputError::Io(_) => None,
-            InputError::Json { at, .. } | InputError::Invalid { at, .. } => Some(at),
+            InputError::Json { at, .. }
+            | InputError::Line { at, .. }
+            | InputError::Invalid { at, .. } => Some(at),
         }
     }
 }

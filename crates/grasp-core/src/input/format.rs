@@ -24,16 +24,31 @@ impl Format {
         }
     }
 
-    /// Recognizes the format from the keys of the first frame line.
+    /// Recognizes the format from the keys of the first frame line: `objects` is
+    /// native; else the REACT keys decide (a dump may carry a `frame` number too);
+    /// else `frame` alone is a native frame without objects.
     pub(super) fn detect(obj: &Map<String, Value>) -> Option<Format> {
-        if obj.contains_key("frame") || obj.contains_key("objects") {
+        if obj.contains_key("objects") {
             Some(Format::Native)
         } else if obj.contains_key("pred_labels") || obj.contains_key("pred_rel_scores") {
             Some(Format::ReactTorch)
         } else if obj.contains_key("rels") || obj.contains_key("boxes") {
             Some(Format::ReactOnnx)
+        } else if obj.contains_key("frame") {
+            Some(Format::Native)
         } else {
             None
         }
     }
+
+    /// The REACT keys a native frame must not carry without `objects` (it would be a
+    /// dump read as empty frames).
+    pub(super) const REACT_KEYS: [&'static str; 6] = [
+        "boxes",
+        "pred_labels",
+        "pred_scores",
+        "rel_pair_idxs",
+        "pred_rel_scores",
+        "rels",
+    ];
 }

@@ -2,7 +2,7 @@
 //! track ids; relations with one predicate or a full predicate distribution.
 
 use super::check::{array, bbox, invalid, kind, score01, uint};
-use super::{FrameReader, InputError, Location};
+use super::{Format, FrameReader, InputError, Location};
 use crate::model::{Frame, Layer, NodeId, Object, RelScores, Relation};
 use serde_json::{Map, Value};
 use std::collections::HashMap;
@@ -20,7 +20,16 @@ impl<R: BufRead> FrameReader<R> {
         let empty = Vec::new();
         let objs = match obj.get("objects") {
             Some(v) => array(v, &at, "objects")?,
-            None => &empty,
+            None => {
+                if let Some(k) = Format::REACT_KEYS.iter().find(|k| obj.contains_key(**k)) {
+                    return Err(invalid(
+                        &at,
+                        "objects",
+                        format!("missing, and the line has the REACT key {k:?}: a REACT dump? (--format react-torch or react-onnx)"),
+                    ));
+                }
+                &empty
+            }
         };
         let with_id = objs
             .iter()

@@ -1,5 +1,6 @@
 use super::*;
 use crate::model::{BBox, RelScores};
+use std::io::Read as _;
 
 fn read(text: &str) -> Result<(Vec<Frame>, Vocab), InputError> {
     read_opts(text, ReaderOptions::default())
@@ -334,4 +335,171 @@ fn corrupted_inputs_never_panic() {
         errors > 1000,
         "the mutations should break most inputs ({errors} errors)"
     );
+}
+
+// Hostile-input regressions (each failed before its fix).
+
+fn lenient() -> ReaderOptions {
+    ReaderOptions {
+        lenient: true,
+        ..Default::default()
+    }
+}
+
+#[test]
+fn react_torch_dump_with_a_frame_key_is_read_as_react() {
+    let text = r#"{"header": {"classes": ["hand", "cup"], "predicates": ["on", "holding"]}}
+{"frame": 0, "boxes": [[0, 0, 10, 10], [5, 5, 20, 20]], "pred_labels": [1, 2], "pred_scores": [0.9, 0.8], "rel_pair_idxs": [[0, 1]], "pred_rel_scores": [[0.5, 0.1, 0.4]]}
+{"frame": 1, "boxes": [[0, 0, 10, 10]], "pred_labels": [1], "pred_scores": [0.9], "rel_pair_idxs": [], "pred_rel_scores": []}
+"#;
+    let mut r = FrameReader::new(text.as_bytes(), ReaderOptions::default());
+    let frames: Vec<_> = r.by_ref().collect::<Result<_, _>>().unwrap();
+    assert_eq!(r.format(), Some(Format::ReactTorch));
+    assert_eq!(frames.len(), 2);
+    assert_eq!(frames[0].objects.len(), 2);
+    assert_eq!(frames[0].relations.len(), 1);
+    assert_eq!(frames[1].index, 1);
+}
+
+#[test]
+fn a_native_frame_without_objects_but_with_react_keys_is_an_error() {
+    let forced = ReaderOptions {
+        format: Some(Format::Native),
+        ..Default::default()
+    };
+    let got = read_opts(
+        r#"{"frame": 0, "boxes": [[0, 0, 1, 1]], "pred_labels": [1]}"#,
+        forced,
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(got.starts_with("line 1 (frame 0), objects:"), "{got}");
+    assert!(got.contains("boxes"), "{got}");
+    let got = err("{\"frame\": 0, \"objects\": []}\n{\"frame\": 1, \"rels\": []}\n");
+    assert!(got.starts_with("line 2 (frame 1), objects:"), "{got}");
+    assert!(got.contains("rels"), "{got}");
+}
+
+#[test]
+fn decreasing_time_is_an_error_or_a_counted_drop() {
+    let text =
+        "{\"frame\": 0, \"t\": 1.0}\n{\"frame\": 1, \"t\": 0.5}\n{\"frame\": 2, \"t\": 2.0}\n";
+    let got = err(text);
+    assert!(got.starts_with("line 2 (frame 1), t:"), "{got}");
+    let mut r = FrameReader::new(text.as_bytes(), lenient());
+    let frames: Vec<_> = r.by_ref().collect::<Result<_, _>>().unwrap();
+    assert_eq!(frames.iter().map(|f| f.index).collect::<Vec<_>>(), [0, 2]);
+    assert_eq!(r.dropped().counts["frames with decreasing t"], 1);
+    // Equal times are accepted.
+    assert!(read("{\"frame\": 0, \"t\": 1.0}\n{\"frame\": 1, \"t\": 1.0}\n").is_ok());
+}
+
+#[test]
+fn non_utf8_input_names_the_line() {
+    let text = b"{\"frame\": 0}\n{\"frame\": 1, \"x\": \"\xff\"}\n";
+    let mut r = FrameReader::new(&text[..], ReaderOptions::default());
+    assert!(r.next().unwrap().is_ok());
+    let got = r.next().unwrap().unwrap_err().to_string();
+    assert!(got.starts_with("line 2"), "{got}");
+    assert!(got.contains("UTF-8"), "{got}");
+}
+
+#[test]
+fn a_utf8_byte_order_mark_is_skipped() {
+    let (f, _) = read("\u{feff}{\"header\": {\"fps\": 10}}\n{\"frame\": 5}\n").unwrap();
+    assert_eq!(f[0].t, 0.5);
+    let (f, _) = read("\u{feff}{\"frame\": 3}\n").unwrap();
+    assert_eq!(f[0].index, 3);
+}
+
+#[test]
+fn lenient_drops_a_truncated_last_line() {
+    let text = "{\"frame\": 0}\n{\"frame\": 1, \"objects\": [{\"label\": \"a\", \"bo";
+    assert!(err(text).starts_with("line 2"));
+    let mut r = FrameReader::new(text.as_bytes(), lenient());
+    let frames: Vec<_> = r.by_ref().collect::<Result<_, _>>().unwrap();
+    assert_eq!(frames.len(), 1);
+    assert_eq!(r.dropped().counts["truncated last line"], 1);
+    // A bad line that ends with a newline is not truncated: still an error.
+    let text = "{\"frame\": 0}\n{\"frame\": 1, \"objects\": [\n{\"frame\": 2}\n";
+    let mut r = FrameReader::new(text.as_bytes(), lenient());
+    assert!(r.by_ref().any(|f| f.is_err()));
+}
+
+#[test]
+fn a_line_longer_than_the_cap_is_an_error_without_reading_it_all() {
+    assert_eq!(MAX_LINE_BYTES, 64 << 20);
+    let opts = ReaderOptions {
+        max_line_bytes: 1000,
+        ..Default::default()
+    };
+    // An endless line: the reader must stop at the cap.
+    let input = std::io::BufReader::new(
+        std::io::Cursor::new(b"{\"frame\": 0}\n".to_vec()).chain(std::io::repeat(b' ')),
+    );
+    let mut r = FrameReader::new(input, opts.clone());
+    assert!(r.next().unwrap().is_ok());
+    let got = r.next().unwrap().unwrap_err().to_string();
+    assert!(got.starts_with("line 2"), "{got}");
+    assert!(got.contains("1000 bytes"), "{got}");
+    // At the cap exactly, a line is read.
+    let line = format!("{{\"frame\": 0{}}}\n", " ".repeat(1000 - 12));
+    assert_eq!(line.len(), 1001);
+    assert!(read_opts(&line, opts).is_ok());
+}
+
+#[test]
+fn detections_per_frame_are_capped() {
+    assert_eq!(MAX_OBJECTS_PER_FRAME, 4096);
+    let opts = |lenient| ReaderOptions {
+        max_objects: 3,
+        lenient,
+        ..Default::default()
+    };
+    let text = r#"{"frame": 7, "objects": [{"label": "a", "box": [0,0,1,1], "score": 0.5}, {"label": "b", "box": [0,0,1,1], "score": 0.9}, {"label": "c", "box": [0,0,1,1], "score": 0.2}, {"label": "d", "box": [0,0,1,1], "score": 0.7}], "relations": [{"subject": 1, "object": 3, "predicate": "on"}, {"subject": 2, "object": 0, "predicate": "on"}]}"#;
+    let got = read_opts(text, opts(false)).unwrap_err().to_string();
+    assert!(got.starts_with("line 1 (frame 7), objects:"), "{got}");
+    assert!(
+        got.contains("4 objects") && got.contains("cap of 3"),
+        "{got}"
+    );
+    // Lenient: the lowest score goes, with the relations that name it.
+    let mut r = FrameReader::new(text.as_bytes(), opts(true));
+    let f = r.next().unwrap().unwrap();
+    let scores: Vec<f64> = f.objects.iter().map(|o| o.score).collect();
+    assert_eq!(scores, [0.5, 0.9, 0.7]);
+    assert_eq!(f.relations.len(), 1);
+    assert_eq!((f.relations[0].subject, f.relations[0].object), (1, 2));
+    assert_eq!(r.dropped().counts["objects over the per-frame cap"], 1);
+    // REACT dumps too.
+    let torch = r#"{"classes": ["a"], "boxes": [[0,0,1,1],[0,0,1,1],[0,0,1,1],[0,0,1,1]], "pred_labels": [1,1,1,1], "pred_scores": [0.1,0.2,0.3,0.4]}"#;
+    let got = read_opts(torch, opts(false)).unwrap_err().to_string();
+    assert!(got.starts_with("line 1 (frame 0), boxes:"), "{got}");
+}
+
+#[test]
+fn a_line_one_byte_over_the_cap_is_an_error() {
+    let opts = ReaderOptions {
+        max_line_bytes: 1000,
+        ..Default::default()
+    };
+    let line = format!("{{\"frame\": 0{}}}\n", " ".repeat(1000 - 11));
+    let got = read_opts(&line, opts).unwrap_err().to_string();
+    assert!(got.starts_with("line 1: longer than the cap"), "{got}");
+}
+
+#[test]
+fn a_caller_fps_that_is_not_a_positive_rate_is_an_error() {
+    for fps in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+        let opts = ReaderOptions {
+            fps: Some(fps),
+            ..Default::default()
+        };
+        let got = read_opts("{\"frame\": 1}\n", opts.clone())
+            .unwrap_err()
+            .to_string();
+        assert!(got.starts_with("line 1 (frame 1), t:"), "{fps}: {got}");
+        // Frames with their own times need no rate.
+        assert!(read_opts("{\"frame\": 1, \"t\": 0.1}\n", opts).is_ok());
+    }
 }
