@@ -57,6 +57,19 @@ impl ClassAwareOcSort {
         &self.matches
     }
 
+    /// Processes `frames` frames without detections, as [`OcSort::skip_empty`]: frame by
+    /// frame while any class has a live tracklet, then the rest at once.
+    pub fn skip_empty(&mut self, frames: u64) {
+        let mut out = Vec::new();
+        let mut left = frames;
+        while left > 0 && self.per_class.values().any(|t| !t.is_idle()) {
+            self.update_into(&[], &mut out);
+            left -= 1;
+        }
+        self.frame_count += left;
+        self.matches.clear();
+    }
+
     /// Processes one frame; `det_index` of the output refers to `dets`.
     pub fn update(&mut self, dets: &[Detection]) -> Vec<Track> {
         let mut out = Vec::new();
@@ -101,6 +114,10 @@ impl ClassAwareOcSort {
 impl MultiObjectTracker for ClassAwareOcSort {
     fn update_into(&mut self, dets: &[Detection], out: &mut Vec<Track>) {
         ClassAwareOcSort::update_into(self, dets, out);
+    }
+
+    fn skip_empty(&mut self, frames: u64) {
+        ClassAwareOcSort::skip_empty(self, frames);
     }
 }
 

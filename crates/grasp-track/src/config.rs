@@ -71,6 +71,15 @@ impl Default for OcSortConfig {
     }
 }
 
+/// The largest [`OcSortConfig::delta_t`]: 1,000 frames (each track keeps that many
+/// observations).
+pub const MAX_DELTA_T: usize = 1000;
+/// The largest [`OcSortConfig::max_age`]: 10,000 frames (a lost track is aged once per
+/// frame, also across the gaps of a sequence).
+pub const MAX_MAX_AGE: u32 = 10_000;
+/// The largest [`OcSortConfig::min_hits`]: 10,000 frames.
+pub const MAX_MIN_HITS: u32 = 10_000;
+
 /// An invalid [`OcSortConfig`].
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum ConfigError {
@@ -82,12 +91,37 @@ pub enum ConfigError {
         /// The offending value.
         value: f64,
     },
+    /// A size-like parameter is above its upper bound.
+    #[error("config field `{field}` = {value} is above its upper bound {max}")]
+    TooLarge {
+        /// Name of the field.
+        field: &'static str,
+        /// The offending value.
+        value: u64,
+        /// The bound.
+        max: u64,
+    },
 }
 
 impl OcSortConfig {
-    /// Checks that every floating-point parameter is finite. Other values (even odd ones such as
-    /// `min_conf > det_thresh`) are accepted, as the reference accepts them.
+    /// Checks that every floating-point parameter is finite and that `delta_t`, `max_age`
+    /// and `min_hits` are within [`MAX_DELTA_T`], [`MAX_MAX_AGE`] and [`MAX_MIN_HITS`]. Other
+    /// values (even odd ones such as `min_conf > det_thresh`) are accepted, as the reference
+    /// accepts them.
     pub fn validate(&self) -> Result<(), ConfigError> {
+        for (field, value, max) in [
+            ("delta_t", self.delta_t as u64, MAX_DELTA_T as u64),
+            ("max_age", u64::from(self.max_age), u64::from(MAX_MAX_AGE)),
+            (
+                "min_hits",
+                u64::from(self.min_hits),
+                u64::from(MAX_MIN_HITS),
+            ),
+        ] {
+            if value > max {
+                return Err(ConfigError::TooLarge { field, value, max });
+            }
+        }
         for (field, value) in [
             ("det_thresh", self.det_thresh),
             ("iou_threshold", self.iou_threshold),
@@ -135,5 +169,26 @@ mod tests {
         assert_eq!(partial.det_thresh, 0.4);
         assert_eq!(partial.max_age, 30);
         assert!(serde_json::from_str::<OcSortConfig>(r#"{"nope": 1}"#).is_err());
+    }
+
+    #[test]
+    fn size_like_parameters_have_upper_bounds() {
+        let with = |f: &dyn Fn(&mut OcSortConfig)| {
+            let mut c = OcSortConfig::default();
+            f(&mut c);
+            c.validate().map_err(|e| e.to_string())
+        };
+        let e = with(&|c| c.delta_t = 4_000_000_000).unwrap_err();
+        assert!(e.contains("delta_t") && e.contains("1000"), "{e}");
+        let e = with(&|c| c.max_age = u32::MAX).unwrap_err();
+        assert!(e.contains("max_age") && e.contains("10000"), "{e}");
+        let e = with(&|c| c.min_hits = 10_001).unwrap_err();
+        assert!(e.contains("min_hits") && e.contains("10000"), "{e}");
+        assert!(with(&|c| {
+            c.delta_t = 1000;
+            c.max_age = 10_000;
+            c.min_hits = 10_000;
+        })
+        .is_ok());
     }
 }

@@ -27,7 +27,7 @@ pub mod mot;
 mod tracker;
 
 pub use class_aware::ClassAwareOcSort;
-pub use config::{AssoFunc, ConfigError, OcSortConfig};
+pub use config::{AssoFunc, ConfigError, OcSortConfig, MAX_DELTA_T, MAX_MAX_AGE, MAX_MIN_HITS};
 pub use tracker::{OcSort, TrackMatch};
 
 /// One input detection of a frame.
@@ -84,4 +84,15 @@ pub struct Track {
 pub trait MultiObjectTracker {
     /// Processes one frame and writes its output tracks into `out` (cleared first).
     fn update_into(&mut self, dets: &[Detection], out: &mut Vec<Track>);
+
+    /// Processes `frames` frames without detections (the gaps of a sequence). Such frames
+    /// output nothing; they age the live tracks as [`update_into`](Self::update_into) with
+    /// no detection would. The trackers of this crate stop iterating once no track is
+    /// left, so a gap costs at most `max_age + 1` updates, whatever its length.
+    fn skip_empty(&mut self, frames: u64) {
+        let mut out = Vec::new();
+        for _ in 0..frames {
+            self.update_into(&[], &mut out);
+        }
+    }
 }

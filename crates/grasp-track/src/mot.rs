@@ -6,7 +6,7 @@
 //! two decimals for the box and four for the score, the layout of the golden files.
 
 use std::fmt;
-use std::io::{self, Write};
+use std::io::{self, BufRead, Write};
 use std::path::{Path, PathBuf};
 
 use thiserror::Error;
@@ -25,6 +25,9 @@ pub enum MotError {
         #[source]
         source: io::Error,
     },
+    /// The input could not be read (not a file: standard input, say).
+    #[error("reading input: {0}")]
+    Read(#[source] io::Error),
     /// A line is malformed.
     #[error("line {line}: {kind}")]
     Parse {
@@ -81,6 +84,26 @@ pub enum ParseErrorKind {
     BadId {
         /// The value.
         value: f64,
+    },
+    /// The line is longer than the cap.
+    #[error("longer than the cap of {cap} bytes per line")]
+    LineTooLong {
+        /// The cap, in bytes.
+        cap: usize,
+    },
+    /// The line is not UTF-8.
+    #[error("not valid UTF-8 (at byte {byte} of the line)")]
+    NotUtf8 {
+        /// 1-based byte of the line where the bad sequence starts.
+        byte: usize,
+    },
+    /// A frame has more detections than the cap.
+    #[error("frame {frame} has more than the cap of {cap} detections per frame")]
+    TooManyDetections {
+        /// The frame.
+        frame: u32,
+        /// The cap.
+        cap: usize,
     },
     /// The class is neither -1 nor a non-negative integer.
     #[error("field `class` must be -1 or a non-negative integer, got {value}")]
@@ -176,8 +199,10 @@ pub fn parse_line(line: &str, line_no: usize) -> Result<Option<MotLine>, MotErro
     })
 }
 
-/// Parses a whole file's text into its lines (blank lines skipped).
+/// Parses a whole file's text into its lines (blank lines skipped; a UTF-8 byte-order mark
+/// at the start is skipped).
 pub fn parse_lines(text: &str) -> Result<Vec<MotLine>, MotError> {
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let mut out = Vec::new();
     for (i, line) in text.lines().enumerate() {
         if let Some(l) = parse_line(line, i + 1)? {
@@ -187,11 +212,38 @@ pub fn parse_lines(text: &str) -> Result<Vec<MotLine>, MotError> {
     Ok(out)
 }
 
-/// Detections grouped by frame, frames `1..=num_frames`.
+/// The longest line [`read_det`] accepts: 64 MiB (without the newline).
+pub const MAX_LINE_BYTES: usize = 64 << 20;
+/// The most detections one frame may have: 4,096 (association costs grow with the square).
+pub const MAX_DETECTIONS_PER_FRAME: usize = 4096;
+
+/// Caps on what a detections file may hold.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct MotLimits {
+    /// The longest line, in bytes ([`MAX_LINE_BYTES`]).
+    pub max_line_bytes: usize,
+    /// The most detections per frame ([`MAX_DETECTIONS_PER_FRAME`]).
+    pub max_detections_per_frame: usize,
+}
+
+impl Default for MotLimits {
+    fn default() -> Self {
+        Self {
+            max_line_bytes: MAX_LINE_BYTES,
+            max_detections_per_frame: MAX_DETECTIONS_PER_FRAME,
+        }
+    }
+}
+
+/// Detections grouped by frame. Only frames with detections are stored, so memory follows
+/// the detections, not the frame numbers; the sequence runs from frame 1 to
+/// [`num_frames`](Self::num_frames).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct MotSequence {
-    /// `frames[f - 1]` holds the detections of frame `f`, in file order.
-    frames: Vec<Vec<Detection>>,
+    /// The detections of each frame that has some, in file order.
+    frames: std::collections::BTreeMap<u32, Vec<Detection>>,
+    /// The last frame (the last with a detection, or more after [`Self::extend_to`]).
+    last: u32,
 }
 
 impl MotSequence {
@@ -209,62 +261,177 @@ impl MotSequence {
         if frame == 0 {
             return;
         }
-        let f = frame as usize;
-        if self.frames.len() < f {
-            self.frames.resize_with(f, Vec::new);
+        self.frames.entry(frame).or_default().push(det);
+        self.last = self.last.max(frame);
+    }
+
+    /// As [`push`](Self::push), refusing a frame's detection beyond `cap` (returns the
+    /// detections the frame already has).
+    fn push_capped(&mut self, frame: u32, det: Detection, cap: usize) -> Result<(), usize> {
+        if frame == 0 {
+            return Ok(());
         }
-        self.frames[f - 1].push(det);
+        let v = self.frames.entry(frame).or_default();
+        if v.len() >= cap {
+            return Err(v.len());
+        }
+        v.push(det);
+        self.last = self.last.max(frame);
+        Ok(())
     }
 
     /// Makes the sequence at least `num_frames` long (e.g. `seqLength` of `seqinfo.ini`, when
     /// the last frames have no detection).
     pub fn extend_to(&mut self, num_frames: u32) {
-        if self.frames.len() < num_frames as usize {
-            self.frames.resize_with(num_frames as usize, Vec::new);
-        }
+        self.last = self.last.max(num_frames);
     }
 
     /// Last frame number (0 for an empty sequence).
     pub fn num_frames(&self) -> u32 {
-        self.frames.len() as u32
+        self.last
     }
 
     /// Total number of detections.
     pub fn num_detections(&self) -> usize {
-        self.frames.iter().map(Vec::len).sum()
+        self.frames.values().map(Vec::len).sum()
     }
 
     /// Detections of frame `frame` (1-based); empty outside the sequence.
     pub fn frame(&self, frame: u32) -> &[Detection] {
-        frame
-            .checked_sub(1)
-            .and_then(|i| self.frames.get(i as usize))
-            .map(Vec::as_slice)
-            .unwrap_or(&[])
+        self.frames.get(&frame).map(Vec::as_slice).unwrap_or(&[])
     }
 
-    /// `(frame, detections)` for every frame from 1 to the last, empty frames included.
+    /// `(frame, detections)` for every frame from 1 to the last, empty frames included
+    /// (generated lazily: use [`frames_with_detections`](Self::frames_with_detections) and
+    /// [`MultiObjectTracker::skip_empty`] for long gaps, as [`run_sequence`] does).
     pub fn iter(&self) -> impl Iterator<Item = (u32, &[Detection])> + '_ {
+        (1..=self.last).map(|f| (f, self.frame(f)))
+    }
+
+    /// `(frame, detections)` for the frames that have detections, in order.
+    pub fn frames_with_detections(&self) -> impl Iterator<Item = (u32, &[Detection])> + '_ {
         self.frames
             .iter()
-            .enumerate()
-            .map(|(i, f)| (i as u32 + 1, f.as_slice()))
+            .filter(|(_, d)| !d.is_empty())
+            .map(|(&f, d)| (f, d.as_slice()))
     }
 }
 
-/// Parses `det.txt` text into a sequence.
+/// Parses `det.txt` text into a sequence (with the default [`MotLimits`]'s detections per
+/// frame).
 pub fn parse_det(text: &str) -> Result<MotSequence, MotError> {
-    Ok(MotSequence::from_lines(&parse_lines(text)?))
+    let cap = MotLimits::default().max_detections_per_frame;
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+    let mut s = MotSequence::default();
+    for (i, line) in text.lines().enumerate() {
+        add_line(&mut s, line, i + 1, cap)?;
+    }
+    Ok(s)
 }
 
-/// Reads and parses a `det.txt` file.
+fn add_line(s: &mut MotSequence, line: &str, line_no: usize, cap: usize) -> Result<(), MotError> {
+    if let Some(l) = parse_line(line, line_no)? {
+        s.push_capped(l.frame, l.det, cap)
+            .map_err(|_| MotError::Parse {
+                line: line_no,
+                kind: ParseErrorKind::TooManyDetections {
+                    frame: l.frame,
+                    cap,
+                },
+            })?;
+    }
+    Ok(())
+}
+
+/// Reads `det.txt` lines from `input`, one line at a time: no line longer than
+/// `limits.max_line_bytes` is held, and no frame gets more than
+/// `limits.max_detections_per_frame` detections (both errors name the line). A UTF-8
+/// byte-order mark at the start is skipped; a line that is not UTF-8 is an error naming it.
+pub fn read_det<R: BufRead>(mut input: R, limits: &MotLimits) -> Result<MotSequence, MotError> {
+    let mut s = MotSequence::default();
+    let mut buf = Vec::new();
+    let mut line_no = 0;
+    loop {
+        buf.clear();
+        let end =
+            read_capped(&mut input, &mut buf, limits.max_line_bytes).map_err(MotError::Read)?;
+        if end == Capped::Eof {
+            return Ok(s);
+        }
+        line_no += 1;
+        let err = |kind| MotError::Parse {
+            line: line_no,
+            kind,
+        };
+        if end == Capped::TooLong {
+            return Err(err(ParseErrorKind::LineTooLong {
+                cap: limits.max_line_bytes,
+            }));
+        }
+        let mut raw = &buf[..];
+        if line_no == 1 {
+            raw = raw.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(raw);
+        }
+        let text = std::str::from_utf8(raw).map_err(|e| {
+            err(ParseErrorKind::NotUtf8 {
+                byte: e.valid_up_to() + 1,
+            })
+        })?;
+        add_line(&mut s, text, line_no, limits.max_detections_per_frame)?;
+    }
+}
+
+#[derive(Debug, PartialEq, Eq)]
+enum Capped {
+    Eof,
+    Line,
+    TooLong,
+}
+
+/// Appends one line of `input` (its newline too) to `buf`, reading at most `cap` bytes of it
+/// besides the newline.
+fn read_capped<R: BufRead>(input: &mut R, buf: &mut Vec<u8>, cap: usize) -> io::Result<Capped> {
+    loop {
+        let avail = match input.fill_buf() {
+            Ok(b) => b,
+            Err(e) if e.kind() == io::ErrorKind::Interrupted => continue,
+            Err(e) => return Err(e),
+        };
+        if avail.is_empty() {
+            return Ok(if buf.is_empty() {
+                Capped::Eof
+            } else {
+                Capped::Line
+            });
+        }
+        let (take, done) = match avail.iter().position(|&b| b == b'\n') {
+            Some(i) => (i + 1, true),
+            None => (avail.len(), false),
+        };
+        let content = if done { take - 1 } else { take };
+        if buf.len() + content > cap {
+            return Ok(Capped::TooLong);
+        }
+        buf.extend_from_slice(&avail[..take]);
+        input.consume(take);
+        if done {
+            return Ok(Capped::Line);
+        }
+    }
+}
+
+/// Reads and parses a `det.txt` file (streaming, with the default [`MotLimits`]).
 pub fn read_det_file(path: impl AsRef<Path>) -> Result<MotSequence, MotError> {
     let path = path.as_ref();
-    let text = std::fs::read_to_string(path).map_err(|source| MotError::Io {
+    let io_err = |source| MotError::Io {
         path: path.to_path_buf(),
         source,
-    })?;
-    parse_det(&text)
+    };
+    let f = std::fs::File::open(path).map_err(io_err)?;
+    read_det(io::BufReader::new(f), &MotLimits::default()).map_err(|e| match e {
+        MotError::Read(source) => io_err(source),
+        other => other,
+    })
 }
 
 /// One output row `frame,id,x,y,w,h,score,-1,-1,-1`.
@@ -327,18 +494,24 @@ impl fmt::Display for MotRow {
     }
 }
 
-/// Runs `tracker` over every frame of `seq` from 1 to the last (frames without detections are
-/// fed as empty), collecting the output rows in the tracker's order.
+/// Runs `tracker` over every frame of `seq` from 1 to the last, collecting the output rows in
+/// the tracker's order. The gaps between frames with detections go through
+/// [`MultiObjectTracker::skip_empty`], which ages the tracks as empty frames do (and outputs
+/// nothing, as empty frames do), so time follows the detections, not the frame numbers.
 pub fn run_sequence<T: MultiObjectTracker + ?Sized>(
     tracker: &mut T,
     seq: &MotSequence,
 ) -> Vec<MotRow> {
     let mut rows = Vec::new();
     let mut out = Vec::new();
-    for (frame, dets) in seq.iter() {
+    let mut done = 0u32; // frames fed so far
+    for (frame, dets) in seq.frames_with_detections() {
+        tracker.skip_empty(u64::from(frame - done - 1));
         tracker.update_into(dets, &mut out);
         rows.extend(out.iter().map(|t| MotRow::from_track(frame, t)));
+        done = frame;
     }
+    tracker.skip_empty(u64::from(seq.num_frames() - done));
     rows
 }
 
@@ -458,5 +631,128 @@ mod tests {
         assert_eq!(back.len(), 1);
         assert_eq!(back[0].id, 18);
         assert!((back[0].w - 41.13).abs() < 1e-9);
+    }
+
+    // Hostile-input regressions (each failed before its fix).
+
+    const LINE: &str = ",-1,10,10,20,20,0.9\n";
+
+    #[test]
+    fn a_huge_frame_number_costs_memory_by_detections() {
+        let seq = parse_det(&format!("1{LINE}4000000000{LINE}")).unwrap();
+        assert_eq!(seq.num_frames(), 4_000_000_000);
+        assert_eq!(seq.num_detections(), 2);
+        assert_eq!(seq.frame(4_000_000_000).len(), 1);
+        assert_eq!(seq.frame(2).len(), 0);
+        let mut t = crate::OcSort::new(crate::OcSortConfig::default()).unwrap();
+        let rows = run_sequence(&mut t, &seq);
+        // Frame 1 is in the warm-up; the new track of the last frame has no hit yet.
+        assert_eq!(rows.len(), 1);
+        assert_eq!(t.frame_count(), 4_000_000_000);
+    }
+
+    /// Feeds every frame from 1 to the last, empty ones included: what the reference does.
+    fn dense<T: MultiObjectTracker>(t: &mut T, seq: &MotSequence) -> Vec<MotRow> {
+        let mut rows = Vec::new();
+        let mut out = Vec::new();
+        for f in 1..=seq.num_frames() {
+            t.update_into(seq.frame(f), &mut out);
+            rows.extend(out.iter().map(|tr| MotRow::from_track(f, tr)));
+        }
+        rows
+    }
+
+    #[test]
+    fn gaps_age_tracks_as_dense_empty_frames() {
+        // Two objects, then gaps shorter and longer than max_age (30) and min_hits (3).
+        let mut text = String::new();
+        let mut frame = 1;
+        for gap in [0, 1, 2, 5, 29, 30, 31, 45, 0, 0, 3, 100] {
+            frame += gap;
+            for k in 0..4 {
+                let f = frame + k;
+                let x = f as f64 * 0.5;
+                text += &format!(
+                    "{f},-1,{x},10,20,20,0.9,1\n{f},-1,{},200,30,30,0.4,2\n",
+                    300.0 - x
+                );
+            }
+            frame += 4;
+        }
+        let mut seq = parse_det(&text).unwrap();
+        seq.extend_to(seq.num_frames() + 50);
+        for use_byte in [false, true] {
+            let cfg = crate::OcSortConfig {
+                use_byte,
+                det_thresh: 0.3,
+                ..Default::default()
+            };
+            let want = dense(&mut crate::OcSort::new(cfg.clone()).unwrap(), &seq);
+            let got = run_sequence(&mut crate::OcSort::new(cfg.clone()).unwrap(), &seq);
+            assert!(want.len() > 50);
+            assert_eq!(got, want);
+            let want = dense(
+                &mut crate::ClassAwareOcSort::new(cfg.clone()).unwrap(),
+                &seq,
+            );
+            let got = run_sequence(&mut crate::ClassAwareOcSort::new(cfg).unwrap(), &seq);
+            assert_eq!(got, want);
+        }
+    }
+
+    #[test]
+    fn a_utf8_byte_order_mark_is_skipped() {
+        let seq = parse_det(&format!("\u{feff}1{LINE}2{LINE}")).unwrap();
+        assert_eq!(seq.num_detections(), 2);
+    }
+
+    #[test]
+    fn detections_per_frame_are_capped() {
+        let text: String = (0..4097).map(|_| format!("3{LINE}")).collect();
+        let e = parse_det(&text).unwrap_err().to_string();
+        assert!(e.starts_with("line 4097: frame 3"), "{e}");
+        assert!(e.contains("cap of 4096"), "{e}");
+        let text: String = (0..4096).map(|_| format!("3{LINE}")).collect();
+        assert_eq!(parse_det(&text).unwrap().num_detections(), 4096);
+    }
+
+    #[test]
+    fn non_utf8_names_the_line() {
+        let dir = std::env::temp_dir().join(format!("grasp-mot-utf8-{}", std::process::id()));
+        std::fs::write(&dir, b"1,-1,10,10,20,20,0.9\n2,-1,1\xff,10,20,20,0.9\n").unwrap();
+        let e = read_det_file(&dir).unwrap_err().to_string();
+        let _ = std::fs::remove_file(&dir);
+        assert!(e.contains("line 2"), "{e}");
+        assert!(e.contains("UTF-8"), "{e}");
+    }
+
+    #[test]
+    fn read_det_caps_the_line_without_reading_it_all() {
+        use std::io::Read as _;
+        assert_eq!(MAX_LINE_BYTES, 64 << 20);
+        assert_eq!(MAX_DETECTIONS_PER_FRAME, 4096);
+        let limits = MotLimits {
+            max_line_bytes: 100,
+            ..MotLimits::default()
+        };
+        let endless = io::BufReader::new(
+            io::Cursor::new(format!("1{LINE}").into_bytes()).chain(io::repeat(b'1')),
+        );
+        let e = read_det(endless, &limits).unwrap_err().to_string();
+        assert_eq!(e, "line 2: longer than the cap of 100 bytes per line");
+        let limits = MotLimits {
+            max_detections_per_frame: 2,
+            ..MotLimits::default()
+        };
+        let text = format!("\u{feff}5{LINE}5{LINE}6{LINE}5{LINE}");
+        let e = read_det(text.as_bytes(), &limits).unwrap_err().to_string();
+        assert_eq!(
+            e,
+            "line 4: frame 5 has more than the cap of 2 detections per frame"
+        );
+        let e = read_det(&b"1,-1,10,10,20,20,0.9\n\xfe\n"[..], &limits)
+            .unwrap_err()
+            .to_string();
+        assert_eq!(e, "line 2: not valid UTF-8 (at byte 1 of the line)");
     }
 }

@@ -242,6 +242,25 @@ impl OcSort {
         self.next_id = next_id;
     }
 
+    /// Processes `frames` frames without detections: each ages the live tracklets (none is
+    /// output in such a frame); once none is left, an empty frame only advances the frame
+    /// count, so the rest of the gap is skipped at once.
+    pub fn skip_empty(&mut self, frames: u64) {
+        let mut out = Vec::new();
+        let mut left = frames;
+        while left > 0 && !self.trackers.is_empty() {
+            self.update_into(&[], &mut out);
+            left -= 1;
+        }
+        self.frame_count += left;
+        self.matches.clear();
+    }
+
+    /// Whether no tracklet is alive.
+    pub(crate) fn is_idle(&self) -> bool {
+        self.trackers.is_empty()
+    }
+
     /// One `OCSort.update` over `dets` (or the subset `select` of it), with the frame number
     /// and the id counter supplied by the caller so that several trackers can share them.
     pub(crate) fn step(
@@ -441,6 +460,10 @@ impl OcSort {
 impl MultiObjectTracker for OcSort {
     fn update_into(&mut self, dets: &[Detection], out: &mut Vec<Track>) {
         OcSort::update_into(self, dets, out);
+    }
+
+    fn skip_empty(&mut self, frames: u64) {
+        OcSort::skip_empty(self, frames);
     }
 }
 
