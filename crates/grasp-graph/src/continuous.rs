@@ -31,7 +31,7 @@ use std::collections::{BTreeMap, HashMap, VecDeque};
 
 /// Parameters of the continuous scene graph, with the paper's defaults.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct GraphConfig {
     /// State refinement window theta (paper: 3): observations in a row needed to
     /// accept a change of state.

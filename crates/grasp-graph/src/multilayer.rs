@@ -47,7 +47,7 @@ pub struct FrameGraph {
 
 /// Parameters of the per-frame graph.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct MultiLayerConfig {
     /// An edge is kept when the winning predicate of its layer scores at least this.
     pub rel_threshold: f64,

@@ -51,7 +51,7 @@ pub const HOLDING: &str = "holding";
 
 /// How the direction of an object from the reference is decided.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "rule", rename_all = "snake_case")]
+#[serde(tag = "rule", rename_all = "snake_case", deny_unknown_fields)]
 pub enum DirectionRule {
     /// The axis with the larger (scaled) offset wins: `|dx| >= |dy|` gives
     /// `left_of`/`right_of` (ties go to the horizontal), else `above`/`below`. Exactly
@@ -69,7 +69,7 @@ pub enum DirectionRule {
 
 /// When an object is `inside` the reference.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct InsideRule {
     /// The object's centre must lie in the reference box shrunk on each side by this
     /// fraction of its width (left, right) and height (top, bottom). 0 is the whole
@@ -85,7 +85,7 @@ impl Default for InsideRule {
 
 /// Parameters of the QSR relation source.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct QsrConfig {
     /// Class of the reference object (paper: the plate). `None`: no topological
     /// relations, only holding.

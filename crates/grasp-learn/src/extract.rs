@@ -56,7 +56,7 @@ pub enum ExtractMode {
 /// the algorithm at every frame) and a slack of 30 frames that the paper does not
 /// have (see [`slack`](Self::slack)).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct ExtractConfig {
     /// Look-back / look-ahead window zeta, in frames (paper: 10).
     pub zeta: u64,

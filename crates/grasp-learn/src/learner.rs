@@ -34,7 +34,7 @@ pub enum RelationMode {
 /// agent class, episode mode and its slack of 30 frames ([`ExtractConfig::slack`]),
 /// the confidence decay, the relation threshold and the tracking settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct LearnConfig {
     /// Object detection score threshold alpha (paper: 0.194).
     pub alpha: f64,

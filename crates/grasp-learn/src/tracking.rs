@@ -38,7 +38,7 @@ pub enum Grouping {
 
 /// Tracker parameters for `grasp learn`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct TrackingConfig {
     /// Which detections share one tracker (default [`Grouping::PerClass`]).
     pub grouping: Grouping,
