@@ -3,8 +3,10 @@
 use crate::BadInput;
 use anyhow::{anyhow, Context, Result};
 use clap::ValueEnum;
-use grasp_track::mot::{self, MotRow};
+use grasp_track::mot::{self, MotLimits, MotRow};
 use grasp_track::{AssoFunc, ClassAwareOcSort, MultiObjectTracker, OcSort, OcSortConfig};
+use std::fs::File;
+use std::io::{BufRead, BufReader};
 use std::path::PathBuf;
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -21,7 +23,9 @@ pub enum Asso {
 ///
 /// Input: MOTChallenge det.txt lines `frame,id,x,y,w,h,score[,class,...]` (1-based frames,
 /// id ignored, box as top-left and size; an 8th column other than -1 is the class).
-/// Every frame from 1 to the last is fed to the tracker, also frames with no detection.
+/// Every frame from 1 to the last is fed to the tracker, also frames with no detection
+/// (a gap ages the tracks frame by frame until none is left, then is skipped at once).
+/// Limits: 64 MiB per line, 4,096 detections per frame.
 /// Output: `frame,id,x,y,w,h,score,-1,-1,-1`, ids from 1. Defaults are the reference's.
 #[derive(clap::Args)]
 pub struct Args {
@@ -36,11 +40,11 @@ pub struct Args {
     #[arg(long, default_value_t = 0.6)]
     pub det_thresh: f64,
 
-    /// Frames a track is kept without a match before it is deleted.
+    /// Frames a track is kept without a match before it is deleted (at most 10000).
     #[arg(long, default_value_t = 30)]
     pub max_age: u32,
 
-    /// Consecutive matches before a track is output (all are output in the first min_hits frames).
+    /// Consecutive matches before a track is output (all are output in the first min_hits frames; at most 10000).
     #[arg(long, default_value_t = 3)]
     pub min_hits: u32,
 
@@ -48,7 +52,7 @@ pub struct Args {
     #[arg(long, default_value_t = 0.3)]
     pub iou_threshold: f64,
 
-    /// Frames back to the observation the velocity direction is measured from.
+    /// Frames back to the observation the velocity direction is measured from (at most 1000).
     #[arg(long, default_value_t = 3)]
     pub delta_t: usize,
 
@@ -96,12 +100,19 @@ pub fn run(a: Args) -> Result<()> {
         min_conf: a.min_conf,
     };
     let label = a.det.display().to_string();
-    let text = if a.det.as_os_str() == "-" {
-        std::io::read_to_string(std::io::stdin()).context("reading standard input")?
+    // Streamed line by line: lines and frames are capped (MotLimits), and memory follows
+    // the detections, not the frame numbers.
+    let input: Box<dyn BufRead> = if a.det.as_os_str() == "-" {
+        Box::new(std::io::stdin().lock())
     } else {
-        std::fs::read_to_string(&a.det).with_context(|| format!("reading {label}"))?
+        let f = File::open(&a.det).map_err(|e| BadInput(anyhow!("{label}: {e}")))?;
+        Box::new(BufReader::with_capacity(1 << 16, f))
     };
-    let mut seq = mot::parse_det(&text).map_err(|e| BadInput(anyhow!("{label}: {e}")))?;
+    let mut seq = match mot::read_det(input, &MotLimits::default()) {
+        Ok(s) => s,
+        Err(mot::MotError::Read(e)) => return Err(e).with_context(|| format!("reading {label}")),
+        Err(e) => return Err(BadInput(anyhow!("{label}: {e}")).into()),
+    };
     if let Some(n) = a.frames {
         seq.extend_to(n);
     }
