@@ -389,3 +389,292 @@ fn with_the_action_stream_on_stdout_stdout_carries_only_json_lines() {
         "the summary goes to stderr: {stderr}"
     );
 }
+
+// Hostile-input regressions (each failed before its fix).
+
+fn kitchen_lines() -> Vec<String> {
+    std::fs::read_to_string(fixture("kitchen.jsonl"))
+        .unwrap()
+        .lines()
+        .map(str::to_owned)
+        .collect()
+}
+
+/// Runs `grasp learn FILE --out DIR/o --quiet EXTRA...` on `bytes`.
+fn learn_bytes(bytes: &[u8], extra: &[&str]) -> (std::process::Output, tempfile::TempDir) {
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("in.jsonl");
+    std::fs::write(&input, bytes).unwrap();
+    let out_dir = dir.path().join("o");
+    let mut args = vec![
+        "learn",
+        input.to_str().unwrap(),
+        "--out",
+        out_dir.to_str().unwrap(),
+        "--quiet",
+    ];
+    args.extend_from_slice(extra);
+    let o = run(&args);
+    (o, dir)
+}
+
+#[test]
+fn a_missing_input_file_exits_2_with_its_path() {
+    let out = run(&["learn", "/nonexistent/frames.jsonl", "--out", "/tmp/x"]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+    assert!(
+        text(&out).contains("/nonexistent/frames.jsonl"),
+        "{}",
+        text(&out)
+    );
+    let out = run(&[
+        "learn",
+        "-",
+        "--print-config",
+        "--config",
+        "/nonexistent/c.toml",
+    ]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+    assert!(text(&out).contains("/nonexistent/c.toml"), "{}", text(&out));
+}
+
+#[test]
+fn an_fps_that_is_not_a_positive_rate_exits_2() {
+    let frames = "{\"frame\": 0, \"objects\": []}\n{\"frame\": 1, \"objects\": []}\n";
+    for fps in ["0", "nan", "-1", "inf"] {
+        let arg = format!("--fps={fps}");
+        let (out, _d) = learn_bytes(frames.as_bytes(), &[&arg]);
+        assert_eq!(out.status.code(), Some(2), "--fps {fps}: {}", text(&out));
+        assert!(text(&out).contains("--fps"), "{}", text(&out));
+    }
+}
+
+#[test]
+fn size_like_config_values_have_upper_bounds() {
+    let dir = tempfile::tempdir().unwrap();
+    for (toml, field, bound) in [
+        (
+            "[tracking.ocsort]\ndelta_t = 4000000000\n",
+            "delta_t",
+            "1000",
+        ),
+        (
+            "[tracking.ocsort]\nmax_age = 4000000000\n",
+            "max_age",
+            "10000",
+        ),
+        (
+            "[tracking.ocsort]\nmin_hits = 4000000000\n",
+            "min_hits",
+            "10000",
+        ),
+        (
+            "[tracking]\nreid_window = 4000000000\n",
+            "reid_window",
+            "100000",
+        ),
+        ("[extract]\nzeta = 9223372036854775807\n", "zeta", "10000"),
+        ("[extract]\nslack = 4000000000\n", "slack", "10000"),
+        ("[graph]\ntheta = 4000000000\n", "theta", "10000"),
+        (
+            "[graph]\nhistory_frames = 4000000000\n",
+            "history_frames",
+            "100000",
+        ),
+    ] {
+        let p = dir.path().join("c.toml");
+        std::fs::write(&p, toml).unwrap();
+        let out = run(&[
+            "learn",
+            "-",
+            "--print-config",
+            "--config",
+            p.to_str().unwrap(),
+        ]);
+        assert_eq!(out.status.code(), Some(2), "{toml}: {}", text(&out));
+        let e = String::from_utf8_lossy(&out.stderr);
+        assert!(e.contains(field) && e.contains(bound), "{toml}: {e}");
+    }
+    let out = run(&[
+        "learn",
+        "-",
+        "--print-config",
+        "--tracker-max-age",
+        "4000000000",
+    ]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+    assert!(text(&out).contains("max_age"), "{}", text(&out));
+}
+
+#[test]
+fn unknown_config_keys_are_errors_naming_the_key() {
+    let dir = tempfile::tempdir().unwrap();
+    for (toml, key) in [
+        ("zetta = 3\n", "zetta"),
+        ("[extract]\nzetta = 3\n", "zetta"),
+        ("[graph]\nthetaa = 3\n", "thetaa"),
+        ("[frame_graph]\nthreshold = 0.2\n", "threshold"),
+        ("[tracking]\ngroupin = \"all\"\n", "groupin"),
+        ("[tracking.ocsort]\ndeltat = 3\n", "deltat"),
+        ("[qsr]\nreference = \"plate\"\n", "reference"),
+        ("[qsr.inside]\nmargins = 0.1\n", "margins"),
+        (
+            "[qsr.direction]\nrule = \"sectors\"\nhalf_angle_deg = 30\nangle = 2\n",
+            "angle",
+        ),
+    ] {
+        let p = dir.path().join("c.toml");
+        std::fs::write(&p, toml).unwrap();
+        let out = run(&[
+            "learn",
+            "-",
+            "--print-config",
+            "--config",
+            p.to_str().unwrap(),
+        ]);
+        assert_eq!(out.status.code(), Some(2), "{toml}: {}", text(&out));
+        let e = String::from_utf8_lossy(&out.stderr);
+        assert!(e.contains(key), "{toml}: {e}");
+    }
+    // A partial file still works.
+    let p = dir.path().join("c.toml");
+    std::fs::write(&p, "[extract]\nzeta = 4\n").unwrap();
+    let out = run(&[
+        "learn",
+        "-",
+        "--print-config",
+        "--config",
+        p.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", text(&out));
+}
+
+#[test]
+fn print_config_needs_neither_frames_nor_out_and_reads_back() {
+    let out = run(&["learn", "--print-config"]);
+    assert!(out.status.success(), "{}", text(&out));
+    let cfg = String::from_utf8_lossy(&out.stdout).to_string();
+    assert!(cfg.contains("zeta = 10"), "{cfg}");
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("c.toml");
+    std::fs::write(&p, &cfg).unwrap();
+    let out = run(&["learn", "--print-config", "--config", p.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", text(&out));
+    assert_eq!(String::from_utf8_lossy(&out.stdout), cfg);
+    // Without --print-config both are still required.
+    assert_eq!(run(&["learn", "--out", "x"]).status.code(), Some(2));
+    assert_eq!(run(&["learn", "-"]).status.code(), Some(2));
+}
+
+#[test]
+fn tracker_grouping_help_names_the_real_default() {
+    let out = run(&["learn", "--help"]);
+    let h = String::from_utf8_lossy(&out.stdout);
+    let at = h.find("--tracker-grouping").unwrap();
+    let help = &h[at..at + h[at..].find("--tracker-det-thresh").unwrap()];
+    assert!(help.contains("[default: per-class"), "{help}");
+    assert!(!help.contains("default: agents-apart"), "{help}");
+}
+
+#[test]
+fn a_react_dump_with_frame_numbers_is_learned_as_react() {
+    let mut text_in = String::from(
+        "{\"header\": {\"classes\": [\"hand\", \"cup\"], \"predicates\": [\"on\", \"holding\"]}}\n",
+    );
+    for k in 0..20 {
+        text_in += &format!("{{\"frame\": {k}, \"boxes\": [[0, 0, 10, 10], [5, 5, 20, 20]], \"pred_labels\": [1, 2], \"pred_scores\": [0.9, 0.8], \"rel_pair_idxs\": [[0, 1]], \"pred_rel_scores\": [[0.1, 0.1, 0.8]]}}\n");
+    }
+    let (out, dir) = learn_bytes(text_in.as_bytes(), &[]);
+    assert!(out.status.success(), "{}", text(&out));
+    let r = report(&dir.path().join("o"));
+    let input = &r["extra"]["inputs"][0];
+    assert_eq!(input["format"], "react-torch", "{r}");
+}
+
+#[test]
+fn a_decreasing_time_names_the_line() {
+    let mut lines = kitchen_lines();
+    // Line 51 is frame 49: a glitch back to t = 0.5.
+    let mut f: Value = serde_json::from_str(&lines[50]).unwrap();
+    assert_eq!(f["frame"], 49);
+    f["t"] = serde_json::json!(0.5);
+    lines[50] = f.to_string();
+    let (out, _d) = learn_bytes(lines.join("\n").as_bytes(), &[]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+    assert!(
+        text(&out).contains("line 51 (frame 49), t:"),
+        "{}",
+        text(&out)
+    );
+    let (out, _d) = learn_bytes(lines.join("\n").as_bytes(), &["--lenient"]);
+    assert!(out.status.success(), "{}", text(&out));
+    assert!(
+        text(&out).contains("dropped 1 frames with decreasing t"),
+        "{}",
+        text(&out)
+    );
+}
+
+#[test]
+fn non_utf8_names_the_line_and_a_bom_is_skipped() {
+    let lines = kitchen_lines();
+    let mut bytes = b"\xEF\xBB\xBF".to_vec();
+    bytes.extend_from_slice(lines.join("\n").as_bytes());
+    let (out, _d) = learn_bytes(&bytes, &[]);
+    assert!(out.status.success(), "{}", text(&out));
+    let mut bytes = Vec::new();
+    for (i, l) in lines.iter().enumerate() {
+        bytes.extend_from_slice(l.as_bytes());
+        if i == 4 {
+            bytes.extend_from_slice(b" \xff");
+        }
+        bytes.push(b'\n');
+    }
+    let (out, _d) = learn_bytes(&bytes, &[]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(e.contains("line 5") && e.contains("UTF-8"), "{e}");
+}
+
+#[test]
+fn lenient_drops_a_truncated_last_line() {
+    let all = kitchen_lines().join("\n");
+    let cut = &all.as_bytes()[..all.len() - 40];
+    let (out, _d) = learn_bytes(cut, &[]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+    let (out, dir) = learn_bytes(cut, &["--lenient"]);
+    assert!(out.status.success(), "{}", text(&out));
+    assert!(
+        text(&out).contains("dropped 1 truncated last line"),
+        "{}",
+        text(&out)
+    );
+    assert_eq!(actions(&report(&dir.path().join("o"))).len(), 3);
+}
+
+#[test]
+fn detections_per_frame_are_capped() {
+    let objs: Vec<String> = (0..4097)
+        .map(|i| {
+            format!(
+                "{{\"label\": \"cup\", \"box\": [{i}, 0, {}, 10], \"score\": 0.9}}",
+                i + 5
+            )
+        })
+        .collect();
+    let line = format!("{{\"frame\": 0, \"objects\": [{}]}}\n", objs.join(", "));
+    let (out, _d) = learn_bytes(line.as_bytes(), &[]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        e.contains("line 1 (frame 0), objects") && e.contains("cap of 4096"),
+        "{e}"
+    );
+    let (out, _d) = learn_bytes(line.as_bytes(), &["--lenient"]);
+    assert!(out.status.success(), "{}", text(&out));
+    assert!(
+        text(&out).contains("dropped 1 objects over the per-frame cap"),
+        "{}",
+        text(&out)
+    );
+}

@@ -65,7 +65,7 @@ pub struct Args {
     /// Frames to learn from: a file, or - for standard input. Several demonstrations of one
     /// task: give several files; their actions are merged (see --merge), and the problem and
     /// the report's actions come from the first.
-    #[arg(required = true)]
+    #[arg(required_unless_present = "print_config")]
     pub frames: Vec<PathBuf>,
 
     /// How grounded actions become schemas: exact (one schema per distinct lifted action) or
@@ -75,8 +75,8 @@ pub struct Args {
     pub merge: Option<MergeArg>,
 
     /// Folder for the outputs (created if missing).
-    #[arg(long, short)]
-    pub out: PathBuf,
+    #[arg(long, short, required_unless_present = "print_config")]
+    pub out: Option<PathBuf>,
 
     /// Input format.
     #[arg(long, value_enum, default_value = "auto")]
@@ -94,7 +94,7 @@ pub struct Args {
     #[arg(long)]
     pub config: Option<PathBuf>,
 
-    /// Print the effective parameters as TOML and exit.
+    /// Print the effective parameters as TOML and exit (FRAMES and --out are not needed).
     #[arg(long)]
     pub print_config: bool,
 
@@ -146,7 +146,7 @@ pub struct Args {
     #[arg(long, value_enum)]
     pub mode: Option<ModeArg>,
 
-    /// Tracking (streams without ids): which detections share a tracker [default: agents-apart: one for agents, one for objects].
+    /// Tracking (streams without ids): which detections share a tracker [default: per-class: one tracker per class].
     #[arg(long, value_enum)]
     pub tracker_grouping: Option<GroupingArg>,
 
@@ -154,11 +154,11 @@ pub struct Args {
     #[arg(long)]
     pub tracker_det_thresh: Option<f64>,
 
-    /// Tracking: frames a lost track is kept [default: 60].
+    /// Tracking: frames a lost track is kept [default: 60; at most 10000].
     #[arg(long)]
     pub tracker_max_age: Option<u32>,
 
-    /// Tracking: matches before a new track is output [default: 3].
+    /// Tracking: matches before a new track is output [default: 3; at most 10000].
     #[arg(long)]
     pub tracker_min_hits: Option<u32>,
 
@@ -181,7 +181,7 @@ impl Args {
         let mut c = match &self.config {
             Some(p) => {
                 let text = std::fs::read_to_string(p)
-                    .with_context(|| format!("reading {}", p.display()))?;
+                    .map_err(|e| BadInput(anyhow!("reading {}: {e}", p.display())))?;
                 toml::from_str(&text).map_err(|e| BadInput(anyhow!("{}: {e}", p.display())))?
             }
             None => LearnConfig::default(),
@@ -234,6 +234,14 @@ impl Args {
     }
 }
 
+/// Upper bounds of the size-like parameters (README, "Limits"): the windows are frames of
+/// history kept per relation, so they bound memory.
+const MAX_ZETA: u64 = 10_000;
+const MAX_SLACK: u64 = 10_000;
+const MAX_THETA: u64 = 10_000;
+const MAX_HISTORY_FRAMES: u64 = 100_000;
+const MAX_REID_WINDOW: u64 = 100_000;
+
 fn check_config(c: &LearnConfig) -> Result<()> {
     let unit = |name: &str, v: f64| {
         if (0.0..=1.0).contains(&v) {
@@ -259,6 +267,29 @@ fn check_config(c: &LearnConfig) -> Result<()> {
             "theta = 0: the refinement window needs at least one frame"
         ));
     }
+    for (name, v, max) in [
+        ("extract.zeta", c.extract.zeta, MAX_ZETA),
+        ("extract.slack", c.extract.slack, MAX_SLACK),
+        ("graph.theta", u64::from(c.graph.theta), MAX_THETA),
+        (
+            "graph.history_frames",
+            c.graph.history_frames,
+            MAX_HISTORY_FRAMES,
+        ),
+        (
+            "tracking.reid_window",
+            c.tracking.reid_window,
+            MAX_REID_WINDOW,
+        ),
+    ] {
+        if v > max {
+            return Err(anyhow!("{name} = {v} is above its upper bound {max}"));
+        }
+    }
+    c.tracking
+        .ocsort
+        .validate()
+        .map_err(|e| anyhow!("tracking.ocsort: {e}"))?;
     Ok(())
 }
 
@@ -268,10 +299,22 @@ pub fn run(a: Args) -> Result<()> {
         print!("{}", toml::to_string_pretty(&config)?);
         return Ok(());
     }
+    let out_dir = a
+        .out
+        .clone()
+        .ok_or_else(|| BadInput(anyhow!("--out is required")))?;
+    if let Some(fps) = a.fps {
+        if !(fps.is_finite() && fps > 0.0) {
+            return Err(BadInput(anyhow!(
+                "--fps {fps}: expected a positive, finite frame rate"
+            ))
+            .into());
+        }
+    }
     let table = match &a.layers {
         Some(p) => {
-            let text =
-                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            let text = std::fs::read_to_string(p)
+                .map_err(|e| BadInput(anyhow!("reading {}: {e}", p.display())))?;
             LayerTable::from_toml(&text).map_err(|e| BadInput(anyhow!("{}: {e}", p.display())))?
         }
         None => LayerTable::default_table(),
@@ -303,7 +346,7 @@ pub fn run(a: Args) -> Result<()> {
         let (input, total): (Box<dyn std::io::Read>, Option<u64>) = if stdin {
             (Box::new(std::io::stdin().lock()), None)
         } else {
-            let f = File::open(path).with_context(|| format!("opening {label}"))?;
+            let f = File::open(path).map_err(|e| BadInput(anyhow!("opening {label}: {e}")))?;
             let n = f.metadata().ok().map(|m| m.len());
             (Box::new(f), n)
         };
@@ -316,6 +359,7 @@ pub fn run(a: Args) -> Result<()> {
                 format,
                 fps: a.fps,
                 lenient: a.lenient,
+                ..ReaderOptions::default()
             },
             std::mem::take(&mut vocab),
         );
@@ -405,8 +449,8 @@ pub fn run(a: Args) -> Result<()> {
         ("ontology.json", &w_onto),
         ("report.json", &w_report),
     ];
-    let written = write_all_atomic(&a.out, &files)
-        .with_context(|| format!("writing into {}", a.out.display()))?;
+    let written = write_all_atomic(&out_dir, &files)
+        .with_context(|| format!("writing into {}", out_dir.display()))?;
 
     if !a.quiet {
         // With the action stream on standard output, stdout carries JSON lines only.
