@@ -368,3 +368,24 @@ fn grasp_run_refuses_an_unwritable_out_before_connecting() {
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     assert!(text(&o).contains("does not exist"), "{}", text(&o));
 }
+
+#[test]
+fn grasp_run_refuses_a_report_of_another_version_before_connecting() {
+    let dir = tempfile::tempdir().unwrap();
+    sim_and_learn(dir.path(), "2");
+    let path = dir.path().join("out/report.json");
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    v["version"] = 999.into();
+    std::fs::write(&path, serde_json::to_string_pretty(&v).unwrap()).unwrap();
+    // No bank listens on port 9: the report is refused first.
+    let o = run(&[
+        "run",
+        "--actions",
+        path.to_str().unwrap(),
+        "--bank",
+        "ws://127.0.0.1:9",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("version 999"), "{}", text(&o));
+}

@@ -132,13 +132,14 @@ pub fn run(a: Args) -> Result<()> {
         .clone()
         .expect("clap requires --actions without --goal");
     let label = actions.display().to_string();
-    let input: Box<dyn BufRead> = if actions.as_os_str() == "-" {
-        Box::new(std::io::BufReader::new(std::io::stdin()))
+    // A file is read and checked whole before any robot time is spent; standard
+    // input is a stream, reproduced as it grows.
+    let preloaded = if actions.as_os_str() == "-" {
+        None
     } else {
-        Box::new(std::io::BufReader::new(
-            std::fs::File::open(&actions).with_context(|| format!("opening {label}"))?,
-        ))
+        Some(read_actions(&actions)?)
     };
+    let input: Box<dyn BufRead> = Box::new(std::io::BufReader::new(std::io::stdin()));
     let rt = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()?;
@@ -150,6 +151,15 @@ pub fn run(a: Args) -> Result<()> {
             a.bank
         );
         let mut results = Vec::new();
+        if let Some(actions) = preloaded {
+            for (index, act) in actions.iter().enumerate() {
+                let r = o.run_action(index, act).await;
+                print_result(&r);
+                results.push(r);
+            }
+            let places = o.env().world.places();
+            return Ok::<_, anyhow::Error>((results, places, o.steps()));
+        }
         let next = |lines: &mut dyn Iterator<Item = std::io::Result<String>>,
                     index: usize|
          -> Result<Option<Vec<TaskAction>>> {
@@ -247,6 +257,28 @@ pub fn run(a: Args) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// The actions of a file: a report (pretty or on one line), or an action stream
+/// (one JSON line per action), every version checked.
+fn read_actions(path: &std::path::Path) -> Result<Vec<TaskAction>> {
+    let label = path.display();
+    let text = std::fs::read_to_string(path).map_err(|e| BadInput(anyhow!("{label}: {e}")))?;
+    let text = text.trim_start_matches('\u{feff}');
+    if serde_json::from_str::<serde::de::IgnoredAny>(text).is_ok() {
+        return TaskAction::from_json(text).map_err(|e| BadInput(anyhow!("{label}: {e}")).into());
+    }
+    let mut out = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        if line.trim().is_empty() {
+            continue;
+        }
+        out.extend(
+            TaskAction::from_json(line)
+                .map_err(|e| BadInput(anyhow!("{label}: line {}: {e}", i + 1)))?,
+        );
+    }
+    Ok(out)
 }
 
 /// Refuses an --out that cannot be written before any robot time is spent.
