@@ -217,9 +217,7 @@ impl BankBuilder {
         let mut backends: Vec<Arc<dyn Backend>> = Vec::with_capacity(self.entries.len());
         for (spec, backend) in self.entries {
             spec.validate()?;
-            if skills.iter().any(|s: &SkillSpec| s.name == spec.name) {
-                return Err(RegistryError::Duplicate { name: spec.name }.into());
-            }
+            spec.check_distinct(&skills)?;
             let backend = match backend {
                 Some(b) => b,
                 None => {

@@ -31,6 +31,7 @@ use std::time::{Duration, Instant};
 
 use crate::backend::{BackendError, Session, Step};
 use crate::bank::Bank;
+use crate::bounds::check_chunk;
 use crate::codec::{self, CodecError};
 use crate::matching::MatchError;
 use crate::value::{NdArray, Value};
@@ -197,14 +198,22 @@ impl Connection {
                 done,
                 extra,
             })) => {
+                // Bounded before converting: a backend cannot make the bank
+                // allocate (or send) more than one bounded chunk.
+                if let [h, d] = *actions.shape() {
+                    if let Err(m) = check_chunk(h, d) {
+                        self.end().await;
+                        return Err(backend_err(BackendError::Policy(m)));
+                    }
+                }
                 let actions = match actions.to_f32_array() {
                     Some(a) if a.shape().len() == 2 => a,
                     _ => {
                         self.end().await;
                         return Err(backend_err(BackendError::Policy(format!(
-                            "actions must be a numeric [horizon, dim] array, got {} {:?}",
+                            "actions must be a numeric [horizon, dim] array, got {} {}",
                             actions.dtype().numpy_str(),
-                            actions.shape()
+                            shape_text(actions.shape())
                         ))));
                     }
                 };
@@ -266,6 +275,12 @@ impl Connection {
             let _ = tokio::time::timeout(CANCEL_TIMEOUT, run.session.cancel()).await;
         }
     }
+}
+
+/// `[2, 3]`, as numpy prints a shape's list.
+pub(crate) fn shape_text(shape: &[usize]) -> String {
+    let dims: Vec<String> = shape.iter().map(usize::to_string).collect();
+    format!("[{}]", dims.join(", "))
 }
 
 fn ms(d: Duration) -> f64 {

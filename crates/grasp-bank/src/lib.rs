@@ -34,6 +34,7 @@ pub const DINNER_SKILLS: &str = include_str!("../data/dinner_skills.toml");
 
 pub mod backend;
 pub mod bank;
+pub mod bounds;
 pub mod client;
 pub mod codec;
 pub mod conn;

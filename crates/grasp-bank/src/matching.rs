@@ -116,7 +116,9 @@ pub fn by_prompt(prompt: &str, skills: &[SkillSpec], min_score: f64) -> Result<u
     Ok(tied[0])
 }
 
-fn normalise(s: &str) -> String {
+/// The form rule 2.2 compares: trimmed, trailing `.`/`!` dropped, whitespace runs
+/// collapsed, lowercase.
+pub(crate) fn normalise(s: &str) -> String {
     s.trim()
         .trim_end_matches(['.', '!'])
         .split_whitespace()

@@ -366,10 +366,16 @@ impl NdArray {
         let expected = shape
             .iter()
             .try_fold(dtype.itemsize(), |acc, &d| acc.checked_mul(d))
-            .ok_or_else(|| CodecError::BadNdArray(format!("shape {shape:?} overflows")))?;
+            .ok_or_else(|| {
+                CodecError::BadNdArray(format!(
+                    "shape {} overflows",
+                    crate::conn::shape_text(&shape)
+                ))
+            })?;
         if expected != data.len() {
             return Err(CodecError::BadNdArray(format!(
-                "shape {shape:?} of {} needs {expected} bytes, data has {}",
+                "shape {} of {} needs {expected} bytes, data has {}",
+                crate::conn::shape_text(&shape),
                 dtype.numpy_str(),
                 data.len()
             )));

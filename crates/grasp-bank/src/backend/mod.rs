@@ -22,6 +22,7 @@ use std::future::Future;
 use std::pin::Pin;
 use std::sync::Arc;
 
+use crate::bounds::{number_text, MAX_SECONDS};
 use crate::registry::SkillSpec;
 use crate::value::{NdArray, Value};
 
@@ -165,17 +166,39 @@ pub(crate) fn check_keys(skill: &SkillSpec, known: &[&str]) -> Result<(), Backen
     Ok(())
 }
 
-/// A non-negative number option in seconds.
-pub(crate) fn seconds(skill: &SkillSpec, key: &str) -> Result<Option<f64>, BackendError> {
-    match opt(skill, key) {
-        None => Ok(None),
-        Some(toml::Value::Float(f)) if f.is_finite() && *f >= 0.0 => Ok(Some(*f)),
-        Some(toml::Value::Integer(i)) if *i >= 0 => Ok(Some(*i as f64)),
-        Some(v) => Err(BackendError::Config {
+/// A non-negative number option of at most `max` (in the option's unit, `unit`).
+pub(crate) fn number_at_most(
+    skill: &SkillSpec,
+    key: &str,
+    max: f64,
+    unit: &str,
+) -> Result<Option<f64>, BackendError> {
+    let x = match opt(skill, key) {
+        None => return Ok(None),
+        Some(toml::Value::Float(f)) if f.is_finite() && *f >= 0.0 => *f,
+        Some(toml::Value::Integer(i)) if *i >= 0 => *i as f64,
+        Some(v) => {
+            return Err(BackendError::Config {
+                field: key.into(),
+                message: format!("must be a non-negative number, got {v}"),
+            })
+        }
+    };
+    if x > max {
+        return Err(BackendError::Config {
             field: key.into(),
-            message: format!("must be a non-negative number, got {v}"),
-        }),
+            message: format!(
+                "must be at most {max} {unit} (the bank's bound), got {}",
+                number_text(x)
+            ),
+        });
     }
+    Ok(Some(x))
+}
+
+/// A non-negative number option in seconds, at most [`MAX_SECONDS`] (one day).
+pub(crate) fn seconds(skill: &SkillSpec, key: &str) -> Result<Option<f64>, BackendError> {
+    number_at_most(skill, key, MAX_SECONDS, "s")
 }
 
 /// A non-negative integer option.

@@ -32,9 +32,15 @@ use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use super::{check_keys, count, opt, seconds, Backend, BackendError, BoxFuture, Session, Step};
+use crate::bounds::check_chunk;
 use crate::client::{Client, ClientConfig, ClientError};
+use crate::conn::shape_text;
 use crate::registry::SkillSpec;
 use crate::value::{NdArray, Value};
+
+/// Largest reply taken from a remote (64 MiB): a chunk at the bank's bounds is at
+/// most 8 MiB even in f64, so this leaves room for any extras.
+pub const MAX_REMOTE_REPLY_BYTES: usize = 64 << 20;
 
 /// Settings of one remote.
 #[derive(Debug, Clone, PartialEq)]
@@ -122,7 +128,7 @@ impl OpenpiConfig {
             connect_timeout: self.connect_timeout,
             call_timeout: self.call_timeout,
             api_key: self.api_key.clone(),
-            max_message_bytes: Some(256 << 20),
+            max_message_bytes: Some(MAX_REMOTE_REPLY_BYTES),
             auto_reconnect: true,
         }
     }
@@ -273,12 +279,14 @@ fn step_from_reply(reply: Value) -> Result<Step, String> {
         match key.as_str() {
             "actions" => match v {
                 Value::NdArray(a) => {
-                    if a.shape().len() != 2 {
+                    let [h, d] = *a.shape() else {
                         return Err(format!(
-                            "actions have shape {:?}, not [horizon, dim]",
-                            a.shape()
+                            "actions have shape {}, not [horizon, dim]",
+                            shape_text(a.shape())
                         ));
-                    }
+                    };
+                    // Before converting: the remote cannot make the bank allocate more.
+                    check_chunk(h, d)?;
                     actions = Some(
                         a.to_f32_array()
                             .ok_or("actions are float16, which the bank does not convert")?,

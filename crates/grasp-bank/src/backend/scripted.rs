@@ -20,7 +20,10 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
-use super::{check_keys, count, opt, seconds, Backend, BackendError, BoxFuture, Session, Step};
+use super::{
+    check_keys, count, number_at_most, opt, Backend, BackendError, BoxFuture, Session, Step,
+};
+use crate::bounds::{check_chunk, MAX_ACTION_DIM, MAX_HORIZON, MAX_SECONDS};
 use crate::registry::SkillSpec;
 use crate::value::{NdArray, Value};
 
@@ -91,10 +94,24 @@ impl ScriptedConfig {
                 })
                 .transpose()
         };
-        if let Some(h) = count(skill, "horizon")? {
-            c.horizon = h as usize;
+        let bounded = |key: &str, max: usize| -> Result<Option<usize>, BackendError> {
+            match count(skill, key)? {
+                Some(n) if n > max as u64 => Err(BackendError::Config {
+                    field: key.into(),
+                    message: format!("must be at most {max} (the bank's bound), got {n}"),
+                }),
+                n => Ok(n.map(|n| n as usize)),
+            }
+        };
+        if let Some(h) = bounded("horizon", MAX_HORIZON)? {
+            c.horizon = h;
         }
-        c.dim = count(skill, "dim")?.map(|d| d as usize);
+        c.dim = bounded("dim", MAX_ACTION_DIM)?;
+        let width = c.dim.unwrap_or(skill.action_dim);
+        check_chunk(c.horizon, width).map_err(|message| BackendError::Config {
+            field: if c.dim.is_some() { "dim" } else { "horizon" }.into(),
+            message,
+        })?;
         if let Some(v) = opt(skill, "fill") {
             c.fill = match v {
                 toml::Value::Float(f) => *f as f32,
@@ -123,7 +140,7 @@ impl ScriptedConfig {
                 })?
                 .to_owned();
         }
-        if let Some(ms) = seconds(skill, "delay_ms")? {
+        if let Some(ms) = number_at_most(skill, "delay_ms", MAX_SECONDS * 1000.0, "ms")? {
             c.delay = Duration::from_secs_f64(ms / 1000.0);
         }
         c.fail_at = small("fail_at")?;
@@ -165,12 +182,36 @@ impl ScriptedBackend {
     }
 }
 
+/// A config's chunk against the bank's bounds ([`check_chunk`]), with this width.
+fn check_config(c: &ScriptedConfig, width: usize) -> Result<(), BackendError> {
+    check_chunk(c.horizon, width).map_err(|message| BackendError::Config {
+        field: if c.horizon > MAX_HORIZON || c.dim.is_none() {
+            "horizon"
+        } else {
+            "dim"
+        }
+        .into(),
+        message,
+    })
+}
+
 impl Backend for ScriptedBackend {
+    /// Checks the chunk against the bank's bounds: a config built in code does not go
+    /// through [`ScriptedConfig::from_skill`].
+    fn load(&self) -> BoxFuture<'_, Result<(), BackendError>> {
+        let r = check_config(&self.config, self.config.dim.unwrap_or(1));
+        Box::pin(async move { r })
+    }
+
     fn start<'a>(
         &'a self,
         skill: &'a SkillSpec,
     ) -> BoxFuture<'a, Result<Box<dyn Session>, BackendError>> {
         let dim = self.config.dim.unwrap_or(skill.action_dim);
+        // The width may be the skill's: checked again here, before allocating.
+        if let Err(e) = check_config(&self.config, dim) {
+            return Box::pin(async move { Err(e) });
+        }
         let session = ScriptedSession {
             chunk: NdArray::filled_f32(self.config.horizon, dim, self.config.fill),
             dim,
@@ -183,7 +224,10 @@ impl Backend for ScriptedBackend {
     }
 
     fn describe(&self) -> String {
-        format!("scripted ({}x{:?})", self.config.horizon, self.config.dim)
+        match self.config.dim {
+            Some(d) => format!("scripted {} x {d}", self.config.horizon),
+            None => format!("scripted {} x action_dim", self.config.horizon),
+        }
     }
 }
 

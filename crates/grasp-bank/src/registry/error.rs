@@ -40,6 +40,17 @@ pub enum RegistryError {
         /// The name.
         name: String,
     },
+    /// Two skills share an instruction (after normalisation: case, whitespace and a
+    /// trailing `.` or `!` ignored), so a prompt could not tell them apart.
+    #[error("skills {first:?} and {second:?} have the same instruction {instruction:?}: a prompt could not tell them apart")]
+    DuplicateInstruction {
+        /// The earlier skill.
+        first: String,
+        /// The later skill.
+        second: String,
+        /// The later skill's instruction.
+        instruction: String,
+    },
     /// No `[[skill]]` entry.
     #[error("the skill registry defines no skill")]
     Empty,

@@ -147,15 +147,12 @@ pub struct Registry {
 }
 
 impl Registry {
-    /// A registry of skills built in code; validates each and the name uniqueness.
+    /// A registry of skills built in code; validates each, and that names and
+    /// instructions are unique ([`SkillSpec::check_distinct`]).
     pub fn new(skills: Vec<SkillSpec>) -> Result<Registry, RegistryError> {
         for (i, s) in skills.iter().enumerate() {
             s.validate()?;
-            if skills[..i].iter().any(|t| t.name == s.name) {
-                return Err(RegistryError::Duplicate {
-                    name: s.name.clone(),
-                });
-            }
+            s.check_distinct(&skills[..i])?;
         }
         Ok(Registry { skills })
     }

@@ -16,7 +16,9 @@ use grasp_domain::{Literal, TypedName, OBJECT};
 use serde::de::{self, Deserializer, MapAccess, SeqAccess, Visitor};
 use serde::Deserialize;
 
+use super::validate::{too_long, too_wide};
 use super::{BackendSpec, Limits, Registry, RegistryError, SkillSpec};
+use crate::bounds::{number_text, MAX_ACTION_DIM, MAX_SECONDS};
 
 /// The whole file. Skills stay TOML until their name is known.
 #[derive(Deserialize)]
@@ -35,7 +37,7 @@ struct RawDefaults {
     max_steps: Option<u32>,
     #[serde(default, deserialize_with = "positive")]
     max_seconds: Option<f64>,
-    #[serde(default, deserialize_with = "at_least_one")]
+    #[serde(default, deserialize_with = "action_width")]
     action_dim: Option<usize>,
 }
 
@@ -70,7 +72,7 @@ struct RawSkill {
     backend: Option<BackendSpec>,
     #[serde(default)]
     limits: RawLimits,
-    #[serde(default, deserialize_with = "at_least_one")]
+    #[serde(default, deserialize_with = "action_width")]
     action_dim: Option<usize>,
 }
 
@@ -112,9 +114,7 @@ impl Registry {
             })?;
             let skill = skill.into_spec(&label, &raw.defaults)?;
             skill.validate()?;
-            if skills.iter().any(|s| s.name == skill.name) {
-                return Err(RegistryError::Duplicate { name: skill.name });
-            }
+            skill.check_distinct(&skills)?;
             skills.push(skill);
         }
         if skills.is_empty() {
@@ -180,19 +180,31 @@ where
         .map_err(|_| de::Error::custom(format!("{n} is too large")))
 }
 
-/// A finite number above 0 (an integer is fine too).
+/// `action_dim`: from 1 to [`MAX_ACTION_DIM`].
+fn action_width<'de, D: Deserializer<'de>>(d: D) -> Result<Option<usize>, D::Error> {
+    let n: Option<u64> = at_least_one(d)?;
+    match n {
+        Some(n) if n > MAX_ACTION_DIM as u64 => Err(de::Error::custom(too_wide(n))),
+        n => Ok(n.map(|n| n as usize)),
+    }
+}
+
+/// A finite number above 0 (an integer is fine too), at most [`MAX_SECONDS`].
 fn positive<'de, D: Deserializer<'de>>(d: D) -> Result<Option<f64>, D::Error> {
     let x = match toml::Value::deserialize(d)? {
         toml::Value::Float(x) => x,
         toml::Value::Integer(i) => i as f64,
         v => return Err(type_error("a number", &v)),
     };
-    if x.is_finite() && x > 0.0 {
-        Ok(Some(x))
-    } else {
+    if !(x.is_finite() && x > 0.0) {
         Err(de::Error::custom(format!(
-            "must be a positive number, got {x}"
+            "must be a positive number, got {}",
+            number_text(x)
         )))
+    } else if x > MAX_SECONDS {
+        Err(de::Error::custom(too_long(x)))
+    } else {
+        Ok(Some(x))
     }
 }
 

@@ -3,6 +3,21 @@
 use grasp_domain::is_symbol;
 
 use super::{RegistryError, SkillSpec};
+use crate::bounds::{number_text, MAX_ACTION_DIM, MAX_SECONDS};
+use crate::matching::normalise;
+
+/// The message for a time over [`MAX_SECONDS`].
+pub(super) fn too_long(x: f64) -> String {
+    format!(
+        "must be at most {MAX_SECONDS} s (one day, the bank's bound on a time), got {}",
+        number_text(x)
+    )
+}
+
+/// The message for an action width over [`MAX_ACTION_DIM`].
+pub(super) fn too_wide(n: u64) -> String {
+    format!("must be at most {MAX_ACTION_DIM} (the bank's bound on action_dim), got {n}")
+}
 
 impl SkillSpec {
     /// Checks the invariants the TOML reader checks (for specs built in code): PDDL
@@ -62,17 +77,47 @@ impl SkillSpec {
         if !(self.limits.max_seconds.is_finite() && self.limits.max_seconds > 0.0) {
             return Err(err(
                 "limits.max_seconds",
-                format!("must be a positive number, got {}", self.limits.max_seconds),
+                format!(
+                    "must be a positive number, got {}",
+                    number_text(self.limits.max_seconds)
+                ),
             ));
+        }
+        if self.limits.max_seconds > MAX_SECONDS {
+            return Err(err("limits.max_seconds", too_long(self.limits.max_seconds)));
         }
         if self.action_dim == 0 {
             return Err(err("action_dim", "must be at least 1".into()));
+        }
+        if self.action_dim > MAX_ACTION_DIM {
+            return Err(err("action_dim", too_wide(self.action_dim as u64)));
         }
         if !is_symbol(&self.backend.kind) {
             return Err(err(
                 "backend.kind",
                 format!("{:?} is not a backend kind", self.backend.kind),
             ));
+        }
+        Ok(())
+    }
+
+    /// Checks that no skill of `earlier` has this skill's name
+    /// ([`RegistryError::Duplicate`]) or instruction, compared as prompt matching
+    /// compares them (case, whitespace and a trailing `.`/`!` ignored:
+    /// [`RegistryError::DuplicateInstruction`]).
+    pub fn check_distinct(&self, earlier: &[SkillSpec]) -> Result<(), RegistryError> {
+        if earlier.iter().any(|s| s.name == self.name) {
+            return Err(RegistryError::Duplicate {
+                name: self.name.clone(),
+            });
+        }
+        let mine = normalise(&self.instruction);
+        if let Some(first) = earlier.iter().find(|s| normalise(&s.instruction) == mine) {
+            return Err(RegistryError::DuplicateInstruction {
+                first: first.name.clone(),
+                second: self.name.clone(),
+                instruction: self.instruction.clone(),
+            });
         }
         Ok(())
     }
