@@ -19,7 +19,7 @@ use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio_tungstenite::tungstenite::handshake::derive_accept_key;
 
 /// Largest request head accepted.
-const MAX_HEAD: usize = 16 * 1024;
+pub const MAX_HEAD: usize = 16 * 1024;
 
 /// What the request head asked for.
 #[derive(Debug)]
@@ -32,41 +32,100 @@ pub(crate) enum Outcome {
     Upgrade(Vec<u8>),
 }
 
+/// The most headers a request head may have.
+const MAX_HEADERS: usize = 48;
+
+/// A request head read whole (or refused while reading it).
+#[derive(Debug)]
+pub(crate) struct Head {
+    /// Everything read so far; the head is `buf[..len]`, the rest belongs to the
+    /// websocket.
+    buf: Vec<u8>,
+    len: usize,
+    /// What to answer.
+    pub(crate) decision: Decision,
+}
+
 /// Reads the request head from `stream`, answers it, and tells what happened.
+#[cfg(test)]
 pub(crate) async fn handshake<S>(stream: &mut S, api_key: Option<&str>) -> std::io::Result<Outcome>
 where
     S: tokio::io::AsyncRead + tokio::io::AsyncWrite + Unpin,
 {
+    match read_head(stream, api_key).await? {
+        Some(head) => respond(stream, head).await,
+        None => Ok(closed_early()),
+    }
+}
+
+/// What a peer that left inside its request head gets.
+pub(crate) fn closed_early() -> Outcome {
+    Outcome::Rejected(0, "connection closed during the request head".into())
+}
+
+/// Reads the request head (at most [`MAX_HEAD`] bytes) and decides the answer;
+/// `None` when the peer closes first. The caller bounds it in time.
+pub(crate) async fn read_head<S>(
+    stream: &mut S,
+    api_key: Option<&str>,
+) -> std::io::Result<Option<Head>>
+where
+    S: tokio::io::AsyncRead + Unpin,
+{
     let mut buf = Vec::with_capacity(1024);
     let mut chunk = [0u8; 2048];
-    let (head_len, decision) = loop {
+    loop {
         let n = stream.read(&mut chunk).await?;
         if n == 0 {
-            return Ok(Outcome::Rejected(
-                0,
-                "connection closed during the request head".into(),
-            ));
+            return Ok(None);
         }
         buf.extend_from_slice(&chunk[..n]);
-        let mut headers = [httparse::EMPTY_HEADER; 48];
-        let mut req = httparse::Request::new(&mut headers);
-        match req.parse(&buf) {
-            Ok(httparse::Status::Complete(len)) => break (len, decide(&req, api_key)),
-            Ok(httparse::Status::Partial) if buf.len() < MAX_HEAD => continue,
-            Ok(httparse::Status::Partial) => {
-                break (
-                    buf.len(),
-                    Decision::Refuse(431, "request head too large".into()),
-                )
-            }
-            Err(e) => {
-                break (
-                    buf.len(),
-                    Decision::Refuse(400, format!("bad HTTP request: {e}")),
-                )
-            }
+        if let Some((len, decision)) = parse_head(&buf, api_key) {
+            return Ok(Some(Head { buf, len, decision }));
         }
-    };
+    }
+}
+
+/// Parses what has arrived of a request head: `None` while it is incomplete and
+/// under [`MAX_HEAD`], else its length and the answer. Never panics, whatever the
+/// bytes (fuzzed: `fuzz/fuzz_targets/http_head.rs`).
+pub fn parse_head(buf: &[u8], api_key: Option<&str>) -> Option<(usize, Decision)> {
+    let mut headers = [httparse::EMPTY_HEADER; MAX_HEADERS];
+    let mut req = httparse::Request::new(&mut headers);
+    Some(match req.parse(buf) {
+        Ok(httparse::Status::Complete(len)) => (len, decide(&req, api_key)),
+        Ok(httparse::Status::Partial) if buf.len() < MAX_HEAD => return None,
+        Ok(httparse::Status::Partial) => (
+            buf.len(),
+            Decision::Refuse(
+                431,
+                format!("request head too large: the bank accepts at most {MAX_HEAD} bytes"),
+            ),
+        ),
+        Err(httparse::Error::TooManyHeaders) => (
+            buf.len(),
+            Decision::Refuse(
+                431,
+                format!("too many headers: the bank accepts at most {MAX_HEADERS}"),
+            ),
+        ),
+        Err(e) => (
+            buf.len(),
+            Decision::Refuse(400, format!("bad HTTP request: {e}")),
+        ),
+    })
+}
+
+/// Writes the answer to a head read by [`read_head`]. The caller bounds it in time.
+pub(crate) async fn respond<S>(stream: &mut S, head: Head) -> std::io::Result<Outcome>
+where
+    S: tokio::io::AsyncWrite + Unpin,
+{
+    let Head {
+        mut buf,
+        len: head_len,
+        decision,
+    } = head;
     match decision {
         Decision::Health(head_only) => {
             let body = if head_only { "" } else { "OK\n" };
@@ -110,24 +169,14 @@ where
     }
 }
 
-/// Writes a `503` for a connection refused before reading its request.
-pub(crate) async fn busy<S>(stream: &mut S) -> std::io::Result<()>
-where
-    S: tokio::io::AsyncWrite + Unpin,
-{
-    let body = "too many connections\n";
-    let resp = format!(
-        "HTTP/1.1 503 Service Unavailable\r\nContent-Type: text/plain\r\nContent-Length: {}\r\nConnection: close\r\n\r\n{body}",
-        body.len()
-    );
-    stream.write_all(resp.as_bytes()).await?;
-    stream.flush().await
-}
-
-enum Decision {
-    /// `true` for HEAD (no body).
+/// The answer to a request head.
+#[derive(Debug)]
+pub enum Decision {
+    /// `GET /healthz` (`true` for HEAD: no body).
     Health(bool),
+    /// This status and reason.
     Refuse(u16, String),
+    /// A websocket upgrade with this `Sec-WebSocket-Key`.
     Accept(String),
 }
 
@@ -167,13 +216,19 @@ fn decide(req: &httparse::Request<'_, '_>, api_key: Option<&str>) -> Decision {
         return Decision::Refuse(400, "missing Sec-WebSocket-Key".into());
     };
     if let Some(expected) = api_key {
-        let given = header(req, "x-api-key").or_else(|| {
-            header(req, "authorization").and_then(|a| {
-                let (scheme, rest) = a.split_once(' ')?;
-                (scheme.eq_ignore_ascii_case("bearer") || scheme.eq_ignore_ascii_case("api-key"))
+        // An empty or blank key is no key: neither a header holding one nor a
+        // configured one (the server never passes one; refused here all the same).
+        let given = header(req, "x-api-key")
+            .filter(|k| !k.is_empty())
+            .or_else(|| {
+                header(req, "authorization").and_then(|a| {
+                    let (scheme, rest) = a.split_once(' ').unwrap_or((a, ""));
+                    (scheme.eq_ignore_ascii_case("bearer")
+                        || scheme.eq_ignore_ascii_case("api-key"))
                     .then(|| rest.trim())
+                })
             })
-        });
+            .filter(|k| !k.is_empty());
         match given {
             None => {
                 return Decision::Refuse(
@@ -194,7 +249,7 @@ fn decide(req: &httparse::Request<'_, '_>, api_key: Option<&str>) -> Decision {
 /// taken does not tell an attacker how much of a guessed key is right. Only the
 /// length may show.
 fn keys_match(given: &str, expected: &str) -> bool {
-    given.as_bytes().ct_eq(expected.as_bytes()).into()
+    !expected.trim().is_empty() && bool::from(given.as_bytes().ct_eq(expected.as_bytes()))
 }
 
 #[cfg(test)]
@@ -252,6 +307,25 @@ mod tests {
             if !ok {
                 assert!(r.starts_with("HTTP/1.1 401"), "{r}");
             }
+        }
+    }
+
+    #[tokio::test]
+    async fn blank_keys_never_match() {
+        // A blank configured key (the server turns it into no key; refused here
+        // all the same) and an empty or blank presented one.
+        for (configured, h) in [
+            ("", "x-api-key:\r\n"),
+            ("", "Authorization: Bearer \r\n"),
+            ("  ", "x-api-key:   \r\n"),
+            ("s3cret", "x-api-key:\r\n"),
+            ("s3cret", "Authorization: Api-Key\r\n"),
+        ] {
+            let (o, r) = run(&format!("{UPGRADE}{h}\r\n"), Some(configured)).await;
+            assert!(
+                matches!(o, Outcome::Rejected(401, _)),
+                "key {configured:?}, header {h:?}: {r}"
+            );
         }
     }
 }

@@ -20,21 +20,32 @@
 //! run cancelled at once.
 //!
 //! Safety limits: it binds loopback unless told otherwise, and refuses to bind a
-//! non-loopback address without an API key; messages over `max_message_bytes` are
-//! refused (text frame, close 1009) without being buffered whole; the request head
-//! must arrive within `handshake_timeout`, a request within `idle_timeout` of the
-//! previous reply, and every send must complete within `send_timeout`, so slow or
-//! dead peers cost a connection slot for a bounded time only.
+//! non-loopback address without a non-blank API key (an empty or blank key is no
+//! key); messages over `max_message_bytes` are refused (text frame, close 1009)
+//! without being buffered whole; the request head must arrive within
+//! `handshake_timeout`, a request within `idle_timeout` of the previous reply, and
+//! every send must complete within `send_timeout`, so slow or dead peers cost a
+//! connection slot for a bounded time only.
+//!
+//! Capacity is split so that sockets which never send a request cannot keep anyone
+//! out: at most `max_handshakes` connections may be waiting for their request head,
+//! and when another arrives the oldest waiting one is dropped (an idle socket holds
+//! its place only until that many newer connections arrive, a real client sends its
+//! head within a round trip); websocket sessions take one of `max_connections`
+//! slots only once their upgrade is accepted, beyond which the upgrade is answered
+//! `503` naming the bound. `GET /healthz` needs no session slot, so it is answered
+//! however many sessions run.
 
+use std::collections::VecDeque;
 use std::future::Future;
 use std::net::{Ipv4Addr, SocketAddr};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use futures_util::stream::{SplitSink, SplitStream};
 use futures_util::{SinkExt, StreamExt};
 use tokio::net::{TcpListener, TcpStream};
-use tokio::sync::{watch, Semaphore};
+use tokio::sync::{oneshot, watch, Semaphore};
 use tokio_tungstenite::tungstenite::error::{CapacityError, Error as WsError};
 use tokio_tungstenite::tungstenite::protocol::frame::coding::CloseCode;
 use tokio_tungstenite::tungstenite::protocol::{CloseFrame, Role, WebSocketConfig};
@@ -60,10 +71,15 @@ pub struct ServerConfig {
     /// both count: a live client that pings stays connected) is closed with 1000
     /// "idle timeout"; `None`: never. A request must also arrive whole within it.
     pub idle_timeout: Option<Duration>,
-    /// Bound on sending one frame to a client.
+    /// Bound on sending one frame to a client (and the HTTP answer to a head).
     pub send_timeout: Duration,
-    /// Concurrent connections; more are answered `503`.
+    /// Concurrent websocket sessions; a further upgrade is answered `503` (`/healthz`
+    /// is answered regardless).
     pub max_connections: usize,
+    /// Connections still sending their request head; when one more arrives, the
+    /// oldest of them is dropped, so sockets that never send a request cannot keep
+    /// `/healthz` or real clients out. Default 64 (0 counts as 1).
+    pub max_handshakes: usize,
 }
 
 impl Default for ServerConfig {
@@ -76,6 +92,7 @@ impl Default for ServerConfig {
             idle_timeout: Some(Duration::from_secs(300)),
             send_timeout: Duration::from_secs(30),
             max_connections: 64,
+            max_handshakes: 64,
         }
     }
 }
@@ -91,8 +108,8 @@ pub enum ServerError {
         /// Why.
         source: std::io::Error,
     },
-    /// A non-loopback address without an API key.
-    #[error("listening on {addr} (not loopback) requires an API key")]
+    /// A non-loopback address without an API key (or with an empty or blank one).
+    #[error("listening on {addr} (not loopback) requires a non-blank API key")]
     ApiKeyRequired {
         /// The address.
         addr: SocketAddr,
@@ -136,6 +153,31 @@ pub enum ServerEvent {
     },
 }
 
+/// One line for a log: `127.0.0.1:5000: HTTP 200 (/healthz)`.
+impl std::fmt::Display for ServerEvent {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ServerEvent::Connected { peer } => write!(f, "{peer}: connected"),
+            ServerEvent::Http {
+                peer,
+                status: 0,
+                detail,
+            } => write!(f, "{peer}: no HTTP answer ({detail})"),
+            ServerEvent::Http {
+                peer,
+                status,
+                detail,
+            } => write!(f, "{peer}: HTTP {status} ({detail})"),
+            ServerEvent::CallFailed { peer, message } => {
+                write!(f, "{peer}: call failed: {message}")
+            }
+            ServerEvent::Disconnected { peer, reason } => {
+                write!(f, "{peer}: disconnected ({reason})")
+            }
+        }
+    }
+}
+
 /// A callback receiving [`ServerEvent`]s.
 pub type EventHook = Arc<dyn Fn(&ServerEvent) + Send + Sync>;
 
@@ -173,7 +215,15 @@ impl ServerHandle {
 impl Server {
     /// Binds the listener. Every backend is already loaded (a [`Bank`] only exists
     /// loaded), so the first connection is served at full speed.
-    pub async fn bind(bank: Arc<Bank>, config: ServerConfig) -> Result<Server, ServerError> {
+    ///
+    /// The API key is trimmed, and an empty or blank one counts as none: on a
+    /// non-loopback address that is [`ServerError::ApiKeyRequired`], on loopback
+    /// clients need no key.
+    pub async fn bind(bank: Arc<Bank>, mut config: ServerConfig) -> Result<Server, ServerError> {
+        config.api_key = config
+            .api_key
+            .map(|k| k.trim().to_owned())
+            .filter(|k| !k.is_empty());
         if !config.addr.ip().is_loopback() && config.api_key.is_none() {
             return Err(ServerError::ApiKeyRequired { addr: config.addr });
         }
@@ -232,7 +282,8 @@ impl Server {
     }
 
     async fn run(self, mut stop: watch::Receiver<bool>) {
-        let slots = Arc::new(Semaphore::new(self.config.max_connections));
+        let sessions = Arc::new(Semaphore::new(self.config.max_connections));
+        let waiting = Arc::new(Waiting::new(self.config.max_handshakes));
         let mut tasks = tokio::task::JoinSet::new();
         loop {
             let accepted = tokio::select! {
@@ -241,20 +292,13 @@ impl Server {
             };
             // Reap finished connection tasks so the set stays small.
             while tasks.try_join_next().is_some() {}
-            let (mut stream, peer) = match accepted {
+            let (stream, peer) = match accepted {
                 Ok(a) => a,
                 // Out of file descriptors and the like: back off, keep serving.
                 Err(_) => {
                     tokio::time::sleep(Duration::from_millis(50)).await;
                     continue;
                 }
-            };
-            let Ok(permit) = slots.clone().try_acquire_owned() else {
-                tasks.spawn(async move {
-                    let _ =
-                        tokio::time::timeout(Duration::from_secs(1), http::busy(&mut stream)).await;
-                });
-                continue;
             };
             let ctx = ConnCtx {
                 bank: self.bank.clone(),
@@ -263,10 +307,9 @@ impl Server {
                 stop: stop.clone(),
                 peer,
             };
-            tasks.spawn(async move {
-                serve_connection(stream, ctx).await;
-                drop(permit);
-            });
+            // Taken here, in accept order, so that the oldest waiting one is dropped.
+            let ticket = waiting.admit();
+            tasks.spawn(serve_connection(stream, ctx, ticket, sessions.clone()));
         }
         drop(self.listener);
         // Connections see the stop signal and close themselves; bound the wait.
@@ -297,49 +340,158 @@ impl ConnCtx {
 type Tx = SplitSink<WebSocketStream<TcpStream>, Message>;
 type Rx = SplitStream<WebSocketStream<TcpStream>>;
 
-async fn serve_connection(mut stream: TcpStream, ctx: ConnCtx) {
+/// The connections waiting for their request head, oldest first: one more than
+/// `cap` drops the oldest ([`ServerConfig::max_handshakes`]).
+struct Waiting {
+    cap: usize,
+    inner: Mutex<WaitList>,
+}
+
+/// The next ticket id, and each waiting connection's id and drop signal.
+type WaitList = (u64, VecDeque<(u64, oneshot::Sender<()>)>);
+
+/// One connection's place in [`Waiting`]; it leaves when dropped. `dropped`
+/// completes when a newer connection took the place.
+struct Ticket {
+    id: u64,
+    waiting: Arc<Waiting>,
+    dropped: oneshot::Receiver<()>,
+}
+
+impl Waiting {
+    fn new(cap: usize) -> Waiting {
+        Waiting {
+            cap: cap.max(1),
+            inner: Mutex::new((0, VecDeque::new())),
+        }
+    }
+
+    fn admit(self: &Arc<Self>) -> Ticket {
+        let (tx, rx) = oneshot::channel();
+        let mut g = self.inner.lock().unwrap_or_else(|p| p.into_inner());
+        while g.1.len() >= self.cap {
+            match g.1.pop_front() {
+                Some((_, oldest)) => {
+                    let _ = oldest.send(());
+                }
+                None => break,
+            }
+        }
+        let id = g.0;
+        g.0 += 1;
+        g.1.push_back((id, tx));
+        Ticket {
+            id,
+            waiting: self.clone(),
+            dropped: rx,
+        }
+    }
+}
+
+impl Drop for Ticket {
+    fn drop(&mut self) {
+        let mut g = self.waiting.inner.lock().unwrap_or_else(|p| p.into_inner());
+        if let Some(i) = g.1.iter().position(|(id, _)| *id == self.id) {
+            g.1.remove(i);
+        }
+    }
+}
+
+async fn serve_connection(
+    mut stream: TcpStream,
+    ctx: ConnCtx,
+    mut ticket: Ticket,
+    sessions: Arc<Semaphore>,
+) {
     let _ = stream.set_nodelay(true);
     let peer = ctx.peer;
-    let head = tokio::time::timeout(
-        ctx.config.handshake_timeout,
-        http::handshake(&mut stream, ctx.config.api_key.as_deref()),
-    )
-    .await;
-    let leftover = match head {
-        Ok(Ok(Outcome::Upgrade(rest))) => rest,
-        Ok(Ok(Outcome::Health)) => {
-            ctx.emit(ServerEvent::Http {
-                peer,
-                status: 200,
-                detail: "/healthz".into(),
-            });
+    let http_event = |status: u16, detail: String| {
+        ctx.emit(ServerEvent::Http {
+            peer,
+            status,
+            detail,
+        })
+    };
+    let mut stop = ctx.stop.clone();
+    let head = tokio::select! {
+        h = tokio::time::timeout(
+            ctx.config.handshake_timeout,
+            http::read_head(&mut stream, ctx.config.api_key.as_deref()),
+        ) => h,
+        _ = &mut ticket.dropped => {
+            http_event(0, format!(
+                "dropped before its request head: {} newer connections were waiting for theirs (max_handshakes)",
+                ticket.waiting.cap
+            ));
             return;
         }
-        Ok(Ok(Outcome::Rejected(status, detail))) => {
-            ctx.emit(ServerEvent::Http {
-                peer,
-                status,
-                detail,
-            });
+        _ = stopped(&mut stop) => return,
+    };
+    drop(ticket);
+    let mut head = match head {
+        Ok(Ok(Some(head))) => head,
+        Ok(Ok(None)) => {
+            if let Outcome::Rejected(status, detail) = http::closed_early() {
+                http_event(status, detail);
+            }
             return;
         }
         Ok(Err(e)) => {
-            ctx.emit(ServerEvent::Http {
-                peer,
-                status: 0,
-                detail: format!("I/O error during the handshake: {e}"),
-            });
+            http_event(0, format!("I/O error during the handshake: {e}"));
             return;
         }
         Err(_) => {
-            ctx.emit(ServerEvent::Http {
-                peer,
-                status: 0,
-                detail: "handshake timed out".into(),
-            });
+            http_event(
+                0,
+                format!(
+                    "handshake timed out: no request head within {:.1} s (handshake_timeout)",
+                    ctx.config.handshake_timeout.as_secs_f64()
+                ),
+            );
             return;
         }
     };
+    // A session slot only for an accepted upgrade: /healthz and refusals need none.
+    let mut permit = None;
+    if matches!(head.decision, http::Decision::Accept(_)) {
+        match sessions.try_acquire_owned() {
+            Ok(p) => permit = Some(p),
+            Err(_) => {
+                head.decision = http::Decision::Refuse(
+                    503,
+                    format!(
+                        "too many connections: the bank serves at most {} websocket sessions at once (max_connections)",
+                        ctx.config.max_connections
+                    ),
+                )
+            }
+        }
+    }
+    let answered =
+        tokio::time::timeout(ctx.config.send_timeout, http::respond(&mut stream, head)).await;
+    let leftover = match answered {
+        Ok(Ok(Outcome::Upgrade(rest))) => rest,
+        Ok(Ok(Outcome::Health)) => {
+            http_event(200, "/healthz".into());
+            return;
+        }
+        Ok(Ok(Outcome::Rejected(status, detail))) => {
+            http_event(status, detail);
+            return;
+        }
+        Ok(Err(e)) => {
+            http_event(0, format!("I/O error during the handshake: {e}"));
+            return;
+        }
+        Err(_) => {
+            http_event(
+                0,
+                "the HTTP answer could not be sent in time (send_timeout)".into(),
+            );
+            return;
+        }
+    };
+    let _permit = permit;
     let max = Some(ctx.config.max_message_bytes);
     // A read buffer that takes a 224x224x3 image in one read.
     let ws_config = WebSocketConfig::default()
@@ -359,7 +511,10 @@ async fn send(tx: &mut Tx, msg: Message, ctx: &ConnCtx) -> Result<(), String> {
     match tokio::time::timeout(ctx.config.send_timeout, tx.send(msg)).await {
         Ok(Ok(())) => Ok(()),
         Ok(Err(e)) => Err(format!("send failed: {e}")),
-        Err(_) => Err("send timed out (client not reading)".into()),
+        Err(_) => Err(format!(
+            "send timed out: the client read nothing for {:.1} s (send_timeout)",
+            ctx.config.send_timeout.as_secs_f64()
+        )),
     }
 }
 
@@ -430,7 +585,10 @@ async fn run_session(tx: &mut Tx, rx: &mut Rx, ctx: &ConnCtx) -> String {
                     n = next => match n {
                         None => {
                             close(tx, ctx, CloseCode::Normal, "idle timeout").await;
-                            break "idle timeout".to_owned();
+                            break format!(
+                                "idle timeout: no frame within {:.1} s (idle_timeout)",
+                                ctx.config.idle_timeout.unwrap_or_default().as_secs_f64()
+                            );
                         }
                         Some(None) => break "connection ended".to_owned(),
                         Some(Some(Err(WsError::Capacity(CapacityError::MessageTooLong { size, max_size })))) => {

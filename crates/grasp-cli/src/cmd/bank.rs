@@ -38,6 +38,7 @@ pub struct ServeArgs {
     #[arg(long, default_value = "127.0.0.1:8000")]
     pub listen: SocketAddr,
     /// Key clients must send (`Authorization: Api-Key <key>`, `Bearer <key>` or `x-api-key`).
+    /// An empty or blank key is no key (refused with a non-loopback --listen).
     #[arg(long, env = "GRASP_BANK_API_KEY")]
     pub api_key: Option<String>,
     /// Largest request accepted, in bytes.
@@ -95,6 +96,9 @@ fn serve(a: ServeArgs) -> Result<()> {
             .iter()
             .map(|s| format!("{} ({})", s.name, s.backend.kind))
             .collect();
+        if a.api_key.as_deref().is_some_and(|k| k.trim().is_empty()) {
+            eprintln!("the API key (--api-key or GRASP_BANK_API_KEY) is empty or blank: treated as no key");
+        }
         let cfg = ServerConfig {
             addr: a.listen,
             api_key: a.api_key.clone(),
@@ -104,7 +108,7 @@ fn serve(a: ServeArgs) -> Result<()> {
         let server = Server::bind(bank, cfg)
             .await
             .map_err(|e| BadInput(anyhow!("{e}")))?
-            .on_event(Arc::new(|e| eprintln!("{e:?}")));
+            .on_event(Arc::new(|e| eprintln!("{e}")));
         eprintln!(
             "policy bank: {} skills loaded: {}",
             names.len(),
