@@ -507,6 +507,12 @@ impl<'a> Decoder<'a> {
         }
         // msgpack-numpy's object_hook: a map holding the marker key is an array.
         if entries.iter().any(|(k, _)| k.key_is("__ndarray__")) {
+            // Encoded, an array writes its shape as a list one level down (even one
+            // that came as a bare integer): that level must be allowed too, or the
+            // array would decode here and not once re-encoded.
+            if depth + 1 >= MAX_DEPTH {
+                return Err(CodecError::TooDeep(MAX_DEPTH));
+            }
             return ndarray_from_entries(entries).map(Value::NdArray);
         }
         if entries.iter().any(|(k, _)| k.key_is("__npgeneric__")) {
@@ -798,5 +804,43 @@ mod tests {
         let mut buf = BytesMut::new();
         encode_into(&v, &mut buf).unwrap();
         assert_eq!(&buf[..], &shared[..]);
+    }
+
+    /// Whatever decodes must encode and decode again to the same value (the
+    /// `codec` fuzz target's property): an array whose `shape` is a bare integer,
+    /// as deep as the limit allows, re-encodes its shape as a list one level deeper.
+    #[test]
+    fn deepest_array_with_scalar_shape_round_trips() {
+        let nested = |levels: usize| {
+            let mut b: Vec<u8> = std::iter::repeat_n(0x91, levels).collect();
+            b.push(0x84);
+            for (k, v) in [
+                (&b"__ndarray__"[..], &[0xc3][..]),
+                (b"data", &[0xc4, 1, 7]),
+                (b"dtype", &[0xa3, b'|', b'u', b'1']),
+                (b"shape", &[0x01]),
+            ] {
+                b.extend([0xc4, k.len() as u8]);
+                b.extend(k);
+                b.extend(v);
+            }
+            b
+        };
+        for levels in [MAX_DEPTH - 2, MAX_DEPTH - 1] {
+            if let Ok(v) = decode(&nested(levels)) {
+                let again = decode(&encode(&v).unwrap());
+                assert_eq!(
+                    again,
+                    Ok(v),
+                    "decode, encode, decode must give the same value"
+                );
+            }
+        }
+        // One level less still decodes: the bound moved by the shape's level only.
+        assert!(decode(&nested(MAX_DEPTH - 2)).is_ok());
+        assert_eq!(
+            decode(&nested(MAX_DEPTH - 1)),
+            Err(CodecError::TooDeep(MAX_DEPTH))
+        );
     }
 }
