@@ -389,3 +389,42 @@ fn grasp_run_refuses_a_report_of_another_version_before_connecting() {
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     assert!(text(&o).contains("version 999"), "{}", text(&o));
 }
+
+#[test]
+fn serving_unreachable_policies_suggests_sim_and_sim_takes_no_options() {
+    // The shipped registry forwards to openpi servers that are not running here.
+    let skills = workspace().join("crates/grasp-bank/data/dinner_skills.toml");
+    let o = run(&[
+        "bank",
+        "serve",
+        "--skills",
+        skills.to_str().unwrap(),
+        "--listen",
+        "127.0.0.1:0",
+    ]);
+    assert!(!o.status.success());
+    assert!(text(&o).contains("add --sim"), "{}", text(&o));
+    let dir = tempfile::tempdir().unwrap();
+    let reg = dir.path().join("skills.toml");
+    std::fs::write(
+        &reg,
+        "[[skill]]\nname = \"pick_knife\"\ninstruction = \"Pick up the knife\"\n\
+         parameters = [\"?h - hand\", \"?o - knife\"]\neffects = [\"holding(?h, ?o)\"]\n\
+         backend = { kind = \"sim\", sucess = 0.5 }\n",
+    )
+    .unwrap();
+    let o = run(&[
+        "bank",
+        "serve",
+        "--skills",
+        reg.to_str().unwrap(),
+        "--listen",
+        "127.0.0.1:0",
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        text(&o).contains("backend.sucess: unknown option"),
+        "{}",
+        text(&o)
+    );
+}

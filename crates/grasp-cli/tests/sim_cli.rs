@@ -343,3 +343,22 @@ fn grasp_plan_solves_learned_problems_and_val_accepts_the_plans() {
         );
     }
 }
+
+#[test]
+fn unknown_keys_of_a_scenario_config_are_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("scenario.json");
+    std::fs::write(&cfg, r#"{"scenario": "dinner", "actions": 2, "noize": {}}"#).unwrap();
+    let o = grasp()
+        .args([
+            "sim",
+            "--out",
+            dir.path().join("o").to_str().unwrap(),
+            "--config",
+            cfg.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("unknown field `noize`"));
+}

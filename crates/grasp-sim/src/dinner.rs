@@ -151,7 +151,7 @@ pub struct DinnerTask {
 
 /// Timing of the hand, in seconds and pixels per second.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct DinnerTiming {
     /// Still scene before the first movement (the tracker and refinement settle).
     pub start_idle_s: f64,
@@ -224,7 +224,7 @@ impl DinnerTiming {
 
 /// Configuration of the dinner-table scenario.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct DinnerConfig {
     /// Number of random pick-and-places (1 to 6), when `tasks` is not given.
     pub actions: usize,

@@ -130,7 +130,7 @@ pub struct KitchenTask {
 
 /// Timing of the person, in seconds and pixels per second.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct KitchenTiming {
     /// Still scene before the first movement (the tracker and refinement settle).
     pub start_idle_s: f64,
@@ -170,7 +170,7 @@ impl Default for KitchenTiming {
 
 /// How the simulated scene-graph model scores predicates.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct SggNoise {
     /// Score given to the true predicate of a layer (or to the coarse predicate that
     /// steals it).
@@ -257,7 +257,7 @@ impl SggNoise {
 
 /// Configuration of the kitchen scenario.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct KitchenConfig {
     /// Number of random pick-and-places (1 to 6), when `tasks` is not given.
     pub actions: usize,

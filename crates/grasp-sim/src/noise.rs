@@ -67,7 +67,7 @@ pub struct Confusion {
 
 /// Perception noise of the simulated detector.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct NoiseConfig {
     /// Gaussian jitter of each box coordinate, in pixels...
     pub jitter_px: f64,

@@ -24,7 +24,7 @@ use serde::{Deserialize, Serialize};
 
 /// Parameters of the world.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct WorldConfig {
     /// The simulated detector that watches the robot.
     pub noise: NoiseConfig,

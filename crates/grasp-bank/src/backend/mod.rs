@@ -149,16 +149,22 @@ pub(crate) fn opt<'a>(skill: &'a SkillSpec, key: &str) -> Option<&'a toml::Value
     skill.backend.options.get(key)
 }
 
-/// Errors for options of a kind that does not know them.
-pub(crate) fn check_keys(skill: &SkillSpec, known: &[&str]) -> Result<(), BackendError> {
+/// Refuses the options of a skill's `backend` table that its kind does not know
+/// (`known`), so a typo cannot fall back to a default. For backend factories,
+/// including those registered outside this crate.
+pub fn check_keys(skill: &SkillSpec, known: &[&str]) -> Result<(), BackendError> {
     for k in skill.backend.options.keys() {
         if !known.contains(&k.as_str()) {
+            let expected = if known.is_empty() {
+                "it takes none".to_owned()
+            } else {
+                format!("expected one of {}", known.join(", "))
+            };
             return Err(BackendError::Config {
                 field: k.clone(),
                 message: format!(
-                    "unknown option for backend kind {:?} (expected one of {})",
-                    skill.backend.kind,
-                    known.join(", ")
+                    "unknown option for backend kind {:?} ({expected})",
+                    skill.backend.kind
                 ),
             });
         }

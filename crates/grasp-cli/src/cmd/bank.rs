@@ -63,6 +63,11 @@ pub fn run(a: Args) -> Result<()> {
 
 fn serve(a: ServeArgs) -> Result<()> {
     let registry = Registry::load(&a.skills).map_err(|e| BadInput(anyhow!("{e}")))?;
+    let registry_kinds: Vec<String> = registry
+        .skills()
+        .iter()
+        .map(|s| s.backend.kind.clone())
+        .collect();
     let outcomes = if a.perfect_skills {
         OutcomeModel::perfect()
     } else {
@@ -83,13 +88,21 @@ fn serve(a: ServeArgs) -> Result<()> {
         } else {
             let sim = sim.clone();
             b = b
-                .factory("sim", move |_| Ok(sim.clone()))
+                .factory("sim", move |spec| {
+                    grasp_bank::backend::check_keys(spec, &[])?;
+                    Ok(sim.clone())
+                })
                 .registry(registry);
         }
+        let sim_hint = if a.sim || registry_kinds.iter().all(|k| k == "sim") {
+            ""
+        } else {
+            " (to serve every skill with the simulated tabletop instead, add --sim)"
+        };
         let bank = Arc::new(
             b.build()
                 .await
-                .map_err(|e| anyhow!("loading the skills: {e}"))?,
+                .map_err(|e| anyhow!("loading the skills: {e}{sim_hint}"))?,
         );
         let names: Vec<String> = bank
             .skills()
