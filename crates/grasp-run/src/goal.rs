@@ -58,6 +58,19 @@ pub struct GoalResult {
     pub steps: Vec<ActionResult>,
 }
 
+impl std::fmt::Display for GoalOutcome {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            GoalOutcome::Reached => f.write_str("Reached"),
+            GoalOutcome::Unsolvable => {
+                f.write_str("Unsolvable: no plan reaches the goal with the learned domain")
+            }
+            GoalOutcome::StepFailed { step } => write!(f, "Step failed: {step}"),
+            GoalOutcome::Error { message } => write!(f, "Error: {message}"),
+        }
+    }
+}
+
 /// The goal of a problem as class-level atoms (objects typed by class).
 pub fn goal_of(problem: &Problem) -> Vec<ClassAtom> {
     problem

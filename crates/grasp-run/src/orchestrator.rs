@@ -134,6 +134,22 @@ pub enum ActionOutcome {
     },
 }
 
+impl std::fmt::Display for ActionOutcome {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ActionOutcome::Done => f.write_str("done"),
+            ActionOutcome::PreconditionsFailed { missing } => {
+                write!(f, "skipped, preconditions not seen: {}", missing.join(", "))
+            }
+            ActionOutcome::EffectsMissing { missing } => {
+                write!(f, "failed, effects not seen: {}", missing.join(", "))
+            }
+            ActionOutcome::NoSkill { reason } => write!(f, "no skill: {reason}"),
+            ActionOutcome::BankError { message } => write!(f, "bank error: {message}"),
+        }
+    }
+}
+
 /// What happened to one action.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ActionResult {

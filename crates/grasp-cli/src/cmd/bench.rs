@@ -306,7 +306,7 @@ fn table4(a: Table4Args) -> Result<()> {
                         .map(|c| format!("{}{}", c.skill, if c.effects_seen { "+" } else { "-" }))
                         .collect();
                     msg += &format!(
-                        "  {} -> {:?} after {} attempts [{}]\n",
+                        "  {} -> {} after {} attempts [{}]\n",
                         x.action,
                         x.outcome,
                         x.attempts,

@@ -63,20 +63,6 @@ pub struct Args {
     pub out: Option<PathBuf>,
 }
 
-fn outcome_text(r: &ActionResult) -> String {
-    match &r.outcome {
-        ActionOutcome::Done => "done".into(),
-        ActionOutcome::PreconditionsFailed { missing } => {
-            format!("skipped, preconditions not seen: {}", missing.join(", "))
-        }
-        ActionOutcome::EffectsMissing { missing } => {
-            format!("failed, effects not seen: {}", missing.join(", "))
-        }
-        ActionOutcome::NoSkill { reason } => format!("no skill: {reason}"),
-        ActionOutcome::BankError { message } => format!("bank error: {message}"),
-    }
-}
-
 pub fn print_result(r: &ActionResult) {
     let calls: Vec<String> = r
         .calls
@@ -95,7 +81,7 @@ pub fn print_result(r: &ActionResult) {
         "  {:>2}. {}\n      {} [{}] ({} attempt{}, {:.1} s of robot time)",
         r.index + 1,
         r.action,
-        outcome_text(r),
+        r.outcome,
         calls.join(", "),
         r.attempts,
         if r.attempts == 1 { "" } else { "s" },
@@ -369,7 +355,7 @@ fn run_goal(
         print_result(s);
     }
     println!(
-        "{:?} after {} plan(s), {} steps; objects end {}",
+        "{} after {} plan(s), {} steps; objects end {}",
         r.outcome,
         r.plans,
         r.steps.len(),
@@ -388,6 +374,6 @@ fn run_goal(
     if r.outcome == grasp_run::goal::GoalOutcome::Reached {
         Ok(())
     } else {
-        Err(crate::ExitWith(1, anyhow!("the goal was not reached: {:?}", r.outcome)).into())
+        Err(crate::ExitWith(1, anyhow!("the goal was not reached: {}", r.outcome)).into())
     }
 }

@@ -50,8 +50,8 @@ pub fn scenario_of(
         None => {
             let mut s = ScenarioConfig::from_name(name).ok_or_else(|| {
                 BadInput(anyhow!(
-                    "--scenario {name}: expected one of {:?}",
-                    ScenarioConfig::NAMES
+                    "--scenario {name}: expected one of {}",
+                    ScenarioConfig::NAMES.join(", ")
                 ))
             })?;
             s.set_actions(actions);
