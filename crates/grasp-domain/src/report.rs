@@ -112,14 +112,18 @@ pub struct ReportAction {
 
 /// `report.json`: the grounded actions in order, the schemas they belong to, the
 /// objects, and what the writer adds under `extra` (the parameters used).
+///
+/// `A` is how the actions are held: a `Vec` when read, or anything that serializes
+/// as their sequence, so that a writer can produce them one at a time and the
+/// memory of writing a report does not grow with the number of actions.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Report {
+pub struct Report<A = Vec<ReportAction>> {
     /// [`REPORT_VERSION`] when written.
     pub version: u32,
     /// The learned domain's name.
     pub domain: String,
     /// The actions of the (first) demonstration, in order.
-    pub actions: Vec<ReportAction>,
+    pub actions: A,
     /// The schemas' names, in the domain's order.
     pub schemas: Vec<String>,
     /// Grounded actions behind each schema (all demonstrations).

@@ -45,29 +45,46 @@ impl ActionModel {
         }
     }
 
+    /// The report action of the `index`-th action: schema, binding, the grounded
+    /// action with objects by name.
+    pub fn report_action(&self, index: usize, vocab: &Vocab) -> ReportAction {
+        let name = |id: NodeId| self.object_name(id);
+        let b = &self.actions[index];
+        let s = &self.schemas[b.schema];
+        ReportAction {
+            index,
+            schema: s.name.clone(),
+            binding: s
+                .parameters
+                .iter()
+                .zip(&b.binding)
+                .map(|(p, &id)| (p.name.clone(), name(id)))
+                .collect(),
+            action: record(&b.action, &name, vocab),
+        }
+    }
+
     /// The report: ordered grounded actions (trigger, frame span, confidence, P, E,
     /// NE, schema and binding), the objects, and the caller's `extra`.
     pub fn report(&self, vocab: &Vocab, extra: serde_json::Value) -> Report {
-        let name = |id: NodeId| self.object_name(id);
-        let actions = self
-            .actions
-            .iter()
-            .enumerate()
-            .map(|(index, b)| {
-                let s = &self.schemas[b.schema];
-                ReportAction {
-                    index,
-                    schema: s.name.clone(),
-                    binding: s
-                        .parameters
-                        .iter()
-                        .zip(&b.binding)
-                        .map(|(p, &id)| (p.name.clone(), name(id)))
-                        .collect(),
-                    action: record(&b.action, &name, vocab),
-                }
-            })
+        let actions = (0..self.actions.len())
+            .map(|i| self.report_action(i, vocab))
             .collect();
+        self.report_with(actions, extra)
+    }
+
+    /// [`ActionModel::report`] whose actions are made one at a time as it is
+    /// serialized: what `grasp learn` writes, in memory that does not grow with the
+    /// number of actions.
+    pub fn report_lazy<'a>(
+        &'a self,
+        vocab: &'a Vocab,
+        extra: serde_json::Value,
+    ) -> Report<LazyActions<'a>> {
+        self.report_with(LazyActions { model: self, vocab }, extra)
+    }
+
+    fn report_with<A>(&self, actions: A, extra: serde_json::Value) -> Report<A> {
         Report {
             version: REPORT_VERSION,
             domain: self.domain.name.clone(),
@@ -113,6 +130,20 @@ impl ActionModel {
             static_: of(ObjectKind::Static),
             classes: self.class_kinds.clone(),
         }
+    }
+}
+
+/// The actions of a report, made one at a time as they are serialized.
+pub struct LazyActions<'a> {
+    model: &'a ActionModel,
+    vocab: &'a Vocab,
+}
+
+impl serde::Serialize for LazyActions<'_> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_seq(
+            (0..self.model.actions.len()).map(|i| self.model.report_action(i, self.vocab)),
+        )
     }
 }
 

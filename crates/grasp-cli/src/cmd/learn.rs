@@ -440,7 +440,7 @@ pub fn run(a: Args) -> Result<()> {
     let w_domain = |w: &mut dyn std::io::Write| w.write_all(domain.as_bytes());
     let w_problem = |w: &mut dyn std::io::Write| w.write_all(problem.as_bytes());
     let ontology = model.ontology();
-    let report = model.report(vocab, extra);
+    let report = model.report_lazy(vocab, extra);
     let w_onto = |w: &mut dyn std::io::Write| write_json(w, &ontology);
     let w_report = |w: &mut dyn std::io::Write| write_json(w, &report);
     let files: [OutputFile; 4] = [
@@ -482,8 +482,9 @@ pub fn run(a: Args) -> Result<()> {
             model.schemas.len(),
             elapsed.as_secs_f64()
         );
-        for a in &report.actions {
-            let _ = writeln!(summary, "  {:>2}. {}", a.index + 1, describe(a));
+        for i in 0..model.actions.len() {
+            let a = model.report_action(i, vocab);
+            let _ = writeln!(summary, "  {:>2}. {}", a.index + 1, describe(&a));
         }
         for p in &written {
             let _ = writeln!(summary, "wrote {}", p.display());
