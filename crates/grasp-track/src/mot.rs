@@ -172,6 +172,16 @@ fn parse_fields(line: &str) -> Result<Option<MotLine>, ParseErrorKind> {
             return Err(ParseErrorKind::Negative { field, value: v[i] });
         }
     }
+    // Finite fields can still sum to an infinite corner (1e308 + 1e308).
+    for (i, field) in [(2, "x + w"), (3, "y + h")] {
+        let corner = v[i] + v[i + 2];
+        if !corner.is_finite() {
+            return Err(ParseErrorKind::NotFinite {
+                field,
+                value: corner,
+            });
+        }
+    }
     let class = if n >= 8 {
         let c = number("class", cols[7])?;
         if c == -1.0 {
@@ -754,5 +764,33 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert_eq!(e, "line 2: not valid UTF-8 (at byte 1 of the line)");
+    }
+
+    #[test]
+    fn a_box_whose_corner_overflows_is_refused() {
+        // Found by the det fuzz target: finite x and w summing past f64::MAX gave a box
+        // with an infinite corner, which the Kalman filter turns into NaN.
+        assert_eq!(
+            err("1,-1,1e308,0,1e308,1,0.5"),
+            ParseErrorKind::NotFinite {
+                field: "x + w",
+                value: f64::INFINITY
+            }
+        );
+        assert!(matches!(
+            err("1,-1,0,-1e308,1,-1e308,0.5"),
+            ParseErrorKind::Negative { field: "h", .. }
+        ));
+        assert!(matches!(
+            err("1,-1,0,1.5e308,1,1e308,0.5"),
+            ParseErrorKind::NotFinite { field: "y + h", .. }
+        ));
+        let e = read_det(
+            &b"1,-1,0,0,1,1,0.5\n4294967295,-1,1e308,1e308,1e308,1e308,1\n"[..],
+            &MotLimits::default(),
+        )
+        .unwrap_err()
+        .to_string();
+        assert_eq!(e, "line 2: field `x + w` is not finite: inf");
     }
 }
