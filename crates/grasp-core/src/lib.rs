@@ -16,6 +16,8 @@
 #![warn(missing_docs)]
 
 pub mod files;
+#[doc(hidden)]
+pub mod fuzzing;
 pub mod input;
 pub mod layers;
 pub mod model;

@@ -1,0 +1,166 @@
+//! The checks of the `frames` fuzz target (`crates/grasp-core/fuzz`), shared with the
+//! stable-toolchain replay of its corpus (`tests/fuzz_corpus.rs`). Not a public API.
+
+use crate::input::{Format, FrameReader, Header, InputError, ReaderOptions};
+use crate::model::{Frame, RelScores};
+use crate::output::write_jsonl;
+use crate::vocab::Vocab;
+
+/// Reads `data[1..]` as a frame stream, with the options picked by `data[0]`: bits 0-1 the
+/// format (auto, native, REACT torch, REACT ONNX), bit 2 lenient, bit 3 a cap of two
+/// objects per frame. Panics when a check fails:
+///
+/// * every error names a line of the input (`line N` leads its message);
+/// * a native stream read without error, written back with
+///   [`write_jsonl`](crate::output::write_jsonl) and read again (strictly), gives the
+///   same frames and header. The writer does not write a header's `label_base` and
+///   `image_size` (REACT settings, meaningless to native frames), so those are not
+///   compared; distributions are compared as sets (the writer writes them as a JSON
+///   object, whose keys come back in name order).
+pub fn frames(data: &[u8]) {
+    let Some((&sel, input)) = data.split_first() else {
+        return;
+    };
+    let format = match sel & 3 {
+        0 => None,
+        1 => Some(Format::Native),
+        2 => Some(Format::ReactTorch),
+        _ => Some(Format::ReactOnnx),
+    };
+    let opts = ReaderOptions {
+        format,
+        lenient: sel & 4 != 0,
+        max_objects: if sel & 8 != 0 {
+            2
+        } else {
+            crate::input::MAX_OBJECTS_PER_FRAME
+        },
+        ..ReaderOptions::default()
+    };
+    let mut reader = FrameReader::new(input, opts);
+    let mut frames = Vec::new();
+    for r in reader.by_ref() {
+        match r {
+            Ok(f) => frames.push(f),
+            Err(e) => {
+                check_located(&e, input);
+                return;
+            }
+        }
+    }
+    if reader.format() != Some(Format::Native) {
+        return;
+    }
+    let mut out = Vec::new();
+    write_jsonl(&mut out, Some(reader.header()), &frames, reader.vocab())
+        .expect("writing to memory");
+    let mut again = FrameReader::new(
+        &out[..],
+        ReaderOptions {
+            format: Some(Format::Native),
+            ..ReaderOptions::default()
+        },
+    );
+    let back: Vec<Frame> = again
+        .by_ref()
+        .collect::<Result<_, _>>()
+        .unwrap_or_else(|e| {
+            panic!(
+                "the writer's output does not read back: {e}\n{}",
+                String::from_utf8_lossy(&out)
+            )
+        });
+    assert_eq!(
+        back.len(),
+        frames.len(),
+        "frame count changed in the round trip"
+    );
+    for (a, b) in frames.iter().zip(&back) {
+        assert_eq!(
+            named(a, reader.vocab()),
+            named(b, again.vocab()),
+            "frame {} changed in the round trip\n{}",
+            a.index,
+            String::from_utf8_lossy(&out)
+        );
+    }
+    assert_eq!(
+        written(reader.header()),
+        written(again.header()),
+        "header changed in the round trip"
+    );
+}
+
+/// The error has a location, on a line of the input, and its message starts with it.
+fn check_located(e: &InputError, input: &[u8]) {
+    let at = e
+        .location()
+        .unwrap_or_else(|| panic!("error without a location: {e}"));
+    let lines = input.split(|&b| b == b'\n').count();
+    assert!(
+        at.line >= 1 && at.line <= lines,
+        "error names line {} of {lines}: {e}",
+        at.line
+    );
+    let msg = e.to_string();
+    assert!(
+        msg.starts_with(&format!("line {}", at.line)),
+        "message does not lead with its line: {msg}"
+    );
+}
+
+/// The parts of a header the native writer writes.
+fn written(h: &Header) -> Header {
+    Header {
+        label_base: None,
+        image_size: None,
+        ..h.clone()
+    }
+}
+
+/// A relation with names for interned ids: subject, object, scores, layer.
+type NamedRelation = (usize, usize, Vec<(String, f64)>, Option<String>);
+/// An object with names for interned ids: id, class, box, score.
+type NamedObject = (Option<u64>, String, [f64; 4], f64);
+
+/// A frame with its class and predicate ids replaced by names (two readers intern in
+/// their own order), distributions sorted by name.
+fn named(f: &Frame, v: &Vocab) -> (u64, f64, Vec<NamedObject>, Vec<NamedRelation>) {
+    let objects = f
+        .objects
+        .iter()
+        .map(|o| {
+            (
+                o.id,
+                v.class_name(o.class).to_owned(),
+                o.bbox.to_array(),
+                o.score,
+            )
+        })
+        .collect();
+    let relations = f
+        .relations
+        .iter()
+        .map(|r| match &r.scores {
+            RelScores::Single {
+                predicate,
+                score,
+                layer,
+            } => (
+                r.subject,
+                r.object,
+                vec![(v.predicate_name(*predicate).to_owned(), *score)],
+                layer.map(|l| l.as_str().to_owned()),
+            ),
+            RelScores::Dist(d) => {
+                let mut d: Vec<(String, f64)> = d
+                    .iter()
+                    .map(|(p, x)| (v.predicate_name(*p).to_owned(), *x))
+                    .collect();
+                d.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
+                (r.subject, r.object, d, Some("dist".to_owned()))
+            }
+        })
+        .collect();
+    (f.index, f.t, objects, relations)
+}
