@@ -22,6 +22,8 @@
 pub mod association;
 mod class_aware;
 mod config;
+#[doc(hidden)]
+pub mod fuzzing;
 pub mod kalman;
 pub mod mot;
 mod tracker;
