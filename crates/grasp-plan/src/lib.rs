@@ -98,6 +98,8 @@
 
 mod check;
 mod error;
+#[doc(hidden)]
+pub mod fuzzing;
 mod ground;
 pub mod heuristic;
 pub mod lexer;
