@@ -503,3 +503,25 @@ fn a_caller_fps_that_is_not_a_positive_rate_is_an_error() {
         assert!(read_opts("{\"frame\": 1, \"t\": 0.1}\n", opts).is_ok());
     }
 }
+
+#[test]
+fn numbers_read_exactly_so_written_frames_read_back_bit_for_bit() {
+    // Found by the frames fuzz target: frame 7 at 30 fps has t = 7/30, which the native
+    // writer prints as 0.23333333333333334; serde_json's default float parse read that
+    // back one ULP off (0.23333333333333336), so a written stream did not read back equal.
+    let (frames, vocab) = read(
+        "{\"frame\": 1, \"objects\": [{\"label\": \"hand\", \"box\": [0, 0, 1, 1]}]}\n{\"frame\": 7}\n",
+    )
+    .unwrap();
+    assert_eq!(frames[1].t, 7.0 / 30.0);
+    let mut out = Vec::new();
+    crate::output::write_jsonl(&mut out, None, &frames, &vocab).unwrap();
+    let text = String::from_utf8(out).unwrap();
+    assert!(text.contains("0.23333333333333334"), "{text}");
+    let (again, _) = read(&text).unwrap();
+    assert_eq!(again, frames);
+    assert_eq!(again[1].t.to_bits(), (7.0f64 / 30.0).to_bits());
+    // Written by another program, the shortest round-trip form reads as that double too.
+    let (f, _) = read("{\"frame\": 0, \"t\": 0.23333333333333334}\n").unwrap();
+    assert_eq!(f[0].t.to_bits(), (7.0f64 / 30.0).to_bits());
+}
