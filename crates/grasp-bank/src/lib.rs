@@ -38,34 +38,13 @@ pub mod bounds;
 pub mod client;
 pub mod codec;
 pub mod conn;
+#[doc(hidden)]
+pub mod fuzzing;
 mod http;
 pub mod matching;
 pub mod registry;
 pub mod server;
 pub mod value;
-
-/// Entry points for the fuzz targets (`fuzz/`): parsers that are private to the
-/// crate. Not a stable API.
-#[doc(hidden)]
-pub mod fuzzing {
-    /// Parses a request head as the server does (`http::parse_head`),
-    /// with no key, a key, and a blank key configured, and on every prefix length
-    /// the server could see; returns how many parses gave a decision. Must never
-    /// panic.
-    pub fn http_head(buf: &[u8]) -> usize {
-        let mut decided = 0;
-        for key in [None, Some("s3cret"), Some(""), Some(" ")] {
-            decided += usize::from(crate::http::parse_head(buf, key).is_some());
-        }
-        // The server parses after each read: a short prefix must be safe too.
-        for cut in [1, 2, 16, buf.len() / 2] {
-            if cut < buf.len() {
-                decided += usize::from(crate::http::parse_head(&buf[..cut], None).is_some());
-            }
-        }
-        decided
-    }
-}
 
 pub use backend::openpi::{OpenpiBackend, OpenpiConfig};
 pub use backend::scripted::{ScriptedBackend, ScriptedConfig, ScriptedStats};
