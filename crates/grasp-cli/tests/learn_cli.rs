@@ -678,3 +678,55 @@ fn detections_per_frame_are_capped() {
         text(&out)
     );
 }
+
+/// The paper's settings (`--paper`: class-level lifting, observed from-places and
+/// deletes, no negative preconditions, the agent parameter, slack 0) reproduce what
+/// `grasp learn --slack 0` wrote before schemas generalized (fixtures/paper, made then).
+#[test]
+fn paper_settings_reproduce_the_class_level_outputs() {
+    let tmp = tempfile::tempdir().unwrap();
+    let cases: [(&str, &[&str]); 3] = [
+        ("dinner-s1", &["--actions", "4", "--seed", "1"]),
+        ("dinner-s5", &["--actions", "6", "--seed", "5"]),
+        ("kitchen-s3", &["--scenario", "kitchen", "--seed", "3"]),
+    ];
+    for (name, sim_args) in cases {
+        let demo = tmp.path().join(format!("{name}-demo"));
+        let mut args = vec!["sim", "--out", demo.to_str().unwrap()];
+        args.extend_from_slice(sim_args);
+        let o = run(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let out = tmp.path().join(name);
+        let frames = demo.join("frames.jsonl");
+        let o = run(&[
+            "learn",
+            frames.to_str().unwrap(),
+            "--paper",
+            "--quiet",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let pinned = fixture("paper").join(name);
+        for f in ["domain.pddl", "problem.pddl", "ontology.json"] {
+            assert_eq!(
+                std::fs::read_to_string(out.join(f)).unwrap(),
+                std::fs::read_to_string(pinned.join(f)).unwrap(),
+                "{name}/{f}"
+            );
+        }
+        let report = |p: &std::path::Path| {
+            let mut v: serde_json::Value =
+                serde_json::from_str(&std::fs::read_to_string(p.join("report.json")).unwrap())
+                    .unwrap();
+            let o = v.as_object_mut().unwrap();
+            o.remove("evidence");
+            o.remove("mutex_groups");
+            let extra = o["extra"].as_object_mut().unwrap();
+            extra.remove("seconds");
+            extra["config"].as_object_mut().unwrap().remove("model");
+            v
+        };
+        assert_eq!(report(&out), report(&pinned), "{name}/report.json");
+    }
+}

@@ -31,6 +31,6 @@ pub use kind::ObjectKind;
 pub use name::{class_type, class_types, ident, is_symbol, object_name, pred_name};
 pub use pddl::{Domain, PredicateDecl, Problem, Schema, TypedName, OBJECT, REQUIREMENTS};
 pub use report::{
-    ActionRecord, ObjectRecord, Ontology, OntologyEntry, Report, ReportAction, ReportError,
-    StreamAction, REPORT_VERSION,
+    ActionRecord, MutexGroup, ObjectRecord, Ontology, OntologyEntry, Report, ReportAction,
+    ReportError, SchemaEvidence, StreamAction, REPORT_VERSION,
 };

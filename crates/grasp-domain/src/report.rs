@@ -134,9 +134,48 @@ pub struct Report<A = Vec<ReportAction>> {
     pub conflicts: Vec<String>,
     /// The objects by PDDL name.
     pub objects: BTreeMap<String, ObjectRecord>,
+    /// For each schema, in the domain's order, what the demonstrations showed of it
+    /// and how far the schema goes beyond that (absent in reports of older writers).
+    #[serde(default)]
+    pub evidence: Vec<SchemaEvidence>,
+    /// The relations found to exclude each other, used to complete delete effects
+    /// (absent in reports of older writers).
+    #[serde(default)]
+    pub mutex_groups: Vec<MutexGroup>,
     /// Anything else the writer records.
     #[serde(default)]
     pub extra: serde_json::Value,
+}
+
+/// What was observed of one schema and what it infers beyond that, so a user can
+/// tell what the demonstrations showed from what the lifting generalized.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct SchemaEvidence {
+    /// The schema's name.
+    pub schema: String,
+    /// The type of its moved object (`?o`): a class type, or a kind (`movable`)
+    /// when lifting generalized over classes.
+    pub object_type: String,
+    /// The class types of the objects it was actually seen moving.
+    pub object_types_seen: Vec<String>,
+    /// The places (relations of `?o` to the destination's reference object) the
+    /// moved object was actually taken from, one list per distinct observation, in
+    /// PDDL text (`(below ?o ?plate)`).
+    pub from_seen: Vec<Vec<String>>,
+    /// Whether the schema dropped the place the object is taken from out of its
+    /// preconditions, so that it applies from any place, seen or not.
+    pub from_generalized: bool,
+}
+
+/// Relations that exclude each other: a moved object is in at most one of them
+/// towards one reference object (one topological relation per pair at a time), so
+/// adding one deletes the others.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct MutexGroup {
+    /// The reference object's type (`plate`).
+    pub reference_type: String,
+    /// The predicates of the group, as the domain names them, sorted.
+    pub predicates: Vec<String>,
 }
 
 /// Refuses a version other than [`REPORT_VERSION`].

@@ -8,7 +8,7 @@
 //! the defaults; see [`Learner::new`] and [`ExtractConfig::slack`]).
 
 use crate::extract::{ActionExtractor, ExtractConfig, GroundedAction};
-use grasp_core::{ClassId, Frame, Layer, LayerTable, NodeId, Triple, Vocab};
+use grasp_core::{ClassId, Frame, Layer, LayerTable, NodeId, PredId, Triple, Vocab};
 use grasp_graph::qsr::{QsrConfig, QsrSource};
 use grasp_graph::{ContinuousGraph, FrameGraph, GraphConfig, MultiLayerBuilder, MultiLayerConfig};
 use serde::{Deserialize, Serialize};
@@ -57,6 +57,10 @@ pub struct LearnConfig {
     pub extract: ExtractConfig,
     /// Used only for streams without track ids.
     pub tracking: crate::tracking::TrackingConfig,
+    /// How the grounded actions become schemas once the stream has ended: lifting
+    /// over kinds, from-places, mutex deletes, negative preconditions
+    /// ([`crate::generalize`]); not used while streaming.
+    pub model: crate::generalize::ModelConfig,
 }
 
 impl Default for LearnConfig {
@@ -70,6 +74,7 @@ impl Default for LearnConfig {
             graph: GraphConfig::default(),
             extract: ExtractConfig::default(),
             tracking: crate::tracking::TrackingConfig::default(),
+            model: crate::generalize::ModelConfig::default(),
         }
     }
 }
@@ -126,6 +131,12 @@ pub struct Learned {
     pub frames: u64,
     /// Detections under alpha, dropped before tracking.
     pub below_alpha: u64,
+    /// For each object node, the topological predicates that a refined relation from
+    /// a non-agent subject to it took at some point of the stream. Each pair has at
+    /// most one topological relation at a time (the layer's argmax, paper III-A), so
+    /// these predicates exclude each other: the mutex groups of the action model
+    /// ([`crate::generalize`]). Bounded by objects times predicates.
+    pub topological: BTreeMap<NodeId, BTreeSet<PredId>>,
 }
 
 /// The streaming learner: Phase I over one demonstration, frame by frame
@@ -280,6 +291,17 @@ impl Learner {
         for c in changes.iter().filter(|c| c.layer == Layer::Functional) {
             self.note_node(c.subject);
             self.note_node(c.object);
+        }
+        for c in changes.iter().filter(|c| c.layer == Layer::Topological) {
+            if let Some(p) = c.to {
+                if !self.graph.is_agent(c.subject) {
+                    self.learned
+                        .topological
+                        .entry(c.object)
+                        .or_default()
+                        .insert(p);
+                }
+            }
         }
 
         if !self.init_taken {

@@ -8,6 +8,8 @@
 //! * [`learner`]: frames in, grounded actions out (alpha, tracking, relation
 //!   source, the multi-layer and continuous graphs, extraction).
 //! * [`model`]: lifting, ontology, domain and problem.
+//! * [`generalize`]: schemas beyond the demonstration: over kinds, from any place,
+//!   complete deletes from mutex groups, safe negative preconditions.
 //! * [`sam`]: merging several demonstrations as safe action-model learning does.
 //! * [`report`]: the report, ontology and action-stream records (`grasp_domain`'s
 //!   types) filled from the model.
@@ -17,6 +19,7 @@
 #![warn(missing_docs)]
 
 pub mod extract;
+pub mod generalize;
 pub mod learner;
 pub mod model;
 pub mod reid;
@@ -25,6 +28,7 @@ pub mod sam;
 pub mod tracking;
 
 pub use extract::{ActionExtractor, ExtractConfig, ExtractMode, GroundedAction};
+pub use generalize::{FromPlace, Lift, ModelConfig};
 pub use learner::{LearnConfig, LearnError, Learned, Learner, RelationMode, Tracker};
 pub use model::{ActionModel, ObjectInfo};
 pub use tracking::{Grouping, OcSortTracker, TrackingConfig};

@@ -13,6 +13,7 @@
 //! is movable when one of its objects is.
 
 use crate::extract::GroundedAction;
+use crate::generalize::{generalize, Combine, ModelConfig, MutexGroups};
 use crate::learner::Learned;
 use grasp_core::{ClassId, NodeId, PredId, Triple, Vocab};
 use grasp_domain::{
@@ -85,6 +86,11 @@ pub struct ActionModel {
     pub conflicts: Vec<String>,
     /// Demonstrations the schemas come from.
     pub demos: usize,
+    /// For each schema, what it was seen with and what it infers
+    /// ([`crate::generalize`]).
+    pub evidence: Vec<grasp_domain::SchemaEvidence>,
+    /// The mutex groups found in the demonstrations, by reference type.
+    pub mutex_groups: Vec<grasp_domain::MutexGroup>,
 }
 
 /// How the grounded actions become schemas.
@@ -109,6 +115,18 @@ impl ActionModel {
     /// Builds the model of several demonstrations: schemas from all of them, the
     /// objects, report actions and problem from the first.
     pub fn build_many(demos: &[Learned], vocab: &Vocab, name: &str, merge: Merge) -> ActionModel {
+        Self::build_with(demos, vocab, name, merge, &ModelConfig::default())
+    }
+
+    /// [`ActionModel::build_many`] with the generalization settings `cfg`
+    /// ([`ModelConfig::paper`] for the paper's class-level lifting).
+    pub fn build_with(
+        demos: &[Learned],
+        vocab: &Vocab,
+        name: &str,
+        merge: Merge,
+        cfg: &ModelConfig,
+    ) -> ActionModel {
         let learned = &demos[0];
         // Ontology.
         let movable: BTreeSet<NodeId> = learned
@@ -225,6 +243,54 @@ impl ActionModel {
             }
         }
 
+        // Mutex groups: the topological predicates seen towards each reference type.
+        let mut groups: MutexGroups = BTreeMap::new();
+        for d in demos {
+            for (node, preds) in &d.topological {
+                let Some(&c) = d.classes.get(node) else {
+                    continue;
+                };
+                groups
+                    .entry(ty(vocab.class_name(c)))
+                    .or_default()
+                    .extend(preds.iter().map(|&p| pname(p)));
+            }
+        }
+        groups.retain(|_, g| g.len() >= 2);
+        let kinds_by_type: BTreeMap<String, &'static str> = class_kinds
+            .iter()
+            .map(|(c, k)| (ty(c), k.type_name()))
+            .collect();
+        let g = generalize(
+            &schemas,
+            &support,
+            cfg,
+            &groups,
+            match merge {
+                Merge::Exact => Combine::Exact,
+                Merge::Sam => Combine::Sam,
+            },
+            &|t: &str| kinds_by_type.get(t).map(|k| k.to_string()),
+        );
+        for a in &mut actions {
+            let (j, keep) = &g.map[a.schema];
+            a.schema = *j;
+            a.binding = keep
+                .iter()
+                .filter_map(|&i| a.binding.get(i).copied())
+                .collect();
+        }
+        let schemas = g.schemas;
+        let support = g.support;
+        let evidence = g.evidence;
+        let mutex_groups = groups
+            .into_iter()
+            .map(|(reference_type, p)| grasp_domain::MutexGroup {
+                reference_type,
+                predicates: p.into_iter().collect(),
+            })
+            .collect();
+
         // Types.
         let mut types: Vec<TypedName> = Vec::new();
         for k in ObjectKind::ALL {
@@ -295,6 +361,8 @@ impl ActionModel {
             support,
             conflicts,
             demos: demos.len(),
+            evidence,
+            mutex_groups,
         }
     }
 }

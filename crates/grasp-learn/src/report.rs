@@ -93,6 +93,8 @@ impl ActionModel {
             schema_support: self.support.clone(),
             demonstrations: self.demos,
             conflicts: self.conflicts.clone(),
+            evidence: self.evidence.clone(),
+            mutex_groups: self.mutex_groups.clone(),
             objects: self
                 .objects
                 .values()

@@ -456,7 +456,9 @@ impl<'a> Checker<'a> {
             if let Some(t) = &a.trigger {
                 let tsp = sp.and_then(|s| s.trigger.as_ref());
                 for (j, arg) in t.args.iter().enumerate() {
-                    if !vars.contains_key(arg.as_str()) {
+                    // The agent (first argument) may be a free variable: any agent.
+                    let free_agent = j == 0 && arg.starts_with('?');
+                    if !free_agent && !vars.contains_key(arg.as_str()) {
                         self.diags.push(warning(
                             file,
                             tsp.and_then(|s| s.args.get(j)).copied(),
@@ -726,12 +728,17 @@ mod tests {
     #[test]
     fn a_trigger_over_non_parameters_warns_in_memory() {
         let mut d = parse_domain(D).unwrap();
-        d.actions[0].trigger = Some(Atom::binary("holding", "?h", "?k"));
+        d.actions[0].trigger = Some(Atom::binary("holding", "?h", "?z"));
         let diags = check_domain(&d);
         assert!(!diags.has_errors(), "{diags}");
         assert!(
             diags.warnings().any(|w| w.message
-                == "the trigger (holding ?h ?k) of action `put` names `?h`, which is not one of its parameters"),
+                == "the trigger (holding ?h ?z) of action `put` names `?z`, which is not one of its parameters"),
+            "{diags}"
+        );
+        // A free agent (the first argument) is not a problem: any agent acts.
+        assert!(
+            !diags.warnings().any(|w| w.message.contains("`?h`")),
             "{diags}"
         );
     }

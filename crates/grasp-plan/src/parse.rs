@@ -724,7 +724,12 @@ fn with_trigger(
         );
     }
     let (atom, atom_span) = atom(&items, open, false)?;
-    for (arg, at) in atom.args.iter().zip(&atom_span.args) {
+    for (j, (arg, at)) in atom.args.iter().zip(&atom_span.args).enumerate() {
+        // The first argument is the agent: a schema may leave it out of its
+        // parameters (any agent of the scene performs it), but it stays a variable.
+        if j == 0 && arg.starts_with('?') {
+            continue;
+        }
         if a.param_type(arg).is_none() {
             return err(
                 *at,
@@ -1153,6 +1158,9 @@ mod tests {
         // Case and spacing as people write them; other comments are ignored.
         let d = parse_domain(&with(";Trigger:  (Holding ?x ?y) ; why")).unwrap();
         assert_eq!(d.actions[0].trigger, Some(at("holding", &["?x", "?y"])));
+        // The agent may be left out of the parameters: any agent performs it.
+        let d = parse_domain(&with("; trigger: (holding ?agent ?y)")).unwrap();
+        assert_eq!(d.actions[0].trigger, Some(at("holding", &["?agent", "?y"])));
         let d = parse_domain(&with("; triggers nothing")).unwrap();
         assert_eq!(d.actions[0].trigger, None);
         // Outside an action, a trigger comment is just a comment.

@@ -114,13 +114,30 @@ fn step_action(
             a.name
         )
     })?;
-    let objects = step
+    // A trigger's agent that is not a parameter is any agent: the scene's first.
+    let agent = objects
+        .iter()
+        .find(|(_, o)| o.kind == grasp_domain::ObjectKind::Agent)
+        .map(|(n, o)| (n.clone(), o.clone()));
+    let trigger = trigger
+        .map_args(|t| match bind.get(t) {
+            Some(v) => Some((*v).to_owned()),
+            None if t.starts_with('?') => agent.as_ref().map(|(n, _)| n.clone()),
+            None => Some(t.to_owned()),
+        })
+        .ok_or_else(|| format!("no agent in view for the trigger of {}", a.name))?;
+    let mut objects: BTreeMap<String, ObjectRecord> = step
         .args
         .iter()
         .filter_map(|n| Some((n.clone(), objects.get(n)?.clone())))
         .collect();
+    if let Some((n, o)) = agent {
+        if trigger.args.contains(&n) {
+            objects.entry(n).or_insert(o);
+        }
+    }
     Ok(TaskAction {
-        trigger: ground(trigger),
+        trigger,
         pre: a.pre_pos().map(ground).collect(),
         add: a.add().map(ground).collect(),
         del: a.del().map(ground).collect(),

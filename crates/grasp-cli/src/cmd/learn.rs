@@ -47,6 +47,25 @@ pub enum MergeArg {
 }
 
 #[derive(Clone, Copy, ValueEnum)]
+pub enum LiftArg {
+    /// The moved object typed by its kind (`?o - movable`): one schema for every class.
+    Kind,
+    /// The moved object typed by its class (`?o - knife`), as the paper lifts.
+    Class,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+pub enum FromPlaceArg {
+    /// Drop the place an object is taken from when objects of its kind were taken from two
+    /// places of the destination's group.
+    Any,
+    /// Drop it for a destination reached from two places.
+    Destination,
+    /// Keep it: a schema applies only from the place it was seen taken from.
+    Observed,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
 pub enum ModeArg {
     /// One action per functional-relation episode (onset to end).
     Episode,
@@ -73,6 +92,35 @@ pub struct Args {
     /// observations, as safe action-model learning does) [default: exact for one file, sam for several].
     #[arg(long, value_enum)]
     pub merge: Option<MergeArg>,
+
+    /// How schemas are typed: kind (`?o - movable`, class types kept as its subtypes) or class
+    /// (`?o - knife`, the paper's lifting) [default: kind].
+    #[arg(long, value_enum)]
+    pub lift: Option<LiftArg>,
+
+    /// When the place an object is taken from stops being a precondition [default: any].
+    #[arg(long, value_enum)]
+    pub from_place: Option<FromPlaceArg>,
+
+    /// Delete only the relations seen to end, not the other members of the added
+    /// relation's mutex group (the relations towards one reference object that exclude each
+    /// other: left_of, right_of, inside, below the plate).
+    #[arg(long)]
+    pub no_mutex_deletes: bool,
+
+    /// Do not require an add effect to be absent before the action.
+    #[arg(long)]
+    pub no_negative_preconditions: bool,
+
+    /// Keep the agent `?a` as a schema parameter, although no precondition or effect names
+    /// it (the paper's actions have it; the trigger comment names the agent either way).
+    #[arg(long)]
+    pub agent_parameter: bool,
+
+    /// The paper's settings: --lift class --from-place observed --no-mutex-deletes
+    /// --no-negative-preconditions --agent-parameter --slack 0 (flags given too override it).
+    #[arg(long)]
+    pub paper: bool,
 
     /// Folder for the outputs (created if missing).
     #[arg(long, short, required_unless_present = "print_config")]
@@ -200,8 +248,34 @@ impl Args {
         if let Some(t) = self.theta {
             c.graph.theta = t;
         }
+        if self.paper {
+            c.model = grasp_learn::ModelConfig::paper();
+            c.extract.slack = 0;
+        }
         if let Some(s) = self.slack {
             c.extract.slack = s;
+        }
+        if let Some(l) = self.lift {
+            c.model.lift = match l {
+                LiftArg::Kind => grasp_learn::Lift::Kind,
+                LiftArg::Class => grasp_learn::Lift::Class,
+            };
+        }
+        if let Some(f) = self.from_place {
+            c.model.from_place = match f {
+                FromPlaceArg::Any => grasp_learn::FromPlace::Any,
+                FromPlaceArg::Destination => grasp_learn::FromPlace::Destination,
+                FromPlaceArg::Observed => grasp_learn::FromPlace::Observed,
+            };
+        }
+        if self.no_mutex_deletes {
+            c.model.mutex_deletes = false;
+        }
+        if self.no_negative_preconditions {
+            c.model.negative_preconditions = false;
+        }
+        if self.agent_parameter {
+            c.model.agent_parameter = true;
         }
         if let Some(z) = self.zeta {
             c.extract.zeta = z;
@@ -425,7 +499,7 @@ pub fn run(a: Args) -> Result<()> {
         None => Merge::Exact,
     };
     let vocab = &vocab;
-    let model = ActionModel::build_many(&demos, vocab, &a.name, merge);
+    let model = ActionModel::build_with(&demos, vocab, &a.name, merge, &config.model);
     for c in &model.conflicts {
         eprintln!("warning: conflicting observations: {c}");
     }
