@@ -21,6 +21,9 @@ pub enum Error {
     /// The true dinner-table domain did not parse.
     #[error("reference: {0}")]
     Reference(grasp_plan::ParseError),
+    /// A learned domain could not be scored at the transition level.
+    #[error(transparent)]
+    Transitions(#[from] crate::transitions::TransitionError),
     /// The report a child `grasp learn` wrote did not read.
     #[error(transparent)]
     Report(#[from] grasp_domain::ReportError),

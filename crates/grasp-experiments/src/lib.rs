@@ -11,6 +11,8 @@
 //! - [`table4`]: Phase II success in simulation (the paper's Table IV).
 //! - [`goal`]: goal-mode reproduction, with and without replanning.
 //! - [`models`]: learned domains scored against the true dinner-table domain.
+//! - [`transitions`]: which pick-and-place moves a learned domain allows, against the
+//!   table's true dynamics (transition-level precision, recall and F1).
 //! - [`par`]: the one way work runs in parallel (threads, or tokio tasks), results in
 //!   seed order whatever the number of workers.
 //! - [`stats`]: the Wilson interval.
@@ -27,5 +29,6 @@ pub mod stats;
 pub mod stream;
 pub mod sweep;
 pub mod table4;
+pub mod transitions;
 
 pub use error::Error;

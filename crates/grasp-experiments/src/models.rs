@@ -1,8 +1,10 @@
 //! Domains learned from several simulated demonstrations (SAM merging) scored against
-//! the simulator's true dinner-table domain.
+//! the simulator's true dinner-table domain, literal by literal and by the transitions
+//! they allow.
 
 use crate::error::{Error, Result};
 use crate::pipeline::learn_domain;
+use crate::transitions::{self, TableDynamics, TransitionSummary};
 use grasp_sim::model_score;
 use serde::Serialize;
 
@@ -28,6 +30,9 @@ pub struct ModelsRow {
     /// delete effects): counts pooled over the runs, micro scores of the pooled
     /// counts, macro scores averaged over the runs.
     pub parts: Vec<model_score::PartSummary>,
+    /// Transition-level counts pooled over the runs ([`crate::transitions`]), with the
+    /// precision, recall and F1 of the pooled counts.
+    pub transitions: TransitionSummary,
 }
 
 /// Learns `cfg.runs` domains from `n` demonstrations each (seeds
@@ -38,12 +43,17 @@ pub fn group(cfg: &ModelsConfig, n: u64) -> Result<ModelsRow> {
     let scores = crate::par::map_seeds(0..cfg.runs, cfg.jobs, |run| -> Result<_> {
         let seeds: Vec<u64> = (0..n).map(|d| 50_000 + run * 100 + d).collect();
         let (domain, _) = learn_domain(&seeds, cfg.length)?;
-        Ok(model_score::score(&domain, &reference))
+        let t = transitions::score(&domain, &TableDynamics::dinner())?;
+        Ok((model_score::score(&domain, &reference), t))
     })?;
+    let mut pooled_t = TransitionSummary::default();
+    for (_, t) in &scores {
+        pooled_t.add(t);
+    }
     // pooled in run order, so the sums are the same whatever the threads
     let mut pooled: Vec<model_score::PartSummary> = Vec::new();
     let mut macro_sum: Vec<[f64; 2]> = Vec::new();
-    for s in &scores {
+    for (s, _) in &scores {
         for (i, p) in s.parts.iter().enumerate() {
             match pooled.get_mut(i) {
                 Some(q) => {
@@ -73,5 +83,9 @@ pub fn group(cfg: &ModelsConfig, n: u64) -> Result<ModelsRow> {
             macro_recall: m[1] / r,
         })
         .collect();
-    Ok(ModelsRow { demos: n, parts })
+    Ok(ModelsRow {
+        demos: n,
+        parts,
+        transitions: pooled_t,
+    })
 }

@@ -389,6 +389,11 @@ fn goal_bench(a: GoalArgs) -> Result<()> {
 
 /// Action-model scores of domains learned from several demonstrations (SAM merging)
 /// against the simulator's true domain.
+///
+/// Per number of demonstrations: one row per part (literal level, as `grasp eval
+/// --reference`), then a `moves` row: the pick-and-place transitions the learned domain
+/// allows against the table's 27 true ones (TP, FP, FN, precision, recall, F1 of the
+/// counts pooled over the runs).
 #[derive(clap::Args)]
 pub struct ModelsArgs {
     /// Numbers of demonstrations, comma-separated.
@@ -429,6 +434,11 @@ fn models_bench(a: ModelsArgs) -> Result<()> {
                 p.macro_recall
             );
         }
+        let t = &row.transitions;
+        println!(
+            "{n:>6} {:>8} {:>6} {:>6} {:>6} {:>10.3} {:>8.3}   F1 {:.3}",
+            "moves", t.tp, t.fp, t.fn_, t.precision, t.recall, t.f1
+        );
     }
     Ok(())
 }
