@@ -227,6 +227,43 @@ fn object_type(
 
 /// Scores `domain` against the true dynamics `truth` (see the module comment).
 pub fn score(domain: &Domain, truth: &TableDynamics) -> Result<TransitionScore, TransitionError> {
+    score_expected(domain, truth, &truth.transitions())
+}
+
+/// Scores `domain` against the moves a `reference` domain allows on the same table
+/// (objects, places and states of `table`; the reference's moves that leave the object
+/// in exactly one other place are the truth). The shipped dinner reference allows the
+/// table's 27 transitions, so against it this is [`score`].
+pub fn score_against(
+    domain: &Domain,
+    reference: &Domain,
+    table: &TableDynamics,
+) -> Result<TransitionScore, TransitionError> {
+    let mut universe = BTreeSet::new();
+    for c in &table.movables {
+        for f in &table.places {
+            for t in table.places.iter().filter(|t| *t != f) {
+                universe.insert(Transition {
+                    class: c.clone(),
+                    from: f.clone(),
+                    to: t.clone(),
+                });
+            }
+        }
+    }
+    let truth: BTreeSet<Transition> = score_expected(reference, table, &universe)?
+        .allowed
+        .into_iter()
+        .collect();
+    score_expected(domain, table, &truth)
+}
+
+/// Scores `domain` on `truth`'s table against the transitions `expected`.
+fn score_expected(
+    domain: &Domain,
+    truth: &TableDynamics,
+    expected: &BTreeSet<Transition>,
+) -> Result<TransitionScore, TransitionError> {
     let labels = truth
         .movables
         .iter()
@@ -252,7 +289,6 @@ pub fn score(domain: &Domain, truth: &TableDynamics) -> Result<TransitionScore, 
     add_object(&truth.agent, ObjectKind::Agent);
     let support = add_object(&truth.support, ObjectKind::Static);
 
-    let expected = truth.transitions();
     let mut allowed: BTreeSet<Transition> = BTreeSet::new();
     let mut wrong: BTreeMap<(String, String, Vec<String>), String> = BTreeMap::new();
     let declared: BTreeSet<&str> = domain.predicates.iter().map(|p| p.name.as_str()).collect();
@@ -512,6 +548,23 @@ mod tests {
         assert_eq!((s.tp, s.fp), (0, 1));
         assert_eq!(s.wrong[0].from, "inside");
         assert!(s.wrong[0].after.is_empty());
+    }
+
+    #[test]
+    fn against_a_reference_domain() {
+        let r = parse_domain(grasp_sim::model_score::DINNER_REFERENCE).unwrap();
+        let t = TableDynamics::dinner();
+        let d = format!(
+            "{HEAD} (:action in :parameters (?o - spoon ?p - plate) :precondition (and)
+               :effect (and (inside ?o ?p) (not (below ?o ?p)) (not (left_of ?o ?p))
+                 (not (right_of ?o ?p)))))"
+        );
+        let d = parse_domain(&d).unwrap();
+        assert_eq!(score_against(&d, &r, &t).unwrap(), score(&d, &t).unwrap());
+        // Against a reference that only moves spoons inside, from anywhere else.
+        let s = score_against(&r, &d, &t).unwrap();
+        assert_eq!((s.tp, s.fn_), (3, 0));
+        assert_eq!(s.fp, 24);
     }
 
     #[test]

@@ -3,17 +3,23 @@
 //! for each action and each part (positive preconditions, negative preconditions,
 //! add effects, delete effects), true positives, false positives and false
 //! negatives of the learned literals against the reference's, then precision and
-//! recall pooled over all actions (micro) and averaged per action (macro).
+//! recall pooled over all actions (micro) and averaged per matched pair (macro).
 //!
-//! Actions are matched by name (grasp names schemas by trigger, object class and
-//! effect, as the shipped reference does); a learned action without a reference
-//! counterpart counts only false positives, a reference action never learned only
-//! false negatives. Parameters are aligned by type and position: each variable is
-//! renamed to its type and rank among the parameters of that type (`?o - knife`
-//! becomes `knife#0`), so that `(inside ?o ?plate)` and `(inside ?x ?p)` agree
-//! whatever the variables are called.
+//! Schemas are matched by what they do, not by name: a learned schema is paired with
+//! every reference schema of the same trigger predicate (when both say one) whose add
+//! effects it unifies with. Unifying maps the learned parameters into the reference's,
+//! one to one, with comparable types (one a subtype of the other in either domain's
+//! hierarchy), so that the learned add effects become exactly the reference's. A learned
+//! `?o - movable` schema thus pairs with the reference's knife, fork and spoon schemas
+//! of that destination, and learned per-class schemas with a reference lifted to the
+//! kind. Within a pair, every literal is compared after renaming the learned variables
+//! by that mapping (parameters the add effects do not fix are mapped in order to unused
+//! reference parameters of comparable type), so `(inside ?o ?plate)` and
+//! `(inside ?x ?p)` agree whatever the variables are called. A learned schema without
+//! a reference counterpart counts only false positives, a reference schema that no
+//! learned one matches only false negatives.
 
-use grasp_domain::{Domain, Literal, Schema};
+use grasp_domain::{Atom, Domain, Literal, Schema};
 
 /// The true model of the simulated dinner table: pick any of fork, knife and spoon
 /// from anywhere and place it left of, right of or inside the plate.
@@ -60,11 +66,13 @@ fn ratio(a: usize, b: usize) -> f64 {
     }
 }
 
-/// The score of one action.
+/// The score of one matched pair, or of a schema only one side has.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ActionScore {
-    /// The action's name, shared by the learned and the reference schema.
+    /// The learned schema's name, or the reference's when only the reference has it.
     pub action: String,
+    /// The reference schema it is matched with, when `found_in` is `both`.
+    pub matched: Option<String>,
     /// `learned`, `reference` or `both`.
     pub found_in: &'static str,
     /// Per part, in [`PARTS`] order.
@@ -92,7 +100,8 @@ pub struct PartSummary {
 /// A learned domain scored against a reference ([`score`]).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ModelScore {
-    /// One score per action name found in either domain, in name order.
+    /// One score per matched pair (learned order, then reference order), then one per
+    /// reference schema nothing matched.
     pub actions: Vec<ActionScore>,
     /// One summary per part, in [`PARTS`] order.
     pub parts: Vec<PartSummary>,
@@ -102,22 +111,139 @@ pub struct ModelScore {
 
 type Canon = (String, Vec<String>);
 
-/// The four parts of an action as sets of canonical literals.
-fn canon(a: &Schema) -> [BTreeSet<Canon>; 4] {
-    let mut rank: BTreeMap<String, usize> = BTreeMap::new();
-    let mut names: BTreeMap<String, String> = BTreeMap::new();
-    for p in &a.parameters {
-        let ty = p.ty.clone();
-        let r = rank.entry(ty.clone()).or_default();
-        names.insert(p.name.clone(), format!("{ty}#{r}"));
-        *r += 1;
+/// Most parameters a schema may have to be unified (the search is exponential in them;
+/// learned and reference schemas have two or three).
+const MAX_UNIFY_PARAMS: usize = 8;
+
+/// Whether a learned parameter type and a reference one are comparable: one is the
+/// other or below it, in either domain's hierarchy.
+fn comparable(learned: &Domain, reference: &Domain, lt: &str, rt: &str) -> bool {
+    learned.is_subtype(lt, rt)
+        || learned.is_subtype(rt, lt)
+        || reference.is_subtype(lt, rt)
+        || reference.is_subtype(rt, lt)
+}
+
+/// The add effects of a schema with its variables renamed by `map` (`None` when one is
+/// not mapped).
+fn renamed(atoms: &[&Atom], map: &BTreeMap<&str, &str>) -> Option<BTreeSet<Canon>> {
+    atoms
+        .iter()
+        .map(|a| {
+            let args = a
+                .args
+                .iter()
+                .map(|t| {
+                    if t.starts_with('?') {
+                        map.get(t.as_str()).map(|s| s.to_string())
+                    } else {
+                        Some(t.clone())
+                    }
+                })
+                .collect::<Option<Vec<_>>>()?;
+            Some((a.predicate.clone(), args))
+        })
+        .collect()
+}
+
+/// A one-to-one mapping of `l`'s parameters into `r`'s under which `l`'s add effects
+/// (and trigger, when both have one) are exactly `r`'s, or `None`.
+fn unify<'a>(
+    ld: &Domain,
+    rd: &Domain,
+    l: &'a Schema,
+    r: &'a Schema,
+) -> Option<BTreeMap<&'a str, &'a str>> {
+    if l.parameters.len() > MAX_UNIFY_PARAMS || r.parameters.len() > MAX_UNIFY_PARAMS {
+        return None;
     }
+    if let (Some(lt), Some(rt)) = (&l.trigger, &r.trigger) {
+        if lt.predicate != rt.predicate || lt.args.len() != rt.args.len() {
+            return None;
+        }
+    }
+    let l_add: Vec<&Atom> = l.add().collect();
+    let r_add: BTreeSet<Canon> = r
+        .add()
+        .map(|a| (a.predicate.clone(), a.args.clone()))
+        .collect();
+    // the learned parameters the add effects (and trigger) name, in order
+    let mut fixed: Vec<&str> = Vec::new();
+    for a in l_add.iter().copied().chain(l.trigger.as_ref()) {
+        for t in &a.args {
+            if t.starts_with('?') && !fixed.contains(&t.as_str()) {
+                fixed.push(t);
+            }
+        }
+    }
+    fn search<'a>(
+        k: usize,
+        fixed: &[&'a str],
+        ctx: &(&Domain, &Domain, &'a Schema, &'a Schema),
+        map: &mut BTreeMap<&'a str, &'a str>,
+        done: &dyn Fn(&BTreeMap<&'a str, &'a str>) -> bool,
+    ) -> bool {
+        if k == fixed.len() {
+            return done(map);
+        }
+        let (ld, rd, l, r) = *ctx;
+        let lt = l.param_type(fixed[k]).unwrap_or(grasp_domain::OBJECT);
+        for p in &r.parameters {
+            if map.values().any(|v| *v == p.name) || !comparable(ld, rd, lt, &p.ty) {
+                continue;
+            }
+            map.insert(fixed[k], &p.name);
+            if search(k + 1, fixed, ctx, map, done) {
+                return true;
+            }
+            map.remove(fixed[k]);
+        }
+        false
+    }
+    let done = |m: &BTreeMap<&str, &str>| -> bool {
+        if renamed(&l_add, m).as_ref() != Some(&r_add) {
+            return false;
+        }
+        match (&l.trigger, &r.trigger) {
+            (Some(lt), Some(rt)) => renamed(&[lt], m)
+                .is_some_and(|s| s.contains(&(rt.predicate.clone(), rt.args.clone()))),
+            _ => true,
+        }
+    };
+    let mut map = BTreeMap::new();
+    if !search(0, &fixed, &(ld, rd, l, r), &mut map, &done) {
+        return None;
+    }
+    // the other parameters, in order, to unused comparable ones
+    for p in &l.parameters {
+        if map.contains_key(p.name.as_str()) {
+            continue;
+        }
+        if let Some(q) = r
+            .parameters
+            .iter()
+            .find(|q| !map.values().any(|v| *v == q.name) && comparable(ld, rd, &p.ty, &q.ty))
+        {
+            map.insert(&p.name, &q.name);
+        }
+    }
+    Some(map)
+}
+
+/// The four parts of a schema as sets of literals, variables renamed by `map` (an
+/// unmapped variable keeps its name with a `learned:` prefix, so it matches nothing).
+fn parts(a: &Schema, map: Option<&BTreeMap<&str, &str>>) -> [BTreeSet<Canon>; 4] {
     let lit = |l: &Literal| -> Canon {
         let args = l
             .atom
             .args
             .iter()
-            .map(|t| names.get(t).cloned().unwrap_or_else(|| t.clone()))
+            .map(|t| match map {
+                Some(m) if t.starts_with('?') => m
+                    .get(t.as_str())
+                    .map_or_else(|| format!("learned:{t}"), |s| s.to_string()),
+                _ => t.clone(),
+            })
             .collect();
         (l.atom.predicate.clone(), args)
     };
@@ -131,38 +257,58 @@ fn canon(a: &Schema) -> [BTreeSet<Canon>; 4] {
     out
 }
 
+fn compare(l: &[BTreeSet<Canon>; 4], r: &[BTreeSet<Canon>; 4]) -> [Counts; 4] {
+    let mut c = [Counts::default(); 4];
+    for i in 0..4 {
+        c[i] = Counts {
+            tp: l[i].intersection(&r[i]).count(),
+            fp: l[i].difference(&r[i]).count(),
+            fn_: r[i].difference(&l[i]).count(),
+        };
+    }
+    c
+}
+
 /// Scores `learned` against `reference`.
 pub fn score(learned: &Domain, reference: &Domain) -> ModelScore {
-    let by_name = |d: &Domain| -> BTreeMap<String, [BTreeSet<Canon>; 4]> {
-        d.actions
-            .iter()
-            .map(|a| (a.name.clone(), canon(a)))
-            .collect()
-    };
-    let (l, r) = (by_name(learned), by_name(reference));
-    let names: BTreeSet<&String> = l.keys().chain(r.keys()).collect();
     let empty: [BTreeSet<Canon>; 4] = Default::default();
     let mut actions = Vec::new();
-    for n in names {
-        let (la, ra) = (l.get(n), r.get(n));
-        let found_in = match (la, ra) {
-            (Some(_), Some(_)) => "both",
-            (Some(_), None) => "learned",
-            _ => "reference",
-        };
-        let (la, ra) = (la.unwrap_or(&empty), ra.unwrap_or(&empty));
-        let mut parts = [Counts::default(); 4];
-        for i in 0..4 {
-            parts[i] = Counts {
-                tp: la[i].intersection(&ra[i]).count(),
-                fp: la[i].difference(&ra[i]).count(),
-                fn_: ra[i].difference(&la[i]).count(),
+    let mut matched_ref = vec![false; reference.actions.len()];
+    for l in &learned.actions {
+        let mut any = false;
+        for (ri, r) in reference.actions.iter().enumerate() {
+            let Some(map) = unify(learned, reference, l, r) else {
+                continue;
             };
+            any = true;
+            matched_ref[ri] = true;
+            actions.push(ActionScore {
+                action: l.name.clone(),
+                matched: Some(r.name.clone()),
+                found_in: "both",
+                parts: compare(&parts(l, Some(&map)), &parts(r, None)),
+            });
         }
+        if !any {
+            actions.push(ActionScore {
+                action: l.name.clone(),
+                matched: None,
+                found_in: "learned",
+                parts: compare(&parts(l, None), &empty),
+            });
+        }
+    }
+    for (r, _) in reference
+        .actions
+        .iter()
+        .zip(&matched_ref)
+        .filter(|(_, m)| !**m)
+    {
         actions.push(ActionScore {
-            action: n.clone(),
-            found_in,
-            parts,
+            action: r.name.clone(),
+            matched: None,
+            found_in: "reference",
+            parts: compare(&empty, &parts(r, None)),
         });
     }
     let mut total = Counts::default();
@@ -311,6 +457,104 @@ mod tests {
         // a domain scored against itself is perfect
         let r = grasp_plan::parse_domain(REF).unwrap();
         let s = score(&r, &r);
+        assert_eq!(s.total.fp + s.total.fn_, 0);
+    }
+
+    const HEAD: &str = "(define (domain d) (:requirements :strips :typing :negative-preconditions)
+      (:types agent movable static - object fork knife spoon - movable hand - agent
+        plate - static)
+      (:predicates (below ?x ?y) (inside ?x ?y) (left_of ?x ?y))";
+
+    #[test]
+    fn schemas_match_by_effects_across_liftings() {
+        // Reference lifted per kind, learned per class under other names and variables:
+        // both knife and spoon schemas pair with the one reference schema to the left.
+        let reference = format!(
+            "{HEAD} (:action to_left :parameters (?a - hand ?o - movable ?p - plate)
+               :precondition (not (left_of ?o ?p))
+               :effect (and (left_of ?o ?p) (not (below ?o ?p)) (not (inside ?o ?p))))
+             (:action to_inside :parameters (?a - hand ?o - movable ?p - plate)
+               :precondition (not (inside ?o ?p))
+               :effect (and (inside ?o ?p) (not (below ?o ?p)) (not (left_of ?o ?p)))))"
+        );
+        let learned = format!(
+            "{HEAD} (:action holding_knife_left_of :parameters (?h - hand ?k - knife ?q - plate)
+               :precondition (below ?k ?q) :effect (and (left_of ?k ?q) (not (below ?k ?q))))
+             (:action holding_spoon_left_of :parameters (?s - spoon ?q - plate ?h - hand)
+               :precondition (not (left_of ?s ?q))
+               :effect (and (left_of ?s ?q) (not (below ?s ?q)) (not (inside ?s ?q)))))"
+        );
+        let (r, l) = (
+            grasp_plan::parse_domain(&reference).unwrap(),
+            grasp_plan::parse_domain(&learned).unwrap(),
+        );
+        let s = score(&l, &r);
+        let pairs: Vec<(&str, Option<&str>, &str)> = s
+            .actions
+            .iter()
+            .map(|a| (a.action.as_str(), a.matched.as_deref(), a.found_in))
+            .collect();
+        assert_eq!(
+            pairs,
+            [
+                ("holding_knife_left_of", Some("to_left"), "both"),
+                ("holding_spoon_left_of", Some("to_left"), "both"),
+                ("to_inside", None, "reference"),
+            ]
+        );
+        let c = |tp, fp, fn_| Counts { tp, fp, fn_ };
+        // knife: pre_pos below is extra, pre_neg left_of missed, one delete missed
+        assert_eq!(
+            s.actions[0].parts,
+            [c(0, 1, 0), c(0, 0, 1), c(1, 0, 0), c(1, 0, 1)]
+        );
+        // spoon: all right, its parameters in another order
+        assert_eq!(
+            s.actions[1].parts,
+            [c(0, 0, 0), c(1, 0, 0), c(1, 0, 0), c(2, 0, 0)]
+        );
+        assert_eq!(
+            s.actions[2].parts,
+            [c(0, 0, 0), c(0, 0, 1), c(0, 0, 1), c(0, 0, 2)]
+        );
+        // The other way round: a learned kind-level schema against per-class references
+        // pairs with each of them.
+        let s = score(&r, &l);
+        let both: Vec<_> = s.actions.iter().filter(|a| a.found_in == "both").collect();
+        assert_eq!(both.len(), 2);
+        assert!(both.iter().all(|a| a.action == "to_left"));
+        assert_eq!(
+            s.actions.iter().filter(|a| a.found_in == "learned").count(),
+            1
+        );
+    }
+
+    #[test]
+    fn triggers_and_types_must_agree() {
+        let r = grasp_plan::parse_domain(&format!(
+            "{HEAD} (:action put :parameters (?a - hand ?o - knife ?p - plate)
+               ; trigger: (holding ?a ?o)
+               :precondition (and) :effect (inside ?o ?p)))"
+        ))
+        .unwrap();
+        // same effect, another trigger; same effect on a spoon: neither matches
+        for other in [
+            "; trigger: (pushing ?a ?o)\n :parameters (?a - hand ?o - knife ?p - plate)",
+            "; trigger: (holding ?a ?o)\n :parameters (?a - hand ?o - spoon ?p - plate)",
+        ] {
+            let l = grasp_plan::parse_domain(&format!(
+                "{HEAD} (:action put {other} :precondition (and) :effect (inside ?o ?p)))"
+            ))
+            .unwrap();
+            let s = score(&l, &r);
+            assert!(s.actions.iter().all(|a| a.found_in != "both"), "{other}");
+        }
+        let s = score(&r, &r);
+        assert_eq!(s.total.fp + s.total.fn_, 0);
+        // the shipped reference against itself is perfect too
+        let d = grasp_plan::parse_domain(DINNER_REFERENCE).unwrap();
+        let s = score(&d, &d);
+        assert_eq!(s.actions.len(), 3);
         assert_eq!(s.total.fp + s.total.fn_, 0);
     }
 }

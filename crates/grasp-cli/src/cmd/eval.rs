@@ -16,11 +16,18 @@ use std::path::PathBuf;
 /// sequence is (the paper's action accuracy, Table IV).
 ///
 /// With --reference REF.pddl --domain LEARNED.pddl: the syntactic measures of action-model
-/// learning. For each action (matched by name) and each part (positive and negative
+/// learning. Learned schemas are matched with reference schemas by what they do, not by
+/// name: the same trigger, and add effects that unify under the type hierarchy (a learned
+/// `?o - knife` schema pairs with a reference `?o - movable` one of the same destination,
+/// and the other way round). For each pair and each part (positive and negative
 /// preconditions, add and delete effects), TP / FP / FN of the learned literals against the
-/// reference's, with parameters aligned by type and position; precision and recall pooled
-/// over all actions (micro) and averaged per action (macro). The simulator's true dinner-table
-/// domain ships as crates/grasp-sim/data/dinner_reference.pddl.
+/// reference's, variables renamed by that unification; precision and recall pooled over all
+/// pairs (micro) and averaged per pair (macro). Then the `moves` row: the pick-and-place
+/// transitions of the dinner table (each of fork, knife, spoon from below, left of, right of
+/// or inside the plate, the others below) that the learned domain allows, against those the
+/// reference allows: TP / FP / FN, precision, recall, F1; a wrong move (the object in two
+/// places, none, or where it was) is listed. The simulator's true dinner-table domain ships
+/// as crates/grasp-sim/data/dinner_reference.pddl.
 #[derive(clap::Args)]
 pub struct Args {
     /// Ground truth files (truth.json), one per demonstration.
@@ -54,8 +61,12 @@ fn read_domain(p: &std::path::Path) -> Result<grasp_plan::Domain> {
 fn model_scores(reference: &std::path::Path, domains: &[PathBuf], json: bool) -> Result<()> {
     let r = read_domain(reference)?;
     let mut all = Vec::new();
+    let table = grasp_experiments::transitions::TableDynamics::dinner();
     for d in domains {
-        let s = grasp_sim::model_score::score(&read_domain(d)?, &r);
+        let learned = read_domain(d)?;
+        let s = grasp_sim::model_score::score(&learned, &r);
+        let t = grasp_experiments::transitions::score_against(&learned, &r, &table)
+            .map_err(|e| BadInput(anyhow!("{}: {e}", d.display())))?;
         if !json {
             println!("{} against {}:", d.display(), reference.display());
             println!(
@@ -89,8 +100,22 @@ fn model_scores(reference: &std::path::Path, domains: &[PathBuf], json: bool) ->
             if !nl.is_empty() {
                 println!("  not in the reference: {}", nl.join(", "));
             }
+            let m = t.summary();
+            println!(
+                "  {:>8} {:>5} {:>5} {:>5} {:>10.3} {:>8.3}   F1 {:.3}",
+                "moves", m.tp, m.fp, m.fn_, m.precision, m.recall, m.f1
+            );
+            for w in &t.wrong {
+                println!(
+                    "  wrong move: {} {} the plate -> {{{}}} by {}",
+                    w.class,
+                    w.from,
+                    w.after.join(", "),
+                    w.action
+                );
+            }
         }
-        all.push(serde_json::json!({"domain": d.display().to_string(), "score": s}));
+        all.push(serde_json::json!({"domain": d.display().to_string(), "score": s, "transitions": t, "transition_summary": t.summary()}));
     }
     if json {
         println!("{}", serde_json::to_string_pretty(&all)?);
