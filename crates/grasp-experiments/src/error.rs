@@ -24,6 +24,9 @@ pub enum Error {
     /// A learned domain could not be scored at the transition level.
     #[error(transparent)]
     Transitions(#[from] crate::transitions::TransitionError),
+    /// The SAM baseline could not be run.
+    #[error(transparent)]
+    Sam(#[from] crate::sam::SamError),
     /// The report a child `grasp learn` wrote did not read.
     #[error(transparent)]
     Report(#[from] grasp_domain::ReportError),

@@ -13,6 +13,8 @@
 //! - [`models`]: learned domains scored against the true dinner-table domain.
 //! - [`transitions`]: which pick-and-place moves a learned domain allows, against the
 //!   table's true dynamics (transition-level precision, recall and F1).
+//! - [`sam`]: the baseline beside grasp, n-sam's SAM learner on the true states and
+//!   action labels of the same demonstrations (PyPI `n-sam`, run through Python).
 //! - [`par`]: the one way work runs in parallel (threads, or tokio tasks), results in
 //!   seed order whatever the number of workers.
 //! - [`stats`]: the Wilson interval.
@@ -25,6 +27,7 @@ pub mod goal;
 pub mod models;
 pub mod par;
 pub mod pipeline;
+pub mod sam;
 pub mod stats;
 pub mod stream;
 pub mod sweep;

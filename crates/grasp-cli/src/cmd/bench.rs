@@ -387,13 +387,15 @@ fn goal_bench(a: GoalArgs) -> Result<()> {
     Ok(())
 }
 
-/// Action-model scores of domains learned from several demonstrations (SAM merging)
-/// against the simulator's true domain.
+/// Action-model scores of domains learned from several demonstrations against the
+/// simulator's true domain: grasp's (Phase I on the noisy frames, SAM-style merging) and,
+/// on the same demonstrations, n-sam's SAM learner (PyPI `n-sam`) given the simulator's
+/// true states and action labels.
 ///
-/// Per number of demonstrations: one row per part (literal level, as `grasp eval
-/// --reference`), then a `moves` row: the pick-and-place transitions the learned domain
+/// Per number of demonstrations and learner: one row per part (literal level, as `grasp
+/// eval --reference`), then a `moves` row: the pick-and-place transitions the learned domain
 /// allows against the table's 27 true ones (TP, FP, FN, precision, recall, F1 of the
-/// counts pooled over the runs).
+/// counts pooled over the runs). Fails when the Python has no n-sam.
 #[derive(clap::Args)]
 pub struct ModelsArgs {
     /// Numbers of demonstrations, comma-separated.
@@ -405,40 +407,61 @@ pub struct ModelsArgs {
     /// Repetitions (different demonstrations) per row; counts are pooled.
     #[arg(long, default_value_t = 20)]
     pub runs: u64,
+    /// The Python with n-sam installed [default: $GRASP_PYTHON, else .venv/bin/python, as
+    /// scripts/setup-python builds it].
+    #[arg(long)]
+    pub python: Option<PathBuf>,
+    /// SAM's action labels: `reference` (one action per destination over `?o - movable`,
+    /// as the true domain lifts them) or `class` (one per object class and destination).
+    #[arg(long, default_value = "reference", value_parser = ["reference", "class"])]
+    pub sam_labels: String,
 }
 
 fn models_bench(a: ModelsArgs) -> Result<()> {
+    let python = a
+        .python
+        .clone()
+        .or_else(|| std::env::var_os("GRASP_PYTHON").map(PathBuf::from))
+        .unwrap_or_else(|| PathBuf::from(".venv/bin/python"));
+    let sam_labels = match a.sam_labels.as_str() {
+        "class" => grasp_experiments::sam::Labels::Class,
+        _ => grasp_experiments::sam::Labels::Reference,
+    };
     let cfg = models::ModelsConfig {
         demos: a.demos.clone(),
         length: a.length,
         runs: a.runs,
         jobs: std::thread::available_parallelism().map_or(1, |n| n.get()),
+        python,
+        sam_labels,
     };
-    println!("learned dinner-table domains (SAM merging, {} pick-and-places per demonstration, {} runs pooled) against the true domain", a.length, a.runs);
+    println!("learned dinner-table domains ({} pick-and-places per demonstration, {} runs pooled) against the true domain: grasp from the noisy frames, SAM (n-sam, labels: {}) from the true states and actions", a.length, a.runs, sam_labels.name());
     println!(
-        "{:>6} {:>8} {:>6} {:>6} {:>6} {:>10} {:>8} {:>10} {:>8}",
-        "demos", "part", "TP", "FP", "FN", "micro P", "micro R", "macro P", "macro R"
+        "{:>6} {:>8} {:>8} {:>6} {:>6} {:>6} {:>10} {:>8} {:>10} {:>8}",
+        "demos", "learner", "part", "TP", "FP", "FN", "micro P", "micro R", "macro P", "macro R"
     );
     for &n in &a.demos {
         let row = models::group(&cfg, n)?;
-        for p in &row.parts {
+        for (name, l) in [("grasp", &row.grasp), ("sam", &row.sam)] {
+            for p in &l.parts {
+                println!(
+                    "{n:>6} {name:>8} {:>8} {:>6} {:>6} {:>6} {:>10.3} {:>8.3} {:>10.3} {:>8.3}",
+                    p.part,
+                    p.counts.tp,
+                    p.counts.fp,
+                    p.counts.fn_,
+                    p.micro_precision,
+                    p.micro_recall,
+                    p.macro_precision,
+                    p.macro_recall
+                );
+            }
+            let t = &l.transitions;
             println!(
-                "{n:>6} {:>8} {:>6} {:>6} {:>6} {:>10.3} {:>8.3} {:>10.3} {:>8.3}",
-                p.part,
-                p.counts.tp,
-                p.counts.fp,
-                p.counts.fn_,
-                p.micro_precision,
-                p.micro_recall,
-                p.macro_precision,
-                p.macro_recall
+                "{n:>6} {name:>8} {:>8} {:>6} {:>6} {:>6} {:>10.3} {:>8.3}   F1 {:.3}",
+                "moves", t.tp, t.fp, t.fn_, t.precision, t.recall, t.f1
             );
         }
-        let t = &row.transitions;
-        println!(
-            "{n:>6} {:>8} {:>6} {:>6} {:>6} {:>10.3} {:>8.3}   F1 {:.3}",
-            "moves", t.tp, t.fp, t.fn_, t.precision, t.recall, t.f1
-        );
     }
     Ok(())
 }
