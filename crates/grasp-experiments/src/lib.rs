@@ -27,6 +27,7 @@ pub mod goal;
 pub mod models;
 pub mod par;
 pub mod pipeline;
+pub mod reach;
 pub mod sam;
 pub mod stats;
 pub mod stream;

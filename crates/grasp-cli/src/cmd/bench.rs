@@ -3,7 +3,7 @@
 //! drivers are in `grasp-experiments`; this file parses the flags and prints the rows.
 
 use anyhow::{bail, Result};
-use grasp_experiments::{goal, models, stats::wilson, stream, sweep, table4};
+use grasp_experiments::{goal, models, reach, stats::wilson, stream, sweep, table4};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -25,6 +25,8 @@ pub enum What {
     Goal(GoalArgs),
     /// Domains learned from 1, 3, 10 simulated demonstrations scored against the true dinner-table domain.
     Models(ModelsArgs),
+    /// Goals one demonstration never showed: random arrangements of its moved objects, planned from its start with the domain learned from it, each plan checked on the true table; generalized schemas beside the paper's.
+    Reach(ReachArgs),
 }
 
 #[derive(clap::Args)]
@@ -50,6 +52,7 @@ pub fn run(a: Args) -> Result<()> {
         What::Table4(s) => table4(s),
         What::Goal(s) => goal_bench(s),
         What::Models(s) => models_bench(s),
+        What::Reach(s) => reach_bench(s),
     }
 }
 
@@ -460,6 +463,64 @@ fn models_bench(a: ModelsArgs) -> Result<()> {
             println!(
                 "{n:>6} {name:>8} {:>8} {:>6} {:>6} {:>6} {:>10.3} {:>8.3}   F1 {:.3}",
                 "moves", t.tp, t.fp, t.fn_, t.precision, t.recall, t.f1
+            );
+        }
+    }
+    Ok(())
+}
+
+/// How far one demonstration reaches: for each seed, one dinner-table demonstration is
+/// learned; goals are random arrangements of the objects it moved, each at a place where it
+/// put something, planned from its start with grasp's planner; every plan is executed on
+/// the table's true dynamics (each step a real pick-and-place, the learned state equal to
+/// the true one, the goal reached). Rows for the default generalized schemas and for the
+/// paper's class-level lifting (`grasp learn --paper` without its slack 0), in one run.
+#[derive(clap::Args)]
+pub struct ReachArgs {
+    /// Pick-and-places of the demonstrations, comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "4,6")]
+    pub lengths: Vec<usize>,
+    /// Demonstrations per length (seeds 1 to N).
+    #[arg(long, default_value_t = 10)]
+    pub seeds: u64,
+    /// Random goals per demonstration.
+    #[arg(long, default_value_t = 20)]
+    pub goals: u64,
+    /// Worker threads.
+    #[arg(long, default_value_t = 2)]
+    pub jobs: usize,
+}
+
+fn reach_bench(a: ReachArgs) -> Result<()> {
+    println!(
+        "Goals from one demonstration: {} demonstrations per length, {} random arrangements each, planned from the demonstration's start, each plan run on the true table",
+        a.seeds, a.goals
+    );
+    println!(
+        "{:<26} {:>7} {:>7} {:>22} {:>8} {:>11} {:>7}",
+        "schemas", "length", "goals", "valid plans [95% CI]", "solved", "unsolvable", "limit"
+    );
+    for (label, model) in [
+        ("generalized (default)", grasp_learn::ModelConfig::default()),
+        ("class-level (--paper)", grasp_learn::ModelConfig::paper()),
+    ] {
+        let cfg = reach::ReachConfig {
+            lengths: a.lengths.clone(),
+            seeds: a.seeds,
+            goals: a.goals,
+            model,
+            jobs: a.jobs,
+        };
+        for r in reach::run(&cfg)? {
+            let (lo, hi) = wilson(r.valid, r.goals);
+            println!(
+                "{label:<26} {:>7} {:>7} {:>8.3} [{lo:.2}, {hi:.2}] {:>8.3} {:>11.3} {:>7.3}",
+                r.length,
+                r.goals,
+                r.rate(r.valid),
+                r.rate(r.solved),
+                r.rate(r.unsolvable),
+                r.rate(r.limit)
             );
         }
     }
