@@ -26,8 +26,9 @@
 
 use crate::multilayer::FrameGraph;
 use grasp_core::{BBox, ClassId, Layer, NodeId, PredId, Triple, Vote};
+use rustc_hash::FxHashMap;
 use serde::{Deserialize, Serialize};
-use std::collections::{BTreeMap, HashMap, VecDeque};
+use std::collections::VecDeque;
 
 /// Parameters of the continuous scene graph, with the paper's defaults.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -116,6 +117,9 @@ enum Obs {
 
 #[derive(Debug, Clone, Default)]
 struct Cell {
+    /// The current refined state: the state of the last entry of `hist` (none when
+    /// empty), kept beside it so that a frame's step reads no heap memory.
+    cur: Option<PredId>,
     /// Changes of the refined state: (first frame, state). The last entry is the
     /// current state; empty means none.
     hist: VecDeque<(u64, Option<PredId>)>,
@@ -127,8 +131,9 @@ struct Cell {
 }
 
 impl Cell {
+    #[inline]
     fn state(&self) -> Option<PredId> {
-        self.hist.back().and_then(|h| h.1)
+        self.cur
     }
 
     fn state_at(&self, frame: u64) -> Option<PredId> {
@@ -141,10 +146,12 @@ impl Cell {
 
     fn set(&mut self, frame: u64, to: Option<PredId>) {
         self.hist.push_back((frame, to));
+        self.cur = to;
     }
 
     /// One frame of state refinement and confidence; returns `(from, to, from_weight)`
     /// when the refined state changed.
+    #[inline]
     fn step(
         &mut self,
         obs: Obs,
@@ -210,13 +217,20 @@ impl Cell {
     }
 
     /// Forgets history older than `horizon`, keeping what answers queries from there.
+    #[inline]
     fn trim(&mut self, horizon: u64) {
+        // One entry holding a relation answers every query: nothing to forget (and no
+        // heap read on the common path).
+        if self.hist.is_empty() || (self.hist.len() == 1 && self.cur.is_some()) {
+            return;
+        }
         while self.hist.len() >= 2 && self.hist[1].0 <= horizon {
             self.hist.pop_front();
         }
         if self.hist.len() == 1 && self.hist[0].1.is_none() && self.hist[0].0 <= horizon {
             self.hist.pop_front();
         }
+        debug_assert_eq!(self.cur, self.hist.back().and_then(|h| h.1));
     }
 
     fn is_dead(&self) -> bool {
@@ -224,14 +238,39 @@ impl Cell {
     }
 }
 
+/// The four layer cells of one ordered pair of nodes.
+#[derive(Debug, Clone)]
+struct Pair {
+    key: (NodeId, NodeId),
+    cells: [Cell; 4],
+}
+
+impl Pair {
+    fn new(key: (NodeId, NodeId)) -> Self {
+        Self {
+            key,
+            cells: Default::default(),
+        }
+    }
+}
+
 /// The continuous scene graph.
+///
+/// The pair cells are one vector sorted by `(subject, object)`: a frame walks it once
+/// beside the frame graph's edges (sorted the same way) and compacts it in place, and
+/// a pair is looked up by binary search. New pairs are merged in only in the frames
+/// that bring some; the nodes are hashed with Fx (ids are small integers, not input
+/// an adversary picks to collide: the reader caps the detections per frame).
 #[derive(Debug, Clone)]
 pub struct ContinuousGraph {
     /// State refinement (theta), confidence update (sigma), decay and removal.
     pub config: GraphConfig,
     agent_classes: Vec<ClassId>,
-    nodes: HashMap<NodeId, NodeState>,
-    cells: BTreeMap<(NodeId, NodeId), [Cell; 4]>,
+    nodes: FxHashMap<NodeId, NodeState>,
+    pairs: Vec<Pair>,
+    /// Scratch for [`Self::insert_pairs`]: the new keys, and the vector merged into.
+    new_keys: Vec<(NodeId, NodeId)>,
+    spare: Vec<Pair>,
     frame: Option<u64>,
     t: f64,
     changes: Vec<Change>,
@@ -243,8 +282,10 @@ impl ContinuousGraph {
         Self {
             config,
             agent_classes: Vec::new(),
-            nodes: HashMap::new(),
-            cells: BTreeMap::new(),
+            nodes: FxHashMap::default(),
+            pairs: Vec::new(),
+            new_keys: Vec::new(),
+            spare: Vec::new(),
             frame: None,
             t: 0.0,
             changes: Vec::new(),
@@ -285,7 +326,57 @@ impl ContinuousGraph {
 
     /// Number of pair cells held: bounded by the live nodes, not the stream length.
     pub fn cell_count(&self) -> usize {
-        self.cells.len()
+        self.pairs.len()
+    }
+
+    /// Adds an empty pair for every edge whose pair has none yet, keeping `pairs`
+    /// sorted. Edges come sorted by pair (the frame graph's contract), so one walk
+    /// finds the new keys; they are sorted again anyway, so that unsorted edges still
+    /// give one pair per key.
+    fn insert_pairs(&mut self, edges: &[crate::multilayer::Edge]) {
+        self.new_keys.clear();
+        let mut i = 0;
+        let mut last = None;
+        for e in edges {
+            let k = (e.subject, e.object);
+            if last == Some(k) {
+                continue;
+            }
+            last = Some(k);
+            while i < self.pairs.len() && self.pairs[i].key < k {
+                i += 1;
+            }
+            if self.pairs.get(i).is_some_and(|p| p.key == k) {
+                continue;
+            }
+            self.new_keys.push(k);
+        }
+        if self.new_keys.is_empty() {
+            return;
+        }
+        self.new_keys.sort_unstable();
+        self.new_keys.dedup();
+        let mut merged = std::mem::take(&mut self.spare);
+        merged.clear();
+        merged.reserve(self.pairs.len() + self.new_keys.len());
+        let mut new = self.new_keys.iter().copied().peekable();
+        for p in self.pairs.drain(..) {
+            while let Some(k) = new.next_if(|&k| k <= p.key) {
+                if k != p.key {
+                    merged.push(Pair::new(k));
+                }
+            }
+            merged.push(p);
+        }
+        merged.extend(new.map(Pair::new));
+        self.spare = std::mem::replace(&mut self.pairs, merged);
+    }
+
+    /// The pairs whose subject is `subject`.
+    fn pairs_of(&self, subject: NodeId) -> &[Pair] {
+        let lo = self.pairs.partition_point(|p| p.key.0 < subject);
+        let hi = lo + self.pairs[lo..].partition_point(|p| p.key.0 == subject);
+        &self.pairs[lo..hi]
     }
 
     /// Folds one frame's multi-layer graph into `G+` (the paper's update `h`) and
@@ -320,19 +411,33 @@ impl ContinuousGraph {
             st.last_t = g.t;
             st.vote(n.class);
         }
-        for e in &g.edges {
-            self.cells.entry((e.subject, e.object)).or_default();
-        }
+        self.insert_pairs(&g.edges);
         let ttl = cfg.node_ttl_s;
-        let expired = |n: Option<&NodeState>| n.is_none_or(|n| g.t - n.last_t > ttl);
+        // (expired, detected this frame) of a node.
+        let status = |n: Option<&NodeState>| match n {
+            None => (true, false),
+            Some(n) => (g.t - n.last_t > ttl, n.last_frame == frame),
+        };
         let horizon = frame.saturating_sub(cfg.history_frames);
 
         let nodes = &self.nodes;
         let changes = &mut self.changes;
         let mut edges = g.edges.iter().peekable();
-        self.cells.retain(|&(s, o), cells| {
-            let (ns, no) = (nodes.get(&s), nodes.get(&o));
-            if expired(ns) || expired(no) {
+        // The subject's status, looked up once per run of its pairs.
+        let mut subject: Option<(NodeId, (bool, bool))> = None;
+        self.pairs.retain_mut(|pair| {
+            let (s, o) = pair.key;
+            let cells = &mut pair.cells;
+            let (s_expired, s_present) = match subject {
+                Some((id, st)) if id == s => st,
+                _ => {
+                    let st = status(nodes.get(&s));
+                    subject = Some((s, st));
+                    st
+                }
+            };
+            let (o_expired, o_present) = status(nodes.get(&o));
+            if s_expired || o_expired {
                 for l in Layer::ALL {
                     let c = &cells[l.index()];
                     if let Some(p) = c.state() {
@@ -349,8 +454,7 @@ impl ContinuousGraph {
                 }
                 return false;
             }
-            let present = ns.is_some_and(|n| n.last_frame == frame)
-                && no.is_some_and(|n| n.last_frame == frame);
+            let present = s_present && o_present;
             let mut seen: [Option<(PredId, f64)>; 4] = [None; 4];
             while let Some(e) = edges.next_if(|e| (e.subject, e.object) <= (s, o)) {
                 if (e.subject, e.object) == (s, o) {
@@ -386,14 +490,20 @@ impl ContinuousGraph {
     /// The refined relations of `layer` at `frame` (`Pi_(l,k)`), valid for frames
     /// within `history_frames` of the current one.
     pub fn relations(&self, layer: Layer, frame: u64) -> Vec<Triple> {
-        self.cells
+        Self::triples(&self.pairs, layer, frame)
+    }
+
+    fn triples(pairs: &[Pair], layer: Layer, frame: u64) -> Vec<Triple> {
+        pairs
             .iter()
-            .filter_map(|(&(s, o), c)| {
-                c[layer.index()].state_at(frame).map(|p| Triple {
-                    subject: s,
-                    predicate: p,
-                    object: o,
-                })
+            .filter_map(|p| {
+                p.cells[layer.index()]
+                    .state_at(frame)
+                    .map(|predicate| Triple {
+                        subject: p.key.0,
+                        predicate,
+                        object: p.key.1,
+                    })
             })
             .collect()
     }
@@ -401,21 +511,16 @@ impl ContinuousGraph {
     /// The refined relations of `layer` at `frame` whose subject is `subject`,
     /// sorted by object id.
     pub fn relations_of(&self, subject: NodeId, layer: Layer, frame: u64) -> Vec<Triple> {
-        self.cells
-            .range((subject, 0)..=(subject, NodeId::MAX))
-            .filter_map(|(&(s, o), c)| {
-                c[layer.index()].state_at(frame).map(|p| Triple {
-                    subject: s,
-                    predicate: p,
-                    object: o,
-                })
-            })
-            .collect()
+        Self::triples(self.pairs_of(subject), layer, frame)
     }
 
     /// The current refined predicate and confidence of a pair in a layer.
     pub fn relation(&self, subject: NodeId, object: NodeId, layer: Layer) -> Option<(PredId, f64)> {
-        let c = &self.cells.get(&(subject, object))?[layer.index()];
+        let i = self
+            .pairs
+            .binary_search_by_key(&(subject, object), |p| p.key)
+            .ok()?;
+        let c = &self.pairs[i].cells[layer.index()];
         c.state().map(|p| (p, c.weight))
     }
 }

@@ -73,7 +73,8 @@ pub struct MultiLayerBuilder {
     cache: Vec<Vec<Vec<u8>>>,
 }
 
-const NO_LAYER: u8 = u8::MAX;
+/// The cache's code of a triplet the layer table drops (layers are 0 to 3).
+const NO_LAYER: u8 = 4;
 
 fn layer_from(code: u8) -> Option<Layer> {
     Layer::ALL.get(code as usize).copied()
@@ -159,12 +160,37 @@ impl MultiLayerBuilder {
                 }
                 RelScores::Dist(d) => {
                     let row = self.layers_for(vocab, sc, oc);
+                    // Codes 0-3 are layers and NO_LAYER is 4, so `& 7` indexes the
+                    // arrays without a bounds check or a branch on the layer. Strict
+                    // `>` from minus infinity keeps the first best score, as the exact
+                    // loop below does; only a NaN or minus infinity score (which the
+                    // readers reject) tells the two apart, and then the exact loop runs.
+                    let mut top = [f64::NEG_INFINITY; 8];
+                    let mut arg: [PredId; 8] = [0; 8];
+                    let mut odd = false;
                     for &(p, score) in d {
-                        let code = row[p as usize] as usize;
-                        if code < 4 {
-                            let b = &mut best[code];
-                            if b.is_none_or(|(_, s)| score > s) {
-                                *b = Some((p, score));
+                        let code = usize::from(row[p as usize] & 7);
+                        // true for NaN and minus infinity alike
+                        odd |= score.is_nan() | (score == f64::NEG_INFINITY);
+                        if score > top[code] {
+                            top[code] = score;
+                            arg[code] = p;
+                        }
+                    }
+                    if odd {
+                        for &(p, score) in d {
+                            let code = row[p as usize] as usize;
+                            if code < 4 {
+                                let b = &mut best[code];
+                                if b.is_none_or(|(_, s)| score > s) {
+                                    *b = Some((p, score));
+                                }
+                            }
+                        }
+                    } else {
+                        for l in 0..4 {
+                            if top[l] > f64::NEG_INFINITY {
+                                best[l] = Some((arg[l], top[l]));
                             }
                         }
                     }
@@ -257,6 +283,26 @@ mod tests {
             ]
         );
         assert_eq!((g.index, g.t, g.nodes.len()), (7, 0.25, 2));
+    }
+
+    #[test]
+    fn a_nan_first_in_its_layer_wins_as_before() {
+        // The exact rule keeps the first score of a layer unless a later one is
+        // greater, so a NaN first stays (and fails the threshold); the branch-free
+        // loop must hand such a distribution to the exact one.
+        let (v, mut f) = setup();
+        let p = |n| v.predicates.get(n).unwrap();
+        f.relations[0].scores = RelScores::Dist(vec![
+            (p("on"), f64::NAN),
+            (p("next to"), 0.9),
+            (p("holding"), 0.5),
+        ]);
+        let mut b =
+            MultiLayerBuilder::new(MultiLayerConfig::default(), LayerTable::default_table());
+        let mut g = FrameGraph::default();
+        b.build(&f, &v, &mut g);
+        let layers: Vec<_> = g.edges.iter().map(|e| e.layer).collect();
+        assert_eq!(layers, [Layer::Functional]);
     }
 
     #[test]

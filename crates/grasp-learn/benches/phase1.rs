@@ -3,8 +3,13 @@
 //! objects with 38 predicates on every ordered pair.
 //!
 //! `cargo bench -p grasp-learn --bench phase1`
+//!
+//! With `GRASP_BENCH_FRAMES=N` set the binary skips criterion and runs N frames at 20 objects and
+//! N/10 at 200 once (`GRASP_BENCH_OBJECTS=20` or `200`: that size alone), so that `valgrind --tool=callgrind --toggle-collect='*fixed_frames*'` gives
+//! instruction counts that repeat from run to run (wall time moves with the load of the
+//! machine).
 
-use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use criterion::{criterion_group, BenchmarkId, Criterion, Throughput};
 use grasp_core::{BBox, Frame, LayerTable, Object, RelScores, Relation, Vocab};
 use grasp_graph::{ContinuousGraph, FrameGraph, GraphConfig, MultiLayerBuilder, MultiLayerConfig};
 use grasp_learn::{ActionExtractor, ExtractConfig};
@@ -128,37 +133,93 @@ fn frames(n: usize, count: usize, vocab: &mut Vocab) -> Vec<Frame> {
         .collect()
 }
 
+/// The state one run carries from frame to frame.
+struct Pipeline {
+    builder: MultiLayerBuilder,
+    graph: ContinuousGraph,
+    x: ActionExtractor,
+    fg: FrameGraph,
+    out: Vec<grasp_learn::GroundedAction>,
+    k: u64,
+}
+
+impl Pipeline {
+    fn new(vocab: &Vocab) -> Self {
+        let mut graph = ContinuousGraph::new(GraphConfig::default());
+        graph.set_agent_classes(vec![vocab.classes.get("person").unwrap()]);
+        Self {
+            builder: MultiLayerBuilder::new(
+                MultiLayerConfig::default(),
+                LayerTable::default_table(),
+            ),
+            graph,
+            x: ActionExtractor::new(ExtractConfig::default()),
+            fg: FrameGraph::default(),
+            out: Vec::new(),
+            k: 0,
+        }
+    }
+
+    /// One frame: the frame graph, the continuous graph, Algorithm 1.
+    fn frame(&mut self, fs: &[Frame], vocab: &Vocab) {
+        let k = self.k;
+        let f = &fs[(k as usize) % fs.len()];
+        self.builder.build(f, vocab, &mut self.fg);
+        self.fg.index = k;
+        self.fg.t = k as f64 / 30.0;
+        let changes = self.graph.update(&self.fg).to_vec();
+        self.x.step(&self.graph, &changes, &mut self.out);
+        self.out.clear();
+        self.k += 1;
+    }
+}
+
+/// `n` frames through a fresh pipeline; the only function callgrind counts.
+#[inline(never)]
+fn fixed_frames(fs: &[Frame], vocab: &Vocab, n: usize) -> u64 {
+    let mut p = Pipeline::new(vocab);
+    for _ in 0..n {
+        p.frame(fs, vocab);
+    }
+    p.graph.cell_count() as u64 + p.k
+}
+
 fn bench(c: &mut Criterion) {
     let mut group = c.benchmark_group("phase1_per_frame");
     for (n, count) in [(20usize, 60usize), (200, 3)] {
         let mut vocab = Vocab::default();
         let fs = frames(n, count, &mut vocab);
-        let person = vocab.classes.get("person").unwrap();
         group.throughput(Throughput::Elements(1));
         group.sample_size(if n > 100 { 10 } else { 50 });
         group.bench_with_input(BenchmarkId::new("objects", n), &n, |b, _| {
-            let mut builder =
-                MultiLayerBuilder::new(MultiLayerConfig::default(), LayerTable::default_table());
-            let mut graph = ContinuousGraph::new(GraphConfig::default());
-            graph.set_agent_classes(vec![person]);
-            let mut x = ActionExtractor::new(ExtractConfig::default());
-            let mut fg = FrameGraph::default();
-            let mut out = Vec::new();
-            let mut k = 0u64;
-            b.iter(|| {
-                let f = &fs[(k as usize) % fs.len()];
-                builder.build(f, &vocab, &mut fg);
-                fg.index = k;
-                fg.t = k as f64 / 30.0;
-                let changes = graph.update(&fg).to_vec();
-                x.step(&graph, &changes, &mut out);
-                out.clear();
-                k += 1;
-            });
+            let mut p = Pipeline::new(&vocab);
+            b.iter(|| p.frame(&fs, &vocab));
         });
     }
     group.finish();
 }
 
 criterion_group!(benches, bench);
-criterion_main!(benches);
+
+fn main() {
+    if let Some(n) = std::env::var("GRASP_BENCH_FRAMES")
+        .ok()
+        .and_then(|v| v.parse::<usize>().ok())
+    {
+        let only = std::env::var("GRASP_BENCH_OBJECTS")
+            .ok()
+            .and_then(|v| v.parse::<usize>().ok());
+        for (objects, count, n) in [(20usize, 60usize, n), (200, 3, n.div_ceil(10))] {
+            if only.is_some_and(|o| o != objects) {
+                continue;
+            }
+            let mut vocab = Vocab::default();
+            let fs = frames(objects, count, &mut vocab);
+            let r = fixed_frames(&fs, &vocab, n);
+            println!("{objects} objects: {n} frames ({r})");
+        }
+        return;
+    }
+    benches();
+    Criterion::default().configure_from_args().final_summary();
+}
