@@ -16,7 +16,9 @@ use crate::vocab::Vocab;
 ///   same frames and header. The writer does not write a header's `label_base` and
 ///   `image_size` (REACT settings, meaningless to native frames), so those are not
 ///   compared; distributions are compared as sets (the writer writes them as a JSON
-///   object, whose keys come back in name order).
+///   object, whose keys come back in name order);
+/// * the native reader's typed fast path changes nothing: read again without it, the
+///   stream gives the same frames, vocabulary and error message.
 pub fn frames(data: &[u8]) {
     let Some((&sel, input)) = data.split_first() else {
         return;
@@ -37,6 +39,7 @@ pub fn frames(data: &[u8]) {
         },
         ..ReaderOptions::default()
     };
+    same_without_fast_path(input, &opts);
     let mut reader = FrameReader::new(input, opts);
     let mut frames = Vec::new();
     for r in reader.by_ref() {
@@ -88,6 +91,40 @@ pub fn frames(data: &[u8]) {
         written(reader.header()),
         written(again.header()),
         "header changed in the round trip"
+    );
+}
+
+/// Reads `input` with and without the fast path: the same frames, class and predicate
+/// names in the same order, and the same error (or none) after them.
+fn same_without_fast_path(input: &[u8], opts: &ReaderOptions) {
+    let read = |fast: bool| {
+        let mut r = FrameReader::new(input, opts.clone());
+        if !fast {
+            r = r.without_fast_path();
+        }
+        let mut frames = Vec::new();
+        let mut err = None;
+        for x in r.by_ref() {
+            match x {
+                Ok(f) => frames.push(f),
+                Err(e) => err = Some(e.to_string()),
+            }
+        }
+        let v = r.vocab();
+        (
+            frames,
+            err,
+            v.classes.names().to_vec(),
+            v.predicates.names().to_vec(),
+        )
+    };
+    let (fast, slow) = (read(true), read(false));
+    assert_eq!(fast.1, slow.1, "the fast path changed the error");
+    assert_eq!(fast.0, slow.0, "the fast path changed the frames");
+    assert_eq!(
+        (fast.2, fast.3),
+        (slow.2, slow.3),
+        "the fast path changed the vocabulary"
     );
 }
 

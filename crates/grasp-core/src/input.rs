@@ -15,12 +15,14 @@
 //! skipped; times (`t`) must not decrease. Every error names the line, the frame when known, and the
 //! field (`line 13 (frame 12), objects[3].box: x2 < x1`).
 //!
-//! Modules: [`format`](mod@format) (recognition), [`header`], `native`, `react` (shared by the
+//! Modules: [`format`](mod@format) (recognition), [`header`], `native` and `fast` (its
+//! typed fast path, which accepts or hands the line to `native`), `react` (shared by the
 //! two dump readers), `react_torch`, `react_onnx`, `check` (field checks) and
 //! [`error`] (location and error type).
 
 mod check;
 pub mod error;
+mod fast;
 pub mod format;
 pub mod header;
 mod native;
@@ -118,6 +120,9 @@ pub struct FrameReader<R> {
     dropped: Dropped,
     /// Header predicate ids, for distributions given as arrays.
     header_preds: Vec<u32>,
+    /// Whether native lines try the typed fast path first (off only to check it
+    /// against the `Value` path, in the fuzz checks).
+    fast: bool,
     done: bool,
 }
 
@@ -138,8 +143,15 @@ impl<R: BufRead> FrameReader<R> {
             next_auto_frame: 0,
             dropped: Dropped::default(),
             header_preds: Vec::new(),
+            fast: true,
             done: false,
         }
+    }
+
+    /// Reads every line through the `Value` path alone (the fuzz checks compare).
+    pub(crate) fn without_fast_path(mut self) -> Self {
+        self.fast = false;
+        self
     }
 
     /// A reader that continues `vocab` (so that class and predicate ids agree across
@@ -217,7 +229,10 @@ impl<R: BufRead> FrameReader<R> {
                 line: self.line,
                 frame: None,
             };
-            let mut raw = &self.buf[..];
+            // The line is taken out of the reader while it is parsed (the fast path
+            // needs the reader mutably) and put back after, keeping its capacity.
+            let buf = std::mem::take(&mut self.buf);
+            let mut raw = &buf[..];
             if self.line == 1 {
                 // A UTF-8 byte-order mark some editors write: skip it.
                 raw = raw.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(raw);
@@ -233,7 +248,14 @@ impl<R: BufRead> FrameReader<R> {
                 Ok(text) => {
                     let text = text.trim();
                     if text.is_empty() {
+                        self.buf = buf;
                         continue;
+                    }
+                    if self.fast && self.format == Some(Format::Native) && !self.opts.lenient {
+                        if let Some(f) = self.native_fast(text) {
+                            self.buf = buf;
+                            return self.cap_objects(f, Format::Native).map(Some);
+                        }
                     }
                     serde_json::from_str::<Value>(text).map_err(|e| InputError::Json {
                         at: at.clone(),
@@ -245,6 +267,7 @@ impl<R: BufRead> FrameReader<R> {
                     })
                 }
             };
+            self.buf = buf;
             let value = match parsed {
                 Ok(v) => v,
                 // A stream cut mid-line: a lenient reader drops the last line.

@@ -55,28 +55,28 @@ pub(super) fn score01(v: &Value, at: &Location, field: &str) -> Result<f64, Inpu
 
 pub(super) fn uint(v: &Value, at: &Location, field: &str) -> Result<u64, InputError> {
     match v {
-        Value::Number(n) => {
-            if let Some(x) = n.as_u64() {
-                Ok(x)
-            } else if let Some(f) = n
-                .as_f64()
-                .filter(|f| f.fract() == 0.0 && *f >= 0.0 && *f < 9.0e15)
-            {
-                Ok(f as u64)
-            } else {
-                Err(invalid(
-                    at,
-                    field,
-                    format!("expected a non-negative integer, found {n}"),
-                ))
-            }
-        }
+        Value::Number(n) => uint_of(n).ok_or_else(|| {
+            invalid(
+                at,
+                field,
+                format!("expected a non-negative integer, found {n}"),
+            )
+        }),
         other => Err(invalid(
             at,
             field,
             format!("expected a non-negative integer, found {}", kind(other)),
         )),
     }
+}
+
+/// A non-negative integer, also written as a float with no fraction (below 9e15).
+pub(super) fn uint_of(n: &serde_json::Number) -> Option<u64> {
+    n.as_u64().or_else(|| {
+        n.as_f64()
+            .filter(|f| f.fract() == 0.0 && *f >= 0.0 && *f < 9.0e15)
+            .map(|f| f as u64)
+    })
 }
 
 pub(super) fn kind(v: &Value) -> &'static str {
