@@ -39,6 +39,8 @@ enum Command {
     Plan(cmd::plan::Args),
     /// Measure speed and memory against a baseline in the same run.
     Bench(cmd::bench::Args),
+    /// Write one self-contained HTML page of a run: scene graph timeline, actions, objects, domain, Phase II.
+    View(cmd::view::Args),
 }
 
 /// Writes one output file whole or not at all (through a temporary file in its folder).
@@ -112,6 +114,7 @@ fn main() -> ExitCode {
         Command::Bank(a) => cmd::bank::run(a),
         Command::Run(a) => cmd::run::run(a),
         Command::Plan(a) => cmd::plan::run(a),
+        Command::View(a) => cmd::view::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

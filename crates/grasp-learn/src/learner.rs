@@ -10,7 +10,9 @@
 use crate::extract::{ActionExtractor, ExtractConfig, GroundedAction};
 use grasp_core::{ClassId, Frame, Layer, LayerTable, NodeId, Triple, Vocab};
 use grasp_graph::qsr::{QsrConfig, QsrSource};
-use grasp_graph::{ContinuousGraph, FrameGraph, GraphConfig, MultiLayerBuilder, MultiLayerConfig};
+use grasp_graph::{
+    Change, ContinuousGraph, FrameGraph, GraphConfig, MultiLayerBuilder, MultiLayerConfig,
+};
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, BTreeSet};
 use thiserror::Error;
@@ -141,6 +143,7 @@ pub struct Learner {
     qsr: Option<QsrSource>,
     input_relations_seen: bool,
     fg: FrameGraph,
+    changes: Vec<Change>,
     emitted: Vec<GroundedAction>,
     learned: Learned,
     agents_resolved: usize,
@@ -166,6 +169,7 @@ impl Learner {
             qsr: None,
             input_relations_seen: false,
             fg: FrameGraph::default(),
+            changes: Vec::new(),
             emitted: Vec::new(),
             learned: Learned::default(),
             agents_resolved: usize::MAX,
@@ -198,6 +202,12 @@ impl Learner {
     /// The live continuous scene graph.
     pub fn graph(&self) -> &ContinuousGraph {
         &self.graph
+    }
+
+    /// The refined-state changes of the frame last pushed (what the timeline
+    /// recorder writes).
+    pub fn changes(&self) -> &[Change] {
+        &self.changes
     }
 
     fn resolve_agents(&mut self, vocab: &Vocab) {
@@ -301,6 +311,7 @@ impl Learner {
         self.learned.first_frame.get_or_insert(frame.index);
         self.learned.last_frame = Some(frame.index);
         self.learned.frames += 1;
+        self.changes = changes;
         Ok(&self.emitted)
     }
 

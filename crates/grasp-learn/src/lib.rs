@@ -12,6 +12,8 @@
 //! * [`report`]: the report, ontology and action-stream records (`grasp_domain`'s
 //!   types) filled from the model.
 //! * [`tracking`]: OC-SORT as the learner's tracker, with scene-graph settings.
+//! * [`timeline`]: the compact history of the scene graph and the actions that
+//!   `grasp learn --timeline` streams for `grasp view`.
 //! * [`reid`]: re-identification of a lost node by class, behind the tracker.
 
 #![warn(missing_docs)]
@@ -22,9 +24,11 @@ pub mod model;
 pub mod reid;
 pub mod report;
 pub mod sam;
+pub mod timeline;
 pub mod tracking;
 
 pub use extract::{ActionExtractor, ExtractConfig, ExtractMode, GroundedAction};
 pub use learner::{LearnConfig, LearnError, Learned, Learner, RelationMode, Tracker};
 pub use model::{ActionModel, ObjectInfo};
+pub use timeline::{TimelineOptions, TimelineRecorder};
 pub use tracking::{Grouping, OcSortTracker, TrackingConfig};

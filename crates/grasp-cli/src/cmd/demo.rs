@@ -6,7 +6,7 @@ use crate::{write_json, OutputFile};
 use anyhow::{Context, Result};
 use grasp_core::files::write_all_atomic;
 use grasp_core::LayerTable;
-use grasp_learn::{ActionModel, LearnConfig};
+use grasp_learn::{ActionModel, LearnConfig, Learner, TimelineOptions, TimelineRecorder};
 use grasp_run::TaskAction;
 use grasp_sim::{score_demo, ScenarioConfig};
 use std::path::PathBuf;
@@ -46,6 +46,9 @@ pub struct Args {
     /// Stop after Phase I (learning).
     #[arg(long)]
     pub learn_only: bool,
+    /// Also write the page of the run (`grasp view`): timeline.jsonl while learning, results.json after Phase II, then view.html.
+    #[arg(long)]
+    pub view: bool,
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -68,12 +71,26 @@ pub fn run(a: Args) -> Result<()> {
     let truth = demo.truth_keys();
     let mut vocab = demo.vocab.clone();
     let config = LearnConfig::default();
-    let learned = grasp_experiments::pipeline::learn_frames(
-        demo.frames.iter().cloned(),
-        &mut vocab,
-        &config,
-        &LayerTable::default_table(),
-    )?;
+    let (learned, timeline) = if a.view {
+        let (file, w) = crate::cmd::view::StreamFile::create(&a.out, "timeline.jsonl")?;
+        let mut l = Learner::new(config.clone(), LayerTable::default_table());
+        let mut rec = TimelineRecorder::new(w, TimelineOptions::default(), &l)?;
+        for f in demo.frames.iter().cloned() {
+            l.push(f, &mut vocab)?;
+            rec.record(&l, &vocab)?;
+        }
+        let learned = l.finish();
+        let w = rec.finish(&learned)?;
+        (learned, Some((file, w)))
+    } else {
+        let learned = grasp_experiments::pipeline::learn_frames(
+            demo.frames.iter().cloned(),
+            &mut vocab,
+            &config,
+            &LayerTable::default_table(),
+        )?;
+        (learned, None)
+    };
     let model = ActionModel::build(&learned, &vocab, "dinner-table");
     println!(
         "  learned {} actions ({} schemas):",
@@ -118,8 +135,25 @@ pub fn run(a: Args) -> Result<()> {
     write_all_atomic(&a.out, &files)
         .with_context(|| format!("writing into {}", a.out.display()))?;
     println!("  wrote {0}/domain.pddl, {0}/problem.pddl, {0}/ontology.json, {0}/report.json (and the demonstration: frames.jsonl, truth.json)", a.out.display());
+    if let Some((file, w)) = timeline {
+        println!("  wrote {}", file.commit(w)?.display());
+    }
     if !a.learn_only {
-        reproduce(&a, &TaskAction::from_report(&report), &demo.truth)?;
+        let results = reproduce(&a, &TaskAction::from_report(&report), &demo.truth)?;
+        if a.view {
+            let text = serde_json::to_string_pretty(&results)? + "\n";
+            let w = |w: &mut dyn std::io::Write| w.write_all(text.as_bytes());
+            let path = a.out.join("results.json");
+            crate::write_file(&path, &w)?;
+            println!("  wrote {}", path.display());
+        }
+    }
+    if a.view {
+        let page = a.out.join("view.html");
+        let results = a.out.join("results.json");
+        let results = (!a.learn_only).then_some(results.as_path());
+        crate::cmd::view::write_view(&a.out, &page, None, results)?;
+        println!("  wrote {} (open it in a browser)", page.display());
     }
     println!("done in {:.2} s", started.elapsed().as_secs_f64());
     Ok(())
@@ -128,7 +162,12 @@ pub fn run(a: Args) -> Result<()> {
 /// Phase II: a policy bank with the simulated skills starts in this process (a real
 /// websocket server on a loopback port), and the orchestrator reproduces the learned
 /// actions on a fresh simulated table through it.
-fn reproduce(a: &Args, actions: &[TaskAction], truth: &grasp_sim::GroundTruth) -> Result<()> {
+/// Returns the results as `grasp run --out` writes them.
+fn reproduce(
+    a: &Args,
+    actions: &[TaskAction],
+    truth: &grasp_sim::GroundTruth,
+) -> Result<serde_json::Value> {
     let outcomes = if a.perfect_skills {
         grasp_sim::OutcomeModel::perfect()
     } else {
@@ -191,6 +230,10 @@ fn reproduce(a: &Args, actions: &[TaskAction], truth: &grasp_sim::GroundTruth) -
             .shutdown()
             .await
             .map_err(|e| anyhow::anyhow!("{e}"))?;
-        Ok(())
+        Ok(serde_json::json!({
+            "actions": e.run.actions,
+            "steps": e.run.steps,
+            "task_success": e.task_success,
+        }))
     })
 }

@@ -10,7 +10,10 @@ use grasp_core::input::{Format, FrameReader, ReaderOptions};
 use grasp_core::LayerTable;
 use grasp_domain::ReportAction;
 use grasp_learn::model::Merge;
-use grasp_learn::{ActionModel, ExtractMode, Grouping, LearnConfig, Learned, Learner};
+use grasp_learn::{
+    ActionModel, ExtractMode, Grouping, LearnConfig, Learned, Learner, TimelineOptions,
+    TimelineRecorder,
+};
 use serde_json::json;
 use std::fs::File;
 use std::io::Write as _;
@@ -165,6 +168,10 @@ pub struct Args {
     /// Also write each action as a JSON line the moment it is emitted (zeta frames after its trigger ends), to a file or - for standard output; for consumers that act while the demonstration is still read.
     #[arg(long)]
     pub actions_jsonl: Option<PathBuf>,
+
+    /// Also write DIR/timeline.jsonl for `grasp view`: the continuous scene graph's refined states with their confidence (run-length encoded), the tracks' boxes every 5 frames when they moved, and each action with its episode and windows; written as the stream is read, with flat memory (several FRAMES: the first demonstration's).
+    #[arg(long)]
+    pub timeline: bool,
 
     /// Name of the PDDL domain.
     #[arg(long, default_value = "grasp")]
@@ -332,6 +339,15 @@ pub fn run(a: Args) -> Result<()> {
             File::create(p).with_context(|| format!("creating {}", p.display()))?,
         )),
     };
+    let (timeline_file, mut timeline_w) = match a.timeline {
+        true => {
+            let (f, w) = crate::cmd::view::StreamFile::create(&out_dir, "timeline.jsonl")?;
+            (Some(f), Some(w))
+        }
+        false => (None, None),
+    };
+    let mut recorder: Option<TimelineRecorder<std::io::BufWriter<File>>> = None;
+    let mut finished_timeline = None;
     let started = Instant::now();
     let mut vocab = grasp_core::Vocab::default();
     let mut demos: Vec<Learned> = Vec::new();
@@ -376,10 +392,16 @@ pub fn run(a: Args) -> Result<()> {
                 }
                 Learner::new(config.clone(), table.clone())
             });
+            if let Some(w) = timeline_w.take() {
+                recorder = Some(TimelineRecorder::new(w, TimelineOptions::default(), l)?);
+            }
             let emitted = l
                 .push(frame, reader.vocab_mut())
                 .map_err(|e| BadInput(anyhow!("{label}: {e}")))?
                 .len();
+            if let Some(r) = recorder.as_mut() {
+                r.record(l, reader.vocab())?;
+            }
             n_actions += emitted;
             if let (Some(w), true) = (online.as_mut(), emitted > 0) {
                 let acts = &l.learned().actions;
@@ -396,6 +418,10 @@ pub fn run(a: Args) -> Result<()> {
         pb.finish_and_clear();
         let learner = learner.ok_or_else(|| BadInput(anyhow!("{label}: no frames")))?;
         let learned = learner.finish();
+        // The timeline is the first demonstration's, the one the report's actions are from.
+        if let Some(r) = recorder.take() {
+            finished_timeline = Some(r.finish(&learned)?);
+        }
         for (kind, n) in &reader.dropped().counts {
             eprintln!(
                 "warning: {label}: dropped {n} {kind} (first: {})",
@@ -449,8 +475,11 @@ pub fn run(a: Args) -> Result<()> {
         ("ontology.json", &w_onto),
         ("report.json", &w_report),
     ];
-    let written = write_all_atomic(&out_dir, &files)
+    let mut written = write_all_atomic(&out_dir, &files)
         .with_context(|| format!("writing into {}", out_dir.display()))?;
+    if let (Some(f), Some(w)) = (timeline_file, finished_timeline) {
+        written.push(f.commit(w)?);
+    }
 
     if !a.quiet {
         // With the action stream on standard output, stdout carries JSON lines only.

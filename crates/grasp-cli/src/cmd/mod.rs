@@ -7,3 +7,4 @@ pub mod plan;
 pub mod run;
 pub mod sim;
 pub mod track;
+pub mod view;

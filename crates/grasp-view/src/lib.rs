@@ -1,0 +1,19 @@
+//! What grasp learned, as a picture: the records of a timeline file (`grasp learn
+//! --timeline`, [`record`]), their reader ([`timeline`]), and the self-contained HTML
+//! page `grasp view` writes ([`page`]): a timeline of the continuous scene graph's
+//! refined states (paper III-B) with the functional episodes, the actions of
+//! Algorithm 1 and their zeta windows (III-C), a scrubber over the tracked boxes,
+//! the learned domain and problem, and the skill calls of a Phase II run (III-D).
+//!
+//! The page has no outside reference (script, styles and drawing inline), so it
+//! opens from a file with no network.
+
+#![warn(missing_docs)]
+
+pub mod page;
+pub mod pddl;
+pub mod record;
+pub mod timeline;
+
+pub use page::{write_page, PageError, PageInput, RunResults};
+pub use timeline::{Timeline, TimelineError};
