@@ -4,7 +4,8 @@
 //   - one action mark per action of the report;
 //   - clicking an action mark shows its trigger, P, E and NE as the report has them;
 //   - with --results: one Phase II block per action of the results;
-// then saves a screenshot and prints the load time as JSON on stdout.
+// then saves a screenshot and prints, as JSON on stdout, the load times (navigation
+// to the page's ready flag, in ms) and the time its script took, per load.
 //
 // node check.mjs --page view.html --report report.json --screenshot shot.png
 //                [--results results.json] [--action N] [--repeat K]
@@ -64,12 +65,14 @@ try {
   const url = pathToFileURL(resolve(opts.page)).href;
   const repeat = Math.max(1, Number(opts.repeat || 1));
   let inPage = 0;
+  const scripts = [];
   for (let i = 0; i < repeat; i++) {
     const t0 = Date.now();
     await page.goto(url, { waitUntil: 'load' });
     await page.waitForFunction(() => window.graspView && window.graspView.ready, null, { timeout: 30000 });
     loads.push(Date.now() - t0);
     inPage = await page.evaluate(() => window.graspView.ms);
+    scripts.push(Math.round(inPage));
   }
   if (problems.length) fail(problems.join('; '));
 
@@ -78,6 +81,21 @@ try {
   if (n !== report.actions.length) fail(`${n} action marks on the page, ${report.actions.length} actions in the report`);
   if (n === 0) fail('the report has no action to click');
   const k = Math.min(n - 1, Number(opts.action || Math.floor(n / 2)));
+  // Marks of a long stream overlap at the full view: zoom in with the wheel over the
+  // mark (as a user would) until the click reaches it.
+  for (let z = 0; ; z++) {
+    try {
+      await marks.nth(k).click({ trial: true, timeout: 1000 });
+      break;
+    } catch (e) {
+      if (z === 12) fail(`action mark ${k + 1} cannot be clicked even zoomed in: ${e.message.split('\n')[0]}`);
+      const b = await marks.nth(k).boundingBox();
+      if (!b) fail(`action mark ${k + 1} has no box on the page`);
+      await page.mouse.move(b.x + b.width / 2, b.y + b.height / 2);
+      await page.mouse.wheel(0, -200);
+      await page.waitForTimeout(50);
+    }
+  }
   await marks.nth(k).click();
   const want = report.actions[k];
   const texts = (sel) => page.locator(`#details ${sel} li:not(.none)`).allTextContents();
@@ -97,7 +115,7 @@ try {
   if (problems.length) fail(problems.join('; '));
   await page.screenshot({ path: opts.screenshot, fullPage: true });
   const lanes = await page.evaluate(() => window.graspView.lanes);
-  console.log(JSON.stringify({ marks: n, clicked: k, lanes, load_ms: loads, script_ms: Math.round(inPage) }));
+  console.log(JSON.stringify({ marks: n, clicked: k, lanes, load_ms: loads, script_ms: scripts }));
 } finally {
   await browser.close();
 }
