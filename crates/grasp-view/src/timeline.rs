@@ -366,8 +366,8 @@ mod tests {
 {"b":[0,[[1,0,0,10,10],[2,20,20,30,30]],[]]}
 {"s":[2,2,3,1,0,0.8]}
 {"s":[20,1,2,0,1,0.7]}
-{"w":[25,1,2,0,0.9]}
 {"s":[20,2,3,1,null,0.0]}
+{"w":[25,1,2,0,0.9]}
 {"b":[25,[],[2]]}
 {"s":[40,1,2,0,null,0.0]}
 {"a":{"trigger":[1,1,2],"start":20,"end":40,"emitted":50,"confidence":0.9,"p_window":[10,20],"e_window":[40,50],"pre":[[2,0,3]],"add":[[2,0,3]],"del":[]}}
@@ -420,7 +420,7 @@ mod tests {
             "{e}"
         );
         let e = err(&GOOD.replace(r#"{"w":[25,1,2,0,0.9]}"#, r#"{"w":[25,1,2,0,1.9]}"#));
-        assert!(e.starts_with("line 9: confidence 1.9"), "{e}");
+        assert!(e.starts_with("line 10: confidence 1.9"), "{e}");
         assert!(err("").starts_with("empty"));
         let e = err("{\"s\":[1,2,3,0,null,0.0]}\n");
         assert!(e.starts_with("line 1: the first record"), "{e}");
