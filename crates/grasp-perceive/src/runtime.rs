@@ -1,0 +1,465 @@
+//! ONNX Runtime through `ort`, the shared library opened at run time.
+//!
+//! grasp is built with `ort`'s `load-dynamic`: nothing of ONNX Runtime is linked or
+//! downloaded at build time, and a user picks the runtime: the library of the PyPI
+//! `onnxruntime` wheel (`onnxruntime/capi/libonnxruntime.so.*`, CPU) or of
+//! `onnxruntime-gpu` (CUDA), given by path or through `ORT_DYLIB_PATH`.
+
+use crate::decode::{DecodeError, Detections, ReactDecoder, TensorView, YoloDecoder};
+use crate::informative::InformativeTable;
+use crate::letterbox::Letterbox;
+use crate::meta::{json_names, ultralytics_names, Labels, MetaError};
+use crate::source::Image;
+use ort::session::Session;
+use ort::value::TensorRef;
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+use std::time::{Duration, Instant};
+use thiserror::Error;
+
+/// What went wrong loading the runtime or a model, or running it.
+#[derive(Debug, Error)]
+pub enum RuntimeError {
+    /// No library was given and `ORT_DYLIB_PATH` is not set.
+    #[error("no ONNX Runtime library: pass --ort-lib PATH or set ORT_DYLIB_PATH to libonnxruntime.so (`pip install onnxruntime` ships it as onnxruntime/capi/libonnxruntime.so.*; onnxruntime-gpu for CUDA)")]
+    NoLibrary,
+    /// The library could not be opened.
+    #[error("loading the ONNX Runtime library {path}: {msg}")]
+    Library {
+        /// The path tried.
+        path: PathBuf,
+        /// The loader's message.
+        msg: String,
+    },
+    /// The runtime was already loaded from another library in this process.
+    #[error("ONNX Runtime is already loaded from {loaded}; cannot load {asked} too")]
+    OtherLibrary {
+        /// The library in use.
+        loaded: PathBuf,
+        /// The library asked for.
+        asked: PathBuf,
+    },
+    /// The execution provider is not in this runtime.
+    #[error("the {provider} execution provider is not available in {lib}: {msg} (for CUDA use the onnxruntime-gpu wheel's library and a GPU with its CUDA and cuDNN libraries)")]
+    Provider {
+        /// Provider name.
+        provider: &'static str,
+        /// The library in use.
+        lib: PathBuf,
+        /// The runtime's message.
+        msg: String,
+    },
+    /// The model file could not be loaded.
+    #[error("loading model {path}: {msg}")]
+    Model {
+        /// The model file.
+        path: PathBuf,
+        /// The runtime's message.
+        msg: String,
+    },
+    /// The model's inputs or outputs are not those of a supported export.
+    #[error("model {path}: {what}")]
+    Signature {
+        /// The model file.
+        path: PathBuf,
+        /// What was wrong.
+        what: String,
+    },
+    /// A metadata value is missing or malformed.
+    #[error("model {path}: {source}")]
+    Meta {
+        /// The model file.
+        path: PathBuf,
+        /// The metadata problem.
+        source: MetaError,
+    },
+    /// Running the model failed.
+    #[error("running the model: {0}")]
+    Run(String),
+    /// An output did not have its layout.
+    #[error("model output: {0}")]
+    Decode(#[from] DecodeError),
+}
+
+/// Where the model runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Device {
+    /// ONNX Runtime's CPU provider.
+    Cpu,
+    /// The CUDA provider (onnxruntime-gpu), device 0; an error when it is missing.
+    Cuda,
+}
+
+/// The loaded ONNX Runtime (one per process).
+pub struct Runtime {
+    env: ort::environment::Environment,
+    lib: PathBuf,
+}
+
+static RUNTIME: OnceLock<Result<Runtime, String>> = OnceLock::new();
+
+impl Runtime {
+    /// Opens the ONNX Runtime library at `lib` (else `ORT_DYLIB_PATH`). Once per
+    /// process: later calls return the runtime already loaded when the path is the
+    /// same.
+    pub fn load(lib: Option<&Path>) -> Result<&'static Runtime, RuntimeError> {
+        let asked = match lib {
+            Some(p) => p.to_path_buf(),
+            None => std::env::var_os("ORT_DYLIB_PATH")
+                .filter(|v| !v.is_empty())
+                .map(PathBuf::from)
+                .ok_or(RuntimeError::NoLibrary)?,
+        };
+        let r = RUNTIME.get_or_init(|| {
+            if !asked.is_file() {
+                return Err(format!("{}: no such file", asked.display()));
+            }
+            let env = ort::init_from(&asked)
+                .map_err(|e| e.to_string())?
+                .with_name("grasp")
+                .build()
+                .map_err(|e| e.to_string())?;
+            Ok(Runtime {
+                env,
+                lib: asked.clone(),
+            })
+        });
+        match r {
+            Ok(rt) if rt.lib == asked => Ok(rt),
+            Ok(rt) => Err(RuntimeError::OtherLibrary {
+                loaded: rt.lib.clone(),
+                asked,
+            }),
+            Err(msg) => Err(RuntimeError::Library {
+                path: asked,
+                msg: msg.clone(),
+            }),
+        }
+    }
+
+    /// The library this runtime was loaded from.
+    pub fn library(&self) -> &Path {
+        &self.lib
+    }
+}
+
+/// Thresholds and options of the decoders.
+#[derive(Debug, Clone)]
+pub struct PerceiveOptions {
+    /// Detection score threshold [REACT demo: 0.4; YOLO: 0.25 when None].
+    pub box_threshold: Option<f32>,
+    /// Relation (triplet score) threshold [REACT demo: 0.05].
+    pub rel_threshold: f32,
+    /// NMS IoU threshold of detector outputs [Ultralytics: 0.7].
+    pub nms_iou: f32,
+    /// Boxes per image at most (detector outputs) [300].
+    pub max_det: usize,
+    /// Where the model runs.
+    pub device: Device,
+    /// Threads of the CPU provider (0: the runtime's choice).
+    pub threads: usize,
+    /// Informative Selection of relations (REACT++), when given.
+    pub informative: Option<InformativeTable>,
+    /// Relations kept per frame by Informative Selection.
+    pub informative_top: usize,
+}
+
+impl Default for PerceiveOptions {
+    fn default() -> Self {
+        Self {
+            box_threshold: None,
+            rel_threshold: 0.05,
+            nms_iou: 0.7,
+            max_det: 300,
+            device: Device::Cpu,
+            threads: 0,
+            informative: None,
+            informative_top: 20,
+        }
+    }
+}
+
+/// What kind of export a model is, recognised from its outputs.
+#[derive(Debug, Clone)]
+pub enum ModelKind {
+    /// A REACT / REACT++ scene-graph export; `dist` names the optional predicate
+    /// distribution output.
+    React {
+        /// The decoder.
+        decoder: ReactDecoder,
+        /// The distribution output's name, when the model has one.
+        dist: Option<String>,
+    },
+    /// An Ultralytics YOLO detection export.
+    Yolo {
+        /// The decoder.
+        decoder: YoloDecoder,
+        /// The output's name.
+        output: String,
+    },
+}
+
+/// Per-stage time of the frames run so far.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Timings {
+    /// Frames.
+    pub frames: u64,
+    /// Letterbox and normalisation.
+    pub letterbox: Duration,
+    /// The model itself (ONNX Runtime's `run`).
+    pub model: Duration,
+    /// Decoding, NMS, Informative Selection.
+    pub post: Duration,
+}
+
+/// A loaded model with its decoder and a reusable input buffer.
+pub struct Model {
+    session: Session,
+    input: String,
+    size: u32,
+    kind: ModelKind,
+    buf: Vec<f32>,
+    opts: PerceiveOptions,
+    /// Time spent per stage.
+    pub timings: Timings,
+}
+
+/// Input and output names REACT exports use (Scene-Graph-Benchmark's export).
+const REACT_INPUT: &str = "images";
+/// Names accepted for the optional predicate distribution output.
+pub const DIST_OUTPUTS: [&str; 3] = ["rel_dists", "rel_scores", "pred_rel_scores"];
+
+impl Model {
+    /// Loads `path` on `rt`, recognises the export from its signature and reads the
+    /// names from its metadata.
+    pub fn load(rt: &Runtime, path: &Path, opts: PerceiveOptions) -> Result<Model, RuntimeError> {
+        let merr = |msg: String| RuntimeError::Model {
+            path: path.to_path_buf(),
+            msg,
+        };
+        if !path.is_file() {
+            return Err(merr("no such file".into()));
+        }
+        let mut b = Session::builder(&rt.env).map_err(|e| merr(e.to_string()))?;
+        if opts.threads > 0 {
+            b = b
+                .with_intra_threads(opts.threads)
+                .map_err(|e| merr(e.to_string()))?;
+        }
+        if opts.device == Device::Cuda {
+            let ep = ort::ep::CUDA::default().build().error_on_failure();
+            b = b
+                .with_execution_providers([ep])
+                .map_err(|e| RuntimeError::Provider {
+                    provider: "CUDA",
+                    lib: rt.lib.clone(),
+                    msg: e.to_string(),
+                })?;
+        }
+        let session = b.commit_from_file(path).map_err(|e| merr(e.to_string()))?;
+        let sig = |what: String| RuntimeError::Signature {
+            path: path.to_path_buf(),
+            what,
+        };
+        let outputs: Vec<String> = session
+            .outputs()
+            .iter()
+            .map(|o| o.name().to_owned())
+            .collect();
+        let inputs = session.inputs();
+        if inputs.len() != 1 {
+            return Err(sig(format!(
+                "expected one image input, found {} ({})",
+                inputs.len(),
+                inputs
+                    .iter()
+                    .map(|i| i.name())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )));
+        }
+        let input = inputs[0].name().to_owned();
+        let shape: Vec<i64> = inputs[0]
+            .dtype()
+            .tensor_shape()
+            .map(|s| s.iter().copied().collect())
+            .unwrap_or_default();
+        let size = match shape.as_slice() {
+            [_, 3, h, w] if *h > 0 && h == w => *h as u32,
+            [_, 3, -1, -1] => 640,
+            s => {
+                return Err(sig(format!(
+                    "input {input:?} has shape {s:?}; expected (1, 3, S, S), a square RGB image"
+                )))
+            }
+        };
+        let meta = session.metadata().map_err(|e| merr(e.to_string()))?;
+        let custom = |k: &str| meta.custom(k);
+        let has = |n: &str| outputs.iter().any(|o| o == n);
+        let kind = if has("boxes") && has("rels") {
+            if input != REACT_INPUT {
+                return Err(sig(format!(
+                    "a REACT export's input is {REACT_INPUT:?}, found {input:?}"
+                )));
+            }
+            let names = |key: &str| -> Result<Labels, RuntimeError> {
+                let v = custom(key).ok_or_else(|| RuntimeError::Meta {
+                    path: path.to_path_buf(),
+                    source: MetaError {
+                        key: key.to_owned(),
+                        what: "missing (a REACT export stores its names there, as a JSON list)"
+                            .into(),
+                    },
+                })?;
+                json_names(key, &v)
+                    .map(Labels::one_based)
+                    .map_err(|source| RuntimeError::Meta {
+                        path: path.to_path_buf(),
+                        source,
+                    })
+            };
+            let dist = outputs
+                .iter()
+                .find(|o| DIST_OUTPUTS.contains(&o.as_str()))
+                .cloned();
+            let extra: Vec<&String> = outputs
+                .iter()
+                .filter(|o| !["boxes", "rels"].contains(&o.as_str()) && Some(*o) != dist.as_ref())
+                .collect();
+            if !extra.is_empty() {
+                return Err(sig(format!(
+                    "a REACT export has outputs boxes, rels and optionally one of {DIST_OUTPUTS:?}; also found {extra:?}"
+                )));
+            }
+            ModelKind::React {
+                decoder: ReactDecoder {
+                    obj: names("obj_classes")?,
+                    rel: names("rel_classes")?,
+                    box_threshold: opts.box_threshold.unwrap_or(0.4),
+                    rel_threshold: opts.rel_threshold,
+                },
+                dist,
+            }
+        } else if outputs.len() == 1 && custom("names").is_some() {
+            let names =
+                ultralytics_names(&custom("names").unwrap_or_default()).map_err(|source| {
+                    RuntimeError::Meta {
+                        path: path.to_path_buf(),
+                        source,
+                    }
+                })?;
+            ModelKind::Yolo {
+                decoder: YoloDecoder {
+                    names,
+                    box_threshold: opts.box_threshold.unwrap_or(0.25),
+                    nms_iou: opts.nms_iou,
+                    max_det: opts.max_det,
+                },
+                output: outputs[0].clone(),
+            }
+        } else {
+            return Err(sig(format!(
+                "outputs {outputs:?}: expected a REACT export (outputs boxes (N,6) and rels (M,5), metadata obj_classes and rel_classes) or an Ultralytics YOLO export (one output (1, 4+nc, anchors), metadata names)"
+            )));
+        };
+        drop(meta);
+        Ok(Model {
+            session,
+            input,
+            size,
+            kind,
+            buf: vec![0.0; 3 * (size as usize) * (size as usize)],
+            opts,
+            timings: Timings::default(),
+        })
+    }
+
+    /// The kind of export and its decoder.
+    pub fn kind(&self) -> &ModelKind {
+        &self.kind
+    }
+
+    /// Class names, as [`crate::Detection::class`] indexes them.
+    pub fn class_names(&self) -> Vec<String> {
+        match &self.kind {
+            ModelKind::React { decoder, .. } => decoder.class_names(),
+            ModelKind::Yolo { decoder, .. } => decoder.names.clone(),
+        }
+    }
+
+    /// Predicate names (none for a detector).
+    pub fn predicate_names(&self) -> Vec<String> {
+        match &self.kind {
+            ModelKind::React { decoder, .. } => decoder.predicate_names(),
+            ModelKind::Yolo { .. } => Vec::new(),
+        }
+    }
+
+    /// Side of the square model input.
+    pub fn input_size(&self) -> u32 {
+        self.size
+    }
+
+    /// Runs the model on one RGB image.
+    pub fn infer(&mut self, img: &Image) -> Result<Detections, RuntimeError> {
+        let t0 = Instant::now();
+        let lb = Letterbox::new(img.width, img.height, self.size);
+        lb.fill(&img.rgb, &mut self.buf);
+        let t1 = Instant::now();
+        let s = self.size as usize;
+        let tensor = TensorRef::from_array_view(([1usize, 3, s, s], &self.buf[..]))
+            .map_err(|e| RuntimeError::Run(e.to_string()))?;
+        let outputs = self
+            .session
+            .run(ort::inputs![self.input.as_str() => tensor])
+            .map_err(|e| RuntimeError::Run(e.to_string()))?;
+        let t2 = Instant::now();
+        let get = |name: &str| -> Result<(Vec<i64>, &[f32]), RuntimeError> {
+            let v = outputs
+                .get(name)
+                .ok_or_else(|| RuntimeError::Run(format!("output {name:?} missing")))?;
+            let (shape, data) = v
+                .try_extract_tensor::<f32>()
+                .map_err(|e| RuntimeError::Run(format!("output {name:?}: {e}")))?;
+            Ok((shape.iter().copied().collect(), data))
+        };
+        let mut det = match &self.kind {
+            ModelKind::React { decoder, dist } => {
+                let (bs, bd) = get("boxes")?;
+                let (rs, rd) = get("rels")?;
+                let d = match dist {
+                    Some(n) => Some(get(n)?),
+                    None => None,
+                };
+                decoder.decode(
+                    TensorView {
+                        shape: &bs,
+                        data: bd,
+                    },
+                    TensorView {
+                        shape: &rs,
+                        data: rd,
+                    },
+                    d.as_ref().map(|(s, v)| TensorView { shape: s, data: v }),
+                    &lb,
+                )?
+            }
+            ModelKind::Yolo { decoder, output } => {
+                let (s, d) = get(output)?;
+                decoder.decode(TensorView { shape: &s, data: d }, &lb)?
+            }
+        };
+        drop(outputs);
+        if let Some(table) = &self.opts.informative {
+            let names = self.class_names();
+            let preds = self.predicate_names();
+            crate::informative::select(&mut det, table, &names, &preds, self.opts.informative_top);
+        }
+        let t3 = Instant::now();
+        self.timings.frames += 1;
+        self.timings.letterbox += t1 - t0;
+        self.timings.model += t2 - t1;
+        self.timings.post += t3 - t2;
+        Ok(det)
+    }
+}
