@@ -25,6 +25,8 @@ enum Command {
     Demo(cmd::demo::Args),
     /// Learn a PDDL domain, problem, ontology and action report from a stream of frames.
     Learn(Box<cmd::learn::Args>),
+    /// Run a scene-graph or detector model (ONNX) on a video, images or an image stream: frames out.
+    Perceive(Box<cmd::perceive::Args>),
     /// Track MOTChallenge detections with OC-SORT (det.txt in, tracks out).
     Track(cmd::track::Args),
     /// Write a simulated demonstration (frames) and its ground truth to files.
@@ -106,6 +108,7 @@ fn main() -> ExitCode {
         Command::Demo(a) => cmd::demo::run(a),
         Command::Learn(a) => cmd::learn::run(*a),
         Command::Bench(a) => cmd::bench::run(a),
+        Command::Perceive(a) => cmd::perceive::run(*a),
         Command::Track(a) => cmd::track::run(a),
         Command::Sim(a) => cmd::sim::run(a),
         Command::Eval(a) => cmd::eval::run(a),

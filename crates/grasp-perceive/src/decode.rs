@@ -99,7 +99,7 @@ impl Detections {
                 id: None,
                 class: class_ids[d.class],
                 bbox: d.bbox,
-                score: f64::from(d.score),
+                score: widen(d.score),
             })
             .collect();
         let relations = self
@@ -111,13 +111,13 @@ impl Detections {
                 scores: match &r.scores {
                     RelScoresOut::Single { predicate, score } => RelScores::Single {
                         predicate: pred_ids[*predicate],
-                        score: f64::from(*score),
+                        score: widen(*score),
                         layer: None,
                     },
                     RelScoresOut::Dist(d) => RelScores::Dist(
                         d.iter()
                             .enumerate()
-                            .map(|(i, &s)| (pred_ids[i], f64::from(s)))
+                            .map(|(i, &s)| (pred_ids[i], widen(s)))
                             .collect(),
                     ),
                 },
@@ -129,6 +129,16 @@ impl Detections {
             objects,
             relations,
         }
+    }
+}
+
+/// An f32 as the f64 of its shortest decimal form (0.9f32 becomes 0.9, not
+/// 0.8999999761581421), so that the JSON carries the model's value as written.
+pub fn widen(x: f32) -> f64 {
+    if x.is_finite() {
+        x.to_string().parse().unwrap_or(f64::from(x))
+    } else {
+        f64::from(x)
     }
 }
 

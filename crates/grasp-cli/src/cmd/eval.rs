@@ -22,7 +22,10 @@ use std::path::PathBuf;
 /// over all actions (micro) and averaged per action (macro). The simulator's true dinner-table
 /// domain ships as crates/grasp-sim/data/dinner_reference.pddl.
 #[derive(clap::Args)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
 pub struct Args {
+    #[command(subcommand)]
+    pub what: Option<EvalWhat>,
     /// Ground truth files (truth.json), one per demonstration.
     #[arg(long, required_unless_present = "reference")]
     pub truth: Vec<PathBuf>,
@@ -99,6 +102,9 @@ fn model_scores(reference: &std::path::Path, domains: &[PathBuf], json: bool) ->
 }
 
 pub fn run(a: Args) -> Result<()> {
+    if let Some(EvalWhat::Sgg(s)) = a.what {
+        return eval_sgg(s);
+    }
     if let Some(r) = &a.reference {
         return model_scores(r, &a.domain, a.json);
     }
@@ -157,5 +163,162 @@ pub fn run(a: Args) -> Result<()> {
         tally.action_accuracy(),
         rows.len()
     );
+    Ok(())
+}
+
+#[derive(clap::Subcommand)]
+pub enum EvalWhat {
+    /// Score a scene-graph model's frames: Recall@K and mean Recall@K with graph constraint.
+    Sgg(SggArgs),
+}
+
+/// Recall@K and mean Recall@K of scene-graph frames against a COCO-style ground truth.
+///
+/// The rules of Scene-Graph-Benchmark (graph constraint): per image the predicted
+/// triplets are ranked by predicate score x subject score x object score, one predicate
+/// per ordered pair (the argmax of a distribution); a prediction hits a ground-truth
+/// triplet when both classes and the predicate match and both boxes have IoU >= 0.5.
+/// R@K averages the fraction of ground-truth triplets hit by the top K over images with
+/// relations; mR@K averages, over all predicates of the ground truth's vocabulary, the
+/// per-predicate recall (a predicate no image has counts 0). Frames are matched to
+/// images by file name (the "image" field `grasp perceive` writes) when every frame has
+/// one, else by position.
+#[derive(clap::Args)]
+pub struct SggArgs {
+    /// Ground truth: COCO-style scene-graph JSON (images, annotations, categories,
+    /// rel_categories, rel_annotations; the IndoorVG COCO-format layout).
+    #[arg(long)]
+    pub truth: PathBuf,
+    /// Predicted frames (native JSON Lines, as `grasp perceive` writes).
+    #[arg(long)]
+    pub frames: PathBuf,
+    /// The K of Recall@K, comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "20,50,100")]
+    pub k: Vec<usize>,
+    /// Print the scores as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+fn eval_sgg(a: SggArgs) -> Result<()> {
+    use grasp_core::input::{FrameReader, ReaderOptions};
+    use grasp_core::RelScores;
+    use grasp_perceive::sgg_eval::{self, norm, Scored, Triplet};
+    use std::io::BufRead;
+    if a.k.is_empty() || a.k.contains(&0) {
+        return Err(BadInput(anyhow!("--k: give positive Ks")).into());
+    }
+    let text = std::fs::read_to_string(&a.truth)
+        .map_err(|e| BadInput(anyhow!("reading {}: {e}", a.truth.display())))?;
+    let gt = sgg_eval::GroundTruth::from_json(&text)
+        .map_err(|e| BadInput(anyhow!("{}: {e}", a.truth.display())))?;
+    let open = || {
+        std::fs::File::open(&a.frames)
+            .map(std::io::BufReader::new)
+            .map_err(|e| BadInput(anyhow!("opening {}: {e}", a.frames.display())))
+    };
+    // Pass 1: the image name of each frame line.
+    let mut names: Vec<Option<String>> = Vec::new();
+    for line in open()?.lines() {
+        let line = line.with_context(|| format!("reading {}", a.frames.display()))?;
+        let Ok(v) = serde_json::from_str::<serde_json::Value>(&line) else {
+            continue;
+        };
+        if v.get("header").is_none() && v.is_object() {
+            names.push(v.get("image").and_then(|s| s.as_str()).map(str::to_owned));
+        }
+    }
+    let base = |s: &str| {
+        std::path::Path::new(s)
+            .file_name()
+            .map(|f| f.to_string_lossy().into_owned())
+            .unwrap_or_default()
+    };
+    let by_name: std::collections::HashMap<String, usize> = gt
+        .images
+        .iter()
+        .enumerate()
+        .filter_map(|(i, im)| im.file_name.as_deref().map(|f| (base(f), i)))
+        .collect();
+    let use_names = !names.is_empty() && names.iter().all(Option::is_some);
+    let mut preds: Vec<Option<Vec<Scored>>> = vec![None; gt.images.len()];
+    let mut reader = FrameReader::new(open()?, ReaderOptions::default());
+    let (mut k, mut unmatched) = (0usize, 0usize);
+    while let Some(frame) = reader.next() {
+        let frame = frame.map_err(|e| BadInput(anyhow!("{}: {e}", a.frames.display())))?;
+        let slot = if use_names {
+            names
+                .get(k)
+                .and_then(|n| by_name.get(&base(n.as_deref().unwrap_or(""))).copied())
+        } else {
+            (k < gt.images.len()).then_some(k)
+        };
+        k += 1;
+        let Some(slot) = slot else {
+            unmatched += 1;
+            continue;
+        };
+        let vocab = reader.vocab();
+        let ranked = sgg_eval::rank(
+            frame
+                .relations
+                .iter()
+                .filter_map(|r| {
+                    let (p, score) = match &r.scores {
+                        RelScores::Single {
+                            predicate, score, ..
+                        } => (*predicate, *score),
+                        RelScores::Dist(d) => {
+                            d.iter().copied().max_by(|x, y| x.1.total_cmp(&y.1))?
+                        }
+                    };
+                    let (s, o) = (&frame.objects[r.subject], &frame.objects[r.object]);
+                    Some((
+                        r.subject,
+                        r.object,
+                        Scored {
+                            triplet: Triplet {
+                                subject: norm(vocab.class_name(s.class)),
+                                subject_box: s.bbox,
+                                predicate: norm(vocab.predicate_name(p)),
+                                object: norm(vocab.class_name(o.class)),
+                                object_box: o.bbox,
+                            },
+                            score: score * s.score * o.score,
+                        },
+                    ))
+                })
+                .collect(),
+        );
+        preds[slot] = Some(ranked);
+    }
+    if unmatched > 0 {
+        eprintln!(
+            "warning: {unmatched} of {k} frames match no ground-truth image ({})",
+            if use_names {
+                "by file name"
+            } else {
+                "more frames than images"
+            }
+        );
+    }
+    let s = sgg_eval::evaluate(&gt, &preds, &a.k);
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&s)?);
+        return Ok(());
+    }
+    println!(
+        "{} images with relations ({} without a frame), {} ground-truth triplets, {} predicates",
+        s.images,
+        s.images_unpredicted,
+        s.gt_triplets,
+        gt.predicates.len()
+    );
+    for (i, k) in s.ks.iter().enumerate() {
+        println!(
+            "R@{k}: {:.4}   mR@{k}: {:.4}",
+            s.recall[i], s.mean_recall[i]
+        );
+    }
     Ok(())
 }

@@ -170,6 +170,9 @@ pub struct Args {
     #[arg(long, default_value = "grasp")]
     pub name: String,
 
+    #[command(flatten)]
+    pub perception: crate::cmd::perceive::PerceptionArgs,
+
     /// No progress bar, no summary on stdout.
     #[arg(long, short)]
     pub quiet: bool,
@@ -337,6 +340,22 @@ pub fn run(a: Args) -> Result<()> {
     let mut demos: Vec<Learned> = Vec::new();
     let mut inputs = Vec::new();
     for path in &a.frames {
+        if a.perception.model.is_some() {
+            // --model: FRAMES are videos or images, perceived and learned in one stream.
+            let learner = Learner::new(config.clone(), table.clone());
+            let (learned, info) = crate::cmd::perceive::learn_input(
+                path,
+                &a.perception,
+                a.fps,
+                a.quiet,
+                learner,
+                &mut vocab,
+                online.as_mut(),
+            )?;
+            inputs.push(info);
+            demos.push(learned);
+            continue;
+        }
         let stdin = path.as_os_str() == "-";
         let label = if stdin {
             "<stdin>".to_owned()

@@ -3,6 +3,7 @@ pub mod bench;
 pub mod demo;
 pub mod eval;
 pub mod learn;
+pub mod perceive;
 pub mod plan;
 pub mod run;
 pub mod sim;

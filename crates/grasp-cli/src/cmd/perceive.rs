@@ -1,0 +1,382 @@
+//! `grasp perceive`: run a scene-graph or detector model on a video, images or an image
+//! stream and write native JSONL frames; the perception half of `grasp learn --model`.
+
+use crate::BadInput;
+use anyhow::{anyhow, Context, Result};
+use clap::ValueEnum;
+use grasp_core::input::Header;
+use grasp_core::{ClassId, Frame, PredId, Vocab};
+use grasp_perceive::informative::InformativeTable;
+use grasp_perceive::{Device, Image, Model, PerceiveOptions, Runtime, Source};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use std::io::{IsTerminal, Write};
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+#[derive(Clone, Copy, ValueEnum)]
+pub enum DeviceArg {
+    /// ONNX Runtime's CPU provider.
+    Cpu,
+    /// The CUDA provider (needs onnxruntime-gpu's library and a GPU).
+    Cuda,
+}
+
+/// The model and runtime flags shared by `grasp perceive` and `grasp learn --model`.
+#[derive(clap::Args, Clone)]
+pub struct PerceptionArgs {
+    /// An ONNX model: a REACT / REACT++ scene-graph export (outputs boxes and rels,
+    /// metadata obj_classes and rel_classes) or an Ultralytics YOLO detection export
+    /// (one output (1, 4+nc, anchors), metadata names). With `grasp learn`, FRAMES are
+    /// then videos, image directories or globs, or - for a PNG / PPM stream.
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+
+    /// Where the model runs; cuda fails with a message when the runtime has no CUDA provider.
+    #[arg(long, value_enum, default_value = "cpu")]
+    pub device: DeviceArg,
+
+    /// The ONNX Runtime shared library (libonnxruntime.so.*; the PyPI onnxruntime wheel
+    /// ships it in onnxruntime/capi/, onnxruntime-gpu for CUDA).
+    #[arg(long, env = "ORT_DYLIB_PATH")]
+    pub ort_lib: Option<PathBuf>,
+
+    /// Detections scoring below are dropped [default: 0.4 for REACT, as its demo; 0.25 for YOLO, as Ultralytics].
+    #[arg(long)]
+    pub box_threshold: Option<f32>,
+
+    /// Relations whose triplet score is below are dropped [REACT demo: 0.05].
+    #[arg(long, default_value_t = 0.05)]
+    pub triplet_threshold: f32,
+
+    /// IoU above which NMS merges two detections of one class (detector models) [Ultralytics: 0.7].
+    #[arg(long, default_value_t = 0.7)]
+    pub nms_iou: f32,
+
+    /// Detections kept per image at most (detector models).
+    #[arg(long, default_value_t = 300)]
+    pub max_det: usize,
+
+    /// Informative Selection (REACT++): a triplet table, lines `subject,predicate,object,informativeness`
+    /// (`*` any name); relations are re-ranked by triplet score x informativeness x (1 + edge betweenness of the pair).
+    #[arg(long)]
+    pub informative: Option<PathBuf>,
+
+    /// Relations kept per frame by Informative Selection.
+    #[arg(long, default_value_t = 20)]
+    pub informative_top: usize,
+
+    /// Threads of ONNX Runtime's CPU provider [default: the runtime's choice].
+    #[arg(long)]
+    pub threads: Option<usize>,
+}
+
+/// Run a scene-graph or detector model on a video, images or an image stream.
+///
+/// INPUT is a video file (decoded by ffmpeg; frame times are the video's timestamps), a
+/// directory of images or a glob such as 'frames/*.png' (name order, timed by --fps),
+/// an image file, or - for PNG / binary PPM images one after the other on standard
+/// input. Writes native JSONL frames (a header naming the classes and predicates, then
+/// one line per image: objects with boxes in the original image's pixels, scores,
+/// relations) that `grasp learn` reads. Per-stage timings go to standard error at the
+/// end. Nothing is written when the input or the model fails.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Video file, image directory, glob, image file, or - for an image stream on stdin.
+    pub input: String,
+
+    #[command(flatten)]
+    pub perception: PerceptionArgs,
+
+    /// Output frames (JSON Lines), or - for standard output (streamed frame by frame).
+    #[arg(long, short)]
+    pub out: PathBuf,
+
+    /// Frame rate that times images (not videos) [default: 30].
+    #[arg(long)]
+    pub fps: Option<f64>,
+
+    /// No progress bar, no summary.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+/// A loaded model with the vocabulary ids of its names.
+pub struct Perceiver {
+    pub model: Model,
+    class_ids: Vec<ClassId>,
+    pred_ids: Vec<PredId>,
+    /// Time spent waiting for the next image (decoding).
+    pub decode: Duration,
+}
+
+impl Perceiver {
+    /// Loads the runtime and the model named by `p`, interning its names into `vocab`.
+    pub fn load(p: &PerceptionArgs, vocab: &mut Vocab) -> Result<Perceiver> {
+        let path = p
+            .model
+            .as_ref()
+            .ok_or_else(|| BadInput(anyhow!("--model is required")))?;
+        for (name, v) in [
+            ("--triplet-threshold", p.triplet_threshold),
+            ("--nms-iou", p.nms_iou),
+            ("--box-threshold", p.box_threshold.unwrap_or(0.5)),
+        ] {
+            if !(0.0..=1.0).contains(&v) {
+                return Err(BadInput(anyhow!("{name} {v}: expected a value in [0, 1]")).into());
+            }
+        }
+        let informative = match &p.informative {
+            None => None,
+            Some(f) => {
+                let text = std::fs::read_to_string(f)
+                    .map_err(|e| BadInput(anyhow!("reading {}: {e}", f.display())))?;
+                Some(
+                    InformativeTable::parse(&text)
+                        .map_err(|e| BadInput(anyhow!("{}: {e}", f.display())))?,
+                )
+            }
+        };
+        let rt = Runtime::load(p.ort_lib.as_deref())?;
+        let opts = PerceiveOptions {
+            box_threshold: p.box_threshold,
+            rel_threshold: p.triplet_threshold,
+            nms_iou: p.nms_iou,
+            max_det: p.max_det,
+            device: match p.device {
+                DeviceArg::Cpu => Device::Cpu,
+                DeviceArg::Cuda => Device::Cuda,
+            },
+            threads: p.threads.unwrap_or(0),
+            informative,
+            informative_top: p.informative_top,
+        };
+        let model = Model::load(rt, path, opts).map_err(|e| match e {
+            grasp_perceive::RuntimeError::Signature { .. }
+            | grasp_perceive::RuntimeError::Meta { .. } => BadInput(anyhow!("{e}")).into(),
+            e => anyhow::Error::from(e),
+        })?;
+        let class_ids = model
+            .class_names()
+            .iter()
+            .map(|n| vocab.classes.intern(n))
+            .collect();
+        let pred_ids = model
+            .predicate_names()
+            .iter()
+            .map(|n| vocab.predicates.intern(n))
+            .collect();
+        Ok(Perceiver {
+            model,
+            class_ids,
+            pred_ids,
+            decode: Duration::ZERO,
+        })
+    }
+
+    /// The header of the frames this model writes.
+    pub fn header(&self, fps: Option<f64>) -> Header {
+        Header {
+            source: Some("grasp perceive".into()),
+            fps,
+            classes: self.model.class_names(),
+            predicates: self.model.predicate_names(),
+            ..Header::default()
+        }
+    }
+
+    /// The next frame of `src`, perceived; None at the end.
+    pub fn next(&mut self, src: &mut Source) -> Result<Option<(Frame, Image)>> {
+        let t0 = Instant::now();
+        let img = match src.next() {
+            None => return Ok(None),
+            Some(r) => r.map_err(|e| BadInput(anyhow!("{e}")))?,
+        };
+        self.decode += t0.elapsed();
+        let det = self
+            .model
+            .infer(&img)
+            .with_context(|| format!("frame {}", img.index))?;
+        let frame = det.to_frame(img.index, img.t, &self.class_ids, &self.pred_ids);
+        Ok(Some((frame, img)))
+    }
+
+    /// Per-frame milliseconds of each stage, for the summary.
+    pub fn summary(&self) -> String {
+        let t = &self.model.timings;
+        let n = t.frames.max(1) as f64;
+        let ms = |d: Duration| d.as_secs_f64() * 1000.0 / n;
+        format!(
+            "{} frames; per frame: decode {:.2} ms, letterbox {:.2} ms, model {:.2} ms, post-processing {:.3} ms (all but the model: {:.2} ms)",
+            t.frames,
+            ms(self.decode),
+            ms(t.letterbox),
+            ms(t.model),
+            ms(t.post),
+            ms(self.decode + t.letterbox + t.post)
+        )
+    }
+}
+
+/// A bar over frames (or a spinner when their number is unknown) with frames per second.
+pub fn frame_bar(total: Option<u64>, quiet: bool) -> ProgressBar {
+    if quiet || !std::io::stderr().is_terminal() {
+        return ProgressBar::hidden();
+    }
+    let (pb, tpl) = match total {
+        Some(n) => (
+            ProgressBar::with_draw_target(Some(n), ProgressDrawTarget::stderr()),
+            "{spinner} {bar:40} {pos}/{len} frames {per_sec} {msg} ({eta})",
+        ),
+        None => (
+            ProgressBar::with_draw_target(None, ProgressDrawTarget::stderr()),
+            "{spinner} {pos} frames {per_sec} {msg} {elapsed}",
+        ),
+    };
+    pb.set_style(ProgressStyle::with_template(tpl).expect("valid template"));
+    pb.enable_steady_tick(Duration::from_millis(200));
+    pb
+}
+
+/// Opens an input for perception, with the --fps check.
+pub fn open_source(input: &str, fps: Option<f64>) -> Result<Source> {
+    if let Some(f) = fps {
+        if !(f.is_finite() && f > 0.0) {
+            return Err(
+                BadInput(anyhow!("--fps {f}: expected a positive, finite frame rate")).into(),
+            );
+        }
+    }
+    Source::open(input, fps).map_err(|e| BadInput(anyhow!("{e}")).into())
+}
+
+/// Writes the header and every perceived frame of `src` to `w`.
+fn write_frames(
+    w: &mut dyn Write,
+    p: &mut Perceiver,
+    src: &mut Source,
+    header: &Header,
+    vocab: &Vocab,
+    pb: &ProgressBar,
+    flush_each: bool,
+) -> Result<()> {
+    writeln!(w, "{}", grasp_core::output::header_line(header))?;
+    while let Some((frame, img)) = p.next(src)? {
+        let mut v = grasp_core::output::frame_value(&frame, vocab);
+        if let Some(name) = &img.name {
+            v["image"] = serde_json::json!(name);
+        }
+        serde_json::to_writer(&mut *w, &v)?;
+        w.write_all(b"\n")?;
+        if flush_each {
+            w.flush()?;
+        }
+        pb.inc(1);
+    }
+    w.flush()?;
+    Ok(())
+}
+
+pub fn run(a: Args) -> Result<()> {
+    let mut vocab = Vocab::default();
+    let mut p = Perceiver::load(&a.perception, &mut vocab)?;
+    let mut src = open_source(&a.input, a.fps)?;
+    let header = p.header(src.fps());
+    let pb = frame_bar(src.len_hint(), a.quiet);
+    if a.out.as_os_str() == "-" {
+        let stdout = std::io::stdout();
+        write_frames(
+            &mut stdout.lock(),
+            &mut p,
+            &mut src,
+            &header,
+            &vocab,
+            &pb,
+            true,
+        )?;
+    } else {
+        // Whole or absent: the frames go to a temporary file renamed at the end.
+        let state = std::cell::RefCell::new((&mut p, &mut src));
+        let failure = std::cell::RefCell::new(None);
+        let res = crate::write_file(&a.out, &|w| {
+            let mut st = state.borrow_mut();
+            let (p, src) = &mut *st;
+            let mut bw = std::io::BufWriter::with_capacity(1 << 16, w);
+            match write_frames(&mut bw, p, src, &header, &vocab, &pb, false) {
+                Ok(()) => Ok(()),
+                Err(e) => {
+                    *failure.borrow_mut() = Some(e);
+                    Err(std::io::Error::other("perception failed"))
+                }
+            }
+        });
+        if let Some(e) = failure.into_inner() {
+            return Err(e);
+        }
+        res?;
+    }
+    pb.finish_and_clear();
+    if !a.quiet {
+        eprintln!("{}", p.summary());
+    }
+    Ok(())
+}
+
+/// `grasp learn --model`: perceives `input` and feeds each frame straight into a
+/// [`grasp_learn::Learner`], in one stream (memory does not grow with the frames).
+/// Actions go to `online` as they are emitted. Returns what was learned and the
+/// input's entry of the report.
+pub fn learn_input(
+    input: &std::path::Path,
+    p: &PerceptionArgs,
+    fps: Option<f64>,
+    quiet: bool,
+    learner: grasp_learn::Learner,
+    vocab: &mut Vocab,
+    mut online: Option<&mut Box<dyn Write>>,
+) -> Result<(grasp_learn::Learned, serde_json::Value)> {
+    let label = input.display().to_string();
+    let mut per = Perceiver::load(p, vocab)?;
+    let mut src = open_source(&label, fps)?;
+    let pb = frame_bar(src.len_hint(), quiet);
+    let mut learner = learner;
+    let mut n_actions = 0usize;
+    while let Some((frame, _img)) = per.next(&mut src).with_context(|| label.clone())? {
+        let emitted = learner
+            .push(frame, vocab)
+            .map_err(|e| BadInput(anyhow!("{label}: {e}")))?
+            .len();
+        n_actions += emitted;
+        if let (Some(w), true) = (online.as_mut(), emitted > 0) {
+            let acts = &learner.learned().actions;
+            for act in &acts[acts.len() - emitted..] {
+                let line = serde_json::to_string(&learner.stream_action(act, vocab))?;
+                writeln!(w, "{line}")?;
+            }
+            w.flush()?;
+        }
+        if emitted > 0 {
+            pb.set_message(format!("{n_actions} actions"));
+        }
+        pb.inc(1);
+    }
+    pb.finish_and_clear();
+    if per.model.timings.frames == 0 {
+        return Err(BadInput(anyhow!("{label}: no frames")).into());
+    }
+    if !quiet {
+        eprintln!("{label}: {}", per.summary());
+    }
+    let learned = learner.finish();
+    let info = serde_json::json!({
+        "input": label,
+        "format": "model",
+        "model": p.model.as_ref().map(|m| m.display().to_string()),
+        "frames": learned.frames,
+        "first_frame": learned.first_frame,
+        "last_frame": learned.last_frame,
+        "init_frame": learned.init_frame,
+        "below_alpha": learned.below_alpha,
+        "actions": learned.actions.len(),
+    });
+    Ok((learned, info))
+}
