@@ -13,7 +13,7 @@ use crate::source::Image;
 use ort::session::Session;
 use ort::value::TensorRef;
 use std::path::{Path, PathBuf};
-use std::sync::OnceLock;
+use std::sync::{Mutex, OnceLock};
 use std::time::{Duration, Instant};
 use thiserror::Error;
 
@@ -96,12 +96,13 @@ pub struct Runtime {
     lib: PathBuf,
 }
 
-static RUNTIME: OnceLock<Result<Runtime, String>> = OnceLock::new();
+static RUNTIME: OnceLock<Runtime> = OnceLock::new();
+static LOADING: Mutex<()> = Mutex::new(());
 
 impl Runtime {
     /// Opens the ONNX Runtime library at `lib` (else `ORT_DYLIB_PATH`). Once per
     /// process: later calls return the runtime already loaded when the path is the
-    /// same.
+    /// same, and an error naming both when it is another. A failed load is not kept.
     pub fn load(lib: Option<&Path>) -> Result<&'static Runtime, RuntimeError> {
         let asked = match lib {
             Some(p) => p.to_path_buf(),
@@ -110,31 +111,33 @@ impl Runtime {
                 .map(PathBuf::from)
                 .ok_or(RuntimeError::NoLibrary)?,
         };
-        let r = RUNTIME.get_or_init(|| {
-            if !asked.is_file() {
-                return Err(format!("{}: no such file", asked.display()));
-            }
-            let env = ort::init_from(&asked)
-                .map_err(|e| e.to_string())?
-                .with_name("grasp")
-                .build()
-                .map_err(|e| e.to_string())?;
-            Ok(Runtime {
-                env,
-                lib: asked.clone(),
-            })
-        });
-        match r {
-            Ok(rt) if rt.lib == asked => Ok(rt),
-            Ok(rt) => Err(RuntimeError::OtherLibrary {
-                loaded: rt.lib.clone(),
-                asked,
-            }),
-            Err(msg) => Err(RuntimeError::Library {
-                path: asked,
-                msg: msg.clone(),
-            }),
+        let _guard = LOADING.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(rt) = RUNTIME.get() {
+            return if rt.lib == asked {
+                Ok(rt)
+            } else {
+                Err(RuntimeError::OtherLibrary {
+                    loaded: rt.lib.clone(),
+                    asked,
+                })
+            };
         }
+        let fail = |msg: String| RuntimeError::Library {
+            path: asked.clone(),
+            msg,
+        };
+        if !asked.is_file() {
+            return Err(fail("no such file".into()));
+        }
+        let env = ort::init_from(&asked)
+            .map_err(|e| fail(e.to_string()))?
+            .with_name("grasp")
+            .build()
+            .map_err(|e| fail(e.to_string()))?;
+        Ok(RUNTIME.get_or_init(|| Runtime {
+            env,
+            lib: asked.clone(),
+        }))
     }
 
     /// The library this runtime was loaded from.
