@@ -35,6 +35,10 @@ enum Command {
     Bank(cmd::bank::Args),
     /// Phase II: reproduce learned actions with the skills of a policy bank.
     Run(cmd::run::Args),
+    /// Phase II on a real robot: serve the learned task as one policy on the openpi protocol.
+    Serve(Box<cmd::serve::Args>),
+    /// The simulated table as a robot driving `grasp serve`.
+    SimRobot(cmd::sim_robot::Args),
     /// Plan with a learned domain (output for VAL's Validate; exit 11 when unsolvable).
     Plan(cmd::plan::Args),
     /// Measure speed and memory against a baseline in the same run.
@@ -112,6 +116,8 @@ fn main() -> ExitCode {
         Command::Bank(a) => cmd::bank::run(a),
         Command::Run(a) => cmd::run::run(a),
         Command::Plan(a) => cmd::plan::run(a),
+        Command::Serve(a) => cmd::serve::run(*a),
+        Command::SimRobot(a) => cmd::sim_robot::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -50,4 +50,8 @@ pub trait Environment {
     fn vocab(&self) -> &Vocab;
     /// Control steps per second.
     fn fps(&self) -> f64;
+    /// The orchestrator is starting a run of `skill` (attempt `attempt` of its
+    /// action, from 0): for an environment that reports progress to the robot
+    /// (`grasp serve`); does nothing by default.
+    fn skill_started(&mut self, _skill: &str, _attempt: u32) {}
 }

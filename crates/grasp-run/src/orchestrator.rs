@@ -422,6 +422,7 @@ impl<E: Environment> Orchestrator<E> {
             effects_seen: false,
             seconds: 0.0,
         };
+        self.env.skill_started(&skill.spec.name, attempt);
         while call.calls < self.config.max_calls_per_skill {
             let mut obs = self.env.observe().to_value();
             obs.insert("skill", Value::from(skill.spec.name.as_str()));
@@ -591,6 +592,16 @@ impl<E: Environment> Orchestrator<E> {
             })
             .collect()
     }
+}
+
+/// The names of the skills that reproduce `action` with these skills (one for the
+/// trigger, one for the effects, or a single one), as [`Orchestrator::run_action`]
+/// would call them; the error says which atom no skill brings about.
+pub fn skills_for(skills: &[SkillSpec], action: &TaskAction) -> Result<Vec<String>, String> {
+    Ok(plan(skills, action)?
+        .into_iter()
+        .map(|s| s.spec.name)
+        .collect())
 }
 
 /// The rows of a `[horizon, dim]` chunk.

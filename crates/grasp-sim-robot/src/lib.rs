@@ -11,12 +11,16 @@
 //! * [`episode`]: one reproduction on a fresh table end to end (a bank server with
 //!   the sim backend, the world, the orchestrator, task success), and one
 //!   goal-based episode.
+//! * [`robot`]: the simulated table as a robot-side client of `grasp serve`
+//!   (`grasp sim-robot`): observations with the simulator's perception frames
+//!   out, action chunks in.
 
 #![warn(missing_docs)]
 
 pub mod backend;
 pub mod env;
 pub mod episode;
+pub mod robot;
 
 pub use backend::SimBackend;
 pub use env::SimEnv;

@@ -5,5 +5,7 @@ pub mod eval;
 pub mod learn;
 pub mod plan;
 pub mod run;
+pub mod serve;
 pub mod sim;
+pub mod sim_robot;
 pub mod track;

@@ -247,7 +247,7 @@ pub fn run(a: Args) -> Result<()> {
 
 /// The actions of a file: a report (pretty or on one line), or an action stream
 /// (one JSON line per action), every version checked.
-fn read_actions(path: &std::path::Path) -> Result<Vec<TaskAction>> {
+pub(crate) fn read_actions(path: &std::path::Path) -> Result<Vec<TaskAction>> {
     let label = path.display();
     let text = std::fs::read_to_string(path).map_err(|e| BadInput(anyhow!("{label}: {e}")))?;
     let text = text.trim_start_matches('\u{feff}');
@@ -310,7 +310,7 @@ async fn orchestrator(a: &Args, world: WorldConfig) -> Result<Orchestrator<SimEn
 }
 
 /// The goal's atoms, read from a problem file.
-fn goal_places_of(goal: &std::path::Path) -> Result<Vec<grasp_run::goal::ClassAtom>> {
+pub(crate) fn goal_places_of(goal: &std::path::Path) -> Result<Vec<grasp_run::goal::ClassAtom>> {
     let p = grasp_plan::read_problem(goal).map_err(|e| BadInput(anyhow!("{e}")))?;
     let atoms = grasp_run::goal::goal_of(&p);
     if atoms.is_empty() {

@@ -1,0 +1,264 @@
+//! `grasp serve`: the whole Phase II task as one policy on the openpi wire.
+
+use crate::BadInput;
+use anyhow::{anyhow, Context, Result};
+use grasp_bank::{Backend, BackendSpec, Bank, Registry, Server, ServerConfig};
+use grasp_run::RunConfig;
+use grasp_serve::{task_bank, ServeConfig, Task};
+use grasp_sim::OutcomeModel;
+use grasp_sim_robot::SimBackend;
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Duration;
+
+/// Serve a learned task as one policy that a robot drives over the openpi protocol.
+///
+/// To the robot, grasp serve is a policy server (websocket, msgpack with numpy arrays,
+/// metadata on connect, GET /healthz) that performs the whole task. The metadata lists the
+/// task (each action with the skills it maps to), the observation keys, the action dimension
+/// and horizon. Each request is the robot's observation: its state, camera images and its
+/// perception of that instant as native frames under `grasp/frame` (one frame) or
+/// `grasp/frames` (the frames seen since the last reply), each as a map or its JSON line.
+/// The reply carries the action chunk of the running skill, forwarded from the skills' policy
+/// bank, and a `grasp` entry (phase: starting, checking_preconditions, acting, settling,
+/// done; action index, skill, attempt; `hold: n` on an empty chunk means hold still for n
+/// control steps; `last`: the last finished action, done, skipped or failed); `done: true`
+/// ends the task, with every action's result. The orchestrator is `grasp run`'s:
+/// preconditions on the live continuous scene graph, skills until done, effects, retries,
+/// replanning in goal mode. One task per connection: `restart: true` starts over, the next
+/// request after `done` starts a new task, and a robot that leaves or stays silent past
+/// --idle-timeout ends its task.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Actions: report.json of `grasp learn`, or a JSON Lines action stream.
+    #[arg(long, required_unless_present = "goal")]
+    pub actions: Option<PathBuf>,
+    /// Goal mode: a PDDL problem whose goal to reach (objects matched by class), planned with --domain.
+    #[arg(long, requires = "domain", conflicts_with = "actions")]
+    pub goal: Option<PathBuf>,
+    /// The learned domain for --goal.
+    #[arg(long)]
+    pub domain: Option<PathBuf>,
+    /// Goal mode: plans after the first when a step fails.
+    #[arg(long, default_value_t = 3)]
+    pub replans: u32,
+    /// Skill registry (TOML, as `grasp bank serve`): its skills are served in-process to the orchestrator.
+    #[arg(long, required_unless_present = "bank")]
+    pub skills: Option<PathBuf>,
+    /// Use a running policy bank (`grasp bank serve`) at this URL instead of --skills.
+    #[arg(long, conflicts_with = "skills")]
+    pub bank: Option<String>,
+    /// Key of the --bank, when it requires one.
+    #[arg(long, env = "GRASP_BANK_API_KEY")]
+    pub bank_api_key: Option<String>,
+    /// Serve every skill of --skills with the simulated tabletop's scripted policies (the robot
+    /// must then send the simulator's `sim` entry, as `grasp sim-robot` does).
+    #[arg(long)]
+    pub sim: bool,
+    /// With --sim: every skill always works (default: the paper's success rates).
+    #[arg(long)]
+    pub perfect_skills: bool,
+    /// With --sim: seed of the skill outcomes.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Address to listen on. Anything but loopback needs --api-key.
+    #[arg(long, default_value = "127.0.0.1:8000")]
+    pub listen: SocketAddr,
+    /// Key robots must send (`Authorization: Api-Key <key>`, `Bearer <key>` or `x-api-key`).
+    #[arg(long, env = "GRASP_SERVE_API_KEY")]
+    pub api_key: Option<String>,
+    /// Largest request accepted, in bytes.
+    #[arg(long, default_value_t = 2 << 20)]
+    pub max_message_bytes: usize,
+    /// A robot that sends nothing for this many seconds is disconnected and its task ended.
+    #[arg(long, default_value_t = 60.0)]
+    pub idle_timeout: f64,
+    /// Longest task, in seconds.
+    #[arg(long, default_value_t = 3600.0)]
+    pub max_task_seconds: f64,
+    /// Extra attempts of an action whose effects are missing (0 = the paper's orchestrator).
+    #[arg(long, default_value_t = 2)]
+    pub retries: u32,
+    /// The robot's control rate, in steps per second (times frames without `t`).
+    #[arg(long, default_value_t = 30.0)]
+    pub fps: f64,
+    /// The usual chunk length, announced in the metadata.
+    #[arg(long, default_value_t = 50)]
+    pub horizon: usize,
+    /// Observation keys the skills need besides the frames, announced in the metadata
+    /// (comma-separated; default `state`, plus `sim` with --sim).
+    #[arg(long, value_delimiter = ',')]
+    pub observation_keys: Vec<String>,
+}
+
+/// Starts an in-process bank of the registry's skills on a free loopback port.
+async fn skills_bank(a: &Args, path: &std::path::Path) -> Result<grasp_bank::ServerHandle> {
+    let registry = Registry::load(path).map_err(|e| BadInput(anyhow!("{e}")))?;
+    let outcomes = if a.perfect_skills {
+        OutcomeModel::perfect()
+    } else {
+        OutcomeModel::default()
+    };
+    let sim: Arc<dyn Backend> = SimBackend::new(outcomes, a.seed);
+    let mut b = Bank::builder();
+    if a.sim {
+        for s in registry.skills() {
+            let mut spec = s.clone();
+            spec.backend = BackendSpec::kind("sim");
+            b = b.skill(spec, sim.clone());
+        }
+    } else {
+        b = b
+            .factory("sim", move |spec| {
+                grasp_bank::backend::check_keys(spec, &[])?;
+                Ok(sim.clone())
+            })
+            .registry(registry);
+    }
+    let bank = b
+        .build()
+        .await
+        .map_err(|e| anyhow!("loading the skills of {}: {e}", path.display()))?;
+    let server = Server::bind(
+        Arc::new(bank),
+        ServerConfig {
+            addr: SocketAddr::from(([127, 0, 0, 1], 0)),
+            ..ServerConfig::default()
+        },
+    )
+    .await?;
+    Ok(server.spawn())
+}
+
+pub fn run(a: Args) -> Result<()> {
+    if !(a.fps.is_finite() && a.fps > 0.0) {
+        return Err(BadInput(anyhow!("--fps {}: must be a positive rate", a.fps)).into());
+    }
+    if !(a.idle_timeout.is_finite() && a.idle_timeout > 0.0 && a.idle_timeout <= 86_400.0) {
+        return Err(BadInput(anyhow!(
+            "--idle-timeout {}: must be a positive number of seconds, at most a day",
+            a.idle_timeout
+        ))
+        .into());
+    }
+    if a.sim && a.skills.is_none() {
+        return Err(BadInput(anyhow!(
+            "--sim serves the skills of --skills with the simulator: give --skills"
+        ))
+        .into());
+    }
+    let task = match &a.goal {
+        Some(goal) => {
+            let dpath = a
+                .domain
+                .as_ref()
+                .expect("clap requires --domain with --goal");
+            Task::Goal {
+                domain: grasp_plan::read_domain(dpath)
+                    .map_err(|e| BadInput(anyhow!("{e}")))?
+                    .into(),
+                goal: crate::cmd::run::goal_places_of(goal)?,
+                replans: a.replans,
+            }
+        }
+        None => {
+            let p = a
+                .actions
+                .as_ref()
+                .expect("clap requires --actions without --goal");
+            Task::Actions(crate::cmd::run::read_actions(p)?)
+        }
+    };
+    let mut keys = a.observation_keys.clone();
+    if keys.is_empty() {
+        keys.push("state".into());
+        if a.sim {
+            keys.push("sim".into());
+        }
+    }
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()?;
+    rt.block_on(async move {
+        let (url, local) = match (&a.bank, &a.skills) {
+            (Some(url), _) => (url.clone(), None),
+            (None, Some(path)) => {
+                let h = skills_bank(&a, path).await?;
+                (format!("ws://{}", h.local_addr()), Some(h))
+            }
+            (None, None) => unreachable!("clap requires --skills or --bank"),
+        };
+        let n = match &task {
+            Task::Actions(v) => format!("{} actions", v.len()),
+            Task::Goal { goal, .. } => format!("goal mode, {} goal relations", goal.len()),
+        };
+        let cfg = ServeConfig {
+            task,
+            bank_url: url.clone(),
+            bank_api_key: a.bank_api_key.clone(),
+            run: RunConfig {
+                retries: a.retries,
+                ..RunConfig::default()
+            },
+            fps: a.fps,
+            horizon: a.horizon,
+            classes: Vec::new(),
+            observation_keys: keys,
+            max_task_seconds: a.max_task_seconds,
+        };
+        let bank = task_bank(cfg).await.map_err(|e| anyhow!("{e}"))?;
+        if let Some(actions) = bank
+            .metadata()
+            .get("task")
+            .and_then(|t| t.get("actions"))
+            .and_then(|v| v.as_array())
+        {
+            for act in actions {
+                let text = |k: &str| act.get(k).and_then(|v| v.as_str()).unwrap_or("").to_owned();
+                let skills: Vec<&str> = act
+                    .get("skills")
+                    .and_then(|v| v.as_array())
+                    .map(|s| s.iter().filter_map(|x| x.as_str()).collect())
+                    .unwrap_or_default();
+                let how = if skills.is_empty() {
+                    format!("no skill: {}", text("error"))
+                } else {
+                    skills.join(" then ")
+                };
+                eprintln!(
+                    "  {}. {}  [{how}]",
+                    act.get("index").and_then(|v| v.as_i64()).unwrap_or(0) + 1,
+                    text("action")
+                );
+            }
+        }
+        let server_cfg = ServerConfig {
+            addr: a.listen,
+            api_key: a.api_key.clone(),
+            max_message_bytes: a.max_message_bytes,
+            idle_timeout: Some(Duration::from_secs_f64(a.idle_timeout)),
+            ..ServerConfig::default()
+        };
+        let server = Server::bind(Arc::new(bank), server_cfg)
+            .await
+            .map_err(|e| BadInput(anyhow!("{e}")))?
+            .on_event(Arc::new(|e| eprintln!("{e}")));
+        eprintln!("grasp serve: {n}, skills from {url}");
+        eprintln!(
+            "listening on ws://{} (GET /healthz); Ctrl-C stops",
+            server.local_addr()
+        );
+        server
+            .serve_with_shutdown(async {
+                let _ = tokio::signal::ctrl_c().await;
+            })
+            .await;
+        if let Some(h) = local {
+            let _ = h.shutdown().await;
+        }
+        eprintln!("stopped");
+        Ok::<_, anyhow::Error>(())
+    })
+    .context("grasp serve")
+}
