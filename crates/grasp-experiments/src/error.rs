@@ -15,6 +15,9 @@ pub enum Error {
     /// The simulated policy bank did not start.
     #[error("starting the bank: {0}")]
     BankStart(Box<dyn std::error::Error + Send + Sync>),
+    /// The simulated robot's served episode failed (`grasp serve` refused or broke).
+    #[error("served episode: {0}")]
+    Robot(#[from] grasp_sim_robot::robot::RobotError),
     /// The simulated policy bank did not stop cleanly.
     #[error(transparent)]
     BankStop(#[from] grasp_bank::ServerError),

@@ -9,6 +9,8 @@
 //!   `grasp learn` on it.
 //! - [`sweep`]: Phase I accuracy over seeds per task length, and the noise sweep.
 //! - [`table4`]: Phase II success in simulation (the paper's Table IV).
+//! - [`table4_served`]: the same table through `grasp serve` and the simulated table
+//!   as its robot-side client.
 //! - [`goal`]: goal-mode reproduction, with and without replanning.
 //! - [`models`]: learned domains scored against the true dinner-table domain.
 //! - [`par`]: the one way work runs in parallel (threads, or tokio tasks), results in
@@ -27,5 +29,6 @@ pub mod stats;
 pub mod stream;
 pub mod sweep;
 pub mod table4;
+pub mod table4_served;
 
 pub use error::Error;

@@ -240,6 +240,31 @@ fn noise_sweep(cfg: &sweep::SweepConfig, a: &SweepArgs) -> Result<()> {
     Ok(())
 }
 
+/// Table IV again through `grasp serve` and the simulated table as its robot.
+fn table4_served(cfg: &table4::Table4Config) -> Result<()> {
+    println!(
+        "Through grasp serve (the simulated table as a robot-side client on the openpi wire):"
+    );
+    println!(
+        "{:>7} {:>8} {:>22} {:>11} {:>16}",
+        "skills", "retries", "task success [95% CI]", "skill calls", "requests/episode"
+    );
+    let started = Instant::now();
+    grasp_experiments::table4_served::run_served(cfg, &mut |r| {
+        let (slo, shi) = wilson(r.task_success, r.episodes);
+        println!(
+            "{:>7} {:>8} {:>8.3} [{slo:.2}, {shi:.2}] {:>11.1} {:>16.1}",
+            r.length,
+            r.retries,
+            r.success_rate(),
+            r.calls_per_episode(),
+            r.requests as f64 / r.episodes as f64
+        );
+    })?;
+    eprintln!("({:.1} s)", started.elapsed().as_secs_f64());
+    Ok(())
+}
+
 /// Phase II in simulation (the paper's Table IV): learn a demonstration, reproduce it
 /// through a policy bank with the paper's skill success rates, with retries off and on.
 #[derive(clap::Args)]
@@ -262,6 +287,10 @@ pub struct Table4Args {
     /// Print the outcome of every action of the episodes whose task failed.
     #[arg(long, short)]
     pub verbose: bool,
+    /// Also run every episode through `grasp serve` driven by the simulated table as a
+    /// robot-side client, and print that table next to the in-process one.
+    #[arg(long)]
+    pub served: bool,
 }
 
 fn table4(a: Table4Args) -> Result<()> {
@@ -327,6 +356,9 @@ fn table4(a: Table4Args) -> Result<()> {
         );
     })?;
     eprintln!("({:.1} s)", started.elapsed().as_secs_f64());
+    if a.served {
+        table4_served(&cfg)?;
+    }
     Ok(())
 }
 
