@@ -9,6 +9,8 @@
 //!   `grasp learn` on it.
 //! - [`sweep`]: Phase I accuracy over seeds per task length, and the noise sweep.
 //! - [`table4`]: Phase II success in simulation (the paper's Table IV).
+//! - [`table4_served`]: the same table through `grasp serve` and the simulated table
+//!   as its robot-side client.
 //! - [`goal`]: goal-mode reproduction, with and without replanning.
 //! - [`models`]: learned domains scored against the true dinner-table domain.
 //! - [`transitions`]: which pick-and-place moves a learned domain allows, against the
@@ -34,5 +36,6 @@ pub mod stream;
 pub mod sweep;
 pub mod table4;
 pub mod transitions;
+pub mod table4_served;
 
 pub use error::Error;

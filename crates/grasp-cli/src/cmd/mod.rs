@@ -6,6 +6,8 @@ pub mod learn;
 pub mod perceive;
 pub mod plan;
 pub mod run;
+pub mod serve;
 pub mod sim;
+pub mod sim_robot;
 pub mod track;
 pub mod view;
