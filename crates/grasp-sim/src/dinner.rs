@@ -26,7 +26,7 @@
 use crate::noise::{Detector, NoiseConfig};
 use crate::rng::SimRng;
 use crate::scene::{
-    centered, check_timing, det_boxes, frame_truth, free_slot, index_of, random_moves, task_object,
+    centered, check_timing, det_boxes, frame_truth, free_slot, index_of, others_at, random_moves,
     true_action, true_object, Finish, Script, Span,
 };
 use crate::traj::{move_frames, Path, Pt};
@@ -36,8 +36,11 @@ use grasp_core::{BBox, ClassId, Frame, Layer, NodeId, Object, RelScores, Vocab};
 use grasp_graph::qsr::{self, QsrConfig, QsrSource};
 use serde::{Deserialize, Serialize};
 
-/// The movable objects, in loading-area order (left to right).
+/// The movable objects of the default table, in loading-area order (left to right);
+/// also the classes a table can have ([`DinnerConfig::objects`] repeats them).
 pub const OBJECTS: [&str; 3] = ["fork", "knife", "spoon"];
+/// Most movable objects on one table (the loading area holds four side by side).
+pub const MAX_OBJECTS: usize = 4;
 /// The agent: it holds the objects it moves.
 pub const HAND: &str = "hand";
 /// The static reference of every topological relation.
@@ -45,10 +48,11 @@ pub const PLATE: &str = "plate";
 /// Image size in pixels.
 pub const IMAGE: (f64, f64) = (640.0, 480.0);
 
-/// True ids: hand 1, plate 2, fork 3, knife 4, spoon 5.
+/// True ids: hand 1, plate 2, the movable objects 3, 4, ... in loading-area order
+/// (fork 3, knife 4, spoon 5 on the default table).
 pub(crate) const HAND_ID: NodeId = 1;
 pub(crate) const PLATE_ID: NodeId = 2;
-pub(crate) const OBJ_IDS: [NodeId; 3] = [3, 4, 5];
+pub(crate) const FIRST_OBJ_ID: NodeId = 3;
 
 pub(crate) const PLATE_CENTER: Pt = (320.0, 190.0);
 pub(crate) const PLATE_SIZE: (f64, f64) = (160.0, 160.0);
@@ -66,7 +70,9 @@ const CORNER_RADIUS: f64 = 30.0;
 pub(crate) const HAND_SIZE: (f64, f64) = (56.0, 56.0);
 /// Fork, knife, spoon.
 pub(crate) const SIZES: [(f64, f64); 3] = [(26.0, 92.0), (24.0, 104.0), (30.0, 90.0)];
-pub(crate) const LOADING_X: [f64; 3] = [260.0, 320.0, 380.0];
+/// Distance between two loading slots: the hand (56 px) entering one column stays
+/// clear of the neighbouring objects (at most 30 px wide).
+pub(crate) const LOADING_STEP: f64 = 60.0;
 /// Slot centres, nearest to the plate first. The hand (56 px) entering one column
 /// never overlaps an object in the next one.
 pub(crate) const LEFT_X: [f64; 3] = [200.0, 155.0, 110.0];
@@ -130,9 +136,10 @@ impl Place {
         }
     }
 
-    pub(crate) fn slot(self, k: usize, obj: usize) -> Pt {
+    /// Slot `k` of this place; in the loading area, the slot of object `obj` of `n`.
+    pub(crate) fn slot(self, k: usize, obj: usize, n: usize) -> Pt {
         match self {
-            Place::Loading => (LOADING_X[obj], LOADING_Y),
+            Place::Loading => (loading_x(obj, n), LOADING_Y),
             Place::Left => (LEFT_X[k], ROW_Y),
             Place::Right => (RIGHT_X[k], ROW_Y),
             Place::Inside => (INSIDE_X[k], ROW_Y),
@@ -140,10 +147,53 @@ impl Place {
     }
 }
 
+/// The loading slot's centre x of object `obj` of `n`, the row centred under the
+/// plate (260, 320, 380 for three objects).
+pub(crate) fn loading_x(obj: usize, n: usize) -> f64 {
+    PLATE_CENTER.0 + LOADING_STEP * (obj as f64 - (n as f64 - 1.0) / 2.0)
+}
+
+/// The size of a movable object of `class` (one of [`OBJECTS`]).
+pub(crate) fn size_of(class: &str) -> (f64, f64) {
+    OBJECTS
+        .iter()
+        .position(|o| *o == class)
+        .map_or(SIZES[1], |i| SIZES[i])
+}
+
+/// The name of object `o` of `objects` in task lists: its class when the class is
+/// there once, else `<class>#<k>` with `k` its rank among that class, from 1, left to
+/// right (`knife#2`).
+pub fn instance_name(objects: &[String], o: usize) -> String {
+    let class = &objects[o];
+    if objects.iter().filter(|c| *c == class).count() < 2 {
+        return class.clone();
+    }
+    let k = objects[..o].iter().filter(|c| *c == class).count() + 1;
+    format!("{class}#{k}")
+}
+
+/// The object a task names among `objects`: `knife` (the first knife) or `knife#2`
+/// (the second, left to right), any case.
+fn find_object(objects: &[String], name: &str) -> Option<usize> {
+    let n = name.trim().to_ascii_lowercase();
+    let (class, k) = match n.split_once('#') {
+        Some((c, k)) => (c.trim().to_owned(), k.trim().parse::<usize>().ok()?),
+        None => (n.clone(), 1),
+    };
+    objects
+        .iter()
+        .enumerate()
+        .filter(|(_, c)| **c == class)
+        .nth(k.checked_sub(1)?)
+        .map(|(i, _)| i)
+}
+
 /// One pick-and-place: move `object` (fork, knife or spoon) to `target`.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct DinnerTask {
-    /// `fork`, `knife` or `spoon` (any case).
+    /// `fork`, `knife` or `spoon` (any case); on a table with two knives, `knife#2`
+    /// is the second from the left (`knife` alone the first).
     pub object: String,
     /// Where it goes (not the loading area).
     pub target: Place,
@@ -240,6 +290,12 @@ pub struct DinnerConfig {
     /// rule). The reference is always the plate and the agent the hand. Use the same
     /// parameters in the learner for the truth to be its noiseless counterpart.
     pub qsr: QsrConfig,
+    /// The movable objects in loading-area order, left to right: 1 to
+    /// [`MAX_OBJECTS`] of fork, knife and spoon, a class possibly more than once
+    /// (`["fork", "knife", "knife", "spoon"]`: several objects of one class).
+    /// Absent: fork, knife, spoon.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub objects: Option<Vec<String>>,
 }
 
 impl Default for DinnerConfig {
@@ -251,22 +307,63 @@ impl Default for DinnerConfig {
             timing: DinnerTiming::default(),
             noise: NoiseConfig::default(),
             qsr: QsrConfig::default(),
+            objects: None,
         }
     }
 }
 
-fn object_index(name: &str) -> Option<usize> {
-    index_of(&OBJECTS, name)
+impl DinnerConfig {
+    /// The movable objects of the table (checked): [`DinnerConfig::objects`] or
+    /// fork, knife, spoon.
+    pub fn object_list(&self) -> Result<Vec<String>, SimError> {
+        let Some(list) = &self.objects else {
+            return Ok(OBJECTS.iter().map(|o| o.to_string()).collect());
+        };
+        check_objects(list)
+    }
+}
+
+/// A table's movable objects, lower-cased: 1 to [`MAX_OBJECTS`], each one of
+/// [`OBJECTS`].
+pub fn check_objects(list: &[String]) -> Result<Vec<String>, SimError> {
+    if list.is_empty() || list.len() > MAX_OBJECTS {
+        return Err(SimError::Config(format!(
+            "objects: {} objects, expected 1 to {MAX_OBJECTS}",
+            list.len()
+        )));
+    }
+    list.iter()
+        .enumerate()
+        .map(|(i, o)| {
+            index_of(&OBJECTS, o)
+                .map(|k| OBJECTS[k].to_owned())
+                .ok_or_else(|| {
+                    SimError::Config(format!(
+                        "objects[{i}]: unknown object {o:?} (expected one of {})",
+                        OBJECTS.join(", ")
+                    ))
+                })
+        })
+        .collect()
 }
 
 /// The task list of a demonstration: `cfg.tasks` checked, or `cfg.actions` random
 /// tasks (uniform object, uniform target among those differing from its place).
 pub fn plan(cfg: &DinnerConfig, seed: u64) -> Result<Vec<DinnerTask>, SimError> {
-    let mut place = [Place::Loading; 3];
+    let objects = cfg.object_list()?;
+    let mut place = vec![Place::Loading; objects.len()];
     if let Some(tasks) = &cfg.tasks {
         check_count(tasks.len())?;
+        let mut chosen = Vec::with_capacity(tasks.len());
         for (index, t) in tasks.iter().enumerate() {
-            let o = task_object(index, &t.object, &OBJECTS)?;
+            let o = find_object(&objects, &t.object).ok_or_else(|| SimError::UnknownObject {
+                index,
+                object: t.object.clone(),
+                expected: (0..objects.len())
+                    .map(|o| instance_name(&objects, o))
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            })?;
             if t.target == Place::Loading {
                 return Err(SimError::UnknownTarget {
                     index,
@@ -277,16 +374,24 @@ pub fn plan(cfg: &DinnerConfig, seed: u64) -> Result<Vec<DinnerTask>, SimError> 
             if place[o] == t.target {
                 return Err(SimError::NoMove {
                     index,
-                    object: OBJECTS[o].into(),
+                    object: instance_name(&objects, o),
                     place: t.target.as_str().into(),
                 });
             }
+            if others_at(&place, o, t.target) >= 3 {
+                return Err(SimError::Config(format!(
+                    "task {index}: {} already holds three objects, the most a place has room for",
+                    t.target.as_str()
+                )));
+            }
             place[o] = t.target;
+            chosen.push(o);
         }
         return Ok(tasks
             .iter()
-            .map(|t| DinnerTask {
-                object: OBJECTS[object_index(&t.object).unwrap_or(0)].into(),
+            .zip(chosen)
+            .map(|(t, o)| DinnerTask {
+                object: instance_name(&objects, o),
                 target: t.target,
             })
             .collect());
@@ -299,11 +404,12 @@ pub fn plan(cfg: &DinnerConfig, seed: u64) -> Result<Vec<DinnerTask>, SimError> 
         &mut place,
         &Place::TARGETS,
         Place::Left,
+        3,
     );
     Ok(moves
         .into_iter()
         .map(|(o, target)| DinnerTask {
-            object: OBJECTS[o].into(),
+            object: instance_name(&objects, o),
             target,
         })
         .collect())
@@ -313,7 +419,8 @@ pub fn plan(cfg: &DinnerConfig, seed: u64) -> Result<Vec<DinnerTask>, SimError> 
 #[derive(Debug, Clone, Copy)]
 struct Snap {
     hand: Pt,
-    objs: [Pt; 3],
+    /// The first `n` are the table's objects.
+    objs: [Pt; MAX_OBJECTS],
     held: Option<usize>,
 }
 
@@ -339,6 +446,8 @@ pub fn generate(cfg: &DinnerConfig, seed: u64) -> Result<Demo, SimError> {
     check_fps(cfg.fps)?;
     cfg.timing.validate()?;
     let tasks = plan(cfg, seed)?;
+    let objects = cfg.object_list()?;
+    let n_obj = objects.len();
     let qcfg = QsrConfig {
         reference_class: Some(PLATE.into()),
         agent_classes: vec![HAND.into()],
@@ -350,7 +459,7 @@ pub fn generate(cfg: &DinnerConfig, seed: u64) -> Result<Demo, SimError> {
     let mut vocab = Vocab::default();
     let hand_c = vocab.classes.intern(HAND);
     let plate_c = vocab.classes.intern(PLATE);
-    let obj_c: Vec<ClassId> = OBJECTS.iter().map(|o| vocab.classes.intern(o)).collect();
+    let obj_c: Vec<ClassId> = objects.iter().map(|o| vocab.classes.intern(o)).collect();
     let qsr = QsrSource::new(qcfg, &mut vocab);
     cfg.noise.validate(&vocab)?;
 
@@ -362,20 +471,20 @@ pub fn generate(cfg: &DinnerConfig, seed: u64) -> Result<Demo, SimError> {
         SimRng::stream(seed, "dinner/motion"),
         Snap {
             hand: REST,
-            objs: [0, 1, 2].map(|o| Place::Loading.slot(0, o)),
+            objs: std::array::from_fn(|o| Place::Loading.slot(0, o, n_obj)),
             held: None,
         },
     );
-    let mut place = [Place::Loading; 3];
-    let mut slot = [0usize; 3];
+    let mut place = vec![Place::Loading; n_obj];
+    let mut slot = vec![0usize; n_obj];
     let mut spans = Vec::with_capacity(tasks.len());
     sc.hold(t.start_idle_s);
     for (k, task) in tasks.iter().enumerate() {
-        let o = object_index(&task.object).unwrap_or(0);
+        let o = find_object(&objects, &task.object).unwrap_or(0);
         let from = place[o];
         let s = free_slot(o, &task.target, &place, &slot);
         let src = sc.cur.objs[o];
-        let dst0 = task.target.slot(s, o);
+        let dst0 = task.target.slot(s, o, n_obj);
         // A human does not hit the slot centre exactly.
         let dst = (
             dst0.0 + sc.rng.uniform(-2.0, 2.0),
@@ -424,10 +533,23 @@ pub fn generate(cfg: &DinnerConfig, seed: u64) -> Result<Demo, SimError> {
     }
 
     // Noiseless truth (QSR on exact boxes) and noisy detections, frame by frame.
-    let ids: [NodeId; 5] = [HAND_ID, PLATE_ID, OBJ_IDS[0], OBJ_IDS[1], OBJ_IDS[2]];
-    let classes = [hand_c, plate_c, obj_c[0], obj_c[1], obj_c[2]];
+    let obj_ids: Vec<NodeId> = (0..n_obj as NodeId).map(|o| FIRST_OBJ_ID + o).collect();
+    let ids: Vec<NodeId> = [HAND_ID, PLATE_ID]
+        .into_iter()
+        .chain(obj_ids.iter().copied())
+        .collect();
+    let classes: Vec<ClassId> = [hand_c, plate_c]
+        .into_iter()
+        .chain(obj_c.iter().copied())
+        .collect();
+    let obj_size: Vec<(f64, f64)> = objects.iter().map(|c| size_of(c)).collect();
+    // False detections take the size of a class: one entry per class of the table.
     let mut sizes = vec![(hand_c, HAND_SIZE), (plate_c, PLATE_SIZE)];
-    sizes.extend(obj_c.iter().zip(SIZES).map(|(&c, s)| (c, s)));
+    for (&c, &sz) in obj_c.iter().zip(&obj_size) {
+        if !sizes.iter().any(|(k, _)| *k == c) {
+            sizes.push((c, sz));
+        }
+    }
     let mut det = Detector::new(
         &cfg.noise,
         &vocab,
@@ -440,25 +562,21 @@ pub fn generate(cfg: &DinnerConfig, seed: u64) -> Result<Demo, SimError> {
     let mut exact = Frame {
         index: 0,
         t: 0.0,
-        objects: Vec::with_capacity(5),
+        objects: Vec::with_capacity(2 + n_obj),
         relations: Vec::new(),
     };
     for (f, snap) in sc.snaps.iter().enumerate() {
         let t = crate::frame_time(f, cfg.fps);
-        let mut boxes = [
-            centered(snap.hand, HAND_SIZE),
-            centered(PLATE_CENTER, PLATE_SIZE),
-            BBox::new(0.0, 0.0, 0.0, 0.0),
-            BBox::new(0.0, 0.0, 0.0, 0.0),
-            BBox::new(0.0, 0.0, 0.0, 0.0),
-        ];
-        for o in 0..3 {
-            boxes[2 + o] = centered(snap.objs[o], SIZES[o]);
+        let mut boxes: Vec<BBox> = Vec::with_capacity(2 + n_obj);
+        boxes.push(centered(snap.hand, HAND_SIZE));
+        boxes.push(centered(PLATE_CENTER, PLATE_SIZE));
+        for o in 0..n_obj {
+            boxes.push(centered(snap.objs[o], obj_size[o]));
         }
         exact.index = f as u64;
         exact.t = t;
         exact.objects.clear();
-        for i in 0..5 {
+        for i in 0..ids.len() {
             exact.objects.push(Object {
                 id: Some(ids[i]),
                 class: classes[i],
@@ -507,7 +625,7 @@ pub fn generate(cfg: &DinnerConfig, seed: u64) -> Result<Demo, SimError> {
             true_action(
                 index,
                 (HAND_ID, HAND),
-                (OBJ_IDS[o], OBJECTS[o]),
+                (obj_ids[o], objects[o].as_str()),
                 qsr::HOLDING,
                 [sp.grasp, sp.release],
                 ((sp.grasp + sp.release) / 2) as usize,
@@ -518,12 +636,12 @@ pub fn generate(cfg: &DinnerConfig, seed: u64) -> Result<Demo, SimError> {
         })
         .collect();
 
-    let mut objects = vec![
+    let mut true_objects = vec![
         true_object(HAND_ID, HAND, true, false),
         true_object(PLATE_ID, PLATE, false, false),
     ];
-    for o in 0..3 {
-        objects.push(true_object(OBJ_IDS[o], OBJECTS[o], false, true));
+    for o in 0..n_obj {
+        true_objects.push(true_object(obj_ids[o], &objects[o], false, true));
     }
 
     let finish = Finish {
@@ -533,7 +651,7 @@ pub fn generate(cfg: &DinnerConfig, seed: u64) -> Result<Demo, SimError> {
         image: IMAGE,
         predicates: Vec::new(),
         agent_class: HAND,
-        objects,
+        objects: true_objects,
         actions,
         noise: det.stats.clone(),
     };
@@ -591,13 +709,76 @@ mod tests {
             let p = plan(&cfg, seed).unwrap();
             assert_eq!(p.len(), 6);
             let mut place = [Place::Loading; 3];
+            let objects = cfg.object_list().unwrap();
             for t in &p {
-                let o = object_index(&t.object).unwrap();
+                let o = find_object(&objects, &t.object).unwrap();
                 assert_ne!(place[o], t.target);
                 assert_ne!(t.target, Place::Loading);
                 place[o] = t.target;
             }
         }
+    }
+
+    #[test]
+    fn tables_with_two_knives() {
+        let objects: Vec<String> = ["fork", "knife", "knife", "spoon"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        assert_eq!(instance_name(&objects, 1), "knife#1");
+        assert_eq!(instance_name(&objects, 2), "knife#2");
+        assert_eq!(instance_name(&objects, 3), "spoon");
+        assert_eq!(find_object(&objects, "Knife#2"), Some(2));
+        assert_eq!(find_object(&objects, "knife"), Some(1));
+        assert_eq!(find_object(&objects, "knife#3"), None);
+        assert_eq!(find_object(&objects, "knife#0"), None);
+        let xs: Vec<f64> = (0..4).map(|o| loading_x(o, 4)).collect();
+        assert_eq!(xs, [230.0, 290.0, 350.0, 410.0]);
+        assert_eq!(
+            (0..3).map(|o| loading_x(o, 3)).collect::<Vec<_>>(),
+            [260.0, 320.0, 380.0]
+        );
+        let cfg = DinnerConfig {
+            actions: 6,
+            objects: Some(objects.clone()),
+            ..DinnerConfig::default()
+        };
+        let mut seen = std::collections::BTreeSet::new();
+        for seed in 0..40 {
+            for t in plan(&cfg, seed).unwrap() {
+                seen.insert(t.object);
+            }
+        }
+        assert!(
+            seen.contains("knife#1") && seen.contains("knife#2"),
+            "{seen:?}"
+        );
+        let bad = DinnerConfig {
+            objects: Some(vec!["cup".into()]),
+            ..DinnerConfig::default()
+        };
+        assert!(matches!(plan(&bad, 0), Err(SimError::Config(m)) if m.contains("objects[0]")));
+        let bad = DinnerConfig {
+            objects: Some(vec!["fork".into(); 5]),
+            ..DinnerConfig::default()
+        };
+        assert!(matches!(plan(&bad, 0), Err(SimError::Config(m)) if m.contains("1 to 4")));
+        // a fourth object cannot go where three already are
+        let task = |o: &str, p| DinnerTask {
+            object: o.into(),
+            target: p,
+        };
+        let full = DinnerConfig {
+            objects: Some(objects),
+            tasks: Some(vec![
+                task("fork", Place::Left),
+                task("knife#1", Place::Left),
+                task("knife#2", Place::Left),
+                task("spoon", Place::Left),
+            ]),
+            ..DinnerConfig::default()
+        };
+        assert!(matches!(plan(&full, 0), Err(SimError::Config(m)) if m.contains("task 3")));
     }
 
     #[test]

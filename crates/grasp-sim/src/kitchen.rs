@@ -345,7 +345,7 @@ pub fn plan(cfg: &KitchenConfig, seed: u64) -> Result<Vec<KitchenTask>, SimError
     }
     check_count(cfg.actions)?;
     let mut rng = SimRng::stream(seed, "kitchen/tasks");
-    let moves = random_moves(&mut rng, cfg.actions, &mut at, &[0, 1, 2, 3], 1);
+    let moves = random_moves(&mut rng, cfg.actions, &mut at, &[0, 1, 2, 3], 1, 3);
     Ok(moves
         .into_iter()
         .map(|(o, s)| KitchenTask {

@@ -62,20 +62,26 @@ pub(crate) fn task_object(index: usize, name: &str, objects: &[&str]) -> Result<
     })
 }
 
-/// `n` random pick-and-places of three objects starting at `at`: a uniform object,
-/// then a uniform target among `targets` other than the object's current place
-/// (`fallback` if none). `at` follows the moves.
+/// `n` random pick-and-places of the objects starting at `at`: a uniform object,
+/// then a uniform target among `targets` other than the object's current place and
+/// holding fewer than `cap` other objects (`fallback` if none). `at` follows the
+/// moves.
 pub(crate) fn random_moves<P: Copy + PartialEq>(
     rng: &mut SimRng,
     n: usize,
-    at: &mut [P; 3],
+    at: &mut [P],
     targets: &[P],
     fallback: P,
+    cap: usize,
 ) -> Vec<(usize, P)> {
     (0..n)
         .map(|_| {
-            let o = rng.below(3) as usize;
-            let free: Vec<P> = targets.iter().copied().filter(|&p| p != at[o]).collect();
+            let o = rng.below(at.len() as u64) as usize;
+            let free: Vec<P> = targets
+                .iter()
+                .copied()
+                .filter(|&p| p != at[o] && others_at(at, o, p) < cap)
+                .collect();
             let target = *rng.pick(&free).unwrap_or(&fallback);
             at[o] = target;
             (o, target)
@@ -83,16 +89,19 @@ pub(crate) fn random_moves<P: Copy + PartialEq>(
         .collect()
 }
 
+/// How many objects other than `o` are at `p`.
+pub(crate) fn others_at<P: PartialEq>(at: &[P], o: usize, p: P) -> usize {
+    at.iter()
+        .enumerate()
+        .filter(|&(q, x)| q != o && *x == p)
+        .count()
+}
+
 /// The first of the three slots of place `target` that no other object than `o`
 /// occupies (`place[q]`, `slot[q]`: where object `q` is); 0 when all are taken.
-pub(crate) fn free_slot<P: PartialEq>(
-    o: usize,
-    target: &P,
-    place: &[P; 3],
-    slot: &[usize; 3],
-) -> usize {
+pub(crate) fn free_slot<P: PartialEq>(o: usize, target: &P, place: &[P], slot: &[usize]) -> usize {
     (0..3)
-        .find(|&s| !(0..3).any(|q| q != o && place[q] == *target && slot[q] == s))
+        .find(|&s| !(0..place.len()).any(|q| q != o && place[q] == *target && slot[q] == s))
         .unwrap_or(0)
 }
 

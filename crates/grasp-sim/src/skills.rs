@@ -111,6 +111,15 @@ fn dwell(rows: &mut Vec<[f32; 6]>, at: Pt, grip: bool) {
     }
 }
 
+/// Whether object `i` of the view is the held one: by its position when the view
+/// has it (two knives), else by class.
+fn is_held(view: &SimView, i: usize) -> bool {
+    match view.held_index {
+        Some(h) => h == i,
+        None => view.held.as_deref() == Some(view.objects[i].0.as_str()),
+    }
+}
+
 /// The free slot of `place` nearest its first, given where the objects are.
 fn free_slot(place: Place, view: &SimView) -> Pt {
     let xs = match place {
@@ -118,25 +127,51 @@ fn free_slot(place: Place, view: &SimView) -> Pt {
         Place::Right => RIGHT_X,
         _ => INSIDE_X,
     };
-    let held = view.held.as_deref();
     xs.iter()
         .map(|&x| (x, ROW_Y))
         .find(|s| {
-            view.objects
-                .iter()
-                .filter(|(c, _)| Some(c.as_str()) != held)
-                .all(|(_, p)| (p.0 - s.0).hypot(p.1 - s.1) > 20.0)
+            (0..view.objects.len())
+                .filter(|&i| !is_held(view, i))
+                .all(|i| {
+                    let p = view.objects[i].1;
+                    (p.0 - s.0).hypot(p.1 - s.1) > 20.0
+                })
         })
         .unwrap_or((xs[0], ROW_Y))
 }
 
+/// The object a pick of `class` goes for: the one of that class nearest `target`
+/// (the centre of the box the orchestrator bound the action to), else the first of
+/// that class.
+fn pick_target(view: &SimView, class: &str, target: Option<Pt>) -> Option<Pt> {
+    let of_class = view.objects.iter().filter(|(c, _)| c == class);
+    match target {
+        Some(t) => of_class.map(|&(_, p)| p).min_by(|a, b| {
+            let d = |p: &Pt| (p.0 - t.0).hypot(p.1 - t.1);
+            d(a).total_cmp(&d(b))
+        }),
+        None => of_class.map(|&(_, p)| p).next(),
+    }
+}
+
 /// The motion of a skill from `view`; `success` says whether it will work.
 pub fn plan(kind: &SkillKind, view: &SimView, success: bool) -> Vec<[f32; 6]> {
+    plan_at(kind, view, None, success)
+}
+
+/// [`plan`] for the instance at `target` (the centre of the bound instance's box):
+/// with two knives on the table, a pick goes for the knife nearest it.
+pub fn plan_at(
+    kind: &SkillKind,
+    view: &SimView,
+    target: Option<Pt>,
+    success: bool,
+) -> Vec<[f32; 6]> {
     let mut rows = Vec::new();
     let mut at = view.hand;
     match kind {
         SkillKind::Pick(class) => {
-            let Some(&(_, obj)) = view.objects.iter().find(|(c, _)| c == class) else {
+            let Some(obj) = pick_target(view, class, target) else {
                 return rows;
             };
             let target = if success {
@@ -155,11 +190,12 @@ pub fn plan(kind: &SkillKind, view: &SimView, success: bool) -> Vec<[f32; 6]> {
         SkillKind::Place(place) => {
             let slot = free_slot(*place, view);
             // The held object hangs off the hand's centre; bring the object, not the hand, to the slot.
-            let off = view
-                .held
-                .as_ref()
-                .and_then(|h| view.objects.iter().find(|(c, _)| c == h))
-                .map_or((0.0, 0.0), |(_, p)| (p.0 - view.hand.0, p.1 - view.hand.1));
+            let off = (0..view.objects.len())
+                .find(|&i| view.held.is_some() && is_held(view, i))
+                .map_or((0.0, 0.0), |i| {
+                    let p = view.objects[i].1;
+                    (p.0 - view.hand.0, p.1 - view.hand.1)
+                });
             let drop = (slot.0 - off.0, slot.1 - off.1);
             let up = (at.0, LANE);
             go(&mut rows, &mut at, up, view.grip);
@@ -184,9 +220,20 @@ pub fn run_skill(
     outcomes: &OutcomeModel,
     rng: &mut SimRng,
 ) -> Option<(bool, Vec<[f32; 6]>)> {
+    run_skill_at(name, view, None, outcomes, rng)
+}
+
+/// [`run_skill`] on the instance at `target` ([`plan_at`]).
+pub fn run_skill_at(
+    name: &str,
+    view: &SimView,
+    target: Option<Pt>,
+    outcomes: &OutcomeModel,
+    rng: &mut SimRng,
+) -> Option<(bool, Vec<[f32; 6]>)> {
     let kind = skill_kind(name)?;
     let ok = rng.chance(outcomes.probability(name));
-    Some((ok, plan(&kind, view, ok)))
+    Some((ok, plan_at(&kind, view, target, ok)))
 }
 
 #[cfg(test)]
@@ -254,6 +301,46 @@ mod tests {
             w.places()[0].1,
             Some(Place::Inside),
             "a failed place drops it elsewhere"
+        );
+    }
+
+    #[test]
+    fn a_pick_goes_for_the_instance_at_its_target() {
+        let objects: Vec<String> = ["fork", "knife", "knife", "spoon"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        let mut w = World::with_objects(
+            WorldConfig {
+                noise: NoiseConfig::none(),
+                ..Default::default()
+            },
+            0,
+            &objects,
+            &[Place::Loading; 4],
+        )
+        .unwrap();
+        let second = w.centres()[2];
+        let near = Some((second.0 + 4.0, second.1 - 3.0));
+        let rows = plan_at(&SkillKind::Pick("knife".into()), &w.view(), near, true);
+        exec(&mut w, &rows);
+        assert_eq!(w.held_index(), Some(2));
+        let rows = plan_at(&SkillKind::Place(Place::Left), &w.view(), near, true);
+        exec(&mut w, &rows);
+        let places = w.places();
+        assert_eq!(places[2], ("knife".to_string(), Some(Place::Left)));
+        assert_eq!(places[1], ("knife".to_string(), Some(Place::Loading)));
+        // without a target, the first knife
+        let rows = plan(&SkillKind::Pick("knife".into()), &w.view(), true);
+        exec(&mut w, &rows);
+        assert_eq!(w.held_index(), Some(1));
+        let rows = plan(&SkillKind::Place(Place::Left), &w.view(), true);
+        exec(&mut w, &rows);
+        let v = w.view();
+        assert_eq!(w.places()[1].1, Some(Place::Left));
+        assert!(
+            (v.objects[1].1 .0 - v.objects[2].1 .0).abs() > 30.0,
+            "{v:?}"
         );
     }
 

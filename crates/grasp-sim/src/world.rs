@@ -12,7 +12,8 @@
 //! environment interface.
 
 use crate::dinner::{
-    Place, HAND, HAND_SIZE, IMAGE, LANE_Y, OBJECTS, PLATE, PLATE_CENTER, PLATE_SIZE, REST, SIZES,
+    check_objects, size_of, Place, HAND, HAND_SIZE, IMAGE, LANE_Y, OBJECTS, PLATE, PLATE_CENTER,
+    PLATE_SIZE, REST,
 };
 use crate::noise::{Detector, NoiseConfig, TrueBox};
 use crate::rng::SimRng;
@@ -58,8 +59,12 @@ pub struct SimView {
     pub grip: bool,
     /// The held object's class.
     pub held: Option<String>,
-    /// `(class, centre)` of fork, knife and spoon.
+    /// `(class, centre)` of each movable object, in the world's order (fork, knife
+    /// and spoon on the default table; a class may come more than once).
     pub objects: Vec<(String, Pt)>,
+    /// The held object's position in `objects` (which of two knives).
+    #[serde(default)]
+    pub held_index: Option<usize>,
 }
 
 /// The tabletop world.
@@ -68,8 +73,12 @@ pub struct World {
     cfg: WorldConfig,
     vocab: Vocab,
     classes: Vec<ClassId>,
-    /// Centres of fork, knife, spoon.
-    objs: [Pt; 3],
+    /// The movable objects' classes, in order.
+    objects: Vec<String>,
+    /// Their sizes.
+    sizes: Vec<(f64, f64)>,
+    /// Their centres.
+    objs: Vec<Pt>,
     hand: Pt,
     grip: bool,
     /// Held object and its offset from the hand's centre.
@@ -84,23 +93,48 @@ impl World {
     /// A world with fork, knife and spoon at `start` (their loading slots when
     /// `Place::Loading`, else the first free slot of that place).
     pub fn new(cfg: WorldConfig, seed: u64, start: [Place; 3]) -> Result<Self, SimError> {
+        let objects: Vec<String> = OBJECTS.iter().map(|o| o.to_string()).collect();
+        Self::with_objects(cfg, seed, &objects, &start)
+    }
+
+    /// A world with the movable objects `objects` (classes among fork, knife, spoon,
+    /// one possibly more than once, at most [`crate::dinner::MAX_OBJECTS`]), object
+    /// `i` at `start[i]` as in [`World::new`].
+    pub fn with_objects(
+        cfg: WorldConfig,
+        seed: u64,
+        objects: &[String],
+        start: &[Place],
+    ) -> Result<Self, SimError> {
+        let objects = check_objects(objects)?;
+        if start.len() != objects.len() {
+            return Err(SimError::Config(format!(
+                "{} start places for {} objects",
+                start.len(),
+                objects.len()
+            )));
+        }
+        let n = objects.len();
         let mut vocab = Vocab::default();
         let mut classes = vec![vocab.classes.intern(HAND), vocab.classes.intern(PLATE)];
-        classes.extend(OBJECTS.iter().map(|o| vocab.classes.intern(o)));
+        classes.extend(objects.iter().map(|o| vocab.classes.intern(o)));
         cfg.noise.validate(&vocab)?;
-        let mut objs = [(0.0, 0.0); 3];
+        let mut objs = vec![(0.0, 0.0); n];
         let mut used: Vec<(Place, usize)> = Vec::new();
         for (o, &p) in start.iter().enumerate() {
             let k = (0..3).find(|k| !used.contains(&(p, *k))).unwrap_or(0);
             used.push((p, k));
-            objs[o] = p.slot(k, o);
+            objs[o] = p.slot(k, o, n);
         }
-        let fp = vec![
-            (classes[2], SIZES[0]),
-            (classes[3], SIZES[1]),
-            (classes[4], SIZES[2]),
-            (classes[0], HAND_SIZE),
-        ];
+        let sizes: Vec<(f64, f64)> = objects.iter().map(|c| size_of(c)).collect();
+        // False detections take the size of a class: one entry per class.
+        let mut fp: Vec<(ClassId, (f64, f64))> = Vec::new();
+        for (&c, &sz) in classes[2..].iter().zip(&sizes) {
+            if !fp.iter().any(|(k, _)| *k == c) {
+                fp.push((c, sz));
+            }
+        }
+        fp.push((classes[0], HAND_SIZE));
         let qsr_cfg = QsrConfig {
             reference_class: Some(PLATE.into()),
             agent_classes: vec![HAND.into()],
@@ -118,6 +152,8 @@ impl World {
             cfg,
             vocab,
             classes,
+            objects,
+            sizes,
             objs,
             hand: REST,
             grip: false,
@@ -157,18 +193,35 @@ impl World {
     }
 
     /// The true state for the scripted skills: hand, gripper, held object, the
-    /// centres of fork, knife and spoon.
+    /// centres of the movable objects.
     pub fn view(&self) -> SimView {
         SimView {
             hand: self.hand,
             grip: self.grip,
-            held: self.held.map(|(o, _)| OBJECTS[o].to_owned()),
-            objects: OBJECTS
+            held: self.held.map(|(o, _)| self.objects[o].clone()),
+            objects: self
+                .objects
                 .iter()
-                .zip(self.objs)
-                .map(|(c, p)| (c.to_string(), p))
+                .zip(&self.objs)
+                .map(|(c, p)| (c.clone(), *p))
                 .collect(),
+            held_index: self.held.map(|(o, _)| o),
         }
+    }
+
+    /// The movable objects' classes, in the world's order.
+    pub fn objects(&self) -> &[String] {
+        &self.objects
+    }
+
+    /// The position of the held object among [`World::objects`], if any.
+    pub fn held_index(&self) -> Option<usize> {
+        self.held.map(|(o, _)| o)
+    }
+
+    /// The true centre of each movable object, in the world's order.
+    pub fn centres(&self) -> &[Pt] {
+        &self.objs
     }
 
     fn boxes(&self) -> Vec<TrueBox> {
@@ -187,7 +240,7 @@ impl World {
                 held: false,
             },
         ];
-        for (o, (&centre, &size)) in self.objs.iter().zip(&SIZES).enumerate() {
+        for (o, (&centre, &size)) in self.objs.iter().zip(&self.sizes).enumerate() {
             v.push(TrueBox {
                 class: self.classes[2 + o],
                 bbox: c(centre, size),
@@ -218,7 +271,7 @@ impl World {
         let close = cmd.get(2).is_some_and(|g| *g > 0.5);
         if close && !self.grip {
             // The gripper closes on the nearest object within reach, if any.
-            let near = (0..3)
+            let near = (0..self.objs.len())
                 .map(|o| {
                     (
                         o,
@@ -270,7 +323,7 @@ impl World {
             relations: Vec::new(),
         };
         let rels = self.qsr.relations(&frame);
-        (0..3)
+        (0..self.objs.len())
             .map(|o| {
                 let place = if self.held.is_some_and(|h| h.0 == o) {
                     None
@@ -284,7 +337,7 @@ impl World {
                             RelScores::Dist(_) => None,
                         })
                 };
-                (OBJECTS[o].to_owned(), place)
+                (self.objects[o].clone(), place)
             })
             .collect()
     }

@@ -270,3 +270,60 @@ fn scenario_config_by_name_and_json() {
         Err(grasp_sim::SimError::Config(_))
     ));
 }
+
+#[test]
+fn two_knives_keep_their_ids_in_the_truth() {
+    let c = DinnerConfig {
+        objects: Some(
+            ["fork", "knife", "knife", "spoon"]
+                .iter()
+                .map(|s| s.to_string())
+                .collect(),
+        ),
+        tasks: Some(vec![
+            DinnerTask {
+                object: "knife#2".into(),
+                target: Place::Right,
+            },
+            DinnerTask {
+                object: "knife#1".into(),
+                target: Place::Left,
+            },
+            DinnerTask {
+                object: "knife#2".into(),
+                target: Place::Inside,
+            },
+        ]),
+        ..DinnerConfig::default()
+    };
+    let demo = dinner::generate(&c, 4).unwrap();
+    check_truth(&demo.truth);
+    let ids: Vec<(u64, &str)> = demo
+        .truth
+        .objects
+        .iter()
+        .map(|o| (o.id, o.class.as_str()))
+        .collect();
+    assert_eq!(
+        ids,
+        [
+            (1, "hand"),
+            (2, "plate"),
+            (3, "fork"),
+            (4, "knife"),
+            (5, "knife"),
+            (6, "spoon")
+        ]
+    );
+    let moved: Vec<u64> = demo.truth.actions.iter().map(|a| a.object).collect();
+    assert_eq!(moved, [5, 4, 5]);
+    // Every object is detected: six boxes a frame in the truth.
+    assert!(demo.truth.frames.iter().all(|f| f.boxes.len() == 6));
+    let last = demo.truth.frames.last().unwrap();
+    let has = |s: u64, p: &str| {
+        last.relations
+            .iter()
+            .any(|r| r.subject == s && r.object == 2 && r.predicate == p)
+    };
+    assert!(has(4, "left_of") && has(5, "inside") && has(3, "below") && has(6, "below"));
+}
