@@ -570,8 +570,8 @@ pub fn generate(cfg: &DinnerConfig, seed: u64) -> Result<Demo, SimError> {
         let mut boxes: Vec<BBox> = Vec::with_capacity(2 + n_obj);
         boxes.push(centered(snap.hand, HAND_SIZE));
         boxes.push(centered(PLATE_CENTER, PLATE_SIZE));
-        for o in 0..n_obj {
-            boxes.push(centered(snap.objs[o], obj_size[o]));
+        for (&c, &sz) in snap.objs.iter().zip(&obj_size) {
+            boxes.push(centered(c, sz));
         }
         exact.index = f as u64;
         exact.t = t;
