@@ -3,7 +3,7 @@
 //! planning, with and without replanning.
 
 use crate::error::Result;
-use crate::pipeline::learn_domain;
+use crate::pipeline::learn_domain_on;
 use grasp_run::goal::GoalOutcome;
 use grasp_sim::Place;
 use serde::Serialize;
@@ -26,6 +26,9 @@ pub struct GoalConfig {
     pub retries: u32,
     /// Concurrent episodes (and runtime worker threads).
     pub jobs: usize,
+    /// The table's movable objects (`fork, knife, knife, spoon`: two knives);
+    /// `None`: fork, knife, spoon.
+    pub objects: Option<Vec<String>>,
 }
 
 /// One row: a task length with one replanning limit, as counts over the episodes.
@@ -45,6 +48,8 @@ pub struct GoalRow {
     pub step_failed: u64,
     /// Plans made over all episodes.
     pub plans: u64,
+    /// Plan steps executed on the wrong instance over all episodes.
+    pub wrong_instance: u64,
 }
 
 impl GoalRow {
@@ -57,9 +62,25 @@ impl GoalRow {
 /// The shuffled start of episode `e`: each object at a random place, drawn from the
 /// simulator's generator (its own stream, so nothing else shifts when it changes).
 pub fn shuffled_start(e: u64) -> [Place; 3] {
+    let v = shuffled_start_of(e, 3);
+    [v[0], v[1], v[2]]
+}
+
+/// [`shuffled_start`] for `n` objects: a place with three objects already (the
+/// most it has slots for) is not drawn again; the loading area has a slot for each.
+pub fn shuffled_start_of(e: u64, n: usize) -> Vec<Place> {
     const PLACES: [Place; 4] = [Place::Loading, Place::Left, Place::Right, Place::Inside];
     let mut rng = grasp_sim::rng::SimRng::stream(e, "bench/goal/start");
-    std::array::from_fn(|_| *rng.pick(&PLACES).expect("four places"))
+    let mut out: Vec<Place> = Vec::with_capacity(n);
+    for _ in 0..n {
+        let free: Vec<Place> = PLACES
+            .iter()
+            .copied()
+            .filter(|&p| p == Place::Loading || out.iter().filter(|&&q| q == p).count() < 3)
+            .collect();
+        out.push(*rng.pick(&free).expect("the loading area is always free"));
+    }
+    out
 }
 
 /// Runs every (length, replans) row in that order on a runtime of `cfg.jobs` threads;
@@ -75,8 +96,9 @@ pub fn run(cfg: &GoalConfig, on_row: &mut dyn FnMut(&GoalRow)) -> Result<Vec<Goa
         for &n in &cfg.lengths {
             for &replans in &cfg.replans {
                 let (demos, retries) = (cfg.demos, cfg.retries);
+                let objects = cfg.objects.clone();
                 let per_seed = crate::par::map_seeds_async(0..cfg.episodes, cfg.jobs, move |e| {
-                    episode(e, n, demos, retries, replans)
+                    episode(e, n, demos, retries, replans, objects.clone())
                 })
                 .await?;
                 let mut row = GoalRow {
@@ -87,8 +109,10 @@ pub fn run(cfg: &GoalConfig, on_row: &mut dyn FnMut(&GoalRow)) -> Result<Vec<Goa
                     unsolvable: 0,
                     step_failed: 0,
                     plans: 0,
+                    wrong_instance: 0,
                 };
-                for (ok, outcome, plans) in per_seed {
+                for (ok, outcome, plans, wrong) in per_seed {
+                    row.wrong_instance += wrong as u64;
                     row.success += ok as u64;
                     row.unsolvable += matches!(outcome, GoalOutcome::Unsolvable) as u64;
                     row.step_failed += matches!(outcome, GoalOutcome::StepFailed { .. }) as u64;
@@ -108,19 +132,23 @@ async fn episode(
     demos: u64,
     retries: u32,
     replans: u32,
-) -> Result<(bool, GoalOutcome, u32)> {
+    objects: Option<Vec<String>>,
+) -> Result<(bool, GoalOutcome, u32, usize)> {
     let seeds: Vec<u64> = (0..demos).map(|d| e * 1000 + d).collect();
-    let (domain, _) = learn_domain(&seeds, n)?;
+    let (domain, _) = learn_domain_on(&seeds, n, objects.as_deref())?;
     let mut s = grasp_sim::ScenarioConfig::from_name("dinner").expect("dinner");
     s.set_actions(n);
+    if let Some(o) = &objects {
+        s.set_objects(o)?;
+    }
     let other = s.generate(e * 1000 + 999)?;
-    let goal = grasp_sim_robot::episode::final_places(&other.truth);
+    let goal = grasp_sim_robot::episode::final_places_of(&other.truth);
     let bank = crate::par::episode_bank(grasp_sim::OutcomeModel::default(), BANK_SEED, e).await?;
     let url = format!("ws://{}", bank.local_addr());
-    let result = grasp_sim_robot::episode::reach_goal(
+    let result = grasp_sim_robot::episode::reach_goal_on(
         &domain,
-        goal,
-        shuffled_start(e),
+        &goal,
+        &shuffled_start_of(e, goal.len()),
         grasp_sim::WorldConfig::default(),
         e ^ 0x600D,
         &url,
@@ -132,8 +160,8 @@ async fn episode(
     )
     .await;
     bank.shutdown().await?;
-    let (r, ok) = result?;
-    Ok((ok, r.outcome, r.plans))
+    let g = result?;
+    Ok((g.success, g.result.outcome, g.result.plans, g.wrong_instance))
 }
 
 #[cfg(test)]
@@ -145,5 +173,12 @@ mod tests {
         assert_eq!(shuffled_start(7), shuffled_start(7));
         let all: std::collections::HashSet<_> = (0..50).map(shuffled_start).collect();
         assert!(all.len() > 10, "starts vary: {}", all.len());
+        for e in 0..50 {
+            let four = shuffled_start_of(e, 4);
+            assert_eq!(&four[..3], &shuffled_start(e)[..], "the first three as before");
+            for p in [Place::Left, Place::Right, Place::Inside] {
+                assert!(four.iter().filter(|&&q| q == p).count() <= 3);
+            }
+        }
     }
 }

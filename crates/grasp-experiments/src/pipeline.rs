@@ -94,12 +94,25 @@ pub fn learn_domain(
     seeds: &[u64],
     n: usize,
 ) -> crate::error::Result<(grasp_plan::Domain, grasp_sim::GroundTruth)> {
+    learn_domain_on(seeds, n, None)
+}
+
+/// [`learn_domain`] on a table with the movable objects `objects` (`None`: fork,
+/// knife, spoon).
+pub fn learn_domain_on(
+    seeds: &[u64],
+    n: usize,
+    objects: Option<&[String]>,
+) -> crate::error::Result<(grasp_plan::Domain, grasp_sim::GroundTruth)> {
     let mut vocab = Vocab::default();
     let mut demos = Vec::new();
     let mut first_truth = None;
     for &seed in seeds {
         let mut s = grasp_sim::ScenarioConfig::from_name("dinner").expect("dinner");
         s.set_actions(n);
+        if let Some(o) = objects {
+            s.set_objects(o)?;
+        }
         let demo = s.generate(seed)?;
         // one vocabulary for all: re-intern the demo's names
         let mut v = std::mem::take(&mut vocab);

@@ -23,6 +23,9 @@ pub struct Table4Config {
     pub jobs: usize,
     /// Every skill always works (isolates perception and orchestration).
     pub perfect_skills: bool,
+    /// The table's movable objects (`fork, knife, knife, spoon`: two knives);
+    /// `None`: fork, knife, spoon.
+    pub objects: Option<Vec<String>>,
 }
 
 /// An episode whose task failed: where the objects ended and what each action did.
@@ -51,6 +54,12 @@ pub struct Table4Row {
     pub task_success: u64,
     /// Skill calls over all episodes.
     pub skill_calls: u64,
+    /// Actions executed on the wrong instance over all episodes (the simulator's
+    /// audit: the hand took another object than the one the action was bound to, or
+    /// an object of the task moved to another true object).
+    pub wrong_instance: u64,
+    /// Actions a skill was run for, over all episodes.
+    pub targeted: u64,
     /// The episodes whose task failed, in seed order.
     pub failures: Vec<FailedEpisode>,
 }
@@ -74,6 +83,8 @@ struct One {
     actions_right: bool,
     task_success: bool,
     skill_calls: u64,
+    wrong_instance: u64,
+    targeted: u64,
     failure: Option<FailedEpisode>,
 }
 
@@ -96,9 +107,10 @@ pub fn run(cfg: &Table4Config, on_row: &mut dyn FnMut(&Table4Row)) -> Result<Vec
         for &n in &cfg.lengths {
             for &retries in &cfg.retries {
                 let outcomes = outcomes.clone();
+                let objects = cfg.objects.clone();
                 let per_seed =
                     crate::par::map_seeds_async(0..cfg.episodes, cfg.jobs, move |seed| {
-                        episode(seed, n, retries, outcomes.clone())
+                        episode(seed, n, retries, outcomes.clone(), objects.clone())
                     })
                     .await?;
                 let mut row = Table4Row {
@@ -108,12 +120,16 @@ pub fn run(cfg: &Table4Config, on_row: &mut dyn FnMut(&Table4Row)) -> Result<Vec
                     actions_right: 0,
                     task_success: 0,
                     skill_calls: 0,
+                    wrong_instance: 0,
+                    targeted: 0,
                     failures: Vec::new(),
                 };
                 for e in per_seed {
                     row.actions_right += e.actions_right as u64;
                     row.task_success += e.task_success as u64;
                     row.skill_calls += e.skill_calls;
+                    row.wrong_instance += e.wrong_instance;
+                    row.targeted += e.targeted;
                     row.failures.extend(e.failure);
                 }
                 on_row(&row);
@@ -129,9 +145,13 @@ async fn episode(
     n: usize,
     retries: u32,
     outcomes: grasp_sim::OutcomeModel,
+    objects: Option<Vec<String>>,
 ) -> Result<One> {
     let mut s = grasp_sim::ScenarioConfig::from_name("dinner").expect("dinner");
     s.set_actions(n);
+    if let Some(o) = &objects {
+        s.set_objects(o)?;
+    }
     let demo = s.generate(seed)?;
     let truth = demo.truth_keys();
     let mut vocab = demo.vocab.clone();
@@ -152,9 +172,9 @@ async fn episode(
     };
     let bank = crate::par::episode_bank(outcomes, BANK_SEED, seed).await?;
     let url = format!("ws://{}", bank.local_addr());
-    let e = grasp_sim_robot::episode::reproduce(
+    let e = grasp_sim_robot::episode::reproduce_on(
         &actions,
-        grasp_sim_robot::episode::final_places(&demo.truth),
+        &grasp_sim_robot::episode::final_places_of(&demo.truth),
         grasp_sim::WorldConfig::default(),
         seed ^ 0xABCD,
         &url,
@@ -173,6 +193,8 @@ async fn episode(
         actions_right,
         task_success: e.task_success,
         skill_calls,
+        wrong_instance: e.wrong_instance as u64,
+        targeted: e.targeted as u64,
         failure,
     })
 }
@@ -189,6 +211,7 @@ mod tests {
             retries: vec![0],
             jobs,
             perfect_skills: false,
+            objects: None,
         };
         let counts = |r: &Table4Row| (r.actions_right, r.task_success, r.skill_calls);
         let one = run(&cfg(1), &mut |_| {}).unwrap();

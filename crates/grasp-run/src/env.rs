@@ -37,6 +37,27 @@ impl Observation {
     }
 }
 
+/// The live instance a skill is about to act on: the tracked node the orchestrator
+/// bound the action's moved object (the trigger's object, `knife_4` in
+/// `holding(hand_1, knife_4)`) to, by class and by its relations in the action's
+/// preconditions. The orchestrator also sends it to the policy as the observation's
+/// optional `target` entry (`crates/grasp-bank/README.md`, wire section).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SkillTarget {
+    /// Position of the action in the run (the goal run's step).
+    pub action: usize,
+    /// The skill about to run (`pick_knife`).
+    pub skill: String,
+    /// The action's name of the object (`knife_4`).
+    pub name: String,
+    /// Its class (`knife`).
+    pub class: String,
+    /// The live node it is bound to.
+    pub node: u64,
+    /// That node's latest box, `[x1, y1, x2, y2]` in pixels.
+    pub bbox: [f64; 4],
+}
+
 /// A robot and its perception.
 pub trait Environment {
     /// The current observation for the policy.
@@ -50,4 +71,8 @@ pub trait Environment {
     fn vocab(&self) -> &Vocab;
     /// Control steps per second.
     fn fps(&self) -> f64;
+    /// Hears which live instance the next skill acts on, before its first call.
+    /// Default: nothing (a real policy gets the target in its observation, or does
+    /// without); the simulator counts actions on the wrong instance with it.
+    fn skill_target(&mut self, _target: &SkillTarget) {}
 }

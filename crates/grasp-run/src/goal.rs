@@ -2,15 +2,20 @@
 //! with the learned domain to a goal, execute the plan through the skills with the
 //! [`Orchestrator`], and plan again from the scene as perceived when a step does not
 //! end [`ActionOutcome::Done`] or the goal is not seen after the plan. Goals name
-//! objects by class, so a goal from one demonstration applies to another scene.
+//! objects by class, so a goal from one demonstration applies to another scene;
+//! with several objects of one class ([`GoalAtom`]: two knives, each with its own
+//! place), each goal object of that class is matched to its own live instance, the
+//! plan is made over the instances, and each step acts on the instances it names.
 
 use crate::env::Environment;
 use crate::orchestrator::{ActionOutcome, ActionResult, Orchestrator};
 use crate::task::TaskAction;
-use grasp_domain::{class_type, Atom, Domain, Literal, ObjectRecord, Problem, TypedName};
+use grasp_domain::{
+    class_type, Atom, Domain, Literal, ObjectKind, ObjectRecord, Problem, TypedName,
+};
 use grasp_plan::{PlanError, PlanOptions};
 use serde::Serialize;
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 
 /// A goal relation between objects named by class: `right_of(knife, plate)`.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
@@ -22,6 +27,43 @@ pub struct ClassAtom {
     pub subject_class: String,
     /// The class of the object.
     pub object_class: String,
+}
+
+/// An object of a goal: its class, and a key telling goal objects of one class
+/// apart (the same key is the same object; the problem's object name, say).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct GoalObject {
+    /// The class (as the problem's types name it).
+    pub class: String,
+    /// Goal objects of one class with different keys are different instances.
+    pub key: String,
+}
+
+/// A goal relation between goal objects: `right_of(knife #1, plate)`,
+/// `left_of(knife #2, plate)`.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct GoalAtom {
+    /// The predicate, as the learned domain names it.
+    pub predicate: String,
+    /// The subject.
+    pub subject: GoalObject,
+    /// The object.
+    pub object: GoalObject,
+}
+
+impl GoalAtom {
+    /// A class-level atom: each class is one object.
+    pub fn from_class_atom(a: &ClassAtom) -> GoalAtom {
+        let obj = |c: &str| GoalObject {
+            class: c.to_owned(),
+            key: class_type(c),
+        };
+        GoalAtom {
+            predicate: a.predicate.clone(),
+            subject: obj(&a.subject_class),
+            object: obj(&a.object_class),
+        }
+    }
 }
 
 /// How a goal run ended.
@@ -88,8 +130,35 @@ pub fn goal_of(problem: &Problem) -> Vec<ClassAtom> {
         .collect()
 }
 
+/// The goal of a problem over its objects: objects of one class stay apart (keyed
+/// by the problem's object names).
+pub fn goal_instances(problem: &Problem) -> Vec<GoalAtom> {
+    problem
+        .goal
+        .iter()
+        .filter(|l| l.positive && l.atom.args.len() == 2)
+        .filter_map(|l| {
+            let obj = |i: usize| {
+                let name = &l.atom.args[i];
+                Some(GoalObject {
+                    class: problem.object_type(name)?.to_owned(),
+                    key: name.clone(),
+                })
+            };
+            Some(GoalAtom {
+                predicate: l.atom.predicate.clone(),
+                subject: obj(0)?,
+                object: obj(1)?,
+            })
+        })
+        .collect()
+}
+
 /// A grounded plan step as an action for the orchestrator: the schema's trigger,
-/// preconditions and effects with the step's objects.
+/// preconditions and effects with the step's objects. A variable of the trigger
+/// that is not a parameter (`?a` of `holding(?a, ?o)` when the schema has no agent
+/// parameter) stands for the live agent (the first agent by name when there are
+/// several).
 fn step_action(
     domain: &Domain,
     step: &grasp_plan::PlanStep,
@@ -98,25 +167,43 @@ fn step_action(
     let a = domain
         .schema(&step.action)
         .ok_or_else(|| format!("the plan names no schema of the domain: {step}"))?;
-    let bind: BTreeMap<&str, &str> = a
+    let mut bind: BTreeMap<&str, &str> = a
         .parameters
         .iter()
         .zip(&step.args)
         .map(|(p, v)| (p.name.as_str(), v.as_str()))
         .collect();
-    let ground = |atom: &Atom| {
-        atom.map_args(|t| Some(bind.get(t).map_or(t, |v| *v).to_owned()))
-            .expect("total")
-    };
+    let agent = objects
+        .iter()
+        .find(|(_, o)| o.kind == ObjectKind::Agent)
+        .map(|(n, _)| n.as_str());
     let trigger = a.trigger.as_ref().ok_or_else(|| {
         format!(
             "schema {} has no trigger (no `; trigger:` line in the domain)",
             a.name
         )
     })?;
+    let mut extra = Vec::new();
+    for v in &trigger.args {
+        if !bind.contains_key(v.as_str()) {
+            let agent = agent.ok_or_else(|| {
+                format!(
+                    "schema {}: the trigger's {v} is no parameter and no agent is in view",
+                    a.name
+                )
+            })?;
+            bind.insert(v.as_str(), agent);
+            extra.push(agent.to_owned());
+        }
+    }
+    let ground = |atom: &Atom| {
+        atom.map_args(|t| Some(bind.get(t).map_or(t, |v| *v).to_owned()))
+            .expect("total")
+    };
     let objects = step
         .args
         .iter()
+        .chain(&extra)
         .filter_map(|n| Some((n.clone(), objects.get(n)?.clone())))
         .collect();
     Ok(TaskAction {
@@ -129,11 +216,124 @@ fn step_action(
 }
 
 /// Plans with `domain` from the live scene to `goal`, executes the plan, and plans
-/// again (up to `max_replans` times) when a step fails.
+/// again (up to `max_replans` times) when a step fails. Each class of the goal is
+/// one object ([`run_goal_instances`] keeps several of one class apart).
 pub async fn run_goal<E: Environment>(
     o: &mut Orchestrator<E>,
     domain: &Domain,
     goal: &[ClassAtom],
+    max_replans: u32,
+) -> GoalResult {
+    let goal: Vec<GoalAtom> = goal.iter().map(GoalAtom::from_class_atom).collect();
+    run_goal_instances(o, domain, &goal, max_replans).await
+}
+
+/// The live objects standing for the goal's objects: a class with one goal object
+/// takes its live object first by name; a class with several takes as many live
+/// instances, among its longest-lived, matched so that most goal atoms already
+/// hold. `None` when a class has fewer live instances than goal objects.
+fn match_goal(
+    goal: &[GoalAtom],
+    objects: &BTreeMap<String, ObjectRecord>,
+    first_seen: &dyn Fn(u64) -> u64,
+    state: &[Atom],
+) -> Option<BTreeMap<(String, String), String>> {
+    let mut keys: BTreeMap<String, Vec<String>> = BTreeMap::new();
+    for g in goal {
+        for o in [&g.subject, &g.object] {
+            let ks = keys.entry(class_type(&o.class)).or_default();
+            if !ks.contains(&o.key) {
+                ks.push(o.key.clone());
+            }
+        }
+    }
+    let mut out = BTreeMap::new();
+    for (class, ks) in &keys {
+        let mut live: Vec<&String> = objects
+            .iter()
+            .filter(|(_, o)| class_type(&o.class) == *class)
+            .map(|(n, _)| n)
+            .collect();
+        if ks.len() == 1 {
+            out.insert((class.clone(), ks[0].clone()), live.first()?.to_string());
+            continue;
+        }
+        if live.len() < ks.len() {
+            return None;
+        }
+        live.sort_by_key(|n| (first_seen(objects[*n].id), objects[*n].id));
+        live.truncate(ks.len() + 2);
+        out.extend(best_matching(class, ks, &live, goal, state));
+    }
+    Some(out)
+}
+
+/// The injective map of the keys `ks` of `class` to `live` objects under which most
+/// goal atoms about them already hold in `state` (ties: the first in `live` order).
+fn best_matching(
+    class: &str,
+    ks: &[String],
+    live: &[&String],
+    goal: &[GoalAtom],
+    state: &[Atom],
+) -> BTreeMap<(String, String), String> {
+    fn rec(
+        k: usize,
+        used: &mut Vec<usize>,
+        score: &dyn Fn(usize, usize) -> usize,
+        n: usize,
+        nk: usize,
+        best: &mut (usize, Vec<usize>),
+        acc: usize,
+    ) {
+        if k == nk {
+            if best.1.is_empty() || acc > best.0 {
+                *best = (acc, used.clone());
+            }
+            return;
+        }
+        for c in 0..n {
+            if !used.contains(&c) {
+                used.push(c);
+                rec(k + 1, used, score, n, nk, best, acc + score(k, c));
+                used.pop();
+            }
+        }
+    }
+    let score = |k: usize, c: usize| {
+        goal.iter()
+            .filter(|g| class_type(&g.subject.class) == class && g.subject.key == ks[k])
+            .filter(|g| {
+                state.iter().any(|a| {
+                    a.predicate == g.predicate
+                        && a.subject() == Some(live[c].as_str())
+                        && a.object().is_some_and(|o| {
+                            goal_object_could_be(o, &g.object)
+                        })
+                })
+            })
+            .count()
+    };
+    let mut best = (0, Vec::new());
+    rec(0, &mut Vec::new(), &score, live.len(), ks.len(), &mut best, 0);
+    ks.iter()
+        .zip(best.1)
+        .map(|(k, c)| ((class.to_owned(), k.clone()), live[c].to_string()))
+        .collect()
+}
+
+/// Whether the live object named `name` (`plate_2`) is of the goal object's class.
+fn goal_object_could_be(name: &str, g: &GoalObject) -> bool {
+    name.rsplit_once('_')
+        .is_some_and(|(c, _)| class_type(c) == class_type(&g.class))
+}
+
+/// [`run_goal`] over instances: goal objects of one class with different keys are
+/// different live instances (two knives, each with its own place).
+pub async fn run_goal_instances<E: Environment>(
+    o: &mut Orchestrator<E>,
+    domain: &Domain,
+    goal: &[GoalAtom],
     max_replans: u32,
 ) -> GoalResult {
     let declared: std::collections::BTreeSet<&str> =
@@ -153,36 +353,6 @@ pub async fn run_goal<E: Environment>(
                 Some((name, ObjectRecord { id, class, kind }))
             })
             .collect();
-        let by_class = |c: &str| {
-            objects
-                .iter()
-                .find(|(_, o)| class_type(&o.class) == class_type(c))
-                .map(|(n, _)| n.clone())
-        };
-        let Some(goal_atoms) = goal
-            .iter()
-            .map(|g| {
-                Some(Atom::binary(
-                    g.predicate.clone(),
-                    by_class(&g.subject_class)?,
-                    by_class(&g.object_class)?,
-                ))
-            })
-            .collect::<Option<Vec<_>>>()
-        else {
-            result.outcome = GoalOutcome::Error {
-                message: "an object of the goal is not in view".into(),
-            };
-            return result;
-        };
-        if goal_atoms
-            .iter()
-            .any(|g| !declared.contains(g.predicate.as_str()))
-        {
-            // No action of the domain brings such a relation about.
-            result.outcome = GoalOutcome::Unsolvable;
-            return result;
-        }
         let state: Vec<Atom> = o
             .live_state()
             .into_iter()
@@ -191,6 +361,49 @@ pub async fn run_goal<E: Environment>(
                     && a.args.iter().all(|n| objects.contains_key(n))
             })
             .collect();
+        // (in a block: no borrow of the orchestrator lives across an await)
+        let matched = {
+            let first_seen = |id: u64| o.first_seen(id).unwrap_or(u64::MAX);
+            match_goal(goal, &objects, &first_seen, &state)
+        };
+        let Some(matched) = matched else {
+            result.outcome = GoalOutcome::Error {
+                message: "an object of the goal is not in view".into(),
+            };
+            return result;
+        };
+        let inst = |g: &GoalObject| matched[&(class_type(&g.class), g.key.clone())].clone();
+        let goal_atoms: Vec<Atom> = goal
+            .iter()
+            .map(|g| Atom::binary(g.predicate.clone(), inst(&g.subject), inst(&g.object)))
+            .collect();
+        // Classes with several goal objects: the steps act on the instances they
+        // name, not on any live object of the class.
+        let mut per_class: BTreeMap<String, BTreeSet<&str>> = BTreeMap::new();
+        for g in goal {
+            for x in [&g.subject, &g.object] {
+                per_class
+                    .entry(class_type(&x.class))
+                    .or_default()
+                    .insert(x.key.as_str());
+            }
+        }
+        for (name, rec) in &objects {
+            if per_class
+                .get(&class_type(&rec.class))
+                .is_some_and(|k| k.len() > 1)
+            {
+                o.bind(name.clone(), rec.id);
+            }
+        }
+        if goal_atoms
+            .iter()
+            .any(|g| !declared.contains(g.predicate.as_str()))
+        {
+            // No action of the domain brings such a relation about.
+            result.outcome = GoalOutcome::Unsolvable;
+            return result;
+        }
         if goal_atoms.iter().all(|g| state.contains(g)) {
             result.outcome = GoalOutcome::Reached;
             return result;

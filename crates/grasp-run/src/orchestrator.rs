@@ -19,15 +19,26 @@
 //!    are missing the action is attempted again, up to [`RunConfig::retries`] times
 //!    (default 2; 0 is the paper's behaviour); skills whose effects already hold are
 //!    skipped, so a failed place leads to a new pick first.
+//!
+//! **Instances.** Each object an action names is bound to one tracked instance of
+//! the live graph, once per action, and the binding holds through the action's
+//! skills and for later actions naming the same object: the first time, among the
+//! live nodes of its class, the one under which most of the action's preconditions
+//! about it hold (the knife below the plate, not the one already right of it), not
+//! bound to another of the action's or the run's objects, then the longest-lived
+//! (a false detection makes a short-lived node). The moved object's node and box go
+//! to the skill as the observation's `target` entry and to
+//! [`Environment::skill_target`], so that with two knives the policy picks the one
+//! the action means.
 
-use crate::env::Environment;
+use crate::env::{Environment, SkillTarget};
 use crate::task::TaskAction;
 use grasp_bank::{Client, ClientError, NdArray, SkillSpec, Value};
 use grasp_core::{Layer, NodeId, Vocab};
 use grasp_domain::{object_name, pred_name, Atom, Literal, ObjectKind};
 use grasp_learn::{LearnConfig, Learner};
 use serde::{Deserialize, Serialize};
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::time::Instant;
 use thiserror::Error;
 
@@ -320,6 +331,10 @@ pub struct Orchestrator<E: Environment> {
     live: Learner,
     vocab: Vocab,
     steps: u64,
+    /// Object name -> the live node it is bound to, kept across actions.
+    bound: BTreeMap<String, NodeId>,
+    /// The names the current action bound afresh (forgotten if it is skipped).
+    fresh: BTreeSet<String>,
 }
 
 impl<E: Environment> Orchestrator<E> {
@@ -339,6 +354,8 @@ impl<E: Environment> Orchestrator<E> {
             live,
             vocab,
             steps: 0,
+            bound: BTreeMap::new(),
+            fresh: BTreeSet::new(),
         };
         let frames = o.env.hold(o.config.settle_frames.max(1));
         o.perceive(frames)?;
@@ -366,19 +383,139 @@ impl<E: Environment> Orchestrator<E> {
         Ok(())
     }
 
-    /// The live node of an action's object: among the nodes of its class seen in
-    /// the last second, the longest-lived (a false detection makes a short-lived
-    /// node; the real object keeps being seen).
-    fn node(&self, name: &str, action: &TaskAction) -> Option<NodeId> {
-        let class = action.class_of(name)?;
-        let cid = self.vocab.classes.get(class)?;
+    /// Whether node `id` was seen in the last second.
+    fn is_live(&self, id: NodeId) -> bool {
         let g = self.live.graph();
-        let now = g.frame()?;
+        let (Some(now), Some(n)) = (g.frame(), g.node(id)) else {
+            return false;
+        };
+        now - n.last_frame <= self.env.fps().round() as u64
+    }
+
+    /// The nodes bound to names other than `name` that are still live.
+    fn taken_by_others(&self, name: &str) -> BTreeSet<NodeId> {
+        self.bound
+            .iter()
+            .filter(|(n, &id)| n.as_str() != name && self.is_live(id))
+            .map(|(_, &id)| id)
+            .collect()
+    }
+
+    /// The live nodes of an action's object's class, seen in the last second,
+    /// longest-lived first.
+    fn candidates(&self, name: &str, action: &TaskAction) -> Vec<(u64, NodeId)> {
+        let Some(cid) = action
+            .class_of(name)
+            .and_then(|c| self.vocab.classes.get(c))
+        else {
+            return Vec::new();
+        };
+        let g = self.live.graph();
+        let Some(now) = g.frame() else {
+            return Vec::new();
+        };
         let recent = self.env.fps().round() as u64;
-        g.nodes()
+        let mut v: Vec<(u64, NodeId)> = g
+            .nodes()
             .filter(|n| n.class == cid && now - n.last_frame <= recent)
-            .min_by_key(|n| (n.first_frame, n.id))
-            .map(|n| n.id)
+            .map(|n| (n.first_frame, n.id))
+            .collect();
+        v.sort_unstable();
+        v
+    }
+
+    /// The live node standing for an action's object now: its binding while that
+    /// node is live; otherwise the longest-lived live node of its class not bound to
+    /// another object (any, if all are), without binding it (the bound node may
+    /// come back into view).
+    fn node(&self, name: &str, action: &TaskAction) -> Option<NodeId> {
+        if let Some(&id) = self.bound.get(name) {
+            if self.is_live(id) {
+                return Some(id);
+            }
+        }
+        let c = self.candidates(name, action);
+        let taken = self.taken_by_others(name);
+        c.iter()
+            .find(|(_, id)| !taken.contains(id))
+            .or(c.first())
+            .map(|&(_, id)| id)
+    }
+
+    /// Binds each object of `action` not bound to a live node yet (see the module
+    /// doc): agents and static objects first, so that the movable objects' relations
+    /// to them can be checked.
+    fn bind_action(&mut self, action: &TaskAction) {
+        let mut names: Vec<(&String, ObjectKind)> =
+            action.objects.iter().map(|(n, o)| (n, o.kind)).collect();
+        names.sort_by_key(|&(n, k)| (k == ObjectKind::Movable, n.clone()));
+        for (name, _) in names {
+            if self.bound.get(name).is_some_and(|&id| self.is_live(id)) {
+                continue;
+            }
+            let Some(now) = self.live.graph().frame() else {
+                return;
+            };
+            let recent = self.env.fps().round() as u64;
+            let c = self.candidates(name, action);
+            // Established nodes (seen for a second) before fresh ones: a false
+            // detection makes a short-lived node.
+            let established: Vec<(u64, NodeId)> = c
+                .iter()
+                .copied()
+                .filter(|&(first, _)| first + recent <= now)
+                .collect();
+            let pool = if established.is_empty() { c } else { established };
+            let taken = self.taken_by_others(name);
+            let about: Vec<&Atom> = action
+                .pre
+                .iter()
+                .filter(|a| a.args.iter().any(|x| x == name))
+                .collect();
+            let score = |id: NodeId| -> usize {
+                about
+                    .iter()
+                    .filter(|a| self.holds_as(a, action, name, id))
+                    .count()
+            };
+            let best = pool
+                .iter()
+                .map(|&(first, id)| (std::cmp::Reverse(score(id)), taken.contains(&id), first, id))
+                .min()
+                .map(|t| t.3);
+            if let Some(id) = best {
+                self.bound.insert(name.clone(), id);
+                self.fresh.insert(name.clone());
+            }
+        }
+    }
+
+    /// Forgets the bindings the current action made.
+    fn unbind_fresh(&mut self) {
+        for n in std::mem::take(&mut self.fresh) {
+            self.bound.remove(&n);
+        }
+    }
+
+    /// Makes the current action's bindings part of the run.
+    fn keep_fresh(&mut self) {
+        self.fresh.clear();
+    }
+
+    /// Binds an object name to a live node for the actions that follow (goal mode
+    /// names its objects after the live nodes, `knife_12` for node 12).
+    pub fn bind(&mut self, name: impl Into<String>, node: NodeId) {
+        self.bound.insert(name.into(), node);
+    }
+
+    /// The frame the live node `id` was first seen in (`None` for no such node).
+    pub fn first_seen(&self, id: NodeId) -> Option<u64> {
+        self.live.graph().node(id).map(|n| n.first_frame)
+    }
+
+    /// The live node each object name is bound to so far.
+    pub fn bindings(&self) -> &BTreeMap<String, NodeId> {
+        &self.bound
     }
 
     /// Whether `atom` holds on the live graph now.
@@ -389,11 +526,32 @@ impl<E: Environment> Orchestrator<E> {
         ) else {
             return false;
         };
+        self.related(s, o, &atom.predicate)
+    }
+
+    /// Whether `atom` would hold with `name` bound to node `id`.
+    fn holds_as(&self, atom: &Atom, action: &TaskAction, name: &str, id: NodeId) -> bool {
+        let pick = |n: &str| {
+            if n == name {
+                Some(id)
+            } else {
+                self.node(n, action)
+            }
+        };
+        let (Some(s), Some(o)) = (atom.subject().and_then(pick), atom.object().and_then(pick))
+        else {
+            return false;
+        };
+        self.related(s, o, &atom.predicate)
+    }
+
+    /// Whether the live graph relates `s` to `o` by `predicate` in some layer.
+    fn related(&self, s: NodeId, o: NodeId, predicate: &str) -> bool {
         Layer::ALL.iter().any(|&l| {
             self.live
                 .graph()
                 .relation(s, o, l)
-                .is_some_and(|(p, _)| same_pred(self.vocab.predicate_name(p), &atom.predicate))
+                .is_some_and(|(p, _)| same_pred(self.vocab.predicate_name(p), predicate))
         })
     }
 
@@ -410,8 +568,30 @@ impl<E: Environment> Orchestrator<E> {
             .collect()
     }
 
+    /// The live instance the action's moved object (the trigger's object) stands
+    /// for now, for skill `skill`.
+    fn target(&self, index: usize, skill: &str, action: &TaskAction) -> Option<SkillTarget> {
+        let name = action.trigger.object()?;
+        let id = self.node(name, action)?;
+        let n = self.live.graph().node(id)?;
+        Some(SkillTarget {
+            action: index,
+            skill: skill.to_owned(),
+            name: name.to_owned(),
+            class: action.class_of(name)?.to_owned(),
+            node: id,
+            bbox: n.bbox.to_array(),
+        })
+    }
+
     /// Runs one skill until the bank says done; then lets perception settle.
-    async fn call(&mut self, skill: &BoundSkill, attempt: u32) -> Result<SkillCall, RunError> {
+    async fn call(
+        &mut self,
+        skill: &BoundSkill,
+        attempt: u32,
+        index: usize,
+        action: &TaskAction,
+    ) -> Result<SkillCall, RunError> {
         let started = Instant::now();
         let mut call = SkillCall {
             skill: skill.spec.name.clone(),
@@ -422,10 +602,16 @@ impl<E: Environment> Orchestrator<E> {
             effects_seen: false,
             seconds: 0.0,
         };
+        if let Some(t) = self.target(index, &skill.spec.name, action) {
+            self.env.skill_target(&t);
+        }
         while call.calls < self.config.max_calls_per_skill {
             let mut obs = self.env.observe().to_value();
             obs.insert("skill", Value::from(skill.spec.name.as_str()));
             obs.insert("prompt", Value::from(skill.spec.instruction.as_str()));
+            if let Some(t) = self.target(index, &skill.spec.name, action) {
+                obs.insert("target", target_value(&t));
+            }
             if call.calls == 0 {
                 obs.insert("restart", Value::Bool(true));
             }
@@ -467,24 +653,32 @@ impl<E: Environment> Orchestrator<E> {
         };
         result.plan = skills.iter().map(|s| s.spec.name.clone()).collect();
         let pre: Vec<(Atom, bool)> = action.pre.iter().map(|a| (a.clone(), true)).collect();
+        self.fresh.clear();
+        self.bind_action(action);
         let mut missing = self.unmet(&pre, action);
         let mut waited = 0;
         while !missing.is_empty() && waited < self.config.precondition_wait {
             let frames = self.env.hold(5);
             waited += 5;
             if let Err(e) = self.perceive(frames) {
+                self.unbind_fresh();
                 result.outcome = ActionOutcome::BankError {
                     message: e.to_string(),
                 };
                 return result;
             }
+            // Perception may have confirmed another instance: bind afresh.
+            self.unbind_fresh();
+            self.bind_action(action);
             missing = self.unmet(&pre, action);
         }
         if !missing.is_empty() {
+            self.unbind_fresh();
             result.outcome = ActionOutcome::PreconditionsFailed { missing };
             result.seconds = started.elapsed().as_secs_f64();
             return result;
         }
+        self.keep_fresh();
         let goal: Vec<(Atom, bool)> = action
             .add
             .iter()
@@ -500,7 +694,7 @@ impl<E: Environment> Orchestrator<E> {
                 if !self.unmet(&s.pre, action).is_empty() {
                     break; // this attempt cannot go on; the next starts over
                 }
-                match self.call(s, attempt).await {
+                match self.call(s, attempt, index, action).await {
                     Ok(mut c) => {
                         c.effects_seen = self.unmet(&s.effects, action).is_empty();
                         let ok = c.effects_seen;
@@ -591,6 +785,20 @@ impl<E: Environment> Orchestrator<E> {
             })
             .collect()
     }
+}
+
+/// The observation's `target` entry: `name`, `class`, `id` (the live node) and
+/// `box` (`[x1, y1, x2, y2]`, pixels).
+fn target_value(t: &SkillTarget) -> Value {
+    Value::map([
+        ("name", Value::from(t.name.as_str())),
+        ("class", Value::from(t.class.as_str())),
+        ("id", Value::UInt(t.node)),
+        (
+            "box",
+            Value::Array(t.bbox.iter().map(|&x| Value::from(x)).collect()),
+        ),
+    ])
 }
 
 /// The rows of a `[horizon, dim]` chunk.

@@ -4,11 +4,14 @@
 //! observation's `sim` entry, draws whether the skill works from the outcome model
 //! (default: the paper's Table III), plans the motion, then serves it chunk by chunk;
 //! the last chunk says done (`completed`). The bank enforces the step and time limits.
+//! With the observation's optional `target` entry (the box of the instance the
+//! orchestrator bound the action to), a pick goes for the object of its class nearest
+//! that box: with two knives, the one the action means.
 
 use crate::env::view_from_value;
 use grasp_bank::{Backend, BackendError, BoxFuture, NdArray, Session, SkillSpec, Step, Value};
 use grasp_sim::rng::SimRng;
-use grasp_sim::skills::{run_skill, skill_kind, OutcomeModel};
+use grasp_sim::skills::{run_skill_at, skill_kind, OutcomeModel};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 
@@ -84,7 +87,9 @@ impl Session for SimSession {
                     .get("sim")
                     .and_then(view_from_value)
                     .ok_or_else(|| BackendError::BadObservation("the sim backend needs the simulator's `sim` entry (hand, grip, held, objects)".into()))?;
-                let (_, rows) = run_skill(&self.skill, &view, &self.outcomes, &mut self.rng)
+                let target = observation.get("target").and_then(target_centre);
+                let (_, rows) =
+                    run_skill_at(&self.skill, &view, target, &self.outcomes, &mut self.rng)
                     .ok_or_else(|| {
                         BackendError::Policy(format!("unknown sim skill {}", self.skill))
                     })?;
@@ -104,4 +109,11 @@ impl Session for SimSession {
             Ok(step)
         })
     }
+}
+
+/// The centre of the `box` of an observation's `target` entry.
+fn target_centre(t: &Value) -> Option<(f64, f64)> {
+    let b = t.get("box")?.as_array()?;
+    let x = |i: usize| b.get(i).and_then(Value::as_f64).filter(|v| v.is_finite());
+    Some(((x(0)? + x(2)?) / 2.0, (x(1)? + x(3)?) / 2.0))
 }

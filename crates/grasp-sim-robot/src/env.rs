@@ -1,10 +1,15 @@
 //! The simulated dinner table as a robot: [`SimEnv`] behind the orchestrator's
-//! [`Environment`] trait.
+//! [`Environment`] trait, and the audit of which true object each action acted on.
 
 use grasp_bank::Value;
 use grasp_core::{Frame, Vocab};
-use grasp_run::{Environment, Observation};
+use grasp_run::{Environment, Observation, SkillTarget};
 use grasp_sim::{Place, SimView, World, WorldConfig};
+use std::collections::{BTreeMap, BTreeSet};
+
+/// A bound instance farther than this from every true object of its class marks
+/// none of them (pixels between box centres; objects lie 45 px apart or more).
+const MEANT_RADIUS_PX: f64 = 30.0;
 
 /// The simulated dinner table behind [`Environment`]. Its observation carries the
 /// world's true state under `sim` for the bank's `sim` backend (a privileged,
@@ -13,6 +18,82 @@ pub struct SimEnv {
     /// The simulated world: its true state scores a run, never steers it.
     pub world: World,
     last: Vec<f32>,
+    /// Which true object each action meant and grasped.
+    pub audit: InstanceAudit,
+}
+
+/// Counts the actions executed on the wrong instance, from the truth the simulator
+/// has. The instance an action means is the true object of the bound node's class
+/// nearest the box the orchestrator sent ([`SkillTarget`]). An action is on the wrong
+/// instance when the hand closes on another true object during one of its skills,
+/// when no true object of the class is at that box, or (`names`, for learned
+/// actions) when an object name of the run moves from one true object to another, or
+/// two names share one.
+#[derive(Debug, Clone, Default)]
+pub struct InstanceAudit {
+    /// Check that each object name keeps one true object (off in goal mode, whose
+    /// names are live nodes and may change with tracking).
+    pub names: bool,
+    by_name: BTreeMap<String, usize>,
+    current: Option<(usize, Option<usize>)>,
+    targeted: BTreeSet<usize>,
+    wrong: BTreeSet<usize>,
+}
+
+impl InstanceAudit {
+    /// Actions (by index) a skill was run for with a target.
+    pub fn targeted(&self) -> usize {
+        self.targeted.len()
+    }
+
+    /// Actions (by index) executed, in part or whole, on the wrong instance.
+    pub fn wrong(&self) -> usize {
+        self.wrong.len()
+    }
+
+    fn target(&mut self, world: &World, t: &SkillTarget) {
+        let c = ((t.bbox[0] + t.bbox[2]) / 2.0, (t.bbox[1] + t.bbox[3]) / 2.0);
+        let meant = world
+            .objects()
+            .iter()
+            .zip(world.centres())
+            .enumerate()
+            .filter(|(_, (class, _))| **class == t.class)
+            .map(|(i, (_, p))| (i, (p.0 - c.0).hypot(p.1 - c.1)))
+            .filter(|&(_, d)| d <= MEANT_RADIUS_PX)
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|(i, _)| i);
+        self.targeted.insert(t.action);
+        self.current = Some((t.action, meant));
+        let Some(m) = meant else {
+            self.wrong.insert(t.action);
+            return;
+        };
+        if !self.names {
+            return;
+        }
+        match self.by_name.get(&t.name) {
+            Some(&j) if j != m => {
+                self.wrong.insert(t.action);
+            }
+            Some(_) => {}
+            None => {
+                if self.by_name.values().any(|&j| j == m) {
+                    self.wrong.insert(t.action);
+                } else {
+                    self.by_name.insert(t.name.clone(), m);
+                }
+            }
+        }
+    }
+
+    fn grasped(&mut self, object: usize) {
+        if let Some((action, meant)) = self.current {
+            if meant != Some(object) {
+                self.wrong.insert(action);
+            }
+        }
+    }
 }
 
 impl SimEnv {
@@ -22,9 +103,39 @@ impl SimEnv {
         seed: u64,
         start: [Place; 3],
     ) -> Result<Self, grasp_sim::SimError> {
-        let world = World::new(cfg, seed, start)?;
+        Ok(Self::of(World::new(cfg, seed, start)?))
+    }
+
+    /// A fresh world with the movable objects `objects` (two knives, say), object
+    /// `i` at `start[i]` ([`World::with_objects`]).
+    pub fn with_objects(
+        cfg: WorldConfig,
+        seed: u64,
+        objects: &[String],
+        start: &[Place],
+    ) -> Result<Self, grasp_sim::SimError> {
+        Ok(Self::of(World::with_objects(cfg, seed, objects, start)?))
+    }
+
+    fn of(world: World) -> Self {
         let last = world.state().to_vec();
-        Ok(Self { world, last })
+        Self {
+            world,
+            last,
+            audit: InstanceAudit {
+                names: true,
+                ..InstanceAudit::default()
+            },
+        }
+    }
+
+    fn step(&mut self, row: &[f32]) -> Frame {
+        let before = self.world.held_index();
+        let f = self.world.step(row);
+        if let (None, Some(o)) = (before, self.world.held_index()) {
+            self.audit.grasped(o);
+        }
+        f
     }
 }
 
@@ -38,6 +149,11 @@ pub fn view_to_value(v: &SimView) -> Value {
         (
             "objects",
             Value::map(v.objects.iter().map(|(c, p)| (c.clone(), pt(*p)))),
+        ),
+        (
+            "held_index",
+            v.held_index
+                .map_or(Value::Nil, |i| Value::UInt(i as u64)),
         ),
     ])
 }
@@ -59,6 +175,11 @@ pub fn view_from_value(v: &Value) -> Option<SimView> {
         grip: v.get("grip")?.as_bool()?,
         held: v.get("held").and_then(Value::as_str).map(str::to_owned),
         objects,
+        held_index: v
+            .get("held_index")
+            .and_then(Value::as_f64)
+            .filter(|i| i.fract() == 0.0 && (0.0..1e6).contains(i))
+            .map(|i| i as usize),
     })
 }
 
@@ -75,7 +196,7 @@ impl Environment for SimEnv {
         rows.iter()
             .map(|r| {
                 self.last = r.clone();
-                self.world.step(r)
+                self.step(r)
             })
             .collect()
     }
@@ -83,7 +204,11 @@ impl Environment for SimEnv {
     fn hold(&mut self, frames: usize) -> Vec<Frame> {
         let s = self.world.state();
         let row = vec![s[0], s[1], s[2], 0.0, 0.0, 0.0];
-        (0..frames).map(|_| self.world.step(&row)).collect()
+        (0..frames).map(|_| self.step(&row)).collect()
+    }
+
+    fn skill_target(&mut self, target: &SkillTarget) {
+        self.audit.target(&self.world, target);
     }
 
     fn vocab(&self) -> &Vocab {

@@ -7,7 +7,7 @@ use grasp_bank::{
     BackendSpec, Bank, BankError, Client, ClientConfig, Registry, Server, ServerConfig,
     ServerHandle,
 };
-use grasp_run::goal::{run_goal, ClassAtom, GoalResult};
+use grasp_run::goal::{run_goal_instances, GoalAtom, GoalObject, GoalResult};
 use grasp_run::{Orchestrator, RunConfig, RunError, RunResult, TaskAction};
 use grasp_sim::skills::OutcomeModel;
 use grasp_sim::{GroundTruth, Place, WorldConfig};
@@ -64,6 +64,40 @@ pub fn final_places(truth: &GroundTruth) -> [Place; 3] {
     places
 }
 
+/// The movable objects of a demonstration's table and where each ends, in the
+/// table's order: `(class, place)`.
+pub fn final_places_of(truth: &GroundTruth) -> Vec<(String, Place)> {
+    let movable: Vec<&grasp_sim::TrueObject> =
+        truth.objects.iter().filter(|o| o.movable).collect();
+    let mut places: Vec<(String, Place)> = movable
+        .iter()
+        .map(|o| (o.class.clone(), Place::Loading))
+        .collect();
+    for a in &truth.actions {
+        if let (Some(i), Some(rel)) = (
+            movable.iter().position(|o| o.id == a.object),
+            a.add.first(),
+        ) {
+            if let Some(p) = Place::parse(&rel.predicate) {
+                places[i].1 = p;
+            }
+        }
+    }
+    places
+}
+
+/// Whether the objects ended as `goal` says, objects of one class being
+/// interchangeable: for each class, the same places as often (with fork, knife and
+/// spoon, each object at its own place).
+pub fn same_ends(places: &[(String, Option<Place>)], goal: &[(String, Place)]) -> bool {
+    let mut have: Vec<(String, Option<Place>)> = places.to_vec();
+    let mut want: Vec<(String, Option<Place>)> =
+        goal.iter().map(|(c, p)| (c.clone(), Some(*p))).collect();
+    have.sort();
+    want.sort();
+    have == want
+}
+
 /// What an episode gave.
 #[derive(Debug, Clone)]
 pub struct Episode {
@@ -71,8 +105,13 @@ pub struct Episode {
     pub run: RunResult,
     /// Where the objects ended, by the world's true state.
     pub places: Vec<(String, Option<Place>)>,
-    /// Every object where the demonstration left it.
+    /// Every object where the demonstration left it (objects of one class being
+    /// interchangeable, [`same_ends`]).
     pub task_success: bool,
+    /// Actions executed on the wrong instance ([`crate::env::InstanceAudit`]).
+    pub wrong_instance: usize,
+    /// Actions a skill was run for.
+    pub targeted: usize,
 }
 
 /// Reproduces `actions` in a fresh world (objects in their loading slots) through the
@@ -85,18 +124,50 @@ pub async fn reproduce(
     url: &str,
     config: RunConfig,
 ) -> Result<Episode, RunError> {
-    let env =
-        SimEnv::new(world, seed, [Place::Loading; 3]).map_err(|e| RunError::Env(e.to_string()))?;
+    let goal: Vec<(String, Place)> = grasp_sim::dinner::OBJECTS
+        .iter()
+        .zip(goal)
+        .map(|(c, p)| (c.to_string(), p))
+        .collect();
+    reproduce_on(actions, &goal, world, seed, url, config).await
+}
+
+/// [`reproduce`] on a table with the objects of `goal` (`(class, end place)` in the
+/// table's order, [`final_places_of`]): two knives, say.
+pub async fn reproduce_on(
+    actions: &[TaskAction],
+    goal: &[(String, Place)],
+    world: WorldConfig,
+    seed: u64,
+    url: &str,
+    config: RunConfig,
+) -> Result<Episode, RunError> {
+    let objects: Vec<String> = goal.iter().map(|(c, _)| c.clone()).collect();
+    let env = SimEnv::with_objects(world, seed, &objects, &vec![Place::Loading; objects.len()])
+        .map_err(|e| RunError::Env(e.to_string()))?;
     let client = Client::connect(url, ClientConfig::default()).await?;
     let mut o = Orchestrator::new(env, client, config)?;
     let run = o.run(actions).await;
     let places = o.env().world.places();
-    let task_success = places.iter().zip(goal).all(|((_, p), g)| *p == Some(g));
+    let task_success = same_ends(&places, goal);
     Ok(Episode {
         run,
         places,
         task_success,
+        wrong_instance: o.env().audit.wrong(),
+        targeted: o.env().audit.targeted(),
     })
+}
+
+/// What a goal episode gave.
+#[derive(Debug, Clone)]
+pub struct GoalEpisode {
+    /// The goal run's result.
+    pub result: GoalResult,
+    /// Every object where the goal puts it ([`same_ends`]).
+    pub success: bool,
+    /// Plan steps executed on another instance than the one they name.
+    pub wrong_instance: usize,
 }
 
 /// One goal-based episode: from `start`, reach `goal` (the object places of another
@@ -112,20 +183,56 @@ pub async fn reach_goal(
     config: RunConfig,
     max_replans: u32,
 ) -> Result<(GoalResult, bool), RunError> {
-    let env = SimEnv::new(world, seed, start).map_err(|e| RunError::Env(e.to_string()))?;
-    let client = Client::connect(url, ClientConfig::default()).await?;
-    let mut o = Orchestrator::new(env, client, config)?;
-    let atoms: Vec<ClassAtom> = grasp_sim::dinner::OBJECTS
+    let goal: Vec<(String, Place)> = grasp_sim::dinner::OBJECTS
         .iter()
         .zip(goal)
-        .map(|(c, p)| ClassAtom {
+        .map(|(c, p)| (c.to_string(), p))
+        .collect();
+    let e = reach_goal_on(domain, &goal, &start, world, seed, url, config, max_replans).await?;
+    Ok((e.result, e.success))
+}
+
+/// [`reach_goal`] on a table with the objects of `goal` (`(class, place)` in the
+/// table's order), object `i` starting at `start[i]`. Each object is its own goal
+/// object: with two knives, one knife must end at each knife's place.
+#[allow(clippy::too_many_arguments)]
+pub async fn reach_goal_on(
+    domain: &grasp_domain::Domain,
+    goal: &[(String, Place)],
+    start: &[Place],
+    world: WorldConfig,
+    seed: u64,
+    url: &str,
+    config: RunConfig,
+    max_replans: u32,
+) -> Result<GoalEpisode, RunError> {
+    let objects: Vec<String> = goal.iter().map(|(c, _)| c.clone()).collect();
+    let mut env = SimEnv::with_objects(world, seed, &objects, start)
+        .map_err(|e| RunError::Env(e.to_string()))?;
+    env.audit.names = false;
+    let client = Client::connect(url, ClientConfig::default()).await?;
+    let mut o = Orchestrator::new(env, client, config)?;
+    let atoms: Vec<GoalAtom> = goal
+        .iter()
+        .enumerate()
+        .map(|(i, (c, p))| GoalAtom {
             predicate: p.predicate().to_owned(),
-            subject_class: c.to_string(),
-            object_class: "plate".into(),
+            subject: GoalObject {
+                class: c.clone(),
+                key: format!("{c}#{i}"),
+            },
+            object: GoalObject {
+                class: "plate".into(),
+                key: "plate".into(),
+            },
         })
         .collect();
-    let r = run_goal(&mut o, domain, &atoms, max_replans).await;
+    let result = run_goal_instances(&mut o, domain, &atoms, max_replans).await;
     let places = o.env().world.places();
-    let ok = places.iter().zip(goal).all(|((_, p), g)| *p == Some(g));
-    Ok((r, ok))
+    let success = same_ends(&places, goal);
+    Ok(GoalEpisode {
+        result,
+        success,
+        wrong_instance: o.env().audit.wrong(),
+    })
 }

@@ -80,7 +80,7 @@ pub(crate) const RIGHT_X: [f64; 3] = [440.0, 485.0, 530.0];
 pub(crate) const INSIDE_X: [f64; 3] = [320.0, 276.0, 364.0];
 
 /// Where an object is.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Place {
     /// The loading area below the plate (start only; not a place target).

@@ -196,6 +196,20 @@ impl ScenarioConfig {
         }
     }
 
+    /// Sets the movable objects of the dinner table ([`DinnerConfig::objects`],
+    /// checked); the kitchen has fixed objects.
+    pub fn set_objects(&mut self, objects: &[String]) -> Result<(), SimError> {
+        match self {
+            ScenarioConfig::Dinner(c) => {
+                c.objects = Some(dinner::check_objects(objects)?);
+                Ok(())
+            }
+            ScenarioConfig::Kitchen(_) => Err(SimError::Config(
+                "objects: the kitchen's objects are fixed (cup, bowl, bottle)".into(),
+            )),
+        }
+    }
+
     /// The detector noise of the scenario.
     pub fn noise_mut(&mut self) -> &mut NoiseConfig {
         match self {

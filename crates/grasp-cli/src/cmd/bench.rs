@@ -262,6 +262,19 @@ pub struct Table4Args {
     /// Print the outcome of every action of the episodes whose task failed.
     #[arg(long, short)]
     pub verbose: bool,
+    /// The table's movable objects, left to right, comma-separated: 1 to 4 of fork, knife, spoon, a class possibly twice (`fork,knife,knife,spoon`) [default: fork,knife,spoon]. Adds a column: actions executed on the wrong instance, of the actions run.
+    #[arg(long, value_delimiter = ',')]
+    pub objects: Option<Vec<String>>,
+}
+
+/// `--objects`, checked.
+fn objects_arg(o: &Option<Vec<String>>) -> Result<Option<Vec<String>>> {
+    o.as_ref()
+        .map(|v| {
+            grasp_sim::dinner::check_objects(v)
+                .map_err(|e| crate::BadInput(anyhow::anyhow!("--objects: {e}")).into())
+        })
+        .transpose()
 }
 
 fn table4(a: Table4Args) -> Result<()> {
@@ -277,10 +290,19 @@ fn table4(a: Table4Args) -> Result<()> {
         retries: a.retries.clone(),
         jobs: a.jobs,
         perfect_skills: a.perfect_skills,
+        objects: objects_arg(&a.objects)?,
     };
     println!("Phase II in simulation: {} episodes per row, skill success pick knife 0.8 / fork 0.6 / spoon 0.7, place 1.0", a.episodes);
+    if let Some(o) = &cfg.objects {
+        println!("objects on the table: {}", o.join(", "));
+    }
+    let wrong_head = if cfg.objects.is_some() {
+        format!(" {:>17}", "wrong instance")
+    } else {
+        String::new()
+    };
     println!(
-        "{:>7} {:>8} {:>22} {:>22} {:>11} {:>10} {:>11} {:>8}",
+        "{:>7} {:>8} {:>22} {:>22} {:>11} {:>10} {:>11} {:>8}{wrong_head}",
         "skills",
         "retries",
         "action acc. [95% CI]",
@@ -319,8 +341,13 @@ fn table4(a: Table4Args) -> Result<()> {
         let (alo, ahi) = wilson(r.actions_right, r.episodes);
         let (slo, shi) = wilson(r.task_success, r.episodes);
         let (pa, ps, pf) = paper(n);
+        let wrong = if cfg.objects.is_some() {
+            format!(" {:>8} of {:>5}", r.wrong_instance, r.targeted)
+        } else {
+            String::new()
+        };
         println!(
-            "{n:>7} {retries:>8} {:>8.3} [{alo:.2}, {ahi:.2}] {:>8.3} [{slo:.2}, {shi:.2}] {:>11.1} {pa:>10} {ps:>11} {pf:>8}",
+            "{n:>7} {retries:>8} {:>8.3} [{alo:.2}, {ahi:.2}] {:>8.3} [{slo:.2}, {shi:.2}] {:>11.1} {pa:>10} {ps:>11} {pf:>8}{wrong}",
             r.action_accuracy(),
             r.success_rate(),
             r.calls_per_episode()
@@ -353,6 +380,9 @@ pub struct GoalArgs {
     /// Concurrent episodes.
     #[arg(long, default_value_t = 2)]
     pub jobs: usize,
+    /// The table's movable objects, left to right, comma-separated: 1 to 4 of fork, knife, spoon, a class possibly twice (`fork,knife,knife,spoon`) [default: fork,knife,spoon]. Each object is its own goal object; adds a column: plan steps executed on the wrong instance.
+    #[arg(long, value_delimiter = ',')]
+    pub objects: Option<Vec<String>>,
 }
 
 fn goal_bench(a: GoalArgs) -> Result<()> {
@@ -363,19 +393,33 @@ fn goal_bench(a: GoalArgs) -> Result<()> {
         replans: a.replans.clone(),
         retries: a.retries,
         jobs: a.jobs,
+        objects: objects_arg(&a.objects)?,
     };
     println!(
         "Goal-based imitation in simulation: domain learned from {} demonstration(s), goal = the end of another demonstration, start shuffled; {} episodes per row, paper's skill rates, {} retries per action",
         a.demos, a.episodes, a.retries
     );
+    if let Some(o) = &cfg.objects {
+        println!("objects on the table: {}", o.join(", "));
+    }
+    let wrong_head = if cfg.objects.is_some() {
+        format!(" {:>15}", "wrong instance")
+    } else {
+        String::new()
+    };
     println!(
-        "{:>7} {:>8} {:>22} {:>12} {:>14} {:>10}",
+        "{:>7} {:>8} {:>22} {:>12} {:>14} {:>10}{wrong_head}",
         "length", "replans", "success [95% CI]", "unsolvable", "step failed", "plans"
     );
     goal::run(&cfg, &mut |r| {
         let (lo, hi) = wilson(r.success, r.episodes);
+        let wrong = if cfg.objects.is_some() {
+            format!(" {:>15}", r.wrong_instance)
+        } else {
+            String::new()
+        };
         println!(
-            "{:>7} {:>8} {:>8.3} [{lo:.2}, {hi:.2}] {:>12.3} {:>14.3} {:>10.2}",
+            "{:>7} {:>8} {:>8.3} [{lo:.2}, {hi:.2}] {:>12.3} {:>14.3} {:>10.2}{wrong}",
             r.length,
             r.replans,
             r.rate(r.success),

@@ -46,12 +46,16 @@ pub struct Args {
     /// Stop after Phase I (learning).
     #[arg(long)]
     pub learn_only: bool,
+    /// The table's movable objects, left to right, comma-separated: 1 to 4 of fork, knife, spoon, a class possibly twice (`fork,knife,knife,spoon`: two knives; Phase II then counts actions on the wrong instance) [default: fork,knife,spoon].
+    #[arg(long, value_delimiter = ',')]
+    pub objects: Option<Vec<String>>,
 }
 
 pub fn run(a: Args) -> Result<()> {
     let started = Instant::now();
-    let scenario: ScenarioConfig =
+    let mut scenario: ScenarioConfig =
         crate::cmd::sim::scenario_of("dinner", a.actions, None, a.no_noise)?;
+    crate::cmd::sim::with_objects(&mut scenario, a.objects.as_ref())?;
     let demo = scenario
         .generate(a.seed)
         .map_err(|e| crate::BadInput(anyhow::anyhow!("{e}")))?;
@@ -159,10 +163,10 @@ fn reproduce(a: &Args, actions: &[TaskAction], truth: &grasp_sim::GroundTruth) -
             retries: a.retries,
             ..Default::default()
         };
-        let goal = grasp_sim_robot::episode::final_places(truth);
-        let e = grasp_sim_robot::episode::reproduce(
+        let goal = grasp_sim_robot::episode::final_places_of(truth);
+        let e = grasp_sim_robot::episode::reproduce_on(
             actions,
-            goal,
+            &goal,
             grasp_sim::WorldConfig::default(),
             a.seed ^ 0x5EED,
             &url,
@@ -187,6 +191,12 @@ fn reproduce(a: &Args, actions: &[TaskAction], truth: &grasp_sim::GroundTruth) -
                 .collect::<Vec<_>>()
                 .join(", ")
         );
+        if a.objects.is_some() {
+            println!(
+                "  actions executed on the wrong instance: {} of {}",
+                e.wrong_instance, e.targeted
+            );
+        }
         handle
             .shutdown()
             .await

@@ -30,6 +30,9 @@ pub struct Args {
     /// A perfect detector (no jitter, misses, false positives or confusions).
     #[arg(long)]
     pub no_noise: bool,
+    /// dinner: the table's movable objects, left to right, comma-separated: 1 to 4 of fork, knife, spoon, a class possibly twice (`fork,knife,knife,spoon`: two knives, ids 4 and 5) [default: fork,knife,spoon].
+    #[arg(long, value_delimiter = ',')]
+    pub objects: Option<Vec<String>>,
     /// Full scenario configuration as JSON (`{"scenario": "dinner", "actions": 4, "noise": {...}}`); overrides --scenario and --actions.
     #[arg(long)]
     pub config: Option<PathBuf>,
@@ -64,8 +67,18 @@ pub fn scenario_of(
     Ok(s)
 }
 
+/// Applies `--objects` to a scenario.
+pub fn with_objects(s: &mut ScenarioConfig, objects: Option<&Vec<String>>) -> Result<()> {
+    if let Some(o) = objects {
+        s.set_objects(o)
+            .map_err(|e| BadInput(anyhow!("--objects: {e}")))?;
+    }
+    Ok(())
+}
+
 pub fn run(a: Args) -> Result<()> {
-    let s = scenario_of(&a.scenario, a.actions, a.config.as_ref(), a.no_noise)?;
+    let mut s = scenario_of(&a.scenario, a.actions, a.config.as_ref(), a.no_noise)?;
+    with_objects(&mut s, a.objects.as_ref())?;
     let demo = s.generate(a.seed).map_err(|e| BadInput(anyhow!("{e}")))?;
     let frames = |w: &mut dyn std::io::Write| demo.write_frames(w);
     let truth =
