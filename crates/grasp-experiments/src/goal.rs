@@ -161,7 +161,12 @@ async fn episode(
     .await;
     bank.shutdown().await?;
     let g = result?;
-    Ok((g.success, g.result.outcome, g.result.plans, g.wrong_instance))
+    Ok((
+        g.success,
+        g.result.outcome,
+        g.result.plans,
+        g.wrong_instance,
+    ))
 }
 
 #[cfg(test)]
@@ -175,7 +180,11 @@ mod tests {
         assert!(all.len() > 10, "starts vary: {}", all.len());
         for e in 0..50 {
             let four = shuffled_start_of(e, 4);
-            assert_eq!(&four[..3], &shuffled_start(e)[..], "the first three as before");
+            assert_eq!(
+                &four[..3],
+                &shuffled_start(e)[..],
+                "the first three as before"
+            );
             for p in [Place::Left, Place::Right, Place::Inside] {
                 assert!(four.iter().filter(|&&q| q == p).count() <= 3);
             }

@@ -307,15 +307,22 @@ fn best_matching(
                 state.iter().any(|a| {
                     a.predicate == g.predicate
                         && a.subject() == Some(live[c].as_str())
-                        && a.object().is_some_and(|o| {
-                            goal_object_could_be(o, &g.object)
-                        })
+                        && a.object()
+                            .is_some_and(|o| goal_object_could_be(o, &g.object))
                 })
             })
             .count()
     };
     let mut best = (0, Vec::new());
-    rec(0, &mut Vec::new(), &score, live.len(), ks.len(), &mut best, 0);
+    rec(
+        0,
+        &mut Vec::new(),
+        &score,
+        live.len(),
+        ks.len(),
+        &mut best,
+        0,
+    );
     ks.iter()
         .zip(best.1)
         .map(|(k, c)| ((class.to_owned(), k.clone()), live[c].to_string()))
@@ -464,5 +471,99 @@ pub async fn run_goal_instances<E: Environment>(
             }
             Some(_) => {}
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const DOMAIN: &str = "(define (domain d)
+  (:requirements :strips :typing)
+  (:types agent movable static - object knife - movable hand - agent plate - static)
+  (:predicates (below ?x - object ?y - object) (left_of ?x - object ?y - object))
+  (:action holding_knife_left_of
+    ; trigger: (holding ?a ?o)
+    :parameters (?a - hand ?o - knife ?p - plate)
+    :precondition (below ?o ?p)
+    :effect (and (left_of ?o ?p) (not (below ?o ?p)))))";
+
+    fn objects() -> BTreeMap<String, ObjectRecord> {
+        let rec = |id, class: &str, kind| ObjectRecord {
+            id,
+            class: class.into(),
+            kind,
+        };
+        [
+            ("hand_1".to_string(), rec(1, "hand", ObjectKind::Agent)),
+            (
+                "knife_12".to_string(),
+                rec(12, "knife", ObjectKind::Movable),
+            ),
+            (
+                "knife_13".to_string(),
+                rec(13, "knife", ObjectKind::Movable),
+            ),
+            ("plate_2".to_string(), rec(2, "plate", ObjectKind::Static)),
+        ]
+        .into_iter()
+        .collect()
+    }
+
+    #[test]
+    fn steps_ground_the_trigger_with_or_without_the_agent_parameter() {
+        let mut d = grasp_plan::parse_domain(DOMAIN).unwrap();
+        let step = |args: &[&str]| grasp_plan::PlanStep {
+            action: "holding_knife_left_of".into(),
+            args: args.iter().map(|s| s.to_string()).collect(),
+        };
+        let with = step_action(&d, &step(&["hand_1", "knife_13", "plate_2"]), &objects()).unwrap();
+        assert_eq!(with.trigger.to_string(), "holding(hand_1, knife_13)");
+        assert_eq!(with.pre[0].to_string(), "below(knife_13, plate_2)");
+        // the lifted schema without `?a`: the trigger's agent is the live one
+        d.actions[0].parameters.remove(0);
+        let without = step_action(&d, &step(&["knife_13", "plate_2"]), &objects()).unwrap();
+        assert_eq!(without, with);
+        let mut no_agent = objects();
+        no_agent.remove("hand_1");
+        let e = step_action(&d, &step(&["knife_13", "plate_2"]), &no_agent).unwrap_err();
+        assert!(e.contains("no agent is in view"), "{e}");
+    }
+
+    #[test]
+    fn goal_objects_of_one_class_get_their_own_instances() {
+        let objects = objects();
+        let g = |p: &str, key: &str| GoalAtom {
+            predicate: p.into(),
+            subject: GoalObject {
+                class: "knife".into(),
+                key: key.into(),
+            },
+            object: GoalObject {
+                class: "plate".into(),
+                key: "plate".into(),
+            },
+        };
+        let goal = [g("left_of", "a"), g("below", "b")];
+        // knife_13 already below the plate: it stands for `b`, knife_12 for `a`
+        let state = [Atom::binary("below", "knife_13", "plate_2")];
+        let m = match_goal(&goal, &objects, &|id| id, &state).unwrap();
+        assert_eq!(m[&("knife".into(), "a".into())], "knife_12");
+        assert_eq!(m[&("knife".into(), "b".into())], "knife_13");
+        let state = [Atom::binary("below", "knife_12", "plate_2")];
+        let m = match_goal(&goal, &objects, &|id| id, &state).unwrap();
+        assert_eq!(m[&("knife".into(), "a".into())], "knife_13");
+        assert_eq!(m[&("knife".into(), "b".into())], "knife_12");
+        // three knives in the goal, two in view
+        let goal3 = [g("left_of", "a"), g("below", "b"), g("below", "c")];
+        assert!(match_goal(&goal3, &objects, &|id| id, &state).is_none());
+        // class-level goals: one knife, the first by name
+        let one = [GoalAtom::from_class_atom(&ClassAtom {
+            predicate: "left_of".into(),
+            subject_class: "knife".into(),
+            object_class: "plate".into(),
+        })];
+        let m = match_goal(&one, &objects, &|id| id, &state).unwrap();
+        assert_eq!(m[&("knife".into(), "knife".into())], "knife_12");
     }
 }

@@ -335,6 +335,10 @@ pub struct Orchestrator<E: Environment> {
     bound: BTreeMap<String, NodeId>,
     /// The names the current action bound afresh (forgotten if it is skipped).
     fresh: BTreeSet<String>,
+    /// Object name -> the centre of its box when the robot last left it: objects
+    /// stay where the robot leaves them, so a tracker that swaps two knives' ids is
+    /// caught.
+    left_at: BTreeMap<String, (f64, f64)>,
 }
 
 impl<E: Environment> Orchestrator<E> {
@@ -356,6 +360,7 @@ impl<E: Environment> Orchestrator<E> {
             steps: 0,
             bound: BTreeMap::new(),
             fresh: BTreeSet::new(),
+            left_at: BTreeMap::new(),
         };
         let frames = o.env.hold(o.config.settle_frames.max(1));
         o.perceive(frames)?;
@@ -465,7 +470,11 @@ impl<E: Environment> Orchestrator<E> {
                 .copied()
                 .filter(|&(first, _)| first + recent <= now)
                 .collect();
-            let pool = if established.is_empty() { c } else { established };
+            let pool = if established.is_empty() {
+                c
+            } else {
+                established
+            };
             let taken = self.taken_by_others(name);
             let about: Vec<&Atom> = action
                 .pre
@@ -488,6 +497,112 @@ impl<E: Environment> Orchestrator<E> {
                 self.fresh.insert(name.clone());
             }
         }
+    }
+
+    /// The centre of node `id`'s latest box.
+    fn centre(&self, id: NodeId) -> Option<(f64, f64)> {
+        let b = self.live.graph().node(id)?.bbox;
+        Some(((b.x1 + b.x2) / 2.0, (b.y1 + b.y2) / 2.0))
+    }
+
+    /// The live candidate of `name`'s class nearest `at`, within [`DRIFT_PX`].
+    fn near(&self, name: &str, action: &TaskAction, at: (f64, f64)) -> Option<NodeId> {
+        self.candidates(name, action)
+            .into_iter()
+            .filter_map(|(_, id)| Some((id, dist(self.centre(id)?, at))))
+            .filter(|&(_, d)| d <= DRIFT_PX)
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|(id, _)| id)
+    }
+
+    /// Before an action: an object whose node left the place the robot last left it
+    /// at, while a live node of its class is there, is that node (the tracker
+    /// swapped two ids).
+    fn follow_swaps(&mut self, action: &TaskAction) {
+        for (name, rec) in &action.objects {
+            let (Some(&at), Some(&id)) = (self.left_at.get(name), self.bound.get(name)) else {
+                continue;
+            };
+            if self.same_class_names(name, &rec.class).is_empty() {
+                continue; // the only one of its class: nothing to swap with
+            }
+            if self.centre(id).is_some_and(|c| dist(c, at) <= DRIFT_PX) {
+                continue;
+            }
+            if let Some(other) = self.near(name, action, at) {
+                self.bound.insert(name.clone(), other);
+            }
+        }
+    }
+
+    /// After an action: where the robot left its objects. The moved object (the
+    /// trigger's) is the live node of its class away from where the others of its
+    /// class were left, its bound node first (a tracker may have swapped ids while
+    /// it was carried past another); the others did not move.
+    fn note_places(&mut self, action: &TaskAction) {
+        let moved = action.trigger.object().map(str::to_owned);
+        for (name, rec) in &action.objects {
+            if rec.kind != ObjectKind::Movable
+                || Some(name) == moved.as_ref()
+                || self.left_at.contains_key(name)
+            {
+                continue;
+            }
+            if let Some(c) = self.bound.get(name).and_then(|&id| self.centre(id)) {
+                self.left_at.insert(name.clone(), c);
+            }
+        }
+        let Some(m) = moved else { return };
+        let Some(class) = action.class_of(&m).map(str::to_owned) else {
+            return;
+        };
+        let others: Vec<(f64, f64)> = self
+            .same_class_names(&m, &class)
+            .iter()
+            .filter_map(|n| self.left_at.get(n).copied())
+            .collect();
+        let bound = self.bound.get(&m).copied();
+        if others.is_empty() {
+            // the only one of its class: its node is where it was left
+            if let Some(c) = bound.and_then(|id| self.centre(id)) {
+                self.left_at.insert(m, c);
+            }
+            return;
+        }
+        let away = |id: NodeId| {
+            self.centre(id)
+                .is_some_and(|c| others.iter().all(|&o| dist(c, o) > DRIFT_PX))
+        };
+        let pick = bound
+            .filter(|&id| self.is_live(id) && away(id))
+            .or_else(|| {
+                self.candidates(&m, action)
+                    .into_iter()
+                    .map(|(_, id)| id)
+                    .find(|&id| away(id))
+            });
+        if let Some(id) = pick.or(bound) {
+            self.bound.insert(m.clone(), id);
+            if let Some(c) = self.centre(id) {
+                self.left_at.insert(m, c);
+            }
+        }
+    }
+
+    /// The other bound names whose node is of `class` (and not `name`'s own node:
+    /// two names of one instance are one object).
+    fn same_class_names(&self, name: &str, class: &str) -> Vec<String> {
+        let g = self.live.graph();
+        let own = self.bound.get(name).copied();
+        self.bound
+            .iter()
+            .filter(|(n, &id)| n.as_str() != name && Some(id) != own)
+            .filter(|(_, &id)| {
+                g.node(id)
+                    .is_some_and(|x| self.vocab.class_name(x.class) == class)
+            })
+            .map(|(n, _)| n.clone())
+            .collect()
     }
 
     /// Forgets the bindings the current action made.
@@ -568,11 +683,18 @@ impl<E: Environment> Orchestrator<E> {
             .collect()
     }
 
-    /// The live instance the action's moved object (the trigger's object) stands
-    /// for now, for skill `skill`.
+    /// The instance the action's moved object (the trigger's object) is bound to,
+    /// for skill `skill`: its node while the graph keeps it (out of view for a
+    /// moment, its latest box is where it was last seen), else the one standing for
+    /// it now.
     fn target(&self, index: usize, skill: &str, action: &TaskAction) -> Option<SkillTarget> {
         let name = action.trigger.object()?;
-        let id = self.node(name, action)?;
+        let id = self
+            .bound
+            .get(name)
+            .copied()
+            .filter(|&id| self.live.graph().node(id).is_some())
+            .or_else(|| self.node(name, action))?;
         let n = self.live.graph().node(id)?;
         Some(SkillTarget {
             action: index,
@@ -634,6 +756,14 @@ impl<E: Environment> Orchestrator<E> {
 
     /// Reproduces one action (see the module doc).
     pub async fn run_action(&mut self, index: usize, action: &TaskAction) -> ActionResult {
+        let r = self.run_action_inner(index, action).await;
+        if !matches!(r.outcome, ActionOutcome::NoSkill { .. }) {
+            self.note_places(action);
+        }
+        r
+    }
+
+    async fn run_action_inner(&mut self, index: usize, action: &TaskAction) -> ActionResult {
         let started = Instant::now();
         let mut result = ActionResult {
             index,
@@ -654,6 +784,7 @@ impl<E: Environment> Orchestrator<E> {
         result.plan = skills.iter().map(|s| s.spec.name.clone()).collect();
         let pre: Vec<(Atom, bool)> = action.pre.iter().map(|a| (a.clone(), true)).collect();
         self.fresh.clear();
+        self.follow_swaps(action);
         self.bind_action(action);
         let mut missing = self.unmet(&pre, action);
         let mut waited = 0;
@@ -785,6 +916,14 @@ impl<E: Environment> Orchestrator<E> {
             })
             .collect()
     }
+}
+
+/// How far an object's box centre may seem to move while nothing moves it (pixels;
+/// detection jitter is a few, objects lie 45 apart or more).
+const DRIFT_PX: f64 = 20.0;
+
+fn dist(a: (f64, f64), b: (f64, f64)) -> f64 {
+    (a.0 - b.0).hypot(a.1 - b.1)
 }
 
 /// The observation's `target` entry: `name`, `class`, `id` (the live node) and

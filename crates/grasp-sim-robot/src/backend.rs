@@ -90,9 +90,9 @@ impl Session for SimSession {
                 let target = observation.get("target").and_then(target_centre);
                 let (_, rows) =
                     run_skill_at(&self.skill, &view, target, &self.outcomes, &mut self.rng)
-                    .ok_or_else(|| {
-                        BackendError::Policy(format!("unknown sim skill {}", self.skill))
-                    })?;
+                        .ok_or_else(|| {
+                            BackendError::Policy(format!("unknown sim skill {}", self.skill))
+                        })?;
                 self.plan = Some(rows);
             }
             let plan = self.plan.as_ref().expect("planned");

@@ -25,7 +25,8 @@ pub struct SimEnv {
 /// Counts the actions executed on the wrong instance, from the truth the simulator
 /// has. The instance an action means is the true object of the bound node's class
 /// nearest the box the orchestrator sent ([`SkillTarget`]). An action is on the wrong
-/// instance when the hand closes on another true object during one of its skills,
+/// instance when the hand closes on another true object during one of its skills
+/// (a skill that starts with the hand holding is not checked again),
 /// when no true object of the class is at that box, or (`names`, for learned
 /// actions) when an object name of the run moves from one true object to another, or
 /// two names share one.
@@ -51,7 +52,18 @@ impl InstanceAudit {
         self.wrong.len()
     }
 
+    /// The indexes of those actions.
+    pub fn wrong_actions(&self) -> Vec<usize> {
+        self.wrong.iter().copied().collect()
+    }
+
     fn target(&mut self, world: &World, t: &SkillTarget) {
+        if let Some(h) = world.held_index() {
+            // A skill that starts holding (a place) grasps nothing: the pick that
+            // took the object was checked.
+            self.current = Some((t.action, Some(h)));
+            return;
+        }
         let c = ((t.bbox[0] + t.bbox[2]) / 2.0, (t.bbox[1] + t.bbox[3]) / 2.0);
         let meant = world
             .objects()
@@ -152,8 +164,7 @@ pub fn view_to_value(v: &SimView) -> Value {
         ),
         (
             "held_index",
-            v.held_index
-                .map_or(Value::Nil, |i| Value::UInt(i as u64)),
+            v.held_index.map_or(Value::Nil, |i| Value::UInt(i as u64)),
         ),
     ])
 }
@@ -217,5 +228,77 @@ impl Environment for SimEnv {
 
     fn fps(&self) -> f64 {
         self.world.fps()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use grasp_sim::skills::{plan_at, SkillKind};
+    use grasp_sim::NoiseConfig;
+
+    fn env() -> SimEnv {
+        let objects: Vec<String> = ["fork", "knife", "knife", "spoon"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        let cfg = WorldConfig {
+            noise: NoiseConfig::none(),
+            ..WorldConfig::default()
+        };
+        SimEnv::with_objects(cfg, 0, &objects, &[Place::Loading; 4]).unwrap()
+    }
+
+    fn target(env: &SimEnv, action: usize, name: &str, object: usize) -> SkillTarget {
+        let c = env.world.centres()[object];
+        SkillTarget {
+            action,
+            skill: "pick_knife".into(),
+            name: name.into(),
+            class: "knife".into(),
+            node: 9,
+            bbox: [c.0 - 12.0, c.1 - 52.0, c.0 + 12.0, c.1 + 52.0],
+        }
+    }
+
+    fn pick(env: &mut SimEnv, object: usize) {
+        let c = env.world.centres()[object];
+        let rows = plan_at(
+            &SkillKind::Pick("knife".into()),
+            &env.world.view(),
+            Some(c),
+            true,
+        );
+        let rows: Vec<Vec<f32>> = rows.iter().map(|r| r.to_vec()).collect();
+        env.act(&rows);
+    }
+
+    #[test]
+    fn the_audit_counts_picks_of_another_instance() {
+        let mut e = env();
+        let t = target(&e, 0, "knife_4", 1);
+        e.skill_target(&t);
+        pick(&mut e, 2); // the other knife
+        assert_eq!(e.world.held_index(), Some(2));
+        assert_eq!((e.audit.wrong(), e.audit.targeted()), (1, 1));
+
+        let mut e = env();
+        let t = target(&e, 0, "knife_4", 1);
+        e.skill_target(&t);
+        pick(&mut e, 1);
+        assert_eq!((e.audit.wrong(), e.audit.targeted()), (0, 1));
+        // a second name on the same true knife is the wrong instance
+        let t = target(&e, 1, "knife_7", 1);
+        e.skill_target(&t);
+        assert_eq!(e.audit.wrong(), 1);
+        // the first name on the other knife too
+        let t = target(&e, 2, "knife_4", 2);
+        e.skill_target(&t);
+        assert_eq!(e.audit.wrong(), 2);
+        // a box where no knife is
+        let mut t = target(&e, 3, "knife_9", 0);
+        t.bbox = [600.0, 20.0, 620.0, 40.0];
+        e.skill_target(&t);
+        assert_eq!((e.audit.wrong(), e.audit.targeted()), (3, 4));
     }
 }

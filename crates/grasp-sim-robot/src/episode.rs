@@ -67,17 +67,14 @@ pub fn final_places(truth: &GroundTruth) -> [Place; 3] {
 /// The movable objects of a demonstration's table and where each ends, in the
 /// table's order: `(class, place)`.
 pub fn final_places_of(truth: &GroundTruth) -> Vec<(String, Place)> {
-    let movable: Vec<&grasp_sim::TrueObject> =
-        truth.objects.iter().filter(|o| o.movable).collect();
+    let movable: Vec<&grasp_sim::TrueObject> = truth.objects.iter().filter(|o| o.movable).collect();
     let mut places: Vec<(String, Place)> = movable
         .iter()
         .map(|o| (o.class.clone(), Place::Loading))
         .collect();
     for a in &truth.actions {
-        if let (Some(i), Some(rel)) = (
-            movable.iter().position(|o| o.id == a.object),
-            a.add.first(),
-        ) {
+        if let (Some(i), Some(rel)) = (movable.iter().position(|o| o.id == a.object), a.add.first())
+        {
             if let Some(p) = Place::parse(&rel.predicate) {
                 places[i].1 = p;
             }

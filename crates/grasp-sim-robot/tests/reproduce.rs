@@ -7,7 +7,9 @@ use grasp_learn::{ActionModel, LearnConfig, Learner};
 use grasp_run::{ActionOutcome, RunConfig, TaskAction};
 use grasp_sim::skills::OutcomeModel;
 use grasp_sim::{DinnerConfig, GroundTruth, ScenarioConfig, WorldConfig};
-use grasp_sim_robot::episode::{final_places, reproduce, serve_sim_bank};
+use grasp_sim_robot::episode::{
+    final_places, final_places_of, reproduce, reproduce_on, serve_sim_bank,
+};
 use std::net::SocketAddr;
 
 fn learn(seed: u64, actions: usize) -> (Vec<TaskAction>, GroundTruth) {
@@ -149,4 +151,86 @@ async fn retries_recover_from_unreliable_picks() {
     }
     assert!(ok[1] >= ok[0], "{ok:?}");
     assert!(ok[1] >= 4, "{ok:?}");
+}
+
+fn knives() -> Vec<String> {
+    ["fork", "knife", "knife", "spoon"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect()
+}
+
+/// Learns a two-knife demonstration with these tasks.
+fn learn_tasks(seed: u64, tasks: &[(&str, grasp_sim::Place)]) -> (Vec<TaskAction>, GroundTruth) {
+    let s = ScenarioConfig::Dinner(DinnerConfig {
+        objects: Some(knives()),
+        tasks: Some(
+            tasks
+                .iter()
+                .map(|&(o, target)| grasp_sim::DinnerTask {
+                    object: o.into(),
+                    target,
+                })
+                .collect(),
+        ),
+        ..DinnerConfig::default()
+    });
+    let demo = s.generate(seed).unwrap();
+    let mut vocab = demo.vocab.clone();
+    let mut l = Learner::new(LearnConfig::default(), LayerTable::default_table());
+    for f in demo.frames.iter().cloned() {
+        l.push(f, &mut vocab).unwrap();
+    }
+    let model = ActionModel::build(&l.finish(), &vocab, "dinner");
+    let report = model.report(&vocab, serde_json::Value::Null);
+    (TaskAction::from_report(&report), demo.truth)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn two_knives_each_action_acts_on_its_own_knife() {
+    use grasp_sim::Place::{Inside, Left, Right};
+    let (_h, url) = bank(OutcomeModel::perfect()).await;
+    // Both knives below the plate, then both left of it: only the binding kept from
+    // the first action tells which knife goes inside last.
+    let (actions, truth) = learn_tasks(
+        5,
+        &[
+            ("knife#2", Left),
+            ("knife#1", Left),
+            ("knife#2", Inside),
+            ("fork", Right),
+        ],
+    );
+    assert_eq!(actions.len(), 4, "Phase I: {actions:#?}");
+    let names: Vec<&str> = actions.iter().filter_map(|a| a.trigger.object()).collect();
+    assert_eq!(
+        names[0], names[2],
+        "Phase I keeps the knives apart: {names:?}"
+    );
+    assert_ne!(names[0], names[1]);
+    let goal = final_places_of(&truth);
+    let e = reproduce_on(
+        &actions,
+        &goal,
+        WorldConfig::default(),
+        5,
+        &url,
+        RunConfig {
+            retries: 0,
+            ..Default::default()
+        },
+    )
+    .await
+    .unwrap();
+    for a in &e.run.actions {
+        assert_eq!(a.outcome, ActionOutcome::Done, "{a:#?}");
+    }
+    assert!(e.task_success, "{:?}", e.places);
+    assert_eq!(e.targeted, 4);
+    assert_eq!(e.wrong_instance, 0, "{:#?}", e.run.actions);
+    // The knife moved first is the one inside at the end; the other is left.
+    let knives: Vec<_> = e.places.iter().filter(|(c, _)| c == "knife").collect();
+    assert_eq!(knives.len(), 2);
+    assert!(knives.iter().any(|(_, p)| *p == Some(Inside)));
+    assert!(knives.iter().any(|(_, p)| *p == Some(Left)));
 }

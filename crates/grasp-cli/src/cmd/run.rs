@@ -310,9 +310,9 @@ async fn orchestrator(a: &Args, world: WorldConfig) -> Result<Orchestrator<SimEn
 }
 
 /// The goal's atoms, read from a problem file.
-fn goal_places_of(goal: &std::path::Path) -> Result<Vec<grasp_run::goal::ClassAtom>> {
+fn goal_places_of(goal: &std::path::Path) -> Result<Vec<grasp_run::goal::GoalAtom>> {
     let p = grasp_plan::read_problem(goal).map_err(|e| BadInput(anyhow!("{e}")))?;
-    let atoms = grasp_run::goal::goal_of(&p);
+    let atoms = grasp_run::goal::goal_instances(&p);
     if atoms.is_empty() {
         return Err(BadInput(anyhow!(
             "{}: the goal names no relation between typed objects",
@@ -327,7 +327,7 @@ fn run_goal(
     a: &Args,
     goal: &std::path::Path,
     world: WorldConfig,
-    atoms: Vec<grasp_run::goal::ClassAtom>,
+    atoms: Vec<grasp_run::goal::GoalAtom>,
 ) -> Result<()> {
     if let Some(out) = &a.out {
         check_out(out)?;
@@ -348,7 +348,7 @@ fn run_goal(
             dpath.display(),
             o.skills().len()
         );
-        let r = grasp_run::goal::run_goal(&mut o, &domain, &atoms, a.replans).await;
+        let r = grasp_run::goal::run_goal_instances(&mut o, &domain, &atoms, a.replans).await;
         Ok::<_, anyhow::Error>((r, o.env().world.places()))
     })?;
     for s in &r.steps {
