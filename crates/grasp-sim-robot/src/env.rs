@@ -287,7 +287,13 @@ mod tests {
         e.skill_target(&t);
         pick(&mut e, 1);
         assert_eq!((e.audit.wrong(), e.audit.targeted()), (0, 1));
-        // a second name on the same true knife is the wrong instance
+        // a skill that starts holding (a place) is not checked again
+        let t = target(&e, 1, "knife_7", 2);
+        e.skill_target(&t);
+        assert_eq!(e.audit.wrong(), 0);
+        let s = e.world.state();
+        e.act(&[vec![s[0], s[1], 0.0, 0.0, 0.0, 0.0]]); // let go
+                                                        // a second name on the same true knife is the wrong instance
         let t = target(&e, 1, "knife_7", 1);
         e.skill_target(&t);
         assert_eq!(e.audit.wrong(), 1);
