@@ -523,7 +523,7 @@ impl<E: Environment> Orchestrator<E> {
             let (Some(&at), Some(&id)) = (self.left_at.get(name), self.bound.get(name)) else {
                 continue;
             };
-            if self.same_class_names(name, &rec.class).is_empty() {
+            if self.same_class_names(name, &rec.class, true).is_empty() {
                 continue; // the only one of its class: nothing to swap with
             }
             if self.centre(id).is_some_and(|c| dist(c, at) <= DRIFT_PX) {
@@ -557,7 +557,7 @@ impl<E: Environment> Orchestrator<E> {
             return;
         };
         let others: Vec<(f64, f64)> = self
-            .same_class_names(&m, &class)
+            .same_class_names(&m, &class, false)
             .iter()
             .filter_map(|n| self.left_at.get(n).copied())
             .collect();
@@ -589,14 +589,14 @@ impl<E: Environment> Orchestrator<E> {
         }
     }
 
-    /// The other bound names whose node is of `class` (and not `name`'s own node:
-    /// two names of one instance are one object).
-    fn same_class_names(&self, name: &str, class: &str) -> Vec<String> {
+    /// The other bound names whose node is of `class`; with `same_node` false, not
+    /// those bound to `name`'s own node (two names of one instance are one object).
+    fn same_class_names(&self, name: &str, class: &str, same_node: bool) -> Vec<String> {
         let g = self.live.graph();
         let own = self.bound.get(name).copied();
         self.bound
             .iter()
-            .filter(|(n, &id)| n.as_str() != name && Some(id) != own)
+            .filter(|(n, &id)| n.as_str() != name && (same_node || Some(id) != own))
             .filter(|(_, &id)| {
                 g.node(id)
                     .is_some_and(|x| self.vocab.class_name(x.class) == class)

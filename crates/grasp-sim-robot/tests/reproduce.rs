@@ -226,7 +226,7 @@ async fn two_knives_each_action_acts_on_its_own_knife() {
         assert_eq!(a.outcome, ActionOutcome::Done, "{a:#?}");
     }
     assert!(e.task_success, "{:?}", e.places);
-    assert_eq!(e.targeted, 4);
+    assert_eq!(e.targeted, 4, "{:#?}", e.run.actions);
     assert_eq!(e.wrong_instance, 0, "{:#?}", e.run.actions);
     // The knife moved first is the one inside at the end; the other is left.
     let knives: Vec<_> = e.places.iter().filter(|(c, _)| c == "knife").collect();
