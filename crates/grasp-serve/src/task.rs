@@ -18,7 +18,7 @@ use grasp_bank::{
 };
 use grasp_core::Vocab;
 use grasp_domain::Domain;
-use grasp_run::goal::{run_goal, ClassAtom};
+use grasp_run::goal::{run_goal_instances, GoalAtom};
 use grasp_run::orchestrator::skills_for;
 use grasp_run::{ActionOutcome, Orchestrator, RunConfig, TaskAction};
 use std::sync::{Arc, Mutex};
@@ -37,7 +37,7 @@ pub enum Task {
         /// The learned domain.
         domain: Domain,
         /// The goal relations, objects by class.
-        goal: Vec<ClassAtom>,
+        goal: Vec<GoalAtom>,
         /// Plans after the first when a step fails.
         replans: u32,
     },
@@ -421,7 +421,7 @@ fn task_thread(
                 replans,
             } => {
                 lock(&status).phase = Phase::CheckingPreconditions;
-                let r = run_goal(&mut o, domain, goal, *replans).await;
+                let r = run_goal_instances(&mut o, domain, goal, *replans).await;
                 let reached = r.outcome == grasp_run::goal::GoalOutcome::Reached;
                 let summary = Value::map([
                     (
