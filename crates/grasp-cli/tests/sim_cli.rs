@@ -362,3 +362,87 @@ fn unknown_keys_of_a_scenario_config_are_errors() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("unknown field `noize`"));
 }
+
+#[test]
+fn eval_reference_matches_by_effects_and_scores_moves() {
+    // Per-class schemas under other names against the shipped kind-level reference: the
+    // knife schema has every delete (3 true moves: knife from below, left of, right of
+    // to inside); the spoon schema forgets two deletes, so from left of or right of the
+    // spoon ends up in two places (2 wrong moves) and only below -> inside is right.
+    let dir = tempfile::tempdir().unwrap();
+    let learned = dir.path().join("domain.pddl");
+    std::fs::write(
+        &learned,
+        "(define (domain g) (:requirements :strips :typing :negative-preconditions)
+  (:types agent movable static - object fork knife spoon - movable hand - agent plate - static)
+  (:predicates (below ?x0 - object ?x1 - object) (inside ?x0 - object ?x1 - object)
+    (left_of ?x0 - object ?x1 - object) (right_of ?x0 - object ?x1 - object))
+  (:action k_in
+    ; trigger: (holding ?a ?o)
+    :parameters (?a - hand ?o - knife ?p - plate) :precondition (not (inside ?o ?p))
+    :effect (and (inside ?o ?p) (not (below ?o ?p)) (not (left_of ?o ?p)) (not (right_of ?o ?p))))
+  (:action s_in
+    ; trigger: (holding ?a ?o)
+    :parameters (?a - hand ?o - spoon ?p - plate) :precondition (not (inside ?o ?p))
+    :effect (and (inside ?o ?p) (not (below ?o ?p)))))",
+    )
+    .unwrap();
+    let reference = workspace().join("crates/grasp-sim/data/dinner_reference.pddl");
+    let args = [
+        "eval",
+        "--reference",
+        reference.to_str().unwrap(),
+        "--domain",
+        learned.to_str().unwrap(),
+    ];
+    let mut json_args = args.to_vec();
+    json_args.push("--json");
+    let v: Value = serde_json::from_str(&ok(&json_args)).unwrap();
+    let s = &v[0];
+    let pairs: Vec<(String, String)> = s["score"]["actions"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|a| a["found_in"] == "both")
+        .map(|a| {
+            (
+                a["action"].as_str().unwrap().to_owned(),
+                a["matched"].as_str().unwrap().to_owned(),
+            )
+        })
+        .collect();
+    assert_eq!(
+        pairs,
+        [
+            ("k_in".to_owned(), "holding_inside".to_owned()),
+            ("s_in".to_owned(), "holding_inside".to_owned())
+        ]
+    );
+    let t = &s["transition_summary"];
+    assert_eq!((t["tp"].as_u64(), t["fp"].as_u64(), t["fn"].as_u64()), (Some(4), Some(2), Some(23)), "{t:#}");
+    let table = ok(&args);
+    assert!(table.contains("moves"), "{table}");
+    assert!(table.contains("wrong move: spoon left_of the plate -> {left_of, inside}"), "{table}");
+}
+
+#[test]
+fn bench_models_prints_grasp_beside_sam() {
+    // n-sam must be in the Python (scripts/setup-python): without it the bench fails.
+    let py = python();
+    let out = ok(&[
+        "bench", "models", "--demos", "1", "--runs", "1", "--length", "2", "--python",
+        py.to_str().unwrap(),
+    ]);
+    for learner in ["grasp", "sam"] {
+        assert!(
+            out.lines().any(|l| l.contains(learner) && l.contains("moves")),
+            "{out}"
+        );
+    }
+    let o = run(&[
+        "bench", "models", "--demos", "1", "--runs", "1", "--length", "2", "--python",
+        "/nonexistent/python",
+    ]);
+    assert!(!o.status.success());
+    assert!(text(&o).contains("setup-python"), "{}", text(&o));
+}

@@ -470,6 +470,13 @@ mod tests {
             want.sort();
             assert_eq!(got, want, "after action {i}");
         }
+        // The reference's own labels name the destination only.
+        let k = Skeleton::new(&reference(), Labels::Reference);
+        let (_, text) = trajectory(&k, &t, 0).unwrap();
+        for (line, a) in text.lines().skip(1).step_by(2).zip(&t.actions) {
+            let want = format!("(operator: (holding_{} ", a.add[0].predicate);
+            assert!(line.starts_with(&want), "{line}");
+        }
     }
 
     #[test]
