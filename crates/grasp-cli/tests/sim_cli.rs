@@ -419,10 +419,17 @@ fn eval_reference_matches_by_effects_and_scores_moves() {
         ]
     );
     let t = &s["transition_summary"];
-    assert_eq!((t["tp"].as_u64(), t["fp"].as_u64(), t["fn"].as_u64()), (Some(4), Some(2), Some(23)), "{t:#}");
+    assert_eq!(
+        (t["tp"].as_u64(), t["fp"].as_u64(), t["fn"].as_u64()),
+        (Some(4), Some(2), Some(23)),
+        "{t:#}"
+    );
     let table = ok(&args);
     assert!(table.contains("moves"), "{table}");
-    assert!(table.contains("wrong move: spoon left_of the plate -> {left_of, inside}"), "{table}");
+    assert!(
+        table.contains("wrong move: spoon left_of the plate -> {left_of, inside}"),
+        "{table}"
+    );
 }
 
 #[test]
@@ -430,17 +437,34 @@ fn bench_models_prints_grasp_beside_sam() {
     // n-sam must be in the Python (scripts/setup-python): without it the bench fails.
     let py = python();
     let out = ok(&[
-        "bench", "models", "--demos", "1", "--runs", "1", "--length", "2", "--python",
+        "bench",
+        "models",
+        "--demos",
+        "1",
+        "--runs",
+        "1",
+        "--length",
+        "2",
+        "--python",
         py.to_str().unwrap(),
     ]);
     for learner in ["grasp", "sam"] {
         assert!(
-            out.lines().any(|l| l.contains(learner) && l.contains("moves")),
+            out.lines()
+                .any(|l| l.contains(learner) && l.contains("moves")),
             "{out}"
         );
     }
     let o = run(&[
-        "bench", "models", "--demos", "1", "--runs", "1", "--length", "2", "--python",
+        "bench",
+        "models",
+        "--demos",
+        "1",
+        "--runs",
+        "1",
+        "--length",
+        "2",
+        "--python",
         "/nonexistent/python",
     ]);
     assert!(!o.status.success());

@@ -35,7 +35,7 @@ pub mod stats;
 pub mod stream;
 pub mod sweep;
 pub mod table4;
-pub mod transitions;
 pub mod table4_served;
+pub mod transitions;
 
 pub use error::Error;

@@ -169,6 +169,7 @@ mod tests {
             retries: vec![0],
             jobs: 2,
             perfect_skills: false,
+            objects: None,
         };
         let local = crate::table4::run(&cfg, &mut |_| {}).unwrap();
         let served = run_served(&cfg, &mut |_| {}).unwrap();

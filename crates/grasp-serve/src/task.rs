@@ -114,8 +114,8 @@ fn task_vocab(cfg: &ServeConfig) -> Vocab {
         }
         Task::Goal { goal, .. } => {
             for g in goal {
-                v.classes.intern(&g.subject_class);
-                v.classes.intern(&g.object_class);
+                v.classes.intern(&g.subject.class);
+                v.classes.intern(&g.object.class);
             }
         }
     }
@@ -182,7 +182,7 @@ pub async fn task_bank(cfg: ServeConfig) -> Result<Bank, ServeError> {
                     goal.iter()
                         .map(|g| {
                             Value::from(
-                                format!("{}({}, {})", g.predicate, g.subject_class, g.object_class)
+                                format!("{}({}, {})", g.predicate, g.subject.class, g.object.class)
                                     .as_str(),
                             )
                         })
