@@ -155,7 +155,7 @@ pub struct PerceiveOptions {
     pub rel_threshold: f32,
     /// NMS IoU threshold of detector outputs [Ultralytics: 0.7].
     pub nms_iou: f32,
-    /// Boxes per image at most (detector outputs) [300].
+    /// Boxes per image at most (detector outputs) (default 300).
     pub max_det: usize,
     /// Where the model runs.
     pub device: Device,
