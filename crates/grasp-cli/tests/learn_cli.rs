@@ -724,6 +724,9 @@ fn paper_settings_reproduce_the_class_level_outputs() {
             o.remove("mutex_groups");
             let extra = o["extra"].as_object_mut().unwrap();
             extra.remove("seconds");
+            for i in extra["inputs"].as_array_mut().unwrap() {
+                i.as_object_mut().unwrap().remove("input");
+            }
             extra["config"].as_object_mut().unwrap().remove("model");
             v
         };

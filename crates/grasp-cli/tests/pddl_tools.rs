@@ -74,11 +74,9 @@ fn kitchen_domain_passes_val_and_fast_downward() {
     val_parser_clean(dir.path());
     let plan = fast_downward_solves(dir.path());
     // From the first state (glass and cup on the table) to the last (glass back on
-    // the table, cup in the sink) one move is needed.
-    assert_eq!(
-        plan,
-        ["(holding_cup_in_sink person_1 cup_5 table_3 sink_6)"]
-    );
+    // the table, cup in the sink) one move is needed; the schema is lifted to the
+    // kind and has no agent parameter.
+    assert_eq!(plan, ["(holding_movable_in_sink cup_5 table_3 sink_6)"]);
 }
 
 #[test]
