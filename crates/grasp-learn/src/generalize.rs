@@ -172,6 +172,24 @@ fn from_atoms(s: &Schema, obj: &str, groups: &MutexGroups) -> Vec<Atom> {
         .collect()
 }
 
+/// The PDDL texts of `atoms`, sorted: an order-free form to compare sets by.
+fn texts<'a>(atoms: impl IntoIterator<Item = &'a Atom>) -> Vec<String> {
+    sorted(atoms.into_iter().map(|a| a.pddl().to_string()).collect())
+}
+
+fn sorted(mut v: Vec<String>) -> Vec<String> {
+    v.sort();
+    v
+}
+
+/// The type of the object a from-atom relates `?o` to.
+fn reference_type(s: &Schema, a: &Atom) -> String {
+    a.object()
+        .and_then(|r| s.param_type(r))
+        .unwrap_or_default()
+        .to_owned()
+}
+
 /// Rewrites `schemas` (with the number of grounded actions behind each) by `cfg`.
 /// `kind_type` gives the kind type (`movable`) of a class type.
 pub fn generalize(
@@ -182,11 +200,6 @@ pub fn generalize(
     combine: Combine,
     kind_type: &dyn Fn(&str) -> Option<String>,
 ) -> Generalized {
-    let from_texts = |v: &[Atom]| -> Vec<String> {
-        let mut t: Vec<String> = v.iter().map(|a| a.pddl().to_string()).collect();
-        t.sort();
-        t
-    };
     if cfg.is_identity() {
         return Generalized {
             schemas: schemas.to_vec(),
@@ -206,7 +219,7 @@ pub fn generalize(
                         schema: s.name.clone(),
                         object_type: ty.clone(),
                         object_types_seen: vec![ty],
-                        from_seen: vec![from_texts(&from_atoms(s, obj, groups))],
+                        from_seen: vec![texts(&from_atoms(s, obj, groups))],
                         from_generalized: false,
                     }
                 })
@@ -228,11 +241,6 @@ pub fn generalize(
     // FromPlace::Destination.
     let mut dest_froms: BTreeMap<(String, String, Vec<String>), BTreeSet<Vec<String>>> =
         BTreeMap::new();
-    let add_texts = |s: &Schema| -> Vec<String> {
-        let mut v: Vec<String> = s.add().map(|a| a.pddl().to_string()).collect();
-        v.sort();
-        v
-    };
     for s in schemas {
         let Some((_, obj)) = roles(s) else { continue };
         let trig = s
@@ -242,20 +250,15 @@ pub fn generalize(
         let ty = lifted_type(s, obj);
         let froms = from_atoms(s, obj, groups);
         for a in &froms {
-            let rty = a
-                .object()
-                .and_then(|r| s.param_type(r))
-                .unwrap_or_default()
-                .to_owned();
             from_preds
-                .entry((trig.clone(), ty.clone(), rty))
+                .entry((trig.clone(), ty.clone(), reference_type(s, a)))
                 .or_default()
                 .insert(a.predicate.clone());
         }
         dest_froms
-            .entry((trig, ty, add_texts(s)))
+            .entry((trig, ty, texts(s.add())))
             .or_default()
-            .insert(from_texts(&froms));
+            .insert(texts(&froms));
     }
 
     let rewrite = |s: &Schema| -> Rewritten {
@@ -283,16 +286,11 @@ pub fn generalize(
             && match cfg.from_place {
                 FromPlace::Observed => false,
                 FromPlace::Destination => dest_froms
-                    .get(&(trig.clone(), ty.clone(), add_texts(s)))
+                    .get(&(trig.clone(), ty.clone(), texts(s.add())))
                     .is_some_and(|f| f.len() >= 2),
                 FromPlace::Any => froms.iter().all(|a| {
-                    let rty = a
-                        .object()
-                        .and_then(|r| s.param_type(r))
-                        .unwrap_or_default()
-                        .to_owned();
                     from_preds
-                        .get(&(trig.clone(), ty.clone(), rty))
+                        .get(&(trig.clone(), ty.clone(), reference_type(s, a)))
                         .is_some_and(|p| p.len() >= 2)
                 }),
             };
@@ -377,7 +375,7 @@ pub fn generalize(
                     .collect(),
             },
             keep,
-            from: from_texts(&froms),
+            from: texts(&froms),
             from_generalized: drop_from,
             seen_type,
         }
@@ -401,17 +399,15 @@ pub fn generalize(
                 .collect::<Vec<_>>()
                 .join(" "),
         ];
-        let sorted = |it: &mut dyn Iterator<Item = String>| {
-            let mut v: Vec<String> = it.collect();
-            v.sort();
-            v.join(" ")
-        };
-        parts.push(sorted(&mut s.add().map(|a| a.pddl().to_string())));
+        parts.push(texts(s.add()).join(" "));
         if combine == Combine::Exact {
-            parts.push(sorted(
-                &mut s.precondition.iter().map(|l| l.pddl().to_string()),
-            ));
-            parts.push(sorted(&mut s.del().map(|a| a.pddl().to_string())));
+            let pre: Vec<String> = s
+                .precondition
+                .iter()
+                .map(|l| l.pddl().to_string())
+                .collect();
+            parts.push(sorted(pre).join(" "));
+            parts.push(texts(s.del()).join(" "));
         }
         parts.join(" | ")
     };
