@@ -210,107 +210,128 @@ impl<R: BufRead> FrameReader<R> {
                 LineEnd::Eof => return Ok(None),
                 LineEnd::TooLong => {
                     self.line += 1;
-                    return Err(InputError::Line {
-                        at: Location {
-                            line: self.line,
-                            frame: None,
-                        },
-                        message: format!(
-                            "longer than the cap of {} bytes per line",
-                            self.opts.max_line_bytes
-                        ),
-                    });
+                    return Err(self.too_long());
                 }
                 LineEnd::Newline => true,
                 LineEnd::Unterminated => false,
             };
-            self.line += 1;
-            let at = Location {
+            let buf = std::mem::take(&mut self.buf);
+            let parsed = self.parse_line(&buf, newline);
+            self.buf = buf;
+            if let Some(f) = parsed? {
+                return Ok(Some(f));
+            }
+        }
+    }
+
+    fn too_long(&self) -> InputError {
+        InputError::Line {
+            at: Location {
                 line: self.line,
                 frame: None,
-            };
-            // The line is taken out of the reader while it is parsed (the fast path
-            // needs the reader mutably) and put back after, keeping its capacity.
-            let buf = std::mem::take(&mut self.buf);
-            let mut raw = &buf[..];
-            if self.line == 1 {
-                // A UTF-8 byte-order mark some editors write: skip it.
-                raw = raw.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(raw);
-            }
-            let parsed = match std::str::from_utf8(raw) {
-                Err(e) => Err(InputError::Line {
+            },
+            message: format!(
+                "longer than the cap of {} bytes per line",
+                self.opts.max_line_bytes
+            ),
+        }
+    }
+
+    /// Reads one line given by the caller instead of the input (a frame handed over in
+    /// memory, by the Python binding say), with the checks, line count and messages of a
+    /// streamed line; `Ok(None)` for a header, a blank line or a frame a lenient reader
+    /// dropped. A trailing newline is optional.
+    pub fn push_line(&mut self, line: &[u8]) -> Result<Option<Frame>, InputError> {
+        let line = line.strip_suffix(b"\n").unwrap_or(line);
+        if line.len() > self.opts.max_line_bytes {
+            self.line += 1;
+            return Err(self.too_long());
+        }
+        self.parse_line(line, true)
+    }
+
+    /// Parses one line (without its newline; `newline` tells whether it had one).
+    fn parse_line(&mut self, raw: &[u8], newline: bool) -> Result<Option<Frame>, InputError> {
+        self.line += 1;
+        let at = Location {
+            line: self.line,
+            frame: None,
+        };
+        let mut raw = raw;
+        if self.line == 1 {
+            // A UTF-8 byte-order mark some editors write: skip it.
+            raw = raw.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(raw);
+        }
+        let parsed = match std::str::from_utf8(raw) {
+            Err(e) => Err(InputError::Line {
+                at: at.clone(),
+                message: format!(
+                    "not valid UTF-8 (at byte {} of the line)",
+                    e.valid_up_to() + 1
+                ),
+            }),
+            Ok(text) => {
+                let text = text.trim();
+                if text.is_empty() {
+                    return Ok(None);
+                }
+                if self.fast && self.format == Some(Format::Native) && !self.opts.lenient {
+                    if let Some(f) = self.native_fast(text) {
+                        return self.cap_objects(f, Format::Native).map(Some);
+                    }
+                }
+                serde_json::from_str::<Value>(text).map_err(|e| InputError::Json {
                     at: at.clone(),
-                    message: format!(
-                        "not valid UTF-8 (at byte {} of the line)",
-                        e.valid_up_to() + 1
-                    ),
-                }),
-                Ok(text) => {
-                    let text = text.trim();
-                    if text.is_empty() {
-                        self.buf = buf;
-                        continue;
-                    }
-                    if self.fast && self.format == Some(Format::Native) && !self.opts.lenient {
-                        if let Some(f) = self.native_fast(text) {
-                            self.buf = buf;
-                            return self.cap_objects(f, Format::Native).map(Some);
-                        }
-                    }
-                    serde_json::from_str::<Value>(text).map_err(|e| InputError::Json {
-                        at: at.clone(),
-                        message: if newline {
-                            e.to_string()
-                        } else {
-                            format!("{e} (the last line has no newline: is the input cut?)")
-                        },
-                    })
-                }
-            };
-            self.buf = buf;
-            let value = match parsed {
-                Ok(v) => v,
-                // A stream cut mid-line: a lenient reader drops the last line.
-                Err(e) if !newline && self.opts.lenient => {
-                    self.dropped.add("truncated last line", &e);
-                    continue;
-                }
-                Err(e) => return Err(e),
-            };
-            let Value::Object(obj) = value else {
-                return Err(invalid(
-                    &at,
-                    "line",
-                    format!("expected a JSON object, found {}", kind(&value)),
-                ));
-            };
-            if let Some(h) = obj.get("header") {
-                if self.last_frame.is_some() || self.next_auto_frame > 0 {
-                    return Err(invalid(&at, "header", "a header must be the first line"));
-                }
-                self.read_header(h, &at)?;
-                continue;
+                    message: if newline {
+                        e.to_string()
+                    } else {
+                        format!("{e} (the last line has no newline: is the input cut?)")
+                    },
+                })
             }
-            let format = match self.format {
-                Some(f) => f,
-                None => {
-                    let f = Format::detect(&obj).ok_or_else(|| {
-                        invalid(&at, "line", "unknown format: expected a native frame (\"frame\", \"objects\") or a REACT dump (\"boxes\", \"pred_labels\" or \"rels\")")
-                    })?;
-                    self.format = Some(f);
-                    f
-                }
-            };
-            let parsed = match format {
-                Format::Native => self.native(&obj, at),
-                Format::ReactTorch => self.react_torch(&obj, at),
-                Format::ReactOnnx => self.react_onnx(&obj, at),
-            };
-            match parsed {
-                Ok(Some(f)) => return self.cap_objects(f, format).map(Some),
-                Ok(None) => continue, // a dropped frame
-                Err(e) => return Err(e),
+        };
+        let value = match parsed {
+            Ok(v) => v,
+            // A stream cut mid-line: a lenient reader drops the last line.
+            Err(e) if !newline && self.opts.lenient => {
+                self.dropped.add("truncated last line", &e);
+                return Ok(None);
             }
+            Err(e) => return Err(e),
+        };
+        let Value::Object(obj) = value else {
+            return Err(invalid(
+                &at,
+                "line",
+                format!("expected a JSON object, found {}", kind(&value)),
+            ));
+        };
+        if let Some(h) = obj.get("header") {
+            if self.last_frame.is_some() || self.next_auto_frame > 0 {
+                return Err(invalid(&at, "header", "a header must be the first line"));
+            }
+            self.read_header(h, &at)?;
+            return Ok(None);
+        }
+        let format = match self.format {
+            Some(f) => f,
+            None => {
+                let f = Format::detect(&obj).ok_or_else(|| {
+                    invalid(&at, "line", "unknown format: expected a native frame (\"frame\", \"objects\") or a REACT dump (\"boxes\", \"pred_labels\" or \"rels\")")
+                })?;
+                self.format = Some(f);
+                f
+            }
+        };
+        let parsed = match format {
+            Format::Native => self.native(&obj, at),
+            Format::ReactTorch => self.react_torch(&obj, at),
+            Format::ReactOnnx => self.react_onnx(&obj, at),
+        };
+        match parsed {
+            Ok(Some(f)) => self.cap_objects(f, format).map(Some),
+            Ok(None) => Ok(None), // a dropped frame
+            Err(e) => Err(e),
         }
     }
 

@@ -10,6 +10,7 @@
 //! * [`model`]: lifting, ontology, domain and problem.
 //! * [`generalize`]: schemas beyond the demonstration: over kinds, from any place,
 //!   complete deletes from mutex groups, safe negative preconditions.
+//! * [`options`]: the parameters as the `grasp learn` flags name them, their checks.
 //! * [`sam`]: merging several demonstrations as safe action-model learning does.
 //! * [`report`]: the report, ontology and action-stream records (`grasp_domain`'s
 //!   types) filled from the model.
@@ -24,6 +25,7 @@ pub mod extract;
 pub mod generalize;
 pub mod learner;
 pub mod model;
+pub mod options;
 pub mod reid;
 pub mod report;
 pub mod sam;
@@ -34,5 +36,6 @@ pub use extract::{ActionExtractor, ExtractConfig, ExtractMode, GroundedAction};
 pub use generalize::{FromPlace, Lift, ModelConfig};
 pub use learner::{LearnConfig, LearnError, Learned, Learner, RelationMode, Tracker};
 pub use model::{ActionModel, ObjectInfo};
+pub use options::{InvalidConfig, LearnOptions};
 pub use timeline::{TimelineOptions, TimelineRecorder};
 pub use tracking::{Grouping, OcSortTracker, TrackingConfig};

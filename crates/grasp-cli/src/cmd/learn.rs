@@ -10,11 +10,11 @@ use grasp_core::input::{Format, FrameReader, ReaderOptions};
 use grasp_core::LayerTable;
 use grasp_domain::ReportAction;
 use grasp_learn::model::Merge;
+use grasp_learn::options::{input_record, report_extra};
 use grasp_learn::{
-    ActionModel, ExtractMode, Grouping, LearnConfig, Learned, Learner, TimelineOptions,
-    TimelineRecorder,
+    ActionModel, ExtractMode, FromPlace, Grouping, LearnConfig, LearnOptions, Learned, Learner,
+    Lift, TimelineOptions, TimelineRecorder,
 };
-use serde_json::json;
 use std::fs::File;
 use std::io::Write as _;
 use std::io::{BufRead, BufReader};
@@ -244,137 +244,47 @@ impl Args {
             }
             None => LearnConfig::default(),
         };
-        let set = |dst: &mut f64, v: Option<f64>| {
-            if let Some(v) = v {
-                *dst = v;
-            }
-        };
-        set(&mut c.alpha, self.alpha);
-        set(&mut c.graph.sigma, self.sigma);
-        set(&mut c.frame_graph.rel_threshold, self.rel_threshold);
-        set(&mut c.graph.decay_per_s, self.decay);
-        set(&mut c.graph.remove_below, self.remove_below);
-        set(&mut c.graph.node_ttl_s, self.node_ttl);
-        if let Some(t) = self.theta {
-            c.graph.theta = t;
-        }
-        if self.paper {
-            c.model = grasp_learn::ModelConfig::paper();
-            c.extract.slack = 0;
-        }
-        if let Some(s) = self.slack {
-            c.extract.slack = s;
-        }
-        if let Some(l) = self.lift {
-            c.model.lift = match l {
-                LiftArg::Kind => grasp_learn::Lift::Kind,
-                LiftArg::Class => grasp_learn::Lift::Class,
-            };
-        }
-        if let Some(f) = self.from_place {
-            c.model.from_place = match f {
-                FromPlaceArg::Any => grasp_learn::FromPlace::Any,
-                FromPlaceArg::Destination => grasp_learn::FromPlace::Destination,
-                FromPlaceArg::Observed => grasp_learn::FromPlace::Observed,
-            };
-        }
-        if self.no_mutex_deletes {
-            c.model.mutex_deletes = false;
-        }
-        if self.no_negative_preconditions {
-            c.model.negative_preconditions = false;
-        }
-        if self.agent_parameter {
-            c.model.agent_parameter = true;
-        }
-        if let Some(z) = self.zeta {
-            c.extract.zeta = z;
-        }
-        if let Some(m) = self.mode {
-            c.extract.mode = match m {
+        LearnOptions {
+            alpha: self.alpha,
+            theta: self.theta,
+            sigma: self.sigma,
+            zeta: self.zeta,
+            slack: self.slack,
+            rel_threshold: self.rel_threshold,
+            decay: self.decay,
+            remove_below: self.remove_below,
+            node_ttl: self.node_ttl,
+            agent_classes: self.agent_classes.clone(),
+            mode: self.mode.map(|m| match m {
                 ModeArg::Episode => ExtractMode::Episode,
                 ModeArg::Literal => ExtractMode::Literal,
-            };
-        }
-        if let Some(g) = self.tracker_grouping {
-            c.tracking.grouping = match g {
+            }),
+            tracker_grouping: self.tracker_grouping.map(|g| match g {
                 GroupingArg::All => Grouping::All,
                 GroupingArg::AgentsApart => Grouping::AgentsApart,
                 GroupingArg::PerClass => Grouping::PerClass,
-            };
+            }),
+            tracker_det_thresh: self.tracker_det_thresh,
+            tracker_max_age: self.tracker_max_age,
+            tracker_min_hits: self.tracker_min_hits,
+            paper: self.paper.then_some(true),
+            lift: self.lift.map(|l| match l {
+                LiftArg::Kind => Lift::Kind,
+                LiftArg::Class => Lift::Class,
+            }),
+            from_place: self.from_place.map(|f| match f {
+                FromPlaceArg::Any => FromPlace::Any,
+                FromPlaceArg::Destination => FromPlace::Destination,
+                FromPlaceArg::Observed => FromPlace::Observed,
+            }),
+            mutex_deletes: self.no_mutex_deletes.then_some(false),
+            negative_preconditions: self.no_negative_preconditions.then_some(false),
+            agent_parameter: self.agent_parameter.then_some(true),
         }
-        set(&mut c.tracking.ocsort.det_thresh, self.tracker_det_thresh);
-        if let Some(v) = self.tracker_max_age {
-            c.tracking.ocsort.max_age = v;
-        }
-        if let Some(v) = self.tracker_min_hits {
-            c.tracking.ocsort.min_hits = v;
-        }
-        if let Some(a) = &self.agent_classes {
-            c.agent_classes = a.clone();
-        }
-        check_config(&c).map_err(BadInput)?;
+        .apply(&mut c);
+        c.validate().map_err(|e| BadInput(anyhow!("{e}")))?;
         Ok(c)
     }
-}
-
-/// Upper bounds of the size-like parameters (README, "Limits"): the windows are frames of
-/// history kept per relation, so they bound memory.
-const MAX_ZETA: u64 = 10_000;
-const MAX_SLACK: u64 = 10_000;
-const MAX_THETA: u64 = 10_000;
-const MAX_HISTORY_FRAMES: u64 = 100_000;
-const MAX_REID_WINDOW: u64 = 100_000;
-
-fn check_config(c: &LearnConfig) -> Result<()> {
-    let unit = |name: &str, v: f64| {
-        if (0.0..=1.0).contains(&v) {
-            Ok(())
-        } else {
-            Err(anyhow!("{name} = {v}: expected a value in [0, 1]"))
-        }
-    };
-    unit("alpha", c.alpha)?;
-    unit("rel_threshold", c.frame_graph.rel_threshold)?;
-    unit("remove_below", c.graph.remove_below)?;
-    for (name, v) in [
-        ("sigma", c.graph.sigma),
-        ("decay", c.graph.decay_per_s),
-        ("node_ttl", c.graph.node_ttl_s),
-    ] {
-        if !(v.is_finite() && v >= 0.0) {
-            return Err(anyhow!("{name} = {v}: expected a non-negative number"));
-        }
-    }
-    if c.graph.theta == 0 {
-        return Err(anyhow!(
-            "theta = 0: the refinement window needs at least one frame"
-        ));
-    }
-    for (name, v, max) in [
-        ("extract.zeta", c.extract.zeta, MAX_ZETA),
-        ("extract.slack", c.extract.slack, MAX_SLACK),
-        ("graph.theta", u64::from(c.graph.theta), MAX_THETA),
-        (
-            "graph.history_frames",
-            c.graph.history_frames,
-            MAX_HISTORY_FRAMES,
-        ),
-        (
-            "tracking.reid_window",
-            c.tracking.reid_window,
-            MAX_REID_WINDOW,
-        ),
-    ] {
-        if v > max {
-            return Err(anyhow!("{name} = {v} is above its upper bound {max}"));
-        }
-    }
-    c.tracking
-        .ocsort
-        .validate()
-        .map_err(|e| anyhow!("tracking.ocsort: {e}"))?;
-    Ok(())
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -521,17 +431,12 @@ pub fn run(a: Args) -> Result<()> {
                 reader.dropped().first[kind]
             );
         }
-        inputs.push(json!({
-            "input": label,
-            "format": reader.format().map(Format::as_str),
-            "frames": learned.frames,
-            "first_frame": learned.first_frame,
-            "last_frame": learned.last_frame,
-            "init_frame": learned.init_frame,
-            "below_alpha": learned.below_alpha,
-            "dropped": reader.dropped().counts,
-            "actions": learned.actions.len(),
-        }));
+        inputs.push(input_record(
+            &label,
+            reader.format().map(Format::as_str),
+            &learned,
+            &reader.dropped().counts,
+        ));
         demos.push(learned);
         vocab = reader.into_vocab();
     }
@@ -548,12 +453,7 @@ pub fn run(a: Args) -> Result<()> {
     for c in &model.conflicts {
         eprintln!("warning: conflicting observations: {c}");
     }
-    let extra = json!({
-        "inputs": inputs,
-        "merge": merge,
-        "seconds": elapsed.as_secs_f64(),
-        "config": config,
-    });
+    let extra = report_extra(inputs, merge, elapsed.as_secs_f64(), &config);
     let domain = model.domain.to_string();
     let problem = model.problem.to_string();
     let w_domain = |w: &mut dyn std::io::Write| w.write_all(domain.as_bytes());

@@ -525,3 +525,34 @@ fn numbers_read_exactly_so_written_frames_read_back_bit_for_bit() {
     let (f, _) = read("{\"frame\": 0, \"t\": 0.23333333333333334}\n").unwrap();
     assert_eq!(f[0].t.to_bits(), (7.0f64 / 30.0).to_bits());
 }
+
+#[test]
+fn pushed_lines_read_as_a_streamed_input() {
+    // The same lines, pushed one by one, give the same frames and the same messages.
+    let (streamed, _) = read(DESIGN_EXAMPLE).unwrap();
+    let mut r = FrameReader::new(std::io::empty(), ReaderOptions::default());
+    let mut pushed = Vec::new();
+    for line in DESIGN_EXAMPLE.lines() {
+        if let Some(f) = r.push_line(line.as_bytes()).unwrap() {
+            pushed.push(f);
+        }
+    }
+    assert_eq!(pushed, streamed);
+    assert_eq!(r.header().agent_classes.as_deref().map(<[_]>::len), Some(2));
+    let bad = r#"{"frame": 5, "objects": [{"id": 1, "label": "cup", "box": [10, 0, 5, 10], "score": 0.9}]}"#;
+    let e = r.push_line(bad.as_bytes()).unwrap_err().to_string();
+    let text = format!("{DESIGN_EXAMPLE}{bad}\n");
+    assert_eq!(e, err(&text));
+    let mut small = FrameReader::new(
+        std::io::empty(),
+        ReaderOptions {
+            max_line_bytes: 8,
+            ..ReaderOptions::default()
+        },
+    );
+    let e = small.push_line(b"{\"frame\": 0}").unwrap_err().to_string();
+    assert!(
+        e.starts_with("line 1") && e.contains("cap of 8 bytes"),
+        "{e}"
+    );
+}

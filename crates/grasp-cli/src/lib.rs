@@ -1,0 +1,155 @@
+//! `grasp`: one subcommand per job. The libraries return typed errors; this crate
+//! owns the messages and exit codes (0 success, 1 failure, 2 bad usage or input). The
+//! binary (`main.rs`) and the Python package's `grasp` command both call [`main_from`].
+
+mod cmd;
+mod progress;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(
+    name = "grasp",
+    version,
+    about = "Learn a task from one demonstration as a PDDL domain (GraSP-VLA Phase I) and reproduce it with a bank of skill policies (Phase II).",
+    long_about = None,
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// The built-in default: learn the simulated dinner-table demonstration end to end.
+    Demo(cmd::demo::Args),
+    /// Learn a PDDL domain, problem, ontology and action report from a stream of frames.
+    Learn(Box<cmd::learn::Args>),
+    /// Run a scene-graph or detector model (ONNX) on a video, images or an image stream: frames out.
+    Perceive(Box<cmd::perceive::Args>),
+    /// Track MOTChallenge detections with OC-SORT (det.txt in, tracks out).
+    Track(cmd::track::Args),
+    /// Write a simulated demonstration (frames) and its ground truth to files.
+    Sim(cmd::sim::Args),
+    /// Score learned actions (report.json) against the ground truth (truth.json).
+    Eval(cmd::eval::Args),
+    /// The policy bank: serve skill policies over the openpi protocol.
+    Bank(cmd::bank::Args),
+    /// Phase II: reproduce learned actions with the skills of a policy bank.
+    Run(cmd::run::Args),
+    /// Phase II on a real robot: serve the learned task as one policy on the openpi protocol.
+    Serve(Box<cmd::serve::Args>),
+    /// The simulated table as a robot driving `grasp serve`.
+    SimRobot(cmd::sim_robot::Args),
+    /// Plan with a learned domain (output for VAL's Validate; exit 11 when unsolvable).
+    Plan(cmd::plan::Args),
+    /// Measure speed and memory against a baseline in the same run.
+    Bench(cmd::bench::Args),
+    /// Write one self-contained HTML page of a run: scene graph timeline, actions, objects, domain, Phase II.
+    View(cmd::view::Args),
+}
+
+/// Writes one output file whole or not at all (through a temporary file in its folder).
+pub fn write_file(
+    path: &std::path::Path,
+    write: &dyn Fn(&mut dyn std::io::Write) -> std::io::Result<()>,
+) -> anyhow::Result<()> {
+    use anyhow::Context;
+    let dir = path
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(std::path::Path::new("."));
+    let name = path
+        .file_name()
+        .ok_or_else(|| BadInput(anyhow::anyhow!("{}: not a file name", path.display())))?
+        .to_string_lossy()
+        .into_owned();
+    grasp_core::files::write_all_atomic(dir, &[(&name, write)])
+        .with_context(|| format!("writing {}", path.display()))?;
+    Ok(())
+}
+
+/// Writes `value` as pretty JSON and a newline (the JSON outputs of every subcommand).
+pub fn write_json<T: serde::Serialize>(
+    w: &mut dyn std::io::Write,
+    value: &T,
+) -> std::io::Result<()> {
+    serde_json::to_writer_pretty(&mut *w, value)?;
+    w.write_all(b"\n")
+}
+
+/// One output file of a folder: its name and how to write it.
+pub type OutputFile<'a> = (
+    &'a str,
+    &'a dyn Fn(&mut dyn std::io::Write) -> std::io::Result<()>,
+);
+
+/// An error whose exit code is 2: the input or the usage was wrong.
+#[derive(Debug)]
+pub struct BadInput(pub anyhow::Error);
+
+impl std::fmt::Display for BadInput {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{:#}", self.0)
+    }
+}
+
+impl std::error::Error for BadInput {}
+
+/// An error with its own exit code (`grasp plan`: 11 unsolvable, 12 limit reached).
+#[derive(Debug)]
+pub struct ExitWith(pub u8, pub anyhow::Error);
+
+impl std::fmt::Display for ExitWith {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{:#}", self.1)
+    }
+}
+
+impl std::error::Error for ExitWith {}
+
+/// Runs the command line `args` (the program name first) as the `grasp` binary does:
+/// messages on standard output and error, the exit code returned.
+pub fn main_from<I, T>(args: I) -> u8
+where
+    I: IntoIterator<Item = T>,
+    T: Into<std::ffi::OsString> + Clone,
+{
+    let cli = match Cli::try_parse_from(args) {
+        Ok(c) => c,
+        Err(e) => {
+            // What `Cli::parse` does, without leaving the process: help and version on
+            // standard output (exit 0), usage errors on standard error (exit 2).
+            let _ = e.print();
+            return if e.use_stderr() { 2 } else { 0 };
+        }
+    };
+    let result = match cli.command {
+        Command::Demo(a) => cmd::demo::run(a),
+        Command::Learn(a) => cmd::learn::run(*a),
+        Command::Bench(a) => cmd::bench::run(a),
+        Command::Perceive(a) => cmd::perceive::run(*a),
+        Command::Track(a) => cmd::track::run(a),
+        Command::Sim(a) => cmd::sim::run(a),
+        Command::Eval(a) => cmd::eval::run(a),
+        Command::Bank(a) => cmd::bank::run(a),
+        Command::Run(a) => cmd::run::run(a),
+        Command::Plan(a) => cmd::plan::run(a),
+        Command::View(a) => cmd::view::run(a),
+        Command::Serve(a) => cmd::serve::run(*a),
+        Command::SimRobot(a) => cmd::sim_robot::run(a),
+    };
+    match result {
+        Ok(()) => 0,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            if let Some(ExitWith(code, _)) = e.downcast_ref::<ExitWith>() {
+                *code
+            } else if e.downcast_ref::<BadInput>().is_some() {
+                2
+            } else {
+                1
+            }
+        }
+    }
+}

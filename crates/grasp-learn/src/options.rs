@@ -1,0 +1,288 @@
+//! The learner's parameters as the `grasp learn` flags name them, their checks, and the
+//! per-input record of the report.
+//!
+//! The command line and the Python package both build a [`LearnConfig`] from the paper's
+//! defaults, then a TOML file, then these flat options, and check it with
+//! [`LearnConfig::validate`]; so one name means one parameter everywhere, and a bad value
+//! gets the same message from both.
+
+use crate::extract::ExtractMode;
+use crate::generalize::{FromPlace, Lift, ModelConfig};
+use crate::learner::{LearnConfig, Learned};
+use crate::model::Merge;
+use crate::tracking::Grouping;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use thiserror::Error;
+
+/// Upper bound of `extract.zeta` (frames of history kept per relation, so memory).
+pub const MAX_ZETA: u64 = 10_000;
+/// Upper bound of `extract.slack`.
+pub const MAX_SLACK: u64 = 10_000;
+/// Upper bound of `graph.theta`.
+pub const MAX_THETA: u64 = 10_000;
+/// Upper bound of `graph.history_frames`.
+pub const MAX_HISTORY_FRAMES: u64 = 100_000;
+/// Upper bound of `tracking.reid_window`.
+pub const MAX_REID_WINDOW: u64 = 100_000;
+
+/// A parameter out of its range; the message names it and says what was expected.
+#[derive(Debug, Clone, PartialEq, Eq, Error)]
+#[error("{0}")]
+pub struct InvalidConfig(pub String);
+
+/// The flat parameters of `grasp learn` (one field per flag, `None` keeps the value of the
+/// configuration it is applied to). Unknown names are refused when deserialized.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LearnOptions {
+    /// Object detection score threshold alpha (paper: 0.194).
+    pub alpha: Option<f64>,
+    /// State refinement window theta (paper: 3).
+    pub theta: Option<u32>,
+    /// Confidence gain sigma per second (paper: 0.5).
+    pub sigma: Option<f64>,
+    /// Algorithm 1's window zeta in frames (paper: 10).
+    pub zeta: Option<u64>,
+    /// Frames Algorithm 1 may look past its windows (episode mode; 0 is the paper's).
+    pub slack: Option<u64>,
+    /// Minimum score of a layer's winning predicate for an edge.
+    pub rel_threshold: Option<f64>,
+    /// Confidence lost per second while a relation is unseen.
+    pub decay: Option<f64>,
+    /// Relations whose confidence falls below this are removed.
+    pub remove_below: Option<f64>,
+    /// Seconds an undetected node is kept.
+    pub node_ttl: Option<f64>,
+    /// Classes whose nodes are agents.
+    pub agent_classes: Option<Vec<String>>,
+    /// How Algorithm 1 is applied.
+    pub mode: Option<ExtractMode>,
+    /// Which detections share a tracker (streams without ids).
+    pub tracker_grouping: Option<Grouping>,
+    /// Detections above this score start tracks.
+    pub tracker_det_thresh: Option<f64>,
+    /// Frames a lost track is kept.
+    pub tracker_max_age: Option<u32>,
+    /// Matches before a new track is output.
+    pub tracker_min_hits: Option<u32>,
+    /// The paper's choices for the action model (class-level lifting, the observed
+    /// from-place, no inferred deletes or negative preconditions, the agent as a
+    /// parameter) and `slack = 0`; applied before the other options, so they refine it.
+    pub paper: Option<bool>,
+    /// What a schema's moved object is typed by.
+    pub lift: Option<Lift>,
+    /// When the place an object leaves is dropped from a schema's preconditions.
+    pub from_place: Option<FromPlace>,
+    /// Whether adding a topological relation deletes the others of its mutex group.
+    pub mutex_deletes: Option<bool>,
+    /// Whether each add effect's atom is a negative precondition.
+    pub negative_preconditions: Option<bool>,
+    /// Whether the agent is a parameter of each schema.
+    pub agent_parameter: Option<bool>,
+}
+
+impl LearnOptions {
+    /// Overrides the fields of `c` that are set here.
+    pub fn apply(&self, c: &mut LearnConfig) {
+        let set = |dst: &mut f64, v: Option<f64>| {
+            if let Some(v) = v {
+                *dst = v;
+            }
+        };
+        set(&mut c.alpha, self.alpha);
+        set(&mut c.graph.sigma, self.sigma);
+        set(&mut c.frame_graph.rel_threshold, self.rel_threshold);
+        set(&mut c.graph.decay_per_s, self.decay);
+        set(&mut c.graph.remove_below, self.remove_below);
+        set(&mut c.graph.node_ttl_s, self.node_ttl);
+        set(&mut c.tracking.ocsort.det_thresh, self.tracker_det_thresh);
+        if let Some(t) = self.theta {
+            c.graph.theta = t;
+        }
+        if self.paper == Some(true) {
+            c.model = ModelConfig::paper();
+            c.extract.slack = 0;
+        }
+        if let Some(v) = self.lift {
+            c.model.lift = v;
+        }
+        if let Some(v) = self.from_place {
+            c.model.from_place = v;
+        }
+        if let Some(v) = self.mutex_deletes {
+            c.model.mutex_deletes = v;
+        }
+        if let Some(v) = self.negative_preconditions {
+            c.model.negative_preconditions = v;
+        }
+        if let Some(v) = self.agent_parameter {
+            c.model.agent_parameter = v;
+        }
+        if let Some(s) = self.slack {
+            c.extract.slack = s;
+        }
+        if let Some(z) = self.zeta {
+            c.extract.zeta = z;
+        }
+        if let Some(m) = self.mode {
+            c.extract.mode = m;
+        }
+        if let Some(g) = self.tracker_grouping {
+            c.tracking.grouping = g;
+        }
+        if let Some(v) = self.tracker_max_age {
+            c.tracking.ocsort.max_age = v;
+        }
+        if let Some(v) = self.tracker_min_hits {
+            c.tracking.ocsort.min_hits = v;
+        }
+        if let Some(a) = &self.agent_classes {
+            c.agent_classes = a.clone();
+        }
+    }
+}
+
+impl LearnConfig {
+    /// Checks every parameter's range: scores and thresholds in [0, 1], rates and times
+    /// non-negative, theta at least 1, the windows under their upper bounds (they bound
+    /// memory), and the tracker's own checks.
+    pub fn validate(&self) -> Result<(), InvalidConfig> {
+        let bad = |m: String| Err(InvalidConfig(m));
+        for (name, v) in [
+            ("alpha", self.alpha),
+            ("rel_threshold", self.frame_graph.rel_threshold),
+            ("remove_below", self.graph.remove_below),
+        ] {
+            if !(0.0..=1.0).contains(&v) {
+                return bad(format!("{name} = {v}: expected a value in [0, 1]"));
+            }
+        }
+        for (name, v) in [
+            ("sigma", self.graph.sigma),
+            ("decay", self.graph.decay_per_s),
+            ("node_ttl", self.graph.node_ttl_s),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(format!("{name} = {v}: expected a non-negative number"));
+            }
+        }
+        if self.graph.theta == 0 {
+            return bad("theta = 0: the refinement window needs at least one frame".into());
+        }
+        for (name, v, max) in [
+            ("extract.zeta", self.extract.zeta, MAX_ZETA),
+            ("extract.slack", self.extract.slack, MAX_SLACK),
+            ("graph.theta", u64::from(self.graph.theta), MAX_THETA),
+            (
+                "graph.history_frames",
+                self.graph.history_frames,
+                MAX_HISTORY_FRAMES,
+            ),
+            (
+                "tracking.reid_window",
+                self.tracking.reid_window,
+                MAX_REID_WINDOW,
+            ),
+        ] {
+            if v > max {
+                return bad(format!("{name} = {v} is above its upper bound {max}"));
+            }
+        }
+        self.tracking
+            .ocsort
+            .validate()
+            .map_err(|e| InvalidConfig(format!("tracking.ocsort: {e}")))
+    }
+}
+
+/// One input's entry of the report's `inputs`: where it came from, its format, frame
+/// span, the frame the initial state was read at, detections under alpha, what a lenient
+/// reader dropped, and how many actions it gave.
+pub fn input_record(
+    input: &str,
+    format: Option<&str>,
+    learned: &Learned,
+    dropped: &BTreeMap<String, usize>,
+) -> serde_json::Value {
+    serde_json::json!({
+        "input": input,
+        "format": format,
+        "frames": learned.frames,
+        "first_frame": learned.first_frame,
+        "last_frame": learned.last_frame,
+        "init_frame": learned.init_frame,
+        "below_alpha": learned.below_alpha,
+        "dropped": dropped,
+        "actions": learned.actions.len(),
+    })
+}
+
+/// The report's `extra` part: the inputs, the merge, the seconds learning took and the
+/// parameters used.
+pub fn report_extra(
+    inputs: Vec<serde_json::Value>,
+    merge: Merge,
+    seconds: f64,
+    config: &LearnConfig,
+) -> serde_json::Value {
+    serde_json::json!({
+        "inputs": inputs,
+        "merge": merge,
+        "seconds": seconds,
+        "config": config,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn options_override_only_what_they_set() {
+        let o: LearnOptions =
+            serde_json::from_str(r#"{"zeta": 7, "mode": "literal", "tracker_grouping": "all"}"#)
+                .unwrap();
+        let mut c = LearnConfig::default();
+        o.apply(&mut c);
+        assert_eq!(c.extract.zeta, 7);
+        assert_eq!(c.extract.mode, ExtractMode::Literal);
+        assert_eq!(c.tracking.grouping, Grouping::All);
+        assert_eq!(c.alpha, LearnConfig::default().alpha);
+        assert_eq!(c.model, ModelConfig::default());
+        let e = serde_json::from_str::<LearnOptions>(r#"{"zetta": 7}"#).unwrap_err();
+        assert!(e.to_string().contains("zetta"), "{e}");
+    }
+
+    #[test]
+    fn paper_comes_first_and_the_model_options_refine_it() {
+        let o: LearnOptions =
+            serde_json::from_str(r#"{"paper": true, "slack": 2, "lift": "kind"}"#).unwrap();
+        let mut c = LearnConfig::default();
+        o.apply(&mut c);
+        let paper = ModelConfig::paper();
+        assert_eq!(c.extract.slack, 2);
+        assert_eq!(c.model.lift, Lift::Kind);
+        assert_ne!(paper.lift, Lift::Kind);
+        assert_eq!(c.model.from_place, paper.from_place);
+        assert_eq!(c.model.mutex_deletes, paper.mutex_deletes);
+        assert_ne!(c.model.mutex_deletes, ModelConfig::default().mutex_deletes);
+    }
+
+    #[test]
+    fn validate_names_the_parameter() {
+        let mut c = LearnConfig::default();
+        assert!(c.validate().is_ok());
+        c.alpha = 1.5;
+        assert_eq!(
+            c.validate().unwrap_err().0,
+            "alpha = 1.5: expected a value in [0, 1]"
+        );
+        c.alpha = 0.2;
+        c.extract.zeta = MAX_ZETA + 1;
+        assert!(c.validate().unwrap_err().0.contains("extract.zeta"));
+        c.extract.zeta = 10;
+        c.graph.theta = 0;
+        assert!(c.validate().unwrap_err().0.starts_with("theta = 0"));
+    }
+}
