@@ -77,7 +77,12 @@ async fn forwards_to_a_python_openpi_server() {
             .iter()
             .filter_map(Value::as_str)
             .collect();
-        assert_eq!(keys, ["observation/image", "observation/state", "prompt"]);
+        // The run's first request also says `restart: true`, so the remote starts over.
+        let mut want = vec!["observation/image", "observation/state", "prompt"];
+        if call == 1 {
+            want.push("restart");
+        }
+        assert_eq!(keys, want);
         let state = r.rest.get("received_state").unwrap().as_ndarray().unwrap();
         assert_eq!(
             state.to_vec::<f32>().unwrap(),
@@ -181,4 +186,46 @@ async fn remote_error_text_reaches_the_client() {
     );
     server.shutdown().await.unwrap();
     remote.stop().await;
+}
+
+/// A retry of the same skill over the pooled connection is a new episode for the
+/// remote: the bank's first request of each run says `restart: true`, so a remote
+/// that keeps per-run state (here a chained bank, whose scripted backend counts
+/// the runs it starts; `grasp-lerobot serve` resets its policy the same way) starts
+/// over instead of continuing the old run.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_retry_over_a_pooled_connection_restarts_the_remote() {
+    use grasp_bank::{ScriptedConfig, ServerConfig};
+    let (spec, backend, stats) = scripted("place_left", "Place it left", ScriptedConfig::default());
+    let remote = Bank::builder().skill(spec, backend).build().await.unwrap();
+    let remote = serve(remote, ServerConfig::default()).await;
+    let front = Bank::builder()
+        .registry(registry(&url(&remote)))
+        .build()
+        .await
+        .unwrap();
+    let front = serve(front, ServerConfig::default()).await;
+    let mut client = Client::connect(&url(&front), ClientConfig::default())
+        .await
+        .unwrap();
+    let starts = || stats.starts.load(std::sync::atomic::Ordering::Relaxed);
+    let mut obs = observation("place_left");
+    obs.insert("restart", Value::Bool(true));
+    for attempt in 1..=3u64 {
+        // As the orchestrator runs an attempt: `restart: true`, then more calls.
+        within(20, "first call", client.infer(&obs)).await.unwrap();
+        within(20, "next call", client.infer(&observation("place_left")))
+            .await
+            .unwrap();
+        assert_eq!(
+            starts(),
+            attempt,
+            "runs the remote started after attempt {attempt}"
+        );
+    }
+    // Every call reached the remote.
+    let infers = stats.infers.load(std::sync::atomic::Ordering::Relaxed);
+    assert_eq!(infers, 6);
+    front.shutdown().await.unwrap();
+    remote.shutdown().await.unwrap();
 }

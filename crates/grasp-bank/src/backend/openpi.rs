@@ -11,13 +11,18 @@
 //! | `connect_timeout_s` | 5 | bound on connect + metadata |
 //! | `call_timeout_s` | none | bound on one remote call (the bank's time limit bounds it anyway) |
 //! | `pool` | 2 | idle connections kept warm |
+//! | `restart` | true | send `restart: true` with the first request of each run |
 //!
 //! Loading connects once and keeps that connection in a small pool, so the first
 //! call pays no handshake and a remote that is down stops the bank at start with a
 //! clear error. Each run of the skill takes a pooled connection (or opens one) and
 //! gives it back when the run ends cleanly. openpi servers keep per-connection state
-//! only in their transport, and the protocol has no reset message, so a new run on a
-//! warm connection is a new episode as far as the wire can say. A connection that
+//! only in their transport, and the protocol has no reset message: a new run on a
+//! warm connection (an orchestrator's retry of the same skill, paper III-D) would
+//! look to the remote like more of the old one. So the first request of each run
+//! carries `restart: true` (the bank's own key for "start over", which
+//! `grasp-lerobot serve` and a chained bank honour by resetting the policy; other
+//! servers ignore an unknown key; `restart = false` leaves it out). A connection that
 //! drops is reopened and the request resent once (see [`crate::Client`]); when
 //! that fails too the call fails with [`BackendError::Dropped`] or
 //! [`BackendError::Unreachable`], naming the URL.
@@ -55,6 +60,8 @@ pub struct OpenpiConfig {
     pub call_timeout: Option<Duration>,
     /// Idle connections kept.
     pub pool: usize,
+    /// Whether the first request of each run carries `restart: true`.
+    pub restart: bool,
 }
 
 impl OpenpiConfig {
@@ -66,6 +73,7 @@ impl OpenpiConfig {
             connect_timeout: Duration::from_secs(5),
             call_timeout: None,
             pool: 2,
+            restart: true,
         }
     }
 
@@ -79,6 +87,7 @@ impl OpenpiConfig {
                 "connect_timeout_s",
                 "call_timeout_s",
                 "pool",
+                "restart",
             ],
         )?;
         let url = match opt(skill, "url") {
@@ -119,6 +128,16 @@ impl OpenpiConfig {
         c.call_timeout = seconds(skill, "call_timeout_s")?.map(Duration::from_secs_f64);
         if let Some(n) = count(skill, "pool")? {
             c.pool = n as usize;
+        }
+        match opt(skill, "restart") {
+            None => {}
+            Some(toml::Value::Boolean(b)) => c.restart = *b,
+            Some(v) => {
+                return Err(BackendError::Config {
+                    field: "restart".into(),
+                    message: format!("must be true or false, got {v}"),
+                })
+            }
         }
         Ok(c)
     }
@@ -192,6 +211,7 @@ impl Backend for OpenpiBackend {
                 url: self.config.url.clone(),
                 idle: self.idle.clone(),
                 pool: self.config.pool,
+                restart: self.config.restart,
             }) as Box<dyn Session>)
         })
     }
@@ -209,6 +229,8 @@ struct OpenpiSession {
     url: String,
     idle: Arc<Mutex<Vec<Client>>>,
     pool: usize,
+    /// Set until the run's first request, which then carries `restart: true`.
+    restart: bool,
 }
 
 impl Session for OpenpiSession {
@@ -220,7 +242,13 @@ impl Session for OpenpiSession {
                 reason: "the connection of this run was abandoned".into(),
             })?;
             self.in_flight = true;
-            let r = client.infer_value(obs).await;
+            let r = if std::mem::take(&mut self.restart) {
+                let mut first = obs.clone();
+                first.insert("restart", Value::Bool(true));
+                client.infer_value(&first).await
+            } else {
+                client.infer_value(obs).await
+            };
             self.in_flight = false;
             let reply = r.map_err(|e| match e {
                 ClientError::Server(message) => BackendError::Remote {
@@ -373,6 +401,16 @@ mod tests {
             .with("url", "ws://127.0.0.1:1")
             .with("pool", 4);
         assert_eq!(OpenpiConfig::from_skill(&s).unwrap().pool, 4);
+        assert!(OpenpiConfig::from_skill(&s).unwrap().restart);
+        s.backend = crate::BackendSpec::kind("openpi")
+            .with("url", "ws://127.0.0.1:1")
+            .with("restart", false);
+        assert!(!OpenpiConfig::from_skill(&s).unwrap().restart);
+        s.backend = crate::BackendSpec::kind("openpi")
+            .with("url", "ws://127.0.0.1:1")
+            .with("restart", "yes");
+        let e = OpenpiConfig::from_skill(&s).unwrap_err().to_string();
+        assert!(e.contains("restart") && e.contains("true or false"), "{e}");
         s.backend = crate::BackendSpec::kind("openpi").with("uri", "ws://x");
         let e = OpenpiConfig::from_skill(&s).unwrap_err().to_string();
         assert!(e.starts_with("backend.uri: unknown option"), "{e}");
