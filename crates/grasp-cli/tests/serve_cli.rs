@@ -1,6 +1,7 @@
 //! `grasp serve` through the real binaries: `grasp sim-robot` completes episodes,
-//! openpi's unmodified Python client drives a served task with native frames, and
-//! the LeRobot worker serves a tiny ACT policy through `grasp bank serve`.
+//! openpi's unmodified Python client drives a served task with native frames,
+//! the LeRobot worker serves a tiny ACT policy through `grasp bank serve`, and
+//! `grasp-lerobot robot` runs a LeRobot robot (a test double of its API) to done.
 
 mod common;
 use common::*;
@@ -39,6 +40,13 @@ fn healthz(port: u16) -> bool {
 }
 
 fn serve(report: &Path, extra: &[&str]) -> Served {
+    let mut args = vec!["--actions", report.to_str().unwrap()];
+    args.extend_from_slice(extra);
+    serve_task(&args)
+}
+
+/// `grasp serve --sim` of the dinner skills with the task flags `task`.
+fn serve_task(task: &[&str]) -> Served {
     let port = std::net::TcpListener::bind("127.0.0.1:0")
         .unwrap()
         .local_addr()
@@ -48,15 +56,13 @@ fn serve(report: &Path, extra: &[&str]) -> Served {
     let child = grasp()
         .args([
             "serve",
-            "--actions",
-            report.to_str().unwrap(),
             "--skills",
             skills.to_str().unwrap(),
             "--sim",
             "--listen",
             &format!("127.0.0.1:{port}"),
         ])
-        .args(extra)
+        .args(task)
         .stdin(Stdio::null())
         .stdout(Stdio::null())
         .stderr(Stdio::null())
@@ -108,6 +114,62 @@ fn sim_robot_completes_episodes_through_grasp_serve() {
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert_eq!(stdout.matches("3/3 actions done").count(), 2, "{stdout}");
     assert_eq!(stdout.matches("task succeeded").count(), 2, "{stdout}");
+}
+
+#[test]
+fn served_goal_mode_plans_and_sim_robot_reaches_the_goal() {
+    let dir = tempfile::tempdir().unwrap();
+    sim_and_learn(dir.path(), "4", "3");
+    let out = dir.path().join("out");
+    let s = serve_task(&[
+        "--goal",
+        out.join("problem.pddl").to_str().unwrap(),
+        "--domain",
+        out.join("domain.pddl").to_str().unwrap(),
+        "--perfect-skills",
+    ]);
+    let o = run(&[
+        "sim-robot",
+        "--server",
+        &format!("ws://127.0.0.1:{}", s.port),
+        "--truth",
+        dir.path().join("truth.json").to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    // The goal's relations, `(left_of knife_3 plate_2)`: each is the effect of one
+    // planned action in the served results, done with its pick and place skills.
+    let problem = std::fs::read_to_string(out.join("problem.pddl")).unwrap();
+    let goal = &problem[problem.find("(:goal").unwrap()..];
+    let relations: Vec<(String, String)> = goal
+        .lines()
+        .filter_map(|l| {
+            let l = l.trim().trim_start_matches('(');
+            let mut w = l.split_whitespace();
+            let (p, o) = (w.next()?, w.next()?);
+            let class = o.rsplit_once('_')?.0;
+            (p != ":goal" && p != "and").then(|| (p.to_owned(), class.to_owned()))
+        })
+        .collect();
+    assert!(!relations.is_empty(), "{problem}");
+    for (p, class) in &relations {
+        let effect = format!("-> {p}({class}_");
+        let line = stdout
+            .lines()
+            .position(|l| l.contains(&effect))
+            .unwrap_or_else(|| panic!("no planned action with effect {effect}:\n{stdout}"));
+        let next = stdout.lines().nth(line + 1).unwrap_or("");
+        assert!(
+            next.trim_start().starts_with("done [pick_") && next.contains(" ok"),
+            "{stdout}"
+        );
+    }
+    let n = relations.len();
+    assert!(
+        stdout.contains(&format!("{n}/{n} actions done")),
+        "{stdout}"
+    );
+    assert!(stdout.contains("task succeeded"), "{stdout}");
 }
 
 #[test]
@@ -192,6 +254,7 @@ fn a_lerobot_policy_serves_a_bank_skill_with_the_chunk_of_direct_inference() {
         .arg(&test)
         .env("GRASP_BIN", env!("CARGO_BIN_EXE_grasp"))
         .env("OPENPI_PYTHON", python())
+        .env("PYTHONPATH", checkout_pythonpath())
         .env("HF_HUB_OFFLINE", "1")
         .env("GRASP_LEROBOT_CALLS", "50")
         .output()
@@ -201,4 +264,208 @@ fn a_lerobot_policy_serves_a_bank_skill_with_the_chunk_of_direct_inference() {
     assert!(out.trim_end().ends_with("ok"), "{out}");
     // The overhead figures, for `cargo test -- --nocapture`.
     eprintln!("{out}");
+}
+
+#[test]
+fn the_lerobot_worker_resets_its_policy_when_the_bank_retries_a_skill() {
+    let test = workspace().join("python/grasp-lerobot/tests/test_bank_resets.py");
+    let o = Command::new(lerobot_python())
+        .arg(&test)
+        .env("GRASP_BIN", env!("CARGO_BIN_EXE_grasp"))
+        .env("PYTHONPATH", checkout_pythonpath())
+        .env("HF_HUB_OFFLINE", "1")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(
+        String::from_utf8_lossy(&o.stdout)
+            .trim_end()
+            .ends_with("ok"),
+        "{}",
+        text(&o)
+    );
+}
+
+/// PYTHONPATH for this checkout's grasp-lerobot (not wherever the venv's editable
+/// install points) and its tests' modules, then the inherited one.
+fn checkout_pythonpath() -> std::ffi::OsString {
+    let pkg = workspace().join("python/grasp-lerobot");
+    let mut path = std::ffi::OsString::from(pkg.join("src"));
+    path.push(":");
+    path.push(pkg.join("tests"));
+    if let Some(p) = std::env::var_os("PYTHONPATH") {
+        path.push(":");
+        path.push(p);
+    }
+    path
+}
+
+/// `grasp-lerobot robot` from this checkout, with the test double of LeRobot's robot API
+/// (`python/grasp-lerobot/tests/grasp_test_table.py`: LeRobot 0.4.4 ships no robot
+/// that runs offline) and its detector.
+fn lerobot_robot(port: u16, dir: &Path, extra: &[&str]) -> Command {
+    let mut c = Command::new(lerobot_python());
+    c.args([
+        "-m",
+        "grasp_lerobot.cli",
+        "robot",
+        "--robot.type=grasp_test_table",
+    ])
+    .args(["--robot-module", "grasp_test_table"])
+    .args(["--detector", "grasp_test_table:detect"])
+    .args(["--server", &format!("ws://127.0.0.1:{port}")])
+    .args(extra)
+    .env("PYTHONPATH", checkout_pythonpath())
+    .env("HF_HUB_OFFLINE", "1")
+    .env("HF_LEROBOT_CALIBRATION", dir.join("calibration"))
+    .env("GRASP_TEST_TABLE_END", dir.join("end.txt"))
+    .stdin(Stdio::null());
+    c
+}
+
+/// The demonstration's actions (object class of each) and where each object ends
+/// (the last place an action put it; `below` the plate, its loading area, if none),
+/// from `grasp sim`'s truth.json.
+fn demonstrated(dir: &Path) -> (Vec<String>, String) {
+    let truth: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("truth.json")).unwrap()).unwrap();
+    let mut end: Vec<(String, String)> = ["fork", "knife", "spoon"]
+        .iter()
+        .map(|o| (o.to_string(), "below".to_string()))
+        .collect();
+    let mut objects = Vec::new();
+    for a in truth["actions"].as_array().unwrap() {
+        let class = a["object_class"].as_str().unwrap().to_owned();
+        let to = a["add"].as_array().unwrap()[0]["predicate"]
+            .as_str()
+            .unwrap()
+            .to_owned();
+        end.iter_mut().find(|(o, _)| *o == class).unwrap().1 = to;
+        objects.push(class);
+    }
+    let end = end
+        .iter()
+        .map(|(o, p)| format!("{o} {p}"))
+        .collect::<Vec<_>>()
+        .join(", ");
+    (objects, end)
+}
+
+#[test]
+fn a_lerobot_robot_reproduces_the_task_through_grasp_serve() {
+    let dir = tempfile::tempdir().unwrap();
+    sim_and_learn(dir.path(), "4", "3");
+    let s = serve(&dir.path().join("out/report.json"), &["--perfect-skills"]);
+    let o = lerobot_robot(s.port, dir.path(), &["--fps", "0"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("3/3 actions done"), "{out}");
+    // The status as it changed: each demonstrated action's pick ran, in order.
+    let (objects, end) = demonstrated(dir.path());
+    let mut rest = out.as_ref();
+    for (i, class) in objects.iter().enumerate() {
+        let line = format!("[grasp] action {}/3 pick_{class} acting", i + 1);
+        let at = rest
+            .find(&line)
+            .unwrap_or_else(|| panic!("no {line:?} in order:\n{out}"));
+        rest = &rest[at..];
+    }
+    assert!(rest.contains("[grasp] done"), "{out}");
+    // The robot (the test double) was disconnected with the table as demonstrated.
+    let got = std::fs::read_to_string(dir.path().join("end.txt")).unwrap();
+    assert_eq!(got.trim(), end, "{out}");
+    assert!(out.contains("robot disconnected"), "{out}");
+}
+
+#[test]
+fn the_lerobot_robot_loop_says_when_grasp_serve_is_not_there() {
+    let dir = tempfile::tempdir().unwrap();
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let o = lerobot_robot(port, dir.path(), &[]).output().unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains(&format!(
+            "cannot reach grasp serve at ws://127.0.0.1:{port}"
+        )),
+        "{}",
+        text(&o)
+    );
+    // The robot was never connected, so there is nothing to disconnect.
+    assert!(
+        !String::from_utf8_lossy(&o.stdout).contains("connected"),
+        "{}",
+        text(&o)
+    );
+}
+
+/// Reads the child's stdout until a line contains `what`; returns what was read.
+fn read_until(out: &mut impl std::io::BufRead, what: &str) -> String {
+    let mut seen = String::new();
+    let mut line = String::new();
+    loop {
+        line.clear();
+        if out.read_line(&mut line).unwrap() == 0 {
+            panic!("no {what:?} before the end of the output:\n{seen}");
+        }
+        seen.push_str(&line);
+        if line.contains(what) {
+            return seen;
+        }
+    }
+}
+
+#[test]
+fn the_lerobot_robot_loop_disconnects_on_ctrl_c_and_on_a_dead_server() {
+    let dir = tempfile::tempdir().unwrap();
+    sim_and_learn(dir.path(), "4", "2");
+    let report = dir.path().join("out/report.json");
+    for case in ["ctrl-c", "server dies"] {
+        let s = serve(&report, &["--perfect-skills"]);
+        let mut child = lerobot_robot(s.port, dir.path(), &["--fps", "30"])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let mut out = std::io::BufReader::new(child.stdout.take().unwrap());
+        let mut seen = read_until(&mut out, "acting");
+        if case == "ctrl-c" {
+            let k = Command::new("kill")
+                .args(["-INT", &child.id().to_string()])
+                .status()
+                .unwrap();
+            assert!(k.success());
+        } else {
+            drop(s);
+        }
+        out.read_to_string(&mut seen).unwrap();
+        let mut err = String::new();
+        child
+            .stderr
+            .take()
+            .unwrap()
+            .read_to_string(&mut err)
+            .unwrap();
+        let code = child.wait().unwrap().code();
+        let all = format!("{case}:\n{seen}{err}");
+        if case == "ctrl-c" {
+            assert_eq!(code, Some(130), "{all}");
+            assert!(err.contains("interrupted"), "{all}");
+        } else {
+            assert_eq!(code, Some(2), "{all}");
+            assert!(
+                err.contains("grasp serve closed the connection")
+                    || err.contains("grasp serve went away"),
+                "{all}"
+            );
+        }
+        assert!(seen.contains("grasp_test_table: disconnected"), "{all}");
+        assert!(seen.contains("robot disconnected"), "{all}");
+    }
 }
