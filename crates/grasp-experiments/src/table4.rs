@@ -60,7 +60,10 @@ pub struct Table4Row {
     pub wrong_instance: u64,
     /// Actions a skill was run for, over all episodes.
     pub targeted: u64,
-    /// The episodes whose task failed, in seed order.
+    /// Robot requests over all episodes (the served table; 0 in process).
+    pub requests: u64,
+    /// The episodes whose task failed, in seed order (in process: the served
+    /// episodes' results come as the robot saw them and are not kept).
     pub failures: Vec<FailedEpisode>,
 }
 
@@ -79,80 +82,61 @@ impl Table4Row {
     }
 }
 
-struct One {
-    actions_right: bool,
-    task_success: bool,
-    skill_calls: u64,
-    wrong_instance: u64,
-    targeted: u64,
-    failure: Option<FailedEpisode>,
+/// What one episode of a row is: the demonstration's seed, the task length, the
+/// retry setting, the skills' outcome model and the table's objects.
+#[derive(Debug, Clone)]
+pub struct EpisodeSpec {
+    /// The demonstration's seed (the world's detector and the bank mix it in).
+    pub seed: u64,
+    /// Pick-and-places of the task.
+    pub length: usize,
+    /// Retries per action.
+    pub retries: u32,
+    /// The simulated skills' outcome model.
+    pub outcomes: grasp_sim::OutcomeModel,
+    /// The table's movable objects (`None`: fork, knife, spoon).
+    pub objects: Option<Vec<String>>,
 }
 
-/// Runs every (length, retries) row in that order on a runtime of `cfg.jobs` threads;
-/// `on_row` hears each row as it is done. Each episode has its own simulated bank,
-/// seeded from [`BANK_SEED`] and the episode's seed: a bank draws skill outcomes in the
-/// order its calls arrive, so a shared one would make the figures depend on `jobs`.
-pub fn run(cfg: &Table4Config, on_row: &mut dyn FnMut(&Table4Row)) -> Result<Vec<Table4Row>> {
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(cfg.jobs.max(1))
-        .enable_all()
-        .build()?;
-    rt.block_on(async {
-        let outcomes = if cfg.perfect_skills {
-            grasp_sim::OutcomeModel::perfect()
-        } else {
-            grasp_sim::OutcomeModel::default()
-        };
-        let mut rows = Vec::new();
-        for &n in &cfg.lengths {
-            for &retries in &cfg.retries {
-                let outcomes = outcomes.clone();
-                let objects = cfg.objects.clone();
-                let per_seed =
-                    crate::par::map_seeds_async(0..cfg.episodes, cfg.jobs, move |seed| {
-                        episode(seed, n, retries, outcomes.clone(), objects.clone())
-                    })
-                    .await?;
-                let mut row = Table4Row {
-                    length: n,
-                    retries,
-                    episodes: cfg.episodes,
-                    actions_right: 0,
-                    task_success: 0,
-                    skill_calls: 0,
-                    wrong_instance: 0,
-                    targeted: 0,
-                    failures: Vec::new(),
-                };
-                for e in per_seed {
-                    row.actions_right += e.actions_right as u64;
-                    row.task_success += e.task_success as u64;
-                    row.skill_calls += e.skill_calls;
-                    row.wrong_instance += e.wrong_instance;
-                    row.targeted += e.targeted;
-                    row.failures.extend(e.failure);
-                }
-                on_row(&row);
-                rows.push(row);
-            }
-        }
-        Ok(rows)
-    })
+/// What one episode gave, summed into its row.
+#[derive(Debug, Clone, Default)]
+pub struct EpisodeFigures {
+    /// The learned actions were all right.
+    pub actions_right: bool,
+    /// Every object ended where the demonstration left it.
+    pub task_success: bool,
+    /// Skill runs.
+    pub skill_calls: u64,
+    /// Actions executed on the wrong instance (0 where the episode has no audit).
+    pub wrong_instance: u64,
+    /// Actions a skill was run for (0 where the episode has no audit).
+    pub targeted: u64,
+    /// Robot requests (0 in process: there is no robot on a wire).
+    pub requests: u64,
+    /// What went wrong, when the task failed and the episode can say.
+    pub failure: Option<FailedEpisode>,
 }
 
-async fn episode(
-    seed: u64,
-    n: usize,
-    retries: u32,
-    outcomes: grasp_sim::OutcomeModel,
-    objects: Option<Vec<String>>,
-) -> Result<One> {
+/// An episode's demonstration and what Phase I learned from it, the same for the
+/// in-process and the served reproduction.
+#[derive(Debug, Clone)]
+pub struct LearnedEpisode {
+    /// The learned actions were all right (scored against the demonstration's truth).
+    pub actions_right: bool,
+    /// The task: the learned actions, in order.
+    pub actions: Vec<grasp_run::TaskAction>,
+    /// The table's objects and where the demonstration left each, in table order.
+    pub goal: Vec<(String, Place)>,
+}
+
+/// Generates the demonstration of `spec` and learns its task (Phase I).
+pub fn learn_episode(spec: &EpisodeSpec) -> Result<LearnedEpisode> {
     let mut s = grasp_sim::ScenarioConfig::from_name("dinner").expect("dinner");
-    s.set_actions(n);
-    if let Some(o) = &objects {
+    s.set_actions(spec.length);
+    if let Some(o) = &spec.objects {
         s.set_objects(o)?;
     }
-    let demo = s.generate(seed)?;
+    let demo = s.generate(spec.seed)?;
     let truth = demo.truth_keys();
     let mut vocab = demo.vocab.clone();
     let learned = learn_frames(
@@ -166,17 +150,104 @@ async fn episode(
     let model = grasp_learn::ActionModel::build(&learned, &vocab, "dinner");
     let actions =
         grasp_run::TaskAction::from_report(&model.report(&vocab, serde_json::Value::Null));
+    Ok(LearnedEpisode {
+        actions_right,
+        actions,
+        goal: grasp_sim_robot::episode::final_places_of(&demo.truth),
+    })
+}
+
+/// Runs every (length, retries) row of `cfg` in that order on a runtime of
+/// `cfg.jobs` threads, each episode by `episode`, and sums the episodes into rows;
+/// `on_row` hears each row as it is done. The one driver of the in-process table
+/// ([`run`]) and the served one ([`crate::table4_served::run_served`]).
+pub fn run_rows<F, Fut>(
+    cfg: &Table4Config,
+    episode: F,
+    on_row: &mut dyn FnMut(&Table4Row),
+) -> Result<Vec<Table4Row>>
+where
+    F: Fn(EpisodeSpec) -> Fut + Clone + Send + Sync + 'static,
+    Fut: std::future::Future<Output = Result<EpisodeFigures>> + Send + 'static,
+{
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(cfg.jobs.max(1))
+        .enable_all()
+        .build()?;
+    rt.block_on(async {
+        let outcomes = if cfg.perfect_skills {
+            grasp_sim::OutcomeModel::perfect()
+        } else {
+            grasp_sim::OutcomeModel::default()
+        };
+        let mut rows = Vec::new();
+        for &length in &cfg.lengths {
+            for &retries in &cfg.retries {
+                let outcomes = outcomes.clone();
+                let objects = cfg.objects.clone();
+                let episode = episode.clone();
+                let per_seed =
+                    crate::par::map_seeds_async(0..cfg.episodes, cfg.jobs, move |seed| {
+                        episode(EpisodeSpec {
+                            seed,
+                            length,
+                            retries,
+                            outcomes: outcomes.clone(),
+                            objects: objects.clone(),
+                        })
+                    })
+                    .await?;
+                let mut row = Table4Row {
+                    length,
+                    retries,
+                    episodes: cfg.episodes,
+                    actions_right: 0,
+                    task_success: 0,
+                    skill_calls: 0,
+                    wrong_instance: 0,
+                    targeted: 0,
+                    requests: 0,
+                    failures: Vec::new(),
+                };
+                for e in per_seed {
+                    row.actions_right += e.actions_right as u64;
+                    row.task_success += e.task_success as u64;
+                    row.skill_calls += e.skill_calls;
+                    row.wrong_instance += e.wrong_instance;
+                    row.targeted += e.targeted;
+                    row.requests += e.requests;
+                    row.failures.extend(e.failure);
+                }
+                on_row(&row);
+                rows.push(row);
+            }
+        }
+        Ok(rows)
+    })
+}
+
+/// Runs every (length, retries) row in that order on a runtime of `cfg.jobs` threads;
+/// `on_row` hears each row as it is done. Each episode has its own simulated bank,
+/// seeded from [`BANK_SEED`] and the episode's seed: a bank draws skill outcomes in the
+/// order its calls arrive, so a shared one would make the figures depend on `jobs`.
+pub fn run(cfg: &Table4Config, on_row: &mut dyn FnMut(&Table4Row)) -> Result<Vec<Table4Row>> {
+    run_rows(cfg, episode, on_row)
+}
+
+/// One in-process episode: the orchestrator drives the simulated table itself.
+async fn episode(spec: EpisodeSpec) -> Result<EpisodeFigures> {
+    let learned = learn_episode(&spec)?;
     let run = grasp_run::RunConfig {
-        retries,
+        retries: spec.retries,
         ..Default::default()
     };
-    let bank = crate::par::episode_bank(outcomes, BANK_SEED, seed).await?;
+    let bank = crate::par::episode_bank(spec.outcomes.clone(), BANK_SEED, spec.seed).await?;
     let url = format!("ws://{}", bank.local_addr());
     let e = grasp_sim_robot::episode::reproduce_on(
-        &actions,
-        &grasp_sim_robot::episode::final_places_of(&demo.truth),
+        &learned.actions,
+        &learned.goal,
         grasp_sim::WorldConfig::default(),
-        seed ^ 0xABCD,
+        spec.seed ^ 0xABCD,
         &url,
         run,
     )
@@ -185,16 +256,17 @@ async fn episode(
     let e = e?;
     let skill_calls = e.run.actions.iter().map(|x| x.calls.len() as u64).sum();
     let failure = (!e.task_success).then(|| FailedEpisode {
-        seed,
+        seed: spec.seed,
         places: e.places.clone(),
         actions: e.run.actions.clone(),
     });
-    Ok(One {
-        actions_right,
+    Ok(EpisodeFigures {
+        actions_right: learned.actions_right,
         task_success: e.task_success,
         skill_calls,
         wrong_instance: e.wrong_instance as u64,
         targeted: e.targeted as u64,
+        requests: 0,
         failure,
     })
 }
@@ -202,6 +274,65 @@ async fn episode(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_driver_gives_each_episode_its_row_and_the_objects_and_sums_them() {
+        use std::sync::{Arc, Mutex};
+        let seen = Arc::new(Mutex::new(Vec::new()));
+        let log = seen.clone();
+        let objects: Vec<String> = ["fork", "knife", "knife", "spoon"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        let cfg = Table4Config {
+            episodes: 3,
+            lengths: vec![2, 4],
+            retries: vec![0, 2],
+            jobs: 2,
+            perfect_skills: true,
+            objects: Some(objects.clone()),
+        };
+        let mut heard = Vec::new();
+        let rows = run_rows(
+            &cfg,
+            move |spec: EpisodeSpec| {
+                let log = log.clone();
+                async move {
+                    let figures = EpisodeFigures {
+                        task_success: spec.seed % 2 == 0,
+                        skill_calls: spec.length as u64 + spec.retries as u64,
+                        requests: 1,
+                        ..EpisodeFigures::default()
+                    };
+                    log.lock().unwrap().push(spec);
+                    Ok(figures)
+                }
+            },
+            &mut |r| heard.push((r.length, r.retries)),
+        )
+        .unwrap();
+        assert_eq!(heard, [(2, 0), (2, 2), (4, 0), (4, 2)]);
+        let seen = seen.lock().unwrap();
+        assert_eq!(seen.len(), 12);
+        assert!(seen
+            .iter()
+            .all(|s| s.objects.as_deref() == Some(&objects[..])));
+        assert!(seen
+            .iter()
+            .all(|s| s.outcomes == grasp_sim::OutcomeModel::perfect()));
+        for r in &rows {
+            let mut seeds: Vec<u64> = seen
+                .iter()
+                .filter(|s| (s.length, s.retries) == (r.length, r.retries))
+                .map(|s| s.seed)
+                .collect();
+            seeds.sort();
+            assert_eq!(seeds, [0, 1, 2]);
+            assert_eq!(r.task_success, 2); // seeds 0 and 2
+            assert_eq!(r.skill_calls, 3 * (r.length as u64 + r.retries as u64));
+            assert_eq!((r.requests, r.episodes), (3, 3));
+        }
+    }
 
     #[test]
     fn the_figures_do_not_depend_on_the_jobs() {

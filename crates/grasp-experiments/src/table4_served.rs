@@ -5,117 +5,40 @@
 //! the two tables compare the in-process orchestrator with the served one.
 
 use crate::error::{Error, Result};
-use crate::pipeline::learn_frames;
-use crate::table4::{Table4Config, BANK_SEED};
+use crate::table4::{
+    learn_episode, run_rows, EpisodeFigures, EpisodeSpec, Table4Config, BANK_SEED,
+};
 use grasp_bank::{Server, ServerConfig};
 use grasp_serve::{task_bank, ServeConfig, Task};
-use serde::Serialize;
 use std::net::SocketAddr;
 use std::sync::Arc;
 
-/// One row of the served table: a task length with one retry setting.
-#[derive(Debug, Clone, Serialize)]
-pub struct ServedRow {
-    /// Pick-and-places of the task.
-    pub length: usize,
-    /// Retries per action.
-    pub retries: u32,
-    /// Episodes run.
-    pub episodes: u64,
-    /// Episodes that left every object where the demonstration did.
-    pub task_success: u64,
-    /// Skill runs over all episodes, from the served results.
-    pub skill_calls: u64,
-    /// Robot requests over all episodes.
-    pub requests: u64,
-}
+/// One row of the served table: [`crate::table4::Table4Row`] with its `requests`
+/// counted; the instance audit (`wrong_instance`, `targeted`) and `failures` stay
+/// empty, since the robot sees only what the wire says.
+pub type ServedRow = crate::table4::Table4Row;
 
-impl ServedRow {
-    /// Share of episodes whose task succeeded.
-    pub fn success_rate(&self) -> f64 {
-        self.task_success as f64 / self.episodes as f64
-    }
-    /// Skill calls per episode.
-    pub fn calls_per_episode(&self) -> f64 {
-        self.skill_calls as f64 / self.episodes as f64
-    }
-}
-
-/// Runs every (length, retries) row through `grasp serve`, in that order; `on_row`
-/// hears each row as it is done.
+/// Runs every (length, retries) row through `grasp serve`, in that order, on the
+/// table of `cfg.objects`; `on_row` hears each row as it is done.
 pub fn run_served(
     cfg: &Table4Config,
     on_row: &mut dyn FnMut(&ServedRow),
 ) -> Result<Vec<ServedRow>> {
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(cfg.jobs.max(1))
-        .enable_all()
-        .build()?;
-    rt.block_on(async {
-        let outcomes = if cfg.perfect_skills {
-            grasp_sim::OutcomeModel::perfect()
-        } else {
-            grasp_sim::OutcomeModel::default()
-        };
-        let mut rows = Vec::new();
-        for &n in &cfg.lengths {
-            for &retries in &cfg.retries {
-                let outcomes = outcomes.clone();
-                let per_seed =
-                    crate::par::map_seeds_async(0..cfg.episodes, cfg.jobs, move |seed| {
-                        episode(seed, n, retries, outcomes.clone())
-                    })
-                    .await?;
-                let mut row = ServedRow {
-                    length: n,
-                    retries,
-                    episodes: cfg.episodes,
-                    task_success: 0,
-                    skill_calls: 0,
-                    requests: 0,
-                };
-                for (ok, calls, requests) in per_seed {
-                    row.task_success += ok as u64;
-                    row.skill_calls += calls;
-                    row.requests += requests;
-                }
-                on_row(&row);
-                rows.push(row);
-            }
-        }
-        Ok(rows)
-    })
+    run_rows(cfg, episode, on_row)
 }
 
-/// One served episode: (task success, skill calls, requests).
-async fn episode(
-    seed: u64,
-    n: usize,
-    retries: u32,
-    outcomes: grasp_sim::OutcomeModel,
-) -> Result<(bool, u64, u64)> {
-    // The same demonstration and learning as `table4`'s episode.
-    let mut s = grasp_sim::ScenarioConfig::from_name("dinner").expect("dinner");
-    s.set_actions(n);
-    let demo = s.generate(seed)?;
-    let mut vocab = demo.vocab.clone();
-    let learned = learn_frames(
-        demo.frames.iter().cloned(),
-        &mut vocab,
-        &grasp_learn::LearnConfig::default(),
-        &grasp_core::LayerTable::default_table(),
-    )?;
-    let model = grasp_learn::ActionModel::build(&learned, &vocab, "dinner");
-    let actions =
-        grasp_run::TaskAction::from_report(&model.report(&vocab, serde_json::Value::Null));
-    let skills = crate::par::episode_bank(outcomes, BANK_SEED, seed).await?;
+/// One served episode: the same demonstration and learning as `table4`'s, served by
+/// `grasp serve` and driven by the simulated table as its robot.
+async fn episode(spec: EpisodeSpec) -> Result<EpisodeFigures> {
+    let learned = learn_episode(&spec)?;
+    let skills = crate::par::episode_bank(spec.outcomes.clone(), BANK_SEED, spec.seed).await?;
     let any = SocketAddr::from(([127, 0, 0, 1], 0));
     let cfg = ServeConfig {
-        task: Task::Actions(actions),
+        task: Task::Actions(learned.actions),
         bank_url: format!("ws://{}", skills.local_addr()),
         bank_api_key: None,
         run: grasp_run::RunConfig {
-            retries,
+            retries: spec.retries,
             ..Default::default()
         },
         fps: 30.0,
@@ -137,22 +60,26 @@ async fn episode(
     .await
     .map_err(|e| Error::BankStart(Box::new(e)))?
     .spawn();
-    let e = grasp_sim_robot::robot::drive(
+    let objects: Vec<String> = learned.goal.iter().map(|(c, _)| c.clone()).collect();
+    let e = grasp_sim_robot::robot::drive_on(
         &format!("ws://{}", served.local_addr()),
         None,
         grasp_sim::WorldConfig::default(),
-        seed ^ 0xABCD,
-        Some(grasp_sim_robot::episode::final_places(&demo.truth)),
+        spec.seed ^ 0xABCD,
+        &objects,
+        Some(&learned.goal),
     )
     .await;
     served.shutdown().await?;
     skills.shutdown().await?;
     let e = e?;
-    Ok((
-        e.task_success == Some(true),
-        e.skill_calls() as u64,
-        e.requests as u64,
-    ))
+    Ok(EpisodeFigures {
+        actions_right: learned.actions_right,
+        task_success: e.task_success == Some(true),
+        skill_calls: e.skill_calls() as u64,
+        requests: e.requests as u64,
+        ..EpisodeFigures::default()
+    })
 }
 
 #[cfg(test)]
@@ -176,5 +103,43 @@ mod tests {
         assert_eq!(served[0].task_success, local[0].task_success);
         assert_eq!(served[0].skill_calls, local[0].skill_calls);
         assert!(served[0].requests > 0);
+    }
+
+    #[test]
+    fn both_tables_run_on_the_table_of_objects() {
+        // Two knives: the served episodes learn the 4-object demonstrations and the
+        // robot sets the 4-object table, as the in-process ones, and agree with them.
+        let cfg = |objects: Option<Vec<String>>| Table4Config {
+            episodes: 2,
+            lengths: vec![2],
+            retries: vec![0],
+            jobs: 2,
+            perfect_skills: false,
+            objects,
+        };
+        let two_knives: Vec<String> = ["fork", "knife", "knife", "spoon"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        let four = cfg(Some(two_knives.clone()));
+        let local = crate::table4::run(&four, &mut |_| {}).unwrap();
+        let served = run_served(&four, &mut |_| {}).unwrap();
+        assert_eq!(served[0].task_success, local[0].task_success);
+        assert_eq!(served[0].skill_calls, local[0].skill_calls);
+        assert_eq!(served[0].actions_right, local[0].actions_right);
+        // The episodes' demonstrations are those of the 4-object table.
+        for seed in 0..2 {
+            let spec = |objects| EpisodeSpec {
+                seed,
+                length: 2,
+                retries: 0,
+                outcomes: grasp_sim::OutcomeModel::perfect(),
+                objects,
+            };
+            let l = learn_episode(&spec(Some(two_knives.clone()))).unwrap();
+            let classes: Vec<&str> = l.goal.iter().map(|(c, _)| c.as_str()).collect();
+            assert_eq!(classes, ["fork", "knife", "knife", "spoon"]);
+            assert_eq!(learn_episode(&spec(None)).unwrap().goal.len(), 3);
+        }
     }
 }

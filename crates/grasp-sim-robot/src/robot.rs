@@ -115,7 +115,27 @@ pub async fn drive(
     seed: u64,
     goal: Option<[Place; 3]>,
 ) -> Result<ServedEpisode, RobotError> {
-    let mut env = SimEnv::new(world, seed, [Place::Loading; 3])
+    let objects: Vec<String> = grasp_sim::dinner::OBJECTS
+        .iter()
+        .map(|o| o.to_string())
+        .collect();
+    let goal: Option<Vec<(String, Place)>> = goal.map(|g| objects.iter().cloned().zip(g).collect());
+    drive_on(url, api_key, world, seed, &objects, goal.as_deref()).await
+}
+
+/// [`drive`] on a table with the movable objects `objects` (two knives, say), in
+/// their loading slots; `goal` is `(class, end place)` in the table's order
+/// ([`crate::episode::final_places_of`]), objects of one class being
+/// interchangeable ([`crate::episode::same_ends`]).
+pub async fn drive_on(
+    url: &str,
+    api_key: Option<String>,
+    world: WorldConfig,
+    seed: u64,
+    objects: &[String],
+    goal: Option<&[(String, Place)]>,
+) -> Result<ServedEpisode, RobotError> {
+    let mut env = SimEnv::with_objects(world, seed, objects, &vec![Place::Loading; objects.len()])
         .map_err(|e| RobotError::Sim(e.to_string()))?;
     let mut client = Client::connect(
         url,
@@ -134,7 +154,7 @@ pub async fn drive(
         let grasp = reply.rest.get("grasp").cloned().unwrap_or(Value::Nil);
         if reply.done {
             let places = env.world.places();
-            let task_success = goal.map(|g| places.iter().zip(g).all(|((_, p), g)| *p == Some(g)));
+            let task_success = goal.map(|g| crate::episode::same_ends(&places, g));
             return Ok(ServedEpisode {
                 grasp,
                 metadata,
