@@ -403,6 +403,23 @@ fn the_lerobot_robot_loop_says_when_grasp_serve_is_not_there() {
         "{}",
         text(&o)
     );
+    // A detector that cannot be loaded is named before anything starts (the last
+    // --detector wins).
+    let o = lerobot_robot(
+        port,
+        dir.path(),
+        &["--detector", "grasp_test_table:no_such"],
+    )
+    .output()
+    .unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(
+        text(&o).contains(
+            "--detector 'grasp_test_table:no_such': grasp_test_table has no function no_such"
+        ),
+        "{}",
+        text(&o)
+    );
 }
 
 /// Reads the child's stdout until a line contains `what`; returns what was read.

@@ -155,7 +155,10 @@ class RobotLoop:
     def _observe(self, frames):
         obs = self.robot.get_observation()
         if self.detector is not None:
-            f = self.detector(obs)
+            try:
+                f = self.detector(obs)
+            except Exception as e:  # the user's detector, in its own words
+                raise LoopError(f"the detector failed on control step {self.frame}: {type(e).__name__}: {e}") from e
             if f is None:
                 f = {"objects": []}
             if not isinstance(f, dict):
