@@ -184,6 +184,44 @@ fn demo_runs_end_to_end() {
 }
 
 #[test]
+fn demo_served_runs_phase_two_through_grasp_serve() {
+    // The same demonstration, with Phase II through the robot's path: `grasp serve` on a
+    // loopback port and the simulated table as its robot. With skills that always work,
+    // each action takes its pick and its place once, and the table ends as demonstrated;
+    // two knives give the served orchestrator two instances of one class.
+    for objects in [None, Some("fork,knife,knife,spoon")] {
+        let dir = tempfile::tempdir().unwrap();
+        let mut args = vec![
+            "demo",
+            "--out",
+            dir.path().to_str().unwrap(),
+            "--perfect-skills",
+            "--served",
+        ];
+        if let Some(o) = objects {
+            args.extend(["--objects", o]);
+        }
+        let out = ok(&args);
+        assert!(out.contains("Phase II, served: grasp serve"), "{out}");
+        let learned: usize = out
+            .split("learned ")
+            .nth(1)
+            .and_then(|t| t.split(' ').next())
+            .and_then(|n| n.parse().ok())
+            .expect("the learned count");
+        assert!(
+            out.contains(&format!("{learned}/{learned} actions done")),
+            "{out}"
+        );
+        assert_eq!(out.matches(" ok, place_").count(), learned, "{out}");
+        assert!(!out.contains("failed ["), "{out}");
+        assert!(out.contains("task succeeded"), "{out}");
+    }
+    let o = run(&["demo", "--served", "--view", "--out", "/nonexistent"]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+}
+
+#[test]
 fn learned_dinner_domains_pass_val_and_fast_downward() {
     for seed in [1u64, 7, 12] {
         let dir = tempfile::tempdir().unwrap();

@@ -32,15 +32,49 @@ pub fn run_served(
 async fn episode(spec: EpisodeSpec) -> Result<EpisodeFigures> {
     let learned = learn_episode(&spec)?;
     let skills = crate::par::episode_bank(spec.outcomes.clone(), BANK_SEED, spec.seed).await?;
-    let any = SocketAddr::from(([127, 0, 0, 1], 0));
+    let run = grasp_run::RunConfig {
+        retries: spec.retries,
+        ..Default::default()
+    };
+    let objects: Vec<String> = learned.goal.iter().map(|(c, _)| c.clone()).collect();
+    let e = serve_and_drive(
+        learned.actions,
+        &format!("ws://{}", skills.local_addr()),
+        run,
+        spec.seed ^ 0xABCD,
+        &objects,
+        Some(&learned.goal),
+    )
+    .await;
+    skills.shutdown().await?;
+    let e = e?;
+    Ok(EpisodeFigures {
+        actions_right: learned.actions_right,
+        task_success: e.task_success == Some(true),
+        skill_calls: e.skill_calls() as u64,
+        requests: e.requests as u64,
+        ..EpisodeFigures::default()
+    })
+}
+
+/// The served path of one task, in this process: `actions` served by `grasp serve`
+/// (`task_bank` on a loopback port, its skills at `bank_url`) and driven to its end by
+/// the simulated table of `objects` as the robot (detector seed `robot_seed`); `goal`,
+/// the demonstration's end, scores the episode. `grasp demo --served` and the served
+/// Table IV run through here.
+pub async fn serve_and_drive(
+    actions: Vec<grasp_run::TaskAction>,
+    bank_url: &str,
+    run: grasp_run::RunConfig,
+    robot_seed: u64,
+    objects: &[String],
+    goal: Option<&[(String, grasp_sim::Place)]>,
+) -> Result<grasp_sim_robot::robot::ServedEpisode> {
     let cfg = ServeConfig {
-        task: Task::Actions(learned.actions),
-        bank_url: format!("ws://{}", skills.local_addr()),
+        task: Task::Actions(actions),
+        bank_url: bank_url.to_owned(),
         bank_api_key: None,
-        run: grasp_run::RunConfig {
-            retries: spec.retries,
-            ..Default::default()
-        },
+        run,
         fps: 30.0,
         horizon: grasp_sim_robot::backend::HORIZON,
         classes: Vec::new(),
@@ -53,33 +87,24 @@ async fn episode(spec: EpisodeSpec) -> Result<EpisodeFigures> {
     let served = Server::bind(
         Arc::new(bank),
         ServerConfig {
-            addr: any,
+            addr: SocketAddr::from(([127, 0, 0, 1], 0)),
             ..ServerConfig::default()
         },
     )
     .await
     .map_err(|e| Error::BankStart(Box::new(e)))?
     .spawn();
-    let objects: Vec<String> = learned.goal.iter().map(|(c, _)| c.clone()).collect();
     let e = grasp_sim_robot::robot::drive_on(
         &format!("ws://{}", served.local_addr()),
         None,
         grasp_sim::WorldConfig::default(),
-        spec.seed ^ 0xABCD,
-        &objects,
-        Some(&learned.goal),
+        robot_seed,
+        objects,
+        goal,
     )
     .await;
     served.shutdown().await?;
-    skills.shutdown().await?;
-    let e = e?;
-    Ok(EpisodeFigures {
-        actions_right: learned.actions_right,
-        task_success: e.task_success == Some(true),
-        skill_calls: e.skill_calls() as u64,
-        requests: e.requests as u64,
-        ..EpisodeFigures::default()
-    })
+    Ok(e?)
 }
 
 #[cfg(test)]

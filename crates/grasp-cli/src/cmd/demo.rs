@@ -47,8 +47,11 @@ pub struct Args {
     #[arg(long)]
     pub learn_only: bool,
     /// Also write the page of the run (`grasp view`): timeline.jsonl while learning, results.json after Phase II, then view.html.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "served")]
     pub view: bool,
+    /// Phase II through the robot's path, in this process: the learned task served by `grasp serve` on a loopback port, driven by the simulated table as its robot (what `grasp serve --sim` and `grasp sim-robot` do as two processes).
+    #[arg(long)]
+    pub served: bool,
     /// The table's movable objects, left to right, comma-separated: 1 to 4 of fork, knife, spoon, a class possibly twice (`fork,knife,knife,spoon`: two knives; Phase II then counts actions on the wrong instance) [default: fork,knife,spoon].
     #[arg(long, value_delimiter = ',')]
     pub objects: Option<Vec<String>>,
@@ -142,7 +145,9 @@ pub fn run(a: Args) -> Result<()> {
     if let Some((file, w)) = timeline {
         println!("  wrote {}", file.commit(w)?.display());
     }
-    if !a.learn_only {
+    if !a.learn_only && a.served {
+        reproduce_served(&a, TaskAction::from_report(&report), &demo.truth)?;
+    } else if !a.learn_only {
         let results = reproduce(&a, &TaskAction::from_report(&report), &demo.truth)?;
         if a.view {
             let text = serde_json::to_string_pretty(&results)? + "\n";
@@ -246,4 +251,69 @@ fn reproduce(
             "task_success": e.task_success,
         }))
     })
+}
+
+/// Phase II as a robot runs it: the simulated skills' bank and `grasp serve` start in this
+/// process on loopback ports, and the simulated table drives the served task to its end,
+/// sending its perception with each observation and executing the chunks it gets back.
+fn reproduce_served(
+    a: &Args,
+    actions: Vec<TaskAction>,
+    truth: &grasp_sim::GroundTruth,
+) -> Result<()> {
+    let outcomes = if a.perfect_skills {
+        grasp_sim::OutcomeModel::perfect()
+    } else {
+        grasp_sim::OutcomeModel::default()
+    };
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()?;
+    let e = rt.block_on(async {
+        let skills = grasp_sim_robot::episode::serve_sim_bank(
+            outcomes,
+            a.seed,
+            std::net::SocketAddr::from(([127, 0, 0, 1], 0)),
+        )
+        .await
+        .map_err(|e| anyhow::anyhow!("starting the policy bank: {e}"))?;
+        println!(
+            "Phase II, served: grasp serve on a loopback port, the simulated table as its robot (skills at ws://{}, {})",
+            skills.local_addr(),
+            if a.perfect_skills {
+                "always successful"
+            } else {
+                "the paper's success rates"
+            }
+        );
+        let goal = grasp_sim_robot::episode::final_places_of(truth);
+        let objects: Vec<String> = goal.iter().map(|(c, _)| c.clone()).collect();
+        let run = grasp_run::RunConfig {
+            retries: a.retries,
+            ..Default::default()
+        };
+        let e = grasp_experiments::table4_served::serve_and_drive(
+            actions,
+            &format!("ws://{}", skills.local_addr()),
+            run,
+            a.seed ^ 0x5EED,
+            &objects,
+            Some(&goal),
+        )
+        .await;
+        skills
+            .shutdown()
+            .await
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
+        anyhow::Ok(e?)
+    })?;
+    println!(
+        "  {} requests, {} control steps ({:.1} s of robot time)",
+        e.requests,
+        e.steps,
+        e.steps as f64 / 30.0
+    );
+    crate::cmd::sim_robot::print_results(&e);
+    Ok(())
 }

@@ -5,7 +5,7 @@ use anyhow::{anyhow, Context, Result};
 use grasp_bank::Value;
 use grasp_sim::{GroundTruth, NoiseConfig, WorldConfig};
 use grasp_sim_robot::episode::final_places;
-use grasp_sim_robot::robot::drive;
+use grasp_sim_robot::robot::{drive, ServedEpisode};
 use std::path::PathBuf;
 
 /// Drive `grasp serve` with the simulated dinner table, as a robot would.
@@ -69,12 +69,6 @@ pub fn run(a: Args) -> Result<()> {
                 goal,
             ))
             .with_context(|| format!("episode {} (seed {seed})", i + 1))?;
-        let results = e
-            .grasp
-            .get("results")
-            .and_then(Value::as_array)
-            .map(<[Value]>::to_vec)
-            .unwrap_or_default();
         println!(
             "episode {} (seed {seed}): {} requests, {} control steps ({:.1} s at 30 Hz)",
             i + 1,
@@ -82,49 +76,7 @@ pub fn run(a: Args) -> Result<()> {
             e.steps,
             e.steps as f64 / 30.0
         );
-        for r in &results {
-            let s = |k: &str| r.get(k).and_then(Value::as_str).unwrap_or("").to_owned();
-            let skills: Vec<String> = r
-                .get("skills")
-                .and_then(Value::as_array)
-                .map(|a| {
-                    a.iter()
-                        .map(|c| {
-                            let ok = c.get("effects_seen").and_then(Value::as_bool) == Some(true);
-                            format!(
-                                "{}{}",
-                                c.get("skill").and_then(Value::as_str).unwrap_or("?"),
-                                if ok { " ok" } else { " failed" }
-                            )
-                        })
-                        .collect()
-                })
-                .unwrap_or_default();
-            println!(
-                "  {:>2}. {}\n      {} [{}]",
-                r.get("index").and_then(Value::as_i64).unwrap_or(0) + 1,
-                s("action"),
-                s("message"),
-                skills.join(", ")
-            );
-        }
-        let not_done = e.outcomes().iter().filter(|o| *o != "done").count();
-        let places: Vec<String> = e
-            .places
-            .iter()
-            .map(|(o, p)| format!("{o} {}", p.map_or("held", |p| p.as_str())))
-            .collect();
-        println!(
-            "  {}/{} actions done; objects end {}{}",
-            results.len() - not_done,
-            results.len(),
-            places.join(", "),
-            match e.task_success {
-                Some(true) => "; task succeeded",
-                Some(false) => "; task failed: the end differs from the demonstration",
-                None => "",
-            }
-        );
+        let not_done = print_results(&e);
         if not_done > 0 || e.task_success == Some(false) {
             failed += 1;
         }
@@ -140,4 +92,59 @@ pub fn run(a: Args) -> Result<()> {
         .into());
     }
     Ok(())
+}
+
+/// Prints each action's result of a served task and how the table ended; returns how
+/// many actions were not done.
+pub fn print_results(e: &ServedEpisode) -> usize {
+    let results = e
+        .grasp
+        .get("results")
+        .and_then(Value::as_array)
+        .map(<[Value]>::to_vec)
+        .unwrap_or_default();
+    for r in &results {
+        let s = |k: &str| r.get(k).and_then(Value::as_str).unwrap_or("").to_owned();
+        let skills: Vec<String> = r
+            .get("skills")
+            .and_then(Value::as_array)
+            .map(|a| {
+                a.iter()
+                    .map(|c| {
+                        let ok = c.get("effects_seen").and_then(Value::as_bool) == Some(true);
+                        format!(
+                            "{}{}",
+                            c.get("skill").and_then(Value::as_str).unwrap_or("?"),
+                            if ok { " ok" } else { " failed" }
+                        )
+                    })
+                    .collect()
+            })
+            .unwrap_or_default();
+        println!(
+            "  {:>2}. {}\n      {} [{}]",
+            r.get("index").and_then(Value::as_i64).unwrap_or(0) + 1,
+            s("action"),
+            s("message"),
+            skills.join(", ")
+        );
+    }
+    let not_done = e.outcomes().iter().filter(|o| *o != "done").count();
+    let places: Vec<String> = e
+        .places
+        .iter()
+        .map(|(o, p)| format!("{o} {}", p.map_or("held", |p| p.as_str())))
+        .collect();
+    println!(
+        "  {}/{} actions done; objects end {}{}",
+        results.len() - not_done,
+        results.len(),
+        places.join(", "),
+        match e.task_success {
+            Some(true) => "; task succeeded",
+            Some(false) => "; task failed: the end differs from the demonstration",
+            None => "",
+        }
+    );
+    not_done
 }
