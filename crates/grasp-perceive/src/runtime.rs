@@ -405,9 +405,30 @@ impl Model {
 
     /// Runs the model on one RGB image.
     pub fn infer(&mut self, img: &Image) -> Result<Detections, RuntimeError> {
+        self.infer_rgb(img.width, img.height, &img.rgb)
+    }
+
+    /// Runs the model on the RGB pixels of a `width` x `height` image (rows top to
+    /// bottom, R, G, B interleaved): a camera frame borrowed from a request.
+    pub fn infer_rgb(
+        &mut self,
+        width: u32,
+        height: u32,
+        rgb: &[u8],
+    ) -> Result<Detections, RuntimeError> {
+        let n = (width as usize)
+            .checked_mul(height as usize)
+            .and_then(|p| p.checked_mul(3));
+        if width == 0 || height == 0 || n != Some(rgb.len()) {
+            return Err(RuntimeError::Run(format!(
+                "an image of {width} x {height} pixels needs {} RGB bytes, got {}",
+                n.map_or("too many".into(), |n| n.to_string()),
+                rgb.len()
+            )));
+        }
         let t0 = Instant::now();
-        let lb = Letterbox::new(img.width, img.height, self.size);
-        lb.fill(&img.rgb, &mut self.buf);
+        let lb = Letterbox::new(width, height, self.size);
+        lb.fill(rgb, &mut self.buf);
         let t1 = Instant::now();
         let s = self.size as usize;
         let tensor = TensorRef::from_array_view(([1usize, 3, s, s], &self.buf[..]))

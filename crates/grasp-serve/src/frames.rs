@@ -54,6 +54,11 @@ impl FrameParser {
         }
     }
 
+    /// The number the next frame must have at least (after the last one read).
+    pub fn next_index(&self) -> u64 {
+        self.last.map_or(0, |l| l + 1)
+    }
+
     /// The frames of one observation: an error (in words, naming the key, the frame
     /// and the field) when there is none, when one is malformed, or when the first
     /// does not come after the previous request's last.

@@ -17,15 +17,19 @@
 //!   act wait for the robot's requests.
 //! * [`frames`]: reading `grasp/frame` / `grasp/frames` with the native reader.
 //! * [`status`]: the reply's `grasp` entry.
+//! * [`perception`]: the frame of a request from its camera image, by a model on
+//!   the server (`grasp serve --perception`).
 
 #![warn(missing_docs)]
 
 pub mod env;
 pub mod frames;
+pub mod perception;
 pub mod status;
 pub mod task;
 
 pub use env::RobotEnv;
 pub use frames::FrameParser;
+pub use perception::{Perception, RgbImage, ServedPerception};
 pub use status::{Phase, Status};
-pub use task::{task_bank, ServeConfig, ServeError, Task, TaskBackend, TASK_SKILL};
+pub use task::{task_bank, task_bank_with, ServeConfig, ServeError, Task, TaskBackend, TASK_SKILL};

@@ -11,6 +11,7 @@
 
 use crate::env::{Abort, Answer, AnswerTx, Request, RobotEnv};
 use crate::frames::{FrameParser, FRAMES_KEY, FRAME_KEY};
+use crate::perception::ServedPerception;
 use crate::status::{outcome_word, result_value, Phase, Status};
 use grasp_bank::{
     Backend, BackendError, BackendSpec, Bank, BankBuilder, BankConfig, BankError, BoxFuture,
@@ -126,6 +127,15 @@ fn task_vocab(cfg: &ServeConfig) -> Vocab {
 /// to the skills' bank once to read their signatures, so the metadata can list each
 /// action with the skills it maps to.
 pub async fn task_bank(cfg: ServeConfig) -> Result<Bank, ServeError> {
+    task_bank_with(cfg, None).await
+}
+
+/// [`task_bank`] with perception on the server: requests with a camera image and
+/// no frame get the frame `perception`'s model sees ([`crate::perception`]).
+pub async fn task_bank_with(
+    cfg: ServeConfig,
+    perception: Option<ServedPerception>,
+) -> Result<Bank, ServeError> {
     let client = Client::connect(
         &cfg.bank_url,
         ClientConfig {
@@ -194,6 +204,11 @@ pub async fn task_bank(cfg: ServeConfig) -> Result<Bank, ServeError> {
     };
     let mut keys: Vec<Value> = vec![Value::from(FRAMES_KEY), Value::from(FRAME_KEY)];
     keys.extend(cfg.observation_keys.iter().map(|k| Value::from(k.as_str())));
+    if let Some(p) = &perception {
+        if !cfg.observation_keys.contains(&p.image_key) {
+            keys.push(Value::from(p.image_key.as_str()));
+        }
+    }
     let mut spec = SkillSpec::new(
         TASK_SKILL,
         "Perform the learned task (GraSP-VLA Phase II: every action with its skills)",
@@ -204,10 +219,15 @@ pub async fn task_bank(cfg: ServeConfig) -> Result<Bank, ServeError> {
     spec.limits.max_seconds = cfg.max_task_seconds;
     let horizon = cfg.horizon;
     let fps = cfg.fps;
+    let mut vocab = task_vocab(&cfg);
+    for p in perception.iter().flat_map(|p| &p.predicates) {
+        vocab.predicates.intern(p);
+    }
     let backend = Arc::new(TaskBackend {
-        vocab: task_vocab(&cfg),
+        vocab,
         action_dim,
         cfg: Arc::new(cfg),
+        perception,
     });
     BankBuilder::new()
         .config(BankConfig {
@@ -239,6 +259,7 @@ pub struct TaskBackend {
     cfg: Arc<ServeConfig>,
     vocab: Vocab,
     action_dim: usize,
+    perception: Option<ServedPerception>,
 }
 
 impl Backend for TaskBackend {
@@ -271,6 +292,7 @@ impl Backend for TaskBackend {
                 rx: ans_rx,
                 parser: FrameParser::new(self.vocab.clone(), self.cfg.fps),
                 abort,
+                perception: self.perception.clone(),
             }) as Box<dyn Session>)
         })
     }
@@ -286,6 +308,7 @@ struct TaskSession {
     rx: tokio::sync::mpsc::UnboundedReceiver<Result<Answer, String>>,
     parser: FrameParser,
     abort: Arc<Abort>,
+    perception: Option<ServedPerception>,
 }
 
 impl Drop for TaskSession {
@@ -301,6 +324,14 @@ impl Session for TaskSession {
         observation: &'a Value,
     ) -> BoxFuture<'a, Result<Step, BackendError>> {
         Box::pin(async move {
+            let perceived = match &self.perception {
+                Some(p) => p
+                    .complete(observation, self.parser.next_index())
+                    .await
+                    .map_err(BackendError::BadObservation)?,
+                None => None,
+            };
+            let observation = perceived.as_ref().unwrap_or(observation);
             let frames = self
                 .parser
                 .parse(observation)

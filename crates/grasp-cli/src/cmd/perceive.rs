@@ -10,7 +10,7 @@ use grasp_perceive::informative::InformativeTable;
 use grasp_perceive::{Device, Image, Model, PerceiveOptions, Runtime, Source};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::{IsTerminal, Write};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -21,7 +21,7 @@ pub enum DeviceArg {
     Cuda,
 }
 
-/// The model and runtime flags shared by `grasp perceive` and `grasp learn --model`.
+/// The model flag and the runtime flags shared by `grasp perceive` and `grasp learn --model`.
 #[derive(clap::Args, Clone)]
 pub struct PerceptionArgs {
     /// An ONNX model: a REACT / REACT++ scene-graph export (outputs boxes and rels,
@@ -31,6 +31,14 @@ pub struct PerceptionArgs {
     #[arg(long)]
     pub model: Option<PathBuf>,
 
+    #[command(flatten)]
+    pub run: ModelArgs,
+}
+
+/// How a model runs (runtime, device, thresholds): `grasp perceive`, `grasp learn
+/// --model` and `grasp serve --perception`.
+#[derive(clap::Args, Clone)]
+pub struct ModelArgs {
     /// Where the model runs; cuda fails with a message when the runtime has no CUDA provider.
     #[arg(long, value_enum, default_value = "cpu")]
     pub device: DeviceArg,
@@ -116,6 +124,12 @@ impl Perceiver {
             .model
             .as_ref()
             .ok_or_else(|| BadInput(anyhow!("--model is required")))?;
+        Perceiver::load_model(path, &p.run, vocab)
+    }
+
+    /// Loads the runtime and the model at `path`, run as `p` says, interning its
+    /// names into `vocab`.
+    pub fn load_model(path: &Path, p: &ModelArgs, vocab: &mut Vocab) -> Result<Perceiver> {
         for (name, v) in [
             ("--triplet-threshold", p.triplet_threshold),
             ("--nms-iou", p.nms_iou),
@@ -379,4 +393,98 @@ pub fn learn_input(
         "actions": learned.actions.len(),
     });
     Ok((learned, info))
+}
+
+/// `grasp serve --perception`: the loaded models, shared by every robot connection.
+///
+/// A model run needs its session to itself (ONNX Runtime's `run` takes it mutably,
+/// and the letterbox buffer is the model's), so requests take a model from the pool
+/// and give it back. The default is one model, i.e. a mutex: ONNX Runtime already
+/// spreads one run over all cores (its intra-op threads), so two concurrent runs on
+/// the same cores would not finish sooner, and each extra session holds another copy
+/// of the weights. `--perception-sessions N` with `--threads` splits the cores
+/// between N robots instead (a GPU, or many cores). Robots waiting for a model wait
+/// on a blocking thread, never on the server's async workers.
+pub struct PerceiverPool {
+    idle: std::sync::Mutex<Vec<Perceiver>>,
+    freed: std::sync::Condvar,
+    vocab: Vocab,
+    fps: f64,
+}
+
+impl PerceiverPool {
+    /// Loads `sessions` copies of the model at `path`; frames are timed at `fps`.
+    pub fn load(path: &Path, p: &ModelArgs, sessions: usize, fps: f64) -> Result<PerceiverPool> {
+        let mut vocab = Vocab::default();
+        let idle = (0..sessions.max(1))
+            .map(|_| Perceiver::load_model(path, p, &mut vocab))
+            .collect::<Result<Vec<_>>>()?;
+        Ok(PerceiverPool {
+            idle: std::sync::Mutex::new(idle),
+            freed: std::sync::Condvar::new(),
+            vocab,
+            fps,
+        })
+    }
+
+    /// The model's class names.
+    pub fn class_names(&self) -> Vec<String> {
+        self.vocab.classes.names().to_vec()
+    }
+
+    /// The model's predicate names (none for a detector).
+    pub fn predicate_names(&self) -> Vec<String> {
+        self.vocab.predicates.names().to_vec()
+    }
+
+    /// A model, waiting for one to be free; it goes back when the lease drops
+    /// (a panicking run too, so the pool never shrinks).
+    fn take(&self) -> Lease<'_> {
+        let mut idle = self.idle.lock().unwrap_or_else(|e| e.into_inner());
+        loop {
+            if let Some(p) = idle.pop() {
+                return Lease {
+                    pool: self,
+                    p: Some(p),
+                };
+            }
+            idle = self.freed.wait(idle).unwrap_or_else(|e| e.into_inner());
+        }
+    }
+}
+
+/// A model taken from a [`PerceiverPool`].
+struct Lease<'a> {
+    pool: &'a PerceiverPool,
+    p: Option<Perceiver>,
+}
+
+impl Drop for Lease<'_> {
+    fn drop(&mut self) {
+        if let Some(p) = self.p.take() {
+            self.pool
+                .idle
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .push(p);
+            self.pool.freed.notify_one();
+        }
+    }
+}
+
+impl grasp_serve::Perception for PerceiverPool {
+    fn perceive(
+        &self,
+        img: grasp_serve::RgbImage<'_>,
+        index: u64,
+    ) -> std::result::Result<serde_json::Value, String> {
+        let mut lease = self.take();
+        let p = lease.p.as_mut().expect("leased");
+        let d = p
+            .model
+            .infer_rgb(img.width, img.height, img.rgb)
+            .map_err(|e| format!("perception: {e}"))?;
+        let f = d.to_frame(index, index as f64 / self.fps, &p.class_ids, &p.pred_ids);
+        Ok(grasp_core::output::frame_value(&f, &self.vocab))
+    }
 }

@@ -4,7 +4,7 @@ use crate::BadInput;
 use anyhow::{anyhow, Context, Result};
 use grasp_bank::{Backend, BackendSpec, Bank, Registry, Server, ServerConfig};
 use grasp_run::RunConfig;
-use grasp_serve::{task_bank, ServeConfig, Task};
+use grasp_serve::{task_bank_with, ServeConfig, Task};
 use grasp_sim::OutcomeModel;
 use grasp_sim_robot::SimBackend;
 use std::net::SocketAddr;
@@ -19,7 +19,8 @@ use std::time::Duration;
 /// task (each action with the skills it maps to), the observation keys, the action dimension
 /// and horizon. Each request is the robot's observation: its state, camera images and its
 /// perception of that instant as native frames under `grasp/frame` (one frame) or
-/// `grasp/frames` (the frames seen since the last reply), each as a map or its JSON line.
+/// `grasp/frames` (the frames seen since the last reply), each as a map or its JSON line;
+/// with --perception, a model on the server makes that frame from the request's camera image.
 /// The reply carries the action chunk of the running skill, forwarded from the skills' policy
 /// bank, and a `grasp` entry (phase: starting, checking_preconditions, acting, settling,
 /// done; action index, skill, attempt; `hold: n` on an empty chunk means hold still for n
@@ -68,9 +69,10 @@ pub struct Args {
     /// Key robots must send (`Authorization: Api-Key <key>`, `Bearer <key>` or `x-api-key`).
     #[arg(long, env = "GRASP_SERVE_API_KEY")]
     pub api_key: Option<String>,
-    /// Largest request accepted, in bytes.
-    #[arg(long, default_value_t = 2 << 20)]
-    pub max_message_bytes: usize,
+    /// Largest request accepted, in bytes [default: 2 MiB; 32 MiB with --perception, as a
+    /// 1280x720 RGB image alone is 2.7 MB].
+    #[arg(long)]
+    pub max_message_bytes: Option<usize>,
     /// A robot that sends nothing for this many seconds is disconnected and its task ended.
     #[arg(long, default_value_t = 60.0)]
     pub idle_timeout: f64,
@@ -90,6 +92,24 @@ pub struct Args {
     /// (comma-separated; default `state`, plus `sim` with --sim).
     #[arg(long, value_delimiter = ',')]
     pub observation_keys: Vec<String>,
+    /// Perception on the server: an ONNX model (a REACT scene-graph export or an Ultralytics
+    /// YOLO detector, as `grasp perceive --model`) run on the camera image of each request that
+    /// carries no `grasp/frame(s)`; its frame is that instant's perception, as if the robot had
+    /// sent it. The model is loaded once and shared by every robot.
+    #[arg(long)]
+    pub perception: Option<PathBuf>,
+    /// With --perception: the observation key of the camera image (numpy uint8, H x W x 3 or
+    /// 3 x H x W, RGB); a key not found at the top level is a path through nested maps
+    /// separated by `/` (`images/cam_high`).
+    #[arg(long, default_value = grasp_serve::perception::DEFAULT_IMAGE_KEY)]
+    pub perception_image: String,
+    /// With --perception: models loaded, so that this many robots' images are perceived at
+    /// once (default 1: one model behind a lock; ONNX Runtime already spreads one run over the
+    /// cores, see --threads).
+    #[arg(long, default_value_t = 1)]
+    pub perception_sessions: usize,
+    #[command(flatten)]
+    pub model: crate::cmd::perceive::ModelArgs,
 }
 
 /// Starts an in-process bank of the registry's skills on a free loopback port.
@@ -170,6 +190,41 @@ pub fn run(a: Args) -> Result<()> {
             Task::Actions(crate::cmd::run::read_actions(p)?)
         }
     };
+    if !(1..=64).contains(&a.perception_sessions) {
+        return Err(BadInput(anyhow!(
+            "--perception-sessions {}: expected 1 to 64",
+            a.perception_sessions
+        ))
+        .into());
+    }
+    let perception = match &a.perception {
+        None => None,
+        Some(path) => {
+            let pool = crate::cmd::perceive::PerceiverPool::load(
+                path,
+                &a.model,
+                a.perception_sessions,
+                a.fps,
+            )
+            .with_context(|| format!("--perception {}", path.display()))?;
+            eprintln!(
+                "perception: {} on `{}` (classes {})",
+                path.display(),
+                a.perception_image,
+                pool.class_names().join(", ")
+            );
+            Some(grasp_serve::ServedPerception {
+                predicates: pool.predicate_names(),
+                model: Arc::new(pool),
+                image_key: a.perception_image.clone(),
+            })
+        }
+    };
+    let max_message_bytes = a.max_message_bytes.unwrap_or(if perception.is_some() {
+        32 << 20
+    } else {
+        2 << 20
+    });
     let mut keys = a.observation_keys.clone();
     if keys.is_empty() {
         keys.push("state".into());
@@ -207,7 +262,9 @@ pub fn run(a: Args) -> Result<()> {
             observation_keys: keys,
             max_task_seconds: a.max_task_seconds,
         };
-        let bank = task_bank(cfg).await.map_err(|e| anyhow!("{e}"))?;
+        let bank = task_bank_with(cfg, perception)
+            .await
+            .map_err(|e| anyhow!("{e}"))?;
         if let Some(actions) = bank
             .metadata()
             .get("task")
@@ -236,7 +293,7 @@ pub fn run(a: Args) -> Result<()> {
         let server_cfg = ServerConfig {
             addr: a.listen,
             api_key: a.api_key.clone(),
-            max_message_bytes: a.max_message_bytes,
+            max_message_bytes,
             idle_timeout: Some(Duration::from_secs_f64(a.idle_timeout)),
             ..ServerConfig::default()
         };

@@ -1,0 +1,316 @@
+//! `grasp serve --perception`: the real binary runs a tiny REACT-signature ONNX model
+//! (crates/grasp-perceive/tests/make_models.py: red hand, blue cup, green tray, white
+//! shelf) on the camera images that openpi's unmodified Python client sends, and the
+//! orchestrator's preconditions are checked on what the model saw. The task is learned
+//! from a rendered demonstration by `grasp learn --model` with the same model; the
+//! skills are the bank's scripted backend (the simulator's `--sim` skills know only the
+//! dinner table's objects). ONNX Runtime comes from the onnxruntime wheel and openpi-client
+//! from .venv (`scripts/setup-python`); missing ones fail the test.
+
+mod common;
+
+use common::{grasp, python, text, workspace};
+use std::io::{Read, Write};
+use std::net::TcpStream;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+const W: u32 = 640;
+const H: u32 = 480;
+const N: usize = 100;
+
+/// A rectangle [x1, y1, x2, y2) in pixels.
+type Rect = [u32; 4];
+
+const TRAY: Rect = [40, 300, 240, 440];
+const SHELF: Rect = [400, 300, 600, 440];
+
+fn lerp(a: f64, b: f64, t: f64) -> u32 {
+    (a + (b - a) * t.clamp(0.0, 1.0)).round() as u32
+}
+
+/// The demonstration: the hand comes down onto the cup on the tray (frames 0-19),
+/// holds it (20-29), carries it to the shelf (30-69), stays (70-79) and leaves
+/// upwards (80-99). The hand's and the cup's rectangles at frame `f`.
+fn scene(f: usize) -> (Rect, Rect) {
+    let f = f as f64;
+    let cup_x = if f < 30.0 {
+        120
+    } else {
+        lerp(120.0, 480.0, (f - 30.0) / 39.0)
+    };
+    let cup = [cup_x, 360, cup_x + 40, 400];
+    let hand_y = if f < 20.0 {
+        lerp(100.0, 310.0, f / 19.0)
+    } else if f < 80.0 {
+        310
+    } else {
+        lerp(310.0, 100.0, (f - 79.0) / 20.0)
+    };
+    (([cup_x - 5, hand_y, cup_x + 45, hand_y + 50]), cup)
+}
+
+fn render(hand: Rect, cup: Rect) -> image::RgbImage {
+    let mut img = image::RgbImage::from_pixel(W, H, image::Rgb([30, 30, 30]));
+    let mut fill = |r: Rect, c: [u8; 3]| {
+        for y in r[1]..r[3] {
+            for x in r[0]..r[2] {
+                img.put_pixel(x, y, image::Rgb(c));
+            }
+        }
+    };
+    fill(TRAY, [0, 255, 0]);
+    fill(SHELF, [255, 255, 255]);
+    fill(cup, [0, 0, 255]);
+    fill(hand, [255, 0, 0]);
+    img
+}
+
+fn models(dir: &Path) -> PathBuf {
+    let out = dir.join("models");
+    let script = workspace().join("crates/grasp-perceive/tests/make_models.py");
+    let o = Command::new(python())
+        .arg(&script)
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "make_models.py: {}", text(&o));
+    out.join("react.onnx")
+}
+
+fn ort_lib() -> PathBuf {
+    let o = Command::new(python())
+        .args([
+            "-c",
+            "import glob, os, onnxruntime as o; print(sorted(glob.glob(os.path.join(os.path.dirname(o.__file__), 'capi', 'libonnxruntime.so*')))[0])",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "onnxruntime is missing from the tests' Python: run scripts/setup-python ({})",
+        text(&o)
+    );
+    PathBuf::from(String::from_utf8_lossy(&o.stdout).trim())
+}
+
+/// Skills for the learned move, served by the bank's scripted backend: each call
+/// answers 5 rows of a value of its own, done on the second call.
+const SKILLS: &str = r#"
+[defaults]
+action_dim = 6
+
+[[skill]]
+name = "pick_cup"
+instruction = "Pick up the cup"
+parameters = ["?h - hand", "?o - cup"]
+preconditions = ["not holding(?h, ?o)"]
+effects = ["holding(?h, ?o)"]
+backend = { kind = "scripted", horizon = 5, fill = 0.25, done_after = 2 }
+
+[[skill]]
+name = "place_on_shelf"
+instruction = "Put the cup on the shelf"
+parameters = ["?h - hand", "?o - cup", "?s - shelf"]
+preconditions = ["holding(?h, ?o)"]
+effects = ["on(?o, ?s)", "not holding(?h, ?o)"]
+backend = { kind = "scripted", horizon = 5, fill = 0.75, done_after = 2 }
+"#;
+
+/// A `grasp serve` child, killed on drop.
+struct Served {
+    child: Child,
+    port: u16,
+}
+
+impl Drop for Served {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn healthz(port: u16) -> bool {
+    let Ok(mut s) = TcpStream::connect(("127.0.0.1", port)) else {
+        return false;
+    };
+    let _ = s.set_read_timeout(Some(Duration::from_secs(2)));
+    if s.write_all(b"GET /healthz HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n")
+        .is_err()
+    {
+        return false;
+    }
+    let mut out = String::new();
+    let _ = s.read_to_string(&mut out);
+    out.starts_with("HTTP/1.1 200")
+}
+
+/// The robot: openpi's client sends the camera image of the scene (hand and cup as
+/// given) and no frame, until the task answers `until`; prints what it saw as JSON.
+const ROBOT: &str = r#"
+import json, sys, numpy as np
+from openpi_client import websocket_client_policy as wcp
+port, scenes = int(sys.argv[1]), json.loads(sys.argv[2])
+W, H = 640, 480
+TRAY, SHELF = [40, 300, 240, 440], [400, 300, 600, 440]
+
+def image(hand, cup):
+    img = np.full((H, W, 3), 30, dtype=np.uint8)
+    for r, c in ((TRAY, (0, 255, 0)), (SHELF, (255, 255, 255)), (cup, (0, 0, 255)), (hand, (255, 0, 0))):
+        img[r[1]:r[3], r[0]:r[2]] = c
+    return img
+
+def expect_error(p, obs, words):
+    try:
+        p.infer(obs)
+    except Exception as e:
+        assert all(w in str(e) for w in words), (words, str(e))
+        return str(e)
+    raise SystemExit(f"accepted: {list(obs)}")
+
+report = {}
+for name, (hand, cup, until) in scenes.items():
+    p = wcp.WebsocketClientPolicy(host="127.0.0.1", port=port)
+    meta = p.get_server_metadata()
+    assert "observation/image" in meta["observation_keys"], meta
+    img = image(hand, cup)
+    seen = []
+    for i in range(150):
+        r = p.infer({"state": np.zeros(6, dtype=np.float32), "observation/image": img})
+        g = r["grasp"]
+        a = r["actions"]
+        seen.append({"phase": g["phase"], "skill": g.get("skill"), "rows": int(a.shape[0]),
+                     "values": sorted(set(a.ravel().tolist())), "hold": g.get("hold"),
+                     "last": g.get("last"), "done": bool(r.get("done")),
+                     "outcomes": g.get("outcomes")})
+        if (until == "acting" and g["phase"] == "acting") or (until == "done" and r.get("done")):
+            break
+    report[name] = seen
+
+# Errors are statuses to the robot; the server keeps serving.
+p = wcp.WebsocketClientPolicy(host="127.0.0.1", port=port)
+report["wrong_dtype"] = expect_error(p, {"observation/image": np.zeros((48, 64, 3), np.float32)}, ["dtype <f4", "uint8"])
+p = wcp.WebsocketClientPolicy(host="127.0.0.1", port=port)
+report["wrong_shape"] = expect_error(p, {"observation/image": np.zeros((48, 64), np.uint8)}, ["shape [48, 64]"])
+p = wcp.WebsocketClientPolicy(host="127.0.0.1", port=port)
+report["missing"] = expect_error(p, {"state": np.zeros(6, np.float32)}, ["no camera image `observation/image`"])
+p = wcp.WebsocketClientPolicy(host="127.0.0.1", port=port)
+r = p.infer({"observation/image": image(*scenes["on_tray"][:2])})
+report["after_errors"] = r["grasp"]["phase"]
+print(json.dumps(report))
+"#;
+
+#[test]
+fn served_perception_sees_the_camera_images_of_an_openpi_client() {
+    let dir = tempfile::tempdir().unwrap();
+    let model = models(dir.path());
+    let lib = ort_lib();
+    // Phase I: the demonstration as PNGs, learned with the same model.
+    let pngs = dir.path().join("pngs");
+    std::fs::create_dir_all(&pngs).unwrap();
+    for f in 0..N {
+        let (hand, cup) = scene(f);
+        render(hand, cup)
+            .save(pngs.join(format!("frame_{f:03}.png")))
+            .unwrap();
+    }
+    let out = dir.path().join("out");
+    let o = grasp()
+        .arg("learn")
+        .arg(&pngs)
+        .arg("--model")
+        .arg(&model)
+        .arg("--ort-lib")
+        .arg(&lib)
+        .arg("--out")
+        .arg(&out)
+        .arg("--quiet")
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let skills = dir.path().join("skills.toml");
+    std::fs::write(&skills, SKILLS).unwrap();
+
+    // Phase II: grasp serve with the model on the server.
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let log = dir.path().join("serve.log");
+    let child = grasp()
+        .arg("serve")
+        .arg("--actions")
+        .arg(out.join("report.json"))
+        .arg("--skills")
+        .arg(&skills)
+        .arg("--perception")
+        .arg(&model)
+        .arg("--ort-lib")
+        .arg(&lib)
+        .args(["--listen", &format!("127.0.0.1:{port}")])
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(std::fs::File::create(&log).unwrap())
+        .spawn()
+        .unwrap();
+    let served = Served { child, port };
+    let t = Instant::now();
+    while !healthz(port) {
+        assert!(
+            t.elapsed() < Duration::from_secs(60),
+            "grasp serve did not start: {}",
+            std::fs::read_to_string(&log).unwrap_or_default()
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    // The start of the demonstration (cup on the tray, hand above): the pick's
+    // preconditions hold in what the model sees, so its chunks come. The end (cup on
+    // the shelf, hand gone): `on(cup, tray)` is not seen, the action is skipped.
+    let (hand0, cup0) = scene(0);
+    let (hand1, cup1) = scene(N - 1);
+    let scenes = serde_json::json!({
+        "on_tray": [hand0, cup0, "acting"],
+        "on_shelf": [hand1, cup1, "done"],
+    });
+    let o = Command::new(python())
+        .args(["-c", ROBOT, &served.port.to_string(), &scenes.to_string()])
+        .output()
+        .unwrap();
+    let log_text = std::fs::read_to_string(&log).unwrap_or_default();
+    assert!(o.status.success(), "{}\nserver: {log_text}", text(&o));
+    let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+
+    let tray = r["on_tray"].as_array().unwrap();
+    let acting = tray.last().unwrap();
+    assert_eq!(acting["phase"], "acting", "{tray:?}");
+    assert_eq!(acting["skill"], "pick_cup", "{acting}");
+    assert_eq!(acting["rows"], 5, "{acting}");
+    assert_eq!(acting["values"], serde_json::json!([0.25]), "{acting}");
+    // Before it: empty chunks asking the robot to hold while perception settles.
+    assert!(tray.len() > 1, "{tray:?}");
+    for s in &tray[..tray.len() - 1] {
+        assert!(s["rows"] == 0 && s["hold"].as_u64() > Some(0), "{s}");
+    }
+
+    let shelf = r["on_shelf"].as_array().unwrap();
+    let end = shelf.last().unwrap();
+    assert_eq!(end["done"], true, "{shelf:?}");
+    assert_eq!(end["outcomes"], serde_json::json!(["skipped"]), "{end}");
+    let msg = end["last"]["message"].as_str().unwrap();
+    assert!(
+        msg.contains("preconditions not seen") && msg.contains("on(cup") && msg.contains("tray"),
+        "{msg}"
+    );
+    assert!(
+        shelf.iter().all(|s| s["skill"].is_null()),
+        "no skill may run: {shelf:?}"
+    );
+    assert_eq!(r["after_errors"], "starting", "{r}");
+    assert!(
+        log_text.contains("perception: ") && log_text.contains("hand, cup, tray, shelf"),
+        "{log_text}"
+    );
+}

@@ -1,0 +1,272 @@
+//! Perception on the server (`grasp serve --perception MODEL`): a request that
+//! carries a camera image and no frame of its own gets the frame a model sees in
+//! that image, as if the robot had sent it under `grasp/frame`.
+//!
+//! The model is behind the [`Perception`] trait (the CLI implements it with
+//! `grasp-perceive`'s ONNX Runtime models), so this crate does not depend on a
+//! runtime. [`ServedPerception::complete`] finds the image, checks it (numpy
+//! `uint8`, `H x W x 3` or `3 x H x W`), runs the model on a blocking thread (a model
+//! takes tens of milliseconds; the server's async workers keep serving other
+//! robots meanwhile) and inserts the resulting native frame, numbered after the
+//! request's predecessors, into the observation. Everything after that is the path
+//! of a robot-sent frame: [`crate::FrameParser`] reads and checks it.
+
+use crate::frames::{FRAMES_KEY, FRAME_KEY};
+use grasp_bank::{DType, NdArray, Value};
+use std::sync::Arc;
+
+/// The observation key of the camera image by default (openpi's LIBERO and
+/// single-camera examples).
+pub const DEFAULT_IMAGE_KEY: &str = "observation/image";
+
+/// Largest image accepted, in pixels (an 8k frame); the message size bound of the
+/// server comes first in practice.
+pub const MAX_IMAGE_PIXELS: usize = 1 << 26;
+
+/// One RGB image, rows top to bottom, `width * height * 3` bytes.
+#[derive(Debug, Clone, Copy)]
+pub struct RgbImage<'a> {
+    /// Width in pixels.
+    pub width: u32,
+    /// Height in pixels.
+    pub height: u32,
+    /// The pixels, interleaved R, G, B.
+    pub rgb: &'a [u8],
+}
+
+/// A model that turns an image into one native frame.
+///
+/// Implementations are shared by every connection (several robots at once), so
+/// `perceive` takes `&self` and must serialise or pool what cannot run twice at a
+/// time. It is called on a blocking thread.
+pub trait Perception: Send + Sync {
+    /// The native frame (the object of one JSON line of the native input: `frame`,
+    /// `t`, `objects`, optional `relations`) the model sees in `image`, numbered
+    /// `index`; an error in words when the model fails.
+    fn perceive(&self, image: RgbImage<'_>, index: u64) -> Result<serde_json::Value, String>;
+}
+
+/// A [`Perception`] and where it finds the image in an observation.
+#[derive(Clone)]
+pub struct ServedPerception {
+    /// The model.
+    pub model: Arc<dyn Perception>,
+    /// The observation key of the camera image: a top-level key (`observation/image`,
+    /// `image`), else a path through nested maps separated by `/` (`images/cam_high`).
+    pub image_key: String,
+    /// The model's predicate names: the task's vocabulary takes them in, so that the
+    /// live graph keeps every relation the model outputs (frames are otherwise read
+    /// against the task's names only).
+    pub predicates: Vec<String>,
+}
+
+impl std::fmt::Debug for ServedPerception {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ServedPerception")
+            .field("image_key", &self.image_key)
+            .finish_non_exhaustive()
+    }
+}
+
+impl ServedPerception {
+    /// The observation to read frames from: `None` when the robot sent frames itself
+    /// (they win: the model is not run), else a copy of `obs` with `grasp/frame` set
+    /// to what the model sees in its image, numbered `index`. An error in words when
+    /// the image is missing or not an RGB `uint8` array, or the model fails.
+    pub async fn complete(&self, obs: &Value, index: u64) -> Result<Option<Value>, String> {
+        if obs.get(FRAME_KEY).is_some() || obs.get(FRAMES_KEY).is_some() {
+            return Ok(None);
+        }
+        let arr = self.image_of(obs)?.clone();
+        let model = self.model.clone();
+        let key = self.image_key.clone();
+        let frame = tokio::task::spawn_blocking(move || {
+            let (width, height, rgb) = rgb_of(&arr, &key)?;
+            model.perceive(
+                RgbImage {
+                    width,
+                    height,
+                    rgb: &rgb,
+                },
+                index,
+            )
+        })
+        .await
+        .map_err(|e| format!("the perception thread failed: {e}"))??;
+        let mut out = obs.clone();
+        out.insert(FRAME_KEY, Value::from(frame.to_string().as_str()));
+        Ok(Some(out))
+    }
+
+    /// The image array of `obs` under the key (module docs).
+    fn image_of<'a>(&self, obs: &'a Value) -> Result<&'a NdArray, String> {
+        let key = &self.image_key;
+        let found = obs.get(key).or_else(|| {
+            key.split('/')
+                .try_fold(obs, |v, part| v.get(part))
+                .filter(|_| key.contains('/'))
+        });
+        let Some(v) = found else {
+            let keys: Vec<&str> = obs
+                .as_map()
+                .map(|m| m.iter().filter_map(|(k, _)| k.as_str()).collect())
+                .unwrap_or_default();
+            return Err(format!(
+                "the observation has no camera image `{key}` and no `{FRAME_KEY}`: send the image (numpy uint8, H x W x 3) under `{key}` (or start the server with --perception-image KEY); its keys are [{}]",
+                keys.join(", ")
+            ));
+        };
+        v.as_ndarray().ok_or_else(|| {
+            format!(
+                "`{key}` must be a numpy uint8 image (H x W x 3), got {}",
+                v.kind()
+            )
+        })
+    }
+}
+
+/// Width, height and interleaved RGB bytes of an `H x W x 3` (as is) or `3 x H x W`
+/// (transposed) `uint8` array.
+fn rgb_of<'a>(a: &'a NdArray, key: &str) -> Result<(u32, u32, std::borrow::Cow<'a, [u8]>), String> {
+    if a.dtype() != DType::U8 {
+        return Err(format!(
+            "`{key}` has dtype {}; a camera image must be uint8 (H x W x 3, values 0-255)",
+            a.dtype().numpy_str()
+        ));
+    }
+    let shape = a.shape();
+    // H x W x 3 first: a 3 x W x 3 image is read as 3 rows of W pixels.
+    let (h, w, chw) = match *shape {
+        [h, w, 3] => (h, w, false),
+        [3, h, w] => (h, w, true),
+        _ => {
+            return Err(format!(
+                "`{key}` has shape {shape:?}; a camera image is H x W x 3 (or 3 x H x W), RGB"
+            ))
+        }
+    };
+    if h == 0 || w == 0 || h.saturating_mul(w) > MAX_IMAGE_PIXELS {
+        return Err(format!(
+            "`{key}` is {w} x {h} pixels: out of range (1 to {MAX_IMAGE_PIXELS} pixels)"
+        ));
+    }
+    let data = a.data();
+    let rgb = if chw {
+        let plane = h * w;
+        let mut v = vec![0u8; plane * 3];
+        for (i, px) in v.chunks_exact_mut(3).enumerate() {
+            for (c, p) in px.iter_mut().enumerate() {
+                *p = data[c * plane + i];
+            }
+        }
+        std::borrow::Cow::Owned(v)
+    } else {
+        std::borrow::Cow::Borrowed(data)
+    };
+    Ok((w as u32, h as u32, rgb))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::Mutex;
+
+    /// Records what it was given; answers a frame with one object whose box is the
+    /// image's first red pixel.
+    struct Fake(Mutex<Vec<(u32, u32, u64)>>);
+
+    impl Perception for Fake {
+        fn perceive(&self, img: RgbImage<'_>, index: u64) -> Result<serde_json::Value, String> {
+            self.0.lock().unwrap().push((img.width, img.height, index));
+            let i = img
+                .rgb
+                .chunks_exact(3)
+                .position(|p| p == [255, 0, 0])
+                .ok_or("no red pixel")?;
+            let (x, y) = ((i as u32 % img.width) as f64, (i as u32 / img.width) as f64);
+            Ok(serde_json::json!({"frame": index, "objects": [
+                {"label": "hand", "box": [x, y, x + 1.0, y + 1.0], "score": 0.9}]}))
+        }
+    }
+
+    fn served(key: &str) -> (ServedPerception, Arc<Fake>) {
+        let fake = Arc::new(Fake(Mutex::new(Vec::new())));
+        (
+            ServedPerception {
+                model: fake.clone(),
+                image_key: key.into(),
+                predicates: Vec::new(),
+            },
+            fake,
+        )
+    }
+
+    fn image(shape: Vec<usize>, data: Vec<u8>) -> Value {
+        Value::NdArray(NdArray::new(DType::U8, shape, data).unwrap())
+    }
+
+    fn rt() -> tokio::runtime::Runtime {
+        tokio::runtime::Builder::new_current_thread()
+            .build()
+            .unwrap()
+    }
+
+    #[test]
+    fn an_image_becomes_the_frame_of_the_request() {
+        let (p, fake) = served("observation/image");
+        // 4 wide, 2 high, the red pixel at (2, 1).
+        let mut px = vec![0u8; 24];
+        px[18] = 255;
+        let obs = Value::map([("observation/image", image(vec![2, 4, 3], px.clone()))]);
+        let out = rt().block_on(p.complete(&obs, 7)).unwrap().unwrap();
+        let text = out.get(FRAME_KEY).and_then(|v| v.as_str()).unwrap();
+        assert!(text.contains("[2.0,1.0,3.0,2.0]"), "{text}");
+        assert_eq!(fake.0.lock().unwrap()[0], (4, 2, 7));
+        // The same image channels first, and nested under `images/cam`.
+        let mut chw = vec![0u8; 24];
+        for (i, v) in px.chunks_exact(3).enumerate() {
+            for c in 0..3 {
+                chw[c * 8 + i] = v[c];
+            }
+        }
+        let (p, _) = served("images/cam");
+        let obs = Value::map([("images", Value::map([("cam", image(vec![3, 2, 4], chw))]))]);
+        let out = rt().block_on(p.complete(&obs, 8)).unwrap().unwrap();
+        let text = out.get(FRAME_KEY).and_then(|v| v.as_str()).unwrap();
+        assert!(text.contains("[2.0,1.0,3.0,2.0]"), "{text}");
+    }
+
+    #[test]
+    fn frames_sent_by_the_robot_win() {
+        let (p, fake) = served("image");
+        let obs = Value::map([
+            ("image", image(vec![1, 1, 3], vec![255, 0, 0])),
+            ("grasp/frame", Value::from("{}")),
+        ]);
+        assert!(rt().block_on(p.complete(&obs, 0)).unwrap().is_none());
+        assert!(fake.0.lock().unwrap().is_empty());
+    }
+
+    #[test]
+    fn bad_images_are_clear_errors() {
+        let (p, _) = served("image");
+        let run = |obs: Value| rt().block_on(p.complete(&obs, 0)).unwrap_err();
+        let e = run(Value::map([("state", Value::Nil)]));
+        assert!(
+            e.contains("no camera image `image`") && e.contains("[state]"),
+            "{e}"
+        );
+        let e = run(Value::map([("image", Value::from("x"))]));
+        assert!(e.contains("must be a numpy uint8 image"), "{e}");
+        let f = NdArray::from_slice(vec![1, 1, 3], &[0.5f32, 0.5, 0.5]).unwrap();
+        let e = run(Value::map([("image", Value::NdArray(f))]));
+        assert!(e.contains("dtype <f4") && e.contains("uint8"), "{e}");
+        let e = run(Value::map([("image", image(vec![2, 2], vec![0; 4]))]));
+        assert!(e.contains("shape [2, 2]"), "{e}");
+        let e = run(Value::map([("image", image(vec![0, 4, 3], vec![]))]));
+        assert!(e.contains("out of range"), "{e}");
+        // The model's own error comes through.
+        let e = run(Value::map([("image", image(vec![1, 1, 3], vec![0, 0, 0]))]));
+        assert!(e.contains("no red pixel"), "{e}");
+    }
+}
