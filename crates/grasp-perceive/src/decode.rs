@@ -44,6 +44,34 @@ pub struct Detection {
     pub score: f32,
 }
 
+impl Detection {
+    /// A detection whose box `c` (corners in the letterboxed frame, checked by
+    /// [`corners`]) goes back to the original image's pixels: the one mapping of
+    /// REACT's and YOLO's boxes.
+    fn mapped(lb: &Letterbox, c: [f32; 4], class: usize, score: f32) -> Detection {
+        Detection {
+            bbox: lb.to_original(c),
+            class,
+            score,
+        }
+    }
+}
+
+/// The corners `[x1, y1, x2, y2]` of a box of `output` when they are finite and
+/// ordered; `at` names the row in the error.
+fn corners(output: &str, at: &str, c: [f32; 4]) -> Result<[f32; 4], DecodeError> {
+    if let Some(k) = c.iter().position(|v| !v.is_finite()) {
+        return Err(derr(
+            output,
+            format!("{at}[{k}] = {}: not a finite number", c[k]),
+        ));
+    }
+    if c[2] < c[0] || c[3] < c[1] {
+        return Err(derr(output, format!("{at}: x2 < x1 or y2 < y1 ({c:?})")));
+    }
+    Ok(c)
+}
+
 /// The scores of one relation.
 #[derive(Debug, Clone, PartialEq)]
 pub enum RelScoresOut {
@@ -247,10 +275,6 @@ impl ReactDecoder {
         let mut out = Detections::default();
         for i in 0..n {
             let r = &b[i * 6..i * 6 + 6];
-            let mut c = [0f32; 4];
-            for k in 0..4 {
-                c[k] = finite("boxes", i, k, r[k])?;
-            }
             let label = index("boxes", i, 4, r[4])?;
             let score = finite("boxes", i, 5, r[5])?;
             if !(0.0..=1.0).contains(&score) {
@@ -272,15 +296,11 @@ impl ReactDecoder {
                 .iter()
                 .position(|n| *n == name)
                 .expect("name from the list");
-            if c[2] < c[0] || c[3] < c[1] {
-                return Err(derr("boxes", format!("[{i}]: x2 < x1 or y2 < y1 ({c:?})")));
-            }
+            // Boxes below the threshold are not checked: exports fill absent
+            // classes with anything (the tiny test models: an inverted box).
+            let c = corners("boxes", &format!("[{i}]"), [r[0], r[1], r[2], r[3]])?;
             kept[i] = Some(out.objects.len());
-            out.objects.push(Detection {
-                bbox: lb.to_original(c),
-                class,
-                score,
-            });
+            out.objects.push(Detection::mapped(lb, c, class, score));
         }
         let (m, _, rl) = rows("rels", rels, Some(5))?;
         let n_pred = self.rel.with_background();
@@ -410,19 +430,13 @@ impl YoloDecoder {
                 continue;
             }
             let (cx, cy, w, h) = (at(a, 0), at(a, 1), at(a, 2), at(a, 3));
-            if !(cx.is_finite() && cy.is_finite() && w.is_finite() && h.is_finite())
-                || w < 0.0
-                || h < 0.0
-            {
-                return Err(derr(
-                    "output0",
-                    format!(
-                        "anchor {a}: box ({cx}, {cy}, {w}, {h}) is not finite and non-negative"
-                    ),
-                ));
-            }
+            let bbox = corners(
+                "output0",
+                &format!("anchor {a} (from cx, cy, w, h = {cx}, {cy}, {w}, {h}), corner"),
+                [cx - w / 2.0, cy - h / 2.0, cx + w / 2.0, cy + h / 2.0],
+            )?;
             cands.push(Candidate {
-                bbox: [cx - w / 2.0, cy - h / 2.0, cx + w / 2.0, cy + h / 2.0],
+                bbox,
                 score: best.min(1.0),
                 class: cls,
             });
@@ -431,11 +445,7 @@ impl YoloDecoder {
         Ok(Detections {
             objects: keep
                 .into_iter()
-                .map(|i| Detection {
-                    bbox: lb.to_original(cands[i].bbox),
-                    class: cands[i].class,
-                    score: cands[i].score,
-                })
+                .map(|i| Detection::mapped(lb, cands[i].bbox, cands[i].class, cands[i].score))
                 .collect(),
             relations: Vec::new(),
         })

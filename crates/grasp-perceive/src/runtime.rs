@@ -7,7 +7,7 @@
 
 use crate::decode::{DecodeError, Detections, ReactDecoder, TensorView, YoloDecoder};
 use crate::informative::InformativeTable;
-use crate::letterbox::Letterbox;
+use crate::letterbox::{Letterbox, Resampler};
 use crate::meta::{json_names, ultralytics_names, Labels, MetaError};
 use crate::source::Image;
 use ort::session::Session;
@@ -222,6 +222,8 @@ pub struct Model {
     size: u32,
     kind: ModelKind,
     buf: Vec<f32>,
+    /// The letterbox tables of the last image size (a stream keeps its size).
+    resampler: Option<Resampler>,
     opts: PerceiveOptions,
     /// Time spent per stage.
     pub timings: Timings,
@@ -372,6 +374,7 @@ impl Model {
             size,
             kind,
             buf: vec![0.0; 3 * (size as usize) * (size as usize)],
+            resampler: None,
             opts,
             timings: Timings::default(),
         })
@@ -428,7 +431,11 @@ impl Model {
         }
         let t0 = Instant::now();
         let lb = Letterbox::new(width, height, self.size);
-        lb.fill(rgb, &mut self.buf);
+        let resampler = match &mut self.resampler {
+            Some(r) if *r.letterbox() == lb => r,
+            r => r.insert(Resampler::new(lb)),
+        };
+        resampler.fill(rgb, &mut self.buf);
         let t1 = Instant::now();
         let s = self.size as usize;
         let tensor = TensorRef::from_array_view(([1usize, 3, s, s], &self.buf[..]))

@@ -179,6 +179,14 @@ impl Source {
         }
     }
 
+    /// Gives back the pixel buffer of an image done with, so that the next video frame
+    /// is read into it instead of a new allocation (a 1280x720 frame is 2.7 MB).
+    pub fn recycle(&mut self, rgb: Vec<u8>) {
+        if let Source::Video(v) = self {
+            v.spare = Some(rgb);
+        }
+    }
+
     /// The frame rate the frames are timed by (a video's average rate when known).
     pub fn fps(&self) -> Option<f64> {
         match self {
@@ -405,6 +413,8 @@ pub struct Video {
     fps: Option<f64>,
     next: u64,
     done: bool,
+    /// A buffer given back by [`Source::recycle`].
+    spare: Option<Vec<u8>>,
 }
 
 /// The program names, overridable for installs outside the path.
@@ -523,6 +533,7 @@ impl Video {
             fps,
             next: 0,
             done: false,
+            spare: None,
         })
     }
 
@@ -544,7 +555,9 @@ impl Video {
             return Ok(None);
         }
         let n = self.width as usize * self.height as usize * 3;
-        let mut rgb = vec![0u8; n];
+        let mut rgb = self.spare.take().unwrap_or_default();
+        // Every byte is overwritten by the read below (or the frame is an error).
+        rgb.resize(n, 0);
         let mut got = 0;
         while got < n {
             match self.stdout.read(&mut rgb[got..]) {

@@ -7,7 +7,7 @@ use clap::ValueEnum;
 use grasp_core::input::Header;
 use grasp_core::{ClassId, Frame, PredId, Vocab};
 use grasp_perceive::informative::InformativeTable;
-use grasp_perceive::{Device, Image, Model, PerceiveOptions, Runtime, Source};
+use grasp_perceive::{Device, Model, PerceiveOptions, Runtime, Source};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
@@ -198,8 +198,9 @@ impl Perceiver {
         }
     }
 
-    /// The next frame of `src`, perceived; None at the end.
-    pub fn next(&mut self, src: &mut Source) -> Result<Option<(Frame, Image)>> {
+    /// The next frame of `src`, perceived, with the name of its image file; None at
+    /// the end.
+    pub fn next(&mut self, src: &mut Source) -> Result<Option<(Frame, Option<String>)>> {
         let t0 = Instant::now();
         let img = match src.next() {
             None => return Ok(None),
@@ -211,7 +212,8 @@ impl Perceiver {
             .infer(&img)
             .with_context(|| format!("frame {}", img.index))?;
         let frame = det.to_frame(img.index, img.t, &self.class_ids, &self.pred_ids);
-        Ok(Some((frame, img)))
+        src.recycle(img.rgb);
+        Ok(Some((frame, img.name)))
     }
 
     /// Per-frame milliseconds of each stage, for the summary.
@@ -274,9 +276,9 @@ fn write_frames(
     flush_each: bool,
 ) -> Result<()> {
     writeln!(w, "{}", grasp_core::output::header_line(header))?;
-    while let Some((frame, img)) = p.next(src)? {
+    while let Some((frame, name)) = p.next(src)? {
         let mut v = grasp_core::output::frame_value(&frame, vocab);
-        if let Some(name) = &img.name {
+        if let Some(name) = &name {
             v["image"] = serde_json::json!(name);
         }
         serde_json::to_writer(&mut *w, &v)?;
