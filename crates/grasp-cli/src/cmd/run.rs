@@ -10,6 +10,46 @@ use grasp_sim_robot::SimEnv;
 use std::io::BufRead;
 use std::path::PathBuf;
 
+/// What to reproduce, and how hard to try: the flags `grasp run` and `grasp serve` share.
+#[derive(clap::Args)]
+pub struct TaskArgs {
+    /// Actions: report.json of `grasp learn`, or a JSON Lines action stream (`grasp learn
+    /// --actions-jsonl`); `grasp run` reads - as standard input, reproducing actions as they come.
+    #[arg(long, required_unless_present = "goal")]
+    pub actions: Option<PathBuf>,
+    /// Goal mode: a PDDL problem whose goal to reach (objects matched by class); plans from the
+    /// live scene with --domain, executes the plan through the skills, replans when a step fails.
+    #[arg(long, requires = "domain", conflicts_with = "actions")]
+    pub goal: Option<PathBuf>,
+    /// The learned domain for --goal.
+    #[arg(long)]
+    pub domain: Option<PathBuf>,
+    /// Goal mode: plans after the first when a step fails.
+    #[arg(long, default_value_t = 3)]
+    pub replans: u32,
+    /// Extra attempts of an action whose effects are missing (0 = the paper's orchestrator).
+    #[arg(long, default_value_t = 2)]
+    pub retries: u32,
+}
+
+impl TaskArgs {
+    /// The task to serve, read whole: the actions of the file, or the goal with its
+    /// domain (`grasp serve`).
+    pub fn serve_task(&self) -> Result<grasp_serve::Task> {
+        Ok(match (&self.goal, &self.domain, &self.actions) {
+            (Some(goal), Some(domain), _) => grasp_serve::Task::Goal {
+                domain: grasp_plan::read_domain(domain)
+                    .map_err(|e| BadInput(anyhow!("{e}")))?
+                    .into(),
+                goal: goal_places_of(goal)?,
+                replans: self.replans,
+            },
+            (None, _, Some(actions)) => grasp_serve::Task::Actions(read_actions(actions)?),
+            _ => unreachable!("clap requires --actions, or --goal with --domain"),
+        })
+    }
+}
+
 /// Reproduce learned actions, one by one, with the skills of a policy bank.
 ///
 /// Each action is mapped to skills by their signatures (a move of the knife from below the
@@ -24,19 +64,8 @@ use std::path::PathBuf;
 /// while `grasp learn` is still reading the demonstration (open-ended imitation).
 #[derive(clap::Args)]
 pub struct Args {
-    /// Actions: report.json, or a JSON Lines action stream; - for standard input.
-    #[arg(long, required_unless_present = "goal")]
-    pub actions: Option<PathBuf>,
-    /// Goal mode: a PDDL problem whose goal to reach (objects matched by class); plans from the
-    /// live scene with --domain, executes the plan through the skills, replans when a step fails.
-    #[arg(long, requires = "domain", conflicts_with = "actions")]
-    pub goal: Option<PathBuf>,
-    /// The learned domain for --goal.
-    #[arg(long)]
-    pub domain: Option<PathBuf>,
-    /// Goal mode: plans after the first when a step fails.
-    #[arg(long, default_value_t = 3)]
-    pub replans: u32,
+    #[command(flatten)]
+    pub task: TaskArgs,
     /// The policy bank (`grasp bank serve`), an openpi-compatible websocket URL.
     #[arg(long, default_value = "ws://127.0.0.1:8000")]
     pub bank: String,
@@ -46,9 +75,6 @@ pub struct Args {
     /// Environment: sim (the simulated dinner table).
     #[arg(long, default_value = "sim")]
     pub env: String,
-    /// Extra attempts of an action whose effects are missing (0 = the paper's orchestrator).
-    #[arg(long, default_value_t = 2)]
-    pub retries: u32,
     /// Seed of the simulated world's perception noise.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -110,10 +136,11 @@ pub fn run(a: Args) -> Result<()> {
     if a.no_noise {
         world.noise = NoiseConfig::none();
     }
-    if let Some(goal) = &a.goal {
+    if let Some(goal) = &a.task.goal {
         return run_goal(&a, goal, world, goal_places_of(goal)?);
     }
     let actions = a
+        .task
         .actions
         .clone()
         .expect("clap requires --actions without --goal");
@@ -303,7 +330,7 @@ async fn orchestrator(a: &Args, world: WorldConfig) -> Result<Orchestrator<SimEn
         env,
         client,
         RunConfig {
-            retries: a.retries,
+            retries: a.task.retries,
             ..RunConfig::default()
         },
     )?)
@@ -333,6 +360,7 @@ fn run_goal(
         check_out(out)?;
     }
     let dpath = a
+        .task
         .domain
         .as_ref()
         .expect("clap requires --domain with --goal");
@@ -348,7 +376,7 @@ fn run_goal(
             dpath.display(),
             o.skills().len()
         );
-        let r = grasp_run::goal::run_goal_instances(&mut o, &domain, &atoms, a.replans).await;
+        let r = grasp_run::goal::run_goal_instances(&mut o, &domain, &atoms, a.task.replans).await;
         Ok::<_, anyhow::Error>((r, o.env().world.places()))
     })?;
     for s in &r.steps {

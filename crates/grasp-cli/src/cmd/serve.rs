@@ -32,18 +32,8 @@ use std::time::Duration;
 /// --idle-timeout ends its task.
 #[derive(clap::Args)]
 pub struct Args {
-    /// Actions: report.json of `grasp learn`, or a JSON Lines action stream.
-    #[arg(long, required_unless_present = "goal")]
-    pub actions: Option<PathBuf>,
-    /// Goal mode: a PDDL problem whose goal to reach (objects matched by class), planned with --domain.
-    #[arg(long, requires = "domain", conflicts_with = "actions")]
-    pub goal: Option<PathBuf>,
-    /// The learned domain for --goal.
-    #[arg(long)]
-    pub domain: Option<PathBuf>,
-    /// Goal mode: plans after the first when a step fails.
-    #[arg(long, default_value_t = 3)]
-    pub replans: u32,
+    #[command(flatten)]
+    pub task: crate::cmd::run::TaskArgs,
     /// Skill registry (TOML, as `grasp bank serve`): its skills are served in-process to the orchestrator.
     #[arg(long, required_unless_present = "bank")]
     pub skills: Option<PathBuf>,
@@ -79,9 +69,6 @@ pub struct Args {
     /// Longest task, in seconds.
     #[arg(long, default_value_t = 3600.0)]
     pub max_task_seconds: f64,
-    /// Extra attempts of an action whose effects are missing (0 = the paper's orchestrator).
-    #[arg(long, default_value_t = 2)]
-    pub retries: u32,
     /// The robot's control rate, in steps per second (times frames without `t`).
     #[arg(long, default_value_t = 30.0)]
     pub fps: f64,
@@ -168,28 +155,7 @@ pub fn run(a: Args) -> Result<()> {
         ))
         .into());
     }
-    let task = match &a.goal {
-        Some(goal) => {
-            let dpath = a
-                .domain
-                .as_ref()
-                .expect("clap requires --domain with --goal");
-            Task::Goal {
-                domain: grasp_plan::read_domain(dpath)
-                    .map_err(|e| BadInput(anyhow!("{e}")))?
-                    .into(),
-                goal: crate::cmd::run::goal_places_of(goal)?,
-                replans: a.replans,
-            }
-        }
-        None => {
-            let p = a
-                .actions
-                .as_ref()
-                .expect("clap requires --actions without --goal");
-            Task::Actions(crate::cmd::run::read_actions(p)?)
-        }
-    };
+    let task = a.task.serve_task()?;
     if !(1..=64).contains(&a.perception_sessions) {
         return Err(BadInput(anyhow!(
             "--perception-sessions {}: expected 1 to 64",
@@ -253,7 +219,7 @@ pub fn run(a: Args) -> Result<()> {
             bank_url: url.clone(),
             bank_api_key: a.bank_api_key.clone(),
             run: RunConfig {
-                retries: a.retries,
+                retries: a.task.retries,
                 ..RunConfig::default()
             },
             fps: a.fps,
