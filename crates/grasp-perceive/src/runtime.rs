@@ -7,7 +7,7 @@
 
 use crate::decode::{DecodeError, Detections, ReactDecoder, TensorView, YoloDecoder};
 use crate::informative::InformativeTable;
-use crate::letterbox::Letterbox;
+use crate::letterbox::{Letterbox, Resampler};
 use crate::meta::{json_names, ultralytics_names, Labels, MetaError};
 use crate::source::Image;
 use ort::session::Session;
@@ -222,6 +222,8 @@ pub struct Model {
     size: u32,
     kind: ModelKind,
     buf: Vec<f32>,
+    /// The letterbox tables of the last image size (a stream keeps its size).
+    resampler: Option<Resampler>,
     opts: PerceiveOptions,
     /// Time spent per stage.
     pub timings: Timings,
@@ -372,6 +374,7 @@ impl Model {
             size,
             kind,
             buf: vec![0.0; 3 * (size as usize) * (size as usize)],
+            resampler: None,
             opts,
             timings: Timings::default(),
         })
@@ -405,9 +408,34 @@ impl Model {
 
     /// Runs the model on one RGB image.
     pub fn infer(&mut self, img: &Image) -> Result<Detections, RuntimeError> {
+        self.infer_rgb(img.width, img.height, &img.rgb)
+    }
+
+    /// Runs the model on the RGB pixels of a `width` x `height` image (rows top to
+    /// bottom, R, G, B interleaved): a camera frame borrowed from a request.
+    pub fn infer_rgb(
+        &mut self,
+        width: u32,
+        height: u32,
+        rgb: &[u8],
+    ) -> Result<Detections, RuntimeError> {
+        let n = (width as usize)
+            .checked_mul(height as usize)
+            .and_then(|p| p.checked_mul(3));
+        if width == 0 || height == 0 || n != Some(rgb.len()) {
+            return Err(RuntimeError::Run(format!(
+                "an image of {width} x {height} pixels needs {} RGB bytes, got {}",
+                n.map_or("too many".into(), |n| n.to_string()),
+                rgb.len()
+            )));
+        }
         let t0 = Instant::now();
-        let lb = Letterbox::new(img.width, img.height, self.size);
-        lb.fill(&img.rgb, &mut self.buf);
+        let lb = Letterbox::new(width, height, self.size);
+        let resampler = match &mut self.resampler {
+            Some(r) if *r.letterbox() == lb => r,
+            r => r.insert(Resampler::new(lb)),
+        };
+        resampler.fill(rgb, &mut self.buf);
         let t1 = Instant::now();
         let s = self.size as usize;
         let tensor = TensorRef::from_array_view(([1usize, 3, s, s], &self.buf[..]))

@@ -4,7 +4,7 @@ use crate::BadInput;
 use anyhow::{anyhow, Context, Result};
 use grasp_bank::{Backend, BackendSpec, Bank, Registry, Server, ServerConfig};
 use grasp_run::RunConfig;
-use grasp_serve::{task_bank, ServeConfig, Task};
+use grasp_serve::{task_bank_with, ServeConfig, Task};
 use grasp_sim::OutcomeModel;
 use grasp_sim_robot::SimBackend;
 use std::net::SocketAddr;
@@ -19,7 +19,8 @@ use std::time::Duration;
 /// task (each action with the skills it maps to), the observation keys, the action dimension
 /// and horizon. Each request is the robot's observation: its state, camera images and its
 /// perception of that instant as native frames under `grasp/frame` (one frame) or
-/// `grasp/frames` (the frames seen since the last reply), each as a map or its JSON line.
+/// `grasp/frames` (the frames seen since the last reply), each as a map or its JSON line;
+/// with --perception, a model on the server makes that frame from the request's camera image.
 /// The reply carries the action chunk of the running skill, forwarded from the skills' policy
 /// bank, and a `grasp` entry (phase: starting, checking_preconditions, acting, settling,
 /// done; action index, skill, attempt; `hold: n` on an empty chunk means hold still for n
@@ -31,18 +32,8 @@ use std::time::Duration;
 /// --idle-timeout ends its task.
 #[derive(clap::Args)]
 pub struct Args {
-    /// Actions: report.json of `grasp learn`, or a JSON Lines action stream.
-    #[arg(long, required_unless_present = "goal")]
-    pub actions: Option<PathBuf>,
-    /// Goal mode: a PDDL problem whose goal to reach (objects matched by class), planned with --domain.
-    #[arg(long, requires = "domain", conflicts_with = "actions")]
-    pub goal: Option<PathBuf>,
-    /// The learned domain for --goal.
-    #[arg(long)]
-    pub domain: Option<PathBuf>,
-    /// Goal mode: plans after the first when a step fails.
-    #[arg(long, default_value_t = 3)]
-    pub replans: u32,
+    #[command(flatten)]
+    pub task: crate::cmd::run::TaskArgs,
     /// Skill registry (TOML, as `grasp bank serve`): its skills are served in-process to the orchestrator.
     #[arg(long, required_unless_present = "bank")]
     pub skills: Option<PathBuf>,
@@ -68,18 +59,16 @@ pub struct Args {
     /// Key robots must send (`Authorization: Api-Key <key>`, `Bearer <key>` or `x-api-key`).
     #[arg(long, env = "GRASP_SERVE_API_KEY")]
     pub api_key: Option<String>,
-    /// Largest request accepted, in bytes.
-    #[arg(long, default_value_t = 2 << 20)]
-    pub max_message_bytes: usize,
+    /// Largest request accepted, in bytes [default: 2 MiB; 32 MiB with --perception, as a
+    /// 1280x720 RGB image alone is 2.7 MB].
+    #[arg(long)]
+    pub max_message_bytes: Option<usize>,
     /// A robot that sends nothing for this many seconds is disconnected and its task ended.
     #[arg(long, default_value_t = 60.0)]
     pub idle_timeout: f64,
     /// Longest task, in seconds.
     #[arg(long, default_value_t = 3600.0)]
     pub max_task_seconds: f64,
-    /// Extra attempts of an action whose effects are missing (0 = the paper's orchestrator).
-    #[arg(long, default_value_t = 2)]
-    pub retries: u32,
     /// The robot's control rate, in steps per second (times frames without `t`).
     #[arg(long, default_value_t = 30.0)]
     pub fps: f64,
@@ -90,6 +79,24 @@ pub struct Args {
     /// (comma-separated; default `state`, plus `sim` with --sim).
     #[arg(long, value_delimiter = ',')]
     pub observation_keys: Vec<String>,
+    /// Perception on the server: an ONNX model (a REACT scene-graph export or an Ultralytics
+    /// YOLO detector, as `grasp perceive --model`) run on the camera image of each request that
+    /// carries no `grasp/frame(s)`; its frame is that instant's perception, as if the robot had
+    /// sent it. The model is loaded once and shared by every robot.
+    #[arg(long)]
+    pub perception: Option<PathBuf>,
+    /// With --perception: the observation key of the camera image (numpy uint8, H x W x 3 or
+    /// 3 x H x W, RGB); a key not found at the top level is a path through nested maps
+    /// separated by `/` (`images/cam_high`).
+    #[arg(long, default_value = grasp_serve::perception::DEFAULT_IMAGE_KEY)]
+    pub perception_image: String,
+    /// With --perception: models loaded, so that this many robots' images are perceived at
+    /// once (default 1: one model behind a lock; ONNX Runtime already spreads one run over the
+    /// cores, see --threads).
+    #[arg(long, default_value_t = 1)]
+    pub perception_sessions: usize,
+    #[command(flatten)]
+    pub model: crate::cmd::perceive::ModelArgs,
 }
 
 /// Starts an in-process bank of the registry's skills on a free loopback port.
@@ -148,28 +155,42 @@ pub fn run(a: Args) -> Result<()> {
         ))
         .into());
     }
-    let task = match &a.goal {
-        Some(goal) => {
-            let dpath = a
-                .domain
-                .as_ref()
-                .expect("clap requires --domain with --goal");
-            Task::Goal {
-                domain: grasp_plan::read_domain(dpath)
-                    .map_err(|e| BadInput(anyhow!("{e}")))?
-                    .into(),
-                goal: crate::cmd::run::goal_places_of(goal)?,
-                replans: a.replans,
-            }
-        }
-        None => {
-            let p = a
-                .actions
-                .as_ref()
-                .expect("clap requires --actions without --goal");
-            Task::Actions(crate::cmd::run::read_actions(p)?)
+    let task = a.task.serve_task()?;
+    if !(1..=64).contains(&a.perception_sessions) {
+        return Err(BadInput(anyhow!(
+            "--perception-sessions {}: expected 1 to 64",
+            a.perception_sessions
+        ))
+        .into());
+    }
+    let perception = match &a.perception {
+        None => None,
+        Some(path) => {
+            let pool = crate::cmd::perceive::PerceiverPool::load(
+                path,
+                &a.model,
+                a.perception_sessions,
+                a.fps,
+            )
+            .with_context(|| format!("--perception {}", path.display()))?;
+            eprintln!(
+                "perception: {} on `{}` (classes {})",
+                path.display(),
+                a.perception_image,
+                pool.class_names().join(", ")
+            );
+            Some(grasp_serve::ServedPerception {
+                predicates: pool.predicate_names(),
+                model: Arc::new(pool),
+                image_key: a.perception_image.clone(),
+            })
         }
     };
+    let max_message_bytes = a.max_message_bytes.unwrap_or(if perception.is_some() {
+        32 << 20
+    } else {
+        2 << 20
+    });
     let mut keys = a.observation_keys.clone();
     if keys.is_empty() {
         keys.push("state".into());
@@ -198,7 +219,7 @@ pub fn run(a: Args) -> Result<()> {
             bank_url: url.clone(),
             bank_api_key: a.bank_api_key.clone(),
             run: RunConfig {
-                retries: a.retries,
+                retries: a.task.retries,
                 ..RunConfig::default()
             },
             fps: a.fps,
@@ -207,7 +228,9 @@ pub fn run(a: Args) -> Result<()> {
             observation_keys: keys,
             max_task_seconds: a.max_task_seconds,
         };
-        let bank = task_bank(cfg).await.map_err(|e| anyhow!("{e}"))?;
+        let bank = task_bank_with(cfg, perception)
+            .await
+            .map_err(|e| anyhow!("{e}"))?;
         if let Some(actions) = bank
             .metadata()
             .get("task")
@@ -236,7 +259,7 @@ pub fn run(a: Args) -> Result<()> {
         let server_cfg = ServerConfig {
             addr: a.listen,
             api_key: a.api_key.clone(),
-            max_message_bytes: a.max_message_bytes,
+            max_message_bytes,
             idle_timeout: Some(Duration::from_secs_f64(a.idle_timeout)),
             ..ServerConfig::default()
         };
