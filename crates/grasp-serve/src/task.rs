@@ -105,6 +105,37 @@ fn task_vocab(cfg: &ServeConfig) -> Vocab {
     {
         v.classes.intern(c);
     }
+    // The predicates the task names, so the relations a robot sends in its frames
+    // reach the live graph: as the domain spells them (`right_of`) and with spaces
+    // (`right of`, the spelling of scene-graph models' predicate lists), since the
+    // learned names are the model's with spaces made underscores.
+    let mut predicate = |p: &str| {
+        v.predicates.intern(p);
+        if p.contains('_') {
+            v.predicates.intern(&p.replace('_', " "));
+        }
+    };
+    match &cfg.task {
+        Task::Actions(actions) => {
+            for a in actions {
+                for atom in std::iter::once(&a.trigger)
+                    .chain(&a.pre)
+                    .chain(&a.add)
+                    .chain(&a.del)
+                {
+                    predicate(&atom.predicate);
+                }
+            }
+        }
+        Task::Goal { goal, domain, .. } => {
+            for g in goal {
+                predicate(&g.predicate);
+            }
+            for d in &domain.predicates {
+                predicate(&d.name);
+            }
+        }
+    }
     match &cfg.task {
         Task::Actions(actions) => {
             for a in actions {
@@ -508,4 +539,66 @@ fn task_thread(
 
 fn lock(s: &Mutex<Status>) -> std::sync::MutexGuard<'_, Status> {
     s.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::frames::FrameParser;
+
+    #[test]
+    fn relations_the_robot_sends_with_the_tasks_predicates_are_kept() {
+        let line = serde_json::json!({
+            "trigger": {"subject": "hand_1", "predicate": "holding", "object": "cup_4"},
+            "start_frame": 10, "end_frame": 40, "emitted_frame": 50, "confidence": 0.9,
+            "pre": [{"subject": "cup_4", "predicate": "on", "object": "tray_2"}],
+            "add": [{"subject": "cup_4", "predicate": "right_of", "object": "tray_2"}],
+            "del": [{"subject": "cup_4", "predicate": "on", "object": "tray_2"}],
+            "objects": {
+                "hand_1": {"id": 1, "class": "hand", "kind": "agent"},
+                "cup_4": {"id": 4, "class": "cup", "kind": "movable"},
+                "tray_2": {"id": 2, "class": "tray", "kind": "static"}
+            }
+        });
+        let actions = TaskAction::from_json(&line.to_string()).unwrap();
+        let cfg = ServeConfig {
+            task: Task::Actions(actions),
+            bank_url: String::new(),
+            bank_api_key: None,
+            run: grasp_run::RunConfig::default(),
+            fps: 30.0,
+            horizon: 50,
+            classes: Vec::new(),
+            observation_keys: Vec::new(),
+            max_task_seconds: 60.0,
+        };
+        let mut parser = FrameParser::new(task_vocab(&cfg), 30.0);
+        let frame = serde_json::json!({"frame": 0, "objects": [
+            {"id": 2, "label": "tray", "box": [0, 0, 100, 100], "score": 0.9},
+            {"id": 4, "label": "cup", "box": [110, 0, 150, 40], "score": 0.9}
+        ], "relations": [
+            {"subject": 4, "object": 2, "predicate": "right of", "score": 0.8},
+            {"subject": 4, "object": 2, "predicate": "on", "score": 0.7},
+            {"subject": 4, "object": 2, "predicate": "under", "score": 0.9}
+        ]});
+        let obs = Value::map([(
+            crate::frames::FRAME_KEY,
+            Value::from(frame.to_string().as_str()),
+        )]);
+        let frames = parser.parse(&obs).unwrap();
+        let vocab = task_vocab(&cfg);
+        let mut kept: Vec<String> = frames[0]
+            .relations
+            .iter()
+            .filter_map(|r| match r.scores {
+                grasp_core::RelScores::Single { predicate, .. } => {
+                    Some(vocab.predicate_name(predicate).to_owned())
+                }
+                grasp_core::RelScores::Dist(_) => None,
+            })
+            .collect();
+        kept.sort();
+        // `under` names nothing of the task and is dropped; the other two are kept.
+        assert_eq!(kept, ["on", "right of"]);
+    }
 }
