@@ -36,6 +36,9 @@ pub enum Error {
     /// Too few objects for the synthetic stream (person, table, shelf and an item).
     #[error("{0} objects: need at least 4 (person, table, shelf, one item)")]
     TooFewObjects(usize),
+    /// The stream did not read (the floor of the stream benchmark reads it in-process).
+    #[error("reading the stream: {0}")]
+    Input(#[from] grasp_core::input::InputError),
     /// The child `grasp learn` did not start.
     #[error("starting grasp learn: {0}")]
     Spawn(std::io::Error),

@@ -105,6 +105,50 @@ pub fn measure(cmd: &mut Command) -> Result<Measure> {
     })
 }
 
+/// What reading a stream costs with no learning: the floor `grasp learn` is compared with,
+/// measured in this process on the same file right after the child ran (the page cache is as
+/// warm for both).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Floor {
+    /// Wall seconds to read the file in 64 KiB blocks and count its lines (I/O alone).
+    pub read_s: f64,
+    /// Wall seconds to decode every frame with the reader `grasp learn` uses (I/O and
+    /// JSON parsing, no graphs, no Algorithm 1, no outputs).
+    pub parse_s: f64,
+    /// Frames the reader returned.
+    pub frames: u64,
+}
+
+/// Measures [`Floor`] on `path`: the lines, then the frames.
+pub fn floor(path: &Path) -> Result<Floor> {
+    use std::io::Read;
+    let start = Instant::now();
+    let mut f = std::fs::File::open(path)?;
+    let mut buf = vec![0u8; 1 << 16];
+    let mut lines = 0u64;
+    loop {
+        let n = f.read(&mut buf)?;
+        if n == 0 {
+            break;
+        }
+        lines += buf[..n].iter().filter(|&&b| b == b'\n').count() as u64;
+    }
+    let read_s = start.elapsed().as_secs_f64();
+    std::hint::black_box(lines);
+    let start = Instant::now();
+    let input = std::io::BufReader::with_capacity(1 << 16, std::fs::File::open(path)?);
+    let mut frames = 0u64;
+    for frame in grasp_core::input::FrameReader::new(input, Default::default()) {
+        std::hint::black_box(frame?);
+        frames += 1;
+    }
+    Ok(Floor {
+        read_s,
+        parse_s: start.elapsed().as_secs_f64(),
+        frames,
+    })
+}
+
 /// The stream benchmark's settings.
 #[derive(Debug, Clone, Serialize)]
 pub struct StreamConfig {
@@ -130,6 +174,8 @@ pub struct StreamRow {
     pub measure: Measure,
     /// Actions the report lists.
     pub actions: usize,
+    /// Reading the same file with no learning, measured right after.
+    pub floor: Floor,
 }
 
 impl StreamRow {
@@ -139,8 +185,8 @@ impl StreamRow {
     }
 }
 
-/// Writes each stream and runs `grasp learn --quiet` on it as a child; `progress` hears
-/// which file is being written.
+/// Writes each stream, runs `grasp learn --quiet` on it as a child, then measures the
+/// [`Floor`] on the same file; `progress` hears which file is being written.
 pub fn run(cfg: &StreamConfig, progress: &dyn Fn(&str)) -> Result<Vec<StreamRow>> {
     if cfg.objects < 4 {
         return Err(Error::TooFewObjects(cfg.objects));
@@ -173,11 +219,13 @@ pub fn run(cfg: &StreamConfig, progress: &dyn Fn(&str)) -> Result<Vec<StreamRow>
         )?;
         let report =
             grasp_domain::Report::from_json(&std::fs::read_to_string(out.join("report.json"))?)?;
+        let floor = floor(&input)?;
         rows.push(StreamRow {
             frames: n,
             input_mib,
             measure,
             actions: report.actions.len(),
+            floor,
         });
     }
     Ok(rows)
@@ -199,5 +247,17 @@ mod tests {
             write_stream(&p, 10, 3),
             Err(Error::TooFewObjects(3))
         ));
+    }
+
+    #[test]
+    fn the_floor_reads_every_frame_and_fails_on_a_bad_line() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("s.jsonl");
+        write_stream(&p, 300, 5).unwrap();
+        let f = floor(&p).unwrap();
+        assert_eq!(f.frames, 300);
+        assert!(f.read_s >= 0.0 && f.parse_s > 0.0);
+        std::fs::write(&p, "{\"frame\": 0, \"objects\": 7}\n").unwrap();
+        assert!(matches!(floor(&p), Err(Error::Input(_))));
     }
 }

@@ -271,6 +271,9 @@ pub struct ContinuousGraph {
     /// Scratch for [`Self::insert_pairs`]: the new keys, and the vector merged into.
     new_keys: Vec<(NodeId, NodeId)>,
     spare: Vec<Pair>,
+    /// Scratch for [`Self::update`]: every node's (id, expired, detected this frame),
+    /// sorted by id, walked beside the pairs' objects instead of hashing each one.
+    status: Vec<(NodeId, bool, bool)>,
     frame: Option<u64>,
     t: f64,
     changes: Vec<Change>,
@@ -286,6 +289,7 @@ impl ContinuousGraph {
             pairs: Vec::new(),
             new_keys: Vec::new(),
             spare: Vec::new(),
+            status: Vec::new(),
             frame: None,
             t: 0.0,
             changes: Vec::new(),
@@ -413,30 +417,47 @@ impl ContinuousGraph {
         }
         self.insert_pairs(&g.edges);
         let ttl = cfg.node_ttl_s;
-        // (expired, detected this frame) of a node.
-        let status = |n: Option<&NodeState>| match n {
-            None => (true, false),
-            Some(n) => (g.t - n.last_t > ttl, n.last_frame == frame),
-        };
+        // (expired, detected this frame) of every node, sorted by id; a node that is not
+        // there is expired.
+        self.status.clear();
+        self.status.extend(
+            self.nodes
+                .values()
+                .map(|n| (n.id, g.t - n.last_t > ttl, n.last_frame == frame)),
+        );
+        self.status.sort_unstable_by_key(|st| st.0);
+        let status = &self.status[..];
         let horizon = frame.saturating_sub(cfg.history_frames);
 
-        let nodes = &self.nodes;
         let changes = &mut self.changes;
         let mut edges = g.edges.iter().peekable();
-        // The subject's status, looked up once per run of its pairs.
+        // The subject's status, looked up once per run of its pairs; the objects of a run
+        // ascend, so theirs is found by walking `status` forward from `next`.
         let mut subject: Option<(NodeId, (bool, bool))> = None;
+        let mut next = 0;
         self.pairs.retain_mut(|pair| {
             let (s, o) = pair.key;
             let cells = &mut pair.cells;
             let (s_expired, s_present) = match subject {
                 Some((id, st)) if id == s => st,
                 _ => {
-                    let st = status(nodes.get(&s));
+                    let i = status.partition_point(|st| st.0 < s);
+                    let st = match status.get(i) {
+                        Some(&(id, e, p)) if id == s => (e, p),
+                        _ => (true, false),
+                    };
                     subject = Some((s, st));
+                    next = 0;
                     st
                 }
             };
-            let (o_expired, o_present) = status(nodes.get(&o));
+            while status.get(next).is_some_and(|st| st.0 < o) {
+                next += 1;
+            }
+            let (o_expired, o_present) = match status.get(next) {
+                Some(&(id, e, p)) if id == o => (e, p),
+                _ => (true, false),
+            };
             if s_expired || o_expired {
                 for l in Layer::ALL {
                     let c = &cells[l.index()];
@@ -512,6 +533,14 @@ impl ContinuousGraph {
     /// sorted by object id.
     pub fn relations_of(&self, subject: NodeId, layer: Layer, frame: u64) -> Vec<Triple> {
         Self::triples(self.pairs_of(subject), layer, frame)
+    }
+
+    /// Whether [`relations_of`](Self::relations_of) would return any relation, without
+    /// building the list.
+    pub fn has_relations_of(&self, subject: NodeId, layer: Layer, frame: u64) -> bool {
+        self.pairs_of(subject)
+            .iter()
+            .any(|p| p.cells[layer.index()].state_at(frame).is_some())
     }
 
     /// The current refined predicate and confidence of a pair in a layer.

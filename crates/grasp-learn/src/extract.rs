@@ -257,10 +257,14 @@ impl ActionExtractor {
         while self.pending.front().is_some_and(|p| p.due <= now) {
             let p = self.pending.front().unwrap();
             let at = if now > p.due { now } else { p.due };
-            let after = Self::topo(g, p.trigger.object, at);
-            if after.is_empty() && now < p.due + slack && g.node(p.trigger.object).is_some() {
+            // (asked without building the list: an episode can wait up to `slack` frames)
+            if !g.has_relations_of(p.trigger.object, Layer::Topological, at)
+                && now < p.due + slack
+                && g.node(p.trigger.object).is_some()
+            {
                 break;
             }
+            let after = Self::topo(g, p.trigger.object, at);
             let p = self.pending.pop_front().unwrap();
             self.emit(p, after, now, out);
         }

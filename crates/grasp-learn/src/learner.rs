@@ -155,6 +155,8 @@ pub struct Learner {
     input_relations_seen: bool,
     fg: FrameGraph,
     changes: Vec<Change>,
+    /// Scratch: the ids of the frame being pushed, to find a duplicate.
+    ids: Vec<NodeId>,
     emitted: Vec<GroundedAction>,
     learned: Learned,
     agents_resolved: usize,
@@ -181,6 +183,7 @@ impl Learner {
             input_relations_seen: false,
             fg: FrameGraph::default(),
             changes: Vec::new(),
+            ids: Vec::new(),
             emitted: Vec::new(),
             learned: Learned::default(),
             agents_resolved: usize::MAX,
@@ -267,7 +270,12 @@ impl Learner {
                 t.assign(&mut frame, vocab);
             }
         }
-        let mut ids: Vec<NodeId> = frame.objects.iter().filter_map(|o| o.id).collect();
+        // Scratch buffers kept from frame to frame: a stream allocates nothing per frame
+        // here (small allocations that live one frame, between the few that live long,
+        // grow glibc's heap over a long stream).
+        let mut ids = std::mem::take(&mut self.ids);
+        ids.clear();
+        ids.extend(frame.objects.iter().filter_map(|o| o.id));
         ids.sort_unstable();
         if let Some(w) = ids.windows(2).find(|w| w[0] == w[1]) {
             return Err(LearnError::DuplicateId {
@@ -275,6 +283,7 @@ impl Learner {
                 id: w[0],
             });
         }
+        self.ids = ids;
         self.input_relations_seen |= !frame.relations.is_empty();
         let use_qsr = match self.config.relations {
             RelationMode::Input => false,
@@ -295,7 +304,9 @@ impl Learner {
         }
         self.resolve_agents(vocab);
         self.builder.build(&frame, vocab, &mut self.fg);
-        let changes = self.graph.update(&self.fg).to_vec();
+        let mut changes = std::mem::take(&mut self.changes);
+        changes.clear();
+        changes.extend_from_slice(self.graph.update(&self.fg));
         // Remember the classes of agents and the objects they act on while the nodes
         // are alive: the actions naming them are emitted zeta frames later.
         for c in changes.iter().filter(|c| c.layer == Layer::Functional) {

@@ -15,7 +15,7 @@ pub struct Args {
 
 #[derive(clap::Subcommand)]
 pub enum What {
-    /// `grasp learn` end to end on a long synthetic stream and a short one: wall time and peak memory of each.
+    /// `grasp learn` end to end on a long synthetic stream and a short one: wall time and peak memory of each, and the time of the reader alone on the same file (the parse floor).
     Stream(StreamArgs),
     /// Phase I on simulated demonstrations: precision, recall and action accuracy per task length (and --noise levels).
     Sweep(SweepArgs),
@@ -68,8 +68,15 @@ fn stream(a: StreamArgs) -> Result<()> {
         a.objects
     );
     println!(
-        "{:>10} {:>12} {:>10} {:>12} {:>14}",
-        "frames", "input MiB", "seconds", "us/frame", "peak RSS MiB"
+        "{:>10} {:>12} {:>10} {:>12} {:>14} {:>10} {:>10} {:>11}",
+        "frames",
+        "input MiB",
+        "seconds",
+        "us/frame",
+        "peak RSS MiB",
+        "parse s",
+        "read s",
+        "learn/parse"
     );
     let mut rows = Vec::new();
     for n in [a.short, a.frames] {
@@ -82,20 +89,31 @@ fn stream(a: StreamArgs) -> Result<()> {
         };
         let row = stream::run(&cfg, &|msg| eprintln!("{msg}"))?.remove(0);
         println!(
-            "{n:>10} {:>12.1} {:>10.2} {:>12.1} {:>14.1}   ({} actions)",
+            "{n:>10} {:>12.1} {:>10.2} {:>12.1} {:>14.1} {:>10.2} {:>10.3} {:>11.2}   ({} actions)",
             row.input_mib,
             row.measure.seconds,
             row.us_per_frame(),
             row.measure.peak_rss_kib as f64 / 1024.0,
+            row.floor.parse_s,
+            row.floor.read_s,
+            row.measure.seconds / row.floor.parse_s,
             row.actions
         );
-        rows.push(row.measure);
+        rows.push(row);
     }
-    let (s, l) = (rows[0], rows[1]);
+    let (s, l) = (&rows[0], &rows[1]);
     println!(
         "peak memory long/short: {:.3}; time per frame long/short: {:.2}",
-        l.peak_rss_kib as f64 / s.peak_rss_kib as f64,
-        (l.seconds / a.frames as f64) / (s.seconds / a.short as f64)
+        l.measure.peak_rss_kib as f64 / s.measure.peak_rss_kib as f64,
+        (l.measure.seconds / a.frames as f64) / (s.measure.seconds / a.short as f64)
+    );
+    println!(
+        "long stream: grasp learn {:.0} MB/s end to end, {:.2}x the reader alone ({:.0} MB/s, \
+         parse floor measured in this run on the same file; reading it without parsing: {:.0} MB/s)",
+        l.input_mib * 1.048576 / l.measure.seconds,
+        l.measure.seconds / l.floor.parse_s,
+        l.input_mib * 1.048576 / l.floor.parse_s,
+        l.input_mib * 1.048576 / l.floor.read_s
     );
     Ok(())
 }

@@ -192,6 +192,13 @@ fn history_answers_queries_in_the_window() {
     assert_eq!(at(&g, 2), [ABOVE]);
     assert_eq!(at(&g, 5), [ABOVE]);
     assert_eq!(at(&g, 6), [BELOW]);
+    for k in 0..8 {
+        assert_eq!(
+            g.has_relations_of(1, Layer::Topological, k),
+            !at(&g, k).is_empty()
+        );
+    }
+    assert!(!g.has_relations_of(2, Layer::Topological, 7));
     assert_eq!(g.relations(Layer::Topological, 7).len(), 1);
     assert!(g.relations(Layer::Functional, 7).is_empty());
 }
