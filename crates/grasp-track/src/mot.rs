@@ -527,10 +527,95 @@ pub fn run_sequence<T: MultiObjectTracker + ?Sized>(
 
 /// Writes rows, one per line.
 pub fn write_rows<W: Write>(mut w: W, rows: &[MotRow]) -> io::Result<()> {
+    // The bytes of `writeln!(w, "{r}")` for each row, built without the formatting
+    // machinery (a sixth of `grasp track`'s instructions went to it), in 64 KiB writes.
+    let mut buf = Vec::with_capacity(1 << 16);
     for r in rows {
-        writeln!(w, "{r}")?;
+        push_row(&mut buf, r);
+        if buf.len() >= (1 << 16) - 256 {
+            w.write_all(&buf)?;
+            buf.clear();
+        }
     }
-    Ok(())
+    w.write_all(&buf)
+}
+
+/// Appends the line of `r` as its `Display` writes it, and a newline.
+fn push_row(out: &mut Vec<u8>, r: &MotRow) {
+    push_uint(out, u64::from(r.frame));
+    out.push(b',');
+    push_uint(out, r.id);
+    for x in [r.x, r.y, r.w, r.h] {
+        out.push(b',');
+        push_fixed(out, x, 2);
+    }
+    out.push(b',');
+    push_fixed(out, r.score, 4);
+    out.extend_from_slice(b",-1,-1,-1\n");
+}
+
+fn push_uint(out: &mut Vec<u8>, mut v: u64) {
+    let mut d = [0u8; 20];
+    let mut i = d.len();
+    loop {
+        i -= 1;
+        d[i] = b'0' + (v % 10) as u8;
+        v /= 10;
+        if v == 0 {
+            break;
+        }
+    }
+    out.extend_from_slice(&d[i..]);
+}
+
+/// Appends `x` with `dec` decimals, byte for byte as `format!("{x:.dec$}")` does.
+///
+/// Fast path for 0 <= x < 1e9: round the shortest decimal that reads back as `x`. Below 1e9
+/// an ulp is far smaller than a unit of the last kept decimal, so no rounding boundary
+/// (a decimal ending in 5 one place further) lies between `x` and its shortest decimal
+/// unless it is that decimal itself: that tie, negative numbers, exponents and the rest go
+/// to the standard formatting, which rounds the exact binary value.
+fn push_fixed(out: &mut Vec<u8>, x: f64, dec: usize) {
+    if (0.0..1e9).contains(&x) {
+        let mut b = zmij::Buffer::new();
+        let s = b.format_finite(x).as_bytes();
+        if !s.contains(&b'e') {
+            let (int, frac) = match s.iter().position(|&c| c == b'.') {
+                Some(i) => (&s[..i], &s[i + 1..]),
+                None => (s, &b""[..]),
+            };
+            if !(frac.len() == dec + 1 && frac[dec] == b'5') {
+                let start = out.len();
+                out.extend_from_slice(int);
+                out.push(b'.');
+                let keep = frac.len().min(dec);
+                out.extend_from_slice(&frac[..keep]);
+                out.resize(out.len() + dec - keep, b'0');
+                if frac.len() > dec && frac[dec] >= b'5' {
+                    // round up, carrying through nines into the integer part
+                    let mut i = out.len();
+                    loop {
+                        if i == start {
+                            out.insert(start, b'1');
+                            break;
+                        }
+                        i -= 1;
+                        match out[i] {
+                            b'.' => {}
+                            b'9' => out[i] = b'0',
+                            _ => {
+                                out[i] += 1;
+                                break;
+                            }
+                        }
+                    }
+                }
+                return;
+            }
+        }
+    }
+    // Writing to a Vec cannot fail.
+    let _ = write!(out, "{x:.dec$}");
 }
 
 /// Parses a tracks file's text (`frame,id,x,y,w,h,score,...`) into rows.
@@ -541,6 +626,91 @@ pub fn parse_tracks(text: &str) -> Result<Vec<MotRow>, MotError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn rows_are_written_as_display_writes_them() {
+        // Values of every kind the fast path sees or hands over: random boxes and scores,
+        // decimals one place past the kept ones (ties) and their neighbours, carries,
+        // negatives, tiny, huge and non-finite values.
+        let mut vals = vec![
+            0.0,
+            -0.0,
+            0.005,
+            0.125,
+            0.375,
+            1.005,
+            2.675,
+            9.995,
+            9.9951,
+            99.995,
+            999.999,
+            0.00005,
+            0.99995,
+            0.99994,
+            1e-7,
+            5e-5,
+            1e9,
+            1.5e9,
+            1e300,
+            -1.005,
+            -3.2,
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::MIN_POSITIVE,
+            123456789.125,
+        ];
+        let mut state = 9u64;
+        let mut next = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for _ in 0..20000 {
+            let scale = [1.0, 10.0, 1000.0, 1e5, 1e8][(next() * 5.0) as usize];
+            vals.push(next() * scale);
+            let k = (next() * 1e6).floor();
+            for t in [
+                k / 1000.0 + 0.0005,
+                k / 100.0 + 0.005,
+                k / 100000.0 + 0.000005,
+            ] {
+                // the doubles just above and below (t is positive)
+                vals.extend([
+                    t,
+                    f64::from_bits(t.to_bits() + 1),
+                    f64::from_bits(t.to_bits() - 1),
+                ]);
+            }
+        }
+        let mut out = Vec::new();
+        for &v in &vals {
+            for dec in [2, 4] {
+                out.clear();
+                push_fixed(&mut out, v, dec);
+                assert_eq!(String::from_utf8_lossy(&out), format!("{v:.dec$}"), "{v:e}");
+            }
+        }
+        let rows: Vec<MotRow> = vals
+            .chunks(5)
+            .enumerate()
+            .filter(|(_, c)| c.len() == 5)
+            .map(|(i, c)| MotRow {
+                frame: i as u32 + 1,
+                id: (i as u64) * 7919,
+                x: c[0],
+                y: c[1],
+                w: c[2],
+                h: c[3],
+                score: c[4],
+            })
+            .collect();
+        let mut fast = Vec::new();
+        write_rows(&mut fast, &rows).unwrap();
+        let slow: String = rows.iter().map(|r| format!("{r}\n")).collect();
+        assert_eq!(String::from_utf8(fast).unwrap(), slow);
+    }
 
     fn err(line: &str) -> ParseErrorKind {
         match parse_line(line, 7) {
