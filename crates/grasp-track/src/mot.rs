@@ -142,14 +142,24 @@ fn parse_fields(line: &str) -> Result<Option<MotLine>, ParseErrorKind> {
     if line.trim().is_empty() {
         return Ok(None);
     }
+    // The pieces `line.split(',')` gives, found with a plain byte loop (the char searcher
+    // cost as much as the numbers); a comma is ASCII, so every cut is a char boundary.
     let mut cols = [""; 8];
     let mut n = 0;
-    for c in line.split(',') {
-        if n < 8 {
-            cols[n] = c;
+    let mut start = 0;
+    for (i, &b) in line.as_bytes().iter().enumerate() {
+        if b == b',' {
+            if n < 8 {
+                cols[n] = &line[start..i];
+            }
+            n += 1;
+            start = i + 1;
         }
-        n += 1;
     }
+    if n < 8 {
+        cols[n] = &line[start..];
+    }
+    n += 1;
     if n < 7 {
         return Err(ParseErrorKind::TooFewColumns {
             found: n,
