@@ -9,11 +9,9 @@
 
 mod common;
 
-use common::{grasp, python, text, workspace};
-use std::io::{Read, Write};
-use std::net::TcpStream;
+use common::{grasp, healthz, python, text, workspace, ServerChild};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 const W: u32 = 640;
@@ -119,32 +117,7 @@ backend = { kind = "scripted", horizon = 5, fill = 0.75, done_after = 2 }
 "#;
 
 /// A `grasp serve` child, killed on drop.
-struct Served {
-    child: Child,
-    port: u16,
-}
-
-impl Drop for Served {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
-
-fn healthz(port: u16) -> bool {
-    let Ok(mut s) = TcpStream::connect(("127.0.0.1", port)) else {
-        return false;
-    };
-    let _ = s.set_read_timeout(Some(Duration::from_secs(2)));
-    if s.write_all(b"GET /healthz HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n")
-        .is_err()
-    {
-        return false;
-    }
-    let mut out = String::new();
-    let _ = s.read_to_string(&mut out);
-    out.starts_with("HTTP/1.1 200")
-}
+type Served = ServerChild;
 
 /// The robot: openpi's client sends the camera image of the scene (hand and cup as
 /// given) and no frame, until the task answers `until`; prints what it saw as JSON.
