@@ -109,7 +109,7 @@ fn task_vocab(cfg: &ServeConfig) -> Vocab {
     // reach the live graph: as the domain spells them (`right_of`) and with spaces
     // (`right of`, the spelling of scene-graph models' predicate lists), since the
     // learned names are the model's with spaces made underscores.
-    let mut predicate = |p: &str| {
+    let predicate = |v: &mut Vocab, p: &str| {
         v.predicates.intern(p);
         if p.contains('_') {
             v.predicates.intern(&p.replace('_', " "));
@@ -123,31 +123,21 @@ fn task_vocab(cfg: &ServeConfig) -> Vocab {
                     .chain(&a.add)
                     .chain(&a.del)
                 {
-                    predicate(&atom.predicate);
+                    predicate(&mut v, &atom.predicate);
                 }
-            }
-        }
-        Task::Goal { goal, domain, .. } => {
-            for g in goal {
-                predicate(&g.predicate);
-            }
-            for d in &domain.predicates {
-                predicate(&d.name);
-            }
-        }
-    }
-    match &cfg.task {
-        Task::Actions(actions) => {
-            for a in actions {
                 for o in a.objects.values() {
                     v.classes.intern(&o.class);
                 }
             }
         }
-        Task::Goal { goal, .. } => {
+        Task::Goal { goal, domain, .. } => {
             for g in goal {
+                predicate(&mut v, &g.predicate);
                 v.classes.intern(&g.subject.class);
                 v.classes.intern(&g.object.class);
+            }
+            for d in &domain.predicates {
+                predicate(&mut v, &d.name);
             }
         }
     }
