@@ -8,6 +8,11 @@
 //! already replaced get their old contents back and the new ones are removed: the
 //! folder holds either all new files or all old ones, never a mix, and no temporary
 //! or backup file is left behind.
+//!
+//! A target that is not a regular file (a device such as `/dev/null`, a FIFO, a socket,
+//! or a symbolic link to one, such as `/dev/stdout`) is written through in place, after
+//! the regular files are in: renaming over it would replace the device with a plain
+//! file, and as root that breaks every later reader of `/dev/null`.
 
 use std::fs::{self, File};
 use std::io::{self, BufWriter, Write};
@@ -35,6 +40,19 @@ fn stage(path: &Path, write: &dyn Fn(&mut dyn Write) -> io::Result<()>) -> io::R
     f.into_inner().map_err(|e| e.into_error())?.sync_all()
 }
 
+/// Whether `path` exists and, followed through symbolic links, is neither a regular
+/// file nor a directory: a device, FIFO or socket, written in place, never replaced.
+fn is_special(path: &Path) -> bool {
+    fs::metadata(path).is_ok_and(|m| !m.is_file() && !m.is_dir())
+}
+
+/// Writes `write`'s output into the existing special file at `path`.
+fn write_through(path: &Path, write: &dyn Fn(&mut dyn Write) -> io::Result<()>) -> io::Result<()> {
+    let mut f = BufWriter::new(fs::OpenOptions::new().write(true).open(path)?);
+    write(&mut f)?;
+    f.flush()
+}
+
 /// Puts the folder back as it was: each replaced file gets its backup back, each
 /// file that did not exist before is removed. Latest first.
 fn roll_back(done: &[(PathBuf, Option<PathBuf>)]) {
@@ -57,13 +75,18 @@ fn roll_back(done: &[(PathBuf, Option<PathBuf>)]) {
 /// removes them and leaves the folder untouched. Then each existing file is moved to
 /// a backup (`.{name}.bak…`) and its temporary renamed into place; if any of these
 /// renames fails, the files already replaced are restored from their backups, the
-/// new ones are removed, and the error is returned. On success the backups are
-/// deleted.
+/// new ones are removed, and the error is returned. Special targets (see the module
+/// docs) are written last, in place; if one fails, the regular files are rolled back
+/// too. On success the backups are deleted.
 pub fn write_all_atomic(dir: &Path, files: &[OutputFile<'_>]) -> io::Result<Vec<PathBuf>> {
     fs::create_dir_all(dir)?;
     let tag = unique_tag();
-    let mut temps: Vec<(PathBuf, PathBuf)> = Vec::with_capacity(files.len());
-    for (name, write) in files {
+    let (special, regular): (Vec<_>, Vec<_>) = files
+        .iter()
+        .enumerate()
+        .partition(|(_, (name, _))| is_special(&dir.join(name)));
+    let mut temps: Vec<(PathBuf, PathBuf)> = Vec::with_capacity(regular.len());
+    for (_, (name, write)) in &regular {
         let tmp = dir.join(format!(".{name}.tmp{tag}"));
         temps.push((tmp.clone(), dir.join(name)));
         if let Err(e) = stage(&tmp, *write) {
@@ -76,7 +99,7 @@ pub fn write_all_atomic(dir: &Path, files: &[OutputFile<'_>]) -> io::Result<Vec<
 
     // (final path, its backup when it replaced a file)
     let mut done: Vec<(PathBuf, Option<PathBuf>)> = Vec::with_capacity(temps.len());
-    for (i, ((tmp, fin), (name, _))) in temps.iter().zip(files).enumerate() {
+    for (i, ((tmp, fin), (_, (name, _)))) in temps.iter().zip(&regular).enumerate() {
         let step = (|| {
             let backup = match fs::symlink_metadata(fin) {
                 // A directory is not replaced: the rename below fails on it.
@@ -106,12 +129,26 @@ pub fn write_all_atomic(dir: &Path, files: &[OutputFile<'_>]) -> io::Result<Vec<
             }
         }
     }
+    for (_, (name, write)) in &special {
+        if let Err(e) = write_through(&dir.join(name), *write) {
+            roll_back(&done);
+            return Err(e);
+        }
+    }
     for (_, backup) in &done {
         if let Some(b) = backup {
             let _ = fs::remove_file(b);
         }
     }
-    Ok(done.into_iter().map(|(fin, _)| fin).collect())
+    // The paths in the order of `files`.
+    let mut paths: Vec<(usize, PathBuf)> = regular
+        .iter()
+        .map(|(i, _)| *i)
+        .zip(done.into_iter().map(|(fin, _)| fin))
+        .chain(special.iter().map(|(i, (name, _))| (*i, dir.join(name))))
+        .collect();
+    paths.sort_by_key(|(i, _)| *i);
+    Ok(paths.into_iter().map(|(_, p)| p).collect())
 }
 
 /// Writes one file atomically: readers see the old contents or the new ones, never
@@ -198,6 +235,46 @@ mod tests {
         assert_eq!(paths, [dir.join("a.txt"), dir.join("b.txt")]);
         assert_eq!(fs::read_to_string(dir.join("a.txt")).unwrap(), "new");
         assert_eq!(names(&dir), ["a.txt", "b.txt"], "backups removed");
+        fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// A FIFO stands for `/dev/null` and `/dev/stdout`: a test must never risk
+    /// replacing the real ones.
+    #[test]
+    fn a_special_file_is_written_through_not_replaced() {
+        use std::os::unix::fs::FileTypeExt;
+        let dir = scratch("fifo");
+        fs::create_dir_all(&dir).unwrap();
+        let fifo = dir.join("out.fifo");
+        let made = std::process::Command::new("mkfifo")
+            .arg(&fifo)
+            .status()
+            .unwrap();
+        assert!(made.success());
+        let reader = {
+            let fifo = fifo.clone();
+            std::thread::spawn(move || fs::read_to_string(fifo).unwrap())
+        };
+        let a = |w: &mut dyn Write| w.write_all(b"a");
+        let b = |w: &mut dyn Write| w.write_all(b"through the pipe");
+        let paths = write_all_atomic(&dir, &[("out.fifo", &b), ("a.txt", &a)]).unwrap();
+        assert_eq!(paths, [fifo.clone(), dir.join("a.txt")]);
+        // Checked before joining: a reader blocked on a FIFO that was replaced never ends.
+        assert!(fs::symlink_metadata(&fifo).unwrap().file_type().is_fifo());
+        assert_eq!(reader.join().unwrap(), "through the pipe");
+        assert_eq!(fs::read_to_string(dir.join("a.txt")).unwrap(), "a");
+        assert_eq!(names(&dir), ["a.txt", "out.fifo"], "no temporary left");
+
+        // Through a symbolic link, as `/dev/stdout` is one: the link stays a link.
+        let link = dir.join("link");
+        std::os::unix::fs::symlink(&fifo, &link).unwrap();
+        let reader = std::thread::spawn(move || fs::read_to_string(fifo).unwrap());
+        write_atomic(&link, |w| w.write_all(b"linked")).unwrap();
+        assert!(fs::symlink_metadata(&link)
+            .unwrap()
+            .file_type()
+            .is_symlink());
+        assert_eq!(reader.join().unwrap(), "linked");
         fs::remove_dir_all(&dir).unwrap();
     }
 
