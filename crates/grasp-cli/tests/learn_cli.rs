@@ -733,3 +733,59 @@ fn paper_settings_reproduce_the_class_level_outputs() {
         assert_eq!(report(&out), report(&pinned), "{name}/report.json");
     }
 }
+
+/// `holding` and `Holding`, `next to` and `next_to` are one PDDL predicate, so they are
+/// one relation from the reader on: a stream that spells a predicate two ways on
+/// alternate frames learns what the stream with one spelling learns. Before the fold
+/// the two spellings flickered against each other and every action was lost.
+#[test]
+fn predicates_spelled_two_ways_are_one_predicate() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let o = run(&[
+        "sim",
+        "--scenario",
+        "kitchen",
+        "--seed",
+        "3",
+        "--out",
+        d.join("sim").to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let frames = std::fs::read_to_string(d.join("sim/frames.jsonl")).unwrap();
+    let mixed: Vec<String> = frames
+        .lines()
+        .enumerate()
+        .map(|(i, l)| {
+            if i % 2 == 1 {
+                l.replace("\"holding\":", "\"Holding\":")
+                    .replace("\"next to\":", "\"next_to\":")
+            } else {
+                l.to_owned()
+            }
+        })
+        .collect();
+    let respelled = mixed.iter().filter(|l| l.contains("\"Holding\":")).count();
+    assert!(respelled > 100, "{respelled} lines respelled");
+    std::fs::write(d.join("mixed.jsonl"), mixed.join("\n") + "\n").unwrap();
+    for (input, out) in [("sim/frames.jsonl", "one"), ("mixed.jsonl", "two")] {
+        let o = run(&[
+            "learn",
+            d.join(input).to_str().unwrap(),
+            "--out",
+            d.join(out).to_str().unwrap(),
+            "--quiet",
+        ]);
+        assert!(o.status.success(), "{}", text(&o));
+    }
+    for f in ["domain.pddl", "problem.pddl"] {
+        let one = std::fs::read_to_string(d.join("one").join(f)).unwrap();
+        let two = std::fs::read_to_string(d.join("two").join(f)).unwrap();
+        assert_eq!(one, two, "{f} differs");
+    }
+    let domain = std::fs::read_to_string(d.join("one/domain.pddl")).unwrap();
+    assert!(
+        domain.matches("(:action").count() >= 2,
+        "the kitchen stream learns its moves:\n{domain}"
+    );
+}

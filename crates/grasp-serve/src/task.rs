@@ -106,15 +106,9 @@ fn task_vocab(cfg: &ServeConfig) -> Vocab {
         v.classes.intern(c);
     }
     // The predicates the task names, so the relations a robot sends in its frames
-    // reach the live graph: as the domain spells them (`right_of`) and with spaces
-    // (`right of`, the spelling of scene-graph models' predicate lists), since the
-    // learned names are the model's with spaces made underscores.
-    let predicate = |v: &mut Vocab, p: &str| {
-        v.predicates.intern(p);
-        if p.contains('_') {
-            v.predicates.intern(&p.replace('_', " "));
-        }
-    };
+    // reach the live graph. The vocabulary folds spellings of one PDDL name, so the
+    // domain's `right_of` also stands for `right of`, the spelling of scene-graph
+    // models' predicate lists.
     match &cfg.task {
         Task::Actions(actions) => {
             for a in actions {
@@ -123,7 +117,7 @@ fn task_vocab(cfg: &ServeConfig) -> Vocab {
                     .chain(&a.add)
                     .chain(&a.del)
                 {
-                    predicate(&mut v, &atom.predicate);
+                    v.predicates.intern(&atom.predicate);
                 }
                 for o in a.objects.values() {
                     v.classes.intern(&o.class);
@@ -132,12 +126,12 @@ fn task_vocab(cfg: &ServeConfig) -> Vocab {
         }
         Task::Goal { goal, domain, .. } => {
             for g in goal {
-                predicate(&mut v, &g.predicate);
+                v.predicates.intern(&g.predicate);
                 v.classes.intern(&g.subject.class);
                 v.classes.intern(&g.object.class);
             }
             for d in &domain.predicates {
-                predicate(&mut v, &d.name);
+                v.predicates.intern(&d.name);
             }
         }
     }
@@ -588,7 +582,8 @@ mod tests {
             })
             .collect();
         kept.sort();
-        // `under` names nothing of the task and is dropped; the other two are kept.
-        assert_eq!(kept, ["on", "right of"]);
+        // `under` names nothing of the task and is dropped; the other two are kept,
+        // the robot's `right of` as the task's `right_of`.
+        assert_eq!(kept, ["on", "right_of"]);
     }
 }
