@@ -85,6 +85,24 @@ impl Letterbox {
 const COEF_BITS: u32 = 11;
 const COEF_ONE: f32 = (1 << COEF_BITS) as f32;
 
+/// `1 / 255` in two parts, for [`unit`]: the f32 nearest `1 / 255` with its last 8 bits
+/// of mantissa cleared (16 significant bits, so that a byte times it is exact in f32),
+/// and the f32 nearest the rest. `v * K_HI + v * K_LO` is then `v / 255` within
+/// 2^-40 of it before the one rounding of the sum, and `v / 255` of a byte is never
+/// that close to a midpoint between two f32 (its bits repeat the byte's): the sum rounds
+/// to the f32 division's result, for every byte (the test
+/// `unit_is_the_division_by_255_for_every_byte` checks all 256). A division per value
+/// would be the slowest step of the letterbox and a table lookup does not vectorise.
+const K_HI: f32 = 0.003_921_509;
+const K_LO: f32 = 5.983_839e-8;
+
+/// A byte value (0..=255) as the model reads it: `v as f32 / 255.0`, bit for bit.
+#[inline(always)]
+fn unit(v: i32) -> f32 {
+    let f = v as f32;
+    f * K_HI + f * K_LO
+}
+
 /// The letterbox of one geometry with its tables, reused frame after frame.
 ///
 /// The resize is `cv2.resize(img, (new_w, new_h), interpolation=cv2.INTER_LINEAR)`
@@ -93,8 +111,12 @@ const COEF_ONE: f32 = (1 << COEF_BITS) as f32;
 /// f32, 11-bit fixed-point weights (columns clamp the position at the borders, rows
 /// keep their weights and clamp the rows they read), a horizontal pass into 32-bit
 /// sums and OpenCV's vectorised vertical pass rounding to 8 bits. The model gets the
-/// bytes the reference feeds it, then `/ 255` through a table, channels first. No
-/// allocation per frame.
+/// bytes the reference feeds it, then `/ 255`, channels first. No allocation per frame.
+///
+/// The passes work on one channel at a time (rows are split into R, G and B first, or
+/// the horizontal pass writes them split) so that every loop after the split is a
+/// straight run over a channel's values, which LLVM vectorises; on x86-64 with AVX2
+/// the loops are compiled a second time for AVX2 and picked at run time.
 #[derive(Debug, Clone)]
 pub struct Resampler {
     lb: Letterbox,
@@ -104,14 +126,15 @@ pub struct Resampler {
     xw: Vec<(i32, i32)>,
     /// Per output row: its two source rows and their weights.
     ytab: Vec<(u32, u32, i32, i32)>,
-    /// Horizontally resampled rows (sums scaled by 2048), and which source row each holds.
+    /// Horizontally resampled rows, channels first (3 x new_w sums scaled by 2048), and
+    /// which source row each holds.
     rows: [Vec<i32>; 2],
     held: [u32; 2],
-    /// One output row's bytes, interleaved (the 2x path keeps row sums here too).
-    line: Vec<u8>,
-    sums: Vec<u16>,
-    /// Byte value to model input.
-    lut: [f32; 256],
+    /// Source rows split into channels: one row (3 x src_w) without resize, two for the
+    /// exact half.
+    split: Vec<u8>,
+    /// Whether this CPU runs the AVX2 build of the loops (and SSSE3's byte shuffle).
+    avx2: bool,
 }
 
 impl Resampler {
@@ -153,10 +176,13 @@ impl Resampler {
                 (row(s), row(s + 1), b0, b1)
             })
             .collect();
-        let mut lut = [0f32; 256];
-        for (i, v) in lut.iter_mut().enumerate() {
-            *v = i as f32 / 255.0;
-        }
+        let split = if nw == sw && nh == sh {
+            3 * sw
+        } else if sw == 2 * nw && sh == 2 * nh {
+            6 * sw
+        } else {
+            0
+        };
         Resampler {
             lb,
             xofs,
@@ -164,13 +190,8 @@ impl Resampler {
             ytab,
             rows: [vec![0; nw * 3], vec![0; nw * 3]],
             held: [u32::MAX; 2],
-            line: vec![0; nw * 3],
-            sums: if sw == 2 * nw && sh == 2 * nh {
-                vec![0; sw * 3]
-            } else {
-                Vec::new()
-            },
-            lut,
+            split: vec![0; split],
+            avx2: has_avx2(),
         }
     }
 
@@ -188,7 +209,7 @@ impl Resampler {
         assert_eq!(rgb.len(), sw * sh * 3, "image bytes for its size");
         assert_eq!(out.len(), 3 * size * size, "model input of 3 x size x size");
         let plane = size * size;
-        let pad = self.lut[usize::from(PAD_VALUE)];
+        let pad = unit(i32::from(PAD_VALUE));
         let (nw, nh) = (lb.new_w as usize, lb.new_h as usize);
         let (px, py) = (lb.pad_x as usize, lb.pad_y as usize);
         for c in 0..3 {
@@ -202,12 +223,48 @@ impl Resampler {
         }
         let (r, rest) = out.split_at_mut(plane);
         let (g, b) = rest.split_at_mut(plane);
-        let lut = &self.lut;
+        // The rows held are the last frame's: a geometry whose first output row reads
+        // the rows its last read (one output row, a one-row image) would reuse them.
+        self.held = [u32::MAX; 2];
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: `avx2` is true only when `has_avx2` found AVX2 and SSSE3 on this
+            // CPU, the features `image_avx2` is compiled for.
+            unsafe { self.image_avx2(rgb, [r, g, b]) };
+            return;
+        }
+        self.image(rgb, [r, g, b], false);
+    }
+
+    /// [`image`](Self::image) compiled for AVX2: the same code, wider vectors.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,ssse3")]
+    unsafe fn image_avx2(&mut self, rgb: &[u8], out: [&mut [f32]; 3]) {
+        self.image(rgb, out, true);
+    }
+
+    /// The resized image into the three planes (the border is already filled).
+    /// `ssse3`: the CPU has SSSE3 (rows are split into channels with its byte shuffle).
+    #[inline(always)]
+    fn image(&mut self, rgb: &[u8], out: [&mut [f32]; 3], ssse3: bool) {
+        let lb = self.lb;
+        let (sw, sh) = (lb.src_w as usize, lb.src_h as usize);
+        let size = lb.size as usize;
+        let (nw, nh) = (lb.new_w as usize, lb.new_h as usize);
+        let (px, py) = (lb.pad_x as usize, lb.pad_y as usize);
         let line = |y: usize| &rgb[y * sw * 3..(y + 1) * sw * 3];
+        let [r, g, b] = out;
+        let mut planes = [r, g, b];
         if nw == sw && nh == sh {
-            // No resize (the reference skips it too): bytes through the table.
+            // No resize (the reference skips it too): bytes to floats.
+            let (sr, rest) = self.split.split_at_mut(sw);
+            let (sg, sb) = rest.split_at_mut(sw);
             for y in 0..nh {
-                planes(line(y), lut, (py + y) * size + px, nw, r, g, b);
+                deinterleave(line(y), sr, sg, sb, ssse3);
+                let base = (py + y) * size + px;
+                for (p, s) in planes.iter_mut().zip([&*sr, &*sg, &*sb]) {
+                    unit_row(s, &mut p[base..base + nw]);
+                }
             }
             return;
         }
@@ -215,18 +272,21 @@ impl Resampler {
             // Exactly half (1280x720 into 640): OpenCV switches to INTER_AREA, the mean
             // of each 2x2 block rounded, which is also what the weights (1024, 1024) of
             // the general path give; this is the same arithmetic without the tables.
+            let (top, bottom) = self.split.split_at_mut(3 * sw);
+            let (t0, rest) = top.split_at_mut(sw);
+            let (t1, t2) = rest.split_at_mut(sw);
+            let (u0, rest) = bottom.split_at_mut(sw);
+            let (u1, u2) = rest.split_at_mut(sw);
             for y in 0..nh {
-                let (top, bottom) = (line(2 * y), line(2 * y + 1));
-                for ((s, &t), &u) in self.sums.iter_mut().zip(top).zip(bottom) {
-                    *s = u16::from(t) + u16::from(u);
-                }
-                for (d, s) in self.line.chunks_exact_mut(3).zip(self.sums.chunks_exact(6)) {
-                    d[0] = ((s[0] + s[3] + 2) >> 2) as u8;
-                    d[1] = ((s[1] + s[4] + 2) >> 2) as u8;
-                    d[2] = ((s[2] + s[5] + 2) >> 2) as u8;
-                }
+                deinterleave(line(2 * y), t0, t1, t2, ssse3);
+                deinterleave(line(2 * y + 1), u0, u1, u2, ssse3);
                 let base = (py + y) * size + px;
-                planes(&self.line, lut, base, nw, r, g, b);
+                for (p, (t, u)) in planes
+                    .iter_mut()
+                    .zip([(&*t0, &*u0), (&*t1, &*u1), (&*t2, &*u2)])
+                {
+                    half_row(t, u, &mut p[base..base + nw]);
+                }
             }
             return;
         }
@@ -246,48 +306,176 @@ impl Resampler {
                 hresample(line(y1 as usize), &self.xofs, &self.xw, &mut self.rows[1]);
                 self.held[1] = y1;
             }
-            // OpenCV's vertical pass for 8-bit output on x86 (VResizeLinearVec_32s8u):
-            // sums down by 4 bits, the top 16 bits of each product, then + 2 >> 2.
-            for ((d, &s0), &s1) in self.line.iter_mut().zip(&self.rows[0]).zip(&self.rows[1]) {
-                let t = ((b0 * (s0 >> 4)) >> 16) + ((b1 * (s1 >> 4)) >> 16);
-                *d = ((t + 2) >> 2).clamp(0, 255) as u8;
-            }
             let base = (py + y) * size + px;
-            planes(&self.line, lut, base, nw, r, g, b);
+            let (s0, s1) = (&self.rows[0], &self.rows[1]);
+            for (c, p) in planes.iter_mut().enumerate() {
+                let ch = c * nw..(c + 1) * nw;
+                vresample(&s0[ch.clone()], &s1[ch], b0, b1, &mut p[base..base + nw]);
+            }
         }
     }
 }
 
-/// One interleaved row of `nw` pixels into the three planes at `base`, through `lut`.
-fn planes(
-    line: &[u8],
-    lut: &[f32; 256],
-    base: usize,
-    nw: usize,
-    r: &mut [f32],
-    g: &mut [f32],
-    b: &mut [f32],
-) {
-    let dst = r[base..base + nw]
-        .iter_mut()
-        .zip(&mut g[base..base + nw])
-        .zip(&mut b[base..base + nw]);
-    for (((r, g), b), p) in dst.zip(line.chunks_exact(3)) {
-        *r = lut[usize::from(p[0])];
-        *g = lut[usize::from(p[1])];
-        *b = lut[usize::from(p[2])];
+/// Whether the AVX2 build of the loops runs here.
+fn has_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("ssse3")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
     }
 }
 
-/// One source row through the horizontal taps: per output column and channel, the
-/// sum of two pixels with weights summing to 2048.
+/// One channel's bytes to model input.
+#[inline(always)]
+fn unit_row(src: &[u8], dst: &mut [f32]) {
+    for (d, &s) in dst.iter_mut().zip(src) {
+        *d = unit(i32::from(s));
+    }
+}
+
+/// One channel of an output row of the exact half from its two source rows: each 2x2
+/// block's sum, `+ 2 >> 2` (OpenCV's INTER_AREA for a factor of 2).
+#[inline(always)]
+fn half_row(top: &[u8], bottom: &[u8], dst: &mut [f32]) {
+    for ((d, t), u) in dst
+        .iter_mut()
+        .zip(top.chunks_exact(2))
+        .zip(bottom.chunks_exact(2))
+    {
+        let s = u16::from(t[0]) + u16::from(t[1]) + u16::from(u[0]) + u16::from(u[1]);
+        *d = unit(i32::from((s + 2) >> 2));
+    }
+}
+
+/// One channel of an output row from two horizontally resampled rows: OpenCV's
+/// vertical pass for 8-bit output on x86 (`VResizeLinearVec_32s8u`): sums down by 4
+/// bits, the top 16 bits of each product with its 11-bit weight, then `+ 2 >> 2`. The
+/// products fit 32 bits (sums < 2^20 >> 4 times weights <= 2^11), so i32 arithmetic
+/// gives OpenCV's i16 `mulhi` bit for bit.
+#[inline(always)]
+fn vresample(s0: &[i32], s1: &[i32], b0: i32, b1: i32, dst: &mut [f32]) {
+    for ((d, &a), &c) in dst.iter_mut().zip(s0).zip(s1) {
+        let t = ((b0 * (a >> 4)) >> 16) + ((b1 * (c >> 4)) >> 16);
+        *d = unit(((t + 2) >> 2).clamp(0, 255));
+    }
+}
+
+/// One source row through the horizontal taps into `dst`, channels first (R of every
+/// column, then G, then B): per output column and channel, the sum of two pixels with
+/// weights summing to 2048.
+#[inline(always)]
 fn hresample(line: &[u8], xofs: &[(u32, u32)], xw: &[(i32, i32)], dst: &mut [i32]) {
-    for ((&(a, b), &(wa, wb)), d) in xofs.iter().zip(xw).zip(dst.chunks_exact_mut(3)) {
+    let n = xofs.len();
+    let (dr, rest) = dst.split_at_mut(n);
+    let (dg, db) = rest.split_at_mut(n);
+    let dst = dr.iter_mut().zip(dg.iter_mut()).zip(db.iter_mut());
+    for ((&(a, b), &(wa, wb)), ((r, g), bl)) in xofs.iter().zip(xw).zip(dst) {
         let (a, b) = (a as usize, b as usize);
         let (pa, pb) = (&line[a..a + 3], &line[b..b + 3]);
-        d[0] = i32::from(pa[0]) * wa + i32::from(pb[0]) * wb;
-        d[1] = i32::from(pa[1]) * wa + i32::from(pb[1]) * wb;
-        d[2] = i32::from(pa[2]) * wa + i32::from(pb[2]) * wb;
+        *r = i32::from(pa[0]) * wa + i32::from(pb[0]) * wb;
+        *g = i32::from(pa[1]) * wa + i32::from(pb[1]) * wb;
+        *bl = i32::from(pa[2]) * wa + i32::from(pb[2]) * wb;
+    }
+}
+
+/// One interleaved RGB row into its three channels.
+#[inline(always)]
+fn deinterleave(src: &[u8], r: &mut [u8], g: &mut [u8], b: &mut [u8], ssse3: bool) {
+    #[cfg(target_arch = "x86_64")]
+    if ssse3 {
+        // SAFETY: `ssse3` is true only in `image_avx2`, which runs only where SSSE3 was
+        // detected.
+        unsafe { simd::deinterleave_ssse3(src, r, g, b) };
+        return;
+    }
+    let _ = ssse3;
+    deinterleave_scalar(src, r, g, b);
+}
+
+/// [`deinterleave`] a pixel at a time (and the tail of the SSSE3 version).
+#[inline(always)]
+fn deinterleave_scalar(src: &[u8], r: &mut [u8], g: &mut [u8], b: &mut [u8]) {
+    let dst = r.iter_mut().zip(g.iter_mut()).zip(b.iter_mut());
+    for (p, ((r, g), b)) in src.chunks_exact(3).zip(dst) {
+        *r = p[0];
+        *g = p[1];
+        *b = p[2];
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+mod simd {
+    //! SSSE3's byte shuffle for the one step LLVM does not vectorise well: splitting
+    //! interleaved RGB bytes into channels.
+    use std::arch::x86_64::{__m128i, _mm_loadu_si128, _mm_or_si128, _mm_shuffle_epi8};
+    use std::arch::x86_64::{_mm_setzero_si128, _mm_storeu_si128};
+
+    /// `pshufb` masks: entry `3 * c + k` takes, into byte `i` of channel `c`'s 16,
+    /// source byte `3 * i + c` when it lies in the `k`-th 16 bytes of the 48 (and zero,
+    /// 0x80, otherwise); or-ing the three shuffles gives the channel.
+    const MASKS: [[u8; 16]; 9] = masks();
+
+    const fn masks() -> [[u8; 16]; 9] {
+        let mut m = [[0x80u8; 16]; 9];
+        let mut c = 0;
+        while c < 3 {
+            let mut i = 0;
+            while i < 16 {
+                let s = 3 * i + c;
+                m[3 * c + s / 16][i] = (s % 16) as u8;
+                i += 1;
+            }
+            c += 1;
+        }
+        m
+    }
+
+    /// One channel of 16 pixels from their 48 bytes `s`.
+    #[inline]
+    #[target_feature(enable = "ssse3")]
+    unsafe fn channel(s: &[__m128i; 3], m: &[__m128i]) -> __m128i {
+        let a = _mm_shuffle_epi8(s[0], m[0]);
+        let b = _mm_shuffle_epi8(s[1], m[1]);
+        let c = _mm_shuffle_epi8(s[2], m[2]);
+        _mm_or_si128(_mm_or_si128(a, b), c)
+    }
+
+    /// [`super::deinterleave`] 16 pixels at a time. Safety: the CPU has SSSE3.
+    #[target_feature(enable = "ssse3")]
+    pub(super) unsafe fn deinterleave_ssse3(src: &[u8], r: &mut [u8], g: &mut [u8], b: &mut [u8]) {
+        let n = r.len();
+        assert!(src.len() == 3 * n && g.len() == n && b.len() == n);
+        let mut m = [_mm_setzero_si128(); 9];
+        for (v, bytes) in m.iter_mut().zip(&MASKS) {
+            // SAFETY: 16 bytes read from a 16-byte array (unaligned load).
+            *v = unsafe { _mm_loadu_si128(bytes.as_ptr().cast()) };
+        }
+        let body = n / 16 * 16;
+        for x in (0..body).step_by(16) {
+            // SAFETY: x + 16 <= n, so the 48 bytes from 3x lie in `src` (3n long) and
+            // the 16 from x in `r`, `g` and `b` (n long each); the loads and stores are
+            // unaligned.
+            unsafe {
+                let p = src.as_ptr().add(3 * x).cast::<__m128i>();
+                let s = [
+                    _mm_loadu_si128(p),
+                    _mm_loadu_si128(p.add(1)),
+                    _mm_loadu_si128(p.add(2)),
+                ];
+                _mm_storeu_si128(r.as_mut_ptr().add(x).cast(), channel(&s, &m[0..3]));
+                _mm_storeu_si128(g.as_mut_ptr().add(x).cast(), channel(&s, &m[3..6]));
+                _mm_storeu_si128(b.as_mut_ptr().add(x).cast(), channel(&s, &m[6..9]));
+            }
+        }
+        super::deinterleave_scalar(
+            &src[3 * body..],
+            &mut r[body..],
+            &mut g[body..],
+            &mut b[body..],
+        );
     }
 }
 
@@ -441,6 +629,161 @@ mod tests {
                             assert_eq!(got, f32::from(want) / 255.0, "{w}x{h} ({x}, {y}, {c})");
                         }
                     }
+                }
+            }
+        }
+    }
+
+    /// The letterbox as it was computed before the passes were split into channels
+    /// (interleaved rows, a table for `/ 255`, no SIMD), with the tables of `Resampler`:
+    /// the reference the fast paths must match bit for bit.
+    fn reference_fill(lb: Letterbox, rgb: &[u8], out: &mut [f32]) {
+        let t = Resampler::new(lb);
+        let (sw, sh) = (lb.src_w as usize, lb.src_h as usize);
+        let size = lb.size as usize;
+        assert_eq!(rgb.len(), sw * sh * 3);
+        assert_eq!(out.len(), 3 * size * size);
+        let plane = size * size;
+        let mut lut = [0f32; 256];
+        for (i, v) in lut.iter_mut().enumerate() {
+            *v = i as f32 / 255.0;
+        }
+        let pad = lut[usize::from(PAD_VALUE)];
+        let (nw, nh) = (lb.new_w as usize, lb.new_h as usize);
+        let (px, py) = (lb.pad_x as usize, lb.pad_y as usize);
+        for c in 0..3 {
+            let p = &mut out[c * plane..(c + 1) * plane];
+            p[..py * size].fill(pad);
+            p[(py + nh) * size..].fill(pad);
+            for row in py..py + nh {
+                p[row * size..row * size + px].fill(pad);
+                p[row * size + px + nw..(row + 1) * size].fill(pad);
+            }
+        }
+        let (r, rest) = out.split_at_mut(plane);
+        let (g, b) = rest.split_at_mut(plane);
+        let planes = |line: &[u8], base: usize, r: &mut [f32], g: &mut [f32], b: &mut [f32]| {
+            for (x, p) in line.chunks_exact(3).enumerate() {
+                r[base + x] = lut[usize::from(p[0])];
+                g[base + x] = lut[usize::from(p[1])];
+                b[base + x] = lut[usize::from(p[2])];
+            }
+        };
+        let line = |y: usize| &rgb[y * sw * 3..(y + 1) * sw * 3];
+        if nw == sw && nh == sh {
+            for y in 0..nh {
+                planes(line(y), (py + y) * size + px, r, g, b);
+            }
+            return;
+        }
+        let mut out_line = vec![0u8; nw * 3];
+        if sw == 2 * nw && sh == 2 * nh {
+            let mut sums = vec![0u16; sw * 3];
+            for y in 0..nh {
+                let (top, bottom) = (line(2 * y), line(2 * y + 1));
+                for ((s, &t), &u) in sums.iter_mut().zip(top).zip(bottom) {
+                    *s = u16::from(t) + u16::from(u);
+                }
+                for (d, s) in out_line.chunks_exact_mut(3).zip(sums.chunks_exact(6)) {
+                    d[0] = ((s[0] + s[3] + 2) >> 2) as u8;
+                    d[1] = ((s[1] + s[4] + 2) >> 2) as u8;
+                    d[2] = ((s[2] + s[5] + 2) >> 2) as u8;
+                }
+                planes(&out_line, (py + y) * size + px, r, g, b);
+            }
+            return;
+        }
+        let hresample = |line: &[u8], dst: &mut [i32]| {
+            for ((&(a, b), &(wa, wb)), d) in t.xofs.iter().zip(&t.xw).zip(dst.chunks_exact_mut(3)) {
+                let (a, b) = (a as usize, b as usize);
+                for c in 0..3 {
+                    d[c] = i32::from(line[a + c]) * wa + i32::from(line[b + c]) * wb;
+                }
+            }
+        };
+        let (mut s0, mut s1) = (vec![0i32; nw * 3], vec![0i32; nw * 3]);
+        for y in 0..nh {
+            let (y0, y1, b0, b1) = t.ytab[y];
+            hresample(line(y0 as usize), &mut s0);
+            hresample(line(y1 as usize), &mut s1);
+            for ((d, &s0), &s1) in out_line.iter_mut().zip(&s0).zip(&s1) {
+                let t = ((b0 * (s0 >> 4)) >> 16) + ((b1 * (s1 >> 4)) >> 16);
+                *d = ((t + 2) >> 2).clamp(0, 255) as u8;
+            }
+            planes(&out_line, (py + y) * size + px, r, g, b);
+        }
+    }
+
+    /// Bytes that look like nothing in particular (a multiplicative hash of the index).
+    fn noise(n: usize, seed: usize) -> Vec<u8> {
+        (0..n)
+            .map(|i| ((i + seed).wrapping_mul(2_654_435_761) >> 11) as u8)
+            .collect()
+    }
+
+    #[test]
+    fn unit_is_the_division_by_255_for_every_byte() {
+        // K_HI has 16 significant bits, so that a byte times it is exact.
+        assert_eq!(K_HI.to_bits() & 0xff, 0);
+        assert_eq!(K_HI.to_bits(), (1.0f32 / 255.0).to_bits() & !0xff);
+        for v in 0..=255 {
+            assert_eq!(unit(v).to_bits(), (v as f32 / 255.0).to_bits(), "{v}");
+        }
+    }
+
+    #[test]
+    fn the_fast_paths_give_the_reference_bits() {
+        // Into 640 and into small squares: the exact half (even and odd halves), no
+        // resize (widths with and without a tail after the 16-pixel blocks), downscales
+        // by integer and other factors, upscales, portrait and single-row images.
+        let cases = [
+            (1280, 720, 640),
+            (640, 480, 640),
+            (1920, 1080, 640),
+            (1279, 719, 640),
+            (1281, 721, 640),
+            (641, 481, 640),
+            (639, 479, 640),
+            (960, 540, 640),
+            (320, 240, 640),
+            (333, 77, 640),
+            (300, 500, 640),
+            (17, 1000, 640),
+            (1000, 17, 64),
+            (7, 5, 12),
+            (13, 9, 6),
+            (8, 6, 4),
+            (6, 4, 6),
+            (33, 20, 33),
+            (47, 3, 47),
+            (34, 18, 17),
+            (66, 30, 33),
+            (1, 1, 8),
+            (2, 1, 8),
+            (3, 2, 1),
+            (5, 9, 640),
+        ];
+        for (w, h, size) in cases {
+            let l = Letterbox::new(w, h, size);
+            let n = 3 * (size * size) as usize;
+            let mut want = vec![0f32; n];
+            for avx2 in [false, true] {
+                let mut r = Resampler::new(l);
+                if avx2 && !r.avx2 {
+                    continue;
+                }
+                r.avx2 = avx2;
+                // Two different frames through one resampler: its buffers are reused.
+                for seed in [0, 12345] {
+                    let rgb = noise((w * h * 3) as usize, seed);
+                    reference_fill(l, &rgb, &mut want);
+                    let mut got = vec![f32::NAN; n];
+                    r.fill(&rgb, &mut got);
+                    let bad = got
+                        .iter()
+                        .zip(&want)
+                        .position(|(a, b)| a.to_bits() != b.to_bits());
+                    assert_eq!(bad, None, "{w}x{h} into {size}, avx2 {avx2}, seed {seed}");
                 }
             }
         }

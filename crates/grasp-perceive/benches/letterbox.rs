@@ -1,0 +1,39 @@
+//! The letterbox of one frame size, timed: `cargo bench -p grasp-perceive --bench
+//! letterbox -- [WxH [FRAMES]]` prints the mean wall time per fill (default 1280x720,
+//! 300 frames, into the 640 square). Plain `main` so that callgrind counts it as it is:
+//! `valgrind --tool=callgrind --toggle-collect='*Resampler*fill*' BINARY 1280x720 1`
+//! gives the instructions of one fill (the tables are built outside the count).
+
+use grasp_perceive::letterbox::{Letterbox, Resampler};
+use std::hint::black_box;
+use std::time::Instant;
+
+fn main() {
+    let args: Vec<String> = std::env::args()
+        .skip(1)
+        .filter(|a| a != "--bench")
+        .collect();
+    let (w, h) = args
+        .first()
+        .and_then(|s| s.split_once('x'))
+        .map(|(w, h)| (w.parse().expect("width"), h.parse().expect("height")))
+        .unwrap_or((1280u32, 720u32));
+    let frames: usize = args.get(1).map_or(300, |s| s.parse().expect("frames"));
+    // A frame whose bytes vary in x, y and channel, as camera pixels do.
+    let rgb: Vec<u8> = (0..(w * h * 3) as usize)
+        .map(|i| (i.wrapping_mul(2_654_435_761) >> 13) as u8)
+        .collect();
+    let lb = Letterbox::new(w, h, 640);
+    let mut r = Resampler::new(lb);
+    let mut out = vec![0f32; 3 * 640 * 640];
+    r.fill(&rgb, &mut out);
+    let t = Instant::now();
+    for _ in 0..frames {
+        r.fill(black_box(&rgb), black_box(&mut out));
+    }
+    let per = t.elapsed().as_secs_f64() / frames as f64;
+    println!(
+        "letterbox {w}x{h}: {:.3} ms per frame over {frames}",
+        per * 1e3
+    );
+}
