@@ -115,8 +115,10 @@ fn unit(v: i32) -> f32 {
 ///
 /// The passes work on one channel at a time (rows are split into R, G and B first, or
 /// the horizontal pass writes them split) so that every loop after the split is a
-/// straight run over a channel's values, which LLVM vectorises; on x86-64 with AVX2
-/// the loops are compiled a second time for AVX2 and picked at run time.
+/// straight run over a channel's values, which LLVM vectorises; on x86-64 the
+/// horizontal pass uses SSE2's `pmaddwd` (the baseline), and with AVX2 the loops are
+/// compiled a second time for AVX2, picked at run time, and the exact half reads the
+/// interleaved rows with its own kernel.
 #[derive(Debug, Clone)]
 pub struct Resampler {
     lb: Letterbox,
@@ -133,8 +135,40 @@ pub struct Resampler {
     /// Source rows split into channels: one row (3 x src_w) without resize, two for the
     /// exact half.
     split: Vec<u8>,
-    /// Whether this CPU runs the AVX2 build of the loops (and SSSE3's byte shuffle).
-    avx2: bool,
+    /// The instructions the loops use on this CPU.
+    level: Level,
+}
+
+/// Which build of the loops runs: the widest this CPU has (the tests run every one).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+enum Level {
+    /// Plain Rust, any target (on x86-64 only the tests pick it).
+    #[cfg_attr(target_arch = "x86_64", allow(dead_code))]
+    Scalar,
+    /// x86-64's baseline: the horizontal pass with SSE2.
+    Sse2,
+    /// AVX2 and SSSE3, detected at run time.
+    Avx2,
+}
+
+impl Level {
+    /// The widest on this CPU.
+    fn detect() -> Level {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2")
+                && std::arch::is_x86_feature_detected!("ssse3")
+            {
+                Level::Avx2
+            } else {
+                Level::Sse2
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            Level::Scalar
+        }
+    }
 }
 
 impl Resampler {
@@ -191,7 +225,7 @@ impl Resampler {
             rows: [vec![0; nw * 3], vec![0; nw * 3]],
             held: [u32::MAX; 2],
             split: vec![0; split],
-            avx2: has_avx2(),
+            level: Level::detect(),
         }
     }
 
@@ -227,26 +261,26 @@ impl Resampler {
         // the rows its last read (one output row, a one-row image) would reuse them.
         self.held = [u32::MAX; 2];
         #[cfg(target_arch = "x86_64")]
-        if self.avx2 {
-            // SAFETY: `avx2` is true only when `has_avx2` found AVX2 and SSSE3 on this
-            // CPU, the features `image_avx2` is compiled for.
+        if self.level == Level::Avx2 {
+            // SAFETY: `Level::Avx2` is set only where `Level::detect` found AVX2 and
+            // SSSE3 on this CPU, the features `image_avx2` is compiled for.
             unsafe { self.image_avx2(rgb, [r, g, b]) };
             return;
         }
-        self.image(rgb, [r, g, b], false);
+        self.image(rgb, [r, g, b], self.level);
     }
 
     /// [`image`](Self::image) compiled for AVX2: the same code, wider vectors.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,ssse3")]
     unsafe fn image_avx2(&mut self, rgb: &[u8], out: [&mut [f32]; 3]) {
-        self.image(rgb, out, true);
+        self.image(rgb, out, Level::Avx2);
     }
 
     /// The resized image into the three planes (the border is already filled).
-    /// `ssse3`: the CPU has SSSE3 (rows are split into channels with its byte shuffle).
+    /// `level`: the instructions this CPU has (and this build is compiled for).
     #[inline(always)]
-    fn image(&mut self, rgb: &[u8], out: [&mut [f32]; 3], ssse3: bool) {
+    fn image(&mut self, rgb: &[u8], out: [&mut [f32]; 3], level: Level) {
         let lb = self.lb;
         let (sw, sh) = (lb.src_w as usize, lb.src_h as usize);
         let size = lb.size as usize;
@@ -260,7 +294,7 @@ impl Resampler {
             let (sr, rest) = self.split.split_at_mut(sw);
             let (sg, sb) = rest.split_at_mut(sw);
             for y in 0..nh {
-                deinterleave(line(y), sr, sg, sb, ssse3);
+                deinterleave(line(y), sr, sg, sb, level);
                 let base = (py + y) * size + px;
                 for (p, s) in planes.iter_mut().zip([&*sr, &*sg, &*sb]) {
                     unit_row(s, &mut p[base..base + nw]);
@@ -272,14 +306,29 @@ impl Resampler {
             // Exactly half (1280x720 into 640): OpenCV switches to INTER_AREA, the mean
             // of each 2x2 block rounded, which is also what the weights (1024, 1024) of
             // the general path give; this is the same arithmetic without the tables.
+            #[cfg(target_arch = "x86_64")]
+            if level == Level::Avx2 {
+                for y in 0..nh {
+                    let base = (py + y) * size + px;
+                    let [r, g, b] = &mut planes;
+                    let out = [
+                        &mut r[base..base + nw],
+                        &mut g[base..base + nw],
+                        &mut b[base..base + nw],
+                    ];
+                    // SAFETY: `Level::Avx2` only where AVX2 and SSSE3 were detected.
+                    unsafe { simd::half_rows_avx2(line(2 * y), line(2 * y + 1), out) };
+                }
+                return;
+            }
             let (top, bottom) = self.split.split_at_mut(3 * sw);
             let (t0, rest) = top.split_at_mut(sw);
             let (t1, t2) = rest.split_at_mut(sw);
             let (u0, rest) = bottom.split_at_mut(sw);
             let (u1, u2) = rest.split_at_mut(sw);
             for y in 0..nh {
-                deinterleave(line(2 * y), t0, t1, t2, ssse3);
-                deinterleave(line(2 * y + 1), u0, u1, u2, ssse3);
+                deinterleave(line(2 * y), t0, t1, t2, level);
+                deinterleave(line(2 * y + 1), u0, u1, u2, level);
                 let base = (py + y) * size + px;
                 for (p, (t, u)) in planes
                     .iter_mut()
@@ -298,12 +347,14 @@ impl Resampler {
                     self.rows.swap(0, 1);
                     self.held.swap(0, 1);
                 } else {
-                    hresample(line(y0 as usize), &self.xofs, &self.xw, &mut self.rows[0]);
+                    let row = &mut self.rows[0];
+                    hresample(line(y0 as usize), &self.xofs, &self.xw, row, level);
                     self.held[0] = y0;
                 }
             }
             if self.held[1] != y1 {
-                hresample(line(y1 as usize), &self.xofs, &self.xw, &mut self.rows[1]);
+                let row = &mut self.rows[1];
+                hresample(line(y1 as usize), &self.xofs, &self.xw, row, level);
                 self.held[1] = y1;
             }
             let base = (py + y) * size + px;
@@ -313,18 +364,6 @@ impl Resampler {
                 vresample(&s0[ch.clone()], &s1[ch], b0, b1, &mut p[base..base + nw]);
             }
         }
-    }
-}
-
-/// Whether the AVX2 build of the loops runs here.
-fn has_avx2() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("ssse3")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
     }
 }
 
@@ -365,12 +404,32 @@ fn vresample(s0: &[i32], s1: &[i32], b0: i32, b1: i32, dst: &mut [f32]) {
 
 /// One source row through the horizontal taps into `dst`, channels first (R of every
 /// column, then G, then B): per output column and channel, the sum of two pixels with
-/// weights summing to 2048.
+/// weights summing to 2048 (exact in i32, so any order of the arithmetic gives
+/// OpenCV's sums).
 #[inline(always)]
-fn hresample(line: &[u8], xofs: &[(u32, u32)], xw: &[(i32, i32)], dst: &mut [i32]) {
+fn hresample(line: &[u8], xofs: &[(u32, u32)], xw: &[(i32, i32)], dst: &mut [i32], level: Level) {
     let n = xofs.len();
     let (dr, rest) = dst.split_at_mut(n);
     let (dg, db) = rest.split_at_mut(n);
+    let mut done = 0;
+    #[cfg(target_arch = "x86_64")]
+    if level >= Level::Sse2 {
+        // SAFETY: SSE2 is part of x86-64.
+        done = unsafe { simd::hresample_sse2(line, xofs, xw, [&mut *dr, &mut *dg, &mut *db]) };
+    }
+    let _ = level;
+    hresample_scalar(
+        line,
+        &xofs[done..],
+        &xw[done..],
+        [&mut dr[done..], &mut dg[done..], &mut db[done..]],
+    );
+}
+
+/// [`hresample`] a column at a time (and the last columns of the SSE2 version).
+#[inline(always)]
+fn hresample_scalar(line: &[u8], xofs: &[(u32, u32)], xw: &[(i32, i32)], dst: [&mut [i32]; 3]) {
+    let [dr, dg, db] = dst;
     let dst = dr.iter_mut().zip(dg.iter_mut()).zip(db.iter_mut());
     for ((&(a, b), &(wa, wb)), ((r, g), bl)) in xofs.iter().zip(xw).zip(dst) {
         let (a, b) = (a as usize, b as usize);
@@ -383,15 +442,14 @@ fn hresample(line: &[u8], xofs: &[(u32, u32)], xw: &[(i32, i32)], dst: &mut [i32
 
 /// One interleaved RGB row into its three channels.
 #[inline(always)]
-fn deinterleave(src: &[u8], r: &mut [u8], g: &mut [u8], b: &mut [u8], ssse3: bool) {
+fn deinterleave(src: &[u8], r: &mut [u8], g: &mut [u8], b: &mut [u8], level: Level) {
     #[cfg(target_arch = "x86_64")]
-    if ssse3 {
-        // SAFETY: `ssse3` is true only in `image_avx2`, which runs only where SSSE3 was
-        // detected.
+    if level == Level::Avx2 {
+        // SAFETY: `Level::Avx2` only where SSSE3 (and AVX2) were detected.
         unsafe { simd::deinterleave_ssse3(src, r, g, b) };
         return;
     }
-    let _ = ssse3;
+    let _ = level;
     deinterleave_scalar(src, r, g, b);
 }
 
@@ -408,10 +466,12 @@ fn deinterleave_scalar(src: &[u8], r: &mut [u8], g: &mut [u8], b: &mut [u8]) {
 
 #[cfg(target_arch = "x86_64")]
 mod simd {
-    //! SSSE3's byte shuffle for the one step LLVM does not vectorise well: splitting
-    //! interleaved RGB bytes into channels.
-    use std::arch::x86_64::{__m128i, _mm_loadu_si128, _mm_or_si128, _mm_shuffle_epi8};
-    use std::arch::x86_64::{_mm_setzero_si128, _mm_storeu_si128};
+    //! The steps LLVM does not vectorise well on its own, written with x86-64
+    //! intrinsics: the horizontal pass (a gather of pixel pairs), splitting interleaved
+    //! RGB bytes into channels, and the exact half straight from interleaved rows. Each
+    //! is compared bit for bit with the scalar reference in the tests. The unsafe is
+    //! the unaligned loads and stores, each inside bounds checked just before it.
+    use std::arch::x86_64::*;
 
     /// `pshufb` masks: entry `3 * c + k` takes, into byte `i` of channel `c`'s 16,
     /// source byte `3 * i + c` when it lies in the `k`-th 16 bytes of the 48 (and zero,
@@ -441,6 +501,146 @@ mod simd {
         let b = _mm_shuffle_epi8(s[1], m[1]);
         let c = _mm_shuffle_epi8(s[2], m[2]);
         _mm_or_si128(_mm_or_si128(a, b), c)
+    }
+
+    /// One column's R, G and B sums (and a fourth of the bytes after its pixels,
+    /// unused): the two pixels' bytes interleaved and widened to i16, then `pmaddwd`
+    /// with the weights as i16 pairs (at most 2048), exact i32 sums as the scalar's.
+    /// (SSE2 is part of x86-64, so this needs no `target_feature` and inlines.)
+    #[inline(always)]
+    unsafe fn column(line: &[u8], (a, b): (u32, u32), (wa, wb): (i32, i32)) -> __m128i {
+        let four = |i: u32| {
+            let i = i as usize;
+            u32::from_le_bytes(line[i..i + 4].try_into().expect("4 bytes"))
+        };
+        let (pa, pb) = (four(a), four(b));
+        let px = _mm_unpacklo_epi8(_mm_cvtsi32_si128(pa as i32), _mm_cvtsi32_si128(pb as i32));
+        let px = _mm_unpacklo_epi8(px, _mm_setzero_si128());
+        _mm_madd_epi16(px, _mm_set1_epi32((wb << 16) | (wa & 0xffff)))
+    }
+
+    /// [`super::hresample`] four columns at a time: four [`column`]s transposed into
+    /// four sums of each channel. Returns how many columns it did: a multiple of four,
+    /// short of the columns whose second pixel is the row's last (its fourth byte
+    /// would be past the row), which the caller does one at a time. Safety: the CPU
+    /// has SSE2 (every x86-64).
+    #[target_feature(enable = "sse2")]
+    pub(super) unsafe fn hresample_sse2(
+        line: &[u8],
+        xofs: &[(u32, u32)],
+        xw: &[(i32, i32)],
+        dst: [&mut [i32]; 3],
+    ) -> usize {
+        let [dr, dg, db] = dst;
+        let n = xofs.len();
+        assert!(xw.len() == n && dr.len() == n && dg.len() == n && db.len() == n);
+        // Offsets only grow along the row.
+        let fast = xofs.partition_point(|&(_, b)| b as usize + 4 <= line.len()) / 4 * 4;
+        for x in (0..fast).step_by(4) {
+            let v0 = column(line, xofs[x], xw[x]);
+            let v1 = column(line, xofs[x + 1], xw[x + 1]);
+            let v2 = column(line, xofs[x + 2], xw[x + 2]);
+            let v3 = column(line, xofs[x + 3], xw[x + 3]);
+            let t0 = _mm_unpacklo_epi32(v0, v1); // r0 r1 g0 g1
+            let t1 = _mm_unpacklo_epi32(v2, v3); // r2 r3 g2 g3
+            let t2 = _mm_unpackhi_epi32(v0, v1); // b0 b1 . .
+            let t3 = _mm_unpackhi_epi32(v2, v3); // b2 b3 . .
+            let (r, g, b) = (&mut dr[x..x + 4], &mut dg[x..x + 4], &mut db[x..x + 4]);
+            // SAFETY: each slice is 4 i32, the 16 bytes stored (unaligned).
+            unsafe {
+                _mm_storeu_si128(r.as_mut_ptr().cast(), _mm_unpacklo_epi64(t0, t1));
+                _mm_storeu_si128(g.as_mut_ptr().cast(), _mm_unpackhi_epi64(t0, t1));
+                _mm_storeu_si128(b.as_mut_ptr().cast(), _mm_unpacklo_epi64(t2, t3));
+            }
+        }
+        fast
+    }
+
+    /// Eight values (i32, 0..=255) as [`super::unit`] makes them: the same
+    /// multiplications and addition, lane by lane, in the same order.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    unsafe fn unit8(v: __m256i) -> __m256 {
+        let f = _mm256_cvtepi32_ps(v);
+        _mm256_add_ps(
+            _mm256_mul_ps(f, _mm256_set1_ps(super::K_HI)),
+            _mm256_mul_ps(f, _mm256_set1_ps(super::K_LO)),
+        )
+    }
+
+    /// One output row of the exact half into its three channels, from the two source
+    /// rows still interleaved, 16 output pixels at a time: 32 source pixels of each row
+    /// split into channels by `pshufb` (one 16-pixel half per 128-bit lane), the pairs
+    /// summed by `pmaddubsw` with ones, the two rows added, `+ 2 >> 2`, then to floats.
+    /// The last pixels (fewer than 16) as [`super::half_row`]. Safety: the CPU has
+    /// AVX2 and SSSE3.
+    #[target_feature(enable = "avx2,ssse3")]
+    pub(super) unsafe fn half_rows_avx2(top: &[u8], bottom: &[u8], mut out: [&mut [f32]; 3]) {
+        let nw = out[0].len();
+        assert!(top.len() == 6 * nw && bottom.len() == 6 * nw);
+        assert!(out[1].len() == nw && out[2].len() == nw);
+        let mut m = [_mm256_setzero_si256(); 9];
+        for (v, bytes) in m.iter_mut().zip(&MASKS) {
+            // SAFETY: 16 bytes read from a 16-byte array, into both lanes.
+            *v = unsafe { _mm256_broadcastsi128_si256(_mm_loadu_si128(bytes.as_ptr().cast())) };
+        }
+        let ones = _mm256_set1_epi8(1);
+        let two = _mm256_set1_epi16(2);
+        let body = nw / 16 * 16;
+        for x in (0..body).step_by(16) {
+            let (t, u) = (&top[6 * x..6 * x + 96], &bottom[6 * x..6 * x + 96]);
+            // SAFETY: `t` and `u` are 96 bytes: six unaligned 16-byte loads from each.
+            let (st, su) = unsafe { (load96(t), load96(u)) };
+            for (c, o) in out.iter_mut().enumerate() {
+                let mc = &m[3 * c..3 * c + 3];
+                let pt = _mm256_maddubs_epi16(channel256(&st, mc), ones);
+                let pu = _mm256_maddubs_epi16(channel256(&su, mc), ones);
+                let v = _mm256_srli_epi16(_mm256_add_epi16(_mm256_add_epi16(pt, pu), two), 2);
+                let lo = unit8(_mm256_cvtepi16_epi32(_mm256_castsi256_si128(v)));
+                let hi = unit8(_mm256_cvtepi16_epi32(_mm256_extracti128_si256(v, 1)));
+                let o = &mut o[x..x + 16];
+                // SAFETY: `o` is 16 floats, the two unaligned 8-float stores.
+                unsafe {
+                    _mm256_storeu_ps(o.as_mut_ptr(), lo);
+                    _mm256_storeu_ps(o.as_mut_ptr().add(8), hi);
+                }
+            }
+        }
+        for x in body..nw {
+            for (c, o) in out.iter_mut().enumerate() {
+                let (i, j) = (6 * x + c, 6 * x + 3 + c);
+                let s = u16::from(top[i]) + u16::from(top[j]);
+                let s = s + u16::from(bottom[i]) + u16::from(bottom[j]);
+                o[x] = super::unit(i32::from((s + 2) >> 2));
+            }
+        }
+    }
+
+    /// 32 pixels' 96 bytes as three vectors whose low lanes hold the first 48 bytes
+    /// and high lanes the next 48, for [`channel256`]. Safety: `p` is 96 bytes.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    unsafe fn load96(p: &[u8]) -> [__m256i; 3] {
+        debug_assert_eq!(p.len(), 96);
+        let q = p.as_ptr().cast::<__m128i>();
+        // SAFETY: the caller's 96 bytes are six 16-byte blocks.
+        unsafe {
+            [
+                _mm256_set_m128i(_mm_loadu_si128(q.add(3)), _mm_loadu_si128(q)),
+                _mm256_set_m128i(_mm_loadu_si128(q.add(4)), _mm_loadu_si128(q.add(1))),
+                _mm256_set_m128i(_mm_loadu_si128(q.add(5)), _mm_loadu_si128(q.add(2))),
+            ]
+        }
+    }
+
+    /// One channel of 32 pixels from [`load96`]'s vectors.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    unsafe fn channel256(s: &[__m256i; 3], m: &[__m256i]) -> __m256i {
+        let a = _mm256_shuffle_epi8(s[0], m[0]);
+        let b = _mm256_shuffle_epi8(s[1], m[1]);
+        let c = _mm256_shuffle_epi8(s[2], m[2]);
+        _mm256_or_si256(_mm256_or_si256(a, b), c)
     }
 
     /// [`super::deinterleave`] 16 pixels at a time. Safety: the CPU has SSSE3.
@@ -767,12 +967,12 @@ mod tests {
             let l = Letterbox::new(w, h, size);
             let n = 3 * (size * size) as usize;
             let mut want = vec![0f32; n];
-            for avx2 in [false, true] {
+            for level in [Level::Scalar, Level::Sse2, Level::Avx2] {
                 let mut r = Resampler::new(l);
-                if avx2 && !r.avx2 {
+                if level > r.level {
                     continue;
                 }
-                r.avx2 = avx2;
+                r.level = level;
                 // Two different frames through one resampler: its buffers are reused.
                 for seed in [0, 12345] {
                     let rgb = noise((w * h * 3) as usize, seed);
@@ -783,7 +983,7 @@ mod tests {
                         .iter()
                         .zip(&want)
                         .position(|(a, b)| a.to_bits() != b.to_bits());
-                    assert_eq!(bad, None, "{w}x{h} into {size}, avx2 {avx2}, seed {seed}");
+                    assert_eq!(bad, None, "{w}x{h} into {size}, {level:?}, seed {seed}");
                 }
             }
         }
