@@ -116,9 +116,10 @@ fn unit(v: i32) -> f32 {
 /// The passes work on one channel at a time (rows are split into R, G and B first, or
 /// the horizontal pass writes them split) so that every loop after the split is a
 /// straight run over a channel's values, which LLVM vectorises; on x86-64 the
-/// horizontal pass uses SSE2's `pmaddwd` (the baseline), and with AVX2 the loops are
-/// compiled a second time for AVX2, picked at run time, and the exact half reads the
-/// interleaved rows with its own kernel.
+/// horizontal pass uses SSE2's `pmaddwd` (the baseline), and with AVX2 (detected at
+/// run time) the loops are compiled a second time for AVX2 and the two common cases,
+/// no resize (640x480) and the exact half (1280x720), read the interleaved rows with
+/// their own kernels.
 #[derive(Debug, Clone)]
 pub struct Resampler {
     lb: Letterbox,
@@ -126,6 +127,11 @@ pub struct Resampler {
     xofs: Vec<(u32, u32)>,
     /// Per output column: their weights (sum 2048).
     xw: Vec<(i32, i32)>,
+    /// The weights as i16 pairs in one i32 (`pmaddwd`'s operand).
+    xw16: Vec<i32>,
+    /// How many columns the SSE2 pass does: a multiple of 4, all of whose pixels have
+    /// 4 bytes inside a row (it reads a pixel as a u32).
+    quads: usize,
     /// Per output row: its two source rows and their weights.
     ytab: Vec<(u32, u32, i32, i32)>,
     /// Horizontally resampled rows, channels first (3 x new_w sums scaled by 2048), and
@@ -133,7 +139,7 @@ pub struct Resampler {
     rows: [Vec<i32>; 2],
     held: [u32; 2],
     /// Source rows split into channels: one row (3 x src_w) without resize, two for the
-    /// exact half.
+    /// exact half (without AVX2).
     split: Vec<u8>,
     /// The instructions the loops use on this CPU.
     level: Level,
@@ -210,6 +216,14 @@ impl Resampler {
                 (row(s), row(s + 1), b0, b1)
             })
             .collect();
+        let xw16 = xw.iter().map(|&(a, b)| (b << 16) | (a & 0xffff)).collect();
+        let row = 3 * sw;
+        let quads = xofs
+            .iter()
+            .position(|&(a, b): &(u32, u32)| a.max(b) as usize + 4 > row)
+            .unwrap_or(nw)
+            / 4
+            * 4;
         let split = if nw == sw && nh == sh {
             3 * sw
         } else if sw == 2 * nw && sh == 2 * nh {
@@ -221,6 +235,8 @@ impl Resampler {
             lb,
             xofs,
             xw,
+            xw16,
+            quads,
             ytab,
             rows: [vec![0; nw * 3], vec![0; nw * 3]],
             held: [u32::MAX; 2],
@@ -270,6 +286,36 @@ impl Resampler {
         self.image(rgb, [r, g, b], self.level);
     }
 
+    /// One source row (`src_w * 3` bytes) through the horizontal taps into `rows[k]`,
+    /// channels first (R of every column, then G, then B): per output column and
+    /// channel, the sum of two pixels with weights summing to 2048 (exact in i32, so
+    /// any order of the arithmetic gives OpenCV's sums).
+    #[inline(always)]
+    fn hresample(&mut self, line: &[u8], k: usize, level: Level) {
+        let n = self.xofs.len();
+        let (dr, rest) = self.rows[k].split_at_mut(n);
+        let (dg, db) = rest.split_at_mut(n);
+        let mut done = 0;
+        #[cfg(target_arch = "x86_64")]
+        if level >= Level::Sse2 {
+            assert_eq!(line.len(), 3 * self.lb.src_w as usize);
+            let q = self.quads;
+            let dst = [&mut dr[..q], &mut dg[..q], &mut db[..q]];
+            // SAFETY: SSE2 is part of x86-64; `new` counted `quads` so that the pixels
+            // of those columns have 4 bytes inside a row of `src_w * 3` bytes, as
+            // `line` is.
+            unsafe { simd::hresample_sse2(line, &self.xofs[..q], &self.xw16[..q], dst) };
+            done = q;
+        }
+        let _ = level;
+        hresample_scalar(
+            line,
+            &self.xofs[done..],
+            &self.xw[done..],
+            [&mut dr[done..], &mut dg[done..], &mut db[done..]],
+        );
+    }
+
     /// [`image`](Self::image) compiled for AVX2: the same code, wider vectors.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,ssse3")]
@@ -291,10 +337,25 @@ impl Resampler {
         let mut planes = [r, g, b];
         if nw == sw && nh == sh {
             // No resize (the reference skips it too): bytes to floats.
+            #[cfg(target_arch = "x86_64")]
+            if level == Level::Avx2 {
+                for y in 0..nh {
+                    let base = (py + y) * size + px;
+                    let [r, g, b] = &mut planes;
+                    let out = [
+                        &mut r[base..base + nw],
+                        &mut g[base..base + nw],
+                        &mut b[base..base + nw],
+                    ];
+                    // SAFETY: `Level::Avx2` only where AVX2 and SSSE3 were detected.
+                    unsafe { simd::unit_rows_avx2(line(y), out) };
+                }
+                return;
+            }
             let (sr, rest) = self.split.split_at_mut(sw);
             let (sg, sb) = rest.split_at_mut(sw);
             for y in 0..nh {
-                deinterleave(line(y), sr, sg, sb, level);
+                deinterleave(line(y), sr, sg, sb);
                 let base = (py + y) * size + px;
                 for (p, s) in planes.iter_mut().zip([&*sr, &*sg, &*sb]) {
                     unit_row(s, &mut p[base..base + nw]);
@@ -327,8 +388,8 @@ impl Resampler {
             let (u0, rest) = bottom.split_at_mut(sw);
             let (u1, u2) = rest.split_at_mut(sw);
             for y in 0..nh {
-                deinterleave(line(2 * y), t0, t1, t2, level);
-                deinterleave(line(2 * y + 1), u0, u1, u2, level);
+                deinterleave(line(2 * y), t0, t1, t2);
+                deinterleave(line(2 * y + 1), u0, u1, u2);
                 let base = (py + y) * size + px;
                 for (p, (t, u)) in planes
                     .iter_mut()
@@ -347,14 +408,12 @@ impl Resampler {
                     self.rows.swap(0, 1);
                     self.held.swap(0, 1);
                 } else {
-                    let row = &mut self.rows[0];
-                    hresample(line(y0 as usize), &self.xofs, &self.xw, row, level);
+                    self.hresample(line(y0 as usize), 0, level);
                     self.held[0] = y0;
                 }
             }
             if self.held[1] != y1 {
-                let row = &mut self.rows[1];
-                hresample(line(y1 as usize), &self.xofs, &self.xw, row, level);
+                self.hresample(line(y1 as usize), 1, level);
                 self.held[1] = y1;
             }
             let base = (py + y) * size + px;
@@ -402,31 +461,7 @@ fn vresample(s0: &[i32], s1: &[i32], b0: i32, b1: i32, dst: &mut [f32]) {
     }
 }
 
-/// One source row through the horizontal taps into `dst`, channels first (R of every
-/// column, then G, then B): per output column and channel, the sum of two pixels with
-/// weights summing to 2048 (exact in i32, so any order of the arithmetic gives
-/// OpenCV's sums).
-#[inline(always)]
-fn hresample(line: &[u8], xofs: &[(u32, u32)], xw: &[(i32, i32)], dst: &mut [i32], level: Level) {
-    let n = xofs.len();
-    let (dr, rest) = dst.split_at_mut(n);
-    let (dg, db) = rest.split_at_mut(n);
-    let mut done = 0;
-    #[cfg(target_arch = "x86_64")]
-    if level >= Level::Sse2 {
-        // SAFETY: SSE2 is part of x86-64.
-        done = unsafe { simd::hresample_sse2(line, xofs, xw, [&mut *dr, &mut *dg, &mut *db]) };
-    }
-    let _ = level;
-    hresample_scalar(
-        line,
-        &xofs[done..],
-        &xw[done..],
-        [&mut dr[done..], &mut dg[done..], &mut db[done..]],
-    );
-}
-
-/// [`hresample`] a column at a time (and the last columns of the SSE2 version).
+/// [`Resampler::hresample`] a column at a time (and the last columns of the SSE2 version).
 #[inline(always)]
 fn hresample_scalar(line: &[u8], xofs: &[(u32, u32)], xw: &[(i32, i32)], dst: [&mut [i32]; 3]) {
     let [dr, dg, db] = dst;
@@ -442,20 +477,7 @@ fn hresample_scalar(line: &[u8], xofs: &[(u32, u32)], xw: &[(i32, i32)], dst: [&
 
 /// One interleaved RGB row into its three channels.
 #[inline(always)]
-fn deinterleave(src: &[u8], r: &mut [u8], g: &mut [u8], b: &mut [u8], level: Level) {
-    #[cfg(target_arch = "x86_64")]
-    if level == Level::Avx2 {
-        // SAFETY: `Level::Avx2` only where SSSE3 (and AVX2) were detected.
-        unsafe { simd::deinterleave_ssse3(src, r, g, b) };
-        return;
-    }
-    let _ = level;
-    deinterleave_scalar(src, r, g, b);
-}
-
-/// [`deinterleave`] a pixel at a time (and the tail of the SSSE3 version).
-#[inline(always)]
-fn deinterleave_scalar(src: &[u8], r: &mut [u8], g: &mut [u8], b: &mut [u8]) {
+fn deinterleave(src: &[u8], r: &mut [u8], g: &mut [u8], b: &mut [u8]) {
     let dst = r.iter_mut().zip(g.iter_mut()).zip(b.iter_mut());
     for (p, ((r, g), b)) in src.chunks_exact(3).zip(dst) {
         *r = p[0];
@@ -467,10 +489,12 @@ fn deinterleave_scalar(src: &[u8], r: &mut [u8], g: &mut [u8], b: &mut [u8]) {
 #[cfg(target_arch = "x86_64")]
 mod simd {
     //! The steps LLVM does not vectorise well on its own, written with x86-64
-    //! intrinsics: the horizontal pass (a gather of pixel pairs), splitting interleaved
-    //! RGB bytes into channels, and the exact half straight from interleaved rows. Each
-    //! is compared bit for bit with the scalar reference in the tests. The unsafe is
-    //! the unaligned loads and stores, each inside bounds checked just before it.
+    //! intrinsics: the horizontal pass (a gather of pixel pairs; SSE2, the baseline)
+    //! and, with AVX2, the rows without resize and the exact half read straight from
+    //! the interleaved rows (RGB split into channels by `pshufb`). Each is compared bit
+    //! for bit with the scalar reference in the tests. The unsafe is the unaligned
+    //! loads and stores, inside bounds checked just before them, or (the horizontal
+    //! pass) inside the row as `Resampler::new` counted its columns.
     use std::arch::x86_64::*;
 
     /// `pshufb` masks: entry `3 * c + k` takes, into byte `i` of channel `c`'s 16,
@@ -493,67 +517,66 @@ mod simd {
         m
     }
 
-    /// One channel of 16 pixels from their 48 bytes `s`.
-    #[inline]
-    #[target_feature(enable = "ssse3")]
-    unsafe fn channel(s: &[__m128i; 3], m: &[__m128i]) -> __m128i {
-        let a = _mm_shuffle_epi8(s[0], m[0]);
-        let b = _mm_shuffle_epi8(s[1], m[1]);
-        let c = _mm_shuffle_epi8(s[2], m[2]);
-        _mm_or_si128(_mm_or_si128(a, b), c)
-    }
-
     /// One column's R, G and B sums (and a fourth of the bytes after its pixels,
     /// unused): the two pixels' bytes interleaved and widened to i16, then `pmaddwd`
     /// with the weights as i16 pairs (at most 2048), exact i32 sums as the scalar's.
-    /// (SSE2 is part of x86-64, so this needs no `target_feature` and inlines.)
+    /// Safety: 4 bytes from `p + a` and from `p + b` are readable. (SSE2 is part of
+    /// x86-64, so this needs no `target_feature` and inlines.)
     #[inline(always)]
-    unsafe fn column(line: &[u8], (a, b): (u32, u32), (wa, wb): (i32, i32)) -> __m128i {
-        let four = |i: u32| {
-            let i = i as usize;
-            u32::from_le_bytes(line[i..i + 4].try_into().expect("4 bytes"))
+    unsafe fn column(p: *const u8, (a, b): (u32, u32), w: i32) -> __m128i {
+        // SAFETY: the caller's 4 bytes at each offset, read unaligned.
+        let (pa, pb) = unsafe {
+            (
+                p.add(a as usize).cast::<i32>().read_unaligned(),
+                p.add(b as usize).cast::<i32>().read_unaligned(),
+            )
         };
-        let (pa, pb) = (four(a), four(b));
-        let px = _mm_unpacklo_epi8(_mm_cvtsi32_si128(pa as i32), _mm_cvtsi32_si128(pb as i32));
+        let px = _mm_unpacklo_epi8(_mm_cvtsi32_si128(pa), _mm_cvtsi32_si128(pb));
         let px = _mm_unpacklo_epi8(px, _mm_setzero_si128());
-        _mm_madd_epi16(px, _mm_set1_epi32((wb << 16) | (wa & 0xffff)))
+        _mm_madd_epi16(px, _mm_set1_epi32(w))
     }
 
-    /// [`super::hresample`] four columns at a time: four [`column`]s transposed into
-    /// four sums of each channel. Returns how many columns it did: a multiple of four,
-    /// short of the columns whose second pixel is the row's last (its fourth byte
-    /// would be past the row), which the caller does one at a time. Safety: the CPU
-    /// has SSE2 (every x86-64).
+    /// [`super::Resampler::hresample`] four columns at a time: four [`column`]s
+    /// transposed into four sums of each channel, for all of `xofs` (a multiple of 4
+    /// columns). Safety: the CPU has SSE2 (every x86-64), and every offset in `xofs`
+    /// has 4 bytes after it inside `line`.
     #[target_feature(enable = "sse2")]
     pub(super) unsafe fn hresample_sse2(
         line: &[u8],
         xofs: &[(u32, u32)],
-        xw: &[(i32, i32)],
+        xw16: &[i32],
         dst: [&mut [i32]; 3],
-    ) -> usize {
+    ) {
         let [dr, dg, db] = dst;
         let n = xofs.len();
-        assert!(xw.len() == n && dr.len() == n && dg.len() == n && db.len() == n);
-        // Offsets only grow along the row.
-        let fast = xofs.partition_point(|&(_, b)| b as usize + 4 <= line.len()) / 4 * 4;
-        for x in (0..fast).step_by(4) {
-            let v0 = column(line, xofs[x], xw[x]);
-            let v1 = column(line, xofs[x + 1], xw[x + 1]);
-            let v2 = column(line, xofs[x + 2], xw[x + 2]);
-            let v3 = column(line, xofs[x + 3], xw[x + 3]);
+        assert!(n % 4 == 0 && xw16.len() == n && dr.len() == n && dg.len() == n && db.len() == n);
+        let p = line.as_ptr();
+        let cols = xofs.chunks_exact(4).zip(xw16.chunks_exact(4));
+        let out = dr
+            .chunks_exact_mut(4)
+            .zip(dg.chunks_exact_mut(4))
+            .zip(db.chunks_exact_mut(4));
+        for ((o, w), ((r, g), b)) in cols.zip(out) {
+            // SAFETY: the caller's 4 readable bytes at each offset.
+            let (v0, v1, v2, v3) = unsafe {
+                (
+                    column(p, o[0], w[0]),
+                    column(p, o[1], w[1]),
+                    column(p, o[2], w[2]),
+                    column(p, o[3], w[3]),
+                )
+            };
             let t0 = _mm_unpacklo_epi32(v0, v1); // r0 r1 g0 g1
             let t1 = _mm_unpacklo_epi32(v2, v3); // r2 r3 g2 g3
             let t2 = _mm_unpackhi_epi32(v0, v1); // b0 b1 . .
             let t3 = _mm_unpackhi_epi32(v2, v3); // b2 b3 . .
-            let (r, g, b) = (&mut dr[x..x + 4], &mut dg[x..x + 4], &mut db[x..x + 4]);
-            // SAFETY: each slice is 4 i32, the 16 bytes stored (unaligned).
+                                                 // SAFETY: each chunk is 4 i32, the 16 bytes stored (unaligned).
             unsafe {
                 _mm_storeu_si128(r.as_mut_ptr().cast(), _mm_unpacklo_epi64(t0, t1));
                 _mm_storeu_si128(g.as_mut_ptr().cast(), _mm_unpackhi_epi64(t0, t1));
                 _mm_storeu_si128(b.as_mut_ptr().cast(), _mm_unpacklo_epi64(t2, t3));
             }
         }
-        fast
     }
 
     /// Eight values (i32, 0..=255) as [`super::unit`] makes them: the same
@@ -616,6 +639,46 @@ mod simd {
         }
     }
 
+    /// One interleaved row into its three channels as floats, without resize, 32
+    /// pixels at a time: split by `pshufb` as [`half_rows_avx2`], widened to i32, then
+    /// [`unit8`]. The last pixels (fewer than 32) one at a time. Safety: the CPU has
+    /// AVX2 and SSSE3.
+    #[target_feature(enable = "avx2,ssse3")]
+    pub(super) unsafe fn unit_rows_avx2(src: &[u8], mut out: [&mut [f32]; 3]) {
+        let nw = out[0].len();
+        assert!(src.len() == 3 * nw && out[1].len() == nw && out[2].len() == nw);
+        let mut m = [_mm256_setzero_si256(); 9];
+        for (v, bytes) in m.iter_mut().zip(&MASKS) {
+            // SAFETY: 16 bytes read from a 16-byte array, into both lanes.
+            *v = unsafe { _mm256_broadcastsi128_si256(_mm_loadu_si128(bytes.as_ptr().cast())) };
+        }
+        let body = nw / 32 * 32;
+        for x in (0..body).step_by(32) {
+            // SAFETY: 96 bytes from 3x lie in `src` (x + 32 <= nw).
+            let s = unsafe { load96(&src[3 * x..3 * x + 96]) };
+            for (c, o) in out.iter_mut().enumerate() {
+                let v = channel256(&s, &m[3 * c..3 * c + 3]);
+                let (lo, hi) = (_mm256_castsi256_si128(v), _mm256_extracti128_si256(v, 1));
+                let q = [
+                    unit8(_mm256_cvtepu8_epi32(lo)),
+                    unit8(_mm256_cvtepu8_epi32(_mm_srli_si128(lo, 8))),
+                    unit8(_mm256_cvtepu8_epi32(hi)),
+                    unit8(_mm256_cvtepu8_epi32(_mm_srli_si128(hi, 8))),
+                ];
+                let o = &mut o[x..x + 32];
+                for (k, q) in q.into_iter().enumerate() {
+                    // SAFETY: `o` is 32 floats; 8 stored from 8k (unaligned).
+                    unsafe { _mm256_storeu_ps(o.as_mut_ptr().add(8 * k), q) };
+                }
+            }
+        }
+        for x in body..nw {
+            for (c, o) in out.iter_mut().enumerate() {
+                o[x] = super::unit(i32::from(src[3 * x + c]));
+            }
+        }
+    }
+
     /// 32 pixels' 96 bytes as three vectors whose low lanes hold the first 48 bytes
     /// and high lanes the next 48, for [`channel256`]. Safety: `p` is 96 bytes.
     #[inline]
@@ -641,41 +704,6 @@ mod simd {
         let b = _mm256_shuffle_epi8(s[1], m[1]);
         let c = _mm256_shuffle_epi8(s[2], m[2]);
         _mm256_or_si256(_mm256_or_si256(a, b), c)
-    }
-
-    /// [`super::deinterleave`] 16 pixels at a time. Safety: the CPU has SSSE3.
-    #[target_feature(enable = "ssse3")]
-    pub(super) unsafe fn deinterleave_ssse3(src: &[u8], r: &mut [u8], g: &mut [u8], b: &mut [u8]) {
-        let n = r.len();
-        assert!(src.len() == 3 * n && g.len() == n && b.len() == n);
-        let mut m = [_mm_setzero_si128(); 9];
-        for (v, bytes) in m.iter_mut().zip(&MASKS) {
-            // SAFETY: 16 bytes read from a 16-byte array (unaligned load).
-            *v = unsafe { _mm_loadu_si128(bytes.as_ptr().cast()) };
-        }
-        let body = n / 16 * 16;
-        for x in (0..body).step_by(16) {
-            // SAFETY: x + 16 <= n, so the 48 bytes from 3x lie in `src` (3n long) and
-            // the 16 from x in `r`, `g` and `b` (n long each); the loads and stores are
-            // unaligned.
-            unsafe {
-                let p = src.as_ptr().add(3 * x).cast::<__m128i>();
-                let s = [
-                    _mm_loadu_si128(p),
-                    _mm_loadu_si128(p.add(1)),
-                    _mm_loadu_si128(p.add(2)),
-                ];
-                _mm_storeu_si128(r.as_mut_ptr().add(x).cast(), channel(&s, &m[0..3]));
-                _mm_storeu_si128(g.as_mut_ptr().add(x).cast(), channel(&s, &m[3..6]));
-                _mm_storeu_si128(b.as_mut_ptr().add(x).cast(), channel(&s, &m[6..9]));
-            }
-        }
-        super::deinterleave_scalar(
-            &src[3 * body..],
-            &mut r[body..],
-            &mut g[body..],
-            &mut b[body..],
-        );
     }
 }
 
