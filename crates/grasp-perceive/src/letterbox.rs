@@ -85,7 +85,7 @@ impl Letterbox {
 const COEF_BITS: u32 = 11;
 const COEF_ONE: f32 = (1 << COEF_BITS) as f32;
 
-/// `1 / 255` in two parts, for [`unit`]: the f32 nearest `1 / 255` with its last 8 bits
+/// `1 / 255` in two parts, for [`unit()`]: the f32 nearest `1 / 255` with its last 8 bits
 /// of mantissa cleared (16 significant bits, so that a byte times it is exact in f32),
 /// and the f32 nearest the rest. `v * K_HI + v * K_LO` is then `v / 255` within
 /// 2^-40 of it before the one rounding of the sum, and `v / 255` of a byte is never
@@ -128,9 +128,11 @@ pub struct Resampler {
     /// Per output column: their weights (sum 2048).
     xw: Vec<(i32, i32)>,
     /// The weights as i16 pairs in one i32 (`pmaddwd`'s operand).
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
     xw16: Vec<i32>,
     /// How many columns the SSE2 pass does: a multiple of 4, all of whose pixels have
     /// 4 bytes inside a row (it reads a pixel as a u32).
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
     quads: usize,
     /// Per output row: its two source rows and their weights.
     ytab: Vec<(u32, u32, i32, i32)>,
@@ -152,8 +154,10 @@ enum Level {
     #[cfg_attr(target_arch = "x86_64", allow(dead_code))]
     Scalar,
     /// x86-64's baseline: the horizontal pass with SSE2.
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
     Sse2,
     /// AVX2 and SSSE3, detected at run time.
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
     Avx2,
 }
 
@@ -295,9 +299,8 @@ impl Resampler {
         let n = self.xofs.len();
         let (dr, rest) = self.rows[k].split_at_mut(n);
         let (dg, db) = rest.split_at_mut(n);
-        let mut done = 0;
         #[cfg(target_arch = "x86_64")]
-        if level >= Level::Sse2 {
+        let done = if level >= Level::Sse2 {
             assert_eq!(line.len(), 3 * self.lb.src_w as usize);
             let q = self.quads;
             let dst = [&mut dr[..q], &mut dg[..q], &mut db[..q]];
@@ -305,9 +308,15 @@ impl Resampler {
             // of those columns have 4 bytes inside a row of `src_w * 3` bytes, as
             // `line` is.
             unsafe { simd::hresample_sse2(line, &self.xofs[..q], &self.xw16[..q], dst) };
-            done = q;
-        }
-        let _ = level;
+            q
+        } else {
+            0
+        };
+        #[cfg(not(target_arch = "x86_64"))]
+        let done = {
+            let _ = level;
+            0
+        };
         hresample_scalar(
             line,
             &self.xofs[done..],
@@ -536,7 +545,7 @@ mod simd {
         _mm_madd_epi16(px, _mm_set1_epi32(w))
     }
 
-    /// [`super::Resampler::hresample`] four columns at a time: four [`column`]s
+    /// [`super::Resampler::hresample`] four columns at a time: four [`column()`]s
     /// transposed into four sums of each channel, for all of `xofs` (a multiple of 4
     /// columns). Safety: the CPU has SSE2 (every x86-64), and every offset in `xofs`
     /// has 4 bytes after it inside `line`.
@@ -579,7 +588,7 @@ mod simd {
         }
     }
 
-    /// Eight values (i32, 0..=255) as [`super::unit`] makes them: the same
+    /// Eight values (i32, 0..=255) as [`super::unit()`] makes them: the same
     /// multiplications and addition, lane by lane, in the same order.
     #[inline]
     #[target_feature(enable = "avx2")]
