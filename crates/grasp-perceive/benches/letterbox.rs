@@ -5,7 +5,9 @@
 //! perceive` where the decoder and the model run between fills. Plain `main` so that
 //! callgrind counts it as it is:
 //! `valgrind --tool=callgrind --toggle-collect='*Resampler*fill*' BINARY 1280x720 1`
-//! gives the instructions of one fill (the tables are built outside the count).
+//! counts the instructions of two fills, the untimed first one and one timed (the
+//! tables are built outside the count): half of it is one frame's. BINARY is the path
+//! `cargo bench -p grasp-perceive --bench letterbox --no-run` prints.
 
 use grasp_perceive::letterbox::{Letterbox, Resampler};
 use std::hint::black_box;
