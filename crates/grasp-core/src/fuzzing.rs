@@ -2,7 +2,7 @@
 //! stable-toolchain replay of its corpus (`tests/fuzz_corpus.rs`). Not a public API.
 
 use crate::input::{Format, FrameReader, Header, InputError, ReaderOptions};
-use crate::model::{Frame, RelScores};
+use crate::model::{BBox, Frame, Object, RelScores, Relation};
 use crate::output::write_jsonl;
 use crate::vocab::Vocab;
 
@@ -119,6 +119,37 @@ fn same_without_fast_path(input: &[u8], opts: &ReaderOptions) {
         )
     };
     let (fast, slow) = (read(true), read(false));
+    // One frame recycled through `next_into`, left changed by its user in between
+    // (as the learner filters and annotates it): the same frames and error.
+    let mut r = FrameReader::new(input, opts.clone());
+    let mut frame = Frame::default();
+    let mut recycled = Vec::new();
+    let mut err = None;
+    loop {
+        match r.next_into(&mut frame) {
+            Ok(true) => recycled.push(frame.clone()),
+            Ok(false) => break,
+            Err(e) => {
+                err = Some(e.to_string());
+                break;
+            }
+        }
+        frame
+            .objects
+            .push(frame.objects.first().cloned().unwrap_or(Object {
+                id: Some(7),
+                class: 3,
+                bbox: BBox::new(0.0, 0.0, 1.0, 1.0),
+                score: 0.5,
+            }));
+        frame.relations.push(Relation {
+            subject: 9,
+            object: 8,
+            scores: RelScores::Dist(vec![(5, 0.25); 3]),
+        });
+    }
+    assert_eq!(err, fast.1, "recycling the frame changed the error");
+    assert_eq!(recycled, fast.0, "recycling the frame changed the frames");
     assert_eq!(fast.1, slow.1, "the fast path changed the error");
     assert_eq!(fast.0, slow.0, "the fast path changed the frames");
     assert_eq!(

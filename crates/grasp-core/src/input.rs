@@ -123,6 +123,8 @@ pub struct FrameReader<R> {
     /// Whether native lines try the typed fast path first (off only to check it
     /// against the `Value` path, in the fuzz checks).
     fast: bool,
+    /// The fast path's buffers, reused from line to line.
+    scratch: fast::Scratch,
     done: bool,
 }
 
@@ -144,6 +146,7 @@ impl<R: BufRead> FrameReader<R> {
             dropped: Dropped::default(),
             header_preds: Vec::new(),
             fast: true,
+            scratch: fast::Scratch::default(),
             done: false,
         }
     }
@@ -201,13 +204,30 @@ impl<R: BufRead> FrameReader<R> {
     pub fn fps(&self) -> f64 {
         self.opts.fps.or(self.header.fps).unwrap_or(DEFAULT_FPS)
     }
-    /// Reads the next line; `Ok(None)` at the end.
-    fn next_frame(&mut self) -> Result<Option<Frame>, InputError> {
+    /// Reads the next frame into `frame`, reusing its buffers (and its relations'
+    /// distributions): `Ok(false)` at the end. A caller that hands the same frame back
+    /// each time makes the reader allocate nothing per frame on the native fast path,
+    /// so that glibc's heap stays flat on a long stream (blocks that live one frame,
+    /// between the few that live long, fragment it). After an error or the end it
+    /// reads no further, as the iterator; `frame` is then unspecified.
+    pub fn next_into(&mut self, frame: &mut Frame) -> Result<bool, InputError> {
+        if self.done {
+            return Ok(false);
+        }
+        let r = self.next_frame(frame);
+        if !matches!(r, Ok(true)) {
+            self.done = true;
+        }
+        r
+    }
+
+    /// Reads the next line into `out`; `Ok(false)` at the end.
+    fn next_frame(&mut self, out: &mut Frame) -> Result<bool, InputError> {
         loop {
             self.buf.clear();
             let end = read_capped(&mut self.input, &mut self.buf, self.opts.max_line_bytes)?;
             let newline = match end {
-                LineEnd::Eof => return Ok(None),
+                LineEnd::Eof => return Ok(false),
                 LineEnd::TooLong => {
                     self.line += 1;
                     return Err(self.too_long());
@@ -216,10 +236,10 @@ impl<R: BufRead> FrameReader<R> {
                 LineEnd::Unterminated => false,
             };
             let buf = std::mem::take(&mut self.buf);
-            let parsed = self.parse_line(&buf, newline);
+            let parsed = self.parse_line(&buf, newline, out);
             self.buf = buf;
-            if let Some(f) = parsed? {
-                return Ok(Some(f));
+            if parsed? {
+                return Ok(true);
             }
         }
     }
@@ -247,11 +267,18 @@ impl<R: BufRead> FrameReader<R> {
             self.line += 1;
             return Err(self.too_long());
         }
-        self.parse_line(line, true)
+        let mut f = Frame::default();
+        Ok(self.parse_line(line, true, &mut f)?.then_some(f))
     }
 
-    /// Parses one line (without its newline; `newline` tells whether it had one).
-    fn parse_line(&mut self, raw: &[u8], newline: bool) -> Result<Option<Frame>, InputError> {
+    /// Parses one line (without its newline; `newline` tells whether it had one) into
+    /// `out`; `Ok(false)` for a header, a blank line or a dropped frame.
+    fn parse_line(
+        &mut self,
+        raw: &[u8],
+        newline: bool,
+        out: &mut Frame,
+    ) -> Result<bool, InputError> {
         self.line += 1;
         let at = Location {
             line: self.line,
@@ -273,12 +300,14 @@ impl<R: BufRead> FrameReader<R> {
             Ok(text) => {
                 let text = text.trim();
                 if text.is_empty() {
-                    return Ok(None);
+                    return Ok(false);
                 }
-                if self.fast && self.format == Some(Format::Native) && !self.opts.lenient {
-                    if let Some(f) = self.native_fast(text) {
-                        return self.cap_objects(f, Format::Native).map(Some);
-                    }
+                if self.fast
+                    && self.format == Some(Format::Native)
+                    && !self.opts.lenient
+                    && self.native_fast_into(text, out)
+                {
+                    return self.cap_objects(out, Format::Native).map(|()| true);
                 }
                 serde_json::from_str::<Value>(text).map_err(|e| InputError::Json {
                     at: at.clone(),
@@ -295,7 +324,7 @@ impl<R: BufRead> FrameReader<R> {
             // A stream cut mid-line: a lenient reader drops the last line.
             Err(e) if !newline && self.opts.lenient => {
                 self.dropped.add("truncated last line", &e);
-                return Ok(None);
+                return Ok(false);
             }
             Err(e) => return Err(e),
         };
@@ -311,7 +340,7 @@ impl<R: BufRead> FrameReader<R> {
                 return Err(invalid(&at, "header", "a header must be the first line"));
             }
             self.read_header(h, &at)?;
-            return Ok(None);
+            return Ok(false);
         }
         let format = match self.format {
             Some(f) => f,
@@ -329,19 +358,22 @@ impl<R: BufRead> FrameReader<R> {
             Format::ReactOnnx => self.react_onnx(&obj, at),
         };
         match parsed {
-            Ok(Some(f)) => self.cap_objects(f, format).map(Some),
-            Ok(None) => Ok(None), // a dropped frame
+            Ok(Some(f)) => {
+                *out = f;
+                self.cap_objects(out, format).map(|()| true)
+            }
+            Ok(None) => Ok(false), // a dropped frame
             Err(e) => Err(e),
         }
     }
 
     /// At most `max_objects` detections per frame: an error, or for a lenient reader
     /// the highest-scoring ones (in their order; relations naming a dropped one go).
-    fn cap_objects(&mut self, mut f: Frame, format: Format) -> Result<Frame, InputError> {
+    fn cap_objects(&mut self, f: &mut Frame, format: Format) -> Result<(), InputError> {
         let cap = self.opts.max_objects;
         let n = f.objects.len();
         if n <= cap {
-            return Ok(f);
+            return Ok(());
         }
         let e = invalid(
             &Location {
@@ -373,7 +405,7 @@ impl<R: BufRead> FrameReader<R> {
         for _ in cap..n {
             self.dropped.add("objects over the per-frame cap", &e);
         }
-        Ok(f)
+        Ok(())
     }
 
     /// Frame number and time; checks the order. `Ok(None)` when a lenient reader
@@ -526,19 +558,12 @@ impl<R: BufRead> Iterator for FrameReader<R> {
     type Item = Result<Frame, InputError>;
 
     fn next(&mut self) -> Option<Self::Item> {
-        if self.done {
-            return None;
-        }
-        match self.next_frame() {
-            Ok(Some(f)) => Some(Ok(f)),
-            Ok(None) => {
-                self.done = true;
-                None
-            }
-            Err(e) => {
-                self.done = true;
-                Some(Err(e))
-            }
+        // A fresh frame each time: the caller keeps it.
+        let mut f = Frame::default();
+        match self.next_into(&mut f) {
+            Ok(true) => Some(Ok(f)),
+            Ok(false) => None,
+            Err(e) => Some(Err(e)),
         }
     }
 }

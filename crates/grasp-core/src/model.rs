@@ -115,13 +115,26 @@ impl Layer {
     }
 
     /// Parses the snake_case name, also accepting `part-whole` and `partwhole`.
+    /// Compares in place, without allocating: the readers call it per relation.
     pub fn parse(s: &str) -> Option<Layer> {
-        match s.to_ascii_lowercase().replace(['-', ' '], "_").as_str() {
-            "functional" => Some(Layer::Functional),
-            "topological" => Some(Layer::Topological),
-            "part_whole" | "partwhole" => Some(Layer::PartWhole),
-            "attributive" => Some(Layer::Attributive),
-            _ => None,
+        // Lowercased, with `-` and ` ` read as `_` (each one byte, so lengths agree).
+        let norm = |c: u8| match c {
+            b'-' | b' ' => b'_',
+            c => c.to_ascii_lowercase(),
+        };
+        let is = |name: &str| {
+            s.len() == name.len() && s.bytes().zip(name.bytes()).all(|(a, b)| norm(a) == b)
+        };
+        if is("functional") {
+            Some(Layer::Functional)
+        } else if is("topological") {
+            Some(Layer::Topological)
+        } else if is("part_whole") || is("partwhole") {
+            Some(Layer::PartWhole)
+        } else if is("attributive") {
+            Some(Layer::Attributive)
+        } else {
+            None
         }
     }
 }
@@ -189,8 +202,9 @@ pub struct Triple {
     pub object: NodeId,
 }
 
-/// One frame of perception.
-#[derive(Debug, Clone, PartialEq)]
+/// One frame of perception. The default is an empty frame 0 at time 0, for a reader
+/// to fill ([`crate::input::FrameReader::next_into`]).
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct Frame {
     /// Frame number, strictly increasing along a stream.
     pub index: u64,
@@ -205,19 +219,24 @@ pub struct Frame {
 impl Frame {
     /// Keeps the objects for which `keep` is true and drops the relations that touch
     /// the others, renumbering the positions the relations refer to.
+    ///
+    /// `keep` is called once per object, in order. Allocates only when an object goes
+    /// (the learner calls it on every frame of a stream).
     pub fn retain_objects(&mut self, mut keep: impl FnMut(&Object) -> bool) {
-        let mut map = Vec::with_capacity(self.objects.len());
-        let mut n = 0;
-        for o in &self.objects {
+        let Some(first) = self.objects.iter().position(|o| !keep(o)) else {
+            return;
+        };
+        let mut map: Vec<Option<usize>> = Vec::with_capacity(self.objects.len());
+        map.extend((0..first).map(Some));
+        map.push(None);
+        let mut n = first;
+        for o in &self.objects[first + 1..] {
             if keep(o) {
                 map.push(Some(n));
                 n += 1;
             } else {
                 map.push(None);
             }
-        }
-        if n == self.objects.len() {
-            return;
         }
         let mut i = 0;
         self.objects.retain(|_| {

@@ -253,6 +253,17 @@ impl Learner {
         mut frame: Frame,
         vocab: &mut Vocab,
     ) -> Result<&[GroundedAction], LearnError> {
+        self.push_mut(&mut frame, vocab)
+    }
+
+    /// [`Learner::push`] of a frame the caller keeps, to read the next one into
+    /// ([`grasp_core::input::FrameReader::next_into`]): a stream then allocates no
+    /// frame per frame. The frame is left filtered (and annotated, with QSR relations).
+    pub fn push_mut(
+        &mut self,
+        frame: &mut Frame,
+        vocab: &mut Vocab,
+    ) -> Result<&[GroundedAction], LearnError> {
         let alpha = self.config.alpha;
         let before = frame.objects.len();
         frame.retain_objects(|o| o.score >= alpha);
@@ -267,7 +278,7 @@ impl Learner {
                 self.tracker = Some(Box::new(t));
             }
             if let Some(t) = &mut self.tracker {
-                t.assign(&mut frame, vocab);
+                t.assign(frame, vocab);
             }
         }
         // Scratch buffers kept from frame to frame: a stream allocates nothing per frame
@@ -300,10 +311,10 @@ impl Learner {
                 QsrSource::new(qcfg, vocab)
             });
             frame.relations.clear();
-            q.annotate(&mut frame);
+            q.annotate(frame);
         }
         self.resolve_agents(vocab);
-        self.builder.build(&frame, vocab, &mut self.fg);
+        self.builder.build(frame, vocab, &mut self.fg);
         let mut changes = std::mem::take(&mut self.changes);
         changes.clear();
         changes.extend_from_slice(self.graph.update(&self.fg));

@@ -384,8 +384,12 @@ pub fn run(a: Args) -> Result<()> {
         );
         let mut learner: Option<Learner> = None;
         let mut n_actions = 0usize;
-        while let Some(frame) = reader.next() {
-            let frame = frame.map_err(|e| BadInput(anyhow!("{label}: {e}")))?;
+        // One frame read into and pushed again and again: the reader reuses its buffers.
+        let mut frame = grasp_core::Frame::default();
+        while reader
+            .next_into(&mut frame)
+            .map_err(|e| BadInput(anyhow!("{label}: {e}")))?
+        {
             let l = learner.get_or_insert_with(|| {
                 // The header's agent classes apply unless the user named them.
                 if a.agent_classes.is_none() && a.config.is_none() {
@@ -399,7 +403,7 @@ pub fn run(a: Args) -> Result<()> {
                 recorder = Some(TimelineRecorder::new(w, TimelineOptions::default(), l)?);
             }
             let emitted = l
-                .push(frame, reader.vocab_mut())
+                .push_mut(&mut frame, reader.vocab_mut())
                 .map_err(|e| BadInput(anyhow!("{label}: {e}")))?
                 .len();
             if let Some(r) = recorder.as_mut() {

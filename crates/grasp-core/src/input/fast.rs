@@ -12,8 +12,8 @@
 
 use super::check::uint_of;
 use super::FrameReader;
-use crate::model::{BBox, Frame, Layer, NodeId, Object, RelScores, Relation};
-use serde::de::{self, Deserializer, IgnoredAny, MapAccess, SeqAccess, Visitor};
+use crate::model::{BBox, Frame, Layer, NodeId, Object, PredId, RelScores, Relation};
+use serde::de::{self, DeserializeSeed, Deserializer, IgnoredAny, MapAccess, SeqAccess, Visitor};
 use serde::Deserialize;
 use serde_json::Number;
 use std::fmt;
@@ -52,98 +52,403 @@ impl<'de, T: Deserialize<'de>> Deserialize<'de> for Opt<T> {
     }
 }
 
-/// A struct read from a JSON object only: serde's derived structs also take an array
-/// of their fields in order, which the `Value` path rejects.
-struct MapOnly<T>(T);
+/// A string of the line as its byte range, so that the scratch holding it outlives
+/// the line (the reader keeps its buffers from line to line).
+#[derive(Debug, Clone, Copy)]
+struct Span {
+    start: usize,
+    end: usize,
+}
 
-impl<'de, T: Deserialize<'de>> Deserialize<'de> for MapOnly<T> {
-    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        struct V<T>(PhantomData<T>);
-        impl<'de, T: Deserialize<'de>> Visitor<'de> for V<T> {
-            type Value = MapOnly<T>;
-            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
-                f.write_str("an object")
-            }
-            fn visit_map<M: MapAccess<'de>>(self, m: M) -> Result<MapOnly<T>, M::Error> {
-                T::deserialize(de::value::MapAccessDeserializer::new(m)).map(MapOnly)
-            }
-        }
-        d.deserialize_map(V(PhantomData))
+impl Span {
+    /// The span of `s`, a string borrowed from the line that starts at `base`.
+    fn of<E: de::Error>(s: &str, base: usize, len: usize) -> Result<Span, E> {
+        let start = (s.as_ptr() as usize)
+            .checked_sub(base)
+            .filter(|&p| p + s.len() <= len)
+            .ok_or_else(|| E::custom("a string not borrowed from the line"))?;
+        Ok(Span {
+            start,
+            end: start + s.len(),
+        })
+    }
+    fn of_opt<E: de::Error>(s: Opt<&str>, base: usize, len: usize) -> Result<Opt<Span>, E> {
+        Ok(match s {
+            Opt::Absent => Opt::Absent,
+            Opt::Null => Opt::Null,
+            Opt::Val(s) => Opt::Val(Span::of(s, base, len)?),
+        })
+    }
+    fn get(self, text: &str) -> &str {
+        &text[self.start..self.end]
     }
 }
 
-#[derive(Deserialize)]
-struct Line<'a> {
-    #[serde(default)]
+/// The line's text, for [`Span`]s.
+#[derive(Clone, Copy)]
+struct Base {
+    ptr: usize,
+    len: usize,
+}
+
+/// The top-level fields; `objects` and `relations` go to the scratch.
+#[derive(Default)]
+struct Line {
     header: Opt<IgnoredAny>,
-    #[serde(default)]
     frame: Opt<Number>,
-    #[serde(default)]
     t: Opt<f64>,
-    #[serde(default, borrow)]
-    objects: Opt<Vec<MapOnly<Obj<'a>>>>,
-    #[serde(default, borrow)]
-    relations: Opt<Vec<MapOnly<Rel<'a>>>>,
+    objects: Opt<()>,
+    relations: Opt<()>,
 }
 
-#[derive(Deserialize)]
-struct Obj<'a> {
-    #[serde(default)]
+struct Obj {
     id: Opt<Number>,
-    #[serde(default, borrow)]
-    label: Opt<&'a str>,
-    #[serde(default, rename = "box")]
+    label: Opt<Span>,
     bbox: Opt<[f64; 4]>,
-    #[serde(default)]
     score: Opt<f64>,
 }
 
-#[derive(Deserialize)]
-struct Rel<'a> {
-    #[serde(default)]
+struct Rel {
     subject: Opt<Number>,
-    #[serde(default)]
     object: Opt<Number>,
-    #[serde(default, borrow)]
-    scores: Opt<Scores<'a>>,
-    #[serde(default, borrow)]
-    predicate: Opt<&'a str>,
-    #[serde(default)]
+    scores: Opt<Scores>,
+    predicate: Opt<Span>,
     score: Opt<f64>,
-    #[serde(default, borrow)]
-    layer: Opt<&'a str>,
+    layer: Opt<Span>,
 }
 
-/// A distribution: name to score, or scores aligned with the header's predicates.
-enum Scores<'a> {
-    Map(Vec<(&'a str, f64)>),
-    Array(Vec<f64>),
+/// A distribution: name to score (a range of [`Scratch::dist`]), or scores aligned
+/// with the header's predicates (a range of [`Scratch::arr`]).
+#[derive(Clone)]
+enum Scores {
+    Map(std::ops::Range<usize>),
+    Array(std::ops::Range<usize>),
 }
 
-impl<'de: 'a, 'a> Deserialize<'de> for Scores<'a> {
-    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        struct V<'a>(PhantomData<&'a ()>);
-        impl<'de: 'a, 'a> Visitor<'de> for V<'a> {
-            type Value = Scores<'a>;
+/// A relation that passed the checks, waiting for the interning.
+enum Kind {
+    Map(std::ops::Range<usize>),
+    Array(std::ops::Range<usize>),
+    Single(Span, f64, Option<Layer>),
+}
+
+/// The fast path's buffers, kept by the reader from line to line: a long stream
+/// allocates nothing per frame here (blocks that live one frame, between the few that
+/// live long, grow glibc's heap over a long stream).
+#[derive(Default)]
+pub(super) struct Scratch {
+    objs: Vec<Obj>,
+    rels: Vec<Rel>,
+    dist: Vec<(Span, f64)>,
+    arr: Vec<f64>,
+    ids: Vec<(NodeId, usize)>,
+    checked: Vec<(usize, usize, Kind)>,
+    /// Distribution vectors of a recycled frame, for the next frame's relations.
+    pool: Vec<Vec<(PredId, f64)>>,
+    /// The most distributions one frame took: the pool keeps no more.
+    pool_cap: usize,
+}
+
+/// Which of `names` a key is (`names.len()` for any other key); an escaped key is
+/// matched too, as serde's derived structs do.
+struct KeySeed(&'static [&'static str]);
+
+impl<'de> DeserializeSeed<'de> for KeySeed {
+    type Value = usize;
+    fn deserialize<D: Deserializer<'de>>(self, d: D) -> Result<usize, D::Error> {
+        struct V(&'static [&'static str]);
+        impl<'de> Visitor<'de> for V {
+            type Value = usize;
             fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
-                f.write_str("an object or an array of scores")
+                f.write_str("a field name")
             }
-            fn visit_map<M: MapAccess<'de>>(self, mut m: M) -> Result<Scores<'a>, M::Error> {
-                let mut v = Vec::with_capacity(m.size_hint().unwrap_or(0).min(256));
-                while let Some((k, x)) = m.next_entry::<&'de str, f64>()? {
-                    v.push((k, x));
-                }
-                Ok(Scores::Map(v))
-            }
-            fn visit_seq<S: SeqAccess<'de>>(self, mut s: S) -> Result<Scores<'a>, S::Error> {
-                let mut v = Vec::with_capacity(s.size_hint().unwrap_or(0).min(256));
-                while let Some(x) = s.next_element::<f64>()? {
-                    v.push(x);
-                }
-                Ok(Scores::Array(v))
+            fn visit_str<E: de::Error>(self, s: &str) -> Result<usize, E> {
+                Ok(self.0.iter().position(|n| *n == s).unwrap_or(self.0.len()))
             }
         }
-        d.deserialize_any(V(PhantomData))
+        d.deserialize_identifier(V(self.0))
+    }
+}
+
+/// Reads the value of a key seen before as an error (serde's derived structs reject
+/// duplicate fields; the `Value` path keeps the last).
+fn once<E: de::Error>(seen: &mut u32, k: usize, name: &'static str) -> Result<(), E> {
+    if *seen & (1 << k) != 0 {
+        return Err(E::duplicate_field(name));
+    }
+    *seen |= 1 << k;
+    Ok(())
+}
+
+/// [`Opt`] of what a seed reads.
+struct OptSeed<S>(S);
+
+impl<'de, S: DeserializeSeed<'de>> DeserializeSeed<'de> for OptSeed<S> {
+    type Value = Opt<S::Value>;
+    fn deserialize<D: Deserializer<'de>>(self, d: D) -> Result<Self::Value, D::Error> {
+        struct V<S>(S);
+        impl<'de, S: DeserializeSeed<'de>> Visitor<'de> for V<S> {
+            type Value = Opt<S::Value>;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("a value or null")
+            }
+            fn visit_none<E: de::Error>(self) -> Result<Self::Value, E> {
+                Ok(Opt::Null)
+            }
+            fn visit_unit<E: de::Error>(self) -> Result<Self::Value, E> {
+                Ok(Opt::Null)
+            }
+            fn visit_some<D: Deserializer<'de>>(self, d: D) -> Result<Self::Value, D::Error> {
+                self.0.deserialize(d).map(Opt::Val)
+            }
+        }
+        d.deserialize_option(V(self.0))
+    }
+}
+
+/// An array of objects (each a JSON object), appended to `Scratch::objs`.
+struct ObjsSeed<'s> {
+    out: &'s mut Vec<Obj>,
+    base: Base,
+}
+
+impl<'de> DeserializeSeed<'de> for ObjsSeed<'_> {
+    type Value = ();
+    fn deserialize<D: Deserializer<'de>>(self, d: D) -> Result<(), D::Error> {
+        d.deserialize_seq(self)
+    }
+}
+
+impl<'de> Visitor<'de> for ObjsSeed<'_> {
+    type Value = ();
+    fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+        f.write_str("an array of objects")
+    }
+    fn visit_seq<S: SeqAccess<'de>>(self, mut s: S) -> Result<(), S::Error> {
+        while let Some(o) = s.next_element_seed(MapOnly(ObjSeed(self.base)))? {
+            self.out.push(o);
+        }
+        Ok(())
+    }
+}
+
+/// A seed read from a JSON object only (serde's derived structs also take an array of
+/// their fields in order, which the `Value` path rejects).
+struct MapOnly<S>(S);
+
+impl<'de, S: Visitor<'de>> DeserializeSeed<'de> for MapOnly<S> {
+    type Value = S::Value;
+    fn deserialize<D: Deserializer<'de>>(self, d: D) -> Result<S::Value, D::Error> {
+        d.deserialize_map(self.0)
+    }
+}
+
+struct ObjSeed(Base);
+
+impl<'de> Visitor<'de> for ObjSeed {
+    type Value = Obj;
+    fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+        f.write_str("an object")
+    }
+    fn visit_map<M: MapAccess<'de>>(self, mut m: M) -> Result<Obj, M::Error> {
+        const KEYS: &[&str] = &["id", "label", "box", "score"];
+        let Base { ptr, len } = self.0;
+        let mut o = Obj {
+            id: Opt::Absent,
+            label: Opt::Absent,
+            bbox: Opt::Absent,
+            score: Opt::Absent,
+        };
+        let mut seen = 0;
+        while let Some(k) = m.next_key_seed(KeySeed(KEYS))? {
+            match k {
+                0 => {
+                    once(&mut seen, k, "id")?;
+                    o.id = m.next_value()?;
+                }
+                1 => {
+                    once(&mut seen, k, "label")?;
+                    o.label = Span::of_opt(m.next_value::<Opt<&'de str>>()?, ptr, len)?;
+                }
+                2 => {
+                    once(&mut seen, k, "box")?;
+                    o.bbox = m.next_value()?;
+                }
+                3 => {
+                    once(&mut seen, k, "score")?;
+                    o.score = m.next_value()?;
+                }
+                _ => {
+                    m.next_value::<IgnoredAny>()?;
+                }
+            }
+        }
+        Ok(o)
+    }
+}
+
+/// An array of relations, appended to `Scratch::rels` (their distributions to
+/// `Scratch::dist` and `Scratch::arr`).
+struct RelsSeed<'s> {
+    out: &'s mut Vec<Rel>,
+    dist: &'s mut Vec<(Span, f64)>,
+    arr: &'s mut Vec<f64>,
+    base: Base,
+}
+
+impl<'de> DeserializeSeed<'de> for RelsSeed<'_> {
+    type Value = ();
+    fn deserialize<D: Deserializer<'de>>(self, d: D) -> Result<(), D::Error> {
+        d.deserialize_seq(self)
+    }
+}
+
+impl<'de> Visitor<'de> for RelsSeed<'_> {
+    type Value = ();
+    fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+        f.write_str("an array of relations")
+    }
+    fn visit_seq<S: SeqAccess<'de>>(self, mut s: S) -> Result<(), S::Error> {
+        loop {
+            let seed = MapOnly(RelSeed {
+                dist: &mut *self.dist,
+                arr: &mut *self.arr,
+                base: self.base,
+            });
+            match s.next_element_seed(seed)? {
+                Some(r) => self.out.push(r),
+                None => return Ok(()),
+            }
+        }
+    }
+}
+
+struct RelSeed<'s> {
+    dist: &'s mut Vec<(Span, f64)>,
+    arr: &'s mut Vec<f64>,
+    base: Base,
+}
+
+impl<'de> Visitor<'de> for RelSeed<'_> {
+    type Value = Rel;
+    fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+        f.write_str("an object")
+    }
+    fn visit_map<M: MapAccess<'de>>(self, mut m: M) -> Result<Rel, M::Error> {
+        const KEYS: &[&str] = &["subject", "object", "scores", "predicate", "score", "layer"];
+        let Base { ptr, len } = self.base;
+        let mut r = Rel {
+            subject: Opt::Absent,
+            object: Opt::Absent,
+            scores: Opt::Absent,
+            predicate: Opt::Absent,
+            score: Opt::Absent,
+            layer: Opt::Absent,
+        };
+        let mut seen = 0;
+        while let Some(k) = m.next_key_seed(KeySeed(KEYS))? {
+            if k < KEYS.len() {
+                once(&mut seen, k, KEYS[k])?;
+            }
+            match k {
+                0 => r.subject = m.next_value()?,
+                1 => r.object = m.next_value()?,
+                2 => {
+                    r.scores = m.next_value_seed(OptSeed(ScoresSeed {
+                        dist: &mut *self.dist,
+                        arr: &mut *self.arr,
+                        base: self.base,
+                    }))?
+                }
+                3 => r.predicate = Span::of_opt(m.next_value::<Opt<&'de str>>()?, ptr, len)?,
+                4 => r.score = m.next_value()?,
+                5 => r.layer = Span::of_opt(m.next_value::<Opt<&'de str>>()?, ptr, len)?,
+                _ => {
+                    m.next_value::<IgnoredAny>()?;
+                }
+            }
+        }
+        Ok(r)
+    }
+}
+
+/// A distribution, appended to the scratch.
+struct ScoresSeed<'s> {
+    dist: &'s mut Vec<(Span, f64)>,
+    arr: &'s mut Vec<f64>,
+    base: Base,
+}
+
+impl<'de> DeserializeSeed<'de> for ScoresSeed<'_> {
+    type Value = Scores;
+    fn deserialize<D: Deserializer<'de>>(self, d: D) -> Result<Scores, D::Error> {
+        d.deserialize_any(self)
+    }
+}
+
+impl<'de> Visitor<'de> for ScoresSeed<'_> {
+    type Value = Scores;
+    fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+        f.write_str("an object or an array of scores")
+    }
+    fn visit_map<M: MapAccess<'de>>(self, mut m: M) -> Result<Scores, M::Error> {
+        let start = self.dist.len();
+        while let Some((k, x)) = m.next_entry::<&'de str, f64>()? {
+            self.dist
+                .push((Span::of(k, self.base.ptr, self.base.len)?, x));
+        }
+        Ok(Scores::Map(start..self.dist.len()))
+    }
+    fn visit_seq<S: SeqAccess<'de>>(self, mut s: S) -> Result<Scores, S::Error> {
+        let start = self.arr.len();
+        while let Some(x) = s.next_element::<f64>()? {
+            self.arr.push(x);
+        }
+        Ok(Scores::Array(start..self.arr.len()))
+    }
+}
+
+/// The line: top-level fields, objects and relations into the scratch.
+struct LineSeed<'s>(&'s mut Scratch, Base);
+
+impl<'de> Visitor<'de> for LineSeed<'_> {
+    type Value = Line;
+    fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+        f.write_str("an object")
+    }
+    fn visit_map<M: MapAccess<'de>>(self, mut m: M) -> Result<Line, M::Error> {
+        const KEYS: &[&str] = &["header", "frame", "t", "objects", "relations"];
+        let LineSeed(sc, base) = self;
+        let mut line = Line::default();
+        let mut seen = 0;
+        while let Some(k) = m.next_key_seed(KeySeed(KEYS))? {
+            if k < KEYS.len() {
+                once(&mut seen, k, KEYS[k])?;
+            }
+            match k {
+                0 => line.header = m.next_value()?,
+                1 => line.frame = m.next_value()?,
+                2 => line.t = m.next_value()?,
+                3 => {
+                    line.objects = m.next_value_seed(OptSeed(ObjsSeed {
+                        out: &mut sc.objs,
+                        base,
+                    }))?
+                }
+                4 => {
+                    line.relations = m.next_value_seed(OptSeed(RelsSeed {
+                        out: &mut sc.rels,
+                        dist: &mut sc.dist,
+                        arr: &mut sc.arr,
+                        base,
+                    }))?
+                }
+                _ => {
+                    m.next_value::<IgnoredAny>()?;
+                }
+            }
+        }
+        Ok(line)
     }
 }
 
@@ -165,11 +470,74 @@ fn opt_score(s: &Opt<f64>) -> Option<f64> {
     }
 }
 
+/// The checked box of an object.
+fn obj_box(o: &Obj) -> Option<BBox> {
+    let Opt::Val(c) = o.bbox else { return None };
+    let c = [finite(c[0])?, finite(c[1])?, finite(c[2])?, finite(c[3])?];
+    let bbox = BBox::from(c);
+    if bbox.x2 < bbox.x1 || bbox.y2 < bbox.y1 {
+        return None;
+    }
+    Some(bbox)
+}
+
 impl<R: BufRead> FrameReader<R> {
     /// The frame of a native line when every check passes; `None` sends the line to
     /// the `Value` path. Call only for native, strict reading.
+    #[cfg(test)]
     pub(super) fn native_fast(&mut self, text: &str) -> Option<Frame> {
-        let MapOnly(line) = serde_json::from_str::<MapOnly<Line>>(text).ok()?;
+        let mut f = Frame::default();
+        self.native_fast_into(text, &mut f).then_some(f)
+    }
+
+    /// Reads a native line into `out` (its buffers reused) when every check passes;
+    /// `false` sends the line to the `Value` path, and then `out` is as it was but for
+    /// its relations' distributions, kept for later frames. Call only for native,
+    /// strict reading.
+    pub(super) fn native_fast_into(&mut self, text: &str, out: &mut Frame) -> bool {
+        let mut sc = std::mem::take(&mut self.scratch);
+        // The distributions of the frame recycled, for this frame's relations.
+        for r in out.relations.drain(..) {
+            if let RelScores::Dist(mut v) = r.scores {
+                if sc.pool.len() < sc.pool_cap {
+                    v.clear();
+                    sc.pool.push(v);
+                }
+            }
+        }
+        sc.objs.clear();
+        sc.rels.clear();
+        sc.dist.clear();
+        sc.arr.clear();
+        sc.ids.clear();
+        sc.checked.clear();
+        let taken = self.fast_checked(text, &mut sc, out);
+        self.scratch = sc;
+        taken
+    }
+
+    fn fast_checked(&mut self, text: &str, sc: &mut Scratch, out: &mut Frame) -> bool {
+        let base = Base {
+            ptr: text.as_ptr() as usize,
+            len: text.len(),
+        };
+        let mut de = serde_json::Deserializer::from_str(text);
+        let Ok(line) = MapOnly(LineSeed(sc, base)).deserialize(&mut de) else {
+            return false;
+        };
+        if de.end().is_err() {
+            return false;
+        }
+        self.fast_line(text, line, sc, out).is_some()
+    }
+
+    fn fast_line(
+        &mut self,
+        text: &str,
+        line: Line,
+        sc: &mut Scratch,
+        out: &mut Frame,
+    ) -> Option<()> {
         if !matches!(line.header, Opt::Absent) {
             return None;
         }
@@ -196,12 +564,13 @@ impl<R: BufRead> FrameReader<R> {
             return None;
         }
         // Without objects the `Value` path also checks for REACT keys: leave it that.
-        let Opt::Val(objs) = &line.objects else {
+        let Opt::Val(()) = line.objects else {
             return None;
         };
+        let objs = &sc.objs;
         let with_id = objs
             .iter()
-            .filter(|o| !matches!(o.0.id, Opt::Absent | Opt::Null))
+            .filter(|o| !matches!(o.id, Opt::Absent | Opt::Null))
             .count();
         let without = objs.len() - with_id;
         if with_id > 0 && without > 0 {
@@ -218,10 +587,9 @@ impl<R: BufRead> FrameReader<R> {
         };
 
         // Every check before any interning, so that a line sent back leaves no trace.
-        let mut ids: Vec<(NodeId, usize)> = Vec::new();
+        let ids = &mut sc.ids;
         if has_ids {
-            ids.reserve(objs.len());
-            for (i, MapOnly(o)) in objs.iter().enumerate() {
+            for (i, o) in objs.iter().enumerate() {
                 let Opt::Val(n) = &o.id else { return None };
                 ids.push((uint_of(n)?, i));
             }
@@ -230,39 +598,18 @@ impl<R: BufRead> FrameReader<R> {
                 return None;
             }
         }
-        let mut objects = Vec::with_capacity(objs.len());
-        for (i, MapOnly(o)) in objs.iter().enumerate() {
+        for o in objs {
             let Opt::Val(label) = o.label else {
                 return None;
             };
-            if label.trim().is_empty() {
+            if label.get(text).trim().is_empty() {
                 return None;
             }
-            let Opt::Val(c) = o.bbox else { return None };
-            let c = [finite(c[0])?, finite(c[1])?, finite(c[2])?, finite(c[3])?];
-            let bbox = BBox::from(c);
-            if bbox.x2 < bbox.x1 || bbox.y2 < bbox.y1 {
-                return None;
-            }
-            let score = opt_score(&o.score)?;
-            let id = if has_ids {
-                let Opt::Val(n) = &o.id else { return None };
-                uint_of(n)
-            } else {
-                None
-            };
-            objects.push((
-                label,
-                i,
-                Object {
-                    id,
-                    class: 0,
-                    bbox,
-                    score,
-                },
-            ));
+            obj_box(o)?;
+            opt_score(&o.score)?;
         }
         let n_objects = objs.len();
+        let ids = &sc.ids;
         let end = |n: &Opt<Number>| -> Option<usize> {
             let Opt::Val(n) = n else { return None };
             let k = uint_of(n)?;
@@ -273,18 +620,12 @@ impl<R: BufRead> FrameReader<R> {
                 (p < n_objects).then_some(p)
             }
         };
-        enum Kind<'a, 'r> {
-            Map(Vec<(&'a str, f64)>),
-            Array(&'r [f64]),
-            Single(&'a str, f64, Option<Layer>),
-        }
-        let rels: &[MapOnly<Rel>] = match &line.relations {
-            Opt::Absent => &[],
+        match line.relations {
+            Opt::Absent | Opt::Val(()) => {}
             Opt::Null => return None,
-            Opt::Val(r) => r,
-        };
-        let mut checked = Vec::with_capacity(rels.len());
-        for MapOnly(r) in rels {
+        }
+        let mut n_dist = 0;
+        for r in &sc.rels {
             let subject = end(&r.subject)?;
             let object = end(&r.object)?;
             if subject == object {
@@ -292,93 +633,110 @@ impl<R: BufRead> FrameReader<R> {
             }
             let kind = match &r.scores {
                 Opt::Null => return None,
-                Opt::Val(Scores::Map(m)) => {
+                Opt::Val(Scores::Map(range)) => {
                     // The `Value` path reads a sorted map (last duplicate wins): sort
-                    // by name, and leave duplicates to it.
-                    let mut m = m.clone();
-                    m.sort_by(|a, b| a.0.cmp(b.0));
-                    if m.windows(2).any(|w| w[0].0 == w[1].0) {
+                    // by name, and leave duplicates to it (so an unstable sort is the
+                    // stable one here).
+                    let m = &mut sc.dist[range.clone()];
+                    m.sort_unstable_by(|a, b| a.0.get(text).cmp(b.0.get(text)));
+                    if m.windows(2).any(|w| w[0].0.get(text) == w[1].0.get(text)) {
                         return None;
                     }
-                    for &(_, x) in &m {
+                    for &(_, x) in m.iter() {
                         score01(x)?;
                     }
-                    Kind::Map(m)
+                    n_dist += 1;
+                    Kind::Map(range.clone())
                 }
-                Opt::Val(Scores::Array(a)) => {
+                Opt::Val(Scores::Array(range)) => {
+                    let a = &sc.arr[range.clone()];
                     if self.header_preds.is_empty() || a.len() != self.header_preds.len() {
                         return None;
                     }
                     for &x in a {
                         score01(x)?;
                     }
-                    Kind::Array(a)
+                    n_dist += 1;
+                    Kind::Array(range.clone())
                 }
                 Opt::Absent => {
                     let Opt::Val(p) = r.predicate else {
                         return None;
                     };
-                    if p.trim().is_empty() {
+                    if p.get(text).trim().is_empty() {
                         return None;
                     }
                     let score = opt_score(&r.score)?;
                     let layer = match r.layer {
                         Opt::Absent | Opt::Null => None,
-                        Opt::Val(s) => Some(Layer::parse(s)?),
+                        Opt::Val(s) => Some(Layer::parse(s.get(text))?),
                     };
                     Kind::Single(p, score, layer)
                 }
             };
-            checked.push((subject, object, kind));
+            sc.checked.push((subject, object, kind));
         }
 
         // Accepted: intern in the `Value` path's order and commit the reader's state.
-        let objects: Vec<Object> = objects
-            .into_iter()
-            .map(|(label, _, mut o)| {
-                o.class = self.vocab.classes.intern(label);
-                o
-            })
-            .collect();
-        let mut relations = Vec::with_capacity(checked.len());
-        for (subject, object, kind) in checked {
+        out.objects.clear();
+        for o in &sc.objs {
+            let Opt::Val(label) = o.label else {
+                unreachable!("checked above")
+            };
+            let id = match (&o.id, has_ids) {
+                (Opt::Val(n), true) => uint_of(n),
+                _ => None,
+            };
+            out.objects.push(Object {
+                id,
+                class: self.vocab.classes.intern(label.get(text)),
+                bbox: obj_box(o)?,
+                score: opt_score(&o.score)?,
+            });
+        }
+        sc.pool_cap = sc.pool_cap.max(n_dist);
+        for (subject, object, kind) in sc.checked.drain(..) {
             let scores = match kind {
-                Kind::Map(m) => RelScores::Dist(
-                    m.iter()
-                        .map(|&(name, x)| (self.vocab.predicates.intern(name), x))
-                        .collect(),
-                ),
-                Kind::Array(a) => RelScores::Dist(
-                    self.header_preds
-                        .iter()
-                        .copied()
-                        .zip(a.iter().copied())
-                        .collect(),
-                ),
+                Kind::Map(range) => {
+                    let mut d = sc.pool.pop().unwrap_or_default();
+                    d.extend(
+                        sc.dist[range]
+                            .iter()
+                            .map(|&(name, x)| (self.vocab.predicates.intern(name.get(text)), x)),
+                    );
+                    RelScores::Dist(d)
+                }
+                Kind::Array(range) => {
+                    let mut d = sc.pool.pop().unwrap_or_default();
+                    d.extend(
+                        self.header_preds
+                            .iter()
+                            .copied()
+                            .zip(sc.arr[range].iter().copied()),
+                    );
+                    RelScores::Dist(d)
+                }
                 Kind::Single(p, score, layer) => RelScores::Single {
-                    predicate: self.vocab.predicates.intern(p),
+                    predicate: self.vocab.predicates.intern(p.get(text)),
                     score,
                     layer,
                 },
             };
-            relations.push(Relation {
+            out.relations.push(Relation {
                 subject,
                 object,
                 scores,
             });
         }
-        if !objs.is_empty() {
+        if !sc.objs.is_empty() {
             self.has_ids = Some(has_ids);
         }
         self.last_t = Some(t);
         self.last_frame = Some(index);
         self.next_auto_frame = index + 1;
-        Some(Frame {
-            index,
-            t,
-            objects,
-            relations,
-        })
+        out.index = index;
+        out.t = t;
+        Some(())
     }
 }
 
