@@ -537,7 +537,8 @@ pub(crate) fn read_capped<R: BufRead>(
                 LineEnd::Unterminated
             });
         }
-        let (take, done) = match avail.iter().position(|&b| b == b'\n') {
+        // memchr: the byte-at-a-time scan was a tenth of the reader's instructions.
+        let (take, done) = match memchr::memchr(b'\n', avail) {
             Some(i) => (i + 1, true),
             None => (avail.len(), false),
         };

@@ -13,6 +13,7 @@
 use super::check::uint_of;
 use super::FrameReader;
 use crate::model::{BBox, Frame, Layer, NodeId, Object, PredId, RelScores, Relation};
+use crate::vocab::Interner;
 use serde::de::{self, DeserializeSeed, Deserializer, IgnoredAny, MapAccess, SeqAccess, Visitor};
 use serde::Deserialize;
 use serde_json::Number;
@@ -147,6 +148,28 @@ pub(super) struct Scratch {
     pool: Vec<Vec<(PredId, f64)>>,
     /// The most distributions one frame took: the pool keeps no more.
     pool_cap: usize,
+    /// The class of each object position in the last frame, the predicate of each
+    /// relation position and of each distribution entry: a name that stays at its
+    /// position (the usual stream) is not hashed again ([`intern_at`]).
+    classes: Vec<u32>,
+    preds: Vec<u32>,
+    dist_preds: Vec<u32>,
+}
+
+/// `interner.intern(name)`, first trying the id `cache` holds for position `i`
+/// (a string compare instead of a hash); records the id for the next frame.
+fn intern_at(interner: &mut Interner, cache: &mut Vec<u32>, i: usize, name: &str) -> u32 {
+    if let Some(&id) = cache.get(i) {
+        if interner.names().get(id as usize).is_some_and(|n| n == name) {
+            return id;
+        }
+    }
+    let id = interner.intern(name);
+    match cache.get_mut(i) {
+        Some(c) => *c = id,
+        None => cache.push(id),
+    }
+    id
 }
 
 /// Which of `names` a key is (`names.len()` for any other key); an escaped key is
@@ -679,7 +702,7 @@ impl<R: BufRead> FrameReader<R> {
 
         // Accepted: intern in the `Value` path's order and commit the reader's state.
         out.objects.clear();
-        for o in &sc.objs {
+        for (i, o) in sc.objs.iter().enumerate() {
             let Opt::Val(label) = o.label else {
                 unreachable!("checked above")
             };
@@ -689,21 +712,21 @@ impl<R: BufRead> FrameReader<R> {
             };
             out.objects.push(Object {
                 id,
-                class: self.vocab.classes.intern(label.get(text)),
+                class: intern_at(&mut self.vocab.classes, &mut sc.classes, i, label.get(text)),
                 bbox: obj_box(o)?,
                 score: opt_score(&o.score)?,
             });
         }
         sc.pool_cap = sc.pool_cap.max(n_dist);
-        for (subject, object, kind) in sc.checked.drain(..) {
+        let preds = &mut self.vocab.predicates;
+        for (i, (subject, object, kind)) in sc.checked.drain(..).enumerate() {
             let scores = match kind {
                 Kind::Map(range) => {
                     let mut d = sc.pool.pop().unwrap_or_default();
-                    d.extend(
-                        sc.dist[range]
-                            .iter()
-                            .map(|&(name, x)| (self.vocab.predicates.intern(name.get(text)), x)),
-                    );
+                    for j in range {
+                        let (name, x) = sc.dist[j];
+                        d.push((intern_at(preds, &mut sc.dist_preds, j, name.get(text)), x));
+                    }
                     RelScores::Dist(d)
                 }
                 Kind::Array(range) => {
@@ -717,7 +740,7 @@ impl<R: BufRead> FrameReader<R> {
                     RelScores::Dist(d)
                 }
                 Kind::Single(p, score, layer) => RelScores::Single {
-                    predicate: self.vocab.predicates.intern(p.get(text)),
+                    predicate: intern_at(preds, &mut sc.preds, i, p.get(text)),
                     score,
                     layer,
                 },
