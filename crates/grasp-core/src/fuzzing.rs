@@ -97,10 +97,13 @@ pub fn frames(data: &[u8]) {
 /// Reads `input` with and without the fast path: the same frames, class and predicate
 /// names in the same order, and the same error (or none) after them.
 fn same_without_fast_path(input: &[u8], opts: &ReaderOptions) {
-    let read = |fast: bool| {
+    let read = |fast: bool, scan: bool| {
         let mut r = FrameReader::new(input, opts.clone());
         if !fast {
             r = r.without_fast_path();
+        }
+        if !scan {
+            r = r.without_scanner();
         }
         let mut frames = Vec::new();
         let mut err = None;
@@ -118,7 +121,15 @@ fn same_without_fast_path(input: &[u8], opts: &ReaderOptions) {
             v.predicates.names().to_vec(),
         )
     };
-    let (fast, slow) = (read(true), read(false));
+    let (fast, slow) = (read(true, true), read(false, false));
+    let seeds = read(true, false);
+    assert_eq!(fast.1, seeds.1, "the scanner changed the error");
+    assert_eq!(fast.0, seeds.0, "the scanner changed the frames");
+    assert_eq!(
+        (&fast.2, &fast.3),
+        (&seeds.2, &seeds.3),
+        "the scanner changed the vocabulary"
+    );
     // One frame recycled through `next_into`, left changed by its user in between
     // (as the learner filters and annotates it): the same frames and error.
     let mut r = FrameReader::new(input, opts.clone());

@@ -123,6 +123,9 @@ pub struct FrameReader<R> {
     /// Whether native lines try the typed fast path first (off only to check it
     /// against the `Value` path, in the fuzz checks).
     fast: bool,
+    /// Whether the fast path tries its scanner before its serde seeds (off only to
+    /// check the one against the other, in the fuzz checks).
+    scan: bool,
     /// The fast path's buffers, reused from line to line.
     scratch: fast::Scratch,
     done: bool,
@@ -146,6 +149,7 @@ impl<R: BufRead> FrameReader<R> {
             dropped: Dropped::default(),
             header_preds: Vec::new(),
             fast: true,
+            scan: true,
             scratch: fast::Scratch::default(),
             done: false,
         }
@@ -154,6 +158,13 @@ impl<R: BufRead> FrameReader<R> {
     /// Reads every line through the `Value` path alone (the fuzz checks compare).
     pub(crate) fn without_fast_path(mut self) -> Self {
         self.fast = false;
+        self
+    }
+
+    /// Reads native lines through the fast path's serde seeds alone, without its
+    /// scanner (the fuzz checks compare).
+    pub(crate) fn without_scanner(mut self) -> Self {
+        self.scan = false;
         self
     }
 

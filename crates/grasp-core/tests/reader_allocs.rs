@@ -5,23 +5,35 @@
 use grasp_core::input::{FrameReader, ReaderOptions};
 use grasp_core::Frame;
 use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-/// Counts allocations (one test in this binary, so no other thread counts).
+/// Counts the allocations of the threads that ask for it (the test's, not the
+/// harness's).
 struct Counting;
 
 static ALLOCS: AtomicUsize = AtomicUsize::new(0);
 
+thread_local! {
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+}
+
+fn count() {
+    if COUNTING.with(Cell::get) {
+        ALLOCS.fetch_add(1, Ordering::Relaxed);
+    }
+}
+
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        count();
         unsafe { System.alloc(l) }
     }
     unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
         unsafe { System.dealloc(p, l) }
     }
     unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        count();
         unsafe { System.realloc(p, l, n) }
     }
 }
@@ -54,8 +66,13 @@ fn line(i: usize) -> String {
             r#"{{"subject": 3, "object": 4, "scores": [0.{}, 0.5, 0.25]}}"#,
             i % 10
         ),
-        r#"{"subject": 4, "object": 1, "predicate": "holding", "note": "x", "n": [1, 2]}"#
-            .to_owned(),
+        // Unknown keys on odd frames (the scanner hands those to the serde seeds).
+        if i % 2 == 1 {
+            r#"{"subject": 4, "object": 1, "predicate": "holding", "note": "x", "n": [1, 2]}"#
+        } else {
+            r#"{"subject": 4, "object": 1, "predicate": "holding"}"#
+        }
+        .to_owned(),
     ];
     format!(
         r#"{{"frame": {i}, "t": {}, "objects": [{}], "relations": [{}]}}"#,
@@ -79,6 +96,7 @@ fn no_allocation_per_frame() {
     for _ in 0..10 {
         assert!(reader.next_into(&mut frame).unwrap());
     }
+    COUNTING.with(|c| c.set(true));
     let before = ALLOCS.load(Ordering::Relaxed);
     let mut n = 0;
     while reader.next_into(&mut frame).unwrap() {
@@ -87,6 +105,7 @@ fn no_allocation_per_frame() {
         frame.retain_objects(|o| o.score >= 0.5);
     }
     let allocs = ALLOCS.load(Ordering::Relaxed) - before;
+    COUNTING.with(|c| c.set(false));
     assert_eq!(n, 390);
     assert_eq!(frame.objects.len(), 12);
     assert_eq!(frame.relations.len(), 4);

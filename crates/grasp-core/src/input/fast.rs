@@ -10,6 +10,10 @@
 //! must accept exactly what the `Value` path accepts, with the same frame, and it
 //! changes the reader's state only once the whole line is taken.
 
+// A file beside this one (input/scan.rs): the scanner is the fast path's first tier.
+#[path = "scan.rs"]
+mod scan;
+
 use super::check::uint_of;
 use super::FrameReader;
 use crate::model::{BBox, Frame, Layer, NodeId, Object, PredId, RelScores, Relation};
@@ -544,6 +548,14 @@ impl<R: BufRead> FrameReader<R> {
             ptr: text.as_ptr() as usize,
             len: text.len(),
         };
+        // The scanner first; a line it declines goes to the serde seeds.
+        if let Some(line) = self.scan.then(|| scan::line(text, sc)).flatten() {
+            return self.fast_line(text, line, sc, out).is_some();
+        }
+        sc.objs.clear();
+        sc.rels.clear();
+        sc.dist.clear();
+        sc.arr.clear();
         let mut de = serde_json::Deserializer::from_str(text);
         let Ok(line) = MapOnly(LineSeed(sc, base)).deserialize(&mut de) else {
             return false;
@@ -781,6 +793,49 @@ mod tests {
     }
 
     const HEADER: &str = r#"{"header": {"fps": 10, "predicates": ["on", "near"]}}"#;
+
+    /// The scanner takes plain lines, numbers written every JSON way among them, and
+    /// reads them as the seeds and the `Value` path do (the fuzz check compares all
+    /// three); it declines the rest.
+    #[test]
+    fn scanner_reads_what_the_seeds_read() {
+        let taken = [
+            r#"{"frame": 1, "t": 0.1, "objects": [{"id": 1, "label": "cup", "box": [-0, 1e2, 1E+2, 1.5e300], "score": 0.30000000000000004}, {"id": 18446744073709551615, "label": "b", "box": [0.1, 0.2, 12345678901234567890123, 3e22]}], "relations": [{"subject": 1, "object": 18446744073709551615, "scores": {"on": 1e-400, "near": 1, "in": 0.0}}, {"subject": 1, "object": 18446744073709551615, "scores": [0.25, 5e-1]}]}"#,
+            r#"{"frame":2.0,"objects":[{"id":-0,"label":"a","box":[0,0,1,1]},{"id":3.0,"label":"b","box":[0,0,1,1],"score":1}],"relations":[{"subject":3e0,"object":0,"predicate":"on","layer":"part-whole","score":0}]}"#,
+            " {\t\"frame\" : 18446744073709551616 , \"objects\" : [ ] , \"relations\" : [ ] } ",
+            r#"{"frame": 9007199254740993, "t": 123456789012345678901234567890, "objects": [{"label": "x", "box": [1, 2, 3, 4]}], "relations": [{"subject": 0, "object": 0.0, "predicate": "on"}]}"#,
+            r#"{"objects": [{"label": "x", "box": [1, 2, 3, 4]}], "frame": 4}"#,
+        ];
+        for line in taken {
+            assert!(
+                scan::line(line, &mut Scratch::default()).is_some(),
+                "declined: {line}"
+            );
+            let input = format!("{HEADER}\n{line}\n");
+            crate::fuzzing::frames(&[&[1u8][..], input.as_bytes()].concat());
+        }
+        let declined = [
+            r#"{"frame": 1, "objects": [], "extra": 1}"#,
+            r#"{"frame": 1, "objects": [{"label": "c\u0075p", "box": [0, 0, 1, 1]}]}"#,
+            r#"{"frame": 1, "objects": [{"label": "cup", "box": [0, 0, 1, 1], "score": null}]}"#,
+            r#"{"frame": 1, "objects": [{"label": "cup", "box": [0, 0, 1, 1, 2]}]}"#,
+            r#"{"frame": 1, "objects": [{"label": "cup", "box": [01, 0, 1, 1]}]}"#,
+            r#"{"frame": 1, "objects": [{"label": "cup", "box": [1., 0, 1, 1]}]}"#,
+            r#"{"frame": 1, "objects": [{"label": "cup", "box": [0, 0, 1, 1e999]}]}"#,
+            r#"{"frame": 1, "objects": [], }"#,
+            r#"{"frame": 1, "frame": 2, "objects": []}"#,
+            r#"{"frame": 1, "objects": []} x"#,
+            "{\"frame\": 1, \"objects\": [{\"label\": \"a\u{1}b\", \"box\": [0, 0, 1, 1]}]}",
+        ];
+        for line in declined {
+            assert!(
+                scan::line(line, &mut Scratch::default()).is_none(),
+                "taken: {line}"
+            );
+            let input = format!("{HEADER}\n{line}\n");
+            crate::fuzzing::frames(&[&[1u8][..], input.as_bytes()].concat());
+        }
+    }
 
     /// Lines the fast path must take, and lines it must hand back; every stream must
     /// read the same with and without it (the fuzz check).
