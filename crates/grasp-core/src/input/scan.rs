@@ -66,11 +66,17 @@ impl<'a> Cur<'a> {
             end: start + n,
         })
     }
-    /// A key and its colon.
-    fn key(&mut self) -> Option<&'a str> {
-        let k = self.str()?;
+    /// Which of `names` the key is (its bytes compared in place, closing quote
+    /// included), and its colon; `None` for any other key.
+    fn key(&mut self, names: &[&str]) -> Option<usize> {
+        self.eat(b'"')?;
+        let rest = &self.b[self.i..];
+        let k = names.iter().position(|n| {
+            rest.len() > n.len() && rest[n.len()] == b'"' && rest.starts_with(n.as_bytes())
+        })?;
+        self.i += names[k].len() + 1;
         self.eat(b':')?;
-        Some(&self.text[k.start..k.end])
+        Some(k)
     }
     /// A JSON number's text, and whether it is a plain non-negative integer.
     fn num(&mut self) -> Option<(&'a str, bool)> {
@@ -197,21 +203,21 @@ pub(super) fn line(text: &str, sc: &mut Scratch) -> Option<Line> {
     c.eat(b'{')?;
     if !c.empty(b'}')? {
         loop {
-            match c.key()? {
-                "frame" => {
+            match c.key(&["frame", "t", "objects", "relations"])? {
+                0 => {
                     once(&mut seen, 0)?;
                     line.frame = Opt::Val(c.number()?);
                 }
-                "t" => {
+                1 => {
                     once(&mut seen, 1)?;
                     line.t = Opt::Val(c.f64()?);
                 }
-                "objects" => {
+                2 => {
                     once(&mut seen, 2)?;
                     objects(&mut c, sc)?;
                     line.objects = Opt::Val(());
                 }
-                "relations" => {
+                3 => {
                     once(&mut seen, 3)?;
                     relations(&mut c, sc)?;
                     line.relations = Opt::Val(());
@@ -250,16 +256,16 @@ fn objects(c: &mut Cur, sc: &mut Scratch) -> Option<()> {
         c.eat(b'{')?;
         if !c.empty(b'}')? {
             loop {
-                match c.key()? {
-                    "id" => {
+                match c.key(&["id", "label", "box", "score"])? {
+                    0 => {
                         once(&mut seen, 0)?;
                         o.id = Opt::Val(c.number()?);
                     }
-                    "label" => {
+                    1 => {
                         once(&mut seen, 1)?;
                         o.label = Opt::Val(c.str()?);
                     }
-                    "box" => {
+                    2 => {
                         once(&mut seen, 2)?;
                         c.eat(b'[')?;
                         let x1 = c.f64()?;
@@ -272,7 +278,7 @@ fn objects(c: &mut Cur, sc: &mut Scratch) -> Option<()> {
                         c.eat(b']')?;
                         o.bbox = Opt::Val([x1, y1, x2, y2]);
                     }
-                    "score" => {
+                    3 => {
                         once(&mut seen, 3)?;
                         o.score = Opt::Val(c.f64()?);
                     }
@@ -308,28 +314,29 @@ fn relations(c: &mut Cur, sc: &mut Scratch) -> Option<()> {
         c.eat(b'{')?;
         if !c.empty(b'}')? {
             loop {
-                match c.key()? {
-                    "subject" => {
+                let keys = ["subject", "object", "scores", "predicate", "score", "layer"];
+                match c.key(&keys)? {
+                    0 => {
                         once(&mut seen, 0)?;
                         r.subject = Opt::Val(c.number()?);
                     }
-                    "object" => {
+                    1 => {
                         once(&mut seen, 1)?;
                         r.object = Opt::Val(c.number()?);
                     }
-                    "scores" => {
+                    2 => {
                         once(&mut seen, 2)?;
                         r.scores = Opt::Val(scores(c, sc)?);
                     }
-                    "predicate" => {
+                    3 => {
                         once(&mut seen, 3)?;
                         r.predicate = Opt::Val(c.str()?);
                     }
-                    "score" => {
+                    4 => {
                         once(&mut seen, 4)?;
                         r.score = Opt::Val(c.f64()?);
                     }
-                    "layer" => {
+                    5 => {
                         once(&mut seen, 5)?;
                         r.layer = Opt::Val(c.str()?);
                     }
