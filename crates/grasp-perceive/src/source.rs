@@ -423,6 +423,45 @@ fn ffmpeg_bin(name: &str) -> String {
     std::env::var(var).unwrap_or_else(|_| name.to_owned())
 }
 
+/// The `showinfo` filter that reports frame times. By default it also checksums
+/// every plane of every frame, about 1.4 ms of ffmpeg's CPU time per 1280x720 frame
+/// (ffmpeg 5.1 alone under `time`, 300 frames); `checksum=0` (ffmpeg 4.4 and later)
+/// turns that off. Older builds, which lack the option, get the plain
+/// filter. Asked once per process of the ffmpeg in use.
+fn showinfo_filter(ffmpeg: &str) -> &'static str {
+    static FILTER: std::sync::OnceLock<&'static str> = std::sync::OnceLock::new();
+    FILTER.get_or_init(|| {
+        let help = Command::new(ffmpeg)
+            .args(["-hide_banner", "-h", "filter=showinfo"])
+            .stdin(Stdio::null())
+            .stderr(Stdio::null())
+            .output();
+        match help {
+            Ok(o) if String::from_utf8_lossy(&o.stdout).contains("checksum") => {
+                "showinfo=checksum=0"
+            }
+            _ => "showinfo",
+        }
+    })
+}
+
+/// Asks for a 1 MiB pipe (Linux's default cap for unprivileged processes) instead of
+/// 64 KiB: a 1280x720 RGB frame is 2.7 MB, which a small pipe passes in 42 rounds of
+/// ffmpeg writing and grasp reading, two context switches each when both share a core.
+/// Best effort: a refused size leaves the pipe as it was.
+#[cfg(target_os = "linux")]
+fn widen_pipe(pipe: &ChildStdout) {
+    use std::os::fd::AsRawFd;
+    // SAFETY: fcntl on a file descriptor this process owns (the child's stdout pipe,
+    // alive for the call), with an integer argument; it touches no memory of ours.
+    unsafe {
+        libc::fcntl(pipe.as_raw_fd(), libc::F_SETPIPE_SZ, 1 << 20);
+    }
+}
+
+#[cfg(not(target_os = "linux"))]
+fn widen_pipe(_: &ChildStdout) {}
+
 impl Video {
     /// Probes `path` with ffprobe (size, frame count, rate) and starts ffmpeg.
     pub fn open(path: &Path) -> Result<Video, SourceError> {
@@ -479,7 +518,7 @@ impl Video {
                 "-map",
                 "0:v:0",
                 "-vf",
-                "showinfo",
+                showinfo_filter(&ffmpeg),
                 "-fps_mode",
                 "passthrough",
             ])
@@ -494,6 +533,7 @@ impl Video {
                 ))
             })?;
         let stdout = child.stdout.take().expect("piped");
+        widen_pipe(&stdout);
         let stderr = child.stderr.take().expect("piped");
         let (tx, times) = channel();
         let log = Arc::new(Mutex::new(Vec::new()));
