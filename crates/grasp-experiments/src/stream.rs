@@ -138,8 +138,11 @@ pub fn floor(path: &Path) -> Result<Floor> {
     let start = Instant::now();
     let input = std::io::BufReader::with_capacity(1 << 16, std::fs::File::open(path)?);
     let mut frames = 0u64;
-    for frame in grasp_core::input::FrameReader::new(input, Default::default()) {
-        std::hint::black_box(frame?);
+    // One frame refilled, as `grasp learn` reads: the floor of the learner's own reader.
+    let mut reader = grasp_core::input::FrameReader::new(input, Default::default());
+    let mut frame = grasp_core::Frame::default();
+    while reader.next_into(&mut frame)? {
+        std::hint::black_box(&frame);
         frames += 1;
     }
     Ok(Floor {
