@@ -113,6 +113,7 @@ struct Obj {
     score: Opt<f64>,
 }
 
+#[derive(Default)]
 struct Rel {
     subject: Opt<Number>,
     object: Opt<Number>,
@@ -364,14 +365,7 @@ impl<'de> Visitor<'de> for RelSeed<'_> {
     fn visit_map<M: MapAccess<'de>>(self, mut m: M) -> Result<Rel, M::Error> {
         const KEYS: &[&str] = &["subject", "object", "scores", "predicate", "score", "layer"];
         let Base { ptr, len } = self.base;
-        let mut r = Rel {
-            subject: Opt::Absent,
-            object: Opt::Absent,
-            scores: Opt::Absent,
-            predicate: Opt::Absent,
-            score: Opt::Absent,
-            layer: Opt::Absent,
-        };
+        let mut r = Rel::default();
         let mut seen = 0;
         while let Some(k) = m.next_key_seed(KeySeed(KEYS))? {
             if k < KEYS.len() {

@@ -302,14 +302,7 @@ fn relations(c: &mut Cur, sc: &mut Scratch) -> Option<()> {
         return Some(());
     }
     loop {
-        let mut r = Rel {
-            subject: Opt::Absent,
-            object: Opt::Absent,
-            scores: Opt::Absent,
-            predicate: Opt::Absent,
-            score: Opt::Absent,
-            layer: Opt::Absent,
-        };
+        let mut r = Rel::default();
         let mut seen = 0;
         c.eat(b'{')?;
         if !c.empty(b'}')? {
