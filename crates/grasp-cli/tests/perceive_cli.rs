@@ -6,69 +6,17 @@
 
 mod common;
 
-use common::{grasp, python, text, workspace};
+use common::scene::{models, ort_lib, render_frame, scene, Rect, N, SHELF, TRAY};
+use common::{grasp, text};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
-
-const W: u32 = 640;
-const H: u32 = 480;
-const N: usize = 100;
-
-/// A rectangle [x1, y1, x2, y2) in pixels.
-type Rect = [u32; 4];
-
-const TRAY: Rect = [40, 300, 240, 440];
-const SHELF: Rect = [400, 300, 600, 440];
-
-fn lerp(a: f64, b: f64, t: f64) -> u32 {
-    (a + (b - a) * t.clamp(0.0, 1.0)).round() as u32
-}
-
-/// The demonstration: the hand comes down onto the cup standing on the tray (frames
-/// 0-19), holds it (20-29), carries it to the shelf (30-69), holds it there (70-79) and
-/// leaves upwards (80-99). Returns the hand's and the cup's rectangles at frame `f`.
-fn scene(f: usize) -> (Rect, Rect) {
-    let f = f as f64;
-    let cup_x = if f < 30.0 {
-        120
-    } else {
-        lerp(120.0, 480.0, (f - 30.0) / 39.0)
-    };
-    let cup = [cup_x, 360, cup_x + 40, 400];
-    let hand_y = if f < 20.0 {
-        lerp(100.0, 310.0, f / 19.0)
-    } else if f < 80.0 {
-        310
-    } else {
-        lerp(310.0, 100.0, (f - 79.0) / 20.0)
-    };
-    let hand = [cup_x - 5, hand_y, cup_x + 45, hand_y + 50];
-    (hand, cup)
-}
-
-fn render(f: usize) -> image::RgbImage {
-    let mut img = image::RgbImage::from_pixel(W, H, image::Rgb([30, 30, 30]));
-    let (hand, cup) = scene(f);
-    let mut fill = |r: Rect, c: [u8; 3]| {
-        for y in r[1]..r[3] {
-            for x in r[0]..r[2] {
-                img.put_pixel(x, y, image::Rgb(c));
-            }
-        }
-    };
-    fill(TRAY, [0, 255, 0]);
-    fill(SHELF, [255, 255, 255]);
-    fill(cup, [0, 0, 255]);
-    fill(hand, [255, 0, 0]);
-    img
-}
 
 /// Renders frames `0..n` as PNGs into `dir`.
 fn render_pngs(dir: &Path, n: usize) {
     std::fs::create_dir_all(dir).unwrap();
     for f in 0..n {
-        render(f)
+        render_frame(f)
             .save(dir.join(format!("frame_{f:03}.png")))
             .unwrap();
     }
@@ -92,36 +40,6 @@ fn render_mp4(dir: &Path) -> PathBuf {
         .expect("ffmpeg is installed (scripts/setup-python installs it)");
     assert!(st.success());
     out
-}
-
-/// The tiny models, built once per test into a temporary directory.
-fn models(dir: &Path) -> PathBuf {
-    let out = dir.join("models");
-    let script = workspace().join("crates/grasp-perceive/tests/make_models.py");
-    let o = Command::new(python())
-        .arg(&script)
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "make_models.py: {}", text(&o));
-    out
-}
-
-/// libonnxruntime.so of the onnxruntime wheel in the tests' Python.
-fn ort_lib() -> PathBuf {
-    let o = Command::new(python())
-        .args([
-            "-c",
-            "import glob, os, onnxruntime as o; print(sorted(glob.glob(os.path.join(os.path.dirname(o.__file__), 'capi', 'libonnxruntime.so*')))[0])",
-        ])
-        .output()
-        .unwrap();
-    assert!(
-        o.status.success(),
-        "onnxruntime is missing from the tests' Python: run scripts/setup-python ({})",
-        text(&o)
-    );
-    PathBuf::from(String::from_utf8_lossy(&o.stdout).trim())
 }
 
 fn perceive(args: &[&str]) -> std::process::Output {
@@ -511,8 +429,8 @@ fn eval_sgg_scores_perceived_frames() {
     let m = models(dir.path());
     let pngs = dir.path().join("pngs");
     std::fs::create_dir_all(&pngs).unwrap();
-    render(25).save(pngs.join("a.png")).unwrap();
-    render(50).save(pngs.join("b.png")).unwrap();
+    render_frame(25).save(pngs.join("a.png")).unwrap();
+    render_frame(50).save(pngs.join("b.png")).unwrap();
     let frames = dir.path().join("frames.jsonl");
     let o = perceive(&[
         pngs.to_str().unwrap(),

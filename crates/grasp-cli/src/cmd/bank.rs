@@ -3,7 +3,6 @@
 use crate::BadInput;
 use anyhow::{anyhow, Context, Result};
 use grasp_bank::{Backend, BackendSpec, Bank, Registry, Server, ServerConfig};
-use grasp_sim::OutcomeModel;
 use grasp_sim_robot::SimBackend;
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -68,11 +67,7 @@ fn serve(a: ServeArgs) -> Result<()> {
         .iter()
         .map(|s| s.backend.kind.clone())
         .collect();
-    let outcomes = if a.perfect_skills {
-        OutcomeModel::perfect()
-    } else {
-        OutcomeModel::default()
-    };
+    let outcomes = super::sim_outcomes(a.perfect_skills);
     let rt = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()?;

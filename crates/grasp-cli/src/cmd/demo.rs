@@ -177,11 +177,7 @@ fn reproduce(
     actions: &[TaskAction],
     truth: &grasp_sim::GroundTruth,
 ) -> Result<serde_json::Value> {
-    let outcomes = if a.perfect_skills {
-        grasp_sim::OutcomeModel::perfect()
-    } else {
-        grasp_sim::OutcomeModel::default()
-    };
+    let outcomes = super::sim_outcomes(a.perfect_skills);
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()
@@ -261,11 +257,7 @@ fn reproduce_served(
     actions: Vec<TaskAction>,
     truth: &grasp_sim::GroundTruth,
 ) -> Result<()> {
-    let outcomes = if a.perfect_skills {
-        grasp_sim::OutcomeModel::perfect()
-    } else {
-        grasp_sim::OutcomeModel::default()
-    };
+    let outcomes = super::sim_outcomes(a.perfect_skills);
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()

@@ -5,7 +5,6 @@ use anyhow::{anyhow, Context, Result};
 use grasp_bank::{Backend, BackendSpec, Bank, Registry, Server, ServerConfig};
 use grasp_run::RunConfig;
 use grasp_serve::{task_bank_with, ServeConfig, Task};
-use grasp_sim::OutcomeModel;
 use grasp_sim_robot::SimBackend;
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -102,11 +101,7 @@ pub struct Args {
 /// Starts an in-process bank of the registry's skills on a free loopback port.
 async fn skills_bank(a: &Args, path: &std::path::Path) -> Result<grasp_bank::ServerHandle> {
     let registry = Registry::load(path).map_err(|e| BadInput(anyhow!("{e}")))?;
-    let outcomes = if a.perfect_skills {
-        OutcomeModel::perfect()
-    } else {
-        OutcomeModel::default()
-    };
+    let outcomes = super::sim_outcomes(a.perfect_skills);
     let sim: Arc<dyn Backend> = SimBackend::new(outcomes, a.seed);
     let mut b = Bank::builder();
     if a.sim {

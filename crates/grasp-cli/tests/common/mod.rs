@@ -2,6 +2,8 @@
 //! Python tools that `scripts/setup-python` installs.
 #![allow(dead_code)]
 
+pub mod scene;
+
 use std::io::{Read, Write};
 use std::net::TcpStream;
 use std::path::{Path, PathBuf};

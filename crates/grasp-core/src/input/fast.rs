@@ -106,6 +106,7 @@ struct Line {
     relations: Opt<()>,
 }
 
+#[derive(Default)]
 struct Obj {
     id: Opt<Number>,
     label: Opt<Span>,
@@ -281,12 +282,7 @@ impl<'de> Visitor<'de> for ObjSeed {
     fn visit_map<M: MapAccess<'de>>(self, mut m: M) -> Result<Obj, M::Error> {
         const KEYS: &[&str] = &["id", "label", "box", "score"];
         let Base { ptr, len } = self.0;
-        let mut o = Obj {
-            id: Opt::Absent,
-            label: Opt::Absent,
-            bbox: Opt::Absent,
-            score: Opt::Absent,
-        };
+        let mut o = Obj::default();
         let mut seen = 0;
         while let Some(k) = m.next_key_seed(KeySeed(KEYS))? {
             match k {

@@ -246,12 +246,7 @@ fn objects(c: &mut Cur, sc: &mut Scratch) -> Option<()> {
         return Some(());
     }
     loop {
-        let mut o = Obj {
-            id: Opt::Absent,
-            label: Opt::Absent,
-            bbox: Opt::Absent,
-            score: Opt::Absent,
-        };
+        let mut o = Obj::default();
         let mut seen = 0;
         c.eat(b'{')?;
         if !c.empty(b'}')? {
