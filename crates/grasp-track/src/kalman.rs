@@ -234,21 +234,83 @@ impl KalmanBoxFilter {
         let k: Gain = pht * si;
         let y = z - self.x.fixed_rows::<4>(0);
         self.x += k * y;
-        // I - KH: identity minus K in the first four columns.
-        let mut ikh = StateCovariance::identity();
-        for i in 0..7 {
-            for j in 0..4 {
-                ikh[(i, j)] -= k[(i, j)];
-            }
-        }
-        let mut kr = k;
-        for j in 0..4 {
-            for i in 0..7 {
-                kr[(i, j)] *= R_DIAG[j];
-            }
-        }
-        self.p = ikh * self.p * ikh.transpose() + kr * k.transpose();
+        self.p = joseph(&self.p, &k);
     }
+}
+
+/// The Joseph-form covariance update `(I-KH) P (I-KH)ᵀ + K R Kᵀ` for `H = [I4 | 0]`.
+///
+/// This is the tracker's hottest arithmetic (two 7×7 products per matched track per frame).
+/// The dense products cost 686 multiply-adds each; here only the terms where `I-KH` is not
+/// the identity are formed, 196 each. Every kept term is the same product, summed in the same
+/// order (`k` ascending, first product unadded), as nalgebra's dense `gemm`, and a dropped
+/// term is `0 × P[k][j]` or a `1 ×` factor, so for finite input the result has the same bits
+/// (`tests::joseph_matches_the_dense_products`). With a non-finite `P` the dense form spreads
+/// NaN into more entries; the tracker drops such a track either way.
+#[inline]
+fn joseph(p: &StateCovariance, k: &Gain) -> StateCovariance {
+    // Four lanes instead of two; AVX2 without FMA rounds every operation as SSE2 does.
+    dispatch!(joseph_generic, joseph_avx2, (p: &StateCovariance, k: &Gain) -> StateCovariance)
+}
+
+#[inline(always)]
+fn joseph_generic(p: &StateCovariance, k: &Gain) -> StateCovariance {
+    // Columns padded to 8 lanes so that every column operation is two 4-lane vector
+    // operations; lane 7 is never read back.
+    type Col = [f64; 8];
+    let col = |m: &dyn Fn(usize) -> f64| -> Col {
+        std::array::from_fn(|i| if i < 7 { m(i) } else { 0.0 })
+    };
+    // I - KH, column-major like nalgebra: column c < 4 is e_c - K[:, c], columns 4.. are e_c.
+    let ikh: [Col; 4] =
+        std::array::from_fn(|c| col(&|i| if i == c { 1.0 } else { 0.0 } - k[(i, c)]));
+    // K R, by columns.
+    let kr: [Col; 4] = std::array::from_fn(|c| col(&|i| k[(i, c)] * R_DIAG[c]));
+    // A = (I-KH) P, column by column: A[:, j] = Σ_c (I-KH)[:, c] P[c, j] for c < 4, then
+    // row i >= 4 gains P[i, j] (its identity column, the last non-zero term of the sum).
+    let mut a = [[0.0f64; 8]; 7];
+    for (j, acol) in a.iter_mut().enumerate() {
+        let pj = [p[(0, j)], p[(1, j)], p[(2, j)], p[(3, j)]];
+        for i in 0..8 {
+            let mut s = ikh[0][i] * pj[0];
+            s += ikh[1][i] * pj[1];
+            s += ikh[2][i] * pj[2];
+            s += ikh[3][i] * pj[3];
+            acol[i] = s;
+        }
+        for i in 4..7 {
+            acol[i] += p[(i, j)];
+        }
+    }
+    // B = A (I-KH)ᵀ: B[:, j] = Σ_c A[:, c] (I-KH)[j, c] for c < 4, then for j >= 4 + A[:, j].
+    // Then + K R Kᵀ, whose column j is Σ_c (K R)[:, c] K[j, c].
+    let mut out = StateCovariance::zeros();
+    for j in 0..7 {
+        let m = [ikh[0][j], ikh[1][j], ikh[2][j], ikh[3][j]];
+        let kj = [k[(j, 0)], k[(j, 1)], k[(j, 2)], k[(j, 3)]];
+        let mut b: Col = [0.0; 8];
+        for i in 0..8 {
+            let mut s = a[0][i] * m[0];
+            s += a[1][i] * m[1];
+            s += a[2][i] * m[2];
+            s += a[3][i] * m[3];
+            b[i] = s;
+        }
+        if j >= 4 {
+            for i in 0..8 {
+                b[i] += a[j][i];
+            }
+        }
+        for i in 0..8 {
+            let mut r = kr[0][i] * kj[0];
+            r += kr[1][i] * kj[1];
+            r += kr[2][i] * kj[2];
+            r += kr[3][i] * kj[3];
+            b[i] += r;
+        }
+        out.fixed_columns_mut::<1>(j).copy_from_slice(&b[..7]);
+    }
+    out
 }
 
 #[cfg(test)]
@@ -257,6 +319,76 @@ mod tests {
 
     fn assert_close(a: f64, b: f64, tol: f64) {
         assert!((a - b).abs() <= tol, "{a} vs {b}");
+    }
+
+    /// The structured Joseph update has the bits of the dense products it replaces, on
+    /// covariances and gains from real filter runs and on random ones.
+    #[test]
+    fn joseph_matches_the_dense_products() {
+        fn dense(p: &StateCovariance, k: &Gain) -> StateCovariance {
+            let mut ikh = StateCovariance::identity();
+            for i in 0..7 {
+                for j in 0..4 {
+                    ikh[(i, j)] -= k[(i, j)];
+                }
+            }
+            let mut kr = *k;
+            for j in 0..4 {
+                for i in 0..7 {
+                    kr[(i, j)] *= R_DIAG[j];
+                }
+            }
+            ikh * p * ikh.transpose() + kr * k.transpose()
+        }
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        let mut rnd = move || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+        };
+        let mut checked = 0;
+        for round in 0..500 {
+            let scale = [1e-3, 1.0, 1e4][round % 3];
+            let mut p = StateCovariance::from_fn(|_, _| rnd() * scale);
+            if round % 5 == 0 {
+                p[(1, 2)] = 0.0; // exact zeros, as the initial covariance has
+                p[(5, 0)] = -0.0;
+            }
+            let k = Gain::from_fn(|_, _| rnd());
+            let want = dense(&p, &k);
+            for got in [joseph(&p, &k), joseph_generic(&p, &k)] {
+                for (g, w) in got.iter().zip(want.iter()) {
+                    assert_eq!(g.to_bits(), w.to_bits(), "round {round}: {g} vs {w}");
+                }
+            }
+            checked += 1;
+        }
+        // And along a filter's own trajectory, where P keeps its structured zeros.
+        let mut kf = KalmanBoxFilter::new(&Measurement::new(100.0, 50.0, 400.0, 0.5));
+        for step in 0..50 {
+            kf.predict();
+            let p = kf.p;
+            let pht: Gain = p.fixed_columns::<4>(0).into_owned();
+            let mut s = pht.fixed_rows::<4>(0).into_owned();
+            for (i, r) in R_DIAG.iter().enumerate() {
+                s[(i, i)] += r;
+            }
+            let k: Gain = pht * s.try_inverse().unwrap();
+            let (got, want) = (joseph(&p, &k), dense(&p, &k));
+            for (g, w) in got.iter().zip(want.iter()) {
+                assert_eq!(g.to_bits(), w.to_bits(), "step {step}: {g} vs {w}");
+            }
+            let f = step as f64;
+            kf.update(Some(&Measurement::new(
+                100.0 + 3.0 * f,
+                50.0 - f,
+                400.0 + f,
+                0.5,
+            )));
+            checked += 1;
+        }
+        assert_eq!(checked, 550);
     }
 
     #[test]

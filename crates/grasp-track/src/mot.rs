@@ -126,7 +126,43 @@ pub struct MotLine {
 
 const FIELDS: [&str; 8] = ["frame", "id", "x", "y", "w", "h", "score", "class"];
 
+/// The value of a plain decimal `-?digits[.digits]` whose digits make an integer of at most
+/// 2^53 with at most 22 after the point: both parts are exact doubles, so one division
+/// rounds correctly (Clinger's fast path) and gives `str::parse`'s bits at a fraction of its
+/// cost (the numbers were most of the reading time of a detections file). `None` for any
+/// other text, which then takes `str::parse`.
+fn plain_decimal(t: &str) -> Option<f64> {
+    const POW10: [f64; 23] = [
+        1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16,
+        1e17, 1e18, 1e19, 1e20, 1e21, 1e22,
+    ];
+    let (neg, b) = match t.as_bytes() {
+        [b'-', rest @ ..] => (true, rest),
+        b => (false, b),
+    };
+    let (mut m, mut digits, mut frac) = (0u64, 0usize, None);
+    for (i, &c) in b.iter().enumerate() {
+        match c {
+            b'0'..=b'9' => {
+                m = m.checked_mul(10)?.checked_add(u64::from(c - b'0'))?;
+                digits += 1;
+            }
+            b'.' if frac.is_none() && digits > 0 && i + 1 < b.len() => frac = Some(i + 1),
+            _ => return None,
+        }
+    }
+    let e = frac.map_or(0, |f| b.len() - f);
+    if digits == 0 || m > 1 << 53 || e > 22 {
+        return None;
+    }
+    let x = m as f64 / POW10[e];
+    Some(if neg { -x } else { x })
+}
+
 fn number(field: &'static str, text: &str) -> Result<f64, ParseErrorKind> {
+    if let Some(v) = plain_decimal(text) {
+        return Ok(v);
+    }
     let t = text.trim();
     let v: f64 = t.parse().map_err(|_| ParseErrorKind::NotANumber {
         field,
@@ -636,6 +672,83 @@ pub fn parse_tracks(text: &str) -> Result<Vec<MotRow>, MotError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Where the fast path answers, it answers `str::parse`'s value, bit for bit; and it
+    /// declines what is not a plain decimal, so that `str::parse` keeps deciding those.
+    #[test]
+    fn plain_decimal_is_parse() {
+        let mut texts: Vec<String> = [
+            "0",
+            "-0",
+            "-0.0",
+            "0.1",
+            "0.3",
+            "9007199254740992",
+            "9007199254740993",
+            "123.456",
+            "0.0000000000000000000001",
+            "0.00000000000000000000001",
+            "-17.25",
+            "184.4",
+            "1e5",
+            "1.",
+            ".5",
+            "-",
+            "",
+            "+1",
+            " 1",
+            "1 ",
+            "1.2.3",
+            "inf",
+            "nan",
+            "0x10",
+            "1_0",
+            "١",
+            "18446744073709551616",
+            "12345678901234567890.5",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        // The bench's boxes and scores, and a spread of decimals.
+        for i in 0..30_000u32 {
+            texts.push(format!("{}.{:02}", (i * 7919) % 1900, i % 100));
+            texts.push(format!("{:.4}", f64::from(i) / 30_001.0));
+            texts.push(format!("-{}", f64::from(i) * 0.37 + 0.013));
+        }
+        let mut fast = 0;
+        for t in &texts {
+            match (plain_decimal(t), t.parse::<f64>()) {
+                (Some(x), Ok(want)) => {
+                    assert_eq!(x.to_bits(), want.to_bits(), "{t}");
+                    fast += 1;
+                }
+                (Some(x), Err(_)) => panic!("{t:?}: fast path gave {x}, str::parse refuses it"),
+                (None, _) => {}
+            }
+        }
+        for declined in [
+            "1.",
+            ".5",
+            "+1",
+            " 1",
+            "1e5",
+            "inf",
+            "1.2.3",
+            "0.00000000000000000000001",
+        ] {
+            assert_eq!(plain_decimal(declined), None, "{declined}");
+        }
+        assert!(
+            fast > 60_000,
+            "the fast path answered only {fast} of {}",
+            texts.len()
+        );
+        // Every number of the shape detection files are written in takes the fast path.
+        for t in ["1843.27", "0.9512", "-12.50", "40.00", "7"] {
+            assert!(plain_decimal(t).is_some(), "{t}");
+        }
+    }
 
     #[test]
     fn rows_are_written_as_display_writes_them() {

@@ -5,7 +5,7 @@ use std::collections::VecDeque;
 
 use crate::association::{
     associate, linear_assignment, nan_max, similarity_matrix, speed_direction, Association,
-    AssociationWorkspace, OcmTracks,
+    AssociationWorkspace, LapWorkspace, OcmTracks,
 };
 use crate::config::{ConfigError, OcSortConfig};
 use crate::kalman::{bbox_to_z, x_to_bbox, KalmanBoxFilter};
@@ -171,6 +171,7 @@ struct Scratch {
     left_b: Vec<[f64; 4]>,
     sim: Vec<f64>,
     cost: Vec<f64>,
+    lap: LapWorkspace,
     pairs: Vec<(usize, usize)>,
     removed: Vec<usize>,
     removed2: Vec<usize>,
@@ -364,7 +365,7 @@ impl OcSort {
                 let nc = s.left_b.len();
                 s.cost.clear();
                 s.cost.extend(s.sim.iter().map(|v| -v));
-                linear_assignment(s.left_a.len(), nc, &s.cost, &mut s.pairs);
+                linear_assignment(s.left_a.len(), nc, &s.cost, &mut s.lap, &mut s.pairs);
                 s.removed.clear();
                 for &(d, j) in &s.pairs {
                     if s.sim[d * nc + j] < thr {
@@ -394,7 +395,7 @@ impl OcSort {
                 let nc = s.left_b.len();
                 s.cost.clear();
                 s.cost.extend(s.sim.iter().map(|v| -v));
-                linear_assignment(s.left_a.len(), nc, &s.cost, &mut s.pairs);
+                linear_assignment(s.left_a.len(), nc, &s.cost, &mut s.lap, &mut s.pairs);
                 s.removed.clear();
                 s.removed2.clear();
                 for &(m0, m1) in &s.pairs {

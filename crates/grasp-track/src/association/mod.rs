@@ -10,8 +10,10 @@
 use crate::config::AssoFunc;
 
 mod kernels;
+mod lap;
 mod ocm;
 
+pub use lap::LapWorkspace;
 pub use ocm::{associate, Association, AssociationWorkspace, OcmTracks};
 
 /// Plain IoU (`iou_batch` entry). No epsilon: two empty boxes give NaN, as in numpy.
@@ -165,16 +167,17 @@ pub fn speed_direction(b1: &[f64], b2: &[f64]) -> [f64; 2] {
 /// `linear_assignment`: minimum-cost assignment of a row-major `nr x nc` cost matrix, as
 /// `(row, col)` pairs in increasing row order.
 ///
-/// Uses `lsap`, a port of scipy's `linear_sum_assignment` (ties resolved as scipy). A matrix
-/// with NaN or infinite entries (on which scipy raises) yields no pairs.
-pub fn linear_assignment(nr: usize, nc: usize, cost: &Vec<f64>, out: &mut Vec<(usize, usize)>) {
-    out.clear();
-    if nr == 0 || nc == 0 {
-        return;
-    }
-    if let Ok((rows, cols)) = lsap::solve(nr, nc, cost, false) {
-        out.extend(rows.into_iter().zip(cols));
-    }
+/// Solved as scipy's `linear_sum_assignment` (ties resolved as scipy; see the `lap` module),
+/// with the buffers of `ws`. A matrix with NaN or infinite entries (on which scipy raises)
+/// yields no pairs.
+pub fn linear_assignment(
+    nr: usize,
+    nc: usize,
+    cost: &[f64],
+    ws: &mut LapWorkspace,
+    out: &mut Vec<(usize, usize)>,
+) {
+    lap::solve(nr, nc, cost, ws, out);
 }
 
 #[cfg(test)]
@@ -269,15 +272,16 @@ mod tests {
     #[test]
     fn linear_assignment_rectangular() {
         let mut out = Vec::new();
+        let ws = &mut LapWorkspace::default();
         // 2 rows, 3 cols.
         let cost = vec![0.0, -0.9, -0.1, -0.8, -0.7, 0.0];
-        linear_assignment(2, 3, &cost, &mut out);
+        linear_assignment(2, 3, &cost, ws, &mut out);
         assert_eq!(out, vec![(0, 1), (1, 0)]);
         // Tall: 3 rows, 2 cols; output sorted by row.
         let cost = vec![-0.1, 0.0, 0.0, -0.5, -0.9, 0.0];
-        linear_assignment(3, 2, &cost, &mut out);
+        linear_assignment(3, 2, &cost, ws, &mut out);
         assert_eq!(out, vec![(1, 1), (2, 0)]);
-        linear_assignment(2, 1, &vec![f64::NAN, 0.0], &mut out);
+        linear_assignment(2, 1, &[f64::NAN, 0.0], ws, &mut out);
         assert!(out.is_empty());
     }
 }

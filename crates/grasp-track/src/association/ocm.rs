@@ -4,7 +4,7 @@
 //! (noahcao/OC_SORT).
 
 use super::kernels::{iou_row, ocm_cost_row, TrackBoxes, TrackTerms};
-use super::linear_assignment;
+use super::{linear_assignment, LapWorkspace};
 
 /// Result of one association round: matched `(det, track)` pairs and the unmatched indices, in
 /// the reference's order (which decides the order in which new ids are handed out).
@@ -42,6 +42,7 @@ pub struct AssociationWorkspace {
     col_count: Vec<u32>,
     trk_boxes: TrackBoxes,
     trk_terms: TrackTerms,
+    lap: LapWorkspace,
 }
 
 /// `associate` (`association.py`): the first association round with observation-centric
@@ -81,8 +82,9 @@ pub fn associate(
 
     // IoU matrix and, on the fly, the per-row / per-column counts of entries above the
     // threshold for the one-to-one shortcut test (a.sum(1).max() == 1 and a.sum(0).max() == 1).
+    // `iou_row` writes every entry of its row, so the matrix is only resized, not zeroed
+    // (zeroing it was a tenth of the tracker's time at 50 objects).
     let iou_m = &mut ws.iou;
-    iou_m.clear();
     iou_m.resize(nd * nt, 0.0);
     ws.trk_boxes.fill(tracks.boxes);
     ws.row_count.clear();
@@ -109,8 +111,8 @@ pub fn associate(
             }
         }
     } else {
+        // Every entry is written by `ocm_cost_row`: resized, not zeroed.
         let cost = &mut ws.cost;
-        cost.clear();
         cost.resize(nd * nt, 0.0);
         // A track without a real previous observation gets valid = 0; one without velocity
         // has v = (0, 0), hence cos = 0 and a zero angle term, exactly as in the reference.
@@ -125,7 +127,7 @@ pub fn associate(
                 &mut cost[d * nt..(d + 1) * nt],
             );
         }
-        linear_assignment(nd, nt, cost, pairs);
+        linear_assignment(nd, nt, cost, &mut ws.lap, pairs);
     }
     filter_matches(
         pairs,

@@ -1,0 +1,273 @@
+//! Minimum-cost assignment of a rectangular cost matrix: scipy's `linear_sum_assignment`
+//! (Crouse's shortest augmenting path, `scipy/optimize/rectangular_lsap`), which the
+//! reference tracker calls through `linear_assignment`.
+//!
+//! The `lsap` crate ports the same algorithm, and this module matched it output for output
+//! before replacing it (the differential test below still runs both). It is hand-written
+//! because the tracker solves up to three assignments per frame and `lsap::solve` allocates
+//! nine vectors per call and checks every index of its inner loop: at 50 objects that was a
+//! fifth of `grasp track`'s instructions. Here the buffers live in a [`LapWorkspace`] reused
+//! from frame to frame, and the inner loop walks row slices. Every floating-point operation is
+//! the reference's, in the reference's order, so the assignment is the same, ties included.
+
+/// Reusable buffers of [`solve`].
+#[derive(Debug, Clone, Default)]
+pub struct LapWorkspace {
+    transposed: Vec<f64>,
+    u: Vec<f64>,
+    v: Vec<f64>,
+    shortest: Vec<f64>,
+    path: Vec<usize>,
+    col4row: Vec<usize>,
+    row4col: Vec<usize>,
+    sr: Vec<bool>,
+    sc: Vec<bool>,
+    remaining: Vec<usize>,
+    order: Vec<usize>,
+}
+
+/// The marker for "none" (the reference's `-1`).
+const NONE: usize = usize::MAX;
+
+/// Assigns rows to columns of the row-major `nr x nc` `cost` at minimum total cost, writing
+/// `(row, col)` pairs in increasing row order to `out` (cleared first); `min(nr, nc)` pairs.
+///
+/// Returns false, with `out` empty, for a matrix with a NaN or infinite entry (scipy raises on
+/// those) or an infeasible one.
+pub fn solve(
+    nr: usize,
+    nc: usize,
+    cost: &[f64],
+    ws: &mut LapWorkspace,
+    out: &mut Vec<(usize, usize)>,
+) -> bool {
+    out.clear();
+    if nr == 0 || nc == 0 {
+        return true;
+    }
+    let cost = &cost[..nr * nc];
+    if cost.iter().any(|c| !c.is_finite()) {
+        return false;
+    }
+    // A tall matrix is solved transposed, as the reference does.
+    if nc < nr {
+        let mut t = std::mem::take(&mut ws.transposed);
+        t.clear();
+        t.resize(nr * nc, 0.0);
+        for i in 0..nr {
+            for j in 0..nc {
+                t[j * nr + i] = cost[i * nc + j];
+            }
+        }
+        let ok = solve_wide(nc, nr, &t, true, ws, out);
+        ws.transposed = t;
+        ok
+    } else {
+        solve_wide(nr, nc, cost, false, ws, out)
+    }
+}
+
+/// [`solve`] for `nr <= nc`; `transposed` says the rows are the caller's columns.
+fn solve_wide(
+    nr: usize,
+    nc: usize,
+    cost: &[f64],
+    transposed: bool,
+    ws: &mut LapWorkspace,
+    out: &mut Vec<(usize, usize)>,
+) -> bool {
+    let reset = |v: &mut Vec<usize>, n: usize| {
+        v.clear();
+        v.resize(n, NONE);
+    };
+    ws.u.clear();
+    ws.u.resize(nr, 0.0);
+    ws.v.clear();
+    ws.v.resize(nc, 0.0);
+    ws.shortest.resize(nc, f64::INFINITY);
+    reset(&mut ws.path, nc);
+    reset(&mut ws.col4row, nr);
+    reset(&mut ws.row4col, nc);
+    ws.sr.resize(nr, false);
+    ws.sc.resize(nc, false);
+    ws.remaining.resize(nc, NONE);
+
+    for cur_row in 0..nr {
+        let Some((sink, min_val)) = augmenting_path(nc, cost, ws, cur_row) else {
+            return false;
+        };
+        // Dual variables.
+        ws.u[cur_row] += min_val;
+        for i in 0..nr {
+            if ws.sr[i] && i != cur_row {
+                ws.u[i] += min_val - ws.shortest[ws.col4row[i]];
+            }
+        }
+        for j in 0..nc {
+            if ws.sc[j] {
+                ws.v[j] -= min_val - ws.shortest[j];
+            }
+        }
+        // Augment the previous solution along the path.
+        let mut j = sink;
+        loop {
+            let i = ws.path[j];
+            ws.row4col[j] = i;
+            std::mem::swap(&mut ws.col4row[i], &mut j);
+            if i == cur_row {
+                break;
+            }
+        }
+    }
+
+    if transposed {
+        // Rows of the solved matrix are the caller's columns: order the pairs by the
+        // caller's row (a stable sort, as the reference's argsort).
+        ws.order.clear();
+        ws.order.extend(0..nr);
+        let col4row = &ws.col4row;
+        ws.order.sort_by_key(|&c| col4row[c]);
+        out.extend(ws.order.iter().map(|&c| (col4row[c], c)));
+    } else {
+        out.extend(ws.col4row.iter().enumerate().map(|(r, &c)| (r, c)));
+    }
+    true
+}
+
+/// One shortest augmenting path from `i`: the sink column and the path's cost, or `None` when
+/// the matrix is infeasible.
+fn augmenting_path(
+    nc: usize,
+    cost: &[f64],
+    ws: &mut LapWorkspace,
+    mut i: usize,
+) -> Option<(usize, f64)> {
+    let mut min_val = 0.0;
+    let mut num_remaining = nc;
+    // Filled in reverse so that a constant matrix is solved by the identity (scipy #11602).
+    for (it, r) in ws.remaining.iter_mut().enumerate() {
+        *r = nc - it - 1;
+    }
+    ws.sr.fill(false);
+    ws.sc.fill(false);
+    ws.shortest.fill(f64::INFINITY);
+    let (u, v, path, row4col, shortest) = (
+        &ws.u[..],
+        &ws.v[..nc],
+        &mut ws.path[..nc],
+        &ws.row4col[..nc],
+        &mut ws.shortest[..nc],
+    );
+
+    let mut sink = NONE;
+    while sink == NONE {
+        let mut index = NONE;
+        let mut lowest = f64::INFINITY;
+        ws.sr[i] = true;
+        let row = &cost[i * nc..(i + 1) * nc];
+        let ui = u[i];
+        for (it, &j) in ws.remaining[..num_remaining].iter().enumerate() {
+            let r = min_val + row[j] - ui - v[j];
+            if r < shortest[j] {
+                path[j] = i;
+                shortest[j] = r;
+            }
+            // Among equal minima, prefer a column that ends the path (a new sink).
+            if shortest[j] < lowest || (shortest[j] == lowest && row4col[j] == NONE) {
+                lowest = shortest[j];
+                index = it;
+            }
+        }
+        min_val = lowest;
+        if min_val.is_infinite() {
+            return None;
+        }
+        let j = ws.remaining[index];
+        if row4col[j] == NONE {
+            sink = j;
+        } else {
+            i = row4col[j];
+        }
+        ws.sc[j] = true;
+        num_remaining -= 1;
+        ws.remaining[index] = ws.remaining[num_remaining];
+    }
+    Some((sink, min_val))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The same assignment as the `lsap` crate (a port of the same scipy code) on random
+    /// matrices of every shape, with real-valued costs and with small integer costs full of
+    /// ties, through one reused workspace.
+    #[test]
+    fn same_assignment_as_lsap() {
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut rnd = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            seed
+        };
+        let mut ws = LapWorkspace::default();
+        let mut out = Vec::new();
+        let mut checked = 0;
+        for round in 0..3000 {
+            let nr = (rnd() % 12) as usize + 1;
+            let nc = (rnd() % 12) as usize + 1;
+            let cost: Vec<f64> = (0..nr * nc)
+                .map(|_| match round % 3 {
+                    0 => -((rnd() % 1_000_000) as f64) / 1e6,
+                    1 => (rnd() % 3) as f64,
+                    _ => 1.0,
+                })
+                .collect();
+            let (rows, cols) = lsap::solve(nr, nc, &cost, false).unwrap();
+            let want: Vec<(usize, usize)> = rows.into_iter().zip(cols).collect();
+            assert!(solve(nr, nc, &cost, &mut ws, &mut out));
+            assert_eq!(out, want, "round {round}: {nr}x{nc} {cost:?}");
+            checked += 1;
+        }
+        assert_eq!(checked, 3000);
+    }
+
+    #[test]
+    fn non_finite_costs_give_no_pairs() {
+        let mut ws = LapWorkspace::default();
+        let mut out = vec![(9, 9)];
+        assert!(!solve(1, 2, &[0.0, f64::NAN], &mut ws, &mut out));
+        assert!(out.is_empty());
+        assert!(!solve(2, 1, &[f64::NEG_INFINITY, 0.0], &mut ws, &mut out));
+        assert!(solve(0, 3, &[], &mut ws, &mut out));
+        assert!(out.is_empty());
+    }
+
+    /// The hand-checkable case: the diagonal is cheapest, and a constant matrix gives the
+    /// identity (the reason `remaining` is filled in reverse).
+    #[test]
+    fn small_cases() {
+        let mut ws = LapWorkspace::default();
+        let mut out = Vec::new();
+        assert!(solve(
+            2,
+            3,
+            &[5.0, 1.0, 9.0, 1.0, 7.0, 8.0],
+            &mut ws,
+            &mut out
+        ));
+        assert_eq!(out, vec![(0, 1), (1, 0)]);
+        assert!(solve(3, 3, &[1.0; 9], &mut ws, &mut out));
+        assert_eq!(out, vec![(0, 0), (1, 1), (2, 2)]);
+        // Tall: three rows, two columns; row 2 is left out.
+        assert!(solve(
+            3,
+            2,
+            &[0.0, 5.0, 5.0, 0.0, 1.0, 1.0],
+            &mut ws,
+            &mut out
+        ));
+        assert_eq!(out, vec![(0, 0), (1, 1)]);
+    }
+}
