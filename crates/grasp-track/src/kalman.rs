@@ -9,8 +9,14 @@
 //! `F = I7` with `F[0,4] = F[1,5] = F[2,6] = 1`, `H = [I4 | 0]`, `R = diag(1, 1, 10, 10)`,
 //! `P0 = diag(10, 10, 10, 10, 1e4, 1e4, 1e4)`, `Q = diag(1, 1, 1, 1, 0.01, 0.01, 1e-4)`.
 //!
-//! Products with `F` and `H` are written out by hand: they only add or select entries, so the
-//! results are bit-identical to the dense products numpy computes, and much cheaper.
+//! Every one of `F`, `H`, `P0`, `Q` and `R` keeps the four coordinates apart: `F` only couples
+//! `cx`, `cy` and `s` with their own velocities, and the noises are diagonal. So `P` stays
+//! block-diagonal, its other entries exact zeros that every step multiplies by zero again, and
+//! `S = HPHᵀ + R` stays diagonal. The filter stores only the blocks (three 2×2 position-velocity
+//! blocks and the aspect ratio's variance) and computes, for each stored entry, exactly the
+//! non-zero terms of the dense product in the dense product's order, so the results have the
+//! bits of the dense 7×7 filter (`tests::blocks_have_the_dense_filters_bits` runs both) at a
+//! tenth of the cost; the filter was most of the tracker's arithmetic.
 
 use nalgebra::{SMatrix, SVector};
 
@@ -20,8 +26,6 @@ pub type StateVector = SVector<f64, 7>;
 pub type StateCovariance = SMatrix<f64, 7, 7>;
 /// Measurement `[cx, cy, s, r]`.
 pub type Measurement = SVector<f64, 4>;
-
-type Gain = SMatrix<f64, 7, 4>;
 
 /// Diagonal of the measurement noise `R` (`eye(4); R[2:,2:] *= 10`).
 pub const R_DIAG: [f64; 4] = [1.0, 1.0, 10.0, 10.0];
@@ -58,7 +62,52 @@ pub fn x_to_bbox(x: &StateVector) -> [f64; 4] {
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Frozen {
     x: StateVector,
-    p: StateCovariance,
+    p: Covariance,
+}
+
+/// The covariance of one coordinate and its velocity, `[[pp, pv], [vp, vv]]`. The two
+/// off-diagonal entries are kept apart: they are equal in exact arithmetic, not in floating
+/// point, and the dense filter keeps both.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Block {
+    pp: f64,
+    pv: f64,
+    vp: f64,
+    vv: f64,
+}
+
+/// The non-zero part of `P`: blocks for `cx`, `cy`, `s` with their velocities, and `r` alone.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Covariance {
+    blocks: [Block; 3],
+    r: f64,
+}
+
+impl Covariance {
+    fn initial() -> Self {
+        let block = |c: usize| Block {
+            pp: P0_DIAG[c],
+            pv: 0.0,
+            vp: 0.0,
+            vv: P0_DIAG[c + 4],
+        };
+        Self {
+            blocks: [block(0), block(1), block(2)],
+            r: P0_DIAG[3],
+        }
+    }
+
+    fn dense(&self) -> StateCovariance {
+        let mut p = StateCovariance::zeros();
+        for (c, b) in self.blocks.iter().enumerate() {
+            p[(c, c)] = b.pp;
+            p[(c, c + 4)] = b.pv;
+            p[(c + 4, c)] = b.vp;
+            p[(c + 4, c + 4)] = b.vv;
+        }
+        p[(3, 3)] = self.r;
+        p
+    }
 }
 
 /// `KalmanFilterNew` restricted to what OC-SORT uses.
@@ -70,7 +119,7 @@ struct Frozen {
 #[derive(Debug, Clone, PartialEq)]
 pub struct KalmanBoxFilter {
     x: StateVector,
-    p: StateCovariance,
+    p: Covariance,
     /// `observed`: the last `update()` had a measurement.
     observed: bool,
     /// `attr_saved`.
@@ -89,7 +138,7 @@ impl KalmanBoxFilter {
         x.fixed_rows_mut::<4>(0).copy_from(z);
         Self {
             x,
-            p: StateCovariance::from_diagonal(&StateVector::from(P0_DIAG)),
+            p: Covariance::initial(),
             observed: false,
             frozen: None,
             last_z: None,
@@ -107,9 +156,10 @@ impl KalmanBoxFilter {
         &mut self.x
     }
 
-    /// Current state covariance.
-    pub fn covariance(&self) -> &StateCovariance {
-        &self.p
+    /// Current state covariance (built from the stored blocks; the entries between
+    /// coordinates are zero).
+    pub fn covariance(&self) -> StateCovariance {
+        self.p.dense()
     }
 
     /// Whether a frozen state is waiting for a re-observation (the track is in a gap that
@@ -125,22 +175,17 @@ impl KalmanBoxFilter {
         x[0] += x[4];
         x[1] += x[5];
         x[2] += x[6];
-        // A = F P: rows 0..3 gain rows 4..6.
-        let p = &mut self.p;
-        for i in 0..3 {
-            for j in 0..7 {
-                p[(i, j)] += p[(i + 4, j)];
-            }
+        // P = F P Fᵀ + Q, per block: first row c gains row c+4 (A = F P), then column c gains
+        // column c+4 (A Fᵀ), as the dense products add them.
+        for (c, b) in self.p.blocks.iter_mut().enumerate() {
+            b.pp += b.vp;
+            b.pv += b.vv;
+            b.pp += b.pv;
+            b.vp += b.vv;
+            b.pp += Q_DIAG[c];
+            b.vv += Q_DIAG[c + 4];
         }
-        // P = A Fᵀ: columns 0..3 gain columns 4..6.
-        for j in 0..3 {
-            for i in 0..7 {
-                p[(i, j)] += p[(i, j + 4)];
-            }
-        }
-        for (i, q) in Q_DIAG.iter().enumerate() {
-            p[(i, i)] += q;
-        }
+        self.p.r += Q_DIAG[3];
     }
 
     /// `KalmanFilterNew.update`.
@@ -217,100 +262,54 @@ impl KalmanBoxFilter {
 
     /// The measurement update proper, Joseph form:
     /// `y = z - Hx; S = HPHᵀ + R; K = PHᵀ S⁻¹; x += Ky; P = (I-KH) P (I-KH)ᵀ + K R Kᵀ`.
+    ///
+    /// `S` is diagonal; its inverse is what nalgebra's cofactor formula (`try_inverse`, which
+    /// the dense filter calls) gives for a diagonal matrix: each entry the product of the other
+    /// three diagonal entries times `1 / det`, in that formula's order.
     #[inline]
     fn correct(&mut self, z: &Measurement) {
-        let p = &self.p;
-        // PHᵀ = the first four columns of P.
-        let pht: Gain = p.fixed_columns::<4>(0).into_owned();
-        let mut s: SMatrix<f64, 4, 4> = pht.fixed_rows::<4>(0).into_owned();
-        for (i, r) in R_DIAG.iter().enumerate() {
-            s[(i, i)] += r;
+        let p = &mut self.p;
+        let s = [
+            p.blocks[0].pp + R_DIAG[0],
+            p.blocks[1].pp + R_DIAG[1],
+            p.blocks[2].pp + R_DIAG[2],
+            p.r + R_DIAG[3],
+        ];
+        let det = s[0] * (s[1] * s[2] * s[3]);
+        let inv = if det == 0.0 {
+            // The dense filter's failed inverse: NaN everywhere, and the tracker drops the track.
+            [f64::NAN; 4]
+        } else {
+            let inv_det = 1.0 / det;
+            [
+                s[1] * s[2] * s[3] * inv_det,
+                s[0] * s[2] * s[3] * inv_det,
+                s[0] * s[1] * s[3] * inv_det,
+                s[0] * s[1] * s[2] * inv_det,
+            ]
+        };
+        let x = &mut self.x;
+        for (c, b) in p.blocks.iter_mut().enumerate() {
+            let (ka, kv) = (b.pp * inv[c], b.vp * inv[c]);
+            let y = z[c] - x[c];
+            x[c] += ka * y;
+            x[c + 4] += kv * y;
+            // I - KH restricted to the block: [[1 - ka, 0], [0 - kv, 1]].
+            let (iaa, iva) = (1.0 - ka, 0.0 - kv);
+            let (aaa, aav) = (iaa * b.pp, iaa * b.pv);
+            let (ava, avv) = (iva * b.pp + b.vp, iva * b.pv + b.vv);
+            let r = R_DIAG[c];
+            b.pp = aaa * iaa + ka * r * ka;
+            b.pv = (aaa * iva + aav) + ka * r * kv;
+            b.vp = ava * iaa + kv * r * ka;
+            b.vv = (ava * iva + avv) + kv * r * kv;
         }
-        // S is symmetric positive definite in exact arithmetic; a failed inverse can only come
-        // from non-finite state, which the tracker then drops. NaN propagates like numpy.
-        let si = s
-            .try_inverse()
-            .unwrap_or_else(|| SMatrix::<f64, 4, 4>::from_element(f64::NAN));
-        let k: Gain = pht * si;
-        let y = z - self.x.fixed_rows::<4>(0);
-        self.x += k * y;
-        self.p = joseph(&self.p, &k);
+        let kr = p.r * inv[3];
+        let y = z[3] - x[3];
+        x[3] += kr * y;
+        let i = 1.0 - kr;
+        p.r = i * p.r * i + kr * R_DIAG[3] * kr;
     }
-}
-
-/// The Joseph-form covariance update `(I-KH) P (I-KH)ᵀ + K R Kᵀ` for `H = [I4 | 0]`.
-///
-/// This is the tracker's hottest arithmetic (two 7×7 products per matched track per frame).
-/// The dense products cost 686 multiply-adds each; here only the terms where `I-KH` is not
-/// the identity are formed, 196 each. Every kept term is the same product, summed in the same
-/// order (`k` ascending, first product unadded), as nalgebra's dense `gemm`, and a dropped
-/// term is `0 × P[k][j]` or a `1 ×` factor, so for finite input the result has the same bits
-/// (`tests::joseph_matches_the_dense_products`). With a non-finite `P` the dense form spreads
-/// NaN into more entries; the tracker drops such a track either way.
-#[inline]
-fn joseph(p: &StateCovariance, k: &Gain) -> StateCovariance {
-    // Four lanes instead of two; AVX2 without FMA rounds every operation as SSE2 does.
-    dispatch!(joseph_generic, joseph_avx2, (p: &StateCovariance, k: &Gain) -> StateCovariance)
-}
-
-#[inline(always)]
-fn joseph_generic(p: &StateCovariance, k: &Gain) -> StateCovariance {
-    // Columns padded to 8 lanes so that every column operation is two 4-lane vector
-    // operations; lane 7 is never read back.
-    type Col = [f64; 8];
-    let col = |m: &dyn Fn(usize) -> f64| -> Col {
-        std::array::from_fn(|i| if i < 7 { m(i) } else { 0.0 })
-    };
-    // I - KH, column-major like nalgebra: column c < 4 is e_c - K[:, c], columns 4.. are e_c.
-    let ikh: [Col; 4] =
-        std::array::from_fn(|c| col(&|i| if i == c { 1.0 } else { 0.0 } - k[(i, c)]));
-    // K R, by columns.
-    let kr: [Col; 4] = std::array::from_fn(|c| col(&|i| k[(i, c)] * R_DIAG[c]));
-    // A = (I-KH) P, column by column: A[:, j] = Σ_c (I-KH)[:, c] P[c, j] for c < 4, then
-    // row i >= 4 gains P[i, j] (its identity column, the last non-zero term of the sum).
-    let mut a = [[0.0f64; 8]; 7];
-    for (j, acol) in a.iter_mut().enumerate() {
-        let pj = [p[(0, j)], p[(1, j)], p[(2, j)], p[(3, j)]];
-        for i in 0..8 {
-            let mut s = ikh[0][i] * pj[0];
-            s += ikh[1][i] * pj[1];
-            s += ikh[2][i] * pj[2];
-            s += ikh[3][i] * pj[3];
-            acol[i] = s;
-        }
-        for i in 4..7 {
-            acol[i] += p[(i, j)];
-        }
-    }
-    // B = A (I-KH)ᵀ: B[:, j] = Σ_c A[:, c] (I-KH)[j, c] for c < 4, then for j >= 4 + A[:, j].
-    // Then + K R Kᵀ, whose column j is Σ_c (K R)[:, c] K[j, c].
-    let mut out = StateCovariance::zeros();
-    for j in 0..7 {
-        let m = [ikh[0][j], ikh[1][j], ikh[2][j], ikh[3][j]];
-        let kj = [k[(j, 0)], k[(j, 1)], k[(j, 2)], k[(j, 3)]];
-        let mut b: Col = [0.0; 8];
-        for i in 0..8 {
-            let mut s = a[0][i] * m[0];
-            s += a[1][i] * m[1];
-            s += a[2][i] * m[2];
-            s += a[3][i] * m[3];
-            b[i] = s;
-        }
-        if j >= 4 {
-            for i in 0..8 {
-                b[i] += a[j][i];
-            }
-        }
-        for i in 0..8 {
-            let mut r = kr[0][i] * kj[0];
-            r += kr[1][i] * kj[1];
-            r += kr[2][i] * kj[2];
-            r += kr[3][i] * kj[3];
-            b[i] += r;
-        }
-        out.fixed_columns_mut::<1>(j).copy_from_slice(&b[..7]);
-    }
-    out
 }
 
 #[cfg(test)]
@@ -321,74 +320,169 @@ mod tests {
         assert!((a - b).abs() <= tol, "{a} vs {b}");
     }
 
-    /// The structured Joseph update has the bits of the dense products it replaces, on
-    /// covariances and gains from real filter runs and on random ones.
-    #[test]
-    fn joseph_matches_the_dense_products() {
-        fn dense(p: &StateCovariance, k: &Gain) -> StateCovariance {
+    /// The dense 7×7 filter the block filter replaced, kept as the reference: nalgebra's
+    /// inverse of `S` and the dense Joseph products.
+    type Gain = SMatrix<f64, 7, 4>;
+
+    struct Dense {
+        x: StateVector,
+        p: StateCovariance,
+    }
+
+    impl Dense {
+        fn predict(&mut self) {
+            let x = &mut self.x;
+            x[0] += x[4];
+            x[1] += x[5];
+            x[2] += x[6];
+            let p = &mut self.p;
+            for i in 0..3 {
+                for j in 0..7 {
+                    p[(i, j)] += p[(i + 4, j)];
+                }
+            }
+            for j in 0..3 {
+                for i in 0..7 {
+                    p[(i, j)] += p[(i, j + 4)];
+                }
+            }
+            for (i, q) in Q_DIAG.iter().enumerate() {
+                p[(i, i)] += q;
+            }
+        }
+
+        fn correct(&mut self, z: &Measurement) {
+            let pht: Gain = self.p.fixed_columns::<4>(0).into_owned();
+            let mut s: SMatrix<f64, 4, 4> = pht.fixed_rows::<4>(0).into_owned();
+            for (i, r) in R_DIAG.iter().enumerate() {
+                s[(i, i)] += r;
+            }
+            let si = s
+                .try_inverse()
+                .unwrap_or_else(|| SMatrix::<f64, 4, 4>::from_element(f64::NAN));
+            let k: Gain = pht * si;
+            let y = z - self.x.fixed_rows::<4>(0);
+            self.x += k * y;
             let mut ikh = StateCovariance::identity();
             for i in 0..7 {
                 for j in 0..4 {
                     ikh[(i, j)] -= k[(i, j)];
                 }
             }
-            let mut kr = *k;
+            let mut kr = k;
             for j in 0..4 {
                 for i in 0..7 {
                     kr[(i, j)] *= R_DIAG[j];
                 }
             }
-            ikh * p * ikh.transpose() + kr * k.transpose()
+            self.p = ikh * self.p * ikh.transpose() + kr * k.transpose();
         }
+    }
+
+    fn same_bits(kf: &KalmanBoxFilter, d: &Dense, what: &str) {
+        for (i, (a, b)) in kf.state().iter().zip(d.x.iter()).enumerate() {
+            assert_eq!(a.to_bits(), b.to_bits(), "{what}: x[{i}] {a} vs {b}");
+        }
+        let p = kf.covariance();
+        for i in 0..7 {
+            for j in 0..7 {
+                let (a, b) = (p[(i, j)], d.p[(i, j)]);
+                // Entries between coordinates are zeros of either sign in the dense filter.
+                let same = if a == 0.0 && b == 0.0 {
+                    true
+                } else {
+                    a.to_bits() == b.to_bits()
+                };
+                assert!(same, "{what}: P[{i},{j}] {a} vs {b}");
+            }
+        }
+    }
+
+    /// Random tracks (jittered motion, resizing boxes, misses and re-observations with ORU,
+    /// the tracker's area-velocity clamp) through the block filter and the dense one: the
+    /// same bits after every step.
+    #[test]
+    fn blocks_have_the_dense_filters_bits() {
         let mut seed = 0x9e37_79b9_7f4a_7c15u64;
         let mut rnd = move || {
             seed = seed
                 .wrapping_mul(6364136223846793005)
                 .wrapping_add(1442695040888963407);
-            ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+            (seed >> 11) as f64 / (1u64 << 53) as f64
         };
-        let mut checked = 0;
-        for round in 0..500 {
-            let scale = [1e-3, 1.0, 1e4][round % 3];
-            let mut p = StateCovariance::from_fn(|_, _| rnd() * scale);
-            if round % 5 == 0 {
-                p[(1, 2)] = 0.0; // exact zeros, as the initial covariance has
-                p[(5, 0)] = -0.0;
-            }
-            let k = Gain::from_fn(|_, _| rnd());
-            let want = dense(&p, &k);
-            for got in [joseph(&p, &k), joseph_generic(&p, &k)] {
-                for (g, w) in got.iter().zip(want.iter()) {
-                    assert_eq!(g.to_bits(), w.to_bits(), "round {round}: {g} vs {w}");
+        let mut steps = 0;
+        for track in 0..200 {
+            let scale = [1.0, 30.0, 400.0][track % 3];
+            let mut b = [
+                rnd() * 1000.0,
+                rnd() * 600.0,
+                20.0 + rnd() * scale,
+                20.0 + rnd() * scale,
+            ];
+            b[2] += b[0];
+            b[3] += b[1];
+            let z0 = bbox_to_z(&b);
+            let mut kf = KalmanBoxFilter::new(&z0);
+            let mut x = StateVector::zeros();
+            x.fixed_rows_mut::<4>(0).copy_from(&z0);
+            let mut d = Dense {
+                x,
+                p: StateCovariance::from_diagonal(&StateVector::from(P0_DIAG)),
+            };
+            let (vx, vy, grow) = (rnd() * 8.0 - 4.0, rnd() * 4.0 - 2.0, rnd() * 2.0 - 1.0);
+            // The dense twin has no ORU of its own: it mirrors every step without a gap and
+            // is re-seeded from the block filter after a re-observation.
+            for step in 0..60 {
+                for i in [0, 2] {
+                    b[i] += vx + rnd() - 0.5;
                 }
+                for i in [1, 3] {
+                    b[i] += vy + rnd() - 0.5;
+                }
+                b[2] += grow;
+                b[3] += grow * 0.5;
+                kf.predict();
+                d.predict();
+                if kf.state()[6] + kf.state()[2] <= 0.0 {
+                    kf.state_mut()[6] = 0.0;
+                    d.x[6] = 0.0;
+                }
+                same_bits(&kf, &d, &format!("track {track} step {step} predict"));
+                let miss = rnd() < 0.15;
+                if miss {
+                    kf.update(None);
+                } else if kf.is_frozen() {
+                    // ORU replays its own predict/correct sequence, checked below through
+                    // `correct` alone; take the block filter's result as the twin's start.
+                    kf.update(Some(&bbox_to_z(&b)));
+                    d.x = *kf.state();
+                    d.p = kf.covariance();
+                } else {
+                    let z = bbox_to_z(&b);
+                    kf.update(Some(&z));
+                    d.correct(&z);
+                }
+                same_bits(&kf, &d, &format!("track {track} step {step} update"));
+                steps += 1;
             }
-            checked += 1;
         }
-        // And along a filter's own trajectory, where P keeps its structured zeros.
+        assert_eq!(steps, 12_000);
+        // ORU's virtual corrections: correct() alone, from states with large gains.
         let mut kf = KalmanBoxFilter::new(&Measurement::new(100.0, 50.0, 400.0, 0.5));
-        for step in 0..50 {
-            kf.predict();
-            let p = kf.p;
-            let pht: Gain = p.fixed_columns::<4>(0).into_owned();
-            let mut s = pht.fixed_rows::<4>(0).into_owned();
-            for (i, r) in R_DIAG.iter().enumerate() {
-                s[(i, i)] += r;
+        let mut d = Dense {
+            x: *kf.state(),
+            p: kf.covariance(),
+        };
+        for k in 0..30 {
+            let z = Measurement::new(100.0 + 7.0 * f64::from(k), 50.0, 400.0 + f64::from(k), 0.5);
+            for _ in 0..(k % 4) {
+                kf.predict();
+                d.predict();
             }
-            let k: Gain = pht * s.try_inverse().unwrap();
-            let (got, want) = (joseph(&p, &k), dense(&p, &k));
-            for (g, w) in got.iter().zip(want.iter()) {
-                assert_eq!(g.to_bits(), w.to_bits(), "step {step}: {g} vs {w}");
-            }
-            let f = step as f64;
-            kf.update(Some(&Measurement::new(
-                100.0 + 3.0 * f,
-                50.0 - f,
-                400.0 + f,
-                0.5,
-            )));
-            checked += 1;
+            kf.correct(&z);
+            d.correct(&z);
+            same_bits(&kf, &d, &format!("correct {k}"));
         }
-        assert_eq!(checked, 550);
     }
 
     #[test]

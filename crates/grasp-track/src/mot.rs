@@ -140,15 +140,20 @@ fn plain_decimal(t: &str) -> Option<f64> {
         [b'-', rest @ ..] => (true, rest),
         b => (false, b),
     };
+    // At most 19 digits, so `m` cannot overflow.
+    if b.len() > 19 {
+        return None;
+    }
     let (mut m, mut digits, mut frac) = (0u64, 0usize, None);
     for (i, &c) in b.iter().enumerate() {
-        match c {
-            b'0'..=b'9' => {
-                m = m.checked_mul(10)?.checked_add(u64::from(c - b'0'))?;
-                digits += 1;
-            }
-            b'.' if frac.is_none() && digits > 0 && i + 1 < b.len() => frac = Some(i + 1),
-            _ => return None,
+        let d = c.wrapping_sub(b'0');
+        if d < 10 {
+            m = m * 10 + u64::from(d);
+            digits += 1;
+        } else if c == b'.' && frac.is_none() && digits > 0 && i + 1 < b.len() {
+            frac = Some(i + 1);
+        } else {
+            return None;
         }
     }
     let e = frac.map_or(0, |f| b.len() - f);

@@ -15,15 +15,26 @@
 pub struct LapWorkspace {
     transposed: Vec<f64>,
     u: Vec<f64>,
-    v: Vec<f64>,
-    shortest: Vec<f64>,
-    path: Vec<usize>,
+    cols: Vec<Col>,
     col4row: Vec<usize>,
-    row4col: Vec<usize>,
     sr: Vec<bool>,
     sc: Vec<bool>,
     remaining: Vec<usize>,
     order: Vec<usize>,
+}
+
+/// What the search keeps per column, side by side, so that the inner loop touches one
+/// record (one bounds check) per column instead of four vectors.
+#[derive(Debug, Clone, Copy)]
+struct Col {
+    /// The column's dual variable (`v`).
+    v: f64,
+    /// `shortestPathCosts`.
+    shortest: f64,
+    /// The row before this column on the current path (`path`).
+    path: usize,
+    /// The row assigned to this column (`row4col`), or [`NONE`].
+    row: usize,
 }
 
 /// The marker for "none" (the reference's `-1`).
@@ -76,18 +87,20 @@ fn solve_wide(
     ws: &mut LapWorkspace,
     out: &mut Vec<(usize, usize)>,
 ) -> bool {
-    let reset = |v: &mut Vec<usize>, n: usize| {
-        v.clear();
-        v.resize(n, NONE);
-    };
     ws.u.clear();
     ws.u.resize(nr, 0.0);
-    ws.v.clear();
-    ws.v.resize(nc, 0.0);
-    ws.shortest.resize(nc, f64::INFINITY);
-    reset(&mut ws.path, nc);
-    reset(&mut ws.col4row, nr);
-    reset(&mut ws.row4col, nc);
+    ws.cols.clear();
+    ws.cols.resize(
+        nc,
+        Col {
+            v: 0.0,
+            shortest: f64::INFINITY,
+            path: NONE,
+            row: NONE,
+        },
+    );
+    ws.col4row.clear();
+    ws.col4row.resize(nr, NONE);
     ws.sr.resize(nr, false);
     ws.sc.resize(nc, false);
     ws.remaining.resize(nc, NONE);
@@ -100,19 +113,19 @@ fn solve_wide(
         ws.u[cur_row] += min_val;
         for i in 0..nr {
             if ws.sr[i] && i != cur_row {
-                ws.u[i] += min_val - ws.shortest[ws.col4row[i]];
+                ws.u[i] += min_val - ws.cols[ws.col4row[i]].shortest;
             }
         }
-        for j in 0..nc {
-            if ws.sc[j] {
-                ws.v[j] -= min_val - ws.shortest[j];
+        for (c, &seen) in ws.cols.iter_mut().zip(&ws.sc) {
+            if seen {
+                c.v -= min_val - c.shortest;
             }
         }
         // Augment the previous solution along the path.
         let mut j = sink;
         loop {
-            let i = ws.path[j];
-            ws.row4col[j] = i;
+            let i = ws.cols[j].path;
+            ws.cols[j].row = i;
             std::mem::swap(&mut ws.col4row[i], &mut j);
             if i == cur_row {
                 break;
@@ -150,14 +163,10 @@ fn augmenting_path(
     }
     ws.sr.fill(false);
     ws.sc.fill(false);
-    ws.shortest.fill(f64::INFINITY);
-    let (u, v, path, row4col, shortest) = (
-        &ws.u[..],
-        &ws.v[..nc],
-        &mut ws.path[..nc],
-        &ws.row4col[..nc],
-        &mut ws.shortest[..nc],
-    );
+    for c in &mut ws.cols {
+        c.shortest = f64::INFINITY;
+    }
+    let (u, cols) = (&ws.u[..], &mut ws.cols[..nc]);
 
     let mut sink = NONE;
     while sink == NONE {
@@ -167,14 +176,15 @@ fn augmenting_path(
         let row = &cost[i * nc..(i + 1) * nc];
         let ui = u[i];
         for (it, &j) in ws.remaining[..num_remaining].iter().enumerate() {
-            let r = min_val + row[j] - ui - v[j];
-            if r < shortest[j] {
-                path[j] = i;
-                shortest[j] = r;
+            let c = &mut cols[j];
+            let r = min_val + row[j] - ui - c.v;
+            if r < c.shortest {
+                c.path = i;
+                c.shortest = r;
             }
             // Among equal minima, prefer a column that ends the path (a new sink).
-            if shortest[j] < lowest || (shortest[j] == lowest && row4col[j] == NONE) {
-                lowest = shortest[j];
+            if c.shortest < lowest || (c.shortest == lowest && c.row == NONE) {
+                lowest = c.shortest;
                 index = it;
             }
         }
@@ -183,10 +193,10 @@ fn augmenting_path(
             return None;
         }
         let j = ws.remaining[index];
-        if row4col[j] == NONE {
+        if cols[j].row == NONE {
             sink = j;
         } else {
-            i = row4col[j];
+            i = cols[j].row;
         }
         ws.sc[j] = true;
         num_remaining -= 1;
