@@ -17,8 +17,10 @@ pub struct LapWorkspace {
     u: Vec<f64>,
     cols: Vec<Col>,
     col4row: Vec<usize>,
-    sr: Vec<bool>,
-    sc: Vec<bool>,
+    /// The rows and the columns the current search reached (the reference's `SR` and `SC`
+    /// as lists: each is reached once, and usually only one of each is).
+    rows_seen: Vec<usize>,
+    cols_seen: Vec<usize>,
     remaining: Vec<usize>,
     order: Vec<usize>,
 }
@@ -57,7 +59,7 @@ pub fn solve(
         return true;
     }
     let cost = &cost[..nr * nc];
-    if cost.iter().any(|c| !c.is_finite()) {
+    if !all_finite(cost) {
         return false;
     }
     // A tall matrix is solved transposed, as the reference does.
@@ -76,6 +78,21 @@ pub fn solve(
     } else {
         solve_wide(nr, nc, cost, false, ws, out)
     }
+}
+
+/// Whether no entry is NaN or infinite: `x - x` is 0 for a finite `x` and NaN otherwise,
+/// summed in four independent lanes so that the check vectorises (the early-exit scan was a
+/// tenth of the solver's time).
+fn all_finite(cost: &[f64]) -> bool {
+    let mut acc = [0.0f64; 4];
+    let chunks = cost.chunks_exact(4);
+    let rest = chunks.remainder();
+    for ch in chunks {
+        for k in 0..4 {
+            acc[k] += ch[k] - ch[k];
+        }
+    }
+    acc.iter().all(|&a| a == 0.0) && rest.iter().all(|c| c.is_finite())
 }
 
 /// [`solve`] for `nr <= nc`; `transposed` says the rows are the caller's columns.
@@ -101,25 +118,22 @@ fn solve_wide(
     );
     ws.col4row.clear();
     ws.col4row.resize(nr, NONE);
-    ws.sr.resize(nr, false);
-    ws.sc.resize(nc, false);
     ws.remaining.resize(nc, NONE);
 
     for cur_row in 0..nr {
         let Some((sink, min_val)) = augmenting_path(nc, cost, ws, cur_row) else {
             return false;
         };
-        // Dual variables.
+        // Dual variables (each reached row and column once, so their order is free).
         ws.u[cur_row] += min_val;
-        for i in 0..nr {
-            if ws.sr[i] && i != cur_row {
+        for &i in &ws.rows_seen {
+            if i != cur_row {
                 ws.u[i] += min_val - ws.cols[ws.col4row[i]].shortest;
             }
         }
-        for (c, &seen) in ws.cols.iter_mut().zip(&ws.sc) {
-            if seen {
-                c.v -= min_val - c.shortest;
-            }
+        for &j in &ws.cols_seen {
+            let c = &mut ws.cols[j];
+            c.v -= min_val - c.shortest;
         }
         // Augment the previous solution along the path.
         let mut j = sink;
@@ -155,24 +169,55 @@ fn augmenting_path(
     ws: &mut LapWorkspace,
     mut i: usize,
 ) -> Option<(usize, f64)> {
-    let mut min_val = 0.0;
-    let mut num_remaining = nc;
-    // Filled in reverse so that a constant matrix is solved by the identity (scipy #11602).
-    for (it, r) in ws.remaining.iter_mut().enumerate() {
-        *r = nc - it - 1;
-    }
-    ws.sr.fill(false);
-    ws.sc.fill(false);
+    ws.rows_seen.clear();
+    ws.cols_seen.clear();
     for c in &mut ws.cols {
         c.shortest = f64::INFINITY;
     }
     let (u, cols) = (&ws.u[..], &mut ws.cols[..nc]);
 
-    let mut sink = NONE;
-    while sink == NONE {
+    // The first scan: `remaining` would be every column, filled in reverse so that a
+    // constant matrix is solved by the identity (scipy #11602), so the columns are walked
+    // last to first directly. Most rows find their sink here.
+    ws.rows_seen.push(i);
+    let (min_val, first) = {
+        let (mut lowest, mut index) = (f64::INFINITY, NONE);
+        let row = &cost[i * nc..(i + 1) * nc];
+        let ui = u[i];
+        for (j, (c, &cij)) in cols.iter_mut().zip(row).enumerate().rev() {
+            let r = 0.0 + cij - ui - c.v;
+            if r < c.shortest {
+                c.path = i;
+                c.shortest = r;
+            }
+            // Among equal minima, prefer a column that ends the path (a new sink).
+            if c.shortest < lowest || (c.shortest == lowest && c.row == NONE) {
+                lowest = c.shortest;
+                index = j;
+            }
+        }
+        (lowest, index)
+    };
+    if min_val.is_infinite() {
+        return None;
+    }
+    ws.cols_seen.push(first);
+    if cols[first].row == NONE {
+        return Some((first, min_val));
+    }
+    i = cols[first].row;
+    // The general search, over the columns not yet reached, in the reference's order: the
+    // reversed list with the reached column swapped out for the last one.
+    let mut min_val = min_val;
+    ws.remaining.clear();
+    ws.remaining.extend((0..nc).rev());
+    let mut num_remaining = nc - 1;
+    ws.remaining[nc - 1 - first] = ws.remaining[num_remaining];
+
+    loop {
         let mut index = NONE;
         let mut lowest = f64::INFINITY;
-        ws.sr[i] = true;
+        ws.rows_seen.push(i);
         let row = &cost[i * nc..(i + 1) * nc];
         let ui = u[i];
         for (it, &j) in ws.remaining[..num_remaining].iter().enumerate() {
@@ -182,7 +227,6 @@ fn augmenting_path(
                 c.path = i;
                 c.shortest = r;
             }
-            // Among equal minima, prefer a column that ends the path (a new sink).
             if c.shortest < lowest || (c.shortest == lowest && c.row == NONE) {
                 lowest = c.shortest;
                 index = it;
@@ -193,16 +237,14 @@ fn augmenting_path(
             return None;
         }
         let j = ws.remaining[index];
+        ws.cols_seen.push(j);
         if cols[j].row == NONE {
-            sink = j;
-        } else {
-            i = cols[j].row;
+            return Some((j, min_val));
         }
-        ws.sc[j] = true;
+        i = cols[j].row;
         num_remaining -= 1;
         ws.remaining[index] = ws.remaining[num_remaining];
     }
-    Some((sink, min_val))
 }
 
 #[cfg(test)]
@@ -241,6 +283,22 @@ mod tests {
             checked += 1;
         }
         assert_eq!(checked, 3000);
+    }
+
+    #[test]
+    fn all_finite_finds_any_non_finite_entry() {
+        for n in 0..13 {
+            let mut v = vec![1.5; n];
+            assert!(all_finite(&v));
+            for k in 0..n {
+                for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                    v[k] = bad;
+                    assert!(!all_finite(&v), "{n} {k} {bad}");
+                    v[k] = -1e308;
+                }
+            }
+            assert!(all_finite(&v));
+        }
     }
 
     #[test]
