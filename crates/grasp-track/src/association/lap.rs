@@ -80,7 +80,7 @@ pub fn solve(
     }
 }
 
-/// Whether no entry is NaN or infinite: `x - x` is 0 for a finite `x` and NaN otherwise,
+/// Whether no entry is NaN or infinite: `x * 0` is 0 for a finite `x` and NaN otherwise,
 /// summed in four independent lanes so that the check vectorises (the early-exit scan was a
 /// tenth of the solver's time).
 fn all_finite(cost: &[f64]) -> bool {
@@ -89,7 +89,7 @@ fn all_finite(cost: &[f64]) -> bool {
     let rest = chunks.remainder();
     for ch in chunks {
         for k in 0..4 {
-            acc[k] += ch[k] - ch[k];
+            acc[k] += ch[k] * 0.0;
         }
     }
     acc.iter().all(|&a| a == 0.0) && rest.iter().all(|c| c.is_finite())
