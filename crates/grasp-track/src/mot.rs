@@ -131,6 +131,7 @@ const FIELDS: [&str; 8] = ["frame", "id", "x", "y", "w", "h", "score", "class"];
 /// rounds correctly (Clinger's fast path) and gives `str::parse`'s bits at a fraction of its
 /// cost (the numbers were most of the reading time of a detections file). `None` for any
 /// other text, which then takes `str::parse`.
+#[inline(always)]
 fn plain_decimal(t: &str) -> Option<f64> {
     const POW10: [f64; 23] = [
         1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16,
@@ -164,10 +165,18 @@ fn plain_decimal(t: &str) -> Option<f64> {
     Some(if neg { -x } else { x })
 }
 
+#[inline(always)]
 fn number(field: &'static str, text: &str) -> Result<f64, ParseErrorKind> {
-    if let Some(v) = plain_decimal(text) {
-        return Ok(v);
+    match plain_decimal(text) {
+        Some(v) => Ok(v),
+        None => number_slow(field, text),
     }
+}
+
+/// [`number`] for what the fast path declines (spaces, exponents, long digit strings, errors).
+#[cold]
+#[inline(never)]
+fn number_slow(field: &'static str, text: &str) -> Result<f64, ParseErrorKind> {
     let t = text.trim();
     let v: f64 = t.parse().map_err(|_| ParseErrorKind::NotANumber {
         field,
