@@ -2,7 +2,7 @@
 //! stable-toolchain replay of its corpus (`tests/fuzz_corpus.rs`). Not a public API.
 
 use crate::input::{Format, FrameReader, Header, InputError, ReaderOptions};
-use crate::model::{BBox, Frame, Object, RelScores, Relation};
+use crate::model::{BBox, Dist, Frame, Object, RelScores, Relation};
 use crate::output::write_jsonl;
 use crate::vocab::Vocab;
 
@@ -156,7 +156,7 @@ fn same_without_fast_path(input: &[u8], opts: &ReaderOptions) {
         frame.relations.push(Relation {
             subject: 9,
             object: 8,
-            scores: RelScores::Dist(vec![(5, 0.25); 3]),
+            scores: RelScores::Dist(Dist::from_pairs(vec![(5, 0.25); 3])),
         });
     }
     assert_eq!(err, fast.1, "recycling the frame changed the error");
@@ -234,7 +234,7 @@ fn named(f: &Frame, v: &Vocab) -> (u64, f64, Vec<NamedObject>, Vec<NamedRelation
             RelScores::Dist(d) => {
                 let mut d: Vec<(String, f64)> = d
                     .iter()
-                    .map(|(p, x)| (v.predicate_name(*p).to_owned(), *x))
+                    .map(|(p, x)| (v.predicate_name(p).to_owned(), x))
                     .collect();
                 d.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
                 (r.subject, r.object, d, Some("dist".to_owned()))

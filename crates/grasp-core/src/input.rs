@@ -34,12 +34,13 @@ pub use error::{InputError, Location};
 pub use format::Format;
 pub use header::Header;
 
-use crate::model::Frame;
+use crate::model::{Frame, PredId};
 use crate::vocab::Vocab;
 use check::{finite, invalid, kind, uint};
 use serde_json::{Map, Value};
 use std::collections::BTreeMap;
 use std::io::BufRead;
+use std::sync::Arc;
 
 /// Default frame rate when neither the header nor the caller gives one.
 pub const DEFAULT_FPS: f64 = 30.0;
@@ -101,6 +102,39 @@ impl Dropped {
     }
 }
 
+/// The predicate lists of a stream's distributions, so that distributions over the
+/// same predicates in the same order share one list ([`crate::Dist`]): a frame reads
+/// without allocating a list once its lists have been seen.
+#[derive(Debug, Default)]
+struct PredLists {
+    /// The lists, the most recently used first.
+    lists: Vec<Arc<[PredId]>>,
+}
+
+impl PredLists {
+    /// The most lists kept; past it the least recently used goes.
+    const CAP: usize = 32;
+
+    /// The shared list equal to `preds`, made when new.
+    fn share(&mut self, preds: &[PredId]) -> Arc<[PredId]> {
+        match self.lists.iter().position(|l| **l == *preds) {
+            Some(0) => self.lists[0].clone(),
+            Some(i) => {
+                self.lists[..=i].rotate_right(1);
+                self.lists[0].clone()
+            }
+            None => {
+                let l: Arc<[PredId]> = preds.into();
+                if self.lists.len() == Self::CAP {
+                    self.lists.pop();
+                }
+                self.lists.insert(0, l.clone());
+                l
+            }
+        }
+    }
+}
+
 /// A streaming reader of frames. Iterate it to get frames in order.
 pub struct FrameReader<R> {
     input: R,
@@ -118,8 +152,10 @@ pub struct FrameReader<R> {
     /// Frame counter for REACT dumps that carry no frame number.
     next_auto_frame: u64,
     dropped: Dropped,
-    /// Header predicate ids, for distributions given as arrays.
-    header_preds: Vec<u32>,
+    /// Header predicate ids, for distributions given as arrays (the list they share).
+    header_preds: Arc<[PredId]>,
+    /// The predicate lists of the distributions read so far, shared between them.
+    lists: PredLists,
     /// Whether native lines try the typed fast path first (off only to check it
     /// against the `Value` path, in the fuzz checks).
     fast: bool,
@@ -147,7 +183,8 @@ impl<R: BufRead> FrameReader<R> {
             last_t: None,
             next_auto_frame: 0,
             dropped: Dropped::default(),
-            header_preds: Vec::new(),
+            header_preds: Arc::default(),
+            lists: PredLists::default(),
             fast: true,
             scan: true,
             scratch: fast::Scratch::default(),

@@ -26,6 +26,8 @@ pub mod vocab;
 pub mod vote;
 
 pub use layers::{LayerTable, LayerTableError};
-pub use model::{BBox, ClassId, Frame, Layer, NodeId, Object, PredId, RelScores, Relation, Triple};
+pub use model::{
+    BBox, ClassId, Dist, Frame, Layer, NodeId, Object, PredId, RelScores, Relation, Triple,
+};
 pub use vocab::{Interner, Vocab};
 pub use vote::Vote;

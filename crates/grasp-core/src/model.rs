@@ -3,6 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 use std::fmt;
+use std::sync::Arc;
 
 /// Interned class label (see [`crate::Vocab`]).
 pub type ClassId = u32;
@@ -173,7 +174,65 @@ pub enum RelScores {
     },
     /// A full predicate distribution, from which the per-layer argmax picks one
     /// predicate per layer (paper III-A).
-    Dist(Vec<(PredId, f64)>),
+    Dist(Dist),
+}
+
+/// A full predicate distribution of one ordered pair, stored by columns: the scores
+/// contiguous, the predicates given by position in a list that the relations of a
+/// stream share.
+///
+/// Models score every pair over the same predicates in the same order, so the list is
+/// one allocation for all of them (cloning the [`Arc`] does not allocate) and the
+/// per-layer argmax of the frame graph can prepare its per-layer positions once per
+/// list and run over plain `f64`s. The order is the distribution order: ties between
+/// scores go to the earlier position. A predicate may appear more than once.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Dist {
+    /// The predicates, in distribution order.
+    pub preds: Arc<[PredId]>,
+    /// `scores[i]` is the score of `preds[i]`. The two have the same length
+    /// ([`Dist::new`] checks it); positions past the shorter one are ignored.
+    pub scores: Vec<f64>,
+}
+
+impl Dist {
+    /// A distribution over `preds`, `scores[i]` the score of `preds[i]`.
+    ///
+    /// # Panics
+    /// When the lengths differ.
+    pub fn new(preds: Arc<[PredId]>, scores: Vec<f64>) -> Self {
+        assert_eq!(
+            preds.len(),
+            scores.len(),
+            "a distribution needs one score per predicate"
+        );
+        Self { preds, scores }
+    }
+
+    /// A distribution from `(predicate, score)` pairs, with a list of its own (for
+    /// tests and one-off producers; a stream shares one list, see [`Dist`]).
+    pub fn from_pairs(pairs: impl IntoIterator<Item = (PredId, f64)>) -> Self {
+        let (preds, scores): (Vec<PredId>, Vec<f64>) = pairs.into_iter().unzip();
+        Self {
+            preds: preds.into(),
+            scores,
+        }
+    }
+
+    /// The `(predicate, score)` pairs in distribution order.
+    pub fn iter(&self) -> impl ExactSizeIterator<Item = (PredId, f64)> + '_ {
+        self.preds.iter().copied().zip(self.scores.iter().copied())
+    }
+
+    /// The number of `(predicate, score)` pairs.
+    pub fn len(&self) -> usize {
+        self.preds.len().min(self.scores.len())
+    }
+
+    /// True for a distribution without predicates.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
 }
 
 /// Scores of the relations from `subject` to `object`.
@@ -278,7 +337,7 @@ mod tests {
         let rel = |s, o| Relation {
             subject: s,
             object: o,
-            scores: RelScores::Dist(vec![]),
+            scores: RelScores::Dist(Dist::default()),
         };
         let mut f = Frame {
             index: 0,

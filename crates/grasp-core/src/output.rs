@@ -67,7 +67,7 @@ pub fn frame_value(f: &Frame, vocab: &Vocab) -> Value {
                 RelScores::Dist(d) => {
                     let s: Map<String, Value> = d
                         .iter()
-                        .map(|(p, x)| (vocab.predicate_name(*p).to_owned(), json!(x)))
+                        .map(|(p, x)| (vocab.predicate_name(p).to_owned(), json!(x)))
                         .collect();
                     m.insert("scores".into(), Value::Object(s));
                 }

@@ -1,7 +1,11 @@
 //! The per-frame multi-layer scene graph (paper III-A, `G' = {V, E, L}`).
 
-use grasp_core::{BBox, ClassId, Frame, Layer, LayerTable, NodeId, PredId, RelScores, Vocab};
+mod bits;
+
+use bits::Kernel;
+use grasp_core::{BBox, ClassId, Dist, Frame, Layer, LayerTable, NodeId, PredId, RelScores, Vocab};
 use serde::{Deserialize, Serialize};
+use std::sync::Arc;
 
 /// A node `v = (b, c, w, i)`: box, class, confidence and persistent id.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -65,12 +69,14 @@ pub struct MultiLayerBuilder {
     /// The relation threshold.
     pub config: MultiLayerConfig,
     table: LayerTable,
-    /// `cache[s][o][p]`: the layer of predicate `p` between classes `s` and `o`
-    /// ([`NO_LAYER`] when the table drops it), filled for every predicate of the
-    /// vocabulary the first time a pair is seen and again when the vocabulary grows.
+    /// `cache[s][o]`: the layer codes and the argmax plans of the class pair `(s, o)`.
     /// Plain indexing, no hashing: the argmax over a full distribution is the hot
     /// loop of the frame graph.
-    cache: Vec<Vec<Vec<u8>>>,
+    cache: Vec<Vec<Row>>,
+    /// The threshold bits of the distribution at hand ([`bits::ge_bits`]).
+    bits: Vec<u64>,
+    /// The variant of the threshold pass this CPU runs.
+    kernel: Kernel,
 }
 
 /// The cache's code of a triplet the layer table drops (layers are 0 to 3).
@@ -80,6 +86,188 @@ fn layer_from(code: u8) -> Option<Layer> {
     Layer::ALL.get(code as usize).copied()
 }
 
+/// What the builder knows of one class pair `(s, o)`.
+#[derive(Debug, Clone, Default)]
+struct Row {
+    /// `codes[p]`: the layer of predicate `p` between the two classes ([`NO_LAYER`]
+    /// when the table drops it), filled for every predicate of the vocabulary the
+    /// first time the pair is seen and again when the vocabulary grows.
+    codes: Vec<u8>,
+    /// The plans of the predicate lists the pair's distributions came with, the most
+    /// recently made first, at most [`Row::PLANS`].
+    plans: Vec<Plan>,
+}
+
+/// The layers of one predicate list between one class pair, made once for the list
+/// so that a distribution's argmax is a pass over its scores.
+#[derive(Debug, Clone)]
+struct Plan {
+    /// The list (its allocation is the key: a stream shares one list).
+    preds: Arc<[PredId]>,
+    /// `codes[i]`: the layer code of position `i`.
+    codes: Vec<u8>,
+    /// Word `w` of the bit set of the positions that have a layer.
+    any: Vec<u64>,
+    /// The first position of each layer, `usize::MAX` for a layer without one.
+    first: [usize; 4],
+}
+
+impl Row {
+    /// Plans kept per class pair: one per list a stream uses, which is one or two.
+    const PLANS: usize = 8;
+
+    /// The plan of `preds`, made when new. The codes must cover `preds`.
+    #[inline]
+    fn plan(&mut self, preds: &Arc<[PredId]>) -> &Plan {
+        if !self
+            .plans
+            .first()
+            .is_some_and(|p| Arc::ptr_eq(&p.preds, preds))
+        {
+            self.find_plan(preds);
+        }
+        &self.plans[0]
+    }
+
+    /// Moves the plan of `preds` to the front, made when new.
+    #[cold]
+    fn find_plan(&mut self, preds: &Arc<[PredId]>) {
+        if let Some(i) = self.plans.iter().position(|p| Arc::ptr_eq(&p.preds, preds)) {
+            self.plans[..=i].rotate_right(1);
+            return;
+        }
+        // The same list in another allocation: adopt it, so that the next look-up
+        // by address finds it.
+        if let Some(i) = self.plans.iter().position(|p| *p.preds == **preds) {
+            self.plans[i].preds = preds.clone();
+            self.plans[..=i].rotate_right(1);
+            return;
+        }
+        let mut codes = Vec::with_capacity(preds.len());
+        let mut any = vec![0u64; preds.len().div_ceil(64)];
+        let mut first = [usize::MAX; 4];
+        for (i, &p) in preds.iter().enumerate() {
+            let code = self.codes[p as usize];
+            codes.push(code);
+            if code < NO_LAYER {
+                any[i / 64] |= 1 << (i % 64);
+                let f = &mut first[usize::from(code)];
+                *f = (*f).min(i);
+            }
+        }
+        if self.plans.len() == Self::PLANS {
+            self.plans.pop();
+        }
+        self.plans.insert(
+            0,
+            Plan {
+                preds: preds.clone(),
+                codes,
+                any,
+                first,
+            },
+        );
+    }
+}
+
+/// The row of the class pair `(s, o)`, its codes covering the vocabulary.
+#[inline]
+fn row_for<'c>(
+    cache: &'c mut Vec<Vec<Row>>,
+    table: &LayerTable,
+    vocab: &Vocab,
+    s: ClassId,
+    o: ClassId,
+) -> &'c mut Row {
+    let (si, oi) = (s as usize, o as usize);
+    let n = vocab.predicates.len();
+    let ready = cache
+        .get(si)
+        .and_then(|r| r.get(oi))
+        .is_some_and(|row| row.codes.len() >= n);
+    if !ready {
+        fill_row(cache, table, vocab, s, o);
+    }
+    &mut cache[si][oi]
+}
+
+/// Makes the row of `(s, o)` and fills its codes up to the vocabulary.
+#[cold]
+fn fill_row(cache: &mut Vec<Vec<Row>>, table: &LayerTable, vocab: &Vocab, s: ClassId, o: ClassId) {
+    let (si, oi) = (s as usize, o as usize);
+    if cache.len() <= si {
+        cache.resize_with(si + 1, Vec::new);
+    }
+    if cache[si].len() <= oi {
+        cache[si].resize_with(oi + 1, Row::default);
+    }
+    let row = &mut cache[si][oi];
+    for p in row.codes.len()..vocab.predicates.len() {
+        let code = table
+            .layer_of(
+                vocab.class_name(s),
+                vocab.predicate_name(p as PredId),
+                vocab.class_name(o),
+            )
+            .map_or(NO_LAYER, |l| l.index() as u8);
+        row.codes.push(code);
+    }
+}
+
+/// The exact per-layer argmax of a distribution, one pair at a time: per layer the
+/// first score, replaced by each later one that is greater. So ties go to the first,
+/// a NaN never wins but one that comes first in its layer stays (and then fails the
+/// threshold), and minus infinity counts as a score.
+fn argmax_exact(d: &Dist, codes: &[u8], best: &mut [Option<(PredId, f64)>; 4]) {
+    for (p, score) in d.iter() {
+        let code = usize::from(codes[p as usize]);
+        if code < 4 {
+            let b = &mut best[code];
+            if b.is_none_or(|(_, s)| score > s) {
+                *b = Some((p, score));
+            }
+        }
+    }
+}
+
+/// The per-layer winners that reach `thr`, the same as [`argmax_exact`] followed by
+/// the threshold test: a layer's winner reaches `thr` only if one of the layer's
+/// scores does, and then it is the first of the greatest among those (the positions
+/// `bits` marks); a NaN first in its layer keeps the layer empty, as there. `bits`
+/// must be the threshold bits of `scores`, `scores` as long as `plan`'s list.
+#[inline(always)]
+fn argmax_planned(
+    plan: &Plan,
+    scores: &[f64],
+    bits: &[u64],
+    best: &mut [Option<(PredId, f64)>; 4],
+) {
+    let mut top = [(0usize, 0.0f64); 4];
+    let mut seen = 0u32;
+    for (w, (a, b)) in plan.any.iter().zip(bits).enumerate() {
+        let mut set = a & b;
+        while set != 0 {
+            let i = w * 64 + set.trailing_zeros() as usize;
+            set &= set - 1;
+            let l = usize::from(plan.codes[i] & 3);
+            let s = scores[i];
+            // The positions come in order: a later one wins only when greater.
+            if seen & (1 << l) == 0 || s > top[l].1 {
+                top[l] = (i, s);
+                seen |= 1 << l;
+            }
+        }
+    }
+    while seen != 0 {
+        let l = seen.trailing_zeros() as usize & 3;
+        seen &= seen - 1;
+        if !scores[plan.first[l]].is_nan() {
+            let (i, s) = top[l];
+            best[l] = Some((plan.preds[i], s));
+        }
+    }
+}
+
 impl MultiLayerBuilder {
     /// A builder that assigns layers with `table`.
     pub fn new(config: MultiLayerConfig, table: LayerTable) -> Self {
@@ -87,35 +275,9 @@ impl MultiLayerBuilder {
             config,
             table,
             cache: Vec::new(),
+            bits: Vec::new(),
+            kernel: Kernel::detect(),
         }
-    }
-
-    /// The layer codes of every predicate of the vocabulary for the class pair
-    /// `(s, o)`.
-    fn layers_for(&mut self, vocab: &Vocab, s: ClassId, o: ClassId) -> &[u8] {
-        let (si, oi) = (s as usize, o as usize);
-        if self.cache.len() <= si {
-            self.cache.resize_with(si + 1, Vec::new);
-        }
-        if self.cache[si].len() <= oi {
-            self.cache[si].resize_with(oi + 1, Vec::new);
-        }
-        let n = vocab.predicates.len();
-        let table = &self.table;
-        let row = &mut self.cache[si][oi];
-        if row.len() < n {
-            for p in row.len()..n {
-                let code = table
-                    .layer_of(
-                        vocab.class_name(s),
-                        vocab.predicate_name(p as PredId),
-                        vocab.class_name(o),
-                    )
-                    .map_or(NO_LAYER, |l| l.index() as u8);
-                row.push(code);
-            }
-        }
-        row
     }
 
     /// The multi-layer graph of `frame`, whose objects must all carry ids.
@@ -136,7 +298,56 @@ impl MultiLayerBuilder {
                 score: o.score,
             });
         }
+        match self.kernel {
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx => {
+                // SAFETY: `Kernel::Avx` comes only from `Kernel::detect`, after the CPU
+                // said it has AVX.
+                unsafe { self.relations_avx(frame, vocab, out) }
+            }
+            k => self.relations(frame, vocab, out, |s, thr, b| bits::ge_bits(k, s, thr, b)),
+        }
+        // One edge per (subject, object, layer): the best-scored, ties to the first.
+        // Relations in pair order with one per pair (the usual frame) give the edges
+        // sorted already, each key once: then there is nothing to do.
+        if out.edges.windows(2).all(|w| {
+            (w[0].subject, w[0].object, w[0].layer) < (w[1].subject, w[1].object, w[1].layer)
+        }) {
+            return;
+        }
+        out.edges.sort_by(|a, b| {
+            (a.subject, a.object, a.layer)
+                .cmp(&(b.subject, b.object, b.layer))
+                .then(b.score.total_cmp(&a.score))
+        });
+        out.edges.dedup_by_key(|e| (e.subject, e.object, e.layer));
+    }
+
+    /// [`MultiLayerBuilder::relations`] compiled for AVX, the threshold pass inlined.
+    ///
+    /// Safety: the CPU has AVX.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    unsafe fn relations_avx(&mut self, frame: &Frame, vocab: &Vocab, out: &mut FrameGraph) {
+        // SAFETY: the caller's AVX.
+        self.relations(frame, vocab, out, |s, thr, b| unsafe {
+            bits::ge_bits_avx(s, thr, b)
+        })
+    }
+
+    /// The edges of the frame's relations, unsorted, `ge_bits` the threshold pass
+    /// ([`bits::ge_bits`]).
+    #[inline(always)]
+    fn relations(
+        &mut self,
+        frame: &Frame,
+        vocab: &Vocab,
+        out: &mut FrameGraph,
+        ge_bits: impl Fn(&[f64], f64, &mut [u64]),
+    ) {
         let thr = self.config.rel_threshold;
+        // The threshold bits of lists up to 256 predicates stay on the stack.
+        let mut words = [0u64; 4];
         for r in &frame.relations {
             let (s, o) = (&out.nodes[r.subject], &out.nodes[r.object]);
             let (sid, oid, sc, oc) = (s.id, o.id, s.class, o.class);
@@ -150,8 +361,8 @@ impl MultiLayerBuilder {
                     let l = match layer {
                         Some(l) => Some(*l),
                         None => {
-                            let row = self.layers_for(vocab, sc, oc);
-                            layer_from(row[*predicate as usize])
+                            let row = row_for(&mut self.cache, &self.table, vocab, sc, oc);
+                            layer_from(row.codes[*predicate as usize])
                         }
                     };
                     if let Some(l) = l {
@@ -159,40 +370,22 @@ impl MultiLayerBuilder {
                     }
                 }
                 RelScores::Dist(d) => {
-                    let row = self.layers_for(vocab, sc, oc);
-                    // Codes 0-3 are layers and NO_LAYER is 4, so `& 7` indexes the
-                    // arrays without a bounds check or a branch on the layer. Strict
-                    // `>` from minus infinity keeps the first best score, as the exact
-                    // loop below does; only a NaN or minus infinity score (which the
-                    // readers reject) tells the two apart, and then the exact loop runs.
-                    let mut top = [f64::NEG_INFINITY; 8];
-                    let mut arg: [PredId; 8] = [0; 8];
-                    let mut odd = false;
-                    for &(p, score) in d {
-                        let code = usize::from(row[p as usize] & 7);
-                        // true for NaN and minus infinity alike
-                        odd |= score.is_nan() | (score == f64::NEG_INFINITY);
-                        if score > top[code] {
-                            top[code] = score;
-                            arg[code] = p;
-                        }
-                    }
-                    if odd {
-                        for &(p, score) in d {
-                            let code = row[p as usize] as usize;
-                            if code < 4 {
-                                let b = &mut best[code];
-                                if b.is_none_or(|(_, s)| score > s) {
-                                    *b = Some((p, score));
-                                }
-                            }
-                        }
+                    let row = row_for(&mut self.cache, &self.table, vocab, sc, oc);
+                    if d.scores.len() == d.preds.len() {
+                        let plan = row.plan(&d.preds);
+                        let n = plan.any.len();
+                        let bits = if n <= words.len() {
+                            &mut words[..n]
+                        } else {
+                            self.bits.resize(n, 0);
+                            &mut self.bits[..]
+                        };
+                        ge_bits(&d.scores, thr, bits);
+                        argmax_planned(plan, &d.scores, bits, &mut best);
                     } else {
-                        for l in 0..4 {
-                            if top[l] > f64::NEG_INFINITY {
-                                best[l] = Some((arg[l], top[l]));
-                            }
-                        }
+                        // Lengths that disagree (the fields are public): the pairs
+                        // the two have in common, as `Dist::iter` gives them.
+                        argmax_exact(d, &row.codes, &mut best);
                     }
                 }
             }
@@ -210,13 +403,6 @@ impl MultiLayerBuilder {
                 }
             }
         }
-        // One edge per (subject, object, layer): the best-scored, ties to the first.
-        out.edges.sort_by(|a, b| {
-            (a.subject, a.object, a.layer)
-                .cmp(&(b.subject, b.object, b.layer))
-                .then(b.score.total_cmp(&a.score))
-        });
-        out.edges.dedup_by_key(|e| (e.subject, e.object, e.layer));
     }
 }
 
@@ -246,13 +432,13 @@ mod tests {
             relations: vec![Relation {
                 subject: 0,
                 object: 1,
-                scores: RelScores::Dist(vec![
+                scores: RelScores::Dist(Dist::from_pairs([
                     (preds[0], 0.30),
                     (preds[1], 0.25),
                     (preds[2], 0.35),
                     (preds[3], 0.05),
                     (preds[4], 0.02),
-                ]),
+                ])),
             }],
         };
         (v, f)
@@ -292,11 +478,11 @@ mod tests {
         // loop must hand such a distribution to the exact one.
         let (v, mut f) = setup();
         let p = |n| v.predicates.get(n).unwrap();
-        f.relations[0].scores = RelScores::Dist(vec![
+        f.relations[0].scores = RelScores::Dist(Dist::from_pairs([
             (p("on"), f64::NAN),
             (p("next to"), 0.9),
             (p("holding"), 0.5),
-        ]);
+        ]));
         let mut b =
             MultiLayerBuilder::new(MultiLayerConfig::default(), LayerTable::default_table());
         let mut g = FrameGraph::default();
@@ -383,5 +569,212 @@ mod tests {
         b.build(&f, &v, &mut g);
         assert_eq!(g.edges.len(), 1);
         assert_eq!(g.edges[0].predicate, near);
+    }
+
+    /// A small deterministic generator for the randomised comparison.
+    struct Lcg(u64);
+    impl Lcg {
+        fn next(&mut self) -> u64 {
+            self.0 = self
+                .0
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            self.0 >> 33
+        }
+        fn below(&mut self, n: usize) -> usize {
+            self.next() as usize % n
+        }
+    }
+
+    /// The graph as the plain loop makes it: per relation and layer the first score,
+    /// replaced by each greater later one, the layer looked up in the table each time.
+    fn reference(
+        frame: &Frame,
+        vocab: &Vocab,
+        table: &LayerTable,
+        thr: f64,
+    ) -> Vec<(NodeId, NodeId, Layer, PredId, u64)> {
+        let mut edges = Vec::new();
+        for r in &frame.relations {
+            let (s, o) = (&frame.objects[r.subject], &frame.objects[r.object]);
+            let layer = |p: PredId| {
+                table.layer_of(
+                    vocab.class_name(s.class),
+                    vocab.predicate_name(p),
+                    vocab.class_name(o.class),
+                )
+            };
+            let mut best: [Option<(PredId, f64)>; 4] = [None; 4];
+            match &r.scores {
+                RelScores::Single {
+                    predicate,
+                    score,
+                    layer: l,
+                } => {
+                    if let Some(l) = l.or_else(|| layer(*predicate)) {
+                        best[l.index()] = Some((*predicate, *score));
+                    }
+                }
+                RelScores::Dist(d) => {
+                    for (p, score) in d.iter() {
+                        if let Some(l) = layer(p) {
+                            let b = &mut best[l.index()];
+                            if b.is_none() || score > b.unwrap().1 {
+                                *b = Some((p, score));
+                            }
+                        }
+                    }
+                }
+            }
+            for l in Layer::ALL {
+                if let Some((p, score)) = best[l.index()] {
+                    if score >= thr {
+                        edges.push(Edge {
+                            subject: s.id.unwrap(),
+                            object: o.id.unwrap(),
+                            layer: l,
+                            predicate: p,
+                            score,
+                        });
+                    }
+                }
+            }
+        }
+        edges.sort_by(|a, b| {
+            (a.subject, a.object, a.layer)
+                .cmp(&(b.subject, b.object, b.layer))
+                .then(b.score.total_cmp(&a.score))
+        });
+        edges.dedup_by_key(|e| (e.subject, e.object, e.layer));
+        edges.iter().map(key).collect()
+    }
+
+    fn key(e: &Edge) -> (NodeId, NodeId, Layer, PredId, u64) {
+        (e.subject, e.object, e.layer, e.predicate, e.score.to_bits())
+    }
+
+    #[test]
+    fn planned_argmax_matches_the_plain_loop() {
+        let mut rng = Lcg(7);
+        // Ties, NaN, infinities, signed zeros and scores on and around the thresholds.
+        let pool = [
+            f64::NAN,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            -0.0,
+            0.0,
+            0.05,
+            0.1,
+            0.1 - 1e-17,
+            0.3,
+            0.5,
+            0.5,
+            0.9,
+            -1.0,
+        ];
+        let layers = ["functional", "topological", "part_whole", "attributive"];
+        let mut edges_seen = 0;
+        for n_preds in [3usize, 38, 64, 65, 130] {
+            // A table that drops some predicates (NO_LAYER) and moves some for one
+            // subject class.
+            let mut toml = String::from("unknown_layer = \"none\"\n[predicates]\n");
+            for p in 0..n_preds {
+                if rng.below(5) > 0 {
+                    toml += &format!("p{p} = \"{}\"\n", layers[rng.below(4)]);
+                }
+            }
+            for p in 0..n_preds {
+                if rng.below(6) == 0 {
+                    toml += &format!(
+                        "[[override]]\nsubject = \"c1\"\npredicate = \"p{p}\"\nlayer = \"{}\"\n",
+                        layers[rng.below(4)]
+                    );
+                }
+            }
+            let table = LayerTable::from_toml(&toml).unwrap();
+            let mut v = Vocab::default();
+            let classes: Vec<_> = (0..3).map(|c| v.classes.intern(&format!("c{c}"))).collect();
+            let preds: Vec<_> = (0..n_preds)
+                .map(|p| v.predicates.intern(&format!("p{p}")))
+                .collect();
+            let shared: Arc<[PredId]> = preds.clone().into();
+            let mut b = MultiLayerBuilder::new(MultiLayerConfig::default(), table.clone());
+            let mut g = FrameGraph::default();
+            for frame in 0..60 {
+                let thr = [0.1, 0.0, f64::NEG_INFINITY, f64::NAN, 0.3, 0.5][frame % 6];
+                b.config.rel_threshold = thr;
+                // A second list per frame: a shuffled subset with duplicates.
+                let other: Arc<[PredId]> = (0..1 + rng.below(2 * n_preds))
+                    .map(|_| preds[rng.below(n_preds)])
+                    .collect::<Vec<_>>()
+                    .into();
+                let n_obj = 2 + rng.below(4);
+                let objects: Vec<_> = (0..n_obj)
+                    .map(|i| Object {
+                        id: Some(i as NodeId + 10),
+                        class: classes[rng.below(classes.len())],
+                        bbox: BBox::new(0.0, 0.0, 1.0, 1.0),
+                        score: 0.9,
+                    })
+                    .collect();
+                let mut relations = Vec::new();
+                for _ in 0..3 * n_obj {
+                    let subject = rng.below(n_obj);
+                    let object = (subject + 1 + rng.below(n_obj - 1)) % n_obj;
+                    let list = match rng.below(4) {
+                        0 | 1 => shared.clone(),
+                        // The same list in an allocation of its own.
+                        2 => preds.clone().into(),
+                        _ => other.clone(),
+                    };
+                    let scores = match rng.below(10) {
+                        // Mostly low noise with a few strong scores, as models give.
+                        0..=3 => list
+                            .iter()
+                            .map(|_| {
+                                if rng.below(8) == 0 {
+                                    pool[rng.below(pool.len())]
+                                } else {
+                                    0.01 * rng.below(10) as f64
+                                }
+                            })
+                            .collect(),
+                        4..=8 => list.iter().map(|_| pool[rng.below(pool.len())]).collect(),
+                        // Fewer scores than predicates (the fields are public).
+                        _ => vec![0.5; list.len() / 2],
+                    };
+                    let scores = if rng.below(12) == 0 {
+                        let p = preds[rng.below(n_preds)];
+                        RelScores::Single {
+                            predicate: p,
+                            score: pool[rng.below(pool.len())],
+                            layer: None,
+                        }
+                    } else {
+                        RelScores::Dist(Dist {
+                            preds: list,
+                            scores,
+                        })
+                    };
+                    relations.push(Relation {
+                        subject,
+                        object,
+                        scores,
+                    });
+                }
+                let f = Frame {
+                    index: frame as u64,
+                    t: 0.0,
+                    objects,
+                    relations,
+                };
+                b.build(&f, &v, &mut g);
+                let got: Vec<_> = g.edges.iter().map(key).collect();
+                let want = reference(&f, &v, &table, thr);
+                assert_eq!(got, want, "{n_preds} predicates, frame {frame}, thr {thr}");
+                edges_seen += want.len();
+            }
+        }
+        assert!(edges_seen > 1000, "the comparison saw {edges_seen} edges");
     }
 }

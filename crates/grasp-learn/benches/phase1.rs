@@ -10,9 +10,10 @@
 //! machine).
 
 use criterion::{criterion_group, BenchmarkId, Criterion, Throughput};
-use grasp_core::{BBox, Frame, LayerTable, Object, RelScores, Relation, Vocab};
+use grasp_core::{BBox, Dist, Frame, LayerTable, Object, RelScores, Relation, Vocab};
 use grasp_graph::{ContinuousGraph, FrameGraph, GraphConfig, MultiLayerBuilder, MultiLayerConfig};
 use grasp_learn::{ActionExtractor, ExtractConfig};
+use std::sync::Arc;
 
 /// IndoorVG-like predicate list, 38 names, all known to the default layer table.
 const PREDICATES: [&str; 38] = [
@@ -78,6 +79,8 @@ fn frames(n: usize, count: usize, vocab: &mut Vocab) -> Vec<Frame> {
         .iter()
         .map(|p| vocab.predicates.intern(p))
         .collect();
+    // One list for every distribution of the stream, as the readers share it.
+    let list: Arc<[u32]> = preds.clone().into();
     let mut rng = Lcg(42);
     (0..count)
         .map(|k| {
@@ -102,24 +105,19 @@ fn frames(n: usize, count: usize, vocab: &mut Vocab) -> Vec<Frame> {
                     // Long-tailed noise with one boosted predicate per pair that
                     // changes now and then, so refinement and extraction have work.
                     let boosted = (s * 7 + o * 3 + k / 20) % preds.len();
-                    let d = preds
-                        .iter()
-                        .enumerate()
-                        .map(|(j, &p)| {
-                            (
-                                p,
-                                if j == boosted {
-                                    0.5
-                                } else {
-                                    0.5 * rng.next() / preds.len() as f64
-                                },
-                            )
+                    let d = (0..preds.len())
+                        .map(|j| {
+                            if j == boosted {
+                                0.5
+                            } else {
+                                0.5 * rng.next() / preds.len() as f64
+                            }
                         })
                         .collect();
                     relations.push(Relation {
                         subject: s,
                         object: o,
-                        scores: RelScores::Dist(d),
+                        scores: RelScores::Dist(Dist::new(list.clone(), d)),
                     });
                 }
             }

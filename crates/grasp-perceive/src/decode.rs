@@ -13,7 +13,8 @@
 use crate::letterbox::Letterbox;
 use crate::meta::Labels;
 use crate::nms::{nms, Candidate};
-use grasp_core::{BBox, ClassId, Frame, Object, PredId, RelScores, Relation};
+use grasp_core::{BBox, ClassId, Dist, Frame, Object, PredId, RelScores, Relation};
+use std::sync::Arc;
 use thiserror::Error;
 
 /// An output that does not have the layout its model kind promises.
@@ -130,6 +131,9 @@ impl Detections {
                 score: widen(d.score),
             })
             .collect();
+        // The predicate list the frame's distributions share (a model gives them all
+        // the same length).
+        let mut list: Option<Arc<[PredId]>> = None;
         let relations = self
             .relations
             .iter()
@@ -142,12 +146,13 @@ impl Detections {
                         score: widen(*score),
                         layer: None,
                     },
-                    RelScoresOut::Dist(d) => RelScores::Dist(
-                        d.iter()
-                            .enumerate()
-                            .map(|(i, &s)| (pred_ids[i], widen(s)))
-                            .collect(),
-                    ),
+                    RelScoresOut::Dist(d) => {
+                        let preds = match &list {
+                            Some(l) if l.len() == d.len() => l.clone(),
+                            _ => list.insert(pred_ids[..d.len()].into()).clone(),
+                        };
+                        RelScores::Dist(Dist::new(preds, d.iter().map(|&s| widen(s)).collect()))
+                    }
                 },
             })
             .collect();

@@ -17,7 +17,7 @@
 
 use grasp_bank::Value;
 use grasp_core::input::{Format, FrameReader, ReaderOptions};
-use grasp_core::{Frame, RelScores, Vocab};
+use grasp_core::{Dist, Frame, RelScores, Vocab};
 use serde_json::Value as Json;
 
 /// The observation key of one native frame.
@@ -171,7 +171,9 @@ impl FrameParser {
         f.relations.retain_mut(|r| match &mut r.scores {
             RelScores::Single { predicate, .. } => *predicate < preds,
             RelScores::Dist(d) => {
-                d.retain(|(p, _)| *p < preds);
+                if d.preds.iter().any(|&p| p >= preds) {
+                    *d = Dist::from_pairs(d.iter().filter(|&(p, _)| p < preds));
+                }
                 !d.is_empty()
             }
         });

@@ -35,8 +35,9 @@ use crate::scene::{
 use crate::traj::{min_jerk, move_frames, Path, Pt};
 use crate::truth::{ObjectRelation, TrueRelation};
 use crate::{check_count, check_fps, Demo, SimError};
-use grasp_core::{BBox, ClassId, Frame, Layer, NodeId, PredId, RelScores, Relation, Vocab};
+use grasp_core::{BBox, ClassId, Dist, Frame, Layer, NodeId, PredId, RelScores, Relation, Vocab};
 use serde::{Deserialize, Serialize};
+use std::sync::Arc;
 
 /// The agent: the person holds what they carry.
 pub const PERSON: &str = "person";
@@ -415,6 +416,8 @@ fn reach_x(x: f64) -> f64 {
 /// Draws predicate distributions for one pair.
 struct SggModel {
     preds: Vec<PredId>,
+    /// `preds` as the list the full distributions share.
+    list: Arc<[PredId]>,
     prior: Vec<f64>,
     coarse: Vec<usize>,
     cfg: SggNoise,
@@ -437,6 +440,7 @@ impl SggModel {
             .filter_map(|c| PREDICATES.iter().position(|p| p == c))
             .collect();
         Self {
+            list: preds.clone().into(),
             preds,
             prior: w.into_iter().map(|x| x / sum).collect(),
             coarse,
@@ -473,17 +477,15 @@ impl SggModel {
         if sum > 0.99 {
             d.iter_mut().for_each(|x| *x *= 0.99 / sum);
         }
-        let mut out: Vec<(PredId, f64)> = self
-            .preds
-            .iter()
-            .zip(&d)
-            .map(|(&p, &x)| (p, crate::round(x, 1e4).clamp(0.0, 1.0)))
-            .collect();
+        let scores = d.iter().map(|&x| crate::round(x, 1e4).clamp(0.0, 1.0));
         if let Some(k) = self.cfg.top_k {
+            // Each pair's own best k, in score order: a list of its own.
+            let mut out: Vec<(PredId, f64)> = self.preds.iter().copied().zip(scores).collect();
             out.sort_by(|a, b| b.1.total_cmp(&a.1));
             out.truncate(k);
+            return RelScores::Dist(Dist::from_pairs(out));
         }
-        RelScores::Dist(out)
+        RelScores::Dist(Dist::new(self.list.clone(), scores.collect()))
     }
 }
 
@@ -757,14 +759,14 @@ mod tests {
             };
             let sum: f64 = d.iter().map(|x| x.1).sum();
             assert!(sum <= 1.0 + 1e-9);
-            if d[on].1 >= 0.1 {
+            if d.scores[on] >= 0.1 {
                 over += 1;
             }
             let RelScores::Dist(d) = m.dist(&[(Layer::Functional, holding)]) else {
                 unreachable!()
             };
             let best = d.iter().max_by(|a, b| a.1.total_cmp(&b.1)).unwrap();
-            if best.0 == d[holding].0 {
+            if best.0 == d.preds[holding] {
                 wins += 1;
             }
         }

@@ -90,7 +90,7 @@ fn distributions_are_valid_and_refer_to_detections() {
                 panic!("kitchen relations are distributions")
             };
             assert_eq!(d.len(), kitchen::PREDICATES.len());
-            assert!(d.iter().all(|(_, s)| (0.0..=1.0).contains(s)));
+            assert!(d.iter().all(|(_, s)| (0.0..=1.0).contains(&s)));
             assert!(d.iter().map(|x| x.1).sum::<f64>() <= 1.0 + 1e-9);
         }
     }

@@ -293,9 +293,7 @@ fn eval_sgg(a: SggArgs) -> Result<()> {
                         RelScores::Single {
                             predicate, score, ..
                         } => (*predicate, *score),
-                        RelScores::Dist(d) => {
-                            d.iter().copied().max_by(|x, y| x.1.total_cmp(&y.1))?
-                        }
+                        RelScores::Dist(d) => d.iter().max_by(|x, y| x.1.total_cmp(&y.1))?,
                     };
                     let (s, o) = (&frame.objects[r.subject], &frame.objects[r.object]);
                     Some((

@@ -16,7 +16,7 @@ mod scan;
 
 use super::check::uint_of;
 use super::FrameReader;
-use crate::model::{BBox, Frame, Layer, NodeId, Object, PredId, RelScores, Relation};
+use crate::model::{BBox, Dist, Frame, Layer, NodeId, Object, PredId, RelScores, Relation};
 use crate::vocab::Interner;
 use serde::de::{self, DeserializeSeed, Deserializer, IgnoredAny, MapAccess, SeqAccess, Visitor};
 use serde::Deserialize;
@@ -150,8 +150,11 @@ pub(super) struct Scratch {
     arr: Vec<f64>,
     ids: Vec<(NodeId, usize)>,
     checked: Vec<(usize, usize, Kind)>,
-    /// Distribution vectors of a recycled frame, for the next frame's relations.
-    pool: Vec<Vec<(PredId, f64)>>,
+    /// Score vectors of a recycled frame's distributions, for the next frame's
+    /// relations.
+    pool: Vec<Vec<f64>>,
+    /// The predicates of the distribution being read, before they are shared.
+    list: Vec<PredId>,
     /// The most distributions one frame took: the pool keeps no more.
     pool_cap: usize,
     /// The class of each object position in the last frame, the predicate of each
@@ -515,7 +518,7 @@ impl<R: BufRead> FrameReader<R> {
         let mut sc = std::mem::take(&mut self.scratch);
         // The distributions of the frame recycled, for this frame's relations.
         for r in out.relations.drain(..) {
-            if let RelScores::Dist(mut v) = r.scores {
+            if let RelScores::Dist(Dist { scores: mut v, .. }) = r.scores {
                 if sc.pool.len() < sc.pool_cap {
                     v.clear();
                     sc.pool.push(v);
@@ -725,21 +728,19 @@ impl<R: BufRead> FrameReader<R> {
             let scores = match kind {
                 Kind::Map(range) => {
                     let mut d = sc.pool.pop().unwrap_or_default();
+                    sc.list.clear();
                     for j in range {
                         let (name, x) = sc.dist[j];
-                        d.push((intern_at(preds, &mut sc.dist_preds, j, name.get(text)), x));
+                        sc.list
+                            .push(intern_at(preds, &mut sc.dist_preds, j, name.get(text)));
+                        d.push(x);
                     }
-                    RelScores::Dist(d)
+                    RelScores::Dist(Dist::new(self.lists.share(&sc.list), d))
                 }
                 Kind::Array(range) => {
                     let mut d = sc.pool.pop().unwrap_or_default();
-                    d.extend(
-                        self.header_preds
-                            .iter()
-                            .copied()
-                            .zip(sc.arr[range].iter().copied()),
-                    );
-                    RelScores::Dist(d)
+                    d.extend_from_slice(&sc.arr[range]);
+                    RelScores::Dist(Dist::new(self.header_preds.clone(), d))
                 }
                 Kind::Single(p, score, layer) => RelScores::Single {
                     predicate: intern_at(preds, &mut sc.preds, i, p.get(text)),

@@ -89,11 +89,12 @@ impl<R: BufRead> FrameReader<R> {
             }
             header.image_size = Some([w, hh]);
         }
-        self.header_preds = header
+        let preds: Vec<_> = header
             .predicates
             .iter()
             .map(|p| self.vocab.predicates.intern(p))
             .collect();
+        self.header_preds = self.lists.share(&preds);
         self.header = header;
         Ok(())
     }

@@ -3,7 +3,7 @@
 
 use super::check::{array, bbox, invalid, kind, score01, uint};
 use super::{Format, FrameReader, InputError, Location};
-use crate::model::{Frame, Layer, NodeId, Object, RelScores, Relation};
+use crate::model::{Dist, Frame, Layer, NodeId, Object, RelScores, Relation};
 use serde_json::{Map, Value};
 use std::collections::HashMap;
 use std::io::BufRead;
@@ -231,13 +231,16 @@ impl<R: BufRead> FrameReader<R> {
         at: &Location,
         field: &str,
     ) -> Result<RelScores, InputError> {
+        let mut preds = Vec::new();
         let mut d = Vec::new();
         match s {
             Value::Object(m) => {
+                preds.reserve(m.len());
                 d.reserve(m.len());
                 for (name, v) in m {
                     let x = score01(v, at, &format!("{field}.{name}"))?;
-                    d.push((self.vocab.predicates.intern(name), x));
+                    preds.push(self.vocab.predicates.intern(name));
+                    d.push(x);
                 }
             }
             Value::Array(a) => {
@@ -261,11 +264,9 @@ impl<R: BufRead> FrameReader<R> {
                 }
                 d.reserve(a.len());
                 for (j, v) in a.iter().enumerate() {
-                    d.push((
-                        self.header_preds[j],
-                        score01(v, at, &format!("{field}[{j}]"))?,
-                    ));
+                    d.push(score01(v, at, &format!("{field}[{j}]"))?);
                 }
+                return Ok(RelScores::Dist(Dist::new(self.header_preds.clone(), d)));
             }
             v => {
                 return Err(invalid(
@@ -278,6 +279,6 @@ impl<R: BufRead> FrameReader<R> {
                 ))
             }
         }
-        Ok(RelScores::Dist(d))
+        Ok(RelScores::Dist(Dist::new(self.lists.share(&preds), d)))
     }
 }

@@ -5,7 +5,7 @@
 use super::check::{array, check_box, invalid, is_background, score01, uint};
 use super::react::{box_corners, pair_ends};
 use super::{FrameReader, InputError, Location};
-use crate::model::{BBox, Frame, Object, RelScores, Relation};
+use crate::model::{BBox, Dist, Frame, Object, RelScores, Relation};
 use serde_json::{Map, Value};
 use std::io::BufRead;
 
@@ -78,6 +78,7 @@ impl<R: BufRead> FrameReader<R> {
             .filter(|p| !is_background(p))
             .map(|p| self.vocab.predicates.intern(p))
             .collect();
+        let pred_ids = self.lists.share(&pred_ids);
         let mut relations = Vec::with_capacity(pairs.len());
         for (i, (pair, row)) in pairs.iter().zip(&rel_scores).enumerate() {
             let (s, o) = pair_ends(pair, "rel_pair_idxs", i, objects.len(), &at)?;
@@ -95,16 +96,13 @@ impl<R: BufRead> FrameReader<R> {
             }
             let mut d = Vec::with_capacity(pred_ids.len());
             for (j, v) in row.iter().enumerate().skip(1) {
-                d.push((
-                    pred_ids[j - 1],
-                    score01(v, &at, &format!("pred_rel_scores[{i}][{j}]"))?,
-                ));
+                d.push(score01(v, &at, &format!("pred_rel_scores[{i}][{j}]"))?);
             }
             if s != o {
                 relations.push(Relation {
                     subject: s,
                     object: o,
-                    scores: RelScores::Dist(d),
+                    scores: RelScores::Dist(Dist::new(pred_ids.clone(), d)),
                 });
             }
         }

@@ -72,7 +72,7 @@ fn distributions_as_object_or_header_aligned_array() {
     };
     assert_eq!(
         d.iter()
-            .map(|(p, s)| (v.predicate_name(*p), *s))
+            .map(|(p, s)| (v.predicate_name(p), s))
             .collect::<Vec<_>>(),
         [("on", 0.2), ("holding", 0.7)]
     );
@@ -182,7 +182,7 @@ fn react_torch_dump_with_background_column() {
     let RelScores::Dist(d) = &frames[0].relations[0].scores else {
         panic!()
     };
-    let named: Vec<_> = d.iter().map(|(p, s)| (v.predicate_name(*p), *s)).collect();
+    let named: Vec<_> = d.iter().map(|(p, s)| (v.predicate_name(p), s)).collect();
     assert_eq!(named, [("on", 0.1), ("holding", 0.4)]);
 }
 

@@ -48,7 +48,7 @@ pub fn named(f: &Frame, v: &Vocab) -> Named {
                     } => vec![(v.predicate_name(*predicate).to_owned(), *score)],
                     RelScores::Dist(d) => d
                         .iter()
-                        .map(|(p, s)| (v.predicate_name(*p).to_owned(), *s))
+                        .map(|(p, s)| (v.predicate_name(p).to_owned(), s))
                         .collect(),
                 };
                 d.sort_by(|a, b| a.0.cmp(&b.0));
