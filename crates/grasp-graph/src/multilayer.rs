@@ -230,17 +230,19 @@ fn argmax_exact(d: &Dist, codes: &[u8], best: &mut [Option<(PredId, f64)>; 4]) {
     }
 }
 
-/// The per-layer winners that reach `thr`, the same as [`argmax_exact`] followed by
-/// the threshold test: a layer's winner reaches `thr` only if one of the layer's
-/// scores does, and then it is the first of the greatest among those (the positions
-/// `bits` marks); a NaN first in its layer keeps the layer empty, as there. `bits`
-/// must be the threshold bits of `scores`, `scores` as long as `plan`'s list.
+/// Pushes the edges of the per-layer winners that reach the threshold, the same as
+/// [`argmax_exact`] followed by the threshold test: a layer's winner reaches the
+/// threshold only if one of the layer's scores does, and then it is the first of the
+/// greatest among those (the positions `bits` marks); a NaN first in its layer keeps
+/// the layer empty, as there. `bits` must be the threshold bits of `scores`, `scores`
+/// as long as `plan`'s list.
 #[inline(always)]
-fn argmax_planned(
+fn push_planned(
     plan: &Plan,
     scores: &[f64],
     bits: &[u64],
-    best: &mut [Option<(PredId, f64)>; 4],
+    (subject, object): (NodeId, NodeId),
+    edges: &mut Vec<Edge>,
 ) {
     let mut top = [(0usize, 0.0f64); 4];
     let mut seen = 0u32;
@@ -258,12 +260,19 @@ fn argmax_planned(
             }
         }
     }
+    // In layer order, as the edges of a relation go.
     while seen != 0 {
         let l = seen.trailing_zeros() as usize & 3;
         seen &= seen - 1;
         if !scores[plan.first[l]].is_nan() {
-            let (i, s) = top[l];
-            best[l] = Some((plan.preds[i], s));
+            let (i, score) = top[l];
+            edges.push(Edge {
+                subject,
+                object,
+                layer: Layer::ALL[l],
+                predicate: plan.preds[i],
+                score,
+            });
         }
     }
 }
@@ -381,12 +390,12 @@ impl MultiLayerBuilder {
                             &mut self.bits[..]
                         };
                         ge_bits(&d.scores, thr, bits);
-                        argmax_planned(plan, &d.scores, bits, &mut best);
-                    } else {
-                        // Lengths that disagree (the fields are public): the pairs
-                        // the two have in common, as `Dist::iter` gives them.
-                        argmax_exact(d, &row.codes, &mut best);
+                        push_planned(plan, &d.scores, bits, (sid, oid), &mut out.edges);
+                        continue;
                     }
+                    // Lengths that disagree (the fields are public): the pairs the two
+                    // have in common, as `Dist::iter` gives them.
+                    argmax_exact(d, &row.codes, &mut best);
                 }
             }
             for l in Layer::ALL {
@@ -674,6 +683,9 @@ mod tests {
         ];
         let layers = ["functional", "topological", "part_whole", "attributive"];
         let mut edges_seen = 0;
+        let mut kernels = vec![Kernel::detect(), Kernel::Scalar];
+        #[cfg(target_arch = "x86_64")]
+        kernels.push(Kernel::Sse2);
         for n_preds in [3usize, 38, 64, 65, 130] {
             // A table that drops some predicates (NO_LAYER) and moves some for one
             // subject class.
@@ -703,6 +715,8 @@ mod tests {
             for frame in 0..60 {
                 let thr = [0.1, 0.0, f64::NEG_INFINITY, f64::NAN, 0.3, 0.5][frame % 6];
                 b.config.rel_threshold = thr;
+                // Every variant of the threshold pass this CPU runs.
+                b.kernel = kernels[(frame / 6) % kernels.len()];
                 // A second list per frame: a shuffled subset with duplicates.
                 let other: Arc<[PredId]> = (0..1 + rng.below(2 * n_preds))
                     .map(|_| preds[rng.below(n_preds)])
