@@ -17,8 +17,9 @@
 
 use grasp_bank::Value;
 use grasp_core::input::{Format, FrameReader, ReaderOptions};
-use grasp_core::{Dist, Frame, RelScores, Vocab};
+use grasp_core::{Dist, Frame, PredId, RelScores, Vocab};
 use serde_json::Value as Json;
+use std::sync::Arc;
 
 /// The observation key of one native frame.
 pub const FRAME_KEY: &str = "grasp/frame";
@@ -168,11 +169,34 @@ impl FrameParser {
         let classes = self.classes as u32;
         let preds = self.predicates as u32;
         f.retain_objects(|o| o.class < classes);
+        // The last list restricted and what is left of it, so that the frame's
+        // distributions keep sharing one list (and the scores are filtered in place).
+        type List = Arc<[PredId]>;
+        let mut last: Option<(List, List)> = None;
         f.relations.retain_mut(|r| match &mut r.scores {
             RelScores::Single { predicate, .. } => *predicate < preds,
             RelScores::Dist(d) => {
                 if d.preds.iter().any(|&p| p >= preds) {
-                    *d = Dist::from_pairs(d.iter().filter(|&(p, _)| p < preds));
+                    if d.scores.len() == d.preds.len() {
+                        let kept = match &last {
+                            Some((from, kept)) if Arc::ptr_eq(from, &d.preds) => kept.clone(),
+                            _ => {
+                                let kept: List =
+                                    d.preds.iter().copied().filter(|&p| p < preds).collect();
+                                last = Some((d.preds.clone(), kept.clone()));
+                                kept
+                            }
+                        };
+                        let mut i = 0;
+                        let from = &d.preds;
+                        d.scores.retain(|_| {
+                            i += 1;
+                            from[i - 1] < preds
+                        });
+                        d.preds = kept;
+                    } else {
+                        *d = Dist::from_pairs(d.iter().filter(|&(p, _)| p < preds));
+                    }
                 }
                 !d.is_empty()
             }
@@ -313,5 +337,41 @@ mod tests {
         assert!(p
             .parse(&Value::map([("grasp/frame", frame(9, "hand"))]))
             .is_ok());
+    }
+
+    #[test]
+    fn distributions_lose_the_predicates_outside_the_task_and_keep_sharing_a_list() {
+        let mut v = vocab();
+        for p in ["holding", "on"] {
+            v.predicates.intern(p);
+        }
+        let mut p = FrameParser::new(v, 30.0);
+        let objects = r#"[{"label": "hand", "box": [0, 0, 5, 5]}, {"label": "plate", "box": [0, 0, 9, 9]}, {"label": "knife", "box": [1, 1, 2, 2]}]"#;
+        let text = format!(
+            r#"{{"frame": 1, "objects": {objects}, "relations": [{{"subject": 0, "object": 1, "scores": {{"on": 0.25, "under": 0.5, "holding": 0.125}}}}, {{"subject": 0, "object": 2, "scores": {{"on": 0.75, "under": 0.0625, "holding": 0.375}}}}, {{"subject": 1, "object": 2, "scores": {{"under": 0.5}}}}]}}"#
+        );
+        let obs = Value::map([("grasp/frames", Value::Array(vec![Value::from(text)]))]);
+        let f = p.parse(&obs).unwrap();
+        let dists: Vec<&Dist> = f[0]
+            .relations
+            .iter()
+            .map(|r| match &r.scores {
+                RelScores::Dist(d) => d,
+                other => panic!("{other:?}"),
+            })
+            .collect();
+        // The third relation scored only "under", which the task does not know.
+        assert_eq!(dists.len(), 2);
+        let named = |d: &Dist| -> Vec<(String, f64)> {
+            d.iter()
+                .map(|(q, s)| (p.vocab.predicate_name(q).to_owned(), s))
+                .collect()
+        };
+        let pairs = |a: &[(&str, f64)]| -> Vec<(String, f64)> {
+            a.iter().map(|&(n, s)| (n.to_owned(), s)).collect()
+        };
+        assert_eq!(named(dists[0]), pairs(&[("holding", 0.125), ("on", 0.25)]));
+        assert_eq!(named(dists[1]), pairs(&[("holding", 0.375), ("on", 0.75)]));
+        assert!(Arc::ptr_eq(&dists[0].preds, &dists[1].preds));
     }
 }
