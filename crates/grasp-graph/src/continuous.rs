@@ -24,7 +24,7 @@
 //!   below `remove_below`.
 //! * **Nodes** not detected for `node_ttl_s` seconds are removed with their relations.
 
-use crate::multilayer::FrameGraph;
+use crate::multilayer::{Edge, FrameGraph};
 use grasp_core::{BBox, ClassId, Layer, NodeId, PredId, Triple, Vote};
 use rustc_hash::FxHashMap;
 use serde::{Deserialize, Serialize};
@@ -115,22 +115,62 @@ enum Obs {
     Seen(Option<PredId>, f64),
 }
 
-#[derive(Debug, Clone, Default)]
+/// The refined state of one pair of nodes in one layer.
+///
+/// Only cells that can still change or answer a query are stored: a cell with no
+/// state, no candidate and no history (the default one) stays so under every
+/// observation but a predicate, so it is dropped, and created again from the
+/// default by the edge that brings a predicate.
+#[derive(Debug, Clone)]
 struct Cell {
+    subject: NodeId,
+    object: NodeId,
+    layer: Layer,
     /// The current refined state: the state of the last entry of `hist` (none when
     /// empty), kept beside it so that a frame's step reads no heap memory.
     cur: Option<PredId>,
+    /// The label being counted towards a change, and how many times in a row.
+    cand: Option<Option<PredId>>,
+    run: u32,
+    /// The confidence `w`; zero while `cur` is none.
+    weight: f64,
+    last_seen_t: f64,
     /// Changes of the refined state: (first frame, state). The last entry is the
     /// current state; empty means none.
     hist: VecDeque<(u64, Option<PredId>)>,
-    weight: f64,
-    last_seen_t: f64,
-    cand: Option<Option<PredId>>,
-    run: u32,
-    cand_score: f64,
+    /// The least horizon at which [`Cell::trim`] has something to forget (`u64::MAX`:
+    /// none), so that a frame's trim is one comparison.
+    trim_at: u64,
+}
+
+type Key = (NodeId, NodeId, Layer);
+
+#[inline]
+fn edge_key(e: &Edge) -> Key {
+    (e.subject, e.object, e.layer)
 }
 
 impl Cell {
+    fn new((subject, object, layer): Key) -> Self {
+        Self {
+            subject,
+            object,
+            layer,
+            cur: None,
+            cand: None,
+            run: 0,
+            weight: 0.0,
+            last_seen_t: 0.0,
+            hist: VecDeque::new(),
+            trim_at: u64::MAX,
+        }
+    }
+
+    #[inline]
+    fn key(&self) -> Key {
+        (self.subject, self.object, self.layer)
+    }
+
     #[inline]
     fn state(&self) -> Option<PredId> {
         self.cur
@@ -147,11 +187,24 @@ impl Cell {
     fn set(&mut self, frame: u64, to: Option<PredId>) {
         self.hist.push_back((frame, to));
         self.cur = to;
+        self.trim_at = self.next_trim();
+    }
+
+    /// What `trim_at` is for the present history: the frame of the second entry (the
+    /// first is forgotten once the horizon reaches it), or of a lone entry without a
+    /// relation (forgotten then); never for a lone relation or no history.
+    fn next_trim(&self) -> u64 {
+        match self.hist.len() {
+            0 => u64::MAX,
+            1 if self.cur.is_some() => u64::MAX,
+            1 => self.hist[0].0,
+            _ => self.hist[1].0,
+        }
     }
 
     /// One frame of state refinement and confidence; returns `(from, to, from_weight)`
     /// when the refined state changed.
-    #[inline]
+    #[inline(always)]
     fn step(
         &mut self,
         obs: Obs,
@@ -186,7 +239,6 @@ impl Cell {
                     self.cand = Some(label);
                     self.run = 1;
                 }
-                self.cand_score = score;
                 if self.run >= cfg.theta.max(1) {
                     let from_w = if cur.is_some() {
                         self.weight.max(0.0)
@@ -195,7 +247,7 @@ impl Cell {
                     };
                     self.set(frame, label);
                     self.weight = if label.is_some() {
-                        self.cand_score.clamp(0.0, 1.0)
+                        score.clamp(0.0, 1.0)
                     } else {
                         0.0
                     };
@@ -217,49 +269,109 @@ impl Cell {
     }
 
     /// Forgets history older than `horizon`, keeping what answers queries from there.
-    #[inline]
+    #[inline(always)]
     fn trim(&mut self, horizon: u64) {
-        // One entry holding a relation answers every query: nothing to forget (and no
-        // heap read on the common path).
-        if self.hist.is_empty() || (self.hist.len() == 1 && self.cur.is_some()) {
-            return;
+        // Nothing to forget before `trim_at` (and no heap read on the common path).
+        if horizon >= self.trim_at {
+            self.trim_slow(horizon);
         }
+    }
+
+    #[inline(never)]
+    fn trim_slow(&mut self, horizon: u64) {
         while self.hist.len() >= 2 && self.hist[1].0 <= horizon {
             self.hist.pop_front();
         }
         if self.hist.len() == 1 && self.hist[0].1.is_none() && self.hist[0].0 <= horizon {
             self.hist.pop_front();
         }
+        self.trim_at = self.next_trim();
         debug_assert_eq!(self.cur, self.hist.back().and_then(|h| h.1));
     }
 
+    /// Whether the cell is back to the default one (no state, candidate or history;
+    /// its weight is then 0 and `last_seen_t` is read only after it is set again).
     fn is_dead(&self) -> bool {
         self.hist.is_empty() && self.cand.is_none()
     }
-}
 
-/// The four layer cells of one ordered pair of nodes.
-#[derive(Debug, Clone)]
-struct Pair {
-    key: (NodeId, NodeId),
-    cells: [Cell; 4],
-}
-
-impl Pair {
-    fn new(key: (NodeId, NodeId)) -> Self {
-        Self {
-            key,
-            cells: Default::default(),
+    fn change(&self, frame: u64, from: Option<PredId>, to: Option<PredId>, w: f64) -> Change {
+        Change {
+            frame,
+            subject: self.subject,
+            object: self.object,
+            layer: self.layer,
+            from,
+            to,
+            from_weight: w,
         }
+    }
+}
+
+/// Finds the status of the pairs of the cells, in their order, in `status` (every
+/// node's (id, expired, detected this frame), sorted by id).
+#[derive(Default)]
+struct StatusWalk {
+    /// The status of the pair of the last cell: cells of one pair are adjacent.
+    pair: Option<((NodeId, NodeId), (bool, bool))>,
+    /// The subject's status, looked up once per run of its cells; the objects of a
+    /// run ascend, so theirs is found by walking `status` forward from `next`.
+    subject: Option<(NodeId, (bool, bool))>,
+    next: usize,
+}
+
+impl StatusWalk {
+    /// `(expired, present)` of the pair `(s, o)`: expired when either node is (a node
+    /// not in `status` is), present when both were detected this frame.
+    #[inline(never)]
+    fn pair(&mut self, status: &[(NodeId, bool, bool)], s: NodeId, o: NodeId) -> (bool, bool) {
+        if let Some((p, st)) = self.pair {
+            if p == (s, o) {
+                return st;
+            }
+        }
+        let (s_expired, s_present) = match self.subject {
+            Some((id, st)) if id == s => st,
+            _ => {
+                let i = status.partition_point(|st| st.0 < s);
+                let st = match status.get(i) {
+                    Some(&(id, e, p)) if id == s => (e, p),
+                    _ => (true, false),
+                };
+                self.subject = Some((s, st));
+                self.next = 0;
+                st
+            }
+        };
+        while status.get(self.next).is_some_and(|st| st.0 < o) {
+            self.next += 1;
+        }
+        let (o_expired, o_present) = match status.get(self.next) {
+            Some(&(id, e, p)) if id == o => (e, p),
+            _ => (true, false),
+        };
+        let st = (s_expired || o_expired, s_present && o_present);
+        self.pair = Some(((s, o), st));
+        st
+    }
+}
+
+/// `(expired, detected this frame)` of node `id` in `status` (sorted by id); a node
+/// that is not there is expired.
+fn status_of(status: &[(NodeId, bool, bool)], id: NodeId) -> (bool, bool) {
+    match status.binary_search_by_key(&id, |st| st.0) {
+        Ok(i) => (status[i].1, status[i].2),
+        Err(_) => (true, false),
     }
 }
 
 /// The continuous scene graph.
 ///
-/// The pair cells are one vector sorted by `(subject, object)`: a frame walks it once
-/// beside the frame graph's edges (sorted the same way) and compacts it in place, and
-/// a pair is looked up by binary search. New pairs are merged in only in the frames
-/// that bring some; the nodes are hashed with Fx (ids are small integers, not input
+/// The cells are one vector sorted by `(subject, object, layer)`, holding only the
+/// cells that differ from the default (see `Cell`): a frame walks it once beside the
+/// frame graph's edges (sorted the same way) and compacts it in place, and a cell is
+/// looked up by binary search. Cells new in a frame are merged in only in the frames
+/// that bring some. The nodes are hashed with Fx (ids are small integers, not input
 /// an adversary picks to collide: the reader caps the detections per frame).
 #[derive(Debug, Clone)]
 pub struct ContinuousGraph {
@@ -267,12 +379,15 @@ pub struct ContinuousGraph {
     pub config: GraphConfig,
     agent_classes: Vec<ClassId>,
     nodes: FxHashMap<NodeId, NodeState>,
-    pairs: Vec<Pair>,
-    /// Scratch for [`Self::insert_pairs`]: the new keys, and the vector merged into.
-    new_keys: Vec<(NodeId, NodeId)>,
-    spare: Vec<Pair>,
+    cells: Vec<Cell>,
+    /// Scratch for [`Self::update`]: the edges with no cell yet, the cells they give,
+    /// the vector merged into, and the edges sorted when a frame graph's are not.
+    fresh_edges: Vec<Edge>,
+    fresh: Vec<Cell>,
+    spare: Vec<Cell>,
+    sorted_edges: Vec<Edge>,
     /// Scratch for [`Self::update`]: every node's (id, expired, detected this frame),
-    /// sorted by id, walked beside the pairs' objects instead of hashing each one.
+    /// sorted by id, walked beside the cells' objects instead of hashing each one.
     status: Vec<(NodeId, bool, bool)>,
     frame: Option<u64>,
     t: f64,
@@ -286,9 +401,11 @@ impl ContinuousGraph {
             config,
             agent_classes: Vec::new(),
             nodes: FxHashMap::default(),
-            pairs: Vec::new(),
-            new_keys: Vec::new(),
+            cells: Vec::new(),
+            fresh_edges: Vec::new(),
+            fresh: Vec::new(),
             spare: Vec::new(),
+            sorted_edges: Vec::new(),
             status: Vec::new(),
             frame: None,
             t: 0.0,
@@ -328,64 +445,35 @@ impl ContinuousGraph {
         self.nodes.values()
     }
 
-    /// Number of pair cells held: bounded by the live nodes, not the stream length.
+    /// Number of pairs of nodes whose cells are held (a pair with a relation, a
+    /// candidate or history in some layer): bounded by the live nodes, not the
+    /// stream length.
     pub fn cell_count(&self) -> usize {
-        self.pairs.len()
-    }
-
-    /// Adds an empty pair for every edge whose pair has none yet, keeping `pairs`
-    /// sorted. Edges come sorted by pair (the frame graph's contract), so one walk
-    /// finds the new keys; they are sorted again anyway, so that unsorted edges still
-    /// give one pair per key.
-    fn insert_pairs(&mut self, edges: &[crate::multilayer::Edge]) {
-        self.new_keys.clear();
-        let mut i = 0;
+        let mut pairs = 0;
         let mut last = None;
-        for e in edges {
-            let k = (e.subject, e.object);
-            if last == Some(k) {
-                continue;
+        for c in &self.cells {
+            if last != Some((c.subject, c.object)) {
+                last = Some((c.subject, c.object));
+                pairs += 1;
             }
-            last = Some(k);
-            while i < self.pairs.len() && self.pairs[i].key < k {
-                i += 1;
-            }
-            if self.pairs.get(i).is_some_and(|p| p.key == k) {
-                continue;
-            }
-            self.new_keys.push(k);
         }
-        if self.new_keys.is_empty() {
-            return;
-        }
-        self.new_keys.sort_unstable();
-        self.new_keys.dedup();
-        let mut merged = std::mem::take(&mut self.spare);
-        merged.clear();
-        merged.reserve(self.pairs.len() + self.new_keys.len());
-        let mut new = self.new_keys.iter().copied().peekable();
-        for p in self.pairs.drain(..) {
-            while let Some(k) = new.next_if(|&k| k <= p.key) {
-                if k != p.key {
-                    merged.push(Pair::new(k));
-                }
-            }
-            merged.push(p);
-        }
-        merged.extend(new.map(Pair::new));
-        self.spare = std::mem::replace(&mut self.pairs, merged);
+        pairs
     }
 
-    /// The pairs whose subject is `subject`.
-    fn pairs_of(&self, subject: NodeId) -> &[Pair] {
-        let lo = self.pairs.partition_point(|p| p.key.0 < subject);
-        let hi = lo + self.pairs[lo..].partition_point(|p| p.key.0 == subject);
-        &self.pairs[lo..hi]
+    /// The cells whose subject is `subject`, sorted by object and layer.
+    fn cells_of(&self, subject: NodeId) -> &[Cell] {
+        let lo = self.cells.partition_point(|c| c.subject < subject);
+        let hi = lo + self.cells[lo..].partition_point(|c| c.subject == subject);
+        &self.cells[lo..hi]
     }
 
     /// Folds one frame's multi-layer graph into `G+` (the paper's update `h`) and
     /// returns the refined-state changes it caused, in `(subject, object, layer)`
     /// order.
+    ///
+    /// The edges should come sorted by `(subject, object, layer)` (the
+    /// [`FrameGraph`] contract); when they do not, they are sorted here first
+    /// (stably: of several edges on one pair and layer the last one counts).
     pub fn update(&mut self, g: &FrameGraph) -> &[Change] {
         let frame = g.index;
         let dt = if self.frame.is_some() {
@@ -397,6 +485,7 @@ impl ContinuousGraph {
         self.t = g.t;
         self.changes.clear();
         let cfg = self.config;
+        let t = g.t;
 
         for n in &g.nodes {
             let st = self.nodes.entry(n.id).or_insert_with(|| NodeState {
@@ -406,16 +495,15 @@ impl ContinuousGraph {
                 score: n.score,
                 first_frame: frame,
                 last_frame: frame,
-                last_t: g.t,
+                last_t: t,
                 votes: Vote::new(),
             });
             st.bbox = n.bbox;
             st.score = n.score;
             st.last_frame = frame;
-            st.last_t = g.t;
+            st.last_t = t;
             st.vote(n.class);
         }
-        self.insert_pairs(&g.edges);
         let ttl = cfg.node_ttl_s;
         // (expired, detected this frame) of every node, sorted by id; a node that is not
         // there is expired.
@@ -423,108 +511,165 @@ impl ContinuousGraph {
         self.status.extend(
             self.nodes
                 .values()
-                .map(|n| (n.id, g.t - n.last_t > ttl, n.last_frame == frame)),
+                .map(|n| (n.id, t - n.last_t > ttl, n.last_frame == frame)),
         );
         self.status.sort_unstable_by_key(|st| st.0);
-        let status = &self.status[..];
         let horizon = frame.saturating_sub(cfg.history_frames);
 
+        // The walk below takes one edge per key, in key order: the frame graph's
+        // contract. Otherwise they are sorted (stably) and of several edges with one key
+        // the last is kept.
+        let edges: &[Edge] = if g.edges.is_sorted_by(|a, b| edge_key(a) < edge_key(b)) {
+            &g.edges
+        } else {
+            let sorted = &mut self.sorted_edges;
+            sorted.clear();
+            sorted.extend_from_slice(&g.edges);
+            sorted.sort_by_key(edge_key);
+            let mut n = 0;
+            for i in 0..sorted.len() {
+                if n > 0 && edge_key(&sorted[n - 1]) == edge_key(&sorted[i]) {
+                    sorted[n - 1] = sorted[i];
+                } else {
+                    sorted[n] = sorted[i];
+                    n += 1;
+                }
+            }
+            sorted.truncate(n);
+            sorted
+        };
+        let status = &self.status[..];
+        // Every node detected and none expired (the common frame): then so is every
+        // node of every cell, since the cells of a node go with it when it expires.
+        let all_live = status.iter().all(|st| !st.1 && st.2);
         let changes = &mut self.changes;
-        let mut edges = g.edges.iter().peekable();
-        // The subject's status, looked up once per run of its pairs; the objects of a run
-        // ascend, so theirs is found by walking `status` forward from `next`.
-        let mut subject: Option<(NodeId, (bool, bool))> = None;
-        let mut next = 0;
-        self.pairs.retain_mut(|pair| {
-            let (s, o) = pair.key;
-            let cells = &mut pair.cells;
-            let (s_expired, s_present) = match subject {
-                Some((id, st)) if id == s => st,
-                _ => {
-                    let i = status.partition_point(|st| st.0 < s);
-                    let st = match status.get(i) {
-                        Some(&(id, e, p)) if id == s => (e, p),
-                        _ => (true, false),
-                    };
-                    subject = Some((s, st));
-                    next = 0;
-                    st
-                }
-            };
-            while status.get(next).is_some_and(|st| st.0 < o) {
-                next += 1;
-            }
-            let (o_expired, o_present) = match status.get(next) {
-                Some(&(id, e, p)) if id == o => (e, p),
-                _ => (true, false),
-            };
-            if s_expired || o_expired {
-                for l in Layer::ALL {
-                    let c = &cells[l.index()];
-                    if let Some(p) = c.state() {
-                        changes.push(Change {
-                            frame,
-                            subject: s,
-                            object: o,
-                            layer: l,
-                            from: Some(p),
-                            to: None,
-                            from_weight: c.weight,
-                        });
+        let fresh_edges = &mut self.fresh_edges;
+        fresh_edges.clear();
+
+        let cells = &mut self.cells[..];
+        let mut ei = 0;
+        let mut walk = StatusWalk::default();
+        // Compaction in place: the cells kept move down to `kept`, in order.
+        let mut kept = 0;
+        for r in 0..cells.len() {
+            let c = &mut cells[r];
+            let k = c.key();
+            // The edge on this cell, if any; the edges before it have no cell yet.
+            let mut seen = None;
+            while let Some(e) = edges.get(ei) {
+                let ek = edge_key(e);
+                if ek >= k {
+                    if ek == k {
+                        seen = Some((e.predicate, e.score));
+                        ei += 1;
                     }
+                    break;
                 }
-                return false;
+                fresh_edges.push(*e);
+                ei += 1;
             }
-            let present = s_present && o_present;
-            let mut seen: [Option<(PredId, f64)>; 4] = [None; 4];
-            while let Some(e) = edges.next_if(|e| (e.subject, e.object) <= (s, o)) {
-                if (e.subject, e.object) == (s, o) {
-                    seen[e.layer.index()] = Some((e.predicate, e.score));
+            let (expired, present) = if all_live {
+                (false, true)
+            } else {
+                walk.pair(status, c.subject, c.object)
+            };
+            if expired {
+                if let Some(p) = c.state() {
+                    changes.push(c.change(frame, Some(p), None, c.weight));
                 }
+                continue;
             }
-            for l in Layer::ALL {
-                let obs = match seen[l.index()] {
-                    Some((p, score)) => Obs::Seen(Some(p), score),
-                    None if present => Obs::Seen(None, 0.0),
-                    None => Obs::Unseen,
-                };
-                let c = &mut cells[l.index()];
-                if let Some((from, to, from_weight)) = c.step(obs, frame, g.t, dt, &cfg) {
-                    changes.push(Change {
-                        frame,
-                        subject: s,
-                        object: o,
-                        layer: l,
-                        from,
-                        to,
-                        from_weight,
-                    });
-                }
-                c.trim(horizon);
+            let obs = match seen {
+                Some((p, score)) => Obs::Seen(Some(p), score),
+                None if present => Obs::Seen(None, 0.0),
+                None => Obs::Unseen,
+            };
+            if let Some((from, to, w)) = c.step(obs, frame, t, dt, &cfg) {
+                changes.push(c.change(frame, from, to, w));
             }
-            !cells.iter().all(Cell::is_dead)
-        });
-        self.nodes.retain(|_, n| g.t - n.last_t <= ttl);
+            c.trim(horizon);
+            if c.is_dead() {
+                continue;
+            }
+            if kept != r {
+                cells.swap(kept, r);
+            }
+            kept += 1;
+        }
+        self.cells.truncate(kept);
+        fresh_edges.extend_from_slice(&edges[ei..]);
+        if !fresh_edges.is_empty() {
+            self.add_fresh(frame, t, dt, horizon);
+        }
+        self.nodes.retain(|_, n| t - n.last_t <= ttl);
         &self.changes
+    }
+
+    /// Cells for the edges of this frame that had none (in `fresh_edges`, sorted, one
+    /// per key): each starts as the default cell and takes its first step; those that
+    /// are not default after it are merged into `cells`.
+    #[cold]
+    fn add_fresh(&mut self, frame: u64, t: f64, dt: f64, horizon: u64) {
+        let cfg = self.config;
+        let status = &self.status[..];
+        self.fresh.clear();
+        let mut fresh_changes = false;
+        for e in &self.fresh_edges {
+            let (s_expired, _) = status_of(status, e.subject);
+            let (o_expired, _) = status_of(status, e.object);
+            if s_expired || o_expired {
+                continue;
+            }
+            let mut c = Cell::new(edge_key(e));
+            if let Some((from, to, w)) =
+                c.step(Obs::Seen(Some(e.predicate), e.score), frame, t, dt, &cfg)
+            {
+                self.changes.push(c.change(frame, from, to, w));
+                fresh_changes = true;
+            }
+            c.trim(horizon);
+            if !c.is_dead() {
+                self.fresh.push(c);
+            }
+        }
+        if fresh_changes {
+            // One change per cell at most: the keys are distinct.
+            self.changes
+                .sort_unstable_by_key(|c| (c.subject, c.object, c.layer));
+        }
+        if !self.fresh.is_empty() {
+            let mut merged = std::mem::take(&mut self.spare);
+            merged.clear();
+            merged.reserve(self.cells.len() + self.fresh.len());
+            let mut fresh = self.fresh.drain(..).peekable();
+            for c in self.cells.drain(..) {
+                let k = c.key();
+                while let Some(f) = fresh.next_if(|f| f.key() < k) {
+                    merged.push(f);
+                }
+                merged.push(c);
+            }
+            merged.extend(fresh);
+            self.spare = std::mem::replace(&mut self.cells, merged);
+        }
     }
 
     /// The refined relations of `layer` at `frame` (`Pi_(l,k)`), valid for frames
     /// within `history_frames` of the current one.
     pub fn relations(&self, layer: Layer, frame: u64) -> Vec<Triple> {
-        Self::triples(&self.pairs, layer, frame)
+        Self::triples(&self.cells, layer, frame)
     }
 
-    fn triples(pairs: &[Pair], layer: Layer, frame: u64) -> Vec<Triple> {
-        pairs
+    fn triples(cells: &[Cell], layer: Layer, frame: u64) -> Vec<Triple> {
+        cells
             .iter()
-            .filter_map(|p| {
-                p.cells[layer.index()]
-                    .state_at(frame)
-                    .map(|predicate| Triple {
-                        subject: p.key.0,
-                        predicate,
-                        object: p.key.1,
-                    })
+            .filter(|c| c.layer == layer)
+            .filter_map(|c| {
+                c.state_at(frame).map(|predicate| Triple {
+                    subject: c.subject,
+                    predicate,
+                    object: c.object,
+                })
             })
             .collect()
     }
@@ -532,24 +677,24 @@ impl ContinuousGraph {
     /// The refined relations of `layer` at `frame` whose subject is `subject`,
     /// sorted by object id.
     pub fn relations_of(&self, subject: NodeId, layer: Layer, frame: u64) -> Vec<Triple> {
-        Self::triples(self.pairs_of(subject), layer, frame)
+        Self::triples(self.cells_of(subject), layer, frame)
     }
 
     /// Whether [`relations_of`](Self::relations_of) would return any relation, without
     /// building the list.
     pub fn has_relations_of(&self, subject: NodeId, layer: Layer, frame: u64) -> bool {
-        self.pairs_of(subject)
+        self.cells_of(subject)
             .iter()
-            .any(|p| p.cells[layer.index()].state_at(frame).is_some())
+            .any(|c| c.layer == layer && c.state_at(frame).is_some())
     }
 
     /// The current refined predicate and confidence of a pair in a layer.
     pub fn relation(&self, subject: NodeId, object: NodeId, layer: Layer) -> Option<(PredId, f64)> {
         let i = self
-            .pairs
-            .binary_search_by_key(&(subject, object), |p| p.key)
+            .cells
+            .binary_search_by_key(&(subject, object, layer), Cell::key)
             .ok()?;
-        let c = &self.pairs[i].cells[layer.index()];
+        let c = &self.cells[i];
         c.state().map(|p| (p, c.weight))
     }
 }

@@ -1,6 +1,8 @@
 use super::*;
 use crate::multilayer::{Edge, Node};
 
+mod reference;
+
 const ABOVE: PredId = 8;
 const BELOW: PredId = 5;
 
@@ -244,5 +246,213 @@ fn memory_is_bounded_by_live_nodes() {
         });
         assert!(g.cell_count() <= 2, "frame {k}: {} cells", g.cell_count());
         assert!(g.nodes().count() <= 4);
+    }
+}
+
+/// xorshift64*, so that the differential test needs no RNG crate.
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
+    }
+    fn below(&mut self, n: u64) -> u64 {
+        self.next() % n
+    }
+    fn chance(&mut self, percent: u64) -> bool {
+        self.below(100) < percent
+    }
+    fn unit(&mut self) -> f64 {
+        (self.next() >> 11) as f64 / (1u64 << 53) as f64
+    }
+    fn pick<T: Copy>(&mut self, xs: &[T]) -> T {
+        xs[self.below(xs.len() as u64) as usize]
+    }
+}
+
+/// Every query of the graph, for one frame, compared between the two.
+fn assert_same(new: &ContinuousGraph, old: &reference::ContinuousGraph, ids: &[NodeId], ctx: &str) {
+    assert_eq!(new.frame(), old.frame(), "{ctx}");
+    assert_eq!(new.time().to_bits(), old.time().to_bits(), "{ctx}");
+    assert_eq!(new.cell_count(), old.cell_count(), "{ctx}: cell_count");
+    let mut a: Vec<_> = new.nodes().cloned().collect();
+    let mut b: Vec<_> = old.nodes().cloned().collect();
+    a.sort_by_key(|n| n.id);
+    b.sort_by_key(|n| n.id);
+    assert_eq!(a, b, "{ctx}: nodes");
+    let now = new.frame().unwrap();
+    let back = now.saturating_sub(new.config.history_frames);
+    for l in Layer::ALL {
+        for f in back..=now + 1 {
+            assert_eq!(
+                new.relations(l, f),
+                old.relations(l, f),
+                "{ctx}: relations({l:?}, {f})"
+            );
+            for &s in ids {
+                assert_eq!(
+                    new.relations_of(s, l, f),
+                    old.relations_of(s, l, f),
+                    "{ctx}: relations_of({s}, {l:?}, {f})"
+                );
+                assert_eq!(
+                    new.has_relations_of(s, l, f),
+                    old.has_relations_of(s, l, f),
+                    "{ctx}: has_relations_of({s}, {l:?}, {f})"
+                );
+            }
+        }
+        for &s in ids {
+            for &o in ids {
+                let (x, y) = (new.relation(s, o, l), old.relation(s, o, l));
+                assert_eq!(
+                    x.map(|r| (r.0, r.1.to_bits())),
+                    y.map(|r| (r.0, r.1.to_bits())),
+                    "{ctx}: relation({s}, {o}, {l:?})"
+                );
+            }
+        }
+    }
+    for &id in ids {
+        assert_eq!(new.is_agent(id), old.is_agent(id), "{ctx}: is_agent({id})");
+        assert_eq!(new.node(id), old.node(id), "{ctx}: node({id})");
+    }
+}
+
+/// The sparse cells against the dense pairs of the previous implementation (kept in
+/// `reference`), on random streams: nodes that flicker, vanish and expire, gaps in
+/// frames and time (also time standing still or going back), sticky and noisy
+/// predicates in every layer, scores outside [0, 1], duplicate and unsorted edges,
+/// edges on nodes not in the frame, and random parameters. Every change (to the bit)
+/// and every query must agree at every frame.
+#[test]
+fn sparse_cells_agree_with_the_dense_reference() {
+    let ids: Vec<NodeId> = (1..=6).collect();
+    let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
+    for run in 0..300 {
+        let cfg = GraphConfig {
+            theta: rng.below(5) as u32,
+            sigma: rng.pick(&[0.0, 0.5, 2.0]),
+            decay_per_s: rng.pick(&[0.0, 0.5, 3.0]),
+            remove_below: rng.pick(&[0.0, 0.1, 0.5]),
+            node_ttl_s: rng.pick(&[0.05, 0.5, 2.0]),
+            history_frames: rng.pick(&[0, 1, 3, 11, 41]),
+        };
+        let mut new = ContinuousGraph::new(cfg);
+        let mut old = reference::ContinuousGraph::new(cfg);
+        new.set_agent_classes(vec![0]);
+        old.set_agent_classes(vec![0]);
+        // How often each node is detected, and the predicate each pair and layer tends
+        // to show (none: no edge).
+        let presence: Vec<u64> = ids
+            .iter()
+            .map(|_| rng.pick(&[0, 30, 70, 95, 100]))
+            .collect();
+        let density = rng.pick(&[10, 40, 80]);
+        let noise = rng.pick(&[0, 10, 30]);
+        let mut truth = vec![None; ids.len() * ids.len() * 4];
+        let (mut k, mut t) = (rng.below(3), 0.0);
+        for step in 0..120 {
+            for v in truth.iter_mut() {
+                if rng.chance(5) {
+                    *v = if rng.chance(density) {
+                        Some(rng.below(3) as PredId)
+                    } else {
+                        None
+                    };
+                }
+            }
+            let nodes: Vec<Node> = ids
+                .iter()
+                .zip(&presence)
+                .filter(|_| true)
+                .filter_map(|(&id, &p)| {
+                    rng.chance(p).then(|| Node {
+                        class: rng.below(3) as ClassId,
+                        score: rng.unit(),
+                        ..node(id)
+                    })
+                })
+                .collect();
+            let mut edges = Vec::new();
+            for (si, &s) in ids.iter().enumerate() {
+                for (oi, &o) in ids.iter().enumerate() {
+                    if s == o {
+                        continue;
+                    }
+                    let seen = |id| nodes.iter().any(|n: &Node| n.id == id);
+                    // Now and then an edge on a node the frame does not have.
+                    if !(seen(s) && seen(o)) && !rng.chance(3) {
+                        continue;
+                    }
+                    for l in Layer::ALL {
+                        let mut p = truth[(si * ids.len() + oi) * 4 + l.index()];
+                        if rng.chance(noise) {
+                            p = if rng.chance(50) {
+                                None
+                            } else {
+                                Some(rng.below(4) as PredId)
+                            };
+                        }
+                        let Some(p) = p else { continue };
+                        let n = if rng.chance(5) { 2 } else { 1 };
+                        for _ in 0..n {
+                            edges.push(Edge {
+                                subject: s,
+                                object: o,
+                                layer: l,
+                                predicate: p + rng.below(n) as PredId,
+                                score: rng.unit() * 1.3 - 0.1,
+                            });
+                        }
+                    }
+                }
+            }
+            // An edge on a node never seen.
+            if rng.chance(2) {
+                edges.push(Edge {
+                    subject: 1,
+                    object: 99,
+                    layer: Layer::Topological,
+                    predicate: 0,
+                    score: 0.9,
+                });
+            }
+            if rng.chance(10) {
+                // Unsorted: the graph sorts them (stably) itself.
+                for i in (1..edges.len()).rev() {
+                    let j = rng.below(i as u64 + 1) as usize;
+                    edges.swap(i, j);
+                }
+            }
+            let g = FrameGraph {
+                index: k,
+                t,
+                nodes,
+                edges,
+            };
+            // The reference needs them sorted (its contract): stably, as the new one does.
+            let mut sorted = g.clone();
+            sorted.edges.sort_by_key(|e| (e.subject, e.object, e.layer));
+            let ctx = format!("run {run} step {step} frame {k} {cfg:?}");
+            let a = new.update(&g).to_vec();
+            let b = old.update(&sorted).to_vec();
+            assert_eq!(a.len(), b.len(), "{ctx}: changes {a:?} vs {b:?}");
+            for (x, y) in a.iter().zip(&b) {
+                assert_eq!(x, y, "{ctx}");
+                assert_eq!(x.from_weight.to_bits(), y.from_weight.to_bits(), "{ctx}");
+            }
+            assert_same(&new, &old, &[ids.as_slice(), &[99]].concat(), &ctx);
+            k += if rng.chance(10) { 1 + rng.below(5) } else { 1 };
+            t += match rng.below(20) {
+                0 => 0.0,
+                1 => -0.02,
+                2 => 0.5 + rng.unit(),
+                _ => (1.0 + rng.unit() * 0.2) / 30.0,
+            };
+        }
     }
 }
