@@ -202,9 +202,19 @@ impl Cell {
         }
     }
 
+    /// Ends the current relation for low confidence (the tail of [`Cell::step`]).
+    #[cold]
+    fn remove(&mut self, frame: u64) -> (Option<PredId>, Option<PredId>, f64) {
+        let cur = self.cur;
+        self.set(frame, None);
+        let w = self.weight.max(0.0);
+        self.weight = 0.0;
+        (cur, None, w)
+    }
+
     /// One frame of state refinement and confidence; returns `(from, to, from_weight)`
     /// when the refined state changed.
-    #[inline(always)]
+    #[inline(never)]
     fn step(
         &mut self,
         obs: Obs,
@@ -305,6 +315,129 @@ impl Cell {
             to,
             from_weight: w,
         }
+    }
+}
+
+/// Whether the edges' keys strictly ascend (sorted, one edge per key), compared
+/// field by field: the subject and object mostly decide, so the branches predict well.
+fn strictly_sorted(edges: &[Edge]) -> bool {
+    let Some(first) = edges.first() else {
+        return true;
+    };
+    let (mut s, mut o, mut l) = edge_key(first);
+    for e in &edges[1..] {
+        if e.subject != s {
+            if e.subject < s {
+                return false;
+            }
+        } else if e.object != o {
+            if e.object < o {
+                return false;
+            }
+        } else if e.layer <= l {
+            return false;
+        }
+        (s, o, l) = edge_key(e);
+    }
+    true
+}
+
+/// The edge on the cell with key `k` when `edges[*ei]` is not (the walk's slow
+/// path): the edges before `k` have no cell and go to `fresh`.
+#[inline(never)]
+fn edge_for(
+    edges: &[Edge],
+    ei: &mut usize,
+    k: Key,
+    fresh: &mut Vec<Edge>,
+) -> Option<(PredId, f64)> {
+    while let Some(e) = edges.get(*ei) {
+        let ek = edge_key(e);
+        if ek >= k {
+            if ek == k {
+                *ei += 1;
+                return Some((e.predicate, e.score));
+            }
+            return None;
+        }
+        fresh.push(*e);
+        *ei += 1;
+    }
+    None
+}
+
+/// One frame's walk over the cells: what [`ContinuousGraph::update`] steps a cell
+/// with, outside its inlined common case.
+struct Walk<'a> {
+    frame: u64,
+    t: f64,
+    dt: f64,
+    horizon: u64,
+    cfg: GraphConfig,
+    all_live: bool,
+    status: StatusWalk,
+    /// The frame's edges, one per key in key order, and the next one to match.
+    edges: &'a [Edge],
+    ei: usize,
+    /// The edges met that have no cell yet.
+    fresh_edges: &'a mut Vec<Edge>,
+    changes: &'a mut Vec<Change>,
+}
+
+impl Walk<'_> {
+    /// One frame of cell `c` (the general case): whether it stays.
+    #[inline(never)]
+    fn cell(&mut self, c: &mut Cell, status: &[(NodeId, bool, bool)]) -> bool {
+        let frame = self.frame;
+        let seen = match self.edges.get(self.ei) {
+            Some(e) if (e.subject, e.object, e.layer) == (c.subject, c.object, c.layer) => {
+                self.ei += 1;
+                Some((e.predicate, e.score))
+            }
+            _ => edge_for(self.edges, &mut self.ei, c.key(), self.fresh_edges),
+        };
+        let (expired, present) = if self.all_live {
+            (false, true)
+        } else {
+            self.status.pair(status, c.subject, c.object)
+        };
+        if expired {
+            if let Some(p) = c.state() {
+                self.changes.push(c.change(frame, Some(p), None, c.weight));
+            }
+            return false;
+        }
+        match seen {
+            // A cell without a relation or a candidate that sees none stays as it is
+            // (its weight is 0 and its run 0): only its history ages.
+            None if c.cur.is_none() && c.cand.is_none() => {
+                debug_assert!(c.weight == 0.0 && c.run == 0);
+                c.trim(self.horizon);
+            }
+            _ => {
+                let obs = match seen {
+                    Some((p, score)) => Obs::Seen(Some(p), score),
+                    None if present => Obs::Seen(None, 0.0),
+                    None => Obs::Unseen,
+                };
+                if let Some((from, to, w)) = c.step(obs, frame, self.t, self.dt, &self.cfg) {
+                    self.changes.push(c.change(frame, from, to, w));
+                }
+                c.trim(self.horizon);
+            }
+        }
+        !c.is_dead()
+    }
+
+    /// The end of the common case when the confidence fell below `remove_below`: the
+    /// relation ends (as in [`Cell::step`]); whether the cell stays.
+    #[cold]
+    fn removed(&mut self, c: &mut Cell) -> bool {
+        let (from, to, w) = c.remove(self.frame);
+        c.weight = c.weight.clamp(0.0, 1.0);
+        self.changes.push(c.change(self.frame, from, to, w));
+        c.trim(self.horizon);
+        !c.is_dead()
     }
 }
 
@@ -519,7 +652,7 @@ impl ContinuousGraph {
         // The walk below takes one edge per key, in key order: the frame graph's
         // contract. Otherwise they are sorted (stably) and of several edges with one key
         // the last is kept.
-        let edges: &[Edge] = if g.edges.is_sorted_by(|a, b| edge_key(a) < edge_key(b)) {
+        let edges: &[Edge] = if strictly_sorted(&g.edges) {
             &g.edges
         } else {
             let sorted = &mut self.sorted_edges;
@@ -539,65 +672,71 @@ impl ContinuousGraph {
             sorted
         };
         let status = &self.status[..];
-        // Every node detected and none expired (the common frame): then so is every
-        // node of every cell, since the cells of a node go with it when it expires.
-        let all_live = status.iter().all(|st| !st.1 && st.2);
-        let changes = &mut self.changes;
-        let fresh_edges = &mut self.fresh_edges;
-        fresh_edges.clear();
-
+        self.fresh_edges.clear();
+        let mut walk = Walk {
+            frame,
+            t,
+            dt,
+            horizon,
+            cfg,
+            // Every node detected and none expired (the common frame): then so is every
+            // node of every cell, since the cells of a node go with it when it expires.
+            all_live: status.iter().all(|st| !st.1 && st.2),
+            status: StatusWalk::default(),
+            edges,
+            ei: 0,
+            fresh_edges: &mut self.fresh_edges,
+            changes: &mut self.changes,
+        };
+        let (sigma, remove_below) = (cfg.sigma, cfg.remove_below);
+        let all_live = walk.all_live;
         let cells = &mut self.cells[..];
         let mut ei = 0;
-        let mut walk = StatusWalk::default();
         // Compaction in place: the cells kept move down to `kept`, in order.
         let mut kept = 0;
         for r in 0..cells.len() {
             let c = &mut cells[r];
-            let k = c.key();
-            // The edge on this cell, if any; the edges before it have no cell yet.
-            let mut seen = None;
-            while let Some(e) = edges.get(ei) {
-                let ek = edge_key(e);
-                if ek >= k {
-                    if ek == k {
-                        seen = Some((e.predicate, e.score));
-                        ei += 1;
+            // The common case, inlined: both nodes live and the edge on this cell
+            // re-detects its relation. The operations of `Cell::step` and `Cell::trim`
+            // on that case, in their order.
+            let fast = all_live
+                && match edges.get(ei) {
+                    Some(e) => {
+                        (e.subject, e.object, e.layer) == (c.subject, c.object, c.layer)
+                            && c.cur == Some(e.predicate)
                     }
-                    break;
-                }
-                fresh_edges.push(*e);
+                    None => false,
+                };
+            let keep = if fast {
                 ei += 1;
-            }
-            let (expired, present) = if all_live {
-                (false, true)
-            } else {
-                walk.pair(status, c.subject, c.object)
-            };
-            if expired {
-                if let Some(p) = c.state() {
-                    changes.push(c.change(frame, Some(p), None, c.weight));
+                c.cand = None;
+                c.run = 0;
+                c.weight = (c.weight + sigma * (t - c.last_seen_t)).min(1.0);
+                c.last_seen_t = t;
+                if c.weight < remove_below {
+                    walk.removed(c)
+                } else {
+                    c.weight = c.weight.clamp(0.0, 1.0);
+                    c.trim(horizon);
+                    true
                 }
-                continue;
-            }
-            let obs = match seen {
-                Some((p, score)) => Obs::Seen(Some(p), score),
-                None if present => Obs::Seen(None, 0.0),
-                None => Obs::Unseen,
+            } else {
+                walk.ei = ei;
+                let keep = walk.cell(c, status);
+                ei = walk.ei;
+                keep
             };
-            if let Some((from, to, w)) = c.step(obs, frame, t, dt, &cfg) {
-                changes.push(c.change(frame, from, to, w));
+            if keep {
+                if kept != r {
+                    cells.swap(kept, r);
+                }
+                kept += 1;
             }
-            c.trim(horizon);
-            if c.is_dead() {
-                continue;
-            }
-            if kept != r {
-                cells.swap(kept, r);
-            }
-            kept += 1;
         }
         self.cells.truncate(kept);
+        let fresh_edges = walk.fresh_edges;
         fresh_edges.extend_from_slice(&edges[ei..]);
+
         if !fresh_edges.is_empty() {
             self.add_fresh(frame, t, dt, horizon);
         }
