@@ -37,8 +37,9 @@
 
 use grasp_core::{Layer, NodeId, PredId, Triple};
 use grasp_graph::{Change, ContinuousGraph};
+use rustc_hash::FxHashMap;
 use serde::{Deserialize, Serialize};
-use std::collections::{HashMap, HashSet, VecDeque};
+use std::collections::{HashSet, VecDeque};
 
 /// How Algorithm 1 is applied.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -130,7 +131,9 @@ pub struct ActionExtractor {
     /// The window zeta, the mode and the slack it runs with.
     pub config: ExtractConfig,
     first_frame: Option<u64>,
-    open: HashMap<(NodeId, PredId, NodeId), Open>,
+    /// The episodes open, by trigger: hashed with Fx (small ids, looked up on every
+    /// functional change; `finish` sorts them, so the hash order shows nowhere).
+    open: FxHashMap<(NodeId, PredId, NodeId), Open>,
     pending: VecDeque<Pending>,
     /// Literal mode: the actions already emitted (Algorithm 1's set `A`).
     emitted: HashSet<(Triple, Vec<Triple>, Vec<Triple>)>,
