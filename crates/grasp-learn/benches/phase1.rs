@@ -199,7 +199,42 @@ fn bench(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench);
+/// The continuous graph and Algorithm 1 alone, over frame graphs built beforehand: the
+/// part of a frame after the multi-layer graph, timed without the builder's cost.
+fn bench_graph(c: &mut Criterion) {
+    let mut group = c.benchmark_group("phase1_graph_per_frame");
+    for (n, count) in [(20usize, 60usize), (200, 3)] {
+        let mut vocab = Vocab::default();
+        let fs = frames(n, count, &mut vocab);
+        let mut p = Pipeline::new(&vocab);
+        let mut fgs: Vec<FrameGraph> = fs
+            .iter()
+            .map(|f| {
+                let mut fg = FrameGraph::default();
+                p.builder.build(f, &vocab, &mut fg);
+                fg
+            })
+            .collect();
+        group.throughput(Throughput::Elements(1));
+        group.sample_size(if n > 100 { 10 } else { 50 });
+        group.bench_with_input(BenchmarkId::new("objects", n), &n, |b, _| {
+            b.iter(|| {
+                let k = p.k;
+                let len = fgs.len();
+                let fg = &mut fgs[(k as usize) % len];
+                fg.index = k;
+                fg.t = k as f64 / 30.0;
+                let changes = p.graph.update(fg).to_vec();
+                p.x.step(&p.graph, &changes, &mut p.out);
+                p.out.clear();
+                p.k += 1;
+            });
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench, bench_graph);
 
 fn main() {
     if let Some(n) = std::env::var("GRASP_BENCH_FRAMES")
