@@ -23,6 +23,10 @@
 //!   is not observed, is clamped to [0, 1], and the relation is removed when w drops
 //!   below `remove_below`.
 //! * **Nodes** not detected for `node_ttl_s` seconds are removed with their relations.
+//!
+//! A cell with no state, no candidate and no history stays so until an edge brings
+//! a predicate, so only the other cells are stored: at 20 objects three of a pair's
+//! four cells are such, and a frame's cost follows the relations, not `4 n (n - 1)`.
 
 use crate::multilayer::{Edge, FrameGraph};
 use grasp_core::{BBox, ClassId, Layer, NodeId, PredId, Triple, Vote};
@@ -720,6 +724,15 @@ impl ContinuousGraph {
                     c.trim(horizon);
                     true
                 }
+            } else if all_live
+                && c.cur.is_none()
+                && c.cand.is_none()
+                && edges.get(ei).is_none_or(|e| edge_key(e) > c.key())
+            {
+                // No relation, no candidate and no edge (nor any edge before it without
+                // a cell): `Walk::cell` would only age its history.
+                c.trim(horizon);
+                !c.is_dead()
             } else {
                 walk.ei = ei;
                 let keep = walk.cell(c, status);
