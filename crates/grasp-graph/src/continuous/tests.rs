@@ -365,18 +365,16 @@ fn sparse_cells_agree_with_the_dense_reference() {
                     };
                 }
             }
-            let nodes: Vec<Node> = ids
-                .iter()
-                .zip(&presence)
-                .filter(|_| true)
-                .filter_map(|(&id, &p)| {
-                    rng.chance(p).then(|| Node {
+            let mut nodes = Vec::new();
+            for (&id, &p) in ids.iter().zip(&presence) {
+                if rng.chance(p) {
+                    nodes.push(Node {
                         class: rng.below(3) as ClassId,
                         score: rng.unit(),
                         ..node(id)
-                    })
-                })
-                .collect();
+                    });
+                }
+            }
             let mut edges = Vec::new();
             for (si, &s) in ids.iter().enumerate() {
                 for (oi, &o) in ids.iter().enumerate() {
@@ -385,7 +383,7 @@ fn sparse_cells_agree_with_the_dense_reference() {
                     }
                     let seen = |id| nodes.iter().any(|n: &Node| n.id == id);
                     // Now and then an edge on a node the frame does not have.
-                    if !(seen(s) && seen(o)) && !rng.chance(3) {
+                    if !(seen(s) && seen(o) || rng.chance(3)) {
                         continue;
                     }
                     for l in Layer::ALL {
