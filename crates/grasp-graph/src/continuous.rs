@@ -529,6 +529,11 @@ pub struct ContinuousGraph {
     frame: Option<u64>,
     t: f64,
     changes: Vec<Change>,
+    /// Whether every node of every cell is in `nodes`: the last frame removed only
+    /// nodes it found expired (whose cells went with them). Not so only when the
+    /// ttl test is undecided (a NaN time or ttl): then no node counts as expired and
+    /// yet none is kept.
+    cells_have_nodes: bool,
 }
 
 impl ContinuousGraph {
@@ -547,6 +552,7 @@ impl ContinuousGraph {
             frame: None,
             t: 0.0,
             changes: Vec::new(),
+            cells_have_nodes: true,
         }
     }
 
@@ -685,7 +691,7 @@ impl ContinuousGraph {
             cfg,
             // Every node detected and none expired (the common frame): then so is every
             // node of every cell, since the cells of a node go with it when it expires.
-            all_live: status.iter().all(|st| !st.1 && st.2),
+            all_live: self.cells_have_nodes && status.iter().all(|st| !st.1 && st.2),
             status: StatusWalk::default(),
             edges,
             ei: 0,
@@ -753,7 +759,14 @@ impl ContinuousGraph {
         if !fresh_edges.is_empty() {
             self.add_fresh(frame, t, dt, horizon);
         }
-        self.nodes.retain(|_, n| t - n.last_t <= ttl);
+        let mut clean = true;
+        self.nodes.retain(|_, n| {
+            let keep = t - n.last_t <= ttl;
+            // Removed without being expired (so its cells stay): only with a NaN.
+            clean &= keep || t - n.last_t > ttl;
+            keep
+        });
+        self.cells_have_nodes = clean;
         &self.changes
     }
 

@@ -338,7 +338,7 @@ fn sparse_cells_agree_with_the_dense_reference() {
             sigma: rng.pick(&[0.0, 0.5, 2.0]),
             decay_per_s: rng.pick(&[0.0, 0.5, 3.0]),
             remove_below: rng.pick(&[0.0, 0.1, 0.5]),
-            node_ttl_s: rng.pick(&[0.05, 0.5, 2.0]),
+            node_ttl_s: rng.pick(&[0.05, 0.5, 2.0, f64::NAN]),
             history_frames: rng.pick(&[0, 1, 3, 11, 41]),
         };
         let mut new = ContinuousGraph::new(cfg);
