@@ -10,7 +10,7 @@
 //! from frame to frame, and the inner loop walks row slices. Every floating-point operation is
 //! the reference's, in the reference's order, so the assignment is the same, ties included.
 
-/// Reusable buffers of [`solve`].
+/// Reusable buffers of the assignment solver ([`linear_assignment`](super::linear_assignment)).
 #[derive(Debug, Clone, Default)]
 pub struct LapWorkspace {
     transposed: Vec<f64>,
