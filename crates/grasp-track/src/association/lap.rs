@@ -161,6 +161,18 @@ fn solve_wide(
     true
 }
 
+/// One column of a scan from row `i`: its path cost lowered to `r` when that is lower, then
+/// whether it is the scan's new minimum (among equal minima, a column that ends the path, a
+/// new sink, is preferred).
+#[inline(always)]
+fn relax(c: &mut Col, r: f64, i: usize, lowest: f64) -> bool {
+    if r < c.shortest {
+        c.path = i;
+        c.shortest = r;
+    }
+    c.shortest < lowest || (c.shortest == lowest && c.row == NONE)
+}
+
 /// One shortest augmenting path from `i`: the sink column and the path's cost, or `None` when
 /// the matrix is infeasible.
 fn augmenting_path(
@@ -185,13 +197,7 @@ fn augmenting_path(
         let row = &cost[i * nc..(i + 1) * nc];
         let ui = u[i];
         for (j, (c, &cij)) in cols.iter_mut().zip(row).enumerate().rev() {
-            let r = 0.0 + cij - ui - c.v;
-            if r < c.shortest {
-                c.path = i;
-                c.shortest = r;
-            }
-            // Among equal minima, prefer a column that ends the path (a new sink).
-            if c.shortest < lowest || (c.shortest == lowest && c.row == NONE) {
+            if relax(c, 0.0 + cij - ui - c.v, i, lowest) {
                 lowest = c.shortest;
                 index = j;
             }
@@ -222,12 +228,7 @@ fn augmenting_path(
         let ui = u[i];
         for (it, &j) in ws.remaining[..num_remaining].iter().enumerate() {
             let c = &mut cols[j];
-            let r = min_val + row[j] - ui - c.v;
-            if r < c.shortest {
-                c.path = i;
-                c.shortest = r;
-            }
-            if c.shortest < lowest || (c.shortest == lowest && c.row == NONE) {
+            if relax(c, min_val + row[j] - ui - c.v, i, lowest) {
                 lowest = c.shortest;
                 index = it;
             }
