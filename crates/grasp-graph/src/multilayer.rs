@@ -170,6 +170,26 @@ impl Row {
     }
 }
 
+/// Asks the CPU to start loading the first cache lines of `scores`, six relations
+/// ahead of the builder. A frame's distributions are separate allocations, which the
+/// hardware prefetcher does not follow from one to the next; at 200 objects (12 MB of
+/// scores per frame) the builder otherwise waits on memory: this cut the 200-object
+/// frame by about a tenth to a fifth (`cargo bench -p grasp-learn --bench phase1`, run
+/// alternately with and without). Small frames stay in the caches and skip it.
+#[inline(always)]
+fn prefetch(scores: &[f64]) {
+    #[cfg(target_arch = "x86_64")]
+    for line in scores.chunks(8).take(3) {
+        // SAFETY: SSE is part of x86-64; a prefetch never faults, and the address is
+        // inside a live slice.
+        unsafe {
+            std::arch::x86_64::_mm_prefetch(line.as_ptr().cast(), std::arch::x86_64::_MM_HINT_T0)
+        };
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = scores;
+}
+
 /// The row of the class pair `(s, o)`, its codes covering the vocabulary.
 #[inline]
 fn row_for<'c>(
@@ -357,7 +377,15 @@ impl MultiLayerBuilder {
         let thr = self.config.rel_threshold;
         // The threshold bits of lists up to 256 predicates stay on the stack.
         let mut words = [0u64; 4];
-        for r in &frame.relations {
+        // Prefetching pays only when the frame's scores do not stay in the caches
+        // (2,048 relations of 38 scores are 0.6 MB).
+        let ahead = frame.relations.len() >= 2048;
+        for (k, r) in frame.relations.iter().enumerate() {
+            if ahead {
+                if let Some(RelScores::Dist(d)) = frame.relations.get(k + 6).map(|r| &r.scores) {
+                    prefetch(&d.scores);
+                }
+            }
             let (s, o) = (&out.nodes[r.subject], &out.nodes[r.object]);
             let (sid, oid, sc, oc) = (s.id, o.id, s.class, o.class);
             let mut best: [Option<(PredId, f64)>; 4] = [None; 4];
