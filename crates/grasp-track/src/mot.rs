@@ -188,7 +188,63 @@ fn number_slow(field: &'static str, text: &str) -> Result<f64, ParseErrorKind> {
     Ok(v)
 }
 
+/// The first eight fields of a line made of plain decimals (`-?digits[.digits]`, at most
+/// 19 digits, at most 22 after the point, the integer at most 2^53: `plain_decimal`'s
+/// numbers), read in one pass over the bytes, and the number of fields. `None` for any
+/// other line, and for one with fewer than seven fields: those take the general path, which
+/// gives the same values (`plain_decimal` equals `str::parse` there) and every error.
+#[inline]
+fn plain_fields(b: &[u8]) -> Option<([f64; 8], usize)> {
+    const POW10: [f64; 23] = [
+        1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16,
+        1e17, 1e18, 1e19, 1e20, 1e21, 1e22,
+    ];
+    let mut v = [0.0; 8];
+    let mut i = 0;
+    for (n, slot) in v.iter_mut().enumerate() {
+        let neg = b.get(i) == Some(&b'-');
+        i += usize::from(neg);
+        let (mut m, mut digits, mut point) = (0u64, 0usize, None);
+        while let Some(&c) = b.get(i) {
+            let d = c.wrapping_sub(b'0');
+            if d < 10 {
+                m = m.wrapping_mul(10).wrapping_add(u64::from(d));
+                digits += 1;
+            } else if c == b'.' && point.is_none() && digits > 0 {
+                point = Some(i + 1);
+            } else {
+                break;
+            }
+            i += 1;
+        }
+        let e = point.map_or(0, |p| i - p);
+        if digits == 0 || digits > 19 || m > 1 << 53 || e > 22 || point == Some(i) {
+            return None;
+        }
+        let x = m as f64 / POW10[e];
+        *slot = if neg { -x } else { x };
+        match b.get(i) {
+            None => return (n + 1 >= 7).then_some((v, n + 1)),
+            Some(b',') => i += 1,
+            Some(_) => return None,
+        }
+    }
+    // Eight fields read and a comma after the eighth: the rest are only counted.
+    Some((v, 9 + b[i..].iter().filter(|&&c| c == b',').count()))
+}
+
 fn parse_fields(line: &str) -> Result<Option<MotLine>, ParseErrorKind> {
+    match plain_fields(line.as_bytes()) {
+        Some((v, n)) => {
+            let class = (n >= 8).then_some(v[7]);
+            checked(&[v[0], v[1], v[2], v[3], v[4], v[5], v[6]], || Ok(class))
+        }
+        None => parse_fields_general(line),
+    }
+}
+
+/// [`parse_fields`] for any line: split, then each number through [`number`].
+fn parse_fields_general(line: &str) -> Result<Option<MotLine>, ParseErrorKind> {
     if line.trim().is_empty() {
         return Ok(None);
     }
@@ -220,6 +276,21 @@ fn parse_fields(line: &str) -> Result<Option<MotLine>, ParseErrorKind> {
     for i in 0..7 {
         v[i] = number(FIELDS[i], cols[i])?;
     }
+    checked(&v, || {
+        if n >= 8 {
+            number("class", cols[7]).map(Some)
+        } else {
+            Ok(None)
+        }
+    })
+}
+
+/// The checks and the line of the seven leading numbers; `class` reads the class column,
+/// only once the others passed (so a bad frame is reported before a bad class).
+fn checked(
+    v: &[f64; 7],
+    class: impl FnOnce() -> Result<Option<f64>, ParseErrorKind>,
+) -> Result<Option<MotLine>, ParseErrorKind> {
     let frame = v[0];
     if frame < 1.0 || frame.fract() != 0.0 || frame > f64::from(u32::MAX) {
         return Err(ParseErrorKind::BadFrame { value: frame });
@@ -242,17 +313,11 @@ fn parse_fields(line: &str) -> Result<Option<MotLine>, ParseErrorKind> {
             });
         }
     }
-    let class = if n >= 8 {
-        let c = number("class", cols[7])?;
-        if c == -1.0 {
-            None
-        } else if c >= 0.0 && c.fract() == 0.0 && c <= f64::from(u32::MAX) {
-            Some(c as u32)
-        } else {
-            return Err(ParseErrorKind::BadClass { value: c });
-        }
-    } else {
-        None
+    let class = match class()? {
+        None => None,
+        Some(c) if c == -1.0 => None,
+        Some(c) if c >= 0.0 && c.fract() == 0.0 && c <= f64::from(u32::MAX) => Some(c as u32),
+        Some(c) => return Err(ParseErrorKind::BadClass { value: c }),
     };
     Ok(Some(MotLine {
         frame: frame as u32,
@@ -474,7 +539,7 @@ fn read_capped<R: BufRead>(input: &mut R, buf: &mut Vec<u8>, cap: usize) -> io::
                 Capped::Line
             });
         }
-        let (take, done) = match avail.iter().position(|&b| b == b'\n') {
+        let (take, done) = match memchr::memchr(b'\n', avail) {
             Some(i) => (i + 1, true),
             None => (avail.len(), false),
         };
@@ -686,6 +751,88 @@ pub fn parse_tracks(text: &str) -> Result<Vec<MotRow>, MotError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The one-pass reader of plain lines gives what the general path gives, value for
+    /// value and error for error, on lines of the bench's shape and on lines that break it
+    /// in every way the general path handles.
+    #[test]
+    fn plain_lines_read_as_the_general_path_reads_them() {
+        let mut seed = 0x1234_5678_9abc_def1u64;
+        let mut rnd = move |n: u64| {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            seed % n
+        };
+        let pieces = [
+            "1",
+            "-1",
+            "0",
+            "-0",
+            "7",
+            "12.5",
+            "1843.27",
+            "0.9512",
+            "-12.50",
+            "40.00",
+            "1.",
+            ".5",
+            " 3",
+            "4 ",
+            "1e3",
+            "+2",
+            "inf",
+            "nan",
+            "",
+            "x",
+            "-",
+            "4294967296",
+            "9007199254740993",
+            "12345678901234567890",
+            "0.00000000000000000000001",
+            "3.5\r",
+            "1,5",
+            // 2^64 + 5: wraps to 5 in a u64, so only the digit count keeps it out.
+            "18446744073709551621",
+        ];
+        let mut lines: Vec<String> = vec![
+            "1,-1,10.5,20.25,30,40,0.9,-1,-1,-1".into(),
+            "2,-1,10,20,30,40,0.9".into(),
+            "2,-1,10,20,30,40".into(),
+            "3,-1,10,20,30,40,0.9,5".into(),
+            "3,-1,10,20,30,40,0.9,5,anything, at all".into(),
+            "0,-1,1,1,1,1,1".into(),
+            "1,2.5,1,1,1,1,1".into(),
+            "1,-1,1,1,-1,1,1".into(),
+            "1,-1,1,1,1,1,1,2.5".into(),
+            "1,-1,1,1,1,1,1,-2".into(),
+            "".into(),
+            "   ".into(),
+        ];
+        for _ in 0..20_000 {
+            let fields = 5 + rnd(7) as usize;
+            let line: Vec<String> = (0..fields)
+                .map(|k| {
+                    if rnd(4) == 0 {
+                        pieces[rnd(pieces.len() as u64) as usize].to_string()
+                    } else if k == 0 {
+                        format!("{}", 1 + rnd(500))
+                    } else {
+                        format!("{}.{:02}", rnd(2000), rnd(100))
+                    }
+                })
+                .collect();
+            lines.push(line.join(","));
+        }
+        let mut fast = 0;
+        for l in &lines {
+            fast += usize::from(plain_fields(l.as_bytes()).is_some());
+            // Compared as text: an error may carry a NaN, which is not equal to itself.
+            let (a, b) = (parse_fields(l), parse_fields_general(l));
+            assert_eq!(format!("{a:?}"), format!("{b:?}"), "{l:?}");
+        }
+        assert!(fast > 2_000, "only {fast} lines took the one-pass reader");
+    }
 
     /// Where the fast path answers, it answers `str::parse`'s value, bit for bit; and it
     /// declines what is not a plain decimal, so that `str::parse` keeps deciding those.
