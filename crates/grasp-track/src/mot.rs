@@ -315,7 +315,7 @@ fn checked(
     }
     let class = match class()? {
         None => None,
-        Some(c) if c == -1.0 => None,
+        Some(-1.0) => None,
         Some(c) if c >= 0.0 && c.fract() == 0.0 && c <= f64::from(u32::MAX) => Some(c as u32),
         Some(c) => return Err(ParseErrorKind::BadClass { value: c }),
     };
