@@ -216,6 +216,19 @@ impl Cell {
         (cur, None, w)
     }
 
+    /// An observation of the current state: the candidate is dropped and a relation's
+    /// confidence grows with the time since it was last seen (the step's case that
+    /// [`ContinuousGraph::update`] also runs inline).
+    #[inline(always)]
+    fn confirm(&mut self, t: f64, sigma: f64) {
+        self.cand = None;
+        self.run = 0;
+        if self.cur.is_some() {
+            self.weight = (self.weight + sigma * (t - self.last_seen_t)).min(1.0);
+            self.last_seen_t = t;
+        }
+    }
+
     /// One frame of state refinement and confidence; returns `(from, to, from_weight)`
     /// when the refined state changed.
     #[inline(never)]
@@ -235,14 +248,7 @@ impl Cell {
                     self.weight -= cfg.decay_per_s * dt;
                 }
             }
-            Obs::Seen(label, _) if label == cur => {
-                self.cand = None;
-                self.run = 0;
-                if cur.is_some() {
-                    self.weight = (self.weight + cfg.sigma * (t - self.last_seen_t)).min(1.0);
-                    self.last_seen_t = t;
-                }
-            }
+            Obs::Seen(label, _) if label == cur => self.confirm(t, cfg.sigma),
             Obs::Seen(label, score) => {
                 if cur.is_some() {
                     self.weight -= cfg.decay_per_s * dt;
@@ -273,10 +279,7 @@ impl Cell {
             }
         }
         if change.is_none() && cur.is_some() && self.weight < cfg.remove_below {
-            self.set(frame, None);
-            let w = self.weight.max(0.0);
-            self.weight = 0.0;
-            change = Some((cur, None, w));
+            change = Some(self.remove(frame));
         }
         self.weight = self.weight.clamp(0.0, 1.0);
         change
@@ -320,30 +323,6 @@ impl Cell {
             from_weight: w,
         }
     }
-}
-
-/// Whether the edges' keys strictly ascend (sorted, one edge per key), compared
-/// field by field: the subject and object mostly decide, so the branches predict well.
-fn strictly_sorted(edges: &[Edge]) -> bool {
-    let Some(first) = edges.first() else {
-        return true;
-    };
-    let (mut s, mut o, mut l) = edge_key(first);
-    for e in &edges[1..] {
-        if e.subject != s {
-            if e.subject < s {
-                return false;
-            }
-        } else if e.object != o {
-            if e.object < o {
-                return false;
-            }
-        } else if e.layer <= l {
-            return false;
-        }
-        (s, o, l) = edge_key(e);
-    }
-    true
 }
 
 /// The edge on the cell with key `k` when `edges[*ei]` is not (the walk's slow
@@ -662,7 +641,7 @@ impl ContinuousGraph {
         // The walk below takes one edge per key, in key order: the frame graph's
         // contract. Otherwise they are sorted (stably) and of several edges with one key
         // the last is kept.
-        let edges: &[Edge] = if strictly_sorted(&g.edges) {
+        let edges: &[Edge] = if g.edges_sorted() {
             &g.edges
         } else {
             let sorted = &mut self.sorted_edges;
@@ -719,10 +698,7 @@ impl ContinuousGraph {
                 };
             let keep = if fast {
                 ei += 1;
-                c.cand = None;
-                c.run = 0;
-                c.weight = (c.weight + sigma * (t - c.last_seen_t)).min(1.0);
-                c.last_seen_t = t;
+                c.confirm(t, sigma);
                 if c.weight < remove_below {
                     walk.removed(c)
                 } else {

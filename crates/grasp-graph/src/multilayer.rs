@@ -49,6 +49,33 @@ pub struct FrameGraph {
     pub edges: Vec<Edge>,
 }
 
+impl FrameGraph {
+    /// Whether the edges keep the contract: keys `(subject, object, layer)` strictly
+    /// ascending (sorted, one edge per key). Compared field by field: the subject and
+    /// object mostly decide, so the branches predict well.
+    pub fn edges_sorted(&self) -> bool {
+        let Some(first) = self.edges.first() else {
+            return true;
+        };
+        let (mut s, mut o, mut l) = (first.subject, first.object, first.layer);
+        for e in &self.edges[1..] {
+            if e.subject != s {
+                if e.subject < s {
+                    return false;
+                }
+            } else if e.object != o {
+                if e.object < o {
+                    return false;
+                }
+            } else if e.layer <= l {
+                return false;
+            }
+            (s, o, l) = (e.subject, e.object, e.layer);
+        }
+        true
+    }
+}
+
 /// Parameters of the per-frame graph.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -339,9 +366,7 @@ impl MultiLayerBuilder {
         // One edge per (subject, object, layer): the best-scored, ties to the first.
         // Relations in pair order with one per pair (the usual frame) give the edges
         // sorted already, each key once: then there is nothing to do.
-        if out.edges.windows(2).all(|w| {
-            (w[0].subject, w[0].object, w[0].layer) < (w[1].subject, w[1].object, w[1].layer)
-        }) {
+        if out.edges_sorted() {
             return;
         }
         out.edges.sort_by(|a, b| {

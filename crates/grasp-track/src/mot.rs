@@ -133,32 +133,38 @@ const FIELDS: [&str; 8] = ["frame", "id", "x", "y", "w", "h", "score", "class"];
 /// other text, which then takes `str::parse`.
 #[inline(always)]
 fn plain_decimal(t: &str) -> Option<f64> {
+    let b = t.as_bytes();
+    let mut i = 0;
+    let x = plain_number(b, &mut i)?;
+    (i == b.len()).then_some(x)
+}
+
+/// The plain decimal at `b[*i..]` (see [`plain_decimal`]), up to the first byte that is
+/// not part of it, with `*i` moved past it; `None` when it is not one.
+#[inline(always)]
+fn plain_number(b: &[u8], i: &mut usize) -> Option<f64> {
     const POW10: [f64; 23] = [
         1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16,
         1e17, 1e18, 1e19, 1e20, 1e21, 1e22,
     ];
-    let (neg, b) = match t.as_bytes() {
-        [b'-', rest @ ..] => (true, rest),
-        b => (false, b),
-    };
-    // At most 19 digits, so `m` cannot overflow.
-    if b.len() > 19 {
-        return None;
-    }
-    let (mut m, mut digits, mut frac) = (0u64, 0usize, None);
-    for (i, &c) in b.iter().enumerate() {
+    let neg = b.get(*i) == Some(&b'-');
+    *i += usize::from(neg);
+    let (mut m, mut digits, mut point) = (0u64, 0usize, None);
+    while let Some(&c) = b.get(*i) {
         let d = c.wrapping_sub(b'0');
         if d < 10 {
-            m = m * 10 + u64::from(d);
+            // Wrapping: past 19 digits the number is declined below anyway.
+            m = m.wrapping_mul(10).wrapping_add(u64::from(d));
             digits += 1;
-        } else if c == b'.' && frac.is_none() && digits > 0 && i + 1 < b.len() {
-            frac = Some(i + 1);
+        } else if c == b'.' && point.is_none() && digits > 0 {
+            point = Some(*i + 1);
         } else {
-            return None;
+            break;
         }
+        *i += 1;
     }
-    let e = frac.map_or(0, |f| b.len() - f);
-    if digits == 0 || m > 1 << 53 || e > 22 {
+    let e = point.map_or(0, |p| *i - p);
+    if digits == 0 || digits > 19 || m > 1 << 53 || e > 22 || point == Some(*i) {
         return None;
     }
     let x = m as f64 / POW10[e];
@@ -195,34 +201,10 @@ fn number_slow(field: &'static str, text: &str) -> Result<f64, ParseErrorKind> {
 /// gives the same values (`plain_decimal` equals `str::parse` there) and every error.
 #[inline]
 fn plain_fields(b: &[u8]) -> Option<([f64; 8], usize)> {
-    const POW10: [f64; 23] = [
-        1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16,
-        1e17, 1e18, 1e19, 1e20, 1e21, 1e22,
-    ];
     let mut v = [0.0; 8];
     let mut i = 0;
     for (n, slot) in v.iter_mut().enumerate() {
-        let neg = b.get(i) == Some(&b'-');
-        i += usize::from(neg);
-        let (mut m, mut digits, mut point) = (0u64, 0usize, None);
-        while let Some(&c) = b.get(i) {
-            let d = c.wrapping_sub(b'0');
-            if d < 10 {
-                m = m.wrapping_mul(10).wrapping_add(u64::from(d));
-                digits += 1;
-            } else if c == b'.' && point.is_none() && digits > 0 {
-                point = Some(i + 1);
-            } else {
-                break;
-            }
-            i += 1;
-        }
-        let e = point.map_or(0, |p| i - p);
-        if digits == 0 || digits > 19 || m > 1 << 53 || e > 22 || point == Some(i) {
-            return None;
-        }
-        let x = m as f64 / POW10[e];
-        *slot = if neg { -x } else { x };
+        *slot = plain_number(b, &mut i)?;
         match b.get(i) {
             None => return (n + 1 >= 7).then_some((v, n + 1)),
             Some(b',') => i += 1,
