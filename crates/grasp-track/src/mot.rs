@@ -677,12 +677,31 @@ fn push_uint(out: &mut Vec<u8>, mut v: u64) {
 
 /// Appends `x` with `dec` decimals, byte for byte as `format!("{x:.dec$}")` does.
 ///
-/// Fast path for 0 <= x < 1e9: round the shortest decimal that reads back as `x`. Below 1e9
-/// an ulp is far smaller than a unit of the last kept decimal, so no rounding boundary
+/// First path, for `+0 <= x < 1e9` and `dec <= 4`: scale by `10^dec` in one multiplication
+/// and round to an integer, whose digits are then the text. The product `y` is below 2^52,
+/// so every `k + 1/2` near it is a double, and rounding to nearest is monotonic: the exact
+/// `x · 10^dec` and `y` lie on the same side of each such boundary, or `y` lands on it. So
+/// unless `y`'s fraction is exactly one half, the exact value rounds to the same integer as
+/// `y`; a fraction of one half (an exact tie, or a value just beside one) goes on to the
+/// second path.
+///
+/// Second path, for 0 <= x < 1e9: round the shortest decimal that reads back as `x`. Below
+/// 1e9 an ulp is far smaller than a unit of the last kept decimal, so no rounding boundary
 /// (a decimal ending in 5 one place further) lies between `x` and its shortest decimal
 /// unless it is that decimal itself: that tie, negative numbers, exponents and the rest go
 /// to the standard formatting, which rounds the exact binary value.
 fn push_fixed(out: &mut Vec<u8>, x: f64, dec: usize) {
+    const SCALE: [f64; 5] = [1.0, 1e1, 1e2, 1e3, 1e4];
+    // Positive doubles order as their bits: this is `0 <= x < 1e9` without -0 and NaN.
+    if dec < SCALE.len() && x.to_bits() < 1e9f64.to_bits() {
+        let y = x * SCALE[dec]; // below 1e13 < 2^52: the fraction below is exact
+        let n = y as u64;
+        let frac = y - n as f64;
+        if frac != 0.5 {
+            push_scaled(out, n + u64::from(frac > 0.5), dec);
+            return;
+        }
+    }
     if (0.0..1e9).contains(&x) {
         let mut b = zmij::Buffer::new();
         let s = b.format_finite(x).as_bytes();
@@ -723,6 +742,32 @@ fn push_fixed(out: &mut Vec<u8>, x: f64, dec: usize) {
     }
     // Writing to a Vec cannot fail.
     let _ = write!(out, "{x:.dec$}");
+}
+
+/// Appends the integer `r` as a decimal with `dec` digits after the point (`1234, 2` is
+/// `12.34`, `5, 2` is `0.05`).
+#[inline]
+fn push_scaled(out: &mut Vec<u8>, mut r: u64, dec: usize) {
+    let mut d = [0u8; 24];
+    let mut i = d.len();
+    for _ in 0..dec {
+        i -= 1;
+        d[i] = b'0' + (r % 10) as u8;
+        r /= 10;
+    }
+    if dec > 0 {
+        i -= 1;
+        d[i] = b'.';
+    }
+    loop {
+        i -= 1;
+        d[i] = b'0' + (r % 10) as u8;
+        r /= 10;
+        if r == 0 {
+            break;
+        }
+    }
+    out.extend_from_slice(&d[i..]);
 }
 
 /// Parses a tracks file's text (`frame,id,x,y,w,h,score,...`) into rows.
