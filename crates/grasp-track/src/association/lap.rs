@@ -11,11 +11,22 @@
 //! the reference's, in the reference's order, so the assignment is the same, ties included.
 
 /// Reusable buffers of the assignment solver ([`linear_assignment`](super::linear_assignment)).
+///
+/// The per-column state is kept as separate arrays (`v`, `shortestPathCosts`, `path`,
+/// `row4col`) so that the first scan of each row, which visits every column in order and
+/// ends most searches, vectorizes.
 #[derive(Debug, Clone, Default)]
 pub struct LapWorkspace {
     transposed: Vec<f64>,
     u: Vec<f64>,
-    cols: Vec<Col>,
+    /// The columns' dual variables (`v`).
+    v: Vec<f64>,
+    /// `shortestPathCosts`.
+    shortest: Vec<f64>,
+    /// The row before each column on the current path (`path`).
+    path: Vec<usize>,
+    /// The row assigned to each column (`row4col`), or [`NONE`].
+    row4col: Vec<usize>,
     col4row: Vec<usize>,
     /// The rows and the columns the current search reached (the reference's `SR` and `SC`
     /// as lists: each is reached once, and usually only one of each is).
@@ -23,20 +34,6 @@ pub struct LapWorkspace {
     cols_seen: Vec<usize>,
     remaining: Vec<usize>,
     order: Vec<usize>,
-}
-
-/// What the search keeps per column, side by side, so that the inner loop touches one
-/// record (one bounds check) per column instead of four vectors.
-#[derive(Debug, Clone, Copy)]
-struct Col {
-    /// The column's dual variable (`v`).
-    v: f64,
-    /// `shortestPathCosts`.
-    shortest: f64,
-    /// The row before this column on the current path (`path`).
-    path: usize,
-    /// The row assigned to this column (`row4col`), or [`NONE`].
-    row: usize,
 }
 
 /// The marker for "none" (the reference's `-1`).
@@ -106,16 +103,14 @@ fn solve_wide(
 ) -> bool {
     ws.u.clear();
     ws.u.resize(nr, 0.0);
-    ws.cols.clear();
-    ws.cols.resize(
-        nc,
-        Col {
-            v: 0.0,
-            shortest: f64::INFINITY,
-            path: NONE,
-            row: NONE,
-        },
-    );
+    ws.v.clear();
+    ws.v.resize(nc, 0.0);
+    ws.shortest.clear();
+    ws.shortest.resize(nc, f64::INFINITY);
+    ws.path.clear();
+    ws.path.resize(nc, NONE);
+    ws.row4col.clear();
+    ws.row4col.resize(nc, NONE);
     ws.col4row.clear();
     ws.col4row.resize(nr, NONE);
     ws.remaining.resize(nc, NONE);
@@ -128,18 +123,17 @@ fn solve_wide(
         ws.u[cur_row] += min_val;
         for &i in &ws.rows_seen {
             if i != cur_row {
-                ws.u[i] += min_val - ws.cols[ws.col4row[i]].shortest;
+                ws.u[i] += min_val - ws.shortest[ws.col4row[i]];
             }
         }
         for &j in &ws.cols_seen {
-            let c = &mut ws.cols[j];
-            c.v -= min_val - c.shortest;
+            ws.v[j] -= min_val - ws.shortest[j];
         }
         // Augment the previous solution along the path.
         let mut j = sink;
         loop {
-            let i = ws.cols[j].path;
-            ws.cols[j].row = i;
+            let i = ws.path[j];
+            ws.row4col[j] = i;
             std::mem::swap(&mut ws.col4row[i], &mut j);
             if i == cur_row {
                 break;
@@ -161,18 +155,6 @@ fn solve_wide(
     true
 }
 
-/// One column of a scan from row `i`: its path cost lowered to `r` when that is lower, then
-/// whether it is the scan's new minimum (among equal minima, a column that ends the path, a
-/// new sink, is preferred).
-#[inline(always)]
-fn relax(c: &mut Col, r: f64, i: usize, lowest: f64) -> bool {
-    if r < c.shortest {
-        c.path = i;
-        c.shortest = r;
-    }
-    c.shortest < lowest || (c.shortest == lowest && c.row == NONE)
-}
-
 /// One shortest augmenting path from `i`: the sink column and the path's cost, or `None` when
 /// the matrix is infeasible.
 fn augmenting_path(
@@ -183,38 +165,47 @@ fn augmenting_path(
 ) -> Option<(usize, f64)> {
     ws.rows_seen.clear();
     ws.cols_seen.clear();
-    for c in &mut ws.cols {
-        c.shortest = f64::INFINITY;
-    }
-    let (u, cols) = (&ws.u[..], &mut ws.cols[..nc]);
+    let u = &ws.u[..];
+    let (v, shortest, path, row4col) = (
+        &ws.v[..nc],
+        &mut ws.shortest[..nc],
+        &mut ws.path[..nc],
+        &ws.row4col[..nc],
+    );
 
-    // The first scan: `remaining` would be every column, filled in reverse so that a
-    // constant matrix is solved by the identity (scipy #11602), so the columns are walked
-    // last to first directly. Most rows find their sink here.
+    // The first scan: every column is unreached, with `shortestPathCosts` at infinity, so
+    // each takes `r` when `r < inf` and `i` as its path (a column left at infinity is never
+    // a path's end, so its path does not matter). The reference visits `remaining`, every
+    // column in reverse (so that a constant matrix is solved by the identity, scipy
+    // #11602), keeping the first strict minimum and then any later equal one that is
+    // unassigned. That is: among the columns at the minimum, the lowest unassigned one, or
+    // else the highest one. The three passes below (costs, minimum, column) compute that
+    // and vectorize; most rows find their sink here.
     ws.rows_seen.push(i);
-    let (min_val, first) = {
-        let (mut lowest, mut index) = (f64::INFINITY, NONE);
-        let row = &cost[i * nc..(i + 1) * nc];
-        let ui = u[i];
-        for (j, (c, &cij)) in cols.iter_mut().zip(row).enumerate().rev() {
-            if relax(c, 0.0 + cij - ui - c.v, i, lowest) {
-                lowest = c.shortest;
-                index = j;
-            }
-        }
-        (lowest, index)
-    };
-    if min_val.is_infinite() {
+    let lowest = first_scan(&cost[i * nc..(i + 1) * nc], u[i], v, shortest);
+    path.fill(i);
+    if lowest.is_infinite() {
         return None;
     }
+    let mut first = NONE;
+    for (j, (&s, &r)) in shortest.iter().zip(row4col).enumerate() {
+        if s == lowest {
+            first = j;
+            if r == NONE {
+                break;
+            }
+        }
+    }
+    // The reference's minimum is that column's value (the same number, up to the sign of
+    // a zero).
+    let mut min_val = shortest[first];
     ws.cols_seen.push(first);
-    if cols[first].row == NONE {
+    if row4col[first] == NONE {
         return Some((first, min_val));
     }
-    i = cols[first].row;
+    i = row4col[first];
     // The general search, over the columns not yet reached, in the reference's order: the
     // reversed list with the reached column swapped out for the last one.
-    let mut min_val = min_val;
     ws.remaining.clear();
     ws.remaining.extend((0..nc).rev());
     let mut num_remaining = nc - 1;
@@ -227,9 +218,14 @@ fn augmenting_path(
         let row = &cost[i * nc..(i + 1) * nc];
         let ui = u[i];
         for (it, &j) in ws.remaining[..num_remaining].iter().enumerate() {
-            let c = &mut cols[j];
-            if relax(c, min_val + row[j] - ui - c.v, i, lowest) {
-                lowest = c.shortest;
+            let r = min_val + row[j] - ui - v[j];
+            if r < shortest[j] {
+                path[j] = i;
+                shortest[j] = r;
+            }
+            // Among equal minima, a column that ends the path (a new sink) is preferred.
+            if shortest[j] < lowest || (shortest[j] == lowest && row4col[j] == NONE) {
+                lowest = shortest[j];
                 index = it;
             }
         }
@@ -239,13 +235,61 @@ fn augmenting_path(
         }
         let j = ws.remaining[index];
         ws.cols_seen.push(j);
-        if cols[j].row == NONE {
+        if row4col[j] == NONE {
             return Some((j, min_val));
         }
-        i = cols[j].row;
+        i = row4col[j];
         num_remaining -= 1;
         ws.remaining[index] = ws.remaining[num_remaining];
     }
+}
+
+/// The first scan's path costs `0 + c_ij - u_i - v_j` (left at infinity unless lower, as
+/// the reference's `if r < shortestPathCosts[j]`), written to `shortest`, and their minimum.
+fn first_scan(row: &[f64], ui: f64, v: &[f64], shortest: &mut [f64]) -> f64 {
+    dispatch!(
+        first_scan_generic,
+        first_scan_avx2,
+        (row: &[f64], ui: f64, v: &[f64], shortest: &mut [f64]) -> f64
+    )
+}
+
+/// [`first_scan`] in four lanes, so that it vectorizes (with AVX2, four columns per step).
+#[inline(always)]
+fn first_scan_generic(row: &[f64], ui: f64, v: &[f64], shortest: &mut [f64]) -> f64 {
+    let n = shortest.len();
+    let (row, v) = (&row[..n], &v[..n]);
+    #[inline(always)]
+    fn cost(cij: f64, ui: f64, vj: f64) -> f64 {
+        let r = 0.0 + cij - ui - vj;
+        if r < f64::INFINITY {
+            r
+        } else {
+            f64::INFINITY
+        }
+    }
+    let min = |m: f64, x: f64| if x < m { x } else { m };
+    let mut acc = [f64::INFINITY; 4];
+    let mut s4 = shortest.chunks_exact_mut(4);
+    let mut r4 = row.chunks_exact(4);
+    let mut v4 = v.chunks_exact(4);
+    for ((s, r), vv) in (&mut s4).zip(&mut r4).zip(&mut v4) {
+        for k in 0..4 {
+            s[k] = cost(r[k], ui, vv[k]);
+            acc[k] = min(acc[k], s[k]);
+        }
+    }
+    let mut m = acc.into_iter().fold(f64::INFINITY, min);
+    for ((s, &r), &vj) in s4
+        .into_remainder()
+        .iter_mut()
+        .zip(r4.remainder())
+        .zip(v4.remainder())
+    {
+        *s = cost(r, ui, vj);
+        m = min(m, *s);
+    }
+    m
 }
 
 #[cfg(test)]
