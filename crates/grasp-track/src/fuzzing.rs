@@ -10,6 +10,8 @@ use crate::mot::{parse_det, read_det, MotError, MotLimits, MotSequence};
 ///   leads with that line;
 /// * every detection read has finite corners with `x1 <= x2`, `y1 <= y2` (w, h >= 0) and
 ///   a finite score, in a frame from 1 to `num_frames`;
+/// * read through small buffers (so that lines are cut by the buffer's end and copied),
+///   it gives the same sequence or the same error as read whole;
 /// * for UTF-8 input, [`parse_det`] on the text gives the same sequence or an error on the
 ///   same line.
 pub fn det(data: &[u8]) {
@@ -20,7 +22,22 @@ pub fn det(data: &[u8]) {
         max_line_bytes: 64,
         max_detections_per_frame: 3,
     };
-    check(&read_det(data, &tiny), lines);
+    let tiny_full = read_det(data, &tiny);
+    check(&tiny_full, lines);
+    for size in [1, 7, 61] {
+        for (limits, whole) in [(MotLimits::default(), &full), (tiny, &tiny_full)] {
+            let cut = read_det(std::io::BufReader::with_capacity(size, data), &limits);
+            match (whole, &cut) {
+                (Ok(a), Ok(b)) => assert_eq!(a, b, "{size}-byte buffer: another sequence"),
+                (Err(a), Err(b)) => assert_eq!(
+                    a.to_string(),
+                    b.to_string(),
+                    "{size}-byte buffer: another error"
+                ),
+                (a, b) => panic!("read whole gives {a:?}, through {size}-byte buffers {b:?}"),
+            }
+        }
+    }
     if let Ok(text) = std::str::from_utf8(data) {
         match (&full, parse_det(text)) {
             (Ok(a), Ok(b)) => assert_eq!(a, &b, "read_det and parse_det disagree"),

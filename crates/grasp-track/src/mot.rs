@@ -139,14 +139,81 @@ fn plain_decimal(t: &str) -> Option<f64> {
     (i == b.len()).then_some(x)
 }
 
+const POW10: [f64; 23] = [
+    1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16,
+    1e17, 1e18, 1e19, 1e20, 1e21, 1e22,
+];
+
 /// The plain decimal at `b[*i..]` (see [`plain_decimal`]), up to the first byte that is
 /// not part of it, with `*i` moved past it; `None` when it is not one.
+///
+/// Where eight bytes can be loaded at the start of the integer part and of the fraction
+/// (inside `b`), each part of up to seven digits is read eight bytes at a time
+/// ([`digit_run`]); the number is then the same integer over the same power of ten as
+/// [`plain_number_bytewise`] forms, so the same double. Longer parts, and numbers near the
+/// end of `b`, take the byte loop.
 #[inline(always)]
 fn plain_number(b: &[u8], i: &mut usize) -> Option<f64> {
-    const POW10: [f64; 23] = [
-        1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16,
-        1e17, 1e18, 1e19, 1e20, 1e21, 1e22,
-    ];
+    const POW10_U: [u64; 8] = [1, 10, 100, 1000, 10_000, 100_000, 1_000_000, 10_000_000];
+    let neg = b.get(*i) == Some(&b'-');
+    let p = *i + usize::from(neg);
+    if let Some((n, int)) = b.get(p..p + 8).map(digit_run) {
+        if n == 0 {
+            return None;
+        }
+        let q = p + n;
+        // The integers below are under 2^53, converted through i64 (one instruction).
+        if n < 8 && b[q] != b'.' {
+            *i = q;
+            let x = int as i64 as f64;
+            return Some(if neg { -x } else { x });
+        }
+        if n < 8 {
+            if let Some((f, frac)) = b.get(q + 1..q + 9).map(digit_run) {
+                if f == 0 {
+                    return None; // `1.`: declined, as the byte loop declines it
+                }
+                if f < 8 {
+                    // Both parts below 10^7: the integer is below 10^14 < 2^53.
+                    *i = q + 1 + f;
+                    let x = (int * POW10_U[f] + frac) as i64 as f64 / POW10[f];
+                    return Some(if neg { -x } else { x });
+                }
+            }
+        }
+    }
+    plain_number_bytewise(b, i)
+}
+
+/// The length (0 to 8) and the value of the run of ASCII digits that `chunk` starts with,
+/// found and summed eight bytes at a time ("SWAR": the usual bit tricks of fast number
+/// parsers, e.g. simdjson's eight-digit step).
+#[inline(always)]
+fn digit_run(chunk: &[u8]) -> (usize, u64) {
+    let mut bytes = [0u8; 8];
+    bytes.copy_from_slice(chunk);
+    // Digits become 0..=9 and every other byte something else.
+    let x = u64::from_le_bytes(bytes) ^ 0x3030_3030_3030_3030;
+    // The top bit of each byte that is not 0..=9 (a carry out of such a byte can only mark
+    // bytes after it, and only the first one counts).
+    let non_digit = (x.wrapping_add(0x7676_7676_7676_7676) | x) & 0x8080_8080_8080_8080;
+    let n = (non_digit.trailing_zeros() / 8) as usize;
+    if n == 0 {
+        return (0, 0);
+    }
+    // The n digits moved to the top bytes (zeros before them), then summed in pairs, fours
+    // and eights.
+    let v = x << (8 * (8 - n));
+    let v = (v & 0x0f0f_0f0f_0f0f_0f0f).wrapping_mul(2561) >> 8;
+    let v = (v & 0x00ff_00ff_00ff_00ff).wrapping_mul(6_553_601) >> 16;
+    let v = (v & 0x0000_ffff_0000_ffff).wrapping_mul(42_949_672_960_001) >> 32;
+    (n, v)
+}
+
+/// [`plain_number`] one byte at a time (the reference for its fast path, and the path for
+/// long digit runs and the end of the line).
+#[inline(always)]
+fn plain_number_bytewise(b: &[u8], i: &mut usize) -> Option<f64> {
     let neg = b.get(*i) == Some(&b'-');
     *i += usize::from(neg);
     let (mut m, mut digits, mut point) = (0u64, 0usize, None);
@@ -211,18 +278,39 @@ fn plain_fields(b: &[u8]) -> Option<([f64; 8], usize)> {
             Some(_) => return None,
         }
     }
-    // Eight fields read and a comma after the eighth: the rest are only counted.
-    Some((v, 9 + b[i..].iter().filter(|&&c| c == b',').count()))
+    // Eight fields read and a comma after the eighth: the rest are only counted (and must
+    // be ASCII, so that a line of bytes read here is text).
+    let rest = &b[i..];
+    rest.is_ascii()
+        .then(|| (v, 9 + rest.iter().filter(|&&c| c == b',').count()))
 }
 
 fn parse_fields(line: &str) -> Result<Option<MotLine>, ParseErrorKind> {
     match plain_fields(line.as_bytes()) {
-        Some((v, n)) => {
-            let class = (n >= 8).then_some(v[7]);
-            checked(&[v[0], v[1], v[2], v[3], v[4], v[5], v[6]], || Ok(class))
-        }
+        Some(fields) => plain_line(fields),
         None => parse_fields_general(line),
     }
+}
+
+/// [`parse_fields`] for a line of bytes (without its newline): a plain line is read where it
+/// lies, any other must be UTF-8 (the error names the byte) and takes the general path.
+fn parse_bytes(line: &[u8]) -> Result<Option<MotLine>, ParseErrorKind> {
+    match plain_fields(line) {
+        Some(fields) => plain_line(fields),
+        None => {
+            let text = std::str::from_utf8(line).map_err(|e| ParseErrorKind::NotUtf8 {
+                byte: e.valid_up_to() + 1,
+            })?;
+            parse_fields_general(text)
+        }
+    }
+}
+
+/// The line of [`plain_fields`]'s numbers.
+#[inline]
+fn plain_line((v, n): ([f64; 8], usize)) -> Result<Option<MotLine>, ParseErrorKind> {
+    let class = (n >= 8).then_some(v[7]);
+    checked(&[v[0], v[1], v[2], v[3], v[4], v[5], v[6]], || Ok(class))
 }
 
 /// [`parse_fields`] for any line: split, then each number through [`number`].
@@ -382,21 +470,6 @@ impl MotSequence {
         self.last = self.last.max(frame);
     }
 
-    /// As [`push`](Self::push), refusing a frame's detection beyond `cap` (returns the
-    /// detections the frame already has).
-    fn push_capped(&mut self, frame: u32, det: Detection, cap: usize) -> Result<(), usize> {
-        if frame == 0 {
-            return Ok(());
-        }
-        let v = self.frames.entry(frame).or_default();
-        if v.len() >= cap {
-            return Err(v.len());
-        }
-        v.push(det);
-        self.last = self.last.max(frame);
-        Ok(())
-    }
-
     /// Makes the sequence at least `num_frames` long (e.g. `seqLength` of `seqinfo.ini`, when
     /// the last frames have no detection).
     pub fn extend_to(&mut self, num_frames: u32) {
@@ -437,64 +510,140 @@ impl MotSequence {
 /// Parses `det.txt` text into a sequence (with the default [`MotLimits`]'s detections per
 /// frame).
 pub fn parse_det(text: &str) -> Result<MotSequence, MotError> {
-    let cap = MotLimits::default().max_detections_per_frame;
     let text = text.strip_prefix('\u{feff}').unwrap_or(text);
-    let mut s = MotSequence::default();
+    let mut s = SequenceBuilder::new(MotLimits::default().max_detections_per_frame);
     for (i, line) in text.lines().enumerate() {
-        add_line(&mut s, line, i + 1, cap)?;
+        let l = parse_line(line, i + 1)?;
+        s.add(l, i + 1)?;
     }
-    Ok(s)
+    Ok(s.finish())
 }
 
-fn add_line(s: &mut MotSequence, line: &str, line_no: usize, cap: usize) -> Result<(), MotError> {
-    if let Some(l) = parse_line(line, line_no)? {
-        s.push_capped(l.frame, l.det, cap)
-            .map_err(|_| MotError::Parse {
+/// Builds a [`MotSequence`] line by line. The detections of the frame being read are held
+/// apart and go into the map when another frame starts, so that the usual file, sorted by
+/// frame, costs one map lookup per frame rather than per line.
+struct SequenceBuilder {
+    seq: MotSequence,
+    /// The frame of `held` (0 before the first line).
+    frame: u32,
+    held: Vec<Detection>,
+    /// Detections `frame` had in the map before `held` (a file not sorted by frame).
+    before: usize,
+    cap: usize,
+}
+
+impl SequenceBuilder {
+    fn new(cap: usize) -> Self {
+        Self {
+            seq: MotSequence::default(),
+            frame: 0,
+            held: Vec::new(),
+            before: 0,
+            cap,
+        }
+    }
+
+    /// Adds the detection of line `line_no` (if it has one), refusing one beyond the cap.
+    #[inline]
+    fn add(&mut self, line: Option<MotLine>, line_no: usize) -> Result<(), MotError> {
+        let Some(l) = line else { return Ok(()) };
+        if l.frame != self.frame {
+            self.flush();
+            self.frame = l.frame;
+            self.before = self.seq.frames.get(&l.frame).map_or(0, Vec::len);
+        }
+        if self.before + self.held.len() >= self.cap {
+            return Err(MotError::Parse {
                 line: line_no,
                 kind: ParseErrorKind::TooManyDetections {
                     frame: l.frame,
-                    cap,
+                    cap: self.cap,
                 },
-            })?;
+            });
+        }
+        self.held.push(l.det);
+        Ok(())
     }
-    Ok(())
+
+    fn flush(&mut self) {
+        if self.held.is_empty() {
+            return;
+        }
+        let n = self.held.len();
+        let held = std::mem::replace(&mut self.held, Vec::with_capacity(n));
+        self.seq.frames.entry(self.frame).or_default().extend(held);
+        self.seq.last = self.seq.last.max(self.frame);
+    }
+
+    fn finish(mut self) -> MotSequence {
+        self.flush();
+        self.seq
+    }
 }
 
 /// Reads `det.txt` lines from `input`, one line at a time: no line longer than
 /// `limits.max_line_bytes` is held, and no frame gets more than
 /// `limits.max_detections_per_frame` detections (both errors name the line). A UTF-8
 /// byte-order mark at the start is skipped; a line that is not UTF-8 is an error naming it.
+///
+/// Lines that lie whole in the reader's buffer are parsed there; only a line cut by the
+/// buffer's end is copied (up to the cap) before it is parsed.
 pub fn read_det<R: BufRead>(mut input: R, limits: &MotLimits) -> Result<MotSequence, MotError> {
-    let mut s = MotSequence::default();
+    let cap = limits.max_line_bytes;
+    let mut s = SequenceBuilder::new(limits.max_detections_per_frame);
     let mut buf = Vec::new();
     let mut line_no = 0;
-    loop {
-        buf.clear();
-        let end =
-            read_capped(&mut input, &mut buf, limits.max_line_bytes).map_err(MotError::Read)?;
-        if end == Capped::Eof {
-            return Ok(s);
-        }
-        line_no += 1;
+    let read_line = |s: &mut SequenceBuilder, raw: &[u8], line_no: usize| {
         let err = |kind| MotError::Parse {
             line: line_no,
             kind,
         };
-        if end == Capped::TooLong {
-            return Err(err(ParseErrorKind::LineTooLong {
-                cap: limits.max_line_bytes,
-            }));
+        if raw.len() > cap {
+            return Err(err(ParseErrorKind::LineTooLong { cap }));
         }
-        let mut raw = &buf[..];
-        if line_no == 1 {
-            raw = raw.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(raw);
+        let raw = match line_no {
+            1 => raw.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(raw),
+            _ => raw,
+        };
+        let l = parse_bytes(raw).map_err(err)?;
+        s.add(l, line_no)
+    };
+    loop {
+        let avail = match input.fill_buf() {
+            Ok(b) => b,
+            Err(e) if e.kind() == io::ErrorKind::Interrupted => continue,
+            Err(e) => return Err(MotError::Read(e)),
+        };
+        if avail.is_empty() {
+            return Ok(s.finish());
         }
-        let text = std::str::from_utf8(raw).map_err(|e| {
-            err(ParseErrorKind::NotUtf8 {
-                byte: e.valid_up_to() + 1,
-            })
-        })?;
-        add_line(&mut s, text, line_no, limits.max_detections_per_frame)?;
+        let mut used = 0;
+        for nl in memchr::memchr_iter(b'\n', avail) {
+            line_no += 1;
+            read_line(&mut s, &avail[used..nl], line_no)?;
+            used = nl + 1;
+        }
+        if used > 0 {
+            input.consume(used);
+            continue;
+        }
+        // No newline in the buffer: the line goes on past it (or ends the input).
+        buf.clear();
+        let end = read_capped(&mut input, &mut buf, cap).map_err(MotError::Read)?;
+        line_no += 1;
+        match end {
+            Capped::Eof => return Ok(s.finish()),
+            Capped::TooLong => {
+                return Err(MotError::Parse {
+                    line: line_no,
+                    kind: ParseErrorKind::LineTooLong { cap },
+                })
+            }
+            Capped::Line => {
+                let raw = buf.strip_suffix(b"\n").unwrap_or(&buf);
+                read_line(&mut s, raw, line_no)?;
+            }
+        }
     }
 }
 
@@ -545,7 +694,11 @@ pub fn read_det_file(path: impl AsRef<Path>) -> Result<MotSequence, MotError> {
         source,
     };
     let f = std::fs::File::open(path).map_err(io_err)?;
-    read_det(io::BufReader::new(f), &MotLimits::default()).map_err(|e| match e {
+    read_det(
+        io::BufReader::with_capacity(1 << 16, f),
+        &MotLimits::default(),
+    )
+    .map_err(|e| match e {
         MotError::Read(source) => io_err(source),
         other => other,
     })
@@ -635,55 +788,133 @@ pub fn run_sequence<T: MultiObjectTracker + ?Sized>(
 /// Writes rows, one per line.
 pub fn write_rows<W: Write>(mut w: W, rows: &[MotRow]) -> io::Result<()> {
     // The bytes of `writeln!(w, "{r}")` for each row, built without the formatting
-    // machinery (a sixth of `grasp track`'s instructions went to it), in 64 KiB writes.
-    let mut buf = Vec::with_capacity(1 << 16);
+    // machinery (a sixth of `grasp track`'s instructions went to it) straight into a buffer
+    // that always has room for one more row, and written in 64 KiB pieces.
+    const FLUSH: usize = 1 << 16;
+    let mut out = RowBuf {
+        buf: vec![0; FLUSH + ROW_ROOM],
+        pos: 0,
+        scratch: Vec::new(),
+    };
     for r in rows {
-        push_row(&mut buf, r);
-        if buf.len() >= (1 << 16) - 256 {
-            w.write_all(&buf)?;
-            buf.clear();
+        out.row(r);
+        if out.pos >= FLUSH {
+            w.write_all(&out.buf[..out.pos])?;
+            out.pos = 0;
         }
     }
-    w.write_all(&buf)
+    w.write_all(&out.buf[..out.pos])
 }
 
-/// Appends the line of `r` as its `Display` writes it, and a newline.
-fn push_row(out: &mut Vec<u8>, r: &MotRow) {
-    push_uint(out, u64::from(r.frame));
-    out.push(b',');
-    push_uint(out, r.id);
-    for x in [r.x, r.y, r.w, r.h] {
-        out.push(b',');
-        push_fixed(out, x, 2);
+/// The most bytes a row takes when every number takes [`scaled`]'s path: a frame of 10
+/// digits, an id of 20, four box numbers below 1e9 with 2 decimals (12 bytes each), a score
+/// below 1e9 with 4 (14), and 16 bytes of commas, `-1` columns and the newline.
+const ROW_ROOM: usize = 128;
+
+/// The output buffer of [`write_rows`]: `buf[..pos]` is written, and at least
+/// [`ROW_ROOM`] bytes follow `pos` whenever a row starts.
+struct RowBuf {
+    buf: Vec<u8>,
+    pos: usize,
+    /// A number [`scaled`] declines, formatted by [`push_fixed`].
+    scratch: Vec<u8>,
+}
+
+impl RowBuf {
+    /// The line of `r` as its `Display` writes it, and a newline.
+    fn row(&mut self, r: &MotRow) {
+        self.uint(u64::from(r.frame));
+        self.bytes(b",");
+        self.uint(r.id);
+        for x in [r.x, r.y, r.w, r.h] {
+            self.bytes(b",");
+            self.fixed::<2>(x);
+        }
+        self.bytes(b",");
+        self.fixed::<4>(r.score);
+        self.bytes(b",-1,-1,-1\n");
     }
-    out.push(b',');
-    push_fixed(out, r.score, 4);
-    out.extend_from_slice(b",-1,-1,-1\n");
-}
 
-fn push_uint(out: &mut Vec<u8>, mut v: u64) {
-    let mut d = [0u8; 20];
-    let mut i = d.len();
-    loop {
-        i -= 1;
-        d[i] = b'0' + (v % 10) as u8;
-        v /= 10;
-        if v == 0 {
-            break;
+    fn bytes(&mut self, s: &[u8]) {
+        self.buf[self.pos..self.pos + s.len()].copy_from_slice(s);
+        self.pos += s.len();
+    }
+
+    fn uint(&mut self, v: u64) {
+        self.pos += put_scaled::<0>(&mut self.buf[self.pos..], v);
+    }
+
+    fn fixed<const DEC: usize>(&mut self, x: f64) {
+        if let Some(r) = scaled(x, DEC) {
+            self.pos += put_scaled::<DEC>(&mut self.buf[self.pos..], r);
+        } else {
+            self.scratch.clear();
+            push_fixed(&mut self.scratch, x, DEC);
+            // Room for this number and for the rest of the row.
+            let need = self.pos + self.scratch.len() + ROW_ROOM;
+            if need > self.buf.len() {
+                self.buf.resize(need, 0);
+            }
+            let n = self.scratch.len();
+            self.buf[self.pos..self.pos + n].copy_from_slice(&self.scratch);
+            self.pos += n;
         }
     }
-    out.extend_from_slice(&d[i..]);
+}
+
+/// Fills `out` with the last `out.len()` decimal digits of `v` (zeros in front), two at a
+/// time.
+fn put_digits(out: &mut [u8], mut v: u64) {
+    const PAIRS: [u8; 200] = {
+        let mut t = [0u8; 200];
+        let mut i = 0;
+        while i < 100 {
+            t[2 * i] = b'0' + (i / 10) as u8;
+            t[2 * i + 1] = b'0' + (i % 10) as u8;
+            i += 1;
+        }
+        t
+    };
+    let mut i = out.len();
+    while i >= 2 {
+        let k = (v % 100) as usize * 2;
+        out[i - 2..i].copy_from_slice(&PAIRS[k..k + 2]);
+        v /= 100;
+        i -= 2;
+    }
+    if i == 1 {
+        out[0] = b'0' + (v % 10) as u8;
+    }
+}
+
+/// `x` with `dec` decimals as the integer `round(x · 10^dec)`, when one multiplication
+/// decides it; `None` otherwise (see [`push_fixed`]).
+///
+/// For `+0 <= x < 1e9` and `dec <= 4` the product `y` is below 2^52, so every `k + 1/2`
+/// near it is a double, and rounding to nearest is monotonic: the exact `x · 10^dec` and
+/// `y` lie on the same side of each such boundary, or `y` lands on it. So unless `y`'s
+/// fraction is exactly one half, the exact value rounds to the same integer as `y`. A
+/// fraction of one half (an exact tie, or a value just beside one), and every other `x`,
+/// is declined.
+#[inline]
+fn scaled(x: f64, dec: usize) -> Option<u64> {
+    const SCALE: [f64; 5] = [1.0, 1e1, 1e2, 1e3, 1e4];
+    // Positive doubles order as their bits: this is `0 <= x < 1e9` without -0 and NaN.
+    if dec < SCALE.len() && x.to_bits() < 1e9f64.to_bits() {
+        let y = x * SCALE[dec]; // below 1e13 < 2^52: the fraction below is exact
+                                // Through i64: the conversions of a signed integer are single instructions.
+        let n = y as i64;
+        let frac = y - n as f64;
+        if frac != 0.5 {
+            return Some((n + i64::from(frac > 0.5)) as u64);
+        }
+    }
+    None
 }
 
 /// Appends `x` with `dec` decimals, byte for byte as `format!("{x:.dec$}")` does.
 ///
-/// First path, for `+0 <= x < 1e9` and `dec <= 4`: scale by `10^dec` in one multiplication
-/// and round to an integer, whose digits are then the text. The product `y` is below 2^52,
-/// so every `k + 1/2` near it is a double, and rounding to nearest is monotonic: the exact
-/// `x · 10^dec` and `y` lie on the same side of each such boundary, or `y` lands on it. So
-/// unless `y`'s fraction is exactly one half, the exact value rounds to the same integer as
-/// `y`; a fraction of one half (an exact tie, or a value just beside one) goes on to the
-/// second path.
+/// First path: [`scaled`]'s integer, written with the point put in.
 ///
 /// Second path, for 0 <= x < 1e9: round the shortest decimal that reads back as `x`. Below
 /// 1e9 an ulp is far smaller than a unit of the last kept decimal, so no rounding boundary
@@ -691,16 +922,9 @@ fn push_uint(out: &mut Vec<u8>, mut v: u64) {
 /// unless it is that decimal itself: that tie, negative numbers, exponents and the rest go
 /// to the standard formatting, which rounds the exact binary value.
 fn push_fixed(out: &mut Vec<u8>, x: f64, dec: usize) {
-    const SCALE: [f64; 5] = [1.0, 1e1, 1e2, 1e3, 1e4];
-    // Positive doubles order as their bits: this is `0 <= x < 1e9` without -0 and NaN.
-    if dec < SCALE.len() && x.to_bits() < 1e9f64.to_bits() {
-        let y = x * SCALE[dec]; // below 1e13 < 2^52: the fraction below is exact
-        let n = y as u64;
-        let frac = y - n as f64;
-        if frac != 0.5 {
-            push_scaled(out, n + u64::from(frac > 0.5), dec);
-            return;
-        }
+    if let Some(r) = scaled(x, dec) {
+        push_scaled(out, r, dec);
+        return;
     }
     if (0.0..1e9).contains(&x) {
         let mut b = zmij::Buffer::new();
@@ -746,28 +970,42 @@ fn push_fixed(out: &mut Vec<u8>, x: f64, dec: usize) {
 
 /// Appends the integer `r` as a decimal with `dec` digits after the point (`1234, 2` is
 /// `12.34`, `5, 2` is `0.05`).
+fn push_scaled(out: &mut Vec<u8>, r: u64, dec: usize) {
+    let start = out.len();
+    out.resize(start + SCALED_ROOM, 0);
+    let n = match dec {
+        0 => put_scaled::<0>(&mut out[start..], r),
+        2 => put_scaled::<2>(&mut out[start..], r),
+        4 => put_scaled::<4>(&mut out[start..], r),
+        _ => put_scaled_any(&mut out[start..], r, dec),
+    };
+    out.truncate(start + n);
+}
+
+/// The most bytes [`put_scaled`] writes: 20 digits and a point.
+const SCALED_ROOM: usize = 21;
+
+/// [`put_scaled_any`] with the decimals known when compiling (the divisions by a constant
+/// become multiplications).
 #[inline]
-fn push_scaled(out: &mut Vec<u8>, mut r: u64, dec: usize) {
-    let mut d = [0u8; 24];
-    let mut i = d.len();
-    for _ in 0..dec {
-        i -= 1;
-        d[i] = b'0' + (r % 10) as u8;
-        r /= 10;
+fn put_scaled<const DEC: usize>(out: &mut [u8], r: u64) -> usize {
+    put_scaled_any(out, r, DEC)
+}
+
+/// Writes the integer `r` as a decimal with `dec` (at most 19) digits after the point at
+/// the start of `out`; returns the bytes written.
+#[inline(always)]
+fn put_scaled_any(out: &mut [u8], r: u64, dec: usize) -> usize {
+    let unit = 10u64.pow(dec as u32);
+    let int = r / unit;
+    let n = int.checked_ilog10().map_or(1, |d| d as usize + 1);
+    put_digits(&mut out[..n], int);
+    if dec == 0 {
+        return n;
     }
-    if dec > 0 {
-        i -= 1;
-        d[i] = b'.';
-    }
-    loop {
-        i -= 1;
-        d[i] = b'0' + (r % 10) as u8;
-        r /= 10;
-        if r == 0 {
-            break;
-        }
-    }
-    out.extend_from_slice(&d[i..]);
+    out[n] = b'.';
+    put_digits(&mut out[n + 1..n + 1 + dec], r % unit);
+    n + 1 + dec
 }
 
 /// Parses a tracks file's text (`frame,id,x,y,w,h,score,...`) into rows.
@@ -859,6 +1097,63 @@ mod tests {
             assert_eq!(format!("{a:?}"), format!("{b:?}"), "{l:?}");
         }
         assert!(fast > 2_000, "only {fast} lines took the one-pass reader");
+    }
+
+    /// The eight-bytes-at-a-time reader stops where the byte loop stops and gives its bits,
+    /// for numbers followed by every kind of byte (so that the loads see digits, points,
+    /// signs, separators and newlines after the number), and declines what it declines.
+    #[test]
+    fn digit_runs_read_as_the_byte_loop_reads() {
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        let mut rnd = move |n: u64| {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            seed % n
+        };
+        let alphabet = b"0123456789012345678901234567890123456789.-,\n\r e+/:x\xff";
+        let mut swar = 0;
+        for _ in 0..300_000 {
+            let len = rnd(26) as usize;
+            let b: Vec<u8> = (0..len)
+                .map(|k| match rnd(6) {
+                    // mostly numbers of the usual shapes, with noise between
+                    0 if k > 0 => b'.',
+                    0..=3 => b'0' + rnd(10) as u8,
+                    _ => alphabet[rnd(alphabet.len() as u64) as usize],
+                })
+                .collect();
+            let start = rnd(3).min(len as u64) as usize;
+            let (mut i, mut j) = (start, start);
+            let (a, want) = (plain_number(&b, &mut i), plain_number_bytewise(&b, &mut j));
+            assert_eq!(
+                a.map(f64::to_bits),
+                want.map(f64::to_bits),
+                "{:?}",
+                String::from_utf8_lossy(&b)
+            );
+            if want.is_some() {
+                assert_eq!(i, j, "{:?}", String::from_utf8_lossy(&b));
+            }
+            swar += usize::from(b.len() >= start + 9 && want.is_some());
+        }
+        assert!(
+            swar > 20_000,
+            "only {swar} numbers could be read eight bytes at a time"
+        );
+        // Runs of every length 0..=9 in the integer part and in the fraction.
+        for n in 0..10 {
+            for f in 0..10 {
+                let text = format!("{}.{},-1,-1,-1,-1", "7".repeat(n), "3".repeat(f));
+                let (mut i, mut j) = (0, 0);
+                let (a, want) = (
+                    plain_number(text.as_bytes(), &mut i),
+                    plain_number_bytewise(text.as_bytes(), &mut j),
+                );
+                assert_eq!(a.map(f64::to_bits), want.map(f64::to_bits), "{text}");
+                assert!(want.is_none() || i == j, "{text}");
+            }
+        }
     }
 
     /// Where the fast path answers, it answers `str::parse`'s value, bit for bit; and it
