@@ -20,22 +20,13 @@ pub(super) struct TrackBoxes {
 
 impl TrackBoxes {
     pub(super) fn fill(&mut self, boxes: &[[f64; 4]]) {
-        for v in [
-            &mut self.x1,
-            &mut self.y1,
-            &mut self.x2,
-            &mut self.y2,
-            &mut self.area,
-        ] {
-            v.clear();
-        }
-        for b in boxes {
-            self.x1.push(b[0]);
-            self.y1.push(b[1]);
-            self.x2.push(b[2]);
-            self.y2.push(b[3]);
-            self.area.push((b[2] - b[0]) * (b[3] - b[1]));
-        }
+        // One column at a time: `extend` from a slice's map knows the length, so no push
+        // checks the capacity.
+        fill_column(&mut self.x1, boxes, |b| b[0]);
+        fill_column(&mut self.y1, boxes, |b| b[1]);
+        fill_column(&mut self.x2, boxes, |b| b[2]);
+        fill_column(&mut self.y2, boxes, |b| b[3]);
+        fill_column(&mut self.area, boxes, |b| (b[2] - b[0]) * (b[3] - b[1]));
     }
 }
 
@@ -53,23 +44,27 @@ impl TrackTerms {
     /// `velocities` are `(dy, dx)`; `previous_obs` carry the score in slot 4, negative for the
     /// placeholder (`valid_mask = 0` in the reference).
     pub(super) fn fill(&mut self, velocities: &[[f64; 2]], previous_obs: &[[f64; 5]]) {
-        for v in [
-            &mut self.vx,
-            &mut self.vy,
-            &mut self.cx,
-            &mut self.cy,
-            &mut self.valid,
-        ] {
-            v.clear();
-        }
-        for (&[vy, vx], prev) in velocities.iter().zip(previous_obs) {
-            self.vx.push(vx);
-            self.vy.push(vy);
-            self.cx.push((prev[0] + prev[2]) / 2.0);
-            self.cy.push((prev[1] + prev[3]) / 2.0);
-            self.valid.push(if prev[4] < 0.0 { 0.0 } else { 1.0 });
-        }
+        let n = velocities.len().min(previous_obs.len());
+        let (velocities, previous_obs) = (&velocities[..n], &previous_obs[..n]);
+        fill_column(&mut self.vx, velocities, |v| v[1]);
+        fill_column(&mut self.vy, velocities, |v| v[0]);
+        fill_column(&mut self.cx, previous_obs, |p| (p[0] + p[2]) / 2.0);
+        fill_column(&mut self.cy, previous_obs, |p| (p[1] + p[3]) / 2.0);
+        fill_column(&mut self.valid, previous_obs, |p| {
+            if p[4] < 0.0 {
+                0.0
+            } else {
+                1.0
+            }
+        });
     }
+}
+
+/// `column` set to `f` of each of `rows`.
+#[inline]
+fn fill_column<T>(column: &mut Vec<f64>, rows: &[T], f: impl Fn(&T) -> f64) {
+    column.clear();
+    column.extend(rows.iter().map(f));
 }
 
 /// One detection's IoU row against all tracks (`iou_batch` row), plus the count of entries
