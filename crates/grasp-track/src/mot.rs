@@ -263,52 +263,57 @@ fn number_slow(field: &'static str, text: &str) -> Result<f64, ParseErrorKind> {
 
 /// The first eight fields of a line made of plain decimals (`-?digits[.digits]`, at most
 /// 19 digits, at most 22 after the point, the integer at most 2^53: `plain_decimal`'s
-/// numbers), read in one pass over the bytes, and the number of fields. `None` for any
-/// other line, and for one with fewer than seven fields: those take the general path, which
-/// gives the same values (`plain_decimal` equals `str::parse` there) and every error.
+/// numbers), read in one pass over the bytes, the number of fields, and the line's length.
+/// The line is `b` up to its first newline (or all of `b`), so that a reader can parse lines
+/// where they lie and find each line's end on the way. `None` for any other line, and for
+/// one with fewer than seven fields: those take the general path, which gives the same
+/// values (`plain_decimal` equals `str::parse` there) and every error.
 #[inline]
-fn plain_fields(b: &[u8]) -> Option<([f64; 8], usize)> {
+fn plain_fields(b: &[u8]) -> Option<([f64; 8], usize, usize)> {
     let mut v = [0.0; 8];
     let mut i = 0;
     for (n, slot) in v.iter_mut().enumerate() {
         *slot = plain_number(b, &mut i)?;
         match b.get(i) {
-            None => return (n + 1 >= 7).then_some((v, n + 1)),
+            None | Some(b'\n') => return (n + 1 >= 7).then_some((v, n + 1, i)),
             Some(b',') => i += 1,
             Some(_) => return None,
         }
     }
     // Eight fields read and a comma after the eighth: the rest are only counted (and must
     // be ASCII, so that a line of bytes read here is text).
-    let rest = &b[i..];
-    rest.is_ascii()
-        .then(|| (v, 9 + rest.iter().filter(|&&c| c == b',').count()))
+    let mut fields = 9;
+    for (k, &c) in b[i..].iter().enumerate() {
+        match c {
+            b'\n' => return Some((v, fields, i + k)),
+            b',' => fields += 1,
+            0x80.. => return None,
+            _ => {}
+        }
+    }
+    Some((v, fields, b.len()))
 }
 
 fn parse_fields(line: &str) -> Result<Option<MotLine>, ParseErrorKind> {
     match plain_fields(line.as_bytes()) {
-        Some(fields) => plain_line(fields),
-        None => parse_fields_general(line),
+        // A newline inside the text ends a plain line early: that text is not one line.
+        Some((v, n, len)) if len == line.len() => plain_line(v, n),
+        _ => parse_fields_general(line),
     }
 }
 
-/// [`parse_fields`] for a line of bytes (without its newline): a plain line is read where it
-/// lies, any other must be UTF-8 (the error names the byte) and takes the general path.
-fn parse_bytes(line: &[u8]) -> Result<Option<MotLine>, ParseErrorKind> {
-    match plain_fields(line) {
-        Some(fields) => plain_line(fields),
-        None => {
-            let text = std::str::from_utf8(line).map_err(|e| ParseErrorKind::NotUtf8 {
-                byte: e.valid_up_to() + 1,
-            })?;
-            parse_fields_general(text)
-        }
-    }
+/// [`parse_fields`] for a line of bytes (without its newline) that is not plain: it must be
+/// UTF-8 (the error names the byte) and takes the general path.
+fn parse_bytes_general(line: &[u8]) -> Result<Option<MotLine>, ParseErrorKind> {
+    let text = std::str::from_utf8(line).map_err(|e| ParseErrorKind::NotUtf8 {
+        byte: e.valid_up_to() + 1,
+    })?;
+    parse_fields_general(text)
 }
 
 /// The line of [`plain_fields`]'s numbers.
 #[inline]
-fn plain_line((v, n): ([f64; 8], usize)) -> Result<Option<MotLine>, ParseErrorKind> {
+fn plain_line(v: [f64; 8], n: usize) -> Result<Option<MotLine>, ParseErrorKind> {
     let class = (n >= 8).then_some(v[7]);
     checked(&[v[0], v[1], v[2], v[3], v[4], v[5], v[6]], || Ok(class))
 }
@@ -361,11 +366,15 @@ fn checked(
     v: &[f64; 7],
     class: impl FnOnce() -> Result<Option<f64>, ParseErrorKind>,
 ) -> Result<Option<MotLine>, ParseErrorKind> {
+    // Integer tests by a round trip through the integer type, inside its range (`fract`
+    // is a libm call on the baseline x86-64; these are two instructions), written so that
+    // NaN fails them.
     let frame = v[0];
-    if frame < 1.0 || frame.fract() != 0.0 || frame > f64::from(u32::MAX) {
+    let frame_ok = frame >= 1.0 && frame <= f64::from(u32::MAX) && f64::from(frame as u32) == frame;
+    if !frame_ok {
         return Err(ParseErrorKind::BadFrame { value: frame });
     }
-    if v[1].fract() != 0.0 || v[1].abs() > 9.0e15 {
+    if !(v[1].abs() <= 9.0e15 && v[1] as i64 as f64 == v[1]) {
         return Err(ParseErrorKind::BadId { value: v[1] });
     }
     for (i, field) in [(4, "w"), (5, "h")] {
@@ -386,7 +395,9 @@ fn checked(
     let class = match class()? {
         None => None,
         Some(-1.0) => None,
-        Some(c) if c >= 0.0 && c.fract() == 0.0 && c <= f64::from(u32::MAX) => Some(c as u32),
+        Some(c) if c >= 0.0 && c <= f64::from(u32::MAX) && f64::from(c as u32) == c => {
+            Some(c as u32)
+        }
         Some(c) => return Err(ParseErrorKind::BadClass { value: c }),
     };
     Ok(Some(MotLine {
@@ -593,21 +604,6 @@ pub fn read_det<R: BufRead>(mut input: R, limits: &MotLimits) -> Result<MotSeque
     let mut s = SequenceBuilder::new(limits.max_detections_per_frame);
     let mut buf = Vec::new();
     let mut line_no = 0;
-    let read_line = |s: &mut SequenceBuilder, raw: &[u8], line_no: usize| {
-        let err = |kind| MotError::Parse {
-            line: line_no,
-            kind,
-        };
-        if raw.len() > cap {
-            return Err(err(ParseErrorKind::LineTooLong { cap }));
-        }
-        let raw = match line_no {
-            1 => raw.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(raw),
-            _ => raw,
-        };
-        let l = parse_bytes(raw).map_err(err)?;
-        s.add(l, line_no)
-    };
     loop {
         let avail = match input.fill_buf() {
             Ok(b) => b,
@@ -617,14 +613,17 @@ pub fn read_det<R: BufRead>(mut input: R, limits: &MotLimits) -> Result<MotSeque
         if avail.is_empty() {
             return Ok(s.finish());
         }
-        let mut used = 0;
-        for nl in memchr::memchr_iter(b'\n', avail) {
-            line_no += 1;
-            read_line(&mut s, &avail[used..nl], line_no)?;
-            used = nl + 1;
-        }
-        if used > 0 {
-            input.consume(used);
+        // The whole lines of the buffer, each parsed where it lies (a plain line's end is
+        // found by parsing it); the cut line after them is left for the next round.
+        if let Some(last) = memchr::memrchr(b'\n', avail) {
+            let whole = &avail[..=last];
+            let mut pos = 0;
+            while pos < whole.len() {
+                line_no += 1;
+                pos += read_line(&mut s, &whole[pos..], line_no, cap)? + 1;
+            }
+            let n = whole.len();
+            input.consume(n);
             continue;
         }
         // No newline in the buffer: the line goes on past it (or ends the input).
@@ -640,11 +639,46 @@ pub fn read_det<R: BufRead>(mut input: R, limits: &MotLimits) -> Result<MotSeque
                 })
             }
             Capped::Line => {
-                let raw = buf.strip_suffix(b"\n").unwrap_or(&buf);
-                read_line(&mut s, raw, line_no)?;
+                read_line(&mut s, &buf, line_no, cap)?;
             }
         }
     }
+}
+
+/// Reads the line at the start of `b` (up to its first newline, or all of `b`) into `s`;
+/// returns the line's length without the newline. A line longer than `cap` is refused
+/// whatever it holds; line 1 may start with a UTF-8 byte-order mark.
+#[inline]
+fn read_line(
+    s: &mut SequenceBuilder,
+    b: &[u8],
+    line_no: usize,
+    cap: usize,
+) -> Result<usize, MotError> {
+    let err = |kind| MotError::Parse {
+        line: line_no,
+        kind,
+    };
+    let bom = if line_no == 1 && b.starts_with(b"\xEF\xBB\xBF") {
+        3
+    } else {
+        0
+    };
+    let (len, line) = match plain_fields(&b[bom..]) {
+        Some((v, n, len)) => (bom + len, plain_line(v, n)),
+        None => {
+            let len = memchr::memchr(b'\n', b).unwrap_or(b.len());
+            if len > cap {
+                return Err(err(ParseErrorKind::LineTooLong { cap }));
+            }
+            (len, parse_bytes_general(&b[bom..len]))
+        }
+    };
+    if len > cap {
+        return Err(err(ParseErrorKind::LineTooLong { cap }));
+    }
+    s.add(line.map_err(err)?, line_no)?;
+    Ok(len)
 }
 
 #[derive(Debug, PartialEq, Eq)]
@@ -1092,6 +1126,9 @@ mod tests {
         let mut fast = 0;
         for l in &lines {
             fast += usize::from(plain_fields(l.as_bytes()).is_some());
+            if let Some((_, _, len)) = plain_fields(l.as_bytes()) {
+                assert_eq!(len, l.len(), "{l:?}");
+            }
             // Compared as text: an error may carry a NaN, which is not equal to itself.
             let (a, b) = (parse_fields(l), parse_fields_general(l));
             assert_eq!(format!("{a:?}"), format!("{b:?}"), "{l:?}");
