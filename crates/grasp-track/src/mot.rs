@@ -147,37 +147,55 @@ const POW10: [f64; 23] = [
 /// The plain decimal at `b[*i..]` (see [`plain_decimal`]), up to the first byte that is
 /// not part of it, with `*i` moved past it; `None` when it is not one.
 ///
-/// Where eight bytes can be loaded at the start of the integer part and of the fraction
-/// (inside `b`), each part of up to seven digits is read eight bytes at a time
-/// ([`digit_run`]); the number is then the same integer over the same power of ten as
-/// [`plain_number_bytewise`] forms, so the same double. Longer parts, and numbers near the
-/// end of `b`, take the byte loop.
+/// Where eight bytes can be loaded at the start of the number (inside `b`), its digits are
+/// read eight at a time ([`digit_count`], [`digits_value`]): a number of up to seven
+/// characters with its point (`1171.50`, `0.9741`) from that one window with the point taken
+/// out, a longer one from a second window at the fraction. The number is then the same
+/// integer over the same power of ten as [`plain_number_bytewise`] forms, so the same
+/// double. Longer parts, and numbers near the end of `b`, take the byte loop.
 #[inline(always)]
 fn plain_number(b: &[u8], i: &mut usize) -> Option<f64> {
     const POW10_U: [u64; 8] = [1, 10, 100, 1000, 10_000, 100_000, 1_000_000, 10_000_000];
     let neg = b.get(*i) == Some(&b'-');
     let p = *i + usize::from(neg);
-    if let Some((n, int)) = b.get(p..p + 8).map(digit_run) {
+    // The integers below are under 2^53, converted through i64 (one instruction).
+    let signed = |x: f64| Some(if neg { -x } else { x });
+    if let Some(raw) = b.get(p..p + 8).map(window) {
+        let n = digit_count(raw);
         if n == 0 {
             return None;
         }
-        let q = p + n;
-        // The integers below are under 2^53, converted through i64 (one instruction).
-        if n < 8 && b[q] != b'.' {
-            *i = q;
-            let x = int as i64 as f64;
-            return Some(if neg { -x } else { x });
+        if n < 8 && (raw >> (8 * n)) as u8 != b'.' {
+            *i = p + n;
+            return signed(digits_value(raw, n) as i64 as f64);
+        }
+        if n < 6 {
+            // The point taken out: the fraction's bytes moved down one place, a zero byte
+            // (not a digit) shifted in at the top.
+            let low = raw & ((1 << (8 * n)) - 1);
+            let joined = low | ((raw >> (8 * (n + 1))) << (8 * n));
+            let all = digit_count(joined);
+            if all == n {
+                return None; // `1.`: declined, as the byte loop declines it
+            }
+            if all < 7 {
+                // The fraction ended inside the window.
+                *i = p + all + 1;
+                return signed(digits_value(joined, all) as i64 as f64 / POW10[all - n]);
+            }
         }
         if n < 8 {
-            if let Some((f, frac)) = b.get(q + 1..q + 9).map(digit_run) {
+            let q = p + n;
+            if let Some(fraction) = b.get(q + 1..q + 9).map(window) {
+                let f = digit_count(fraction);
                 if f == 0 {
-                    return None; // `1.`: declined, as the byte loop declines it
+                    return None;
                 }
                 if f < 8 {
                     // Both parts below 10^7: the integer is below 10^14 < 2^53.
                     *i = q + 1 + f;
-                    let x = (int * POW10_U[f] + frac) as i64 as f64 / POW10[f];
-                    return Some(if neg { -x } else { x });
+                    let m = digits_value(raw, n) * POW10_U[f] + digits_value(fraction, f);
+                    return signed(m as i64 as f64 / POW10[f]);
                 }
             }
         }
@@ -185,29 +203,35 @@ fn plain_number(b: &[u8], i: &mut usize) -> Option<f64> {
     plain_number_bytewise(b, i)
 }
 
-/// The length (0 to 8) and the value of the run of ASCII digits that `chunk` starts with,
-/// found and summed eight bytes at a time ("SWAR": the usual bit tricks of fast number
-/// parsers, e.g. simdjson's eight-digit step).
+/// Eight bytes as a little-endian word: the first byte is the lowest.
 #[inline(always)]
-fn digit_run(chunk: &[u8]) -> (usize, u64) {
+fn window(chunk: &[u8]) -> u64 {
     let mut bytes = [0u8; 8];
     bytes.copy_from_slice(chunk);
+    u64::from_le_bytes(bytes)
+}
+
+/// The length (0 to 8) of the run of ASCII digits that the eight bytes of `raw` start with,
+/// found eight bytes at a time ("SWAR": the usual bit tricks of fast number parsers).
+#[inline(always)]
+fn digit_count(raw: u64) -> usize {
     // Digits become 0..=9 and every other byte something else.
-    let x = u64::from_le_bytes(bytes) ^ 0x3030_3030_3030_3030;
+    let x = raw ^ 0x3030_3030_3030_3030;
     // The top bit of each byte that is not 0..=9 (a carry out of such a byte can only mark
     // bytes after it, and only the first one counts).
     let non_digit = (x.wrapping_add(0x7676_7676_7676_7676) | x) & 0x8080_8080_8080_8080;
-    let n = (non_digit.trailing_zeros() / 8) as usize;
-    if n == 0 {
-        return (0, 0);
-    }
-    // The n digits moved to the top bytes (zeros before them), then summed in pairs, fours
-    // and eights.
-    let v = x << (8 * (8 - n));
+    (non_digit.trailing_zeros() / 8) as usize
+}
+
+/// The value of the first `n` (1 to 8) bytes of `raw`, which are ASCII digits: moved to the
+/// top bytes (zeros before them), then summed in pairs, fours and eights (simdjson's
+/// eight-digit step).
+#[inline(always)]
+fn digits_value(raw: u64, n: usize) -> u64 {
+    let v = (raw ^ 0x3030_3030_3030_3030) << (8 * (8 - n));
     let v = (v & 0x0f0f_0f0f_0f0f_0f0f).wrapping_mul(2561) >> 8;
     let v = (v & 0x00ff_00ff_00ff_00ff).wrapping_mul(6_553_601) >> 16;
-    let v = (v & 0x0000_ffff_0000_ffff).wrapping_mul(42_949_672_960_001) >> 32;
-    (n, v)
+    (v & 0x0000_ffff_0000_ffff).wrapping_mul(42_949_672_960_001) >> 32
 }
 
 /// [`plain_number`] one byte at a time (the reference for its fast path, and the path for
