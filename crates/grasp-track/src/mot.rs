@@ -606,7 +606,13 @@ impl SequenceBuilder {
         }
         let n = self.held.len();
         let held = std::mem::replace(&mut self.held, Vec::with_capacity(n));
-        self.seq.frames.entry(self.frame).or_default().extend(held);
+        match self.seq.frames.entry(self.frame) {
+            // The usual case, a new frame: its vector moves in, uncopied.
+            std::collections::btree_map::Entry::Vacant(e) => {
+                e.insert(held);
+            }
+            std::collections::btree_map::Entry::Occupied(mut e) => e.get_mut().extend(held),
+        }
         self.seq.last = self.seq.last.max(self.frame);
     }
 
@@ -899,12 +905,20 @@ impl RowBuf {
     }
 
     fn uint(&mut self, v: u64) {
-        self.pos += put_scaled::<0>(&mut self.buf[self.pos..], v);
+        self.scaled::<0>(v);
+    }
+
+    /// [`scaled_text`] copied in as one fixed 32-byte move (the row's room covers the bytes
+    /// past the text), `pos` moved past the text only.
+    fn scaled<const DEC: usize>(&mut self, r: u64) {
+        let (t, start) = scaled_text(r, DEC);
+        self.buf[self.pos..self.pos + 32].copy_from_slice(&t[start..start + 32]);
+        self.pos += 32 - start;
     }
 
     fn fixed<const DEC: usize>(&mut self, x: f64) {
         if let Some(r) = scaled(x, DEC) {
-            self.pos += put_scaled::<DEC>(&mut self.buf[self.pos..], r);
+            self.scaled::<DEC>(r);
         } else {
             self.scratch.clear();
             push_fixed(&mut self.scratch, x, DEC);
@@ -920,9 +934,12 @@ impl RowBuf {
     }
 }
 
-/// Fills `out` with the last `out.len()` decimal digits of `v` (zeros in front), two at a
-/// time.
-fn put_digits(out: &mut [u8], mut v: u64) {
+/// The text of the integer `r` as a decimal with `dec` (at most 19) digits after the point
+/// (`1234, 2` is `12.34`, `5, 2` is `0.05`), written two digits at a time from the end:
+/// `t[start..32]` of the returned `(t, start)` (at most 21 bytes). The 32 bytes after it are
+/// there so that a caller can copy a fixed 32 bytes from `start`.
+#[inline(always)]
+fn scaled_text(r: u64, dec: usize) -> ([u8; 64], usize) {
     const PAIRS: [u8; 200] = {
         let mut t = [0u8; 200];
         let mut i = 0;
@@ -933,16 +950,41 @@ fn put_digits(out: &mut [u8], mut v: u64) {
         }
         t
     };
-    let mut i = out.len();
-    while i >= 2 {
-        let k = (v % 100) as usize * 2;
-        out[i - 2..i].copy_from_slice(&PAIRS[k..k + 2]);
+    let mut t = [0u8; 64];
+    let mut i = 32;
+    let mut v = r;
+    let pair = |t: &mut [u8; 64], i: &mut usize, k: u64| {
+        *i -= 2;
+        let k = k as usize * 2;
+        t[*i..*i + 2].copy_from_slice(&PAIRS[k..k + 2]);
+    };
+    let mut left = dec;
+    while left >= 2 {
+        pair(&mut t, &mut i, v % 100);
         v /= 100;
-        i -= 2;
+        left -= 2;
     }
-    if i == 1 {
-        out[0] = b'0' + (v % 10) as u8;
+    if left == 1 {
+        i -= 1;
+        t[i] = b'0' + (v % 10) as u8;
+        v /= 10;
     }
+    if dec > 0 {
+        i -= 1;
+        t[i] = b'.';
+    }
+    // The integer part: at least one digit.
+    while v >= 100 {
+        pair(&mut t, &mut i, v % 100);
+        v /= 100;
+    }
+    if v >= 10 {
+        pair(&mut t, &mut i, v);
+    } else {
+        i -= 1;
+        t[i] = b'0' + v as u8;
+    }
+    (t, i)
 }
 
 /// `x` with `dec` decimals as the integer `round(x · 10^dec)`, when one multiplication
@@ -1026,44 +1068,11 @@ fn push_fixed(out: &mut Vec<u8>, x: f64, dec: usize) {
     let _ = write!(out, "{x:.dec$}");
 }
 
-/// Appends the integer `r` as a decimal with `dec` digits after the point (`1234, 2` is
-/// `12.34`, `5, 2` is `0.05`).
+/// Appends the integer `r` as a decimal with `dec` digits after the point (see
+/// [`scaled_text`]).
 fn push_scaled(out: &mut Vec<u8>, r: u64, dec: usize) {
-    let start = out.len();
-    out.resize(start + SCALED_ROOM, 0);
-    let n = match dec {
-        0 => put_scaled::<0>(&mut out[start..], r),
-        2 => put_scaled::<2>(&mut out[start..], r),
-        4 => put_scaled::<4>(&mut out[start..], r),
-        _ => put_scaled_any(&mut out[start..], r, dec),
-    };
-    out.truncate(start + n);
-}
-
-/// The most bytes [`put_scaled`] writes: 20 digits and a point.
-const SCALED_ROOM: usize = 21;
-
-/// [`put_scaled_any`] with the decimals known when compiling (the divisions by a constant
-/// become multiplications).
-#[inline]
-fn put_scaled<const DEC: usize>(out: &mut [u8], r: u64) -> usize {
-    put_scaled_any(out, r, DEC)
-}
-
-/// Writes the integer `r` as a decimal with `dec` (at most 19) digits after the point at
-/// the start of `out`; returns the bytes written.
-#[inline(always)]
-fn put_scaled_any(out: &mut [u8], r: u64, dec: usize) -> usize {
-    let unit = 10u64.pow(dec as u32);
-    let int = r / unit;
-    let n = int.checked_ilog10().map_or(1, |d| d as usize + 1);
-    put_digits(&mut out[..n], int);
-    if dec == 0 {
-        return n;
-    }
-    out[n] = b'.';
-    put_digits(&mut out[n + 1..n + 1 + dec], r % unit);
-    n + 1 + dec
+    let (t, start) = scaled_text(r, dec);
+    out.extend_from_slice(&t[start..32]);
 }
 
 /// Parses a tracks file's text (`frame,id,x,y,w,h,score,...`) into rows.
