@@ -1084,18 +1084,22 @@ pub fn parse_tracks(text: &str) -> Result<Vec<MotRow>, MotError> {
 mod tests {
     use super::*;
 
+    /// Reproducible random numbers below `n` (xorshift), for the tests' generated inputs.
+    fn below(mut seed: u64) -> impl FnMut(u64) -> u64 {
+        move |n| {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            seed % n
+        }
+    }
+
     /// The one-pass reader of plain lines gives what the general path gives, value for
     /// value and error for error, on lines of the bench's shape and on lines that break it
     /// in every way the general path handles.
     #[test]
     fn plain_lines_read_as_the_general_path_reads_them() {
-        let mut seed = 0x1234_5678_9abc_def1u64;
-        let mut rnd = move |n: u64| {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            seed % n
-        };
+        let mut rnd = below(0x1234_5678_9abc_def1u64);
         let pieces = [
             "1",
             "-1",
@@ -1174,13 +1178,7 @@ mod tests {
     /// signs, separators and newlines after the number), and declines what it declines.
     #[test]
     fn digit_runs_read_as_the_byte_loop_reads() {
-        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
-        let mut rnd = move |n: u64| {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            seed % n
-        };
+        let mut rnd = below(0x9e37_79b9_7f4a_7c15u64);
         let alphabet = b"0123456789012345678901234567890123456789.-,\n\r e+/:x\xff";
         let mut swar = 0;
         for _ in 0..300_000 {
