@@ -870,9 +870,10 @@ pub fn write_rows<W: Write>(mut w: W, rows: &[MotRow]) -> io::Result<()> {
     w.write_all(&out.buf[..out.pos])
 }
 
-/// The most bytes a row takes when every number takes [`scaled`]'s path: a frame of 10
-/// digits, an id of 20, four box numbers below 1e9 with 2 decimals (12 bytes each), a score
-/// below 1e9 with 4 (14), and 16 bytes of commas, `-1` columns and the newline.
+/// The room a row needs when every number takes [`scaled`]'s path: a frame of 10 digits, an
+/// id of 20, four box numbers below 1e9 with 2 decimals (12 bytes each), a score below 1e9
+/// with 4 (14), and 16 bytes of commas, `-1` columns and the newline, 110 bytes; and each
+/// number is copied in as 32 bytes, the last from at most byte 85, so up to byte 117.
 const ROW_ROOM: usize = 128;
 
 /// The output buffer of [`write_rows`]: `buf[..pos]` is written, and at least
@@ -1001,8 +1002,9 @@ fn scaled(x: f64, dec: usize) -> Option<u64> {
     const SCALE: [f64; 5] = [1.0, 1e1, 1e2, 1e3, 1e4];
     // Positive doubles order as their bits: this is `0 <= x < 1e9` without -0 and NaN.
     if dec < SCALE.len() && x.to_bits() < 1e9f64.to_bits() {
-        let y = x * SCALE[dec]; // below 1e13 < 2^52: the fraction below is exact
-                                // Through i64: the conversions of a signed integer are single instructions.
+        // Below 1e13 < 2^52, so the fraction below is exact; through i64 because the
+        // conversions of a signed integer are single instructions.
+        let y = x * SCALE[dec];
         let n = y as i64;
         let frac = y - n as f64;
         if frac != 0.5 {
