@@ -100,7 +100,8 @@ pub struct MultiLayerBuilder {
     /// Plain indexing, no hashing: the argmax over a full distribution is the hot
     /// loop of the frame graph.
     cache: Vec<Vec<Row>>,
-    /// The threshold bits of the distribution at hand ([`bits::ge_bits`]).
+    /// The threshold bits of a distribution of over 64 predicates, and'ed with its
+    /// plan's `any` ([`bits::ge_word`] on each 64).
     bits: Vec<u64>,
     /// The variant of the threshold pass this CPU runs.
     kernel: Kernel,
@@ -197,16 +198,21 @@ impl Row {
     }
 }
 
-/// Asks the CPU to start loading the first cache lines of `scores`, six relations
-/// ahead of the builder. A frame's distributions are separate allocations, which the
-/// hardware prefetcher does not follow from one to the next; at 200 objects (12 MB of
-/// scores per frame) the builder otherwise waits on memory: this cut the 200-object
-/// frame by about a tenth to a fifth (`cargo bench -p grasp-learn --bench phase1`, run
-/// alternately with and without). Small frames stay in the caches and skip it.
+/// How many relations ahead the builder asks for a distribution's scores.
+const PREFETCH_AHEAD: usize = 12;
+
+/// Asks the CPU to start loading the cache lines of `scores` (up to eight, 64
+/// scores), [`PREFETCH_AHEAD`] relations ahead of the builder. A frame's
+/// distributions are separate allocations, which the hardware prefetcher does not
+/// follow from one to the next; at 200 objects (12 MB of scores per frame) the builder
+/// otherwise waits on memory. Measured at 200 objects, frame by frame in one process
+/// with the variants taking turns: no prefetch 3.6 ms, the first three lines six ahead
+/// 3.0 ms, every line twelve ahead 2.7 ms (`NTA` hints were slower, 3.4 ms). Small
+/// frames stay in the caches and skip it.
 #[inline(always)]
 fn prefetch(scores: &[f64]) {
     #[cfg(target_arch = "x86_64")]
-    for line in scores.chunks(8).take(3) {
+    for line in scores.chunks(8).take(8) {
         // SAFETY: SSE is part of x86-64; a prefetch never faults, and the address is
         // inside a live slice.
         unsafe {
@@ -280,21 +286,21 @@ fn argmax_exact(d: &Dist, codes: &[u8], best: &mut [Option<(PredId, f64)>; 4]) {
 /// Pushes the edges of the per-layer winners that reach the threshold, the same as
 /// [`argmax_exact`] followed by the threshold test: a layer's winner reaches the
 /// threshold only if one of the layer's scores does, and then it is the first of the
-/// greatest among those (the positions `bits` marks); a NaN first in its layer keeps
-/// the layer empty, as there. `bits` must be the threshold bits of `scores`, `scores`
-/// as long as `plan`'s list.
+/// greatest among those (the positions `set` marks); a NaN first in its layer keeps
+/// the layer empty, as there. `set` must be the threshold bits of `scores` and'ed
+/// with `plan.any`, `scores` as long as `plan`'s list.
 #[inline(always)]
 fn push_planned(
     plan: &Plan,
     scores: &[f64],
-    bits: &[u64],
+    set: &[u64],
     (subject, object): (NodeId, NodeId),
     edges: &mut Vec<Edge>,
 ) {
     let mut top = [(0usize, 0.0f64); 4];
     let mut seen = 0u32;
-    for (w, (a, b)) in plan.any.iter().zip(bits).enumerate() {
-        let mut set = a & b;
+    for (w, &set) in set.iter().enumerate() {
+        let mut set = set;
         while set != 0 {
             let i = w * 64 + set.trailing_zeros() as usize;
             set &= set - 1;
@@ -361,7 +367,7 @@ impl MultiLayerBuilder {
                 // said it has AVX.
                 unsafe { self.relations_avx(frame, vocab, out) }
             }
-            k => self.relations(frame, vocab, out, |s, thr, b| bits::ge_bits(k, s, thr, b)),
+            k => self.relations(frame, vocab, out, |c, thr| bits::ge_word(k, c, thr)),
         }
         // One edge per (subject, object, layer): the best-scored, ties to the first.
         // Relations in pair order with one per pair (the usual frame) give the edges
@@ -384,35 +390,55 @@ impl MultiLayerBuilder {
     #[target_feature(enable = "avx")]
     unsafe fn relations_avx(&mut self, frame: &Frame, vocab: &Vocab, out: &mut FrameGraph) {
         // SAFETY: the caller's AVX.
-        self.relations(frame, vocab, out, |s, thr, b| unsafe {
-            bits::ge_bits_avx(s, thr, b)
+        self.relations(frame, vocab, out, |c, thr| unsafe {
+            bits::ge_word_avx(c, thr)
         })
     }
 
-    /// The edges of the frame's relations, unsorted, `ge_bits` the threshold pass
-    /// ([`bits::ge_bits`]).
+    /// The edges of the frame's relations, unsorted, `ge_word` the threshold pass of
+    /// up to 64 scores ([`bits::ge_word`]).
     #[inline(always)]
     fn relations(
         &mut self,
         frame: &Frame,
         vocab: &Vocab,
         out: &mut FrameGraph,
-        ge_bits: impl Fn(&[f64], f64, &mut [u64]),
+        ge_word: impl Fn(&[f64], f64) -> u64,
     ) {
         let thr = self.config.rel_threshold;
-        // The threshold bits of lists up to 256 predicates stay on the stack.
-        let mut words = [0u64; 4];
+        let rels = &frame.relations[..];
         // Prefetching pays only when the frame's scores do not stay in the caches
         // (2,048 relations of 38 scores are 0.6 MB).
-        let ahead = frame.relations.len() >= 2048;
-        for (k, r) in frame.relations.iter().enumerate() {
+        let ahead = rels.len() >= 2048;
+        for (k, r) in rels.iter().enumerate() {
             if ahead {
-                if let Some(RelScores::Dist(d)) = frame.relations.get(k + 6).map(|r| &r.scores) {
+                if let Some(RelScores::Dist(d)) = rels.get(k + PREFETCH_AHEAD).map(|r| &r.scores) {
                     prefetch(&d.scores);
                 }
             }
             let (s, o) = (&out.nodes[r.subject], &out.nodes[r.object]);
             let (sid, oid, sc, oc) = (s.id, o.id, s.class, o.class);
+            if let RelScores::Dist(d) = &r.scores {
+                if d.scores.len() == d.preds.len() {
+                    let row = row_for(&mut self.cache, &self.table, vocab, sc, oc);
+                    let plan = row.plan(&d.preds);
+                    if let [any] = plan.any[..] {
+                        // Up to 64 predicates, the usual list: one word.
+                        let set = any & ge_word(&d.scores, thr);
+                        push_planned(plan, &d.scores, &[set], (sid, oid), &mut out.edges);
+                    } else {
+                        self.bits.clear();
+                        self.bits.extend(
+                            plan.any
+                                .iter()
+                                .zip(d.scores.chunks(64))
+                                .map(|(a, c)| a & ge_word(c, thr)),
+                        );
+                        push_planned(plan, &d.scores, &self.bits, (sid, oid), &mut out.edges);
+                    }
+                    continue;
+                }
+            }
             let mut best: [Option<(PredId, f64)>; 4] = [None; 4];
             match &r.scores {
                 RelScores::Single {
@@ -432,22 +458,9 @@ impl MultiLayerBuilder {
                     }
                 }
                 RelScores::Dist(d) => {
-                    let row = row_for(&mut self.cache, &self.table, vocab, sc, oc);
-                    if d.scores.len() == d.preds.len() {
-                        let plan = row.plan(&d.preds);
-                        let n = plan.any.len();
-                        let bits = if n <= words.len() {
-                            &mut words[..n]
-                        } else {
-                            self.bits.resize(n, 0);
-                            &mut self.bits[..]
-                        };
-                        ge_bits(&d.scores, thr, bits);
-                        push_planned(plan, &d.scores, bits, (sid, oid), &mut out.edges);
-                        continue;
-                    }
                     // Lengths that disagree (the fields are public): the pairs the two
                     // have in common, as `Dist::iter` gives them.
+                    let row = row_for(&mut self.cache, &self.table, vocab, sc, oc);
                     argmax_exact(d, &row.codes, &mut best);
                 }
             }

@@ -9,10 +9,11 @@
 //!
 //! With AVX (detected at run time) four scores a compare and a `movmskpd`; else SSE2,
 //! part of x86-64, two; elsewhere a plain loop. The SIMD variants are compared with
-//! the plain loop in the tests. The only unsafe is the unaligned loads, of chunks
-//! `chunks_exact` hands out, and the call of the AVX variant after the detection.
+//! the plain loop in the tests, on every chunk length up to 70. The only unsafe is the
+//! unaligned loads, each inside the chunk, and the call of the AVX variant after the
+//! detection.
 
-/// Which variant [`ge_bits`] runs, chosen once by [`Kernel::detect`].
+/// Which variant [`ge_word`] runs, chosen once by [`Kernel::detect`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum Kernel {
     /// The plain loop, on every target (on x86-64 only the tests run it).
@@ -44,48 +45,33 @@ impl Kernel {
     }
 }
 
-/// Sets in `out` the bits of the positions of `scores` whose score is `>= thr`, and
-/// clears every other bit. `out.len()` must be `scores.len().div_ceil(64)`.
-pub(crate) fn ge_bits(kernel: Kernel, scores: &[f64], thr: f64, out: &mut [u64]) {
-    assert_eq!(
-        out.len(),
-        scores.len().div_ceil(64),
-        "one word per 64 scores"
-    );
+/// The bits of the positions of `chunk` (at most 64 scores) whose score is `>= thr`:
+/// one word of the bit set.
+#[inline(always)]
+pub(crate) fn ge_word(kernel: Kernel, chunk: &[f64], thr: f64) -> u64 {
+    assert!(chunk.len() <= 64, "a word holds 64 scores");
     match kernel {
-        Kernel::Scalar => {
-            for (w, c) in out.iter_mut().zip(scores.chunks(64)) {
-                *w = word_scalar(c, thr);
-            }
-        }
+        Kernel::Scalar => word_scalar(chunk, thr),
         #[cfg(target_arch = "x86_64")]
-        Kernel::Sse2 => {
-            for (w, c) in out.iter_mut().zip(scores.chunks(64)) {
-                *w = x86::word_sse2(c, thr);
-            }
-        }
+        Kernel::Sse2 => x86::word_sse2(chunk, thr),
         #[cfg(target_arch = "x86_64")]
         Kernel::Avx => {
             // SAFETY: `Kernel::Avx` comes only from `detect`, after the CPU said it
             // has AVX.
-            unsafe { x86::bits_avx(scores, thr, out) }
+            unsafe { x86::word_avx(chunk, thr) }
         }
     }
 }
 
-/// [`ge_bits`] with AVX, for a caller compiled with AVX to inline.
+/// [`ge_word`] with AVX, for a caller compiled with AVX to inline.
 ///
 /// Safety: the CPU has AVX.
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
-pub(crate) unsafe fn ge_bits_avx(scores: &[f64], thr: f64, out: &mut [u64]) {
-    debug_assert_eq!(
-        out.len(),
-        scores.len().div_ceil(64),
-        "one word per 64 scores"
-    );
+pub(crate) unsafe fn ge_word_avx(chunk: &[f64], thr: f64) -> u64 {
+    assert!(chunk.len() <= 64, "a word holds 64 scores");
     // SAFETY: the caller's AVX.
-    unsafe { x86::bits_avx(scores, thr, out) }
+    unsafe { x86::word_avx(chunk, thr) }
 }
 
 /// The word of up to 64 scores, one compare at a time.
@@ -138,54 +124,46 @@ mod x86 {
     /// `maskload` masks: entry `r` loads the first `r` of four lanes.
     const TAIL: [[i64; 4]; 4] = [[0, 0, 0, 0], [-1, 0, 0, 0], [-1, -1, 0, 0], [-1, -1, -1, 0]];
 
-    /// All words, four scores a compare, sixteen a step, the last one to three with
-    /// a masked load.
+    /// The word of up to 64 scores, four a compare, eight a step. The last one to
+    /// three scores come with the quad that ends at the end of the chunk, which
+    /// overlaps the one before: the positions both cover get the same bit twice.
+    /// Chunks under four scores take a masked load.
     ///
     /// Safety: the CPU has AVX.
     #[target_feature(enable = "avx")]
     #[inline]
-    pub(super) unsafe fn bits_avx(scores: &[f64], thr: f64, out: &mut [u64]) {
+    pub(super) unsafe fn word_avx(c: &[f64], thr: f64) -> u64 {
         let t = _mm256_set1_pd(thr);
-        let n = scores.len();
-        let base = scores.as_ptr();
-        // At most one word per 64 scores, whatever `out`'s length: `start < n`.
-        let words = out.len().min(n.div_ceil(64));
-        for (w, out) in out[..words].iter_mut().enumerate() {
-            let start = 64 * w;
-            let len = (n - start).min(64);
-            // SAFETY: `start < n`.
-            let p = unsafe { base.add(start) };
-            let mut bits = 0u64;
-            let mut k = 0;
-            while k + 16 <= len {
-                // SAFETY: `start + k + 16 <= n`.
-                let m = unsafe {
-                    quad(p.add(k), t)
-                        | quad(p.add(k + 4), t) << 4
-                        | quad(p.add(k + 8), t) << 8
-                        | quad(p.add(k + 12), t) << 12
-                };
-                bits |= m << k;
-                k += 16;
-            }
-            while k + 4 <= len {
-                // SAFETY: `start + k + 4 <= n`.
-                bits |= unsafe { quad(p.add(k), t) } << k;
-                k += 4;
-            }
-            let rest = len - k;
-            if rest > 0 {
-                // SAFETY: the mask loads only the `rest` lanes from `p + k`, inside
-                // `scores`; the others read as 0 and their bits are cleared.
-                let v = unsafe {
-                    let mask = _mm256_loadu_si256(TAIL[rest].as_ptr().cast());
-                    _mm256_maskload_pd(p.add(k), mask)
-                };
-                let m = _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_GE_OQ>(v, t)) as u64;
-                bits |= (m & ((1 << rest) - 1)) << k;
-            }
-            *out = bits;
+        let n = c.len();
+        debug_assert!(n <= 64);
+        let p = c.as_ptr();
+        if n < 4 {
+            // SAFETY: the mask loads only the first `n` lanes, inside `c`; the others
+            // read as 0 and their bits are cleared.
+            let v = unsafe {
+                let mask = _mm256_loadu_si256(TAIL[n].as_ptr().cast());
+                _mm256_maskload_pd(p, mask)
+            };
+            let m = _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_GE_OQ>(v, t)) as u64;
+            return m & ((1 << n) - 1);
         }
+        let mut bits = 0u64;
+        let mut k = 0;
+        while k + 8 <= n {
+            // SAFETY: `k + 8 <= n`.
+            bits |= unsafe { quad(p.add(k), t) | quad(p.add(k + 4), t) << 4 } << k;
+            k += 8;
+        }
+        if k + 4 <= n {
+            // SAFETY: `k + 4 <= n`.
+            bits |= unsafe { quad(p.add(k), t) } << k;
+            k += 4;
+        }
+        if k < n {
+            // SAFETY: `4 <= n`, so `n - 4` to `n` lie inside `c`.
+            bits |= unsafe { quad(p.add(n - 4), t) } << (n - 4);
+        }
+        bits
     }
 }
 
@@ -218,12 +196,19 @@ mod tests {
             .collect()
     }
 
+    /// The bit set of `scores` as the builder makes it: [`ge_word`] on each 64.
+    fn ge_bits(kernel: Kernel, scores: &[f64], thr: f64, out: &mut [u64]) {
+        for (w, c) in out.iter_mut().zip(scores.chunks(64)) {
+            *w = ge_word(kernel, c, thr);
+        }
+    }
+
     #[test]
     fn simd_bits_match_the_plain_loop() {
         let mut kernels = vec![Kernel::Scalar, Kernel::detect()];
         #[cfg(target_arch = "x86_64")]
         kernels.push(Kernel::Sse2);
-        for n in [0, 1, 2, 3, 4, 5, 7, 38, 63, 64, 65, 129, 200] {
+        for n in (0..=70).chain([129, 200]) {
             for seed in 0..20 {
                 let s = scores(n, seed);
                 for thr in [0.1, 0.0, -0.0, f64::NEG_INFINITY, f64::NAN, 0.5, 2.0] {
