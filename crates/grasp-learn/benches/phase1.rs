@@ -4,6 +4,12 @@
 //!
 //! `cargo bench -p grasp-learn --bench phase1`
 //!
+//! Beside it, `phase1_limit_per_frame`: the same frames' scores, copied into one array
+//! per frame, read once with the relation threshold's compare and nothing else. That
+//! is the floor of a frame on this machine (every score has to be read), measured in
+//! the same run; at 200 objects it is the machine's memory bandwidth. After criterion
+//! the binary times the two again, taking turns, and prints their ratio.
+//!
 //! With `GRASP_BENCH_FRAMES=N` set the binary skips criterion and runs N frames at 20 objects and
 //! N/10 at 200 once (`GRASP_BENCH_OBJECTS=20` or `200`: that size alone), so that `valgrind --tool=callgrind --toggle-collect='*fixed_frames*'` gives
 //! instruction counts that repeat from run to run (wall time moves with the load of the
@@ -232,7 +238,95 @@ fn bench_graph(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench, bench_graph);
+/// Every frame's scores, in one contiguous array per frame (the limit's input).
+fn flat_scores(fs: &[Frame]) -> Vec<Vec<f64>> {
+    fs.iter()
+        .map(|f| {
+            f.relations
+                .iter()
+                .flat_map(|r| match &r.scores {
+                    RelScores::Dist(d) => d.scores.as_slice(),
+                    RelScores::Single { .. } => &[],
+                })
+                .copied()
+                .collect()
+        })
+        .collect()
+}
+
+/// One read of a frame's scores: how many reach the threshold. A count vectorizes, so
+/// the loop runs at the speed the memory delivers the scores.
+#[inline(never)]
+fn scan(scores: &[f64], thr: f64) -> usize {
+    scores.iter().filter(|&&x| x >= thr).count()
+}
+
+/// The frames of [`bench`], scanned once each ([`scan`]): the limit of a frame.
+fn bench_limit(c: &mut Criterion) {
+    let mut group = c.benchmark_group("phase1_limit_per_frame");
+    let thr = MultiLayerConfig::default().rel_threshold;
+    for (n, count) in [(20usize, 60usize), (200, 3)] {
+        let mut vocab = Vocab::default();
+        let flat = flat_scores(&frames(n, count, &mut vocab));
+        group.throughput(Throughput::Elements(1));
+        group.sample_size(if n > 100 { 10 } else { 50 });
+        group.bench_with_input(BenchmarkId::new("objects", n), &n, |b, _| {
+            let mut k = 0;
+            b.iter(|| {
+                k += 1;
+                scan(&flat[k % flat.len()], thr)
+            });
+        });
+    }
+    group.finish();
+}
+
+/// Phase I and the limit, taking turns in batches, so that both see the same machine:
+/// the medians per frame and their ratio.
+fn ratio_to_limit() {
+    let thr = MultiLayerConfig::default().rel_threshold;
+    println!("\nphase1 against the limit (one read of the scores), taking turns:");
+    for (n, count, batch) in [(20usize, 60usize, 600usize), (200, 3, 6)] {
+        let mut vocab = Vocab::default();
+        let fs = frames(n, count, &mut vocab);
+        let flat = flat_scores(&fs);
+        let mut p = Pipeline::new(&vocab);
+        let (mut full, mut floor) = (Vec::new(), Vec::new());
+        let mut hits = 0;
+        for round in 0..41 {
+            let t = std::time::Instant::now();
+            for _ in 0..batch {
+                p.frame(&fs, &vocab);
+            }
+            let a = t.elapsed().as_secs_f64() / batch as f64;
+            let t = std::time::Instant::now();
+            for k in 0..batch {
+                hits += std::hint::black_box(scan(&flat[k % flat.len()], thr));
+            }
+            let b = t.elapsed().as_secs_f64() / batch as f64;
+            // The first round warms the caches and the graph up.
+            if round > 0 {
+                full.push(a);
+                floor.push(b);
+            }
+        }
+        let median = |v: &mut Vec<f64>| {
+            v.sort_by(f64::total_cmp);
+            v[v.len() / 2]
+        };
+        let (a, b) = (median(&mut full), median(&mut floor));
+        println!(
+            "  {n} objects: phase1 {:.1} us, limit {:.1} us ({:.1} MB of scores), {:.2}x the limit",
+            a * 1e6,
+            b * 1e6,
+            flat[0].len() as f64 * 8.0 / 1e6,
+            a / b,
+        );
+        std::hint::black_box(hits);
+    }
+}
+
+criterion_group!(benches, bench, bench_graph, bench_limit);
 
 fn main() {
     if let Some(n) = std::env::var("GRASP_BENCH_FRAMES")
@@ -255,4 +349,8 @@ fn main() {
     }
     benches();
     Criterion::default().configure_from_args().final_summary();
+    // Only a full run (no filter) prints the ratio.
+    if std::env::args().skip(1).all(|a| a.starts_with('-')) {
+        ratio_to_limit();
+    }
 }
