@@ -8,7 +8,8 @@
 //! per frame, read once with the relation threshold's compare and nothing else. That
 //! is the floor of a frame on this machine (every score has to be read), measured in
 //! the same run; at 200 objects it is the machine's memory bandwidth. After criterion
-//! the binary times the two again, taking turns, and prints their ratio.
+//! the binary times the two again, taking turns, and prints their ratio
+//! (`GRASP_BENCH_RATIO=1`: that alone, without criterion).
 //!
 //! With `GRASP_BENCH_FRAMES=N` set the binary skips criterion and runs N frames at 20 objects and
 //! N/10 at 200 once (`GRASP_BENCH_OBJECTS=20` or `200`: that size alone), so that `valgrind --tool=callgrind --toggle-collect='*fixed_frames*'` gives
@@ -345,6 +346,10 @@ fn main() {
             let r = fixed_frames(&fs, &vocab, n);
             println!("{objects} objects: {n} frames ({r})");
         }
+        return;
+    }
+    if std::env::var_os("GRASP_BENCH_RATIO").is_some() {
+        ratio_to_limit();
         return;
     }
     benches();
