@@ -16,8 +16,14 @@ struct Cur<'a> {
 }
 
 impl<'a> Cur<'a> {
+    /// Skips white space. Every byte after it is above `b' '` (the usual case: one
+    /// compare), or is one of the four, or a control character that ends the skip.
+    #[inline(always)]
     fn ws(&mut self) {
-        while let Some(b' ' | b'\t' | b'\n' | b'\r') = self.b.get(self.i) {
+        while let Some(&c) = self.b.get(self.i) {
+            if c > b' ' || !matches!(c, b' ' | b'\t' | b'\n' | b'\r') {
+                break;
+            }
             self.i += 1;
         }
     }
@@ -67,118 +73,150 @@ impl<'a> Cur<'a> {
         })
     }
     /// Which of `names` the key is (its bytes compared in place, closing quote
-    /// included), and its colon; `None` for any other key.
+    /// included), and its colon; `None` for any other key. The first byte rules out
+    /// most names, so a key costs a compare per name before the one it is.
+    #[inline(always)]
     fn key(&mut self, names: &[&str]) -> Option<usize> {
         self.eat(b'"')?;
         let rest = &self.b[self.i..];
+        let first = *rest.first()?;
         let k = names.iter().position(|n| {
-            rest.len() > n.len() && rest[n.len()] == b'"' && rest.starts_with(n.as_bytes())
+            let n = n.as_bytes();
+            n[0] == first && rest.len() > n.len() && rest[n.len()] == b'"' && rest.starts_with(n)
         })?;
         self.i += names[k].len() + 1;
         self.eat(b':')?;
         Some(k)
     }
-    /// A JSON number's text, and whether it is a plain non-negative integer.
-    fn num(&mut self) -> Option<(&'a str, bool)> {
+    /// A JSON number, read in one pass: where its text is, and what the pass learned
+    /// of its value ([`Num`]).
+    #[inline(always)]
+    fn num(&mut self) -> Option<Num> {
         self.ws();
         let (b, s) = (self.b, self.i);
-        let digits = |mut i: usize| {
-            while let Some(b'0'..=b'9') = b.get(i) {
-                i += 1;
+        // The digits, integer and fraction, as one integer (it wraps past 19 digits,
+        // and is then not used).
+        let mut m = 0u64;
+        // (An eight-byte window for the digits, as `grasp track` reads its columns,
+        // cost more instructions than this loop on the short numbers of a line, and
+        // no time that showed.)
+        let mut digits = |i: &mut usize| {
+            let from = *i;
+            while let Some(&c @ b'0'..=b'9') = b.get(*i) {
+                m = m.wrapping_mul(10).wrapping_add(u64::from(c - b'0'));
+                *i += 1;
             }
-            i
+            *i - from
         };
         let mut i = s;
-        if b.get(i) == Some(&b'-') {
+        let neg = b.get(i) == Some(&b'-');
+        if neg {
             i += 1;
         }
-        match b.get(i)? {
-            b'0' => i += 1,
-            b'1'..=b'9' => i = digits(i + 1),
+        let mut count = match b.get(i)? {
+            b'0' => {
+                i += 1;
+                1
+            }
+            b'1'..=b'9' => digits(&mut i),
             _ => return None,
-        }
-        let plain = b[s] != b'-' && !matches!(b.get(i), Some(b'.' | b'e' | b'E'));
+        };
+        let plain = !neg && !matches!(b.get(i), Some(b'.' | b'e' | b'E'));
+        let mut frac = 0;
         if b.get(i) == Some(&b'.') {
-            let d = digits(i + 1);
-            if d == i + 1 {
+            i += 1;
+            frac = digits(&mut i);
+            if frac == 0 {
                 return None;
             }
-            i = d;
+            count += frac;
         }
+        // The exponent, when it has at most three digits.
+        let mut exp = Some(0i32);
         if let Some(b'e' | b'E') = b.get(i) {
             i += 1;
-            if let Some(b'+' | b'-') = b.get(i) {
+            let neg_exp = match b.get(i) {
+                Some(b'-') => {
+                    i += 1;
+                    true
+                }
+                Some(b'+') => {
+                    i += 1;
+                    false
+                }
+                _ => false,
+            };
+            let from = i;
+            let mut x = 0i32;
+            while let Some(&c @ b'0'..=b'9') = b.get(i) {
+                if i - from < 3 {
+                    x = x * 10 + i32::from(c - b'0');
+                }
                 i += 1;
             }
-            let d = digits(i);
-            if d == i {
+            if i == from {
                 return None;
             }
-            i = d;
+            exp = (i - from <= 3).then_some(if neg_exp { -x } else { x });
         }
         self.i = i;
-        Some((&self.text[s..i], plain))
+        let exact = match exp {
+            Some(x) if count <= 19 => exact_f64(neg, m, i64::from(x) - frac as i64),
+            _ => None,
+        };
+        Some(Num {
+            span: s..i,
+            plain,
+            int: (plain && count <= 19).then_some(m),
+            exact,
+        })
     }
     fn f64(&mut self) -> Option<f64> {
-        let t = self.num()?.0;
-        let x = exact_f64(t).or_else(|| t.parse().ok())?;
+        let n = self.num()?;
+        let x = match n.exact {
+            Some(x) => x,
+            None => self.text[n.span].parse().ok()?,
+        };
         x.is_finite().then_some(x)
     }
     /// A number as serde_json holds it: a u64 when it is a plain integer that fits,
     /// else a float (a negative integer's `I64` reads the same in `uint_of`).
     fn number(&mut self) -> Option<Number> {
-        let (t, plain) = self.num()?;
-        if plain {
-            if let Ok(n) = t.parse::<u64>() {
-                return Some(Number::from(n));
+        let n = self.num()?;
+        if let (true, Some(u)) = (n.plain, n.int) {
+            return Some(Number::from(u));
+        }
+        let text = &self.text[n.span];
+        if n.plain {
+            if let Ok(u) = text.parse::<u64>() {
+                return Some(Number::from(u));
             }
         }
-        Number::from_f64(t.parse().ok()?)
+        Number::from_f64(text.parse().ok()?)
     }
 }
 
-/// The value of a JSON number's text when its digits make an integer of at most 2^53
-/// and its decimal exponent is within ±22: then both are exact doubles and one
-/// multiplication or division rounds correctly (Clinger's fast path), the value
-/// `str::parse` gives at several times the cost. `None` for the other numbers.
-fn exact_f64(t: &str) -> Option<f64> {
+/// A JSON number's place in the line and what [`Cur::num`] learned of it on the way.
+struct Num {
+    /// Its text (ASCII, so on character boundaries).
+    span: std::ops::Range<usize>,
+    /// A non-negative integer: no sign, point or exponent.
+    plain: bool,
+    /// Its value when it is plain and has at most 19 digits (so below 2^64).
+    int: Option<u64>,
+    /// Its value when Clinger's fast path gives it ([`exact_f64`]).
+    exact: Option<f64>,
+}
+
+/// The double nearest to `m · 10^e` (negated when `neg`) when `m` is at most 2^53
+/// and `e` within ±22: then both are exact doubles and one multiplication or
+/// division rounds correctly (Clinger's fast path), the value `str::parse` gives at
+/// several times the cost. `None` for the other numbers.
+fn exact_f64(neg: bool, m: u64, e: i64) -> Option<f64> {
     const POW10: [f64; 23] = [
         1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16,
         1e17, 1e18, 1e19, 1e20, 1e21, 1e22,
     ];
-    let (neg, b) = match t.as_bytes().split_first() {
-        Some((b'-', rest)) => (true, rest),
-        _ => (false, t.as_bytes()),
-    };
-    let (mut m, mut e, mut frac, mut i) = (0u64, 0i32, false, 0);
-    while let Some(&c) = b.get(i) {
-        match c {
-            b'0'..=b'9' => {
-                m = m.checked_mul(10)?.checked_add(u64::from(c - b'0'))?;
-                if frac {
-                    e -= 1;
-                }
-            }
-            b'.' => frac = true,
-            _ => break,
-        }
-        i += 1;
-    }
-    if i < b.len() {
-        // `e` or `E`, an optional sign, digits (a JSON number: checked by `num`).
-        let (neg_exp, digits) = match &b[i + 1..] {
-            [b'-', rest @ ..] => (true, rest),
-            [b'+', rest @ ..] => (false, rest),
-            rest => (false, rest),
-        };
-        if digits.len() > 3 {
-            return None;
-        }
-        let x = digits
-            .iter()
-            .fold(0i32, |x, &d| x * 10 + i32::from(d - b'0'));
-        e += if neg_exp { -x } else { x };
-    }
     if m > 1 << 53 || !(-22..=22).contains(&e) {
         return None;
     }
@@ -379,11 +417,62 @@ fn scores(c: &mut Cur, sc: &mut Scratch) -> Option<Scores> {
 
 #[cfg(test)]
 mod tests {
-    use super::exact_f64;
+    use super::Cur;
+    use serde_json::Number;
 
-    /// Where the fast path answers, it answers `str::parse`'s value, bit for bit.
+    /// Where a JSON number's text ends and whether it is plain, as the scanner read it
+    /// before it learned the value on the way (two passes: this, then `str::parse`).
+    fn reference_end(b: &[u8]) -> Option<(usize, bool)> {
+        let digits = |mut i: usize| {
+            while let Some(b'0'..=b'9') = b.get(i) {
+                i += 1;
+            }
+            i
+        };
+        let mut i = 0;
+        if b.first() == Some(&b'-') {
+            i += 1;
+        }
+        match b.get(i)? {
+            b'0' => i += 1,
+            b'1'..=b'9' => i = digits(i + 1),
+            _ => return None,
+        }
+        let plain = b[0] != b'-' && !matches!(b.get(i), Some(b'.' | b'e' | b'E'));
+        if b.get(i) == Some(&b'.') {
+            let d = digits(i + 1);
+            if d == i + 1 {
+                return None;
+            }
+            i = d;
+        }
+        if let Some(b'e' | b'E') = b.get(i) {
+            i += 1;
+            if let Some(b'+' | b'-') = b.get(i) {
+                i += 1;
+            }
+            let d = digits(i);
+            if d == i {
+                return None;
+            }
+            i = d;
+        }
+        Some((i, plain))
+    }
+
+    fn cur(t: &str) -> Cur<'_> {
+        Cur {
+            text: t,
+            b: t.as_bytes(),
+            i: 0,
+        }
+    }
+
+    /// The one-pass number reader against the two-pass one: the same end, the same
+    /// plainness, and the value `str::parse` gives (bit for bit), as a float and as
+    /// serde_json's `Number`, on numbers and on text that is almost one.
     #[test]
-    fn exact_f64_is_parse() {
+    fn numbers_read_as_parse_reads_them() {
         let mut texts: Vec<String> = [
             "0",
             "-0",
@@ -404,24 +493,103 @@ mod tests {
             "184.4",
             "271.8",
             "0.95",
+            "1e0001",
+            "1e999",
+            "1e-999",
+            "18446744073709551615",
+            "18446744073709551616",
+            "9999999999999999999",
+            "99999999999999999999",
+            "1234567890123456789.5",
+            "012",
+            "1.",
+            ".5",
+            "-",
+            "1e",
+            "1e+",
+            "--1",
+            "",
         ]
         .iter()
         .map(|s| s.to_string())
         .collect();
-        // The bench's boxes and scores, and a spread of short decimals.
         for i in 0..20_000u32 {
             texts.push(format!("{}.{}", i / 10, i % 10));
             texts.push(format!("{}", f64::from(i) * 0.37 + 0.013));
             texts.push(format!("{}e-{}", i, i % 30));
         }
-        for t in &texts {
-            let want: f64 = t.parse().unwrap();
-            if let Some(x) = exact_f64(t) {
-                assert_eq!(x.to_bits(), want.to_bits(), "{t}");
+        // Random strings over the characters of a number, and its neighbours.
+        let alphabet = b"0123456789.-+eE, x";
+        let mut x = 0x9e37_79b9_7f4a_7c15u64;
+        for _ in 0..100_000 {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            let len = (x % 28) as usize;
+            let t: String = (0..len)
+                .map(|k| {
+                    let r = x.rotate_left(k as u32 * 5) ^ (k as u64).wrapping_mul(0x2545_f491);
+                    alphabet[(r % alphabet.len() as u64) as usize] as char
+                })
+                .collect();
+            texts.push(t);
+        }
+        // Digit runs of every length to 25 with a point, an exponent or other bytes
+        // after them.
+        for len in 0..=25usize {
+            for k in 0..40u64 {
+                x ^= x << 13;
+                x ^= x >> 7;
+                x ^= x << 17;
+                let run: String = (0..len)
+                    .map(|j| char::from(b'0' + ((x >> (j % 60)) % 10) as u8))
+                    .collect();
+                let tail =
+                    ["", ".5", "e7", ",", "}", ".25e-3", "x", " ", "/", ":"][(k % 10) as usize];
+                // Bare, and with the rest of a line after it.
+                for rest in ["", ", \"score\": 0.8}]}"] {
+                    texts.push(format!("{run}{tail}{rest}"));
+                    texts.push(format!("1.{run}{tail}{rest}"));
+                    texts.push(format!("-{run}{tail}{rest}"));
+                }
             }
         }
-        assert!(exact_f64("9007199254740993").is_none());
-        assert!(exact_f64("1e23").is_none());
-        assert!(exact_f64("184.4").is_some());
+        let mut exact = 0;
+        for t in &texts {
+            // The scanner skips white space before a value.
+            let ws = t.len() - t.trim_start_matches([' ', '\t', '\n', '\r']).len();
+            let want = reference_end(&t.as_bytes()[ws..]);
+            let got = cur(t).num();
+            assert_eq!(
+                got.as_ref().map(|n| (n.span.len(), n.plain)),
+                want,
+                "end and plainness of {t:?}"
+            );
+            let Some((end, plain)) = want else {
+                assert!(cur(t).f64().is_none() && cur(t).number().is_none(), "{t:?}");
+                continue;
+            };
+            let text = &t[ws..ws + end];
+            let n = got.unwrap();
+            if let Some(v) = n.exact {
+                assert_eq!(v.to_bits(), text.parse::<f64>().unwrap().to_bits(), "{t:?}");
+                exact += 1;
+            }
+            if let Some(u) = n.int {
+                assert_eq!(Some(u), text.parse::<u64>().ok(), "{t:?}");
+            }
+            let f = text.parse::<f64>().ok().filter(|v| v.is_finite());
+            assert_eq!(cur(t).f64().map(f64::to_bits), f.map(f64::to_bits), "{t:?}");
+            let number = match text.parse::<u64>() {
+                Ok(u) if plain => Some(Number::from(u)),
+                _ => text.parse().ok().and_then(Number::from_f64),
+            };
+            assert_eq!(cur(t).number(), number, "{t:?}");
+        }
+        // The fast path answers the usual numbers.
+        assert!(exact > 60_000, "{exact} numbers by the fast path");
+        assert!(cur("184.4").num().unwrap().exact.is_some());
+        assert!(cur("9007199254740993").num().unwrap().exact.is_none());
+        assert!(cur("1e23").num().unwrap().exact.is_none());
     }
 }
