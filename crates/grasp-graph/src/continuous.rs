@@ -32,7 +32,7 @@ use crate::multilayer::{Edge, FrameGraph};
 use grasp_core::{BBox, ClassId, Layer, NodeId, PredId, Triple, Vote};
 use rustc_hash::FxHashMap;
 use serde::{Deserialize, Serialize};
-use std::collections::VecDeque;
+use thin_vec::ThinVec;
 
 /// Parameters of the continuous scene graph, with the paper's defaults.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -140,8 +140,12 @@ struct Cell {
     weight: f64,
     last_seen_t: f64,
     /// Changes of the refined state: (first frame, state). The last entry is the
-    /// current state; empty means none.
-    hist: VecDeque<(u64, Option<PredId>)>,
+    /// current state; empty means none. A `ThinVec` (one pointer, its length and
+    /// capacity on the heap) rather than a `VecDeque` (four words): the frame's walk
+    /// streams every cell through the cache, and the history is read only on a
+    /// change, a trim or a query, so keeping its header out of the cell cuts the
+    /// cell from 104 to 72 bytes.
+    hist: ThinVec<(u64, Option<PredId>)>,
     /// The least horizon at which [`Cell::trim`] has something to forget (`u64::MAX`:
     /// none), so that a frame's trim is one comparison.
     trim_at: u64,
@@ -165,7 +169,7 @@ impl Cell {
             run: 0,
             weight: 0.0,
             last_seen_t: 0.0,
-            hist: VecDeque::new(),
+            hist: ThinVec::new(),
             trim_at: u64::MAX,
         }
     }
@@ -189,7 +193,7 @@ impl Cell {
     }
 
     fn set(&mut self, frame: u64, to: Option<PredId>) {
-        self.hist.push_back((frame, to));
+        self.hist.push((frame, to));
         self.cur = to;
         self.trim_at = self.next_trim();
     }
@@ -296,14 +300,17 @@ impl Cell {
 
     #[inline(never)]
     fn trim_slow(&mut self, horizon: u64) {
-        while self.hist.len() >= 2 && self.hist[1].0 <= horizon {
-            self.hist.pop_front();
+        let h = &self.hist;
+        let mut k = 0;
+        while h.len() - k >= 2 && h[k + 1].0 <= horizon {
+            k += 1;
         }
-        if self.hist.len() == 1 && self.hist[0].1.is_none() && self.hist[0].0 <= horizon {
-            self.hist.pop_front();
+        if h.len() - k == 1 && h[k].1.is_none() && h[k].0 <= horizon {
+            k += 1;
         }
+        self.hist.drain(..k);
         self.trim_at = self.next_trim();
-        debug_assert_eq!(self.cur, self.hist.back().and_then(|h| h.1));
+        debug_assert_eq!(self.cur, self.hist.last().and_then(|h| h.1));
     }
 
     /// Whether the cell is back to the default one (no state, candidate or history;

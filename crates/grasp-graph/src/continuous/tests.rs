@@ -454,3 +454,10 @@ fn sparse_cells_agree_with_the_dense_reference() {
         }
     }
 }
+
+/// The frame's walk streams every cell through the cache, so a cell's size is its
+/// cost at 200 objects: the history's header lives on the heap with its entries.
+#[test]
+fn a_cell_is_72_bytes() {
+    assert_eq!(std::mem::size_of::<super::Cell>(), 72);
+}
