@@ -262,6 +262,20 @@ fn scan(scores: &[f64], thr: f64) -> usize {
     scores.iter().filter(|&&x| x >= thr).count()
 }
 
+/// One read of a frame's scores where they lie, a vector per relation as the readers
+/// fill them: the limit of a frame with this input's layout (the relation records and
+/// each vector's heap header are read too), between [`scan`] and Phase I.
+#[inline(never)]
+fn scan_in_place(f: &Frame, thr: f64) -> usize {
+    f.relations
+        .iter()
+        .map(|r| match &r.scores {
+            RelScores::Dist(d) => scan(&d.scores, thr),
+            RelScores::Single { .. } => 0,
+        })
+        .sum()
+}
+
 /// The frames of [`bench`], scanned once each ([`scan`]): the limit of a frame.
 fn bench_limit(c: &mut Criterion) {
     let mut group = c.benchmark_group("phase1_limit_per_frame");
@@ -282,8 +296,9 @@ fn bench_limit(c: &mut Criterion) {
     group.finish();
 }
 
-/// Phase I and the limit, taking turns in batches, so that both see the same machine:
-/// the medians per frame and their ratio.
+/// Phase I, the limit and the scores read where they lie, taking turns in batches, so
+/// that all three see the same machine: the medians per frame and the ratios to the
+/// limit.
 fn ratio_to_limit() {
     let thr = MultiLayerConfig::default().rel_threshold;
     println!("\nphase1 against the limit (one read of the scores), taking turns:");
@@ -292,7 +307,7 @@ fn ratio_to_limit() {
         let fs = frames(n, count, &mut vocab);
         let flat = flat_scores(&fs);
         let mut p = Pipeline::new(&vocab);
-        let (mut full, mut floor) = (Vec::new(), Vec::new());
+        let (mut full, mut floor, mut lying) = (Vec::new(), Vec::new(), Vec::new());
         let mut hits = 0;
         for round in 0..41 {
             let t = std::time::Instant::now();
@@ -305,23 +320,34 @@ fn ratio_to_limit() {
                 hits += std::hint::black_box(scan(&flat[k % flat.len()], thr));
             }
             let b = t.elapsed().as_secs_f64() / batch as f64;
+            let t = std::time::Instant::now();
+            for k in 0..batch {
+                hits += std::hint::black_box(scan_in_place(&fs[k % fs.len()], thr));
+            }
+            let c = t.elapsed().as_secs_f64() / batch as f64;
             // The first round warms the caches and the graph up.
             if round > 0 {
                 full.push(a);
                 floor.push(b);
+                lying.push(c);
             }
         }
         let median = |v: &mut Vec<f64>| {
             v.sort_by(f64::total_cmp);
             v[v.len() / 2]
         };
-        let (a, b) = (median(&mut full), median(&mut floor));
+        let (a, b, c) = (median(&mut full), median(&mut floor), median(&mut lying));
         println!(
             "  {n} objects: phase1 {:.1} us, limit {:.1} us ({:.1} MB of scores), {:.2}x the limit",
             a * 1e6,
             b * 1e6,
             flat[0].len() as f64 * 8.0 / 1e6,
             a / b,
+        );
+        println!(
+            "    the scores read where they lie (a vector per relation): {:.1} us, {:.2}x the limit",
+            c * 1e6,
+            c / b,
         );
         std::hint::black_box(hits);
     }
