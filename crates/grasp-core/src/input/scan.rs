@@ -160,20 +160,18 @@ impl<'a> Cur<'a> {
             exp = (i - from <= 3).then_some(if neg_exp { -x } else { x });
         }
         self.i = i;
-        let exact = match exp {
-            Some(x) if count <= 19 => exact_f64(neg, m, i64::from(x) - frac as i64),
-            _ => None,
-        };
         Some(Num {
             span: s..i,
             plain,
-            int: (plain && count <= 19).then_some(m),
-            exact,
+            neg,
+            // 19 digits are below 2^64, so the integer did not wrap.
+            digits: (count <= 19).then_some(m),
+            exp: exp.map(|x| i64::from(x) - frac as i64),
         })
     }
     fn f64(&mut self) -> Option<f64> {
         let n = self.num()?;
-        let x = match n.exact {
+        let x = match n.exact() {
             Some(x) => x,
             None => self.text[n.span].parse().ok()?,
         };
@@ -183,7 +181,7 @@ impl<'a> Cur<'a> {
     /// else a float (a negative integer's `I64` reads the same in `uint_of`).
     fn number(&mut self) -> Option<Number> {
         let n = self.num()?;
-        if let (true, Some(u)) = (n.plain, n.int) {
+        if let Some(u) = n.int() {
             return Some(Number::from(u));
         }
         let text = &self.text[n.span];
@@ -196,16 +194,32 @@ impl<'a> Cur<'a> {
     }
 }
 
-/// A JSON number's place in the line and what [`Cur::num`] learned of it on the way.
+/// A JSON number's place in the line and what [`Cur::num`] learned of it on the way:
+/// its value is `digits · 10^exp`, negated when `neg`.
 struct Num {
     /// Its text (ASCII, so on character boundaries).
     span: std::ops::Range<usize>,
     /// A non-negative integer: no sign, point or exponent.
     plain: bool,
+    /// A minus sign.
+    neg: bool,
+    /// Its digits, integer and fraction, as one integer, when there are at most 19.
+    digits: Option<u64>,
+    /// The power of ten of `digits`, when the exponent has at most three digits.
+    exp: Option<i64>,
+}
+
+impl Num {
     /// Its value when it is plain and has at most 19 digits (so below 2^64).
-    int: Option<u64>,
-    /// Its value when Clinger's fast path gives it ([`exact_f64`]).
-    exact: Option<f64>,
+    fn int(&self) -> Option<u64> {
+        self.digits.filter(|_| self.plain)
+    }
+
+    /// Its value when Clinger's fast path gives it ([`exact_f64`]); worked out only
+    /// for a float, not for the ids and counts read as integers.
+    fn exact(&self) -> Option<f64> {
+        exact_f64(self.neg, self.digits?, self.exp?)
+    }
 }
 
 /// The double nearest to `m · 10^e` (negated when `neg`) when `m` is at most 2^53
@@ -571,11 +585,11 @@ mod tests {
             };
             let text = &t[ws..ws + end];
             let n = got.unwrap();
-            if let Some(v) = n.exact {
+            if let Some(v) = n.exact() {
                 assert_eq!(v.to_bits(), text.parse::<f64>().unwrap().to_bits(), "{t:?}");
                 exact += 1;
             }
-            if let Some(u) = n.int {
+            if let Some(u) = n.int() {
                 assert_eq!(Some(u), text.parse::<u64>().ok(), "{t:?}");
             }
             let f = text.parse::<f64>().ok().filter(|v| v.is_finite());
@@ -588,8 +602,8 @@ mod tests {
         }
         // The fast path answers the usual numbers.
         assert!(exact > 60_000, "{exact} numbers by the fast path");
-        assert!(cur("184.4").num().unwrap().exact.is_some());
-        assert!(cur("9007199254740993").num().unwrap().exact.is_none());
-        assert!(cur("1e23").num().unwrap().exact.is_none());
+        assert!(cur("184.4").num().unwrap().exact().is_some());
+        assert!(cur("9007199254740993").num().unwrap().exact().is_none());
+        assert!(cur("1e23").num().unwrap().exact().is_none());
     }
 }
