@@ -8,7 +8,9 @@
 //! per frame, read once with the relation threshold's compare and nothing else. That
 //! is the floor of a frame on this machine (every score has to be read), measured in
 //! the same run; at 200 objects it is the machine's memory bandwidth. After criterion
-//! the binary times the two again, taking turns, and prints their ratio
+//! the binary times the two again, taking turns, and prints their ratio, with a
+//! third beside them: the scores read once where they lie, a vector per relation, so
+//! that the ratio splits into the input's layout and Phase I's own work
 //! (`GRASP_BENCH_RATIO=1`: that alone, without criterion).
 //!
 //! With `GRASP_BENCH_FRAMES=N` set the binary skips criterion and runs N frames at 20 objects and
