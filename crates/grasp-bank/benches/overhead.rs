@@ -21,10 +21,8 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Instant;
 
-use grasp_bank::{
-    Bank, Client, ClientConfig, DType, Limits, NdArray, ScriptedBackend, ScriptedConfig, Server,
-    ServerConfig, SkillSpec, Value,
-};
+use grasp_bank::{Bank, Limits, ScriptedBackend, ScriptedConfig, SkillSpec};
+use grasp_openpi::{Client, ClientConfig, DType, NdArray, Server, ServerConfig, Value};
 
 fn percentiles(mut t: Vec<f64>) -> (f64, f64, f64) {
     t.sort_by(f64::total_cmp);
@@ -151,7 +149,7 @@ fn main() {
         (percentiles(t), percentiles(server))
     });
 
-    let request_len = grasp_bank::encode(&observation()).unwrap().len();
+    let request_len = grasp_openpi::encode(&observation()).unwrap().len();
     let floor = raw_tcp(n, warmup, request_len, 1300);
 
     // The bank's own work without any network: decode, dispatch, backend, encode.
@@ -164,7 +162,7 @@ fn main() {
         let backend = Arc::new(ScriptedBackend::new(ScriptedConfig::default()));
         let bank = Arc::new(Bank::builder().skill(spec, backend).build().await.unwrap());
         let mut conn = bank.connection();
-        let request = grasp_bank::Bytes::from(grasp_bank::encode(&observation()).unwrap());
+        let request = grasp_openpi::Bytes::from(grasp_openpi::encode(&observation()).unwrap());
         let mut t = Vec::with_capacity(n);
         for i in 0..n + warmup {
             let t0 = Instant::now();

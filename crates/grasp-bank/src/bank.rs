@@ -6,11 +6,12 @@ use std::sync::Arc;
 use crate::backend::openpi::{OpenpiBackend, OpenpiConfig};
 use crate::backend::scripted::{ScriptedBackend, ScriptedConfig};
 use crate::backend::{Backend, BackendError, BackendFactory};
-use crate::codec;
 use crate::conn::Connection;
 use crate::matching::{self, MatchError};
 use crate::registry::{Registry, RegistryError, SkillSpec};
-use crate::value::Value;
+use grasp_openpi::codec;
+use grasp_openpi::value::Value;
+use grasp_openpi::Policy;
 
 /// Why a bank could not be built.
 #[derive(Debug, thiserror::Error)]
@@ -83,7 +84,6 @@ pub struct Bank {
     backends: Vec<Arc<dyn Backend>>,
     config: BankConfig,
     metadata: Value,
-    metadata_bytes: Vec<u8>,
 }
 
 impl std::fmt::Debug for Bank {
@@ -121,10 +121,6 @@ impl Bank {
         &self.metadata
     }
 
-    pub(crate) fn metadata_bytes(&self) -> &[u8] {
-        &self.metadata_bytes
-    }
-
     /// A fresh per-connection state (one running skill at most).
     pub fn connection(self: &Arc<Self>) -> Connection {
         Connection::new(self.clone())
@@ -142,6 +138,20 @@ impl Bank {
                 known: self.skills.iter().map(|s| s.name.clone()).collect(),
             }),
         }
+    }
+}
+
+/// The bank on the wire: [`grasp_openpi::Server`] serves it, sending
+/// [`Bank::metadata`] on connect and giving each connection a [`Connection`].
+impl Policy for Bank {
+    type Session = Connection;
+
+    fn metadata(&self) -> &Value {
+        &self.metadata
+    }
+
+    fn connect(self: &Arc<Self>) -> Connection {
+        self.connection()
     }
 }
 
@@ -279,13 +289,13 @@ impl BankBuilder {
         ];
         meta.extend(self.extra.into_iter().map(|(k, v)| (Value::Str(k), v)));
         let metadata = Value::Map(meta);
-        let metadata_bytes = codec::encode(&metadata)?;
+        // Encoded here too, so that a bank that builds can be served.
+        codec::encode(&metadata)?;
         Ok(Bank {
             skills,
             backends,
             config: self.config,
             metadata,
-            metadata_bytes,
         })
     }
 }

@@ -26,15 +26,16 @@
 
 use std::sync::Arc;
 
-use bytes::Bytes;
+use grasp_openpi::Bytes;
 use std::time::{Duration, Instant};
 
 use crate::backend::{BackendError, Session, Step};
 use crate::bank::Bank;
 use crate::bounds::check_chunk;
-use crate::codec::{self, CodecError};
 use crate::matching::MatchError;
-use crate::value::{NdArray, Value};
+use grasp_openpi::codec::{self, CodecError};
+use grasp_openpi::value::{shape_text, NdArray, Value};
+use grasp_openpi::PolicySession;
 
 /// Bound on [`Session::cancel`], so that a stuck backend cannot stall a connection.
 const CANCEL_TIMEOUT: Duration = Duration::from_secs(5);
@@ -108,7 +109,13 @@ impl Connection {
         self.prev_total = Some(total);
     }
 
-    /// Decodes a request, runs it and encodes the reply.
+    /// Decodes a request, runs it and encodes the reply (what the server does around
+    /// [`Connection::call`]).
+    ///
+    /// # Errors
+    ///
+    /// As [`Connection::call`], and [`CallError::Codec`] when the request is not
+    /// msgpack.
     pub async fn call_bytes(&mut self, request: &Bytes) -> Result<Vec<u8>, CallError> {
         let obs = codec::decode_bytes(request)?;
         let reply = self.call(obs).await?;
@@ -116,6 +123,11 @@ impl Connection {
     }
 
     /// Runs one request (an observation map) and returns the reply map.
+    ///
+    /// # Errors
+    ///
+    /// [`CallError`]: not a map, a bank key of the wrong type, no skill matched, or
+    /// the backend failed (the run is then over).
     pub async fn call(&mut self, mut obs: Value) -> Result<Value, CallError> {
         if !matches!(obs, Value::Map(_)) {
             return Err(CallError::NotAMap(obs.kind()));
@@ -277,12 +289,27 @@ impl Connection {
     }
 }
 
-/// `[2, 3]`, as numpy prints a shape's list.
-pub(crate) fn shape_text(shape: &[usize]) -> String {
-    let dims: Vec<String> = shape.iter().map(usize::to_string).collect();
-    format!("[{}]", dims.join(", "))
-}
-
 fn ms(d: Duration) -> f64 {
     d.as_secs_f64() * 1000.0
+}
+
+/// The bank on the wire: each connection of [`grasp_openpi::Server`] is a
+/// [`Connection`].
+impl PolicySession for Connection {
+    type Error = CallError;
+
+    fn call(
+        &mut self,
+        request: Value,
+    ) -> impl std::future::Future<Output = Result<Value, CallError>> + Send {
+        Connection::call(self, request)
+    }
+
+    fn record_total(&mut self, total: Duration) {
+        Connection::record_total(self, total);
+    }
+
+    fn end(&mut self) -> impl std::future::Future<Output = ()> + Send {
+        Connection::end(self)
+    }
 }

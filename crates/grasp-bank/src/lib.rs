@@ -9,17 +9,18 @@
 //! a new call preempting the running one ([`conn`]), and tells the client when a
 //! skill is done.
 //!
-//! The wire is the openpi policy-server protocol ([`server`], [`client`], [`codec`]):
-//! a websocket with binary msgpack frames, arrays in msgpack-numpy form, metadata on
-//! connect, errors as a text frame and close code 1011, `GET /healthz`. So openpi's
-//! `WebsocketClientPolicy` can call the bank, and the bank can forward a skill to
-//! any openpi-compatible policy server ([`backend::openpi`]). Nothing is ever
-//! unpickled: there is no pickle on this wire.
+//! The wire is the openpi policy-server protocol, in its own crate
+//! ([`grasp_openpi`]): the bank is a [`grasp_openpi::Policy`] (its metadata lists the
+//! skills, each connection is a [`Connection`]), so openpi's `WebsocketClientPolicy`
+//! can call it, and it can forward a skill to any openpi-compatible policy server
+//! ([`backend::openpi`], a [`grasp_openpi::Client`]). Nothing is ever unpickled:
+//! there is no pickle on this wire.
 //!
 //! ```no_run
 //! # async fn demo() -> Result<(), Box<dyn std::error::Error>> {
 //! use std::sync::Arc;
-//! use grasp_bank::{Bank, Registry, Server, ServerConfig};
+//! use grasp_bank::{Bank, Registry};
+//! use grasp_openpi::{Server, ServerConfig};
 //! let registry = Registry::load("crates/grasp-bank/data/dinner_skills.toml".as_ref())?;
 //! let bank = Arc::new(Bank::builder().registry(registry).build().await?);
 //! Server::bind(bank, ServerConfig::default()).await?.serve().await;
@@ -35,27 +36,22 @@ pub const DINNER_SKILLS: &str = include_str!("../data/dinner_skills.toml");
 pub mod backend;
 pub mod bank;
 pub mod bounds;
-pub mod client;
-pub mod codec;
 pub mod conn;
 #[doc(hidden)]
 pub mod fuzzing;
-mod http;
 pub mod matching;
 pub mod registry;
-pub mod server;
-pub mod value;
 
 pub use backend::openpi::{OpenpiBackend, OpenpiConfig};
 pub use backend::scripted::{ScriptedBackend, ScriptedConfig, ScriptedStats};
 pub use backend::{Backend, BackendError, BackendFactory, BoxFuture, Session, Step};
 pub use bank::{Bank, BankBuilder, BankConfig, BankError};
-pub use bytes::Bytes;
-pub use client::{Client, ClientConfig, ClientError, Reply};
-pub use codec::{decode, decode_bytes, encode, encode_into, CodecError, EncodeBuf};
 pub use conn::{CallError, Connection};
 pub use grasp_domain::{Atom, Literal, TypedName};
+/// The wire's types that the bank's own API names (steps, metadata, errors); the
+/// server, the client and the codec are [`grasp_openpi`]'s.
+pub use grasp_openpi::{Bytes, CodecError, DType, Element, NdArray, Value};
 pub use matching::MatchError;
-pub use registry::{BackendSpec, Limits, Registry, RegistryError, SkillSpec};
-pub use server::{EventHook, Server, ServerConfig, ServerError, ServerEvent, ServerHandle};
-pub use value::{DType, Element, NdArray, Value};
+pub use registry::{
+    skills_in, BackendSpec, ClientSkills, Limits, Registry, RegistryError, SkillSpec,
+};

@@ -8,9 +8,9 @@ use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
 use common::*;
-use grasp_bank::{
-    encode, Bank, Client, ClientConfig, ClientError, ScriptedConfig, Server, ServerConfig,
-    ServerError, Value,
+use grasp_bank::{Bank, ScriptedConfig};
+use grasp_openpi::{
+    encode, Client, ClientConfig, ClientError, Server, ServerConfig, ServerError, Value,
 };
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio_tungstenite::tungstenite::Message;
@@ -283,7 +283,7 @@ async fn two_clients_have_independent_runs_and_preemption_cancels() {
     let mut b = Client::connect(&url(&server), ClientConfig::default())
         .await
         .unwrap();
-    let step = |r: &grasp_bank::Reply| r.rest.get("step").and_then(Value::as_i64).unwrap();
+    let step = |r: &grasp_openpi::Reply| r.rest.get("step").and_then(Value::as_i64).unwrap();
     // Interleaved: each connection counts its own steps of the same skill.
     let knife_obs = observation("pick_knife");
     let (a1, b1) = tokio::join!(a.infer(&knife_obs), b.infer(&knife_obs));

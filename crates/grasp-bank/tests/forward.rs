@@ -6,9 +6,8 @@
 mod common;
 
 use common::*;
-use grasp_bank::{
-    Bank, BankError, Client, ClientConfig, ClientError, Registry, ServerConfig, Value,
-};
+use grasp_bank::{Bank, BankError, ClientSkills, Registry};
+use grasp_openpi::{Client, ClientConfig, ClientError, ServerConfig, Value};
 
 fn registry(url: &str) -> Registry {
     Registry::from_toml_str(&format!(
@@ -54,7 +53,7 @@ async fn forwards_to_a_python_openpi_server() {
             .await
             .unwrap();
         assert_eq!(r.actions.shape(), &[50, 6]);
-        assert_eq!(r.actions.dtype(), grasp_bank::DType::F32);
+        assert_eq!(r.actions.dtype(), grasp_openpi::DType::F32);
         let a = r.actions.to_vec::<f32>().unwrap();
         assert!(
             a.iter().all(|&x| x == call as f32),
@@ -195,7 +194,8 @@ async fn remote_error_text_reaches_the_client() {
 /// over instead of continuing the old run.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_retry_over_a_pooled_connection_restarts_the_remote() {
-    use grasp_bank::{ScriptedConfig, ServerConfig};
+    use grasp_bank::ScriptedConfig;
+    use grasp_openpi::ServerConfig;
     let (spec, backend, stats) = scripted("place_left", "Place it left", ScriptedConfig::default());
     let remote = Bank::builder().skill(spec, backend).build().await.unwrap();
     let remote = serve(remote, ServerConfig::default()).await;

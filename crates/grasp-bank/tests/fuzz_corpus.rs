@@ -1,6 +1,7 @@
-//! Replays the committed corpora of the fuzz targets (`fuzz/corpus/<target>`, minimised by
-//! `cargo fuzz cmin`) through the targets' checks (`grasp_bank::fuzzing`), on the stable
+//! Replays the committed corpus of the fuzz target (`fuzz/corpus/<target>`, minimised by
+//! `cargo fuzz cmin`) through the target's checks (`grasp_bank::fuzzing`), on the stable
 //! toolchain, so that `cargo test` keeps what the fuzzers found covered without nightly.
+//! The wire's targets (`codec`, `http_head`) replay in grasp-openpi.
 
 use std::path::Path;
 
@@ -24,18 +25,6 @@ fn replay(target: &str, check: fn(&[u8])) {
         n += 1;
     }
     assert!(n > 0, "no corpus in {}", dir.display());
-}
-
-#[test]
-fn codec_corpus_replays() {
-    replay("codec", grasp_bank::fuzzing::codec);
-}
-
-#[test]
-fn http_head_corpus_replays() {
-    replay("http_head", |data| {
-        grasp_bank::fuzzing::http_head(data);
-    });
 }
 
 #[test]

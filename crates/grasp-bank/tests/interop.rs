@@ -5,7 +5,8 @@
 mod common;
 
 use common::*;
-use grasp_bank::{Bank, ScriptedConfig, ServerConfig};
+use grasp_bank::{Bank, ScriptedConfig};
+use grasp_openpi::ServerConfig;
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn python_openpi_client_talks_to_the_bank() {

@@ -8,9 +8,10 @@ use std::sync::Arc;
 
 use common::*;
 use grasp_bank::{
-    encode, Backend, BackendError, Bank, BoxFuture, Client, ClientConfig, NdArray, Registry,
-    ScriptedBackend, ScriptedConfig, ServerConfig, Session, SkillSpec, Step, Value,
+    Backend, BackendError, Bank, BoxFuture, Registry, ScriptedBackend, ScriptedConfig, Session,
+    SkillSpec, Step,
 };
+use grasp_openpi::{encode, Client, ClientConfig, NdArray, ServerConfig, Value};
 use tokio_tungstenite::tungstenite::Message;
 
 async fn one_skill_bank(config: ScriptedConfig) -> Bank {
@@ -130,7 +131,7 @@ impl Backend for Huge {
 impl Session for HugeRun {
     fn infer<'a>(&'a mut self, _obs: &'a Value) -> BoxFuture<'a, Result<Step, BackendError>> {
         let n: usize = self.0.iter().product();
-        let a = NdArray::new(grasp_bank::DType::U8, self.0.clone(), vec![0u8; n]).unwrap();
+        let a = NdArray::new(grasp_openpi::DType::U8, self.0.clone(), vec![0u8; n]).unwrap();
         Box::pin(async move { Ok(Step::actions(a)) })
     }
 }

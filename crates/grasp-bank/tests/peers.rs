@@ -8,10 +8,8 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use common::*;
-use grasp_bank::{
-    Backend, BackendError, Bank, Client, ClientConfig, NdArray, ScriptedBackend, ScriptedConfig,
-    Server, ServerConfig, ServerError,
-};
+use grasp_bank::{Backend, BackendError, Bank, ScriptedBackend, ScriptedConfig};
+use grasp_openpi::{Client, ClientConfig, NdArray, Server, ServerConfig, ServerError};
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio::net::TcpStream;
 
@@ -193,9 +191,8 @@ async fn healthz_is_answered_when_every_session_slot_is_taken() {
 
 #[test]
 fn error_and_event_texts_hold_no_debug_text() {
-    use grasp_bank::{
-        BankError, CallError, ClientError, CodecError, MatchError, RegistryError, ServerEvent,
-    };
+    use grasp_bank::{BankError, CallError, MatchError, RegistryError};
+    use grasp_openpi::{ClientError, CodecError, ServerEvent};
     let peer: std::net::SocketAddr = "127.0.0.1:5000".parse().unwrap();
     let backend = || BackendError::Config {
         field: "horizon".into(),
@@ -233,7 +230,7 @@ fn error_and_event_texts_hold_no_debug_text() {
             known: vec!["a".into()],
         }
         .to_string(),
-        NdArray::new(grasp_bank::DType::F32, vec![2, 3], vec![0u8; 5])
+        NdArray::new(grasp_openpi::DType::F32, vec![2, 3], vec![0u8; 5])
             .unwrap_err()
             .to_string(),
         ScriptedBackend::new(ScriptedConfig {

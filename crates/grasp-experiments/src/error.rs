@@ -20,7 +20,7 @@ pub enum Error {
     Robot(#[from] grasp_sim_robot::robot::RobotError),
     /// The simulated policy bank did not stop cleanly.
     #[error(transparent)]
-    BankStop(#[from] grasp_bank::ServerError),
+    BankStop(#[from] grasp_openpi::ServerError),
     /// The true dinner-table domain did not parse.
     #[error("reference: {0}")]
     Reference(grasp_plan::ParseError),

@@ -114,7 +114,7 @@ pub async fn episode_bank(
     outcomes: grasp_sim::OutcomeModel,
     base: u64,
     seed: u64,
-) -> crate::error::Result<grasp_bank::ServerHandle> {
+) -> crate::error::Result<grasp_openpi::ServerHandle> {
     let mixed = base ^ grasp_sim::rng::SimRng::stream(seed, "bench/bank").next_u64();
     grasp_sim_robot::episode::serve_sim_bank(
         outcomes,

@@ -8,7 +8,7 @@ use crate::error::{Error, Result};
 use crate::table4::{
     learn_episode, run_rows, EpisodeFigures, EpisodeSpec, Table4Config, BANK_SEED,
 };
-use grasp_bank::{Server, ServerConfig};
+use grasp_openpi::{Server, ServerConfig};
 use grasp_serve::{task_bank, ServeConfig, Task};
 use std::net::SocketAddr;
 use std::sync::Arc;

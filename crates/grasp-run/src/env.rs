@@ -3,8 +3,8 @@
 //! without touching the orchestrator; the simulated tabletop implements it in
 //! `grasp-sim-robot`.
 
-use grasp_bank::{NdArray, Value};
 use grasp_core::{Frame, Vocab};
+use grasp_openpi::{NdArray, Value};
 
 /// What the robot sends to a policy.
 #[derive(Debug, Clone, Default)]

@@ -33,10 +33,11 @@
 
 use crate::env::{Environment, SkillTarget};
 use crate::task::TaskAction;
-use grasp_bank::{Client, ClientError, NdArray, SkillSpec, Value};
+use grasp_bank::{ClientSkills, SkillSpec};
 use grasp_core::{Layer, NodeId, Vocab};
 use grasp_domain::{object_name, pred_name, Atom, Literal, ObjectKind};
 use grasp_learn::{LearnConfig, Learner};
+use grasp_openpi::{Client, ClientError, NdArray, Value};
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, BTreeSet};
 use std::time::Instant;

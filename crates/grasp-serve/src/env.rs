@@ -9,8 +9,8 @@
 //! frame and the task thread drops the orchestrator at its next await.
 
 use crate::status::{Phase, Status};
-use grasp_bank::{NdArray, Value};
 use grasp_core::{Frame, Vocab};
+use grasp_openpi::{NdArray, Value};
 use grasp_run::{Environment, Observation};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::Receiver;

@@ -1,6 +1,6 @@
 //! What the robot is told with every reply: the `grasp` entry.
 
-use grasp_bank::Value;
+use grasp_openpi::Value;
 use grasp_run::{ActionOutcome, ActionResult};
 
 /// Where the task stands, as the reply's `grasp.phase` names it.

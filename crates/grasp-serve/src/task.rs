@@ -15,10 +15,11 @@ use crate::perception::ServedPerception;
 use crate::status::{outcome_word, result_value, Phase, Status};
 use grasp_bank::{
     Backend, BackendError, BackendSpec, Bank, BankBuilder, BankConfig, BankError, BoxFuture,
-    Client, ClientConfig, NdArray, Session, SkillSpec, Step, Value,
+    ClientSkills, Session, SkillSpec, Step,
 };
 use grasp_core::Vocab;
 use grasp_domain::Domain;
+use grasp_openpi::{Client, ClientConfig, NdArray, Value};
 use grasp_run::goal::{run_goal_instances, GoalAtom};
 use grasp_run::orchestrator::skills_for;
 use grasp_run::{ActionOutcome, Orchestrator, RunConfig, TaskAction};
@@ -81,7 +82,7 @@ pub enum ServeError {
         url: String,
         /// Why.
         #[source]
-        source: grasp_bank::ClientError,
+        source: grasp_openpi::ClientError,
     },
     /// The skills' bank has no skill.
     #[error("the policy bank at {0} lists no skill in its metadata (a plain openpi server?): grasp serve needs a bank with skill signatures")]

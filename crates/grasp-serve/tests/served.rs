@@ -2,7 +2,7 @@
 //! task over the openpi wire, against the in-process orchestrator, and the faults
 //! a robot can cause each end with a clear error while the server keeps serving.
 
-use grasp_bank::{Client, ClientConfig, Server, ServerConfig, ServerHandle, Value};
+use grasp_openpi::{Client, ClientConfig, Server, ServerConfig, ServerHandle, Value};
 use grasp_run::{RunConfig, TaskAction};
 use grasp_serve::{task_bank, ServeConfig, Task};
 use grasp_sim::skills::OutcomeModel;

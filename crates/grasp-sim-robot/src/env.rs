@@ -1,8 +1,8 @@
 //! The simulated dinner table as a robot: [`SimEnv`] behind the orchestrator's
 //! [`Environment`] trait, and the audit of which true object each action acted on.
 
-use grasp_bank::Value;
 use grasp_core::{Frame, Vocab};
+use grasp_openpi::Value;
 use grasp_run::{Environment, Observation, SkillTarget};
 use grasp_sim::{Place, SimView, World, WorldConfig};
 use std::collections::{BTreeMap, BTreeSet};

@@ -3,10 +3,8 @@
 
 use crate::backend::SimBackend;
 use crate::env::SimEnv;
-use grasp_bank::{
-    BackendSpec, Bank, BankError, Client, ClientConfig, Registry, Server, ServerConfig,
-    ServerHandle,
-};
+use grasp_bank::{BackendSpec, Bank, BankError, Registry};
+use grasp_openpi::{Client, ClientConfig, Server, ServerConfig, ServerHandle};
 use grasp_run::goal::{run_goal_instances, GoalAtom, GoalObject, GoalResult};
 use grasp_run::{Orchestrator, RunConfig, RunError, RunResult, TaskAction};
 use grasp_sim::skills::OutcomeModel;

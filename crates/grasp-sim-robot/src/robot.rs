@@ -8,8 +8,8 @@
 //! means "hold still for n control steps"; `done: true` ends the task.
 
 use crate::env::SimEnv;
-use grasp_bank::{Client, ClientConfig, ClientError, Value};
 use grasp_core::Frame;
+use grasp_openpi::{Client, ClientConfig, ClientError, Value};
 use grasp_run::Environment;
 use grasp_sim::{Place, WorldConfig};
 

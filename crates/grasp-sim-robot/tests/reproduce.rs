@@ -28,7 +28,7 @@ fn learn(seed: u64, actions: usize) -> (Vec<TaskAction>, GroundTruth) {
     (TaskAction::from_report(&report), demo.truth)
 }
 
-async fn bank(outcomes: OutcomeModel) -> (grasp_bank::ServerHandle, String) {
+async fn bank(outcomes: OutcomeModel) -> (grasp_openpi::ServerHandle, String) {
     let h = serve_sim_bank(outcomes, 7, SocketAddr::from(([127, 0, 0, 1], 0)))
         .await
         .unwrap();

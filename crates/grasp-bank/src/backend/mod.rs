@@ -24,7 +24,7 @@ use std::sync::Arc;
 
 use crate::bounds::{number_text, MAX_SECONDS};
 use crate::registry::SkillSpec;
-use crate::value::{NdArray, Value};
+use grasp_openpi::value::{NdArray, Value};
 
 /// A boxed, sendable future (the return type of the backend traits).
 pub type BoxFuture<'a, T> = Pin<Box<dyn Future<Output = T> + Send + 'a>>;

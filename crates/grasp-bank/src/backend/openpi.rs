@@ -38,10 +38,9 @@ use std::time::Duration;
 
 use super::{check_keys, count, opt, seconds, Backend, BackendError, BoxFuture, Session, Step};
 use crate::bounds::check_chunk;
-use crate::client::{Client, ClientConfig, ClientError};
-use crate::conn::shape_text;
 use crate::registry::SkillSpec;
-use crate::value::{NdArray, Value};
+use grasp_openpi::client::{Client, ClientConfig, ClientError};
+use grasp_openpi::value::{shape_text, NdArray, Value};
 
 /// Largest reply taken from a remote (64 MiB): a chunk at the bank's bounds is at
 /// most 8 MiB even in f64, so this leaves room for any extras.
@@ -339,7 +338,7 @@ fn step_from_reply(reply: Value) -> Result<Step, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::value::DType;
+    use grasp_openpi::value::DType;
 
     #[test]
     fn reply_of_a_remote() {

@@ -25,7 +25,7 @@ use super::{
 };
 use crate::bounds::{check_chunk, MAX_ACTION_DIM, MAX_HORIZON, MAX_SECONDS};
 use crate::registry::SkillSpec;
-use crate::value::{NdArray, Value};
+use grasp_openpi::value::{NdArray, Value};
 
 /// What the scripted backend does.
 #[derive(Debug, Clone, PartialEq)]

@@ -1,4 +1,4 @@
-//! A skill in the bank's metadata map, and back (what [`crate::Client::skills`] reads).
+//! A skill in the bank's metadata map, and back (what [`ClientSkills::skills`] reads).
 //!
 //! The layout is the wire's, read by clients in any language: each skill a map with
 //! `name`, `instruction`, `parameters` (maps `name`, `type`), `preconditions` and
@@ -9,7 +9,30 @@
 use grasp_domain::{Atom, Literal, TypedName};
 
 use super::{BackendSpec, SkillSpec};
-use crate::value::Value;
+use grasp_openpi::value::Value;
+
+/// The skills a bank's metadata map lists under `skills`, read back (module docs);
+/// none for a plain openpi server's. Their `backend` has the kind only.
+pub fn skills_in(metadata: &Value) -> Vec<SkillSpec> {
+    metadata
+        .get("skills")
+        .and_then(Value::as_array)
+        .map(|a| a.iter().filter_map(SkillSpec::from_value).collect())
+        .unwrap_or_default()
+}
+
+/// The bank's skills as a client of the wire sees them.
+pub trait ClientSkills {
+    /// The skills listed in the metadata the server sent on the last connect
+    /// ([`skills_in`]; empty for a plain openpi server).
+    fn skills(&self) -> Vec<SkillSpec>;
+}
+
+impl ClientSkills for grasp_openpi::Client {
+    fn skills(&self) -> Vec<SkillSpec> {
+        skills_in(self.metadata())
+    }
+}
 
 impl SkillSpec {
     /// The skill as the bank's metadata lists it (module docs).

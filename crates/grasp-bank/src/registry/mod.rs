@@ -54,6 +54,7 @@ use std::path::Path;
 use grasp_domain::{Literal, TypedName};
 
 pub use error::RegistryError;
+pub use metadata::{skills_in, ClientSkills};
 
 /// Limits of one run of a skill, enforced by the bank (not the backend): a run ends
 /// with `done` after `max_steps` calls or `max_seconds` after its first call.

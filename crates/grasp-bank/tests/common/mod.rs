@@ -7,10 +7,8 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use futures_util::{SinkExt, StreamExt};
-use grasp_bank::{
-    Bank, Limits, NdArray, ScriptedBackend, ScriptedConfig, ScriptedStats, Server, ServerConfig,
-    ServerHandle, SkillSpec, Value,
-};
+use grasp_bank::{Bank, Limits, ScriptedBackend, ScriptedConfig, ScriptedStats, SkillSpec};
+use grasp_openpi::{NdArray, Server, ServerConfig, ServerHandle, Value};
 use tokio::io::{AsyncBufReadExt, BufReader};
 use tokio::process::{Child, Command};
 use tokio_tungstenite::tungstenite::Message;
@@ -88,7 +86,7 @@ pub fn observation(skill: &str) -> Value {
     Value::map([
         (
             "observation/image",
-            NdArray::new(grasp_bank::DType::U8, vec![224, 224, 3], img)
+            NdArray::new(grasp_openpi::DType::U8, vec![224, 224, 3], img)
                 .unwrap()
                 .into(),
         ),
@@ -139,7 +137,7 @@ pub async fn raw_exchange(url: &str, frames: Vec<Message>) -> Raw {
         loop {
             match ws.next().await {
                 Some(Ok(Message::Binary(b))) => {
-                    raw.replies.push(grasp_bank::decode(&b).unwrap());
+                    raw.replies.push(grasp_openpi::decode(&b).unwrap());
                     break;
                 }
                 Some(Ok(Message::Text(t))) => raw.texts.push(t.to_string()),

@@ -2,7 +2,8 @@
 
 use crate::BadInput;
 use anyhow::{anyhow, Context, Result};
-use grasp_bank::{Backend, BackendSpec, Bank, Registry, Server, ServerConfig};
+use grasp_bank::{Backend, BackendSpec, Bank, Registry};
+use grasp_openpi::{Server, ServerConfig};
 use grasp_sim_robot::SimBackend;
 use std::net::SocketAddr;
 use std::path::PathBuf;

@@ -2,7 +2,7 @@
 
 use crate::BadInput;
 use anyhow::{anyhow, Context, Result};
-use grasp_bank::{Client, ClientConfig};
+use grasp_openpi::{Client, ClientConfig};
 use grasp_run::{ActionOutcome, ActionResult, Orchestrator, RunConfig, TaskAction};
 use grasp_sim::{GroundTruth, NoiseConfig, Place, WorldConfig};
 use grasp_sim_robot::episode::final_places;

@@ -2,7 +2,8 @@
 
 use crate::BadInput;
 use anyhow::{anyhow, Context, Result};
-use grasp_bank::{Backend, BackendSpec, Bank, Registry, Server, ServerConfig};
+use grasp_bank::{Backend, BackendSpec, Bank, Registry};
+use grasp_openpi::{Server, ServerConfig};
 use grasp_run::RunConfig;
 use grasp_serve::{task_bank_with, ServeConfig, Task};
 use grasp_sim_robot::SimBackend;
@@ -99,7 +100,7 @@ pub struct Args {
 }
 
 /// Starts an in-process bank of the registry's skills on a free loopback port.
-async fn skills_bank(a: &Args, path: &std::path::Path) -> Result<grasp_bank::ServerHandle> {
+async fn skills_bank(a: &Args, path: &std::path::Path) -> Result<grasp_openpi::ServerHandle> {
     let registry = Registry::load(path).map_err(|e| BadInput(anyhow!("{e}")))?;
     let outcomes = super::sim_outcomes(a.perfect_skills);
     let sim: Arc<dyn Backend> = SimBackend::new(outcomes, a.seed);

@@ -2,7 +2,7 @@
 
 use crate::BadInput;
 use anyhow::{anyhow, Context, Result};
-use grasp_bank::Value;
+use grasp_openpi::Value;
 use grasp_sim::{GroundTruth, NoiseConfig, WorldConfig};
 use grasp_sim_robot::episode::final_places;
 use grasp_sim_robot::robot::{drive, ServedEpisode};

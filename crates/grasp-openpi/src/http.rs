@@ -1,9 +1,9 @@
-//! The HTTP side of the bank's port: the websocket upgrade, `GET /healthz`, and the
+//! The HTTP side of the policy server's port: the websocket upgrade, `GET /healthz`, and the
 //! API key check, before any websocket frame.
 //!
 //! openpi serves `GET /healthz` on the policy port through websockets'
 //! `process_request` hook, answering `200 OK` to it and passing every other request
-//! to the websocket handshake. The bank reads the request head itself (bounded in
+//! to the websocket handshake. The server reads the request head itself (bounded in
 //! size; the caller bounds it in time) and does the same: `/healthz` gets
 //! `200 OK` (no key needed, so that probes work), a request without the websocket
 //! upgrade headers gets `426`, a missing or wrong key `401`, and an upgrade gets `101`

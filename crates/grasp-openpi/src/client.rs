@@ -1,13 +1,15 @@
-//! A client of the openpi policy-server wire: for the orchestrator (against the bank)
-//! and for the bank's `openpi` backend (against any openpi-compatible server).
+//! A client of the openpi policy-server wire: for grasp's orchestrator (against the
+//! policy bank) and for the bank's `openpi` backend (against any openpi-compatible
+//! server).
 //!
 //! The exchange is openpi's `WebsocketClientPolicy`: open `ws://host:port` (no
 //! compression), read one binary frame with the metadata map, then one binary
 //! request (msgpack observation) and one binary reply (msgpack result) at a time. A
 //! text frame instead of the reply is the server's error text (the server then closes
 //! with 1011). Extra keys in replies and metadata are kept, never required, so the
-//! client works against plain openpi servers as well as the bank, whose replies add
-//! `done`, `done_reason`, `skill` and `step` and whose metadata lists its `skills`.
+//! client works against plain openpi servers as well as grasp's bank, whose replies add
+//! `done`, `done_reason`, `skill` and `step` and whose metadata lists its `skills`
+//! (read by `grasp_bank::ClientSkills`).
 //!
 //! Unlike openpi's client this one has timeouts (connect, per call) and reconnects:
 //! with [`ClientConfig::auto_reconnect`], a call that finds the connection gone
@@ -27,7 +29,6 @@ use tokio_tungstenite::tungstenite::Message;
 use tokio_tungstenite::{MaybeTlsStream, WebSocketStream};
 
 use crate::codec::{self, CodecError};
-use crate::registry::SkillSpec;
 use crate::value::{NdArray, Value};
 
 type Ws = WebSocketStream<MaybeTlsStream<TcpStream>>;
@@ -40,7 +41,7 @@ pub struct ClientConfig {
     /// Bound on one request/reply; `None`: wait as long as the server takes. The
     /// default exceeds the bank's 60 s skill limit.
     pub call_timeout: Option<Duration>,
-    /// Sent as `Authorization: Api-Key <key>` (openpi's header; the bank also
+    /// Sent as `Authorization: Api-Key <key>` (openpi's header; [`crate::Server`] also
     /// accepts `Bearer` and `x-api-key`).
     pub api_key: Option<String>,
     /// Largest reply accepted; `None`: no limit (openpi's client has none).
@@ -220,16 +221,6 @@ impl Client {
     /// The metadata map the server sent on the last connect.
     pub fn metadata(&self) -> &Value {
         &self.metadata
-    }
-
-    /// The bank's skills from the metadata (empty for a plain openpi server). Their
-    /// `backend` has the kind only.
-    pub fn skills(&self) -> Vec<SkillSpec> {
-        self.metadata
-            .get("skills")
-            .and_then(Value::as_array)
-            .map(|a| a.iter().filter_map(SkillSpec::from_value).collect())
-            .unwrap_or_default()
     }
 
     /// True while a connection is open (as far as the client knows).

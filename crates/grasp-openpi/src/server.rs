@@ -1,23 +1,23 @@
-//! The bank's websocket server, speaking the openpi policy-server protocol.
+//! The websocket server of the openpi policy-server protocol, serving any [`Policy`].
 //!
 //! Per connection (openpi `websocket_policy_server.py`):
-//! 1. HTTP, read by the bank itself (openpi does this with websockets'
+//! 1. HTTP, read by the server itself (openpi does this with websockets'
 //!    `process_request`): `GET /healthz` answers `200 OK` (no key needed, for
 //!    probes); anything else must be a websocket upgrade (`426` otherwise), carrying
 //!    the API key when one is configured (`401` otherwise) as `Authorization: Bearer
 //!    <key>`, `Authorization: Api-Key <key>` (what openpi's
 //!    `WebsocketClientPolicy(api_key=...)` sends) or `x-api-key: <key>`. No
 //!    extension is negotiated (no compression, as openpi);
-//! 2. the server sends one binary frame, `msgpack(metadata)` ([`Bank::metadata`]);
+//! 2. the server sends one binary frame, `msgpack(metadata)` ([`Policy::metadata`]);
 //! 3. then request/response: a binary `msgpack(observation map)` in, a binary
-//!    `msgpack(reply map)` out (see [`crate::conn`] for the reply);
+//!    `msgpack(reply map)` out, answered by the connection's [`PolicySession`];
 //! 4. on an error the server sends the error text as a text frame and closes with
 //!    1011, as openpi does with its traceback; other connections are unaffected.
 //!
-//! The server stays responsive while a backend computes: it keeps reading the
+//! The server stays responsive while a policy computes: it keeps reading the
 //! connection, so websocket pings are answered (Python's `websockets` client pings
 //! every 20 s and drops a silent server) and a client that leaves mid-call has its
-//! run cancelled at once.
+//! call dropped and its session ended ([`PolicySession::end`]) at once.
 //!
 //! Safety limits: it binds loopback unless told otherwise, and refuses to bind a
 //! non-loopback address without a non-blank API key (an empty or blank key is no
@@ -42,6 +42,7 @@ use std::net::{Ipv4Addr, SocketAddr};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
+use bytes::Bytes;
 use futures_util::stream::{SplitSink, SplitStream};
 use futures_util::{SinkExt, StreamExt};
 use tokio::net::{TcpListener, TcpStream};
@@ -52,8 +53,59 @@ use tokio_tungstenite::tungstenite::protocol::{CloseFrame, Role, WebSocketConfig
 use tokio_tungstenite::tungstenite::Message;
 use tokio_tungstenite::WebSocketStream;
 
-use crate::bank::Bank;
+use crate::codec::{self, CodecError};
 use crate::http::{self, Outcome};
+use crate::value::Value;
+
+/// What a [`Server`] serves: the metadata every client gets on connect, and a
+/// session per websocket connection.
+///
+/// grasp's policy bank (a skill per request, `grasp-bank`) and `grasp serve` (the
+/// whole task as one policy, `grasp-serve`) implement it.
+pub trait Policy: Send + Sync + 'static {
+    /// The state of one connection.
+    type Session: PolicySession;
+
+    /// The metadata map sent as the first frame of every connection (what openpi's
+    /// `WebsocketClientPolicy.get_server_metadata()` returns). Encoded once, when
+    /// the server binds.
+    fn metadata(&self) -> &Value;
+
+    /// A fresh session for a websocket connection whose upgrade was accepted.
+    fn connect(self: &Arc<Self>) -> Self::Session;
+}
+
+/// One connection's side of a [`Policy`]: its requests, one at a time, in order.
+///
+/// The server decodes each request (refusing what is not a msgpack map, with the
+/// error texts `cannot decode the observation: ...` and `the observation must be a
+/// msgpack map, got ...`), calls [`PolicySession::call`], and encodes the reply.
+/// While a call computes, the server keeps reading the connection; when the client
+/// leaves (or the server stops) it drops the call's future and calls
+/// [`PolicySession::end`], so a call must leave the session usable when it is
+/// dropped at an await.
+pub trait PolicySession: Send + 'static {
+    /// Why a request failed. Its text reaches the client as a text frame, then the
+    /// server closes with 1011 (openpi sends its traceback so).
+    type Error: std::fmt::Display + Send;
+
+    /// Answers one request (a msgpack map) with the reply map.
+    fn call(&mut self, request: Value) -> impl Future<Output = Result<Value, Self::Error>> + Send;
+
+    /// The previous request's total time in the server, received to reply sent
+    /// (openpi reports it as `server_timing.prev_total_ms`); called after each
+    /// reply was sent. Default: ignored.
+    fn record_total(&mut self, total: Duration) {
+        let _ = total;
+    }
+
+    /// The connection is over (the client left or closed, a call failed, idle
+    /// timeout, shutdown): end whatever the session runs. Called once, last. The
+    /// server waits for it, so it should be bounded in time. Default: nothing.
+    fn end(&mut self) -> impl Future<Output = ()> + Send {
+        async {}
+    }
+}
 
 /// Server settings.
 #[derive(Debug, Clone)]
@@ -114,6 +166,9 @@ pub enum ServerError {
         /// The address.
         addr: SocketAddr,
     },
+    /// The policy's metadata cannot be encoded.
+    #[error("the policy's metadata cannot be encoded: {0}")]
+    Metadata(#[from] CodecError),
     /// The server task panicked or was aborted.
     #[error("the server task ended abnormally: {0}")]
     Task(String),
@@ -181,10 +236,11 @@ impl std::fmt::Display for ServerEvent {
 /// A callback receiving [`ServerEvent`]s.
 pub type EventHook = Arc<dyn Fn(&ServerEvent) + Send + Sync>;
 
-/// A bound, not yet running server.
-pub struct Server {
+/// A bound, not yet running server of a [`Policy`].
+pub struct Server<P: Policy> {
     listener: TcpListener,
-    bank: Arc<Bank>,
+    policy: Arc<P>,
+    metadata: Bytes,
     config: Arc<ServerConfig>,
     hook: Option<EventHook>,
 }
@@ -212,14 +268,20 @@ impl ServerHandle {
     }
 }
 
-impl Server {
-    /// Binds the listener. Every backend is already loaded (a [`Bank`] only exists
-    /// loaded), so the first connection is served at full speed.
+impl<P: Policy> Server<P> {
+    /// Binds the listener and encodes the policy's metadata. A policy is ready when
+    /// it is bound (grasp's bank loads every backend before it exists), so the first
+    /// connection is served at full speed.
     ///
     /// The API key is trimmed, and an empty or blank one counts as none: on a
     /// non-loopback address that is [`ServerError::ApiKeyRequired`], on loopback
     /// clients need no key.
-    pub async fn bind(bank: Arc<Bank>, mut config: ServerConfig) -> Result<Server, ServerError> {
+    ///
+    /// # Errors
+    ///
+    /// [`ServerError::ApiKeyRequired`], [`ServerError::Metadata`] when the metadata
+    /// cannot be encoded, [`ServerError::Bind`] when the address cannot be bound.
+    pub async fn bind(policy: Arc<P>, mut config: ServerConfig) -> Result<Server<P>, ServerError> {
         config.api_key = config
             .api_key
             .map(|k| k.trim().to_owned())
@@ -227,6 +289,7 @@ impl Server {
         if !config.addr.ip().is_loopback() && config.api_key.is_none() {
             return Err(ServerError::ApiKeyRequired { addr: config.addr });
         }
+        let metadata = Bytes::from(codec::encode(policy.metadata())?);
         let listener =
             TcpListener::bind(config.addr)
                 .await
@@ -236,14 +299,15 @@ impl Server {
                 })?;
         Ok(Server {
             listener,
-            bank,
+            policy,
+            metadata,
             config: Arc::new(config),
             hook: None,
         })
     }
 
     /// Sets the event callback.
-    pub fn on_event(mut self, hook: EventHook) -> Server {
+    pub fn on_event(mut self, hook: EventHook) -> Server<P> {
         self.hook = Some(hook);
         self
     }
@@ -301,7 +365,8 @@ impl Server {
                 }
             };
             let ctx = ConnCtx {
-                bank: self.bank.clone(),
+                policy: self.policy.clone(),
+                metadata: self.metadata.clone(),
                 config: self.config.clone(),
                 hook: self.hook.clone(),
                 stop: stop.clone(),
@@ -321,15 +386,16 @@ impl Server {
     }
 }
 
-struct ConnCtx {
-    bank: Arc<Bank>,
+struct ConnCtx<P> {
+    policy: Arc<P>,
+    metadata: Bytes,
     config: Arc<ServerConfig>,
     hook: Option<EventHook>,
     stop: watch::Receiver<bool>,
     peer: SocketAddr,
 }
 
-impl ConnCtx {
+impl<P> ConnCtx<P> {
     fn emit(&self, e: ServerEvent) {
         if let Some(h) = &self.hook {
             h(&e);
@@ -397,9 +463,9 @@ impl Drop for Ticket {
     }
 }
 
-async fn serve_connection(
+async fn serve_connection<P: Policy>(
     mut stream: TcpStream,
-    ctx: ConnCtx,
+    ctx: ConnCtx<P>,
     mut ticket: Ticket,
     sessions: Arc<Semaphore>,
 ) {
@@ -507,7 +573,7 @@ async fn serve_connection(
 }
 
 /// Sends one frame within the send timeout.
-async fn send(tx: &mut Tx, msg: Message, ctx: &ConnCtx) -> Result<(), String> {
+async fn send<P>(tx: &mut Tx, msg: Message, ctx: &ConnCtx<P>) -> Result<(), String> {
     match tokio::time::timeout(ctx.config.send_timeout, tx.send(msg)).await {
         Ok(Ok(())) => Ok(()),
         Ok(Err(e)) => Err(format!("send failed: {e}")),
@@ -520,10 +586,10 @@ async fn send(tx: &mut Tx, msg: Message, ctx: &ConnCtx) -> Result<(), String> {
 
 /// Sends the error text and a close frame, then waits briefly for the peer's close
 /// so that the text is not lost to a TCP reset.
-async fn fail(
+async fn fail<P>(
     tx: &mut Tx,
     rx: &mut Rx,
-    ctx: &ConnCtx,
+    ctx: &ConnCtx<P>,
     text: String,
     code: CloseCode,
     reason: &str,
@@ -556,7 +622,7 @@ async fn stopped(stop: &mut watch::Receiver<bool>) {
     let _ = stop.wait_for(|s| *s).await;
 }
 
-async fn close(tx: &mut Tx, ctx: &ConnCtx, code: CloseCode, reason: &str) {
+async fn close<P>(tx: &mut Tx, ctx: &ConnCtx<P>, code: CloseCode, reason: &str) {
     let frame = CloseFrame {
         code,
         reason: reason.into(),
@@ -564,13 +630,31 @@ async fn close(tx: &mut Tx, ctx: &ConnCtx, code: CloseCode, reason: &str) {
     let _ = send(tx, Message::Close(Some(frame)), ctx).await;
 }
 
-async fn run_session(tx: &mut Tx, rx: &mut Rx, ctx: &ConnCtx) -> String {
+/// Decodes a request, has the session answer it, and encodes the reply; the error
+/// text for the client otherwise.
+async fn answer<S: PolicySession>(session: &mut S, request: &Bytes) -> Result<Vec<u8>, String> {
+    // The texts grasp's bank has always sent (an unencodable reply included).
+    let codec_err = |e: CodecError| format!("cannot decode the observation: {e}");
+    let obs = codec::decode_bytes(request).map_err(codec_err)?;
+    if !matches!(obs, Value::Map(_)) {
+        return Err(format!(
+            "the observation must be a msgpack map, got {}",
+            obs.kind()
+        ));
+    }
+    let reply = session.call(obs).await.map_err(|e| e.to_string())?;
+    codec::encode(&reply).map_err(codec_err)
+}
+
+async fn run_session<P: Policy>(tx: &mut Tx, rx: &mut Rx, ctx: &ConnCtx<P>) -> String {
     let mut stop = ctx.stop.clone();
-    if let Err(e) = send(tx, Message::binary(ctx.bank.metadata_bytes().to_vec()), ctx).await {
+    if let Err(e) = send(tx, Message::Binary(ctx.metadata.clone()), ctx).await {
         return e;
     }
-    let mut conn = ctx.bank.connection();
+    let mut conn = ctx.policy.connect();
     let mut pending: Option<Message> = None;
+    // Whether the session was ended already (a client that left mid-call).
+    let mut ended = false;
     let reason = loop {
         let msg = match pending.take() {
             Some(m) => m,
@@ -629,7 +713,7 @@ async fn run_session(tx: &mut Tx, rx: &mut Rx, ctx: &ConnCtx) -> String {
         // Run the call while still reading: pings get answered and a peer that
         // leaves is noticed (the call is then dropped and the run cancelled).
         let outcome = {
-            let call = conn.call_bytes(&request);
+            let call = answer(&mut conn, &request);
             tokio::pin!(call);
             loop {
                 tokio::select! {
@@ -647,6 +731,7 @@ async fn run_session(tx: &mut Tx, rx: &mut Rx, ctx: &ConnCtx) -> String {
         match outcome {
             None => {
                 conn.end().await;
+                ended = true;
                 if *stop.borrow() {
                     close(tx, ctx, CloseCode::Away, "server shutting down").await;
                     break "server shutdown during a call".to_owned();
@@ -664,7 +749,7 @@ async fn run_session(tx: &mut Tx, rx: &mut Rx, ctx: &ConnCtx) -> String {
                     tx,
                     rx,
                     ctx,
-                    e.to_string(),
+                    e,
                     CloseCode::Error,
                     "Internal server error. Error text in previous frame.",
                 )
@@ -672,6 +757,8 @@ async fn run_session(tx: &mut Tx, rx: &mut Rx, ctx: &ConnCtx) -> String {
             }
         }
     };
-    conn.end().await;
+    if !ended {
+        conn.end().await;
+    }
     reason
 }

@@ -2,7 +2,7 @@
 //!
 //! The openpi protocol sends msgpack maps whose leaves may be numpy arrays in the
 //! msgpack-numpy form (see [`crate::codec`]). Decoding turns such array maps into
-//! [`Value::NdArray`], so the rest of the bank never sees the marker maps.
+//! [`Value::NdArray`], so a policy never sees the marker maps.
 
 use bytes::Bytes;
 
@@ -210,7 +210,7 @@ impl From<Vec<Value>> for Value {
     }
 }
 
-/// Element type of an [`NdArray`]: the numpy dtypes the bank handles.
+/// Element type of an [`NdArray`]: the numpy dtypes the wire handles.
 ///
 /// Byte order is not part of the type: [`NdArray`] always stores little-endian data
 /// (numpy's `<`), which is what x86 and ARM numpy send; big-endian input (`>f4`) is
@@ -342,6 +342,12 @@ element!(i64, DType::I64);
 element!(f32, DType::F32);
 element!(f64, DType::F64);
 
+/// `[2, 3]`, as numpy prints a shape's list (for messages).
+pub fn shape_text(shape: &[usize]) -> String {
+    let dims: Vec<String> = shape.iter().map(usize::to_string).collect();
+    format!("[{}]", dims.join(", "))
+}
+
 /// A numpy array: dtype, shape and the raw little-endian bytes in C order.
 ///
 /// The bytes are a [`Bytes`]: a decoded array shares the buffer of the message it
@@ -367,15 +373,12 @@ impl NdArray {
             .iter()
             .try_fold(dtype.itemsize(), |acc, &d| acc.checked_mul(d))
             .ok_or_else(|| {
-                CodecError::BadNdArray(format!(
-                    "shape {} overflows",
-                    crate::conn::shape_text(&shape)
-                ))
+                CodecError::BadNdArray(format!("shape {} overflows", shape_text(&shape)))
             })?;
         if expected != data.len() {
             return Err(CodecError::BadNdArray(format!(
                 "shape {} of {} needs {expected} bytes, data has {}",
-                crate::conn::shape_text(&shape),
+                shape_text(&shape),
                 dtype.numpy_str(),
                 data.len()
             )));

@@ -65,7 +65,7 @@ pub enum CodecError {
     /// A `__ndarray__` map that does not describe a valid array.
     #[error("msgpack-numpy: bad array: {0}")]
     BadNdArray(String),
-    /// A numpy dtype the bank does not handle (object, void, complex, strings...).
+    /// A numpy dtype the wire does not handle (object, void, complex, strings...).
     #[error("msgpack-numpy: unsupported dtype {0:?}")]
     UnsupportedDtype(String),
 }

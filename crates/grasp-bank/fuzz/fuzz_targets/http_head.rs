@@ -1,9 +1,0 @@
-//! The HTTP request head parser of the bank's port (upgrade, /healthz, API key)
-//! never panics, whatever the bytes (`grasp_bank::fuzzing::http_head`).
-#![no_main]
-
-use libfuzzer_sys::fuzz_target;
-
-fuzz_target!(|data: &[u8]| {
-    let _ = grasp_bank::fuzzing::http_head(data);
-});
