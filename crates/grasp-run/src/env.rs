@@ -2,6 +2,13 @@
 //! chunk. A real robot (an SO-101 arm through LeRobot, say) implements this trait
 //! without touching the orchestrator; the simulated tabletop implements it in
 //! `grasp-sim-robot`.
+//!
+//! The orchestrator runs against [`AsyncEnvironment`], of which every
+//! [`Environment`] is one: an environment whose act and hold wait for something
+//! outside (`grasp serve`'s robot, whose next request brings the frames) implements
+//! [`AsyncEnvironment`] itself, so the orchestrator waits on it without a thread.
+
+use std::future::Future;
 
 use grasp_core::{Frame, Vocab};
 use grasp_openpi::{NdArray, Value};
@@ -79,4 +86,55 @@ pub trait Environment {
     /// Default: nothing (a real policy gets the target in its observation, or does
     /// without); the simulator counts actions on the wrong instance with it.
     fn skill_target(&mut self, _target: &SkillTarget) {}
+}
+
+/// A robot and its perception whose act and hold may wait without holding a thread:
+/// what the [`crate::Orchestrator`] runs against.
+///
+/// Every [`Environment`] is one (its act and hold run when called). `grasp serve`'s
+/// environment implements this trait directly: its act answers the robot's pending
+/// request and completes when the next request brings the frames seen meanwhile,
+/// so the orchestrator runs as a task on the server's runtime.
+pub trait AsyncEnvironment {
+    /// The current observation for the policy.
+    fn observe(&mut self) -> Observation;
+    /// Executes the rows of an action chunk, one per control step, and returns the
+    /// perception frames seen meanwhile ([`Environment::act`]).
+    fn act(&mut self, rows: &[Vec<f32>]) -> impl Future<Output = Vec<Frame>> + Send;
+    /// Holds still for `frames` control steps ([`Environment::hold`]).
+    fn hold(&mut self, frames: usize) -> impl Future<Output = Vec<Frame>> + Send;
+    /// Names of the classes and predicates the frames refer to.
+    fn vocab(&self) -> &Vocab;
+    /// Control steps per second.
+    fn fps(&self) -> f64;
+    /// The orchestrator is starting a run of `skill` ([`Environment::skill_started`]).
+    fn skill_started(&mut self, skill: &str, attempt: u32);
+    /// Hears which live instance the next skill acts on
+    /// ([`Environment::skill_target`]).
+    fn skill_target(&mut self, target: &SkillTarget);
+}
+
+/// An [`Environment`] acts when called; the future is ready at once.
+impl<E: Environment> AsyncEnvironment for E {
+    fn observe(&mut self) -> Observation {
+        Environment::observe(self)
+    }
+    fn act(&mut self, rows: &[Vec<f32>]) -> impl Future<Output = Vec<Frame>> + Send {
+        std::future::ready(Environment::act(self, rows))
+    }
+    fn hold(&mut self, frames: usize) -> impl Future<Output = Vec<Frame>> + Send {
+        std::future::ready(Environment::hold(self, frames))
+    }
+    fn vocab(&self) -> &Vocab {
+        Environment::vocab(self)
+    }
+    fn fps(&self) -> f64 {
+        Environment::fps(self)
+    }
+    fn skill_started(&mut self, skill: &str, attempt: u32) {
+        Environment::skill_started(self, skill, attempt)
+    }
+    fn skill_target(&mut self, target: &SkillTarget) {
+        Environment::skill_target(self, target)
+    }
 }

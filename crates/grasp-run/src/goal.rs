@@ -7,7 +7,7 @@
 //! place), each goal object of that class is matched to its own live instance, the
 //! plan is made over the instances, and each step acts on the instances it names.
 
-use crate::env::Environment;
+use crate::env::AsyncEnvironment;
 use crate::orchestrator::{ActionOutcome, ActionResult, Orchestrator};
 use crate::task::TaskAction;
 use grasp_domain::{
@@ -218,7 +218,7 @@ fn step_action(
 /// Plans with `domain` from the live scene to `goal`, executes the plan, and plans
 /// again (up to `max_replans` times) when a step fails. Each class of the goal is
 /// one object ([`run_goal_instances`] keeps several of one class apart).
-pub async fn run_goal<E: Environment>(
+pub async fn run_goal<E: AsyncEnvironment>(
     o: &mut Orchestrator<E>,
     domain: &Domain,
     goal: &[ClassAtom],
@@ -337,7 +337,7 @@ fn goal_object_could_be(name: &str, g: &GoalObject) -> bool {
 
 /// [`run_goal`] over instances: goal objects of one class with different keys are
 /// different live instances (two knives, each with its own place).
-pub async fn run_goal_instances<E: Environment>(
+pub async fn run_goal_instances<E: AsyncEnvironment>(
     o: &mut Orchestrator<E>,
     domain: &Domain,
     goal: &[GoalAtom],

@@ -22,7 +22,7 @@ pub mod goal;
 pub mod orchestrator;
 pub mod task;
 
-pub use env::{Environment, Observation, SkillTarget};
+pub use env::{AsyncEnvironment, Environment, Observation, SkillTarget};
 pub use orchestrator::{
     ActionOutcome, ActionResult, Orchestrator, RunConfig, RunError, RunResult, SkillCall,
 };

@@ -28,10 +28,10 @@
 //! bound to another of the action's or the run's objects, then the longest-lived
 //! (a false detection makes a short-lived node). The moved object's node and box go
 //! to the skill as the observation's `target` entry and to
-//! [`Environment::skill_target`], so that with two knives the policy picks the one
+//! [`crate::Environment::skill_target`], so that with two knives the policy picks the one
 //! the action means.
 
-use crate::env::{Environment, SkillTarget};
+use crate::env::{AsyncEnvironment, SkillTarget};
 use crate::task::TaskAction;
 use grasp_bank::{ClientSkills, SkillSpec};
 use grasp_core::{Layer, NodeId, Vocab};
@@ -44,7 +44,7 @@ use std::time::Instant;
 use thiserror::Error;
 
 /// Orchestrator parameters. Control steps are frames of the environment
-/// ([`Environment::fps`] per second, 30 in the simulator).
+/// ([`crate::Environment::fps`] per second, 30 in the simulator).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct RunConfig {
@@ -90,7 +90,7 @@ pub enum RunError {
     #[error("perception: {0}")]
     Perception(#[from] grasp_learn::LearnError),
     /// The environment failed (the message says how); for implementors of
-    /// [`Environment`].
+    /// [`crate::Environment`].
     #[error("environment: {0}")]
     Env(String),
 }
@@ -323,7 +323,7 @@ fn plan(skills: &[SkillSpec], action: &TaskAction) -> Result<Vec<BoundSkill>, St
 }
 
 /// Reproduces actions in an environment, calling skills through a policy bank.
-pub struct Orchestrator<E: Environment> {
+pub struct Orchestrator<E: AsyncEnvironment> {
     /// The parameters it runs with.
     pub config: RunConfig,
     env: E,
@@ -342,9 +342,15 @@ pub struct Orchestrator<E: Environment> {
     left_at: BTreeMap<String, (f64, f64)>,
 }
 
-impl<E: Environment> Orchestrator<E> {
-    /// Connects the pieces and lets perception see the scene for a moment.
-    pub fn new(env: E, client: Client, config: RunConfig) -> Result<Self, RunError> {
+impl<E: AsyncEnvironment> Orchestrator<E> {
+    /// Connects the pieces and lets perception see the scene for a moment (the
+    /// environment holds still for `settle_frames`).
+    ///
+    /// # Errors
+    ///
+    /// [`RunError::Perception`] when the live scene graph rejects a frame seen
+    /// meanwhile.
+    pub async fn new(env: E, client: Client, config: RunConfig) -> Result<Self, RunError> {
         let skills = client.skills();
         let vocab = env.vocab().clone();
         let live = Learner::new(
@@ -363,7 +369,7 @@ impl<E: Environment> Orchestrator<E> {
             fresh: BTreeSet::new(),
             left_at: BTreeMap::new(),
         };
-        let frames = o.env.hold(o.config.settle_frames.max(1));
+        let frames = o.env.hold(o.config.settle_frames.max(1)).await;
         o.perceive(frames)?;
         Ok(o)
     }
@@ -743,14 +749,14 @@ impl<E: Environment> Orchestrator<E> {
             call.calls += 1;
             let rows = chunk_rows(&reply.actions);
             call.steps += rows.len();
-            let frames = self.env.act(&rows);
+            let frames = self.env.act(&rows).await;
             self.perceive(frames)?;
             if reply.done || rows.is_empty() {
                 call.done_reason = reply.done_reason.clone();
                 break;
             }
         }
-        let frames = self.env.hold(self.config.settle_frames);
+        let frames = self.env.hold(self.config.settle_frames).await;
         self.perceive(frames)?;
         call.seconds = started.elapsed().as_secs_f64();
         Ok(call)
@@ -791,7 +797,7 @@ impl<E: Environment> Orchestrator<E> {
         let mut missing = self.unmet(&pre, action);
         let mut waited = 0;
         while !missing.is_empty() && waited < self.config.precondition_wait {
-            let frames = self.env.hold(5);
+            let frames = self.env.hold(5).await;
             waited += 5;
             if let Err(e) = self.perceive(frames) {
                 self.unbind_fresh();

@@ -425,7 +425,9 @@ fn task_thread(
         )
         .await
         .map_err(|e| format!("the policy bank with the skills at {}: {e}", cfg.bank_url))?;
-        let mut o = Orchestrator::new(env, client, cfg.run.clone()).map_err(|e| e.to_string())?;
+        let mut o = Orchestrator::new(env, client, cfg.run.clone())
+            .await
+            .map_err(|e| e.to_string())?;
         let (results, summary) = match &cfg.task {
             Task::Actions(actions) => {
                 lock(&status).actions = actions.len();

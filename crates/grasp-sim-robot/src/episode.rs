@@ -141,7 +141,7 @@ pub async fn reproduce_on(
     let env = SimEnv::with_objects(world, seed, &objects, &vec![Place::Loading; objects.len()])
         .map_err(|e| RunError::Env(e.to_string()))?;
     let client = Client::connect(url, ClientConfig::default()).await?;
-    let mut o = Orchestrator::new(env, client, config)?;
+    let mut o = Orchestrator::new(env, client, config).await?;
     let run = o.run(actions).await;
     let places = o.env().world.places();
     let task_success = same_ends(&places, goal);
@@ -206,7 +206,7 @@ pub async fn reach_goal_on(
         .map_err(|e| RunError::Env(e.to_string()))?;
     env.audit.names = false;
     let client = Client::connect(url, ClientConfig::default()).await?;
-    let mut o = Orchestrator::new(env, client, config)?;
+    let mut o = Orchestrator::new(env, client, config).await?;
     let atoms: Vec<GoalAtom> = goal
         .iter()
         .enumerate()

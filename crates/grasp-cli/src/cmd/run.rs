@@ -333,7 +333,8 @@ async fn orchestrator(a: &Args, world: WorldConfig) -> Result<Orchestrator<SimEn
             retries: a.task.retries,
             ..RunConfig::default()
         },
-    )?)
+    )
+    .await?)
 }
 
 /// The goal's atoms, read from a problem file.
