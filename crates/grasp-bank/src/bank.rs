@@ -63,17 +63,12 @@ pub struct BankConfig {
     /// Minimum token overlap for matching a `prompt` to an instruction
     /// ([`crate::matching`]).
     pub prompt_min_score: f64,
-    /// Every request goes to the bank's only skill, whatever its `prompt` (a
-    /// `skill` key must still name it): for a bank that is one policy to its
-    /// clients (`grasp serve`, the whole task). Default false.
-    pub single_policy: bool,
 }
 
 impl Default for BankConfig {
     fn default() -> Self {
         BankConfig {
             prompt_min_score: matching::DEFAULT_MIN_SCORE,
-            single_policy: false,
         }
     }
 }
@@ -128,9 +123,6 @@ impl Bank {
 
     /// Resolves a request to a skill index ([`crate::matching`] rules).
     pub fn resolve(&self, skill: Option<&str>, prompt: Option<&str>) -> Result<usize, MatchError> {
-        if self.config.single_policy && self.skills.len() == 1 && skill.is_none() {
-            return Ok(0);
-        }
         match (skill, prompt) {
             (Some(name), _) => matching::by_name(name, &self.skills),
             (None, Some(p)) => matching::by_prompt(p, &self.skills, self.config.prompt_min_score),

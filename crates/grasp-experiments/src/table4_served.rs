@@ -1,5 +1,5 @@
 //! Table IV through the served path: each episode's learned task is served by
-//! `grasp serve` (`grasp_serve::task_bank` on the openpi wire) and driven by the
+//! `grasp serve` (`grasp_serve::task_policy` on the openpi wire) and driven by the
 //! simulated table as a robot-side client (`grasp_sim_robot::robot`), with the same
 //! demonstrations, detector seeds and skill-outcome seeds as [`crate::table4`], so
 //! the two tables compare the in-process orchestrator with the served one.
@@ -9,7 +9,7 @@ use crate::table4::{
     learn_episode, run_rows, EpisodeFigures, EpisodeSpec, Table4Config, BANK_SEED,
 };
 use grasp_openpi::{Server, ServerConfig};
-use grasp_serve::{task_bank, ServeConfig, Task};
+use grasp_serve::{task_policy, ServeConfig, Task};
 use std::net::SocketAddr;
 use std::sync::Arc;
 
@@ -58,7 +58,7 @@ async fn episode(spec: EpisodeSpec) -> Result<EpisodeFigures> {
 }
 
 /// The served path of one task, in this process: `actions` served by `grasp serve`
-/// (`task_bank` on a loopback port, its skills at `bank_url`) and driven to its end by
+/// (`task_policy` on a loopback port, its skills at `bank_url`) and driven to its end by
 /// the simulated table of `objects` as the robot (detector seed `robot_seed`); `goal`,
 /// the demonstration's end, scores the episode. `grasp demo --served` and the served
 /// Table IV run through here.
@@ -81,11 +81,11 @@ pub async fn serve_and_drive(
         observation_keys: vec!["state".into(), "sim".into()],
         max_task_seconds: 3600.0,
     };
-    let bank = task_bank(cfg)
+    let policy = task_policy(cfg)
         .await
         .map_err(|e| Error::BankStart(Box::new(e)))?;
     let served = Server::bind(
-        Arc::new(bank),
+        Arc::new(policy),
         ServerConfig {
             addr: SocketAddr::from(([127, 0, 0, 1], 0)),
             ..ServerConfig::default()

@@ -1,22 +1,24 @@
-//! [`RobotEnv`]: the orchestrator's [`Environment`] when the robot drives.
+//! [`RobotEnv`]: the orchestrator's environment when the robot drives.
 //!
 //! The orchestrator pulls (observe, act, hold); the robot pushes requests. The
 //! bridge keeps exactly one robot request unanswered while the orchestrator
-//! computes: `act(rows)` answers it with that chunk and returns the frames the next
-//! request carries; `hold(n)` answers with an empty chunk and `grasp.hold = k`
-//! until `n` frames have come in; `observe()` is the latest request. When the robot
-//! leaves (the bank drops the task's session), every call returns at once with no
-//! frame and the task thread drops the orchestrator at its next await.
+//! computes: `act(rows)` answers it with that chunk and completes when the next
+//! request brings its frames; `hold(n)` answers with an empty chunk and
+//! `grasp.hold = k` until `n` frames have come in; `observe()` is the latest request.
+//!
+//! The environment and its connection share one [`Exchange`]: the connection puts
+//! the robot's request there and polls the task ([`crate::task`]) until the task
+//! puts its answer there (or ends). The task is polled by its connection only, on
+//! the server's runtime, and only while a request is pending, so waiting for the
+//! next request needs no waker: the next poll comes with it. When the robot
+//! leaves, the connection drops the task where it waits.
 
 use crate::status::{Phase, Status};
 use grasp_core::{Frame, Vocab};
 use grasp_openpi::{NdArray, Value};
-use grasp_run::{Environment, Observation};
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc::Receiver;
+use grasp_run::{AsyncEnvironment, Observation, SkillTarget};
 use std::sync::{Arc, Mutex};
-use tokio::sync::mpsc::UnboundedSender;
-use tokio::sync::Notify;
+use std::task::Poll;
 
 /// One robot request, its frames already read and checked.
 #[derive(Debug)]
@@ -33,38 +35,27 @@ pub(crate) struct Answer {
     pub done: bool,
 }
 
-/// The task's end of the robot's requests: an error text ends the task.
-pub(crate) type AnswerTx = UnboundedSender<Result<Answer, String>>;
-
-/// Set when the robot is gone: the environment stops waiting, the task thread
-/// stops the orchestrator.
+/// The robot's pending request (put by the connection, taken by the environment)
+/// and the task's answer to it (put by the environment, taken by the connection).
 #[derive(Debug, Default)]
-pub(crate) struct Abort {
-    flag: AtomicBool,
-    notify: Notify,
+pub(crate) struct Exchange {
+    pub request: Option<Request>,
+    pub answer: Option<Answer>,
 }
 
-impl Abort {
-    pub fn set(&self) {
-        self.flag.store(true, Ordering::SeqCst);
-        self.notify.notify_one();
-    }
-    pub fn is_set(&self) -> bool {
-        self.flag.load(Ordering::SeqCst)
-    }
-    pub async fn wait(&self) {
-        if !self.is_set() {
-            self.notify.notified().await;
-        }
-    }
+/// The exchange shared by a connection and its task.
+pub(crate) type SharedExchange = Arc<Mutex<Exchange>>;
+
+/// Locks, whether or not a panic poisoned the lock (the data stays consistent:
+/// each field is replaced whole).
+pub(crate) fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|p| p.into_inner())
 }
 
-/// The robot behind [`Environment`], request by request (module docs).
+/// The robot behind [`AsyncEnvironment`], request by request (module docs).
 pub struct RobotEnv {
-    rx: Receiver<Request>,
-    tx: AnswerTx,
+    exchange: SharedExchange,
     status: Arc<Mutex<Status>>,
-    abort: Arc<Abort>,
     latest: Value,
     pending: Vec<Frame>,
     vocab: Vocab,
@@ -74,19 +65,15 @@ pub struct RobotEnv {
 
 impl RobotEnv {
     pub(crate) fn new(
-        rx: Receiver<Request>,
-        tx: AnswerTx,
+        exchange: SharedExchange,
         status: Arc<Mutex<Status>>,
-        abort: Arc<Abort>,
         vocab: Vocab,
         fps: f64,
         action_dim: usize,
     ) -> RobotEnv {
         RobotEnv {
-            rx,
-            tx,
+            exchange,
             status,
-            abort,
             latest: Value::Map(Vec::new()),
             pending: Vec::new(),
             vocab,
@@ -95,54 +82,41 @@ impl RobotEnv {
         }
     }
 
-    /// Waits for the robot's next request; false when it is gone.
-    pub(crate) fn next_request(&mut self) -> bool {
-        if self.abort.is_set() {
-            return false;
-        }
-        match self.rx.recv() {
-            Ok(r) => {
-                self.latest = r.obs;
-                self.pending.extend(r.frames);
-                true
-            }
-            Err(_) => {
-                self.abort.set();
-                false
-            }
-        }
+    /// Waits for the robot's next request (module docs: the connection polls the
+    /// task again when it has put one).
+    pub(crate) async fn next_request(&mut self) {
+        let exchange = &self.exchange;
+        let r = std::future::poll_fn(|_| match lock(exchange).request.take() {
+            Some(r) => Poll::Ready(r),
+            None => Poll::Pending,
+        })
+        .await;
+        self.latest = r.obs;
+        self.pending.extend(r.frames);
     }
 
-    /// The status shared with the task thread.
+    /// The status shared with the task.
     pub(crate) fn status_handle(&self) -> Arc<Mutex<Status>> {
         self.status.clone()
     }
 
     fn status(&self) -> std::sync::MutexGuard<'_, Status> {
-        self.status.lock().unwrap_or_else(|p| p.into_inner())
+        lock(&self.status)
     }
 
-    /// Answers the pending request, then waits for the next; false when the robot
-    /// is gone.
-    fn answer(&mut self, actions: NdArray, hold: Option<usize>) -> bool {
-        if self.abort.is_set() {
-            return false;
-        }
+    /// Answers the pending request, then waits for the next.
+    async fn answer(&mut self, actions: NdArray, hold: Option<usize>) {
         let grasp = self.status().to_value(hold);
-        let sent = self.tx.send(Ok(Answer {
+        lock(&self.exchange).answer = Some(Answer {
             actions,
             grasp,
             done: false,
-        }));
-        if sent.is_err() {
-            self.abort.set();
-            return false;
-        }
-        self.next_request()
+        });
+        self.next_request().await;
     }
 }
 
-impl Environment for RobotEnv {
+impl AsyncEnvironment for RobotEnv {
     fn observe(&mut self) -> Observation {
         let mut obs = Observation::default();
         if let Value::Map(entries) = &self.latest {
@@ -163,7 +137,7 @@ impl Environment for RobotEnv {
         obs
     }
 
-    fn act(&mut self, rows: &[Vec<f32>]) -> Vec<Frame> {
+    async fn act(&mut self, rows: &[Vec<f32>]) -> Vec<Frame> {
         if !rows.is_empty() {
             self.status().phase = Phase::Acting;
             let dim = rows[0].len();
@@ -173,12 +147,12 @@ impl Environment for RobotEnv {
                 .collect();
             let chunk = NdArray::from_slice(vec![rows.len(), dim], &flat)
                 .unwrap_or_else(|_| NdArray::filled_f32(0, self.action_dim, 0.0));
-            self.answer(chunk, None);
+            self.answer(chunk, None).await;
         }
         std::mem::take(&mut self.pending)
     }
 
-    fn hold(&mut self, frames: usize) -> Vec<Frame> {
+    async fn hold(&mut self, frames: usize) -> Vec<Frame> {
         {
             let mut s = self.status();
             if s.phase == Phase::Acting {
@@ -188,9 +162,7 @@ impl Environment for RobotEnv {
         let mut out = std::mem::take(&mut self.pending);
         while out.len() < frames {
             let empty = NdArray::filled_f32(0, self.action_dim, 0.0);
-            if !self.answer(empty, Some(frames - out.len())) {
-                break;
-            }
+            self.answer(empty, Some(frames - out.len())).await;
             out.append(&mut self.pending);
         }
         out
@@ -210,4 +182,6 @@ impl Environment for RobotEnv {
         s.attempt = attempt;
         s.phase = Phase::Acting;
     }
+
+    fn skill_target(&mut self, _target: &SkillTarget) {}
 }

@@ -10,11 +10,11 @@
 //! skill), a `grasp` entry saying where the task stands ([`status`]), and `done:
 //! true` when the task is over.
 //!
-//! * [`task`]: the served bank (one skill, `grasp_task`, on the bank's own wire,
-//!   limits, key and size rules) and its backend, whose every run is one task on a
-//!   thread of its own running today's [`grasp_run::Orchestrator`].
-//! * [`env`](mod@env): [`RobotEnv`], the orchestrator's environment whose observe and
-//!   act wait for the robot's requests.
+//! * [`task`]: the served task, a [`grasp_openpi::Policy`] (the wire's key, size,
+//!   time and connection rules) whose every connection runs one task at a time:
+//!   today's [`grasp_run::Orchestrator`], polled on the connection's own tokio task.
+//! * [`env`](mod@env): [`RobotEnv`], the orchestrator's environment whose act and
+//!   hold wait for the robot's requests.
 //! * [`frames`]: reading `grasp/frame` / `grasp/frames` with the native reader.
 //! * [`status`]: the reply's `grasp` entry.
 //! * [`perception`]: the frame of a request from its camera image, by a model on
@@ -32,4 +32,7 @@ pub use env::RobotEnv;
 pub use frames::FrameParser;
 pub use perception::{Perception, RgbImage, ServedPerception};
 pub use status::{Phase, Status};
-pub use task::{task_bank, task_bank_with, ServeConfig, ServeError, Task, TaskBackend, TASK_SKILL};
+pub use task::{
+    task_policy, task_policy_with, CallError, ServeConfig, ServeError, Task, TaskConnection,
+    TaskFailure, TaskPolicy, TASK_SKILL,
+};

@@ -1,31 +1,45 @@
-//! The task as a policy: a bank backend whose every run is one whole task.
+//! The task as a policy: every connection's task is one whole task.
 //!
-//! `grasp serve` is a policy bank with a single skill, `grasp_task`, served by
-//! [`TaskBackend`] (so the bank's wire, codec, key, size, time and connection rules
-//! apply unchanged). The bank starts a run at a connection's first request (and on
-//! `restart: true`, and after a task ended): [`TaskBackend::start`] spawns a task
-//! thread running today's [`Orchestrator`] over a [`RobotEnv`]; each request of
-//! the robot goes to that thread and its answer comes back as the reply. The bank
-//! cancels the run when the robot leaves, goes silent past the server's idle
-//! timeout, or sends a request that fails; the thread then stops at its next await.
+//! `grasp serve` is a [`Policy`] of the openpi wire ([`grasp_openpi::Server`] serves
+//! it, with its key, size, time and connection rules). Its metadata lists the task
+//! and the one policy it is on the wire, `grasp_task` ([`TASK_SKILL`], in the same
+//! `skills` form as a bank's). Each connection is a [`TaskConnection`]: its first
+//! request (and one with `restart: true`, and the first after a task ended) starts
+//! a task, today's [`Orchestrator`] over a [`RobotEnv`]; each request of the robot
+//! is handed to the task, which runs on the connection's own tokio task until it
+//! answers (a chunk, a hold, or the task's end). No thread and no runtime of its
+//! own: the orchestrator's awaits are the robot's next request and the skills'
+//! bank. The task is dropped where it waits when the robot leaves, goes silent past
+//! the server's idle timeout, sends a request that fails, or the task's time is up.
+//!
+//! The reply map is a bank's, so a client of the bank reads it as it reads a
+//! skill's: `actions` (`[horizon, dim]` f32), `done`, `done_reason` (`task_done`,
+//! `time_limit`, nil), `skill` (`grasp_task`), `step` (the request's number in the
+//! task), `server_timing` (`infer_ms`, `prev_total_ms`) and `grasp` ([`Status`]).
+//! A request may name the policy (`skill: "grasp_task"`; another name is an error
+//! listing it); a `prompt` is not read (the task is the only one).
 
-use crate::env::{Abort, Answer, AnswerTx, Request, RobotEnv};
+use crate::env::{lock, Answer, Request, RobotEnv, SharedExchange};
 use crate::frames::{FrameParser, FRAMES_KEY, FRAME_KEY};
 use crate::perception::ServedPerception;
 use crate::status::{outcome_word, result_value, Phase, Status};
-use grasp_bank::{
-    Backend, BackendError, BackendSpec, Bank, BankBuilder, BankConfig, BankError, BoxFuture,
-    ClientSkills, Session, SkillSpec, Step,
-};
+use grasp_bank::bounds::check_chunk;
+use grasp_bank::{BackendSpec, ClientSkills, MatchError, RegistryError, SkillSpec};
 use grasp_core::Vocab;
 use grasp_domain::Domain;
-use grasp_openpi::{Client, ClientConfig, NdArray, Value};
+use grasp_openpi::value::shape_text;
+use grasp_openpi::{Client, ClientConfig, NdArray, Policy, PolicySession, Value};
 use grasp_run::goal::{run_goal_instances, GoalAtom};
 use grasp_run::orchestrator::skills_for;
 use grasp_run::{ActionOutcome, Orchestrator, RunConfig, TaskAction};
+use std::future::Future;
+use std::pin::Pin;
 use std::sync::{Arc, Mutex};
+use std::task::Poll;
+use std::time::{Duration, Instant};
 
-/// The name of the one skill of `grasp serve`'s bank.
+/// The name of the served task on the wire: the one entry of the metadata's
+/// `skills`, and every reply's `skill`.
 pub const TASK_SKILL: &str = "grasp_task";
 
 /// What the served policy does.
@@ -68,7 +82,8 @@ pub struct ServeConfig {
     /// Observation keys the skills need besides the frames (`state`, camera
     /// images...), announced in the metadata.
     pub observation_keys: Vec<String>,
-    /// Longest time of one task, in seconds (the bank's time limit of a run).
+    /// Longest time of one task, in seconds (a task that runs longer is cut: its reply
+    /// says `done`, `time_limit`).
     pub max_task_seconds: f64,
 }
 
@@ -87,9 +102,49 @@ pub enum ServeError {
     /// The skills' bank has no skill.
     #[error("the policy bank at {0} lists no skill in its metadata (a plain openpi server?): grasp serve needs a bank with skill signatures")]
     NoSkills(String),
-    /// Building the served bank failed.
+    /// The task's entry in the metadata is invalid (`max_task_seconds` out of
+    /// bounds, an action wider than the bank's bound...), in the skill registry's
+    /// words.
     #[error(transparent)]
-    Bank(#[from] BankError),
+    Task(#[from] RegistryError),
+}
+
+/// Why a request failed. Sent to the robot as the error text (then close 1011),
+/// in the words of the bank's own errors.
+#[derive(Debug, thiserror::Error)]
+pub enum CallError {
+    /// A key the server reads has the wrong type.
+    #[error("observation key `{key}`: {message}")]
+    BadKey {
+        /// The key.
+        key: &'static str,
+        /// What is wrong.
+        message: String,
+    },
+    /// `skill` names another policy than [`TASK_SKILL`].
+    #[error(transparent)]
+    Match(#[from] MatchError),
+    /// The task failed (the task then ends).
+    #[error("skill {:?} ({describe}): {source}", TASK_SKILL)]
+    Task {
+        /// The served task in a few words (where its skills are).
+        describe: String,
+        /// Why.
+        #[source]
+        source: TaskFailure,
+    },
+}
+
+/// Why the task failed a request.
+#[derive(Debug, thiserror::Error)]
+pub enum TaskFailure {
+    /// The request's frames or camera image are wrong (the frame reader's or the
+    /// perception's words).
+    #[error("bad observation: {0}")]
+    BadObservation(String),
+    /// The task itself failed (the skills' bank is gone, a chunk out of bounds...).
+    #[error("policy failed: {0}")]
+    Failed(String),
 }
 
 /// The vocabulary the live graph of every task starts with (frames are read
@@ -139,19 +194,48 @@ fn task_vocab(cfg: &ServeConfig) -> Vocab {
     v
 }
 
-/// The served bank: one skill, [`TASK_SKILL`], whose runs are tasks. It connects
-/// to the skills' bank once to read their signatures, so the metadata can list each
-/// action with the skills it maps to.
-pub async fn task_bank(cfg: ServeConfig) -> Result<Bank, ServeError> {
-    task_bank_with(cfg, None).await
+/// The served task (module docs): built by [`task_policy`], served by
+/// [`grasp_openpi::Server`].
+pub struct TaskPolicy {
+    cfg: Arc<ServeConfig>,
+    vocab: Vocab,
+    action_dim: usize,
+    perception: Option<ServedPerception>,
+    limit: Duration,
+    describe: String,
+    metadata: Value,
 }
 
-/// [`task_bank`] with perception on the server: requests with a camera image and
+impl std::fmt::Debug for TaskPolicy {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("TaskPolicy")
+            .field("skills", &self.cfg.bank_url)
+            .field("action_dim", &self.action_dim)
+            .finish()
+    }
+}
+
+/// The served task: it connects to the skills' bank once to read their
+/// signatures, so the metadata can list each action with the skills it maps to.
+///
+/// # Errors
+///
+/// [`ServeError::Skills`] when the bank cannot be reached, [`ServeError::NoSkills`]
+/// when it lists none, [`ServeError::Task`] when `max_task_seconds` is out of bounds.
+pub async fn task_policy(cfg: ServeConfig) -> Result<TaskPolicy, ServeError> {
+    task_policy_with(cfg, None).await
+}
+
+/// [`task_policy`] with perception on the server: requests with a camera image and
 /// no frame get the frame `perception`'s model sees ([`crate::perception`]).
-pub async fn task_bank_with(
+///
+/// # Errors
+///
+/// As [`task_policy`].
+pub async fn task_policy_with(
     cfg: ServeConfig,
     perception: Option<ServedPerception>,
-) -> Result<Bank, ServeError> {
+) -> Result<TaskPolicy, ServeError> {
     let client = Client::connect(
         &cfg.bank_url,
         ClientConfig {
@@ -225,6 +309,8 @@ pub async fn task_bank_with(
             keys.push(Value::from(p.image_key.as_str()));
         }
     }
+    // The task's entry in `skills`, as a bank lists a skill: clients that read a
+    // bank's metadata read this one too.
     let mut spec = SkillSpec::new(
         TASK_SKILL,
         "Perform the learned task (GraSP-VLA Phase II: every action with its skills)",
@@ -233,30 +319,22 @@ pub async fn task_bank_with(
     spec.action_dim = action_dim;
     spec.limits.max_steps = u32::MAX;
     spec.limits.max_seconds = cfg.max_task_seconds;
-    let horizon = cfg.horizon;
-    let fps = cfg.fps;
+    spec.validate()?;
     let mut vocab = task_vocab(&cfg);
     for p in perception.iter().flat_map(|p| &p.predicates) {
         vocab.predicates.intern(p);
     }
-    let backend = Arc::new(TaskBackend {
-        vocab,
-        action_dim,
-        cfg: Arc::new(cfg),
-        perception,
-    });
-    BankBuilder::new()
-        .config(BankConfig {
-            single_policy: true,
-            ..BankConfig::default()
-        })
-        .skill(spec, backend)
-        .metadata("task", task)
-        .metadata("observation_keys", Value::Array(keys))
-        .metadata("action_dim", Value::from(action_dim as i64))
-        .metadata("action_horizon", Value::from(horizon as i64))
-        .metadata("fps", Value::from(fps))
-        .metadata(
+    let metadata = Value::map([
+        ("server", Value::from("grasp-bank")),
+        ("version", Value::from(env!("CARGO_PKG_VERSION"))),
+        ("protocol", Value::from("openpi")),
+        ("skills", Value::Array(vec![spec.to_value()])),
+        ("task", task),
+        ("observation_keys", Value::Array(keys)),
+        ("action_dim", Value::from(action_dim as i64)),
+        ("action_horizon", Value::from(cfg.horizon as i64)),
+        ("fps", Value::from(cfg.fps)),
+        (
             "skill_bank",
             Value::Array(
                 skills
@@ -264,268 +342,381 @@ pub async fn task_bank_with(
                     .map(|s| Value::from(s.name.as_str()))
                     .collect(),
             ),
-        )
-        .build()
-        .await
-        .map_err(ServeError::from)
+        ),
+    ]);
+    Ok(TaskPolicy {
+        describe: format!("grasp task over the skills at {}", cfg.bank_url),
+        limit: Duration::from_secs_f64(spec.limits.max_seconds),
+        vocab,
+        action_dim,
+        cfg: Arc::new(cfg),
+        perception,
+        metadata,
+    })
 }
 
-/// The backend of [`TASK_SKILL`] (module docs).
-pub struct TaskBackend {
-    cfg: Arc<ServeConfig>,
-    vocab: Vocab,
-    action_dim: usize,
-    perception: Option<ServedPerception>,
-}
-
-impl Backend for TaskBackend {
-    fn start<'a>(
-        &'a self,
-        _skill: &'a SkillSpec,
-    ) -> BoxFuture<'a, Result<Box<dyn Session>, BackendError>> {
-        Box::pin(async move {
-            let (req_tx, req_rx) = std::sync::mpsc::channel::<Request>();
-            let (ans_tx, ans_rx) = tokio::sync::mpsc::unbounded_channel();
-            let abort = Arc::new(Abort::default());
-            let env = RobotEnv::new(
-                req_rx,
-                ans_tx.clone(),
-                Arc::new(Mutex::new(Status::new(0))),
-                abort.clone(),
-                self.vocab.clone(),
-                self.cfg.fps,
-                self.action_dim,
-            );
-            let cfg = self.cfg.clone();
-            let dim = self.action_dim;
-            let a = abort.clone();
-            std::thread::Builder::new()
-                .name("grasp-task".into())
-                .spawn(move || task_thread(cfg, env, ans_tx, a, dim))
-                .map_err(|e| BackendError::Other(Box::new(e)))?;
-            Ok(Box::new(TaskSession {
-                tx: Some(req_tx),
-                rx: ans_rx,
-                parser: FrameParser::new(self.vocab.clone(), self.cfg.fps),
-                abort,
-                perception: self.perception.clone(),
-            }) as Box<dyn Session>)
-        })
-    }
-
-    fn describe(&self) -> String {
-        format!("grasp task over the skills at {}", self.cfg.bank_url)
+impl TaskPolicy {
+    /// The metadata map sent on every connect: `server`, `version`, `protocol`,
+    /// `skills` (the task's one entry, [`TASK_SKILL`]), `task` (the actions with the
+    /// skills each maps to, or the goal), `observation_keys`, `action_dim`,
+    /// `action_horizon`, `fps`, `skill_bank` (the skills' names).
+    pub fn metadata(&self) -> &Value {
+        &self.metadata
     }
 }
 
-/// One task on one connection: requests to the task thread, its answers back.
-struct TaskSession {
-    tx: Option<std::sync::mpsc::Sender<Request>>,
-    rx: tokio::sync::mpsc::UnboundedReceiver<Result<Answer, String>>,
-    parser: FrameParser,
-    abort: Arc<Abort>,
-    perception: Option<ServedPerception>,
-}
+impl Policy for TaskPolicy {
+    type Session = TaskConnection;
 
-impl Drop for TaskSession {
-    fn drop(&mut self) {
-        self.tx = None;
-        self.abort.set();
-    }
-}
-
-impl Session for TaskSession {
-    fn infer<'a>(
-        &'a mut self,
-        observation: &'a Value,
-    ) -> BoxFuture<'a, Result<Step, BackendError>> {
-        Box::pin(async move {
-            let perceived = match &self.perception {
-                Some(p) => p
-                    .complete(observation, self.parser.next_index())
-                    .await
-                    .map_err(BackendError::BadObservation)?,
-                None => None,
-            };
-            let observation = perceived.as_ref().unwrap_or(observation);
-            let frames = self
-                .parser
-                .parse(observation)
-                .map_err(BackendError::BadObservation)?;
-            let tx = self
-                .tx
-                .as_ref()
-                .ok_or_else(|| BackendError::Policy("the task is over".into()))?;
-            tx.send(Request {
-                obs: observation.clone(),
-                frames,
-            })
-            .map_err(|_| BackendError::Policy("the task thread ended".into()))?;
-            match self.rx.recv().await {
-                Some(Ok(a)) => {
-                    let mut step = Step::actions(a.actions);
-                    step.extra.push(("grasp".into(), a.grasp));
-                    if a.done {
-                        step.done = Some("task_done".into());
-                        self.tx = None;
-                    }
-                    Ok(step)
-                }
-                Some(Err(e)) => {
-                    self.tx = None;
-                    Err(BackendError::Policy(e))
-                }
-                None => Err(BackendError::Policy(
-                    "the task thread ended without an answer".into(),
-                )),
-            }
-        })
+    fn metadata(&self) -> &Value {
+        &self.metadata
     }
 
-    fn cancel(&mut self) -> BoxFuture<'_, ()> {
-        self.tx = None;
-        self.abort.set();
-        Box::pin(async {})
-    }
-}
-
-/// The task thread: waits for the first request, runs the orchestrator over the
-/// robot, answers the last request with the task's end.
-fn task_thread(
-    cfg: Arc<ServeConfig>,
-    mut env: RobotEnv,
-    tx: AnswerTx,
-    abort: Arc<Abort>,
-    dim: usize,
-) {
-    let rt = match tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-    {
-        Ok(rt) => rt,
-        Err(e) => {
-            let _ = tx.send(Err(format!("cannot start the task's runtime: {e}")));
-            return;
+    fn connect(self: &Arc<Self>) -> TaskConnection {
+        TaskConnection {
+            policy: self.clone(),
+            run: None,
+            prev_total: None,
         }
-    };
-    if !env.next_request() {
-        return;
     }
-    let status = env.status_handle();
-    let fail = |m: String| {
-        let _ = tx.send(Err(m));
-    };
-    let body = async {
-        let client = Client::connect(
-            &cfg.bank_url,
-            ClientConfig {
-                api_key: cfg.bank_api_key.clone(),
-                ..ClientConfig::default()
-            },
-        )
-        .await
-        .map_err(|e| format!("the policy bank with the skills at {}: {e}", cfg.bank_url))?;
-        let mut o = Orchestrator::new(env, client, cfg.run.clone())
-            .await
-            .map_err(|e| e.to_string())?;
-        let (results, summary) = match &cfg.task {
-            Task::Actions(actions) => {
-                lock(&status).actions = actions.len();
-                let mut results = Vec::with_capacity(actions.len());
-                for (i, a) in actions.iter().enumerate() {
-                    {
-                        let mut s = lock(&status);
-                        s.action = Some(i);
-                        s.skill = None;
-                        s.attempt = 0;
-                        s.phase = Phase::CheckingPreconditions;
-                    }
-                    let r = o.run_action(i, a).await;
-                    lock(&status).last = Some(result_value(&r));
-                    results.push(r);
+}
+
+/// One robot's connection: at most one task at a time (module docs).
+pub struct TaskConnection {
+    policy: Arc<TaskPolicy>,
+    run: Option<Run>,
+    prev_total: Option<Duration>,
+}
+
+/// A task in progress on a connection.
+struct Run {
+    task: TaskRun,
+    started: Instant,
+    steps: u32,
+}
+
+/// The orchestrator's future: the task's end (the last reply's `grasp`) or why it
+/// failed.
+type TaskBody = Pin<Box<dyn Future<Output = Result<Value, String>> + Send>>;
+
+/// One task: the robot's requests go to the orchestrator through the exchange.
+struct TaskRun {
+    exchange: SharedExchange,
+    /// `None` once the task ended.
+    body: Option<TaskBody>,
+    parser: FrameParser,
+}
+
+impl TaskConnection {
+    /// Runs one request (an observation map) and returns the reply map.
+    ///
+    /// # Errors
+    ///
+    /// [`CallError`]: a `skill` or `restart` key of the wrong type, another
+    /// policy's name, or the task failed (it is then over).
+    pub async fn call(&mut self, mut obs: Value) -> Result<Value, CallError> {
+        match obs.remove("skill") {
+            None | Some(Value::Nil) => {}
+            Some(Value::Str(s)) if s == TASK_SKILL => {}
+            Some(Value::Str(s)) => {
+                return Err(MatchError::UnknownSkill {
+                    name: s,
+                    known: vec![TASK_SKILL.to_owned()],
                 }
-                let done = results
-                    .iter()
-                    .filter(|r| r.outcome == ActionOutcome::Done)
-                    .count();
-                let summary = Value::map([
-                    (
-                        "outcome",
-                        Value::from(if done == results.len() {
-                            "done"
-                        } else {
-                            "failed"
-                        }),
-                    ),
-                    (
-                        "message",
-                        Value::from(format!("{done}/{} actions done", results.len()).as_str()),
-                    ),
-                ]);
-                (results, summary)
+                .into())
             }
-            Task::Goal {
-                domain,
-                goal,
-                replans,
-            } => {
-                lock(&status).phase = Phase::CheckingPreconditions;
-                let r = run_goal_instances(&mut o, domain, goal, *replans).await;
-                let reached = r.outcome == grasp_run::goal::GoalOutcome::Reached;
-                let summary = Value::map([
-                    (
-                        "outcome",
-                        Value::from(if reached { "done" } else { "failed" }),
-                    ),
-                    ("message", Value::from(r.outcome.to_string().as_str())),
-                    ("plans", Value::from(r.plans as i64)),
-                ]);
-                (r.steps, summary)
+            Some(v) => {
+                return Err(CallError::BadKey {
+                    key: "skill",
+                    message: format!("must be a str, got {}", v.kind()),
+                })
+            }
+        }
+        let restart = match obs.remove("restart") {
+            None | Some(Value::Nil) => false,
+            Some(Value::Bool(b)) => b,
+            Some(v) => {
+                return Err(CallError::BadKey {
+                    key: "restart",
+                    message: format!("must be a bool, got {}", v.kind()),
+                })
             }
         };
-        let mut s = lock(&status);
-        s.phase = Phase::Done;
-        s.action = None;
-        s.skill = None;
-        let mut grasp = s.to_value(None);
-        grasp.insert("task", summary);
-        grasp.insert(
-            "results",
-            Value::Array(results.iter().map(result_value).collect()),
-        );
-        grasp.insert(
-            "outcomes",
-            Value::Array(
-                results
-                    .iter()
-                    .map(|r| Value::from(outcome_word(&r.outcome)))
-                    .collect(),
-            ),
-        );
-        Ok::<Value, String>(grasp)
-    };
-    let outcome = rt.block_on(async {
-        tokio::select! {
-            biased;
-            _ = abort.wait() => None,
-            r = body => Some(r),
+        let policy = self.policy.clone();
+        let failed = |source| CallError::Task {
+            describe: policy.describe.clone(),
+            source,
+        };
+        if restart {
+            self.run = None;
         }
-    });
-    match outcome {
-        None => {}
-        Some(Ok(grasp)) => {
-            let _ = tx.send(Ok(Answer {
-                actions: NdArray::filled_f32(0, dim, 0.0),
-                grasp,
-                done: true,
-            }));
+        let run = self.run.get_or_insert_with(|| Run {
+            task: TaskRun::start(&policy),
+            started: Instant::now(),
+            steps: 0,
+        });
+        let left = policy.limit.saturating_sub(run.started.elapsed());
+        run.steps += 1;
+        let step_no = run.steps;
+        let t0 = Instant::now();
+        let outcome = if left.is_zero() {
+            None
+        } else {
+            tokio::time::timeout(left, run.task.step(&obs, &policy))
+                .await
+                .ok()
+        };
+        let infer = t0.elapsed();
+        let (actions, done, grasp) = match outcome {
+            None => {
+                self.run = None;
+                let empty = NdArray::filled_f32(0, policy.action_dim, 0.0);
+                (empty, Some("time_limit"), None)
+            }
+            Some(Err(e)) => {
+                self.run = None;
+                return Err(failed(e));
+            }
+            Some(Ok(a)) => {
+                // The bank's bounds on a reply's chunk, as for any skill's.
+                let bad = match *a.actions.shape() {
+                    [h, d] => check_chunk(h, d).err(),
+                    _ => None,
+                };
+                let actions = match (bad, a.actions.to_f32_array()) {
+                    (Some(m), _) => {
+                        self.run = None;
+                        return Err(failed(TaskFailure::Failed(m)));
+                    }
+                    (None, Some(x)) if x.shape().len() == 2 => x,
+                    (None, _) => {
+                        self.run = None;
+                        return Err(failed(TaskFailure::Failed(format!(
+                            "actions must be a numeric [horizon, dim] array, got {} {}",
+                            a.actions.dtype().numpy_str(),
+                            shape_text(a.actions.shape())
+                        ))));
+                    }
+                };
+                let done = if a.done {
+                    Some("task_done")
+                } else if step_no == u32::MAX {
+                    Some("step_limit")
+                } else if run.started.elapsed() >= policy.limit {
+                    Some("time_limit")
+                } else {
+                    None
+                };
+                if done.is_some() {
+                    self.run = None;
+                }
+                (actions, done, Some(a.grasp))
+            }
+        };
+        let mut timing = vec![(Value::from("infer_ms"), Value::Float(ms(infer)))];
+        if let Some(p) = self.prev_total {
+            timing.push((Value::from("prev_total_ms"), Value::Float(ms(p))));
         }
-        Some(Err(m)) => fail(m),
+        let mut reply = vec![
+            (Value::from("actions"), Value::NdArray(actions)),
+            (Value::from("done"), Value::Bool(done.is_some())),
+            (Value::from("done_reason"), Value::from(done)),
+            (Value::from("skill"), Value::from(TASK_SKILL)),
+            (Value::from("step"), Value::from(step_no)),
+            (Value::from("server_timing"), Value::Map(timing)),
+        ];
+        if let Some(g) = grasp {
+            reply.push((Value::from("grasp"), g));
+        }
+        Ok(Value::Map(reply))
     }
 }
 
-fn lock(s: &Mutex<Status>) -> std::sync::MutexGuard<'_, Status> {
-    s.lock().unwrap_or_else(|p| p.into_inner())
+impl PolicySession for TaskConnection {
+    type Error = CallError;
+
+    fn call(&mut self, request: Value) -> impl Future<Output = Result<Value, CallError>> + Send {
+        TaskConnection::call(self, request)
+    }
+
+    fn record_total(&mut self, total: Duration) {
+        self.prev_total = Some(total);
+    }
+
+    /// Drops the task where it waits.
+    async fn end(&mut self) {
+        self.run = None;
+    }
+}
+
+fn ms(d: Duration) -> f64 {
+    d.as_secs_f64() * 1000.0
+}
+
+impl TaskRun {
+    /// A new task, waiting for its first request.
+    fn start(policy: &TaskPolicy) -> TaskRun {
+        let exchange = SharedExchange::default();
+        let env = RobotEnv::new(
+            exchange.clone(),
+            Arc::new(Mutex::new(Status::new(0))),
+            policy.vocab.clone(),
+            policy.cfg.fps,
+            policy.action_dim,
+        );
+        TaskRun {
+            exchange,
+            body: Some(Box::pin(run_task(policy.cfg.clone(), env))),
+            parser: FrameParser::new(policy.vocab.clone(), policy.cfg.fps),
+        }
+    }
+
+    /// Hands one request to the task and runs the task until it answers.
+    async fn step(
+        &mut self,
+        observation: &Value,
+        policy: &TaskPolicy,
+    ) -> Result<Answer, TaskFailure> {
+        let perceived = match &policy.perception {
+            Some(p) => p
+                .complete(observation, self.parser.next_index())
+                .await
+                .map_err(TaskFailure::BadObservation)?,
+            None => None,
+        };
+        let observation = perceived.as_ref().unwrap_or(observation);
+        let frames = self
+            .parser
+            .parse(observation)
+            .map_err(TaskFailure::BadObservation)?;
+        let body = self
+            .body
+            .as_mut()
+            .ok_or_else(|| TaskFailure::Failed("the task is over".into()))?;
+        lock(&self.exchange).request = Some(Request {
+            obs: observation.clone(),
+            frames,
+        });
+        let exchange = &self.exchange;
+        // The task runs until it puts its answer (then waits for the next request,
+        // which only the next step brings) or ends.
+        let answered = std::future::poll_fn(|cx| {
+            if let Poll::Ready(end) = body.as_mut().poll(cx) {
+                return Poll::Ready(Err(end));
+            }
+            match lock(exchange).answer.take() {
+                Some(a) => Poll::Ready(Ok(a)),
+                None => Poll::Pending,
+            }
+        })
+        .await;
+        match answered {
+            Ok(a) => Ok(a),
+            Err(end) => {
+                self.body = None;
+                let grasp = end.map_err(TaskFailure::Failed)?;
+                Ok(Answer {
+                    actions: NdArray::filled_f32(0, policy.action_dim, 0.0),
+                    grasp,
+                    done: true,
+                })
+            }
+        }
+    }
+}
+
+/// The task: waits for the first request, runs the orchestrator over the robot,
+/// and ends with the `grasp` entry of the last reply (every action's result).
+async fn run_task(cfg: Arc<ServeConfig>, mut env: RobotEnv) -> Result<Value, String> {
+    env.next_request().await;
+    let status = env.status_handle();
+    let client = Client::connect(
+        &cfg.bank_url,
+        ClientConfig {
+            api_key: cfg.bank_api_key.clone(),
+            ..ClientConfig::default()
+        },
+    )
+    .await
+    .map_err(|e| format!("the policy bank with the skills at {}: {e}", cfg.bank_url))?;
+    let mut o = Orchestrator::new(env, client, cfg.run.clone())
+        .await
+        .map_err(|e| e.to_string())?;
+    let (results, summary) = match &cfg.task {
+        Task::Actions(actions) => {
+            lock(&status).actions = actions.len();
+            let mut results = Vec::with_capacity(actions.len());
+            for (i, a) in actions.iter().enumerate() {
+                {
+                    let mut s = lock(&status);
+                    s.action = Some(i);
+                    s.skill = None;
+                    s.attempt = 0;
+                    s.phase = Phase::CheckingPreconditions;
+                }
+                let r = o.run_action(i, a).await;
+                lock(&status).last = Some(result_value(&r));
+                results.push(r);
+            }
+            let done = results
+                .iter()
+                .filter(|r| r.outcome == ActionOutcome::Done)
+                .count();
+            let summary = Value::map([
+                (
+                    "outcome",
+                    Value::from(if done == results.len() {
+                        "done"
+                    } else {
+                        "failed"
+                    }),
+                ),
+                (
+                    "message",
+                    Value::from(format!("{done}/{} actions done", results.len()).as_str()),
+                ),
+            ]);
+            (results, summary)
+        }
+        Task::Goal {
+            domain,
+            goal,
+            replans,
+        } => {
+            lock(&status).phase = Phase::CheckingPreconditions;
+            let r = run_goal_instances(&mut o, domain, goal, *replans).await;
+            let reached = r.outcome == grasp_run::goal::GoalOutcome::Reached;
+            let summary = Value::map([
+                (
+                    "outcome",
+                    Value::from(if reached { "done" } else { "failed" }),
+                ),
+                ("message", Value::from(r.outcome.to_string().as_str())),
+                ("plans", Value::from(r.plans as i64)),
+            ]);
+            (r.steps, summary)
+        }
+    };
+    let mut s = lock(&status);
+    s.phase = Phase::Done;
+    s.action = None;
+    s.skill = None;
+    let mut grasp = s.to_value(None);
+    grasp.insert("task", summary);
+    grasp.insert(
+        "results",
+        Value::Array(results.iter().map(result_value).collect()),
+    );
+    grasp.insert(
+        "outcomes",
+        Value::Array(
+            results
+                .iter()
+                .map(|r| Value::from(outcome_word(&r.outcome)))
+                .collect(),
+        ),
+    );
+    Ok(grasp)
 }
 
 #[cfg(test)]

@@ -4,7 +4,7 @@
 
 use grasp_openpi::{Client, ClientConfig, Server, ServerConfig, ServerHandle, Value};
 use grasp_run::{RunConfig, TaskAction};
-use grasp_serve::{task_bank, ServeConfig, Task};
+use grasp_serve::{task_policy, ServeConfig, Task};
 use grasp_sim::skills::OutcomeModel;
 use grasp_sim::{Place, WorldConfig};
 use grasp_sim_robot::episode::{reproduce, serve_sim_bank};
@@ -53,11 +53,11 @@ fn config(url: &str) -> ServeConfig {
 }
 
 async fn serve(skills: &ServerHandle) -> ServerHandle {
-    let bank = task_bank(config(&format!("ws://{}", skills.local_addr())))
+    let policy = task_policy(config(&format!("ws://{}", skills.local_addr())))
         .await
         .unwrap();
     Server::bind(
-        Arc::new(bank),
+        Arc::new(policy),
         ServerConfig {
             addr: any_port(),
             ..ServerConfig::default()

@@ -5,7 +5,7 @@ use anyhow::{anyhow, Context, Result};
 use grasp_bank::{Backend, BackendSpec, Bank, Registry};
 use grasp_openpi::{Server, ServerConfig};
 use grasp_run::RunConfig;
-use grasp_serve::{task_bank_with, ServeConfig, Task};
+use grasp_serve::{task_policy_with, ServeConfig, Task};
 use grasp_sim_robot::SimBackend;
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -224,10 +224,10 @@ pub fn run(a: Args) -> Result<()> {
             observation_keys: keys,
             max_task_seconds: a.max_task_seconds,
         };
-        let bank = task_bank_with(cfg, perception)
+        let policy = task_policy_with(cfg, perception)
             .await
             .map_err(|e| anyhow!("{e}"))?;
-        if let Some(actions) = bank
+        if let Some(actions) = policy
             .metadata()
             .get("task")
             .and_then(|t| t.get("actions"))
@@ -259,7 +259,7 @@ pub fn run(a: Args) -> Result<()> {
             idle_timeout: Some(Duration::from_secs_f64(a.idle_timeout)),
             ..ServerConfig::default()
         };
-        let server = Server::bind(Arc::new(bank), server_cfg)
+        let server = Server::bind(Arc::new(policy), server_cfg)
             .await
             .map_err(|e| BadInput(anyhow!("{e}")))?
             .on_event(Arc::new(|e| eprintln!("{e}")));
