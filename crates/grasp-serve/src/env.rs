@@ -6,7 +6,7 @@
 //! request brings its frames; `hold(n)` answers with an empty chunk and
 //! `grasp.hold = k` until `n` frames have come in; `observe()` is the latest request.
 //!
-//! The environment and its connection share one [`Exchange`]: the connection puts
+//! The environment and its connection share one exchange: the connection puts
 //! the robot's request there and polls the task ([`crate::task`]) until the task
 //! puts its answer there (or ends). The task is polled by its connection only, on
 //! the server's runtime, and only while a request is pending, so waiting for the

@@ -23,7 +23,7 @@
 //! carries `restart: true` (the bank's own key for "start over", which
 //! `grasp-lerobot serve` and a chained bank honour by resetting the policy; other
 //! servers ignore an unknown key; `restart = false` leaves it out). A connection that
-//! drops is reopened and the request resent once (see [`crate::Client`]); when
+//! drops is reopened and the request resent once (see [`grasp_openpi::Client`]); when
 //! that fails too the call fails with [`BackendError::Dropped`] or
 //! [`BackendError::Unreachable`], naming the URL.
 //!
