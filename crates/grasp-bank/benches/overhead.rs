@@ -112,7 +112,7 @@ fn main() {
         let mut spec = SkillSpec::new("bench", "Run the benchmark");
         spec.limits = Limits {
             max_steps: u32::MAX,
-            max_seconds: 1e9,
+            max_seconds: grasp_bank::bounds::MAX_SECONDS,
         };
         let backend = Arc::new(ScriptedBackend::new(ScriptedConfig::default()));
         let bank = Bank::builder().skill(spec, backend).build().await.unwrap();
@@ -157,7 +157,7 @@ fn main() {
         let mut spec = SkillSpec::new("bench", "Run the benchmark");
         spec.limits = Limits {
             max_steps: u32::MAX,
-            max_seconds: 1e9,
+            max_seconds: grasp_bank::bounds::MAX_SECONDS,
         };
         let backend = Arc::new(ScriptedBackend::new(ScriptedConfig::default()));
         let bank = Arc::new(Bank::builder().skill(spec, backend).build().await.unwrap());
