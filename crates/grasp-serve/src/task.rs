@@ -12,6 +12,10 @@
 //! bank. The task is dropped where it waits when the robot leaves, goes silent past
 //! the server's idle timeout, sends a request that fails, or the task's time is up.
 //!
+//! Polled in place rather than spawned as a tokio task of its own: on a served
+//! episode (`grasp serve --sim`, 220 requests) under callgrind, a spawned task cost
+//! about 1.7% more instructions in all than polling in place, and saved none.
+//!
 //! The reply map is a bank's, so a client of the bank reads it as it reads a
 //! skill's: `actions` (`[horizon, dim]` f32), `done`, `done_reason` (`task_done`,
 //! `time_limit`, nil), `skill` (`grasp_task`), `step` (the request's number in the
