@@ -1,0 +1,200 @@
+//! The action orchestrator (paper III-D, Fig. 1 left).
+//!
+//! For each learned action, in order:
+//! 1. **Map** it to skills of the policy bank by their signatures: a single skill
+//!    whose effects bring about both the trigger and every positive effect if the
+//!    bank has one; otherwise first a skill whose effects bring about the trigger
+//!    (`holding(hand, knife)` -> `pick_knife`), then one whose effects include every
+//!    positive effect of the action (`right_of(knife, plate)` -> `place_right`).
+//!    Parameters are bound by unifying the skills' effects with the action's atoms
+//!    and checked against the objects' classes and kinds (`?o - movable` takes a
+//!    knife).
+//! 2. **Check the preconditions** `P` on the live continuous scene graph, built from
+//!    the robot's perception with the same Phase I stack (tracking, QSR, refinement).
+//!    The paper skips an action whose preconditions fail; so does this, after
+//!    watching for up to [`RunConfig::precondition_wait`] control steps.
+//! 3. **Call** each skill through the bank until it says done, executing its action
+//!    chunks, then let perception settle and **check its effects** on the live graph.
+//!    Going past the paper (its Discussion, section V, proposes it): when effects
+//!    are missing the action is attempted again, up to [`RunConfig::retries`] times
+//!    (default 2; 0 is the paper's behaviour); skills whose effects already hold are
+//!    skipped, so a failed place leads to a new pick first.
+//!
+//! **Instances.** Each object an action names is bound to one tracked instance of
+//! the live graph, once per action, and the binding holds through the action's
+//! skills and for later actions naming the same object: the first time, among the
+//! live nodes of its class, the one under which most of the action's preconditions
+//! about it hold (the knife below the plate, not the one already right of it), not
+//! bound to another of the action's or the run's objects, then the longest-lived
+//! (a false detection makes a short-lived node). The moved object's node and box go
+//! to the skill as the observation's `target` entry and to
+//! [`Environment::skill_target`](crate::Environment::skill_target), so that with two knives the policy picks the one
+//! the action means.
+//!
+//! The parts: `select` maps an action to skills by their signatures, `binding`
+//! binds its objects to live instances, `check` checks conditions on the live
+//! graph, and `run` is the loop ([`Orchestrator::run`]: calls, retries, skipping).
+
+mod binding;
+mod check;
+mod run;
+mod select;
+
+pub use run::Orchestrator;
+pub use select::skills_for;
+
+use grasp_bank::ClientError;
+use grasp_learn::LearnConfig;
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+/// Orchestrator parameters. Control steps are frames of the environment
+/// ([`Environment::fps`](crate::Environment::fps) per second, 30 in the simulator).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct RunConfig {
+    /// Extra attempts of an action whose effects are missing; default 2, which goes
+    /// past the paper (0 is the paper's orchestrator).
+    pub retries: u32,
+    /// Control steps to hold still after a skill before its effects are checked
+    /// (state refinement needs theta frames to confirm a change); default 12.
+    pub settle_frames: usize,
+    /// Bound on the bank calls (action chunks) of one skill run, whatever the bank's
+    /// own limits; default 200.
+    pub max_calls_per_skill: usize,
+    /// When an action's preconditions do not hold, keep watching for up to this
+    /// many control steps before skipping it (perception may not have confirmed the
+    /// state yet: a missed detection, refinement's theta frames); default 30, checked
+    /// every 5 steps.
+    pub precondition_wait: usize,
+    /// The perception stack of the live continuous scene graph: Phase I's
+    /// parameters (tracking, QSR, state refinement), default
+    /// [`LearnConfig::default`].
+    pub perception: LearnConfig,
+}
+
+impl Default for RunConfig {
+    fn default() -> Self {
+        Self {
+            retries: 2,
+            settle_frames: 12,
+            max_calls_per_skill: 200,
+            precondition_wait: 30,
+            perception: LearnConfig::default(),
+        }
+    }
+}
+
+/// Why the orchestrator could not start or go on.
+#[derive(Debug, Error)]
+pub enum RunError {
+    /// The policy bank failed: a connection error or an error reply.
+    #[error("policy bank: {0}")]
+    Bank(#[from] ClientError),
+    /// The live scene graph rejected a frame of the environment's perception.
+    #[error("perception: {0}")]
+    Perception(#[from] grasp_learn::LearnError),
+    /// The environment failed (the message says how); for implementors of
+    /// [`Environment`](crate::Environment).
+    #[error("environment: {0}")]
+    Env(String),
+}
+
+/// One call of a skill (one run, until it said done).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SkillCall {
+    /// The skill's name in the policy bank (`pick_knife`).
+    pub skill: String,
+    /// The attempt of the action it belongs to, from 0 (0 is the first try, each
+    /// retry adds 1).
+    pub attempt: u32,
+    /// Bank calls (action chunks) of the run.
+    pub calls: usize,
+    /// Control steps executed.
+    pub steps: usize,
+    /// Why the bank ended the run (`completed`, `step_limit`, `time_limit`...).
+    pub done_reason: Option<String>,
+    /// The skill's effects held on the live graph afterwards.
+    pub effects_seen: bool,
+    /// Wall time of the run, settling included, in seconds.
+    pub seconds: f64,
+}
+
+/// How the reproduction of one action ended (serialized as `outcome` with the
+/// variant's fields alongside).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "outcome", rename_all = "snake_case")]
+pub enum ActionOutcome {
+    /// Every effect holds on the live graph.
+    Done,
+    /// Skipped, as the paper does: these preconditions did not hold on the live
+    /// graph after [`RunConfig::precondition_wait`].
+    PreconditionsFailed {
+        /// The preconditions that did not hold, as atoms (`below(knife_4, plate_2)`).
+        missing: Vec<String>,
+    },
+    /// All attempts made; these effects still missing.
+    EffectsMissing {
+        /// The effects not seen, as atoms, a negative one as `not <atom>`.
+        missing: Vec<String>,
+    },
+    /// No skill of the bank brings the action about.
+    NoSkill {
+        /// Which atom no skill's effects bring about.
+        reason: String,
+    },
+    /// The bank failed (an error reply, a dead connection), or the live graph
+    /// rejected a perception frame mid-action.
+    BankError {
+        /// The error, in words.
+        message: String,
+    },
+}
+
+impl std::fmt::Display for ActionOutcome {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ActionOutcome::Done => f.write_str("done"),
+            ActionOutcome::PreconditionsFailed { missing } => {
+                write!(f, "skipped, preconditions not seen: {}", missing.join(", "))
+            }
+            ActionOutcome::EffectsMissing { missing } => {
+                write!(f, "failed, effects not seen: {}", missing.join(", "))
+            }
+            ActionOutcome::NoSkill { reason } => write!(f, "no skill: {reason}"),
+            ActionOutcome::BankError { message } => write!(f, "bank error: {message}"),
+        }
+    }
+}
+
+/// What happened to one action.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ActionResult {
+    /// Position of the action in the run (or the goal run's step).
+    pub index: usize,
+    /// The action as `trigger: P -> E` ([`TaskAction::describe`](crate::TaskAction::describe)).
+    pub action: String,
+    /// The skills the action maps to.
+    pub plan: Vec<String>,
+    /// How it ended.
+    #[serde(flatten)]
+    pub outcome: ActionOutcome,
+    /// Attempts made: 1 plus the retries used; 0 when it was skipped or had no skill.
+    pub attempts: u32,
+    /// Every skill run, in order, across attempts.
+    pub calls: Vec<SkillCall>,
+    /// Wall time, in seconds.
+    pub seconds: f64,
+}
+
+/// What happened to a whole task.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RunResult {
+    /// One result per action, in order.
+    pub actions: Vec<ActionResult>,
+    /// Control steps executed in all since the orchestrator started (the first
+    /// settling included).
+    pub steps: u64,
+    /// Wall time of [`Orchestrator::run`], in seconds.
+    pub seconds: f64,
+}

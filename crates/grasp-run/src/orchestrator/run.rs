@@ -1,0 +1,337 @@
+//! The loop (paper III-D, Fig. 1 left): for each action, map it to skills
+//! ([`super::select`]), bind its objects ([`super::binding`]), check its
+//! preconditions ([`super::check`]), call each skill through the bank until it says
+//! done, check its effects, retry.
+
+use super::binding::Bindings;
+use super::check::Scene;
+use super::select::{plan, BoundSkill};
+use super::{ActionOutcome, ActionResult, RunConfig, RunError, RunResult, SkillCall};
+use crate::env::{Environment, SkillTarget};
+use crate::task::TaskAction;
+use grasp_bank::{Client, NdArray, SkillSpec, Value};
+use grasp_core::{NodeId, Vocab};
+use grasp_domain::Atom;
+use grasp_learn::Learner;
+use std::collections::BTreeMap;
+use std::time::Instant;
+
+/// Reproduces actions in an environment, calling skills through a policy bank.
+pub struct Orchestrator<E: Environment> {
+    /// The parameters it runs with.
+    pub config: RunConfig,
+    env: E,
+    client: Client,
+    skills: Vec<SkillSpec>,
+    live: Learner,
+    vocab: Vocab,
+    steps: u64,
+    /// The action's objects bound to live nodes, kept across actions.
+    binding: Bindings,
+}
+
+impl<E: Environment> Orchestrator<E> {
+    /// Connects the pieces and lets perception see the scene for a moment.
+    ///
+    /// # Errors
+    /// [`RunError::Perception`] when the live scene graph rejects a frame of the
+    /// first settling.
+    pub fn new(env: E, client: Client, config: RunConfig) -> Result<Self, RunError> {
+        let skills = client.skills();
+        let vocab = env.vocab().clone();
+        let live = Learner::new(
+            config.perception.clone(),
+            grasp_core::LayerTable::default_table(),
+        );
+        let mut o = Self {
+            config,
+            env,
+            client,
+            skills,
+            live,
+            vocab,
+            steps: 0,
+            binding: Bindings::default(),
+        };
+        let frames = o.env.hold(o.config.settle_frames.max(1));
+        o.perceive(frames)?;
+        Ok(o)
+    }
+
+    /// The environment, to read its state after a run (the simulator's true
+    /// placement, say).
+    pub fn env(&self) -> &E {
+        &self.env
+    }
+
+    /// The skills of the policy bank with their signatures, from the metadata it
+    /// sent on connect (none from a plain openpi server, which leaves every action
+    /// [`ActionOutcome::NoSkill`]).
+    pub fn skills(&self) -> &[SkillSpec] {
+        &self.skills
+    }
+
+    fn perceive(&mut self, frames: Vec<grasp_core::Frame>) -> Result<(), RunError> {
+        for f in frames {
+            self.steps += 1;
+            self.live.push(f, &mut self.vocab)?;
+        }
+        Ok(())
+    }
+
+    /// The live graph as the checks read it.
+    fn scene(&self) -> Scene<'_> {
+        Scene::new(self.live.graph(), &self.vocab, self.env.fps())
+    }
+
+    /// Binds the objects of `action` not bound to a live node yet.
+    fn bind_action(&mut self, action: &TaskAction) {
+        let scene = Scene::new(self.live.graph(), &self.vocab, self.env.fps());
+        self.binding.bind_action(&scene, action);
+    }
+
+    /// The literals that do not hold on the live graph now.
+    fn unmet(&self, lits: &[(Atom, bool)], action: &TaskAction) -> Vec<String> {
+        self.binding.unmet(&self.scene(), lits, action)
+    }
+
+    /// Binds an object name to a live node for the actions that follow (goal mode
+    /// names its objects after the live nodes, `knife_12` for node 12).
+    pub fn bind(&mut self, name: impl Into<String>, node: NodeId) {
+        self.binding.bind(name.into(), node);
+    }
+
+    /// The frame the live node `id` was first seen in (`None` for no such node).
+    pub fn first_seen(&self, id: NodeId) -> Option<u64> {
+        self.live.graph().node(id).map(|n| n.first_frame)
+    }
+
+    /// The live node each object name is bound to so far.
+    pub fn bindings(&self) -> &BTreeMap<String, NodeId> {
+        self.binding.map()
+    }
+
+    /// The instance the action's moved object is bound to, for skill `skill`.
+    fn target(&self, index: usize, skill: &str, action: &TaskAction) -> Option<SkillTarget> {
+        self.binding.target(&self.scene(), index, skill, action)
+    }
+
+    /// Runs one skill until the bank says done; then lets perception settle.
+    async fn call(
+        &mut self,
+        skill: &BoundSkill,
+        attempt: u32,
+        index: usize,
+        action: &TaskAction,
+    ) -> Result<SkillCall, RunError> {
+        let started = Instant::now();
+        let mut call = SkillCall {
+            skill: skill.spec.name.clone(),
+            attempt,
+            calls: 0,
+            steps: 0,
+            done_reason: None,
+            effects_seen: false,
+            seconds: 0.0,
+        };
+        self.env.skill_started(&skill.spec.name, attempt);
+        if let Some(t) = self.target(index, &skill.spec.name, action) {
+            self.env.skill_target(&t);
+        }
+        while call.calls < self.config.max_calls_per_skill {
+            let mut obs = self.env.observe().to_value();
+            obs.insert("skill", Value::from(skill.spec.name.as_str()));
+            obs.insert("prompt", Value::from(skill.spec.instruction.as_str()));
+            if let Some(t) = self.target(index, &skill.spec.name, action) {
+                obs.insert("target", target_value(&t));
+            }
+            if call.calls == 0 {
+                obs.insert("restart", Value::Bool(true));
+            }
+            let reply = self.client.infer(&obs).await?;
+            call.calls += 1;
+            let rows = chunk_rows(&reply.actions);
+            call.steps += rows.len();
+            let frames = self.env.act(&rows);
+            self.perceive(frames)?;
+            if reply.done || rows.is_empty() {
+                call.done_reason = reply.done_reason.clone();
+                break;
+            }
+        }
+        let frames = self.env.hold(self.config.settle_frames);
+        self.perceive(frames)?;
+        call.seconds = started.elapsed().as_secs_f64();
+        Ok(call)
+    }
+
+    /// Reproduces one action (see the [module doc](super)).
+    pub async fn run_action(&mut self, index: usize, action: &TaskAction) -> ActionResult {
+        let r = self.run_action_inner(index, action).await;
+        if !matches!(r.outcome, ActionOutcome::NoSkill { .. }) {
+            let scene = Scene::new(self.live.graph(), &self.vocab, self.env.fps());
+            self.binding.note_places(&scene, action);
+        }
+        r
+    }
+
+    async fn run_action_inner(&mut self, index: usize, action: &TaskAction) -> ActionResult {
+        let started = Instant::now();
+        let mut result = ActionResult {
+            index,
+            action: action.describe(),
+            plan: Vec::new(),
+            outcome: ActionOutcome::Done,
+            attempts: 0,
+            calls: Vec::new(),
+            seconds: 0.0,
+        };
+        let skills = match plan(&self.skills, action) {
+            Ok(s) => s,
+            Err(reason) => {
+                result.outcome = ActionOutcome::NoSkill { reason };
+                return result;
+            }
+        };
+        result.plan = skills.iter().map(|s| s.spec.name.clone()).collect();
+        let pre: Vec<(Atom, bool)> = action.pre.iter().map(|a| (a.clone(), true)).collect();
+        self.binding.begin_action();
+        {
+            let scene = Scene::new(self.live.graph(), &self.vocab, self.env.fps());
+            self.binding.follow_swaps(&scene, action);
+        }
+        self.bind_action(action);
+        let mut missing = self.unmet(&pre, action);
+        let mut waited = 0;
+        while !missing.is_empty() && waited < self.config.precondition_wait {
+            let frames = self.env.hold(5);
+            waited += 5;
+            if let Err(e) = self.perceive(frames) {
+                self.binding.unbind_fresh();
+                result.outcome = ActionOutcome::BankError {
+                    message: e.to_string(),
+                };
+                return result;
+            }
+            // Perception may have confirmed another instance: bind afresh.
+            self.binding.unbind_fresh();
+            self.bind_action(action);
+            missing = self.unmet(&pre, action);
+        }
+        if !missing.is_empty() {
+            self.binding.unbind_fresh();
+            result.outcome = ActionOutcome::PreconditionsFailed { missing };
+            result.seconds = started.elapsed().as_secs_f64();
+            return result;
+        }
+        self.binding.keep_fresh();
+        let goal: Vec<(Atom, bool)> = action
+            .add
+            .iter()
+            .map(|a| (a.clone(), true))
+            .chain(action.del.iter().map(|a| (a.clone(), false)))
+            .collect();
+        for attempt in 0..=self.config.retries {
+            result.attempts = attempt + 1;
+            for s in &skills {
+                if self.unmet(&s.effects, action).is_empty() {
+                    continue; // already true (a pick that worked before a failed place)
+                }
+                if !self.unmet(&s.pre, action).is_empty() {
+                    break; // this attempt cannot go on; the next starts over
+                }
+                match self.call(s, attempt, index, action).await {
+                    Ok(mut c) => {
+                        c.effects_seen = self.unmet(&s.effects, action).is_empty();
+                        let ok = c.effects_seen;
+                        result.calls.push(c);
+                        if !ok {
+                            break;
+                        }
+                    }
+                    Err(e) => {
+                        result.outcome = ActionOutcome::BankError {
+                            message: e.to_string(),
+                        };
+                        result.seconds = started.elapsed().as_secs_f64();
+                        return result;
+                    }
+                }
+            }
+            if self.unmet(&goal, action).is_empty() {
+                result.outcome = ActionOutcome::Done;
+                result.seconds = started.elapsed().as_secs_f64();
+                return result;
+            }
+        }
+        result.outcome = ActionOutcome::EffectsMissing {
+            missing: self.unmet(&goal, action),
+        };
+        result.seconds = started.elapsed().as_secs_f64();
+        result
+    }
+
+    /// Reproduces the actions in order.
+    pub async fn run(&mut self, actions: &[TaskAction]) -> RunResult {
+        let started = Instant::now();
+        let mut out = Vec::with_capacity(actions.len());
+        for (i, a) in actions.iter().enumerate() {
+            out.push(self.run_action(i, a).await);
+        }
+        RunResult {
+            actions: out,
+            steps: self.steps,
+            seconds: started.elapsed().as_secs_f64(),
+        }
+    }
+
+    /// Control steps executed so far.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// The objects of the live scene graph seen in the last second, named
+    /// `<class>_<id>` as the learned PDDL names objects: `(name, class, node id)`.
+    pub fn live_objects(&self) -> Vec<(String, String, u64)> {
+        self.scene().objects()
+    }
+
+    /// The refined topological relations among the live objects, now.
+    pub fn live_state(&self) -> Vec<Atom> {
+        self.scene().state()
+    }
+}
+
+/// The observation's `target` entry: `name`, `class`, `id` (the live node) and
+/// `box` (`[x1, y1, x2, y2]`, pixels).
+fn target_value(t: &SkillTarget) -> Value {
+    Value::map([
+        ("name", Value::from(t.name.as_str())),
+        ("class", Value::from(t.class.as_str())),
+        ("id", Value::UInt(t.node)),
+        (
+            "box",
+            Value::Array(t.bbox.iter().map(|&x| Value::from(x)).collect()),
+        ),
+    ])
+}
+
+/// The rows of a `[horizon, dim]` chunk.
+fn chunk_rows(a: &NdArray) -> Vec<Vec<f32>> {
+    let shape = a.shape();
+    let Some(values) = a.to_f64_vec() else {
+        return Vec::new();
+    };
+    let dim = if shape.len() == 2 {
+        shape[1]
+    } else {
+        values.len()
+    };
+    if dim == 0 {
+        return Vec::new();
+    }
+    values
+        .chunks(dim)
+        .map(|r| r.iter().map(|&x| x as f32).collect())
+        .collect()
+}
