@@ -2,9 +2,18 @@
 //! chunk. A real robot (an SO-101 arm through LeRobot, say) implements this trait
 //! without touching the orchestrator; the simulated tabletop implements it in
 //! `grasp-sim-robot`.
+//!
+//! Every type a robot names to implement [`Environment`] is re-exported here (and
+//! at the crate root), so that a robot crate depends on `grasp-run` alone: the
+//! perception frames it returns ([`Frame`] of [`Object`]s with their [`BBox`]es and
+//! maybe [`Relation`]s, names interned in its [`Vocab`]) and the openpi wire's
+//! [`Value`] and [`NdArray`] its [`Observation`] carries (camera images as
+//! `[H, W, 3]` u8 arrays). `examples/robot` in the repository is such a crate.
 
-use grasp_bank::{NdArray, Value};
-use grasp_core::{Frame, Vocab};
+pub use grasp_bank::{CodecError, DType, Element, NdArray, Value};
+pub use grasp_core::{
+    BBox, ClassId, Dist, Frame, Interner, Layer, NodeId, Object, PredId, RelScores, Relation, Vocab,
+};
 
 /// What the robot sends to a policy.
 #[derive(Debug, Clone, Default)]

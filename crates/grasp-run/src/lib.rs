@@ -4,7 +4,9 @@
 //!
 //! * [`task`]: the actions to reproduce, read from `grasp learn`'s report or its
 //!   online action stream.
-//! * [`env`](mod@env): the environment interface (observe, act) that a robot implements.
+//! * [`env`](mod@env): the environment interface (observe, act) that a robot
+//!   implements, with the types it names re-exported (here too), so that a robot
+//!   crate depends on `grasp-run` alone (`examples/robot` is one).
 //! * [`orchestrator`]: maps each action to skills by their signatures, checks the
 //!   preconditions on the live continuous scene graph, calls the skills through the
 //!   policy bank, checks the effects, retries.
@@ -27,3 +29,14 @@ pub use orchestrator::{
     ActionOutcome, ActionResult, Orchestrator, RunConfig, RunError, RunResult, SkillCall,
 };
 pub use task::TaskAction;
+
+// What a robot crate names besides the trait, so that it depends on `grasp-run`
+// alone: its perception and observations (`env`), the connection to the policy
+// bank, the learned actions' terms, the live graph's parameters.
+pub use env::{
+    BBox, ClassId, CodecError, DType, Dist, Element, Frame, Interner, Layer, NdArray, NodeId,
+    Object, PredId, RelScores, Relation, Value, Vocab,
+};
+pub use grasp_bank::{Client, ClientConfig, ClientError, Reply, SkillSpec};
+pub use grasp_domain::{Atom, ObjectKind, ObjectRecord};
+pub use grasp_learn::{LearnConfig, LearnError};
