@@ -3,6 +3,13 @@
 //! without touching the orchestrator; the simulated tabletop implements it in
 //! `grasp-sim-robot`.
 //!
+//! Every type a robot names to implement [`Environment`] is re-exported here (and
+//! at the crate root), so that a robot crate depends on `grasp-run` alone: the
+//! perception frames it returns ([`Frame`] of [`Object`]s with their [`BBox`]es and
+//! maybe [`Relation`]s, names interned in its [`Vocab`]) and the openpi wire's
+//! [`Value`] and [`NdArray`] its [`Observation`] carries (camera images as
+//! `[H, W, 3]` u8 arrays). `examples/robot` in the repository is such a crate.
+//!
 //! The orchestrator runs against [`AsyncEnvironment`], of which every
 //! [`Environment`] is one: an environment whose act and hold wait for something
 //! outside (`grasp serve`'s robot, whose next request brings the frames) implements
@@ -10,8 +17,10 @@
 
 use std::future::Future;
 
-use grasp_core::{Frame, Vocab};
-use grasp_openpi::{NdArray, Value};
+pub use grasp_core::{
+    BBox, ClassId, Dist, Frame, Interner, Layer, NodeId, Object, PredId, RelScores, Relation, Vocab,
+};
+pub use grasp_openpi::{CodecError, DType, Element, NdArray, Value};
 
 /// What the robot sends to a policy.
 #[derive(Debug, Clone, Default)]
