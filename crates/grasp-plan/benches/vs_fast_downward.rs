@@ -8,9 +8,7 @@
 //!
 //! `cargo bench -p grasp-plan --bench vs_fast_downward`
 
-#[path = "../tests/common/mod.rs"]
-mod common;
-
+use grasp_plan::testkit as common;
 use grasp_plan::{plan_files, read_domain, read_plan, read_problem, validate_plan, PlanOptions};
 use std::time::{Duration, Instant};
 

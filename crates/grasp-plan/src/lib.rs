@@ -106,6 +106,8 @@ pub mod lexer;
 mod parse;
 pub mod search;
 mod spans;
+#[doc(hidden)]
+pub mod testkit;
 mod validate;
 
 pub use check::{check_domain, check_problem};

@@ -4,9 +4,9 @@
 //! type hierarchy with a domain constant). Plans are checked by the built-in simulator and by
 //! VAL, lengths against the optimal modes and Fast Downward.
 
-mod common;
-
-use common::{data, dinner_like, fast_downward, temp_dir, tools, val_parse, val_validate};
+use grasp_plan::testkit::{
+    data, dinner_like, fast_downward, temp_dir, tools, val_parse, val_validate,
+};
 use grasp_plan::{
     parse_domain, parse_problem, plan, read_domain, read_plan, read_problem, validate_plan, Limit,
     LoadedDomain, LoadedProblem, PlanError, PlanOptions, Severity, Strategy,

@@ -1,6 +1,8 @@
-//! Shared by the integration tests and the benchmark: locating Fast Downward and VAL,
-//! running them, temporary folders, and a generator of dinner-table-like tasks.
-#![allow(dead_code)]
+//! Shared by the integration tests and the benchmark (not part of the API): locating
+//! Fast Downward and VAL, running them, temporary folders, and a generator of
+//! dinner-table-like tasks. A module of the library, hidden from its docs, so that
+//! `tests/planner.rs` and `benches/vs_fast_downward.rs` both use it without mounting one
+//! file into two crates.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -169,7 +171,7 @@ impl Rng {
         Rng(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1)
     }
 
-    pub fn next(&mut self) -> u64 {
+    pub fn next_u64(&mut self) -> u64 {
         self.0 ^= self.0 >> 12;
         self.0 ^= self.0 << 25;
         self.0 ^= self.0 >> 27;
@@ -177,7 +179,7 @@ impl Rng {
     }
 
     pub fn below(&mut self, n: usize) -> usize {
-        (self.next() % n as u64) as usize
+        (self.next_u64() % n as u64) as usize
     }
 }
 
