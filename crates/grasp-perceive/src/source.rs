@@ -451,12 +451,7 @@ fn showinfo_filter(ffmpeg: &str) -> &'static str {
 /// Best effort: a refused size leaves the pipe as it was.
 #[cfg(target_os = "linux")]
 fn widen_pipe(pipe: &ChildStdout) {
-    use std::os::fd::AsRawFd;
-    // SAFETY: fcntl on a file descriptor this process owns (the child's stdout pipe,
-    // alive for the call), with an integer argument; it touches no memory of ours.
-    unsafe {
-        libc::fcntl(pipe.as_raw_fd(), libc::F_SETPIPE_SZ, 1 << 20);
-    }
+    let _ = rustix::pipe::fcntl_setpipe_size(pipe, 1 << 20);
 }
 
 #[cfg(not(target_os = "linux"))]
