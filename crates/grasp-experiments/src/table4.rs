@@ -299,7 +299,7 @@ mod tests {
                 let log = log.clone();
                 async move {
                     let figures = EpisodeFigures {
-                        task_success: spec.seed % 2 == 0,
+                        task_success: spec.seed.is_multiple_of(2),
                         skill_calls: spec.length as u64 + spec.retries as u64,
                         requests: 1,
                         ..EpisodeFigures::default()

@@ -207,7 +207,7 @@ impl<W: Write> TimelineRecorder<W> {
         }
 
         let every = self.opts.box_every.max(1);
-        if (frame - first) % every == 0 {
+        if (frame - first).is_multiple_of(every) {
             let mut boxes = Vec::new();
             let mut gone = Vec::new();
             let min_move = self.opts.box_move;
