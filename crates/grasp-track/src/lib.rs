@@ -19,28 +19,6 @@
 
 #![warn(missing_docs)]
 
-/// Calls `$generic` through a copy compiled with AVX2 enabled when the CPU has AVX2 (checked
-/// at run time, cached by std), else directly.
-macro_rules! dispatch {
-    ($generic:ident, $avx2:ident, ($($arg:ident : $ty:ty),* $(,)?) -> $ret:ty) => {{
-        #[cfg(target_arch = "x86_64")]
-        #[target_feature(enable = "avx2")]
-        // `unsafe fn`: safe target-feature functions need Rust 1.86, the MSRV is 1.80.
-        unsafe fn $avx2($($arg: $ty),*) -> $ret {
-            $generic($($arg),*)
-        }
-
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx2") {
-                // SAFETY: AVX2 support was just checked.
-                return unsafe { $avx2($($arg),*) };
-            }
-        }
-        $generic($($arg),*)
-    }};
-}
-
 pub mod association;
 mod class_aware;
 mod config;

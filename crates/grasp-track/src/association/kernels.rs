@@ -1,10 +1,10 @@
 //! Inner loops of the first association round, written so that they vectorize.
 //!
 //! With 200 objects the first round evaluates ~40 000 detection/track pairs per frame; these
-//! loops are most of the tracker's time. Track-side data is laid out as separate arrays, the
-//! loops have no branches, and on x86-64 CPUs with AVX2 they are compiled a second time with
-//! AVX2 enabled and picked at run time. FMA is deliberately not enabled: every value is
-//! computed with the same IEEE operations, in the same order, on every path.
+//! loops are most of the tracker's time. Track-side data is laid out as separate arrays and
+//! the loops have no branches; on x86-64 CPUs with AVX2 they run compiled a second time with
+//! AVX2 enabled ([`super::simd`]). FMA is deliberately not enabled: every value is computed
+//! with the same IEEE operations, in the same order, on every path.
 
 use std::f64::consts::{FRAC_PI_2, PI};
 
@@ -69,22 +69,9 @@ fn fill_column<T>(column: &mut Vec<f64>, rows: &[T], f: impl Fn(&T) -> f64) {
 
 /// One detection's IoU row against all tracks (`iou_batch` row), plus the count of entries
 /// above `thr` in the row, each also added to `col_count` (for the one-to-one shortcut test).
-pub(super) fn iou_row(
-    det: &[f64; 4],
-    t: &TrackBoxes,
-    thr: f64,
-    out: &mut [f64],
-    col_count: &mut [u32],
-) -> u32 {
-    dispatch!(
-        iou_row_generic,
-        iou_row_avx2,
-        (det: &[f64; 4], t: &TrackBoxes, thr: f64, out: &mut [f64], col_count: &mut [u32]) -> u32
-    )
-}
-
+/// The tracker calls it through [`super::simd::iou_row`].
 #[inline(always)]
-fn iou_row_generic(
+pub(super) fn iou_row(
     det: &[f64; 4],
     t: &TrackBoxes,
     thr: f64,
@@ -117,31 +104,10 @@ fn iou_row_generic(
 /// One detection's row of the first-round cost `-(iou + angle_cost)`, in the reference's
 /// operation order: `u = (c_det - c_prev) / (|c_det - c_prev| + 1e-6)`,
 /// `cos = clip(vx ux + vy uy, -1, 1)`, `diff = (π/2 - acos(cos)) / π`,
-/// `angle_cost = ((valid diff) inertia) score`.
-pub(super) fn ocm_cost_row(
-    centre: [f64; 2],
-    score: f64,
-    inertia: f64,
-    t: &TrackTerms,
-    iou_row: &[f64],
-    cost_row: &mut [f64],
-) {
-    dispatch!(
-        ocm_cost_row_generic,
-        ocm_cost_row_avx2,
-        (
-            centre: [f64; 2],
-            score: f64,
-            inertia: f64,
-            t: &TrackTerms,
-            iou_row: &[f64],
-            cost_row: &mut [f64],
-        ) -> ()
-    )
-}
-
+/// `angle_cost = ((valid diff) inertia) score`. The tracker calls it through
+/// [`super::simd::ocm_cost_row`].
 #[inline(always)]
-fn ocm_cost_row_generic(
+pub(super) fn ocm_cost_row(
     centre: [f64; 2],
     score: f64,
     inertia: f64,

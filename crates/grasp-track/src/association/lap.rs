@@ -182,7 +182,7 @@ fn augmenting_path(
     // else the highest one. The three passes below (costs, minimum, column) compute that
     // and vectorize; most rows find their sink here.
     ws.rows_seen.push(i);
-    let lowest = first_scan(&cost[i * nc..(i + 1) * nc], u[i], v, shortest);
+    let lowest = super::simd::first_scan(&cost[i * nc..(i + 1) * nc], u[i], v, shortest);
     path.fill(i);
     if lowest.is_infinite() {
         return None;
@@ -246,17 +246,10 @@ fn augmenting_path(
 
 /// The first scan's path costs `0 + c_ij - u_i - v_j` (left at infinity unless lower, as
 /// the reference's `if r < shortestPathCosts[j]`), written to `shortest`, and their minimum.
-fn first_scan(row: &[f64], ui: f64, v: &[f64], shortest: &mut [f64]) -> f64 {
-    dispatch!(
-        first_scan_generic,
-        first_scan_avx2,
-        (row: &[f64], ui: f64, v: &[f64], shortest: &mut [f64]) -> f64
-    )
-}
-
-/// [`first_scan`] in four lanes, so that it vectorizes (with AVX2, four columns per step).
+/// In four lanes, so that it vectorizes (with AVX2, four columns per step); the solver calls
+/// it through [`super::simd::first_scan`].
 #[inline(always)]
-fn first_scan_generic(row: &[f64], ui: f64, v: &[f64], shortest: &mut [f64]) -> f64 {
+pub(super) fn first_scan(row: &[f64], ui: f64, v: &[f64], shortest: &mut [f64]) -> f64 {
     let n = shortest.len();
     let (row, v) = (&row[..n], &v[..n]);
     #[inline(always)]

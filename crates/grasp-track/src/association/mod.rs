@@ -12,6 +12,7 @@ use crate::config::AssoFunc;
 mod kernels;
 mod lap;
 mod ocm;
+mod simd;
 
 pub use lap::LapWorkspace;
 pub use ocm::{associate, Association, AssociationWorkspace, OcmTracks};

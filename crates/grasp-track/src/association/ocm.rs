@@ -3,7 +3,8 @@
 //! Ports `associate` and `_filter_matches` of `trackers/ocsort_tracker/association.py`
 //! (noahcao/OC_SORT).
 
-use super::kernels::{iou_row, ocm_cost_row, TrackBoxes, TrackTerms};
+use super::kernels::{TrackBoxes, TrackTerms};
+use super::simd::{iou_row, ocm_cost_row};
 use super::{linear_assignment, LapWorkspace};
 
 /// Result of one association round: matched `(det, track)` pairs and the unmatched indices, in
