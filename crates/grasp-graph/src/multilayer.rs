@@ -1,10 +1,10 @@
 //! The per-frame multi-layer scene graph (paper III-A, `G' = {V, E, L}`).
 
-mod bits;
+mod simd;
 
-use bits::Kernel;
 use grasp_core::{BBox, ClassId, Dist, Frame, Layer, LayerTable, NodeId, PredId, RelScores, Vocab};
 use serde::{Deserialize, Serialize};
+use simd::Kernel;
 use std::sync::Arc;
 
 /// A node `v = (b, c, w, i)`: box, class, confidence and persistent id.
@@ -101,7 +101,7 @@ pub struct MultiLayerBuilder {
     /// loop of the frame graph.
     cache: Vec<Vec<Row>>,
     /// The threshold bits of a distribution of over 64 predicates, and'ed with its
-    /// plan's `any` ([`bits::ge_word`] on each 64).
+    /// plan's `any` ([`simd::ge_word`] on each 64).
     bits: Vec<u64>,
     /// The variant of the threshold pass this CPU runs.
     kernel: Kernel,
@@ -196,31 +196,6 @@ impl Row {
             },
         );
     }
-}
-
-/// How many relations ahead the builder asks for a distribution's scores.
-const PREFETCH_AHEAD: usize = 12;
-
-/// Asks the CPU to start loading the cache lines of `scores` (up to eight, 64
-/// scores), [`PREFETCH_AHEAD`] relations ahead of the builder. A frame's
-/// distributions are separate allocations, which the hardware prefetcher does not
-/// follow from one to the next; at 200 objects (12 MB of scores per frame) the builder
-/// otherwise waits on memory. Measured at 200 objects, frame by frame in one process
-/// with the variants taking turns: no prefetch 3.6 ms, the first three lines six ahead
-/// 3.0 ms, every line twelve ahead 2.7 ms (`NTA` hints were slower, 3.4 ms). Small
-/// frames stay in the caches and skip it.
-#[inline(always)]
-fn prefetch(scores: &[f64]) {
-    #[cfg(target_arch = "x86_64")]
-    for line in scores.chunks(8).take(8) {
-        // SAFETY: SSE is part of x86-64; a prefetch never faults, and the address is
-        // inside a live slice.
-        unsafe {
-            std::arch::x86_64::_mm_prefetch(line.as_ptr().cast(), std::arch::x86_64::_MM_HINT_T0)
-        };
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    let _ = scores;
 }
 
 /// The row of the class pair `(s, o)`, its codes covering the vocabulary.
@@ -360,15 +335,8 @@ impl MultiLayerBuilder {
                 score: o.score,
             });
         }
-        match self.kernel {
-            #[cfg(target_arch = "x86_64")]
-            Kernel::Avx => {
-                // SAFETY: `Kernel::Avx` comes only from `Kernel::detect`, after the CPU
-                // said it has AVX.
-                unsafe { self.relations_avx(frame, vocab, out) }
-            }
-            k => self.relations(frame, vocab, out, |c, thr| bits::ge_word(k, c, thr)),
-        }
+        let kernel = self.kernel;
+        kernel.relations(self, frame, vocab, out);
         // One edge per (subject, object, layer): the best-scored, ties to the first.
         // Relations in pair order with one per pair (the usual frame) give the edges
         // sorted already, each key once: then there is nothing to do.
@@ -383,20 +351,8 @@ impl MultiLayerBuilder {
         out.edges.dedup_by_key(|e| (e.subject, e.object, e.layer));
     }
 
-    /// [`MultiLayerBuilder::relations`] compiled for AVX, the threshold pass inlined.
-    ///
-    /// Safety: the CPU has AVX.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx")]
-    unsafe fn relations_avx(&mut self, frame: &Frame, vocab: &Vocab, out: &mut FrameGraph) {
-        // SAFETY: the caller's AVX.
-        self.relations(frame, vocab, out, |c, thr| unsafe {
-            bits::ge_word_avx(c, thr)
-        })
-    }
-
     /// The edges of the frame's relations, unsorted, `ge_word` the threshold pass of
-    /// up to 64 scores ([`bits::ge_word`]).
+    /// up to 64 scores ([`simd::ge_word`]); [`Kernel::relations`] runs it.
     #[inline(always)]
     fn relations(
         &mut self,
@@ -412,8 +368,10 @@ impl MultiLayerBuilder {
         let ahead = rels.len() >= 2048;
         for (k, r) in rels.iter().enumerate() {
             if ahead {
-                if let Some(RelScores::Dist(d)) = rels.get(k + PREFETCH_AHEAD).map(|r| &r.scores) {
-                    prefetch(&d.scores);
+                if let Some(RelScores::Dist(d)) =
+                    rels.get(k + simd::PREFETCH_AHEAD).map(|r| &r.scores)
+                {
+                    simd::prefetch(&d.scores);
                 }
             }
             let (s, o) = (&out.nodes[r.subject], &out.nodes[r.object]);

@@ -1,21 +1,35 @@
-//! The one pass over a distribution's contiguous scores that the per-layer argmax
-//! needs: which positions reach the relation threshold, as a bit set (bit `i % 64` of
-//! word `i / 64` for position `i`).
+//! The x86-64 code of the frame graph, and the only `unsafe` of the crate: the threshold
+//! pass over a distribution's scores, the builder's relation loop compiled for AVX, and the
+//! prefetch of the scores ahead. Everything it exports is safe to call.
 //!
-//! A layer's winner reaches the threshold only if some score of the layer does, and
-//! then it is one of those, so the argmax looks at the set bits alone (usually one or
-//! two of 38). The comparison is `score >= thr`, false for a NaN on either side, as
-//! the threshold test of the exact loop.
+//! The threshold pass: which positions of a distribution's contiguous scores reach the
+//! relation threshold, as a bit set (bit `i % 64` of word `i / 64` for position `i`), the
+//! one pass the per-layer argmax needs. A layer's winner reaches the threshold only if some
+//! score of the layer does, and then it is one of those, so the argmax looks at the set bits
+//! alone (usually one or two of 38). The comparison is `score >= thr`, false for a NaN on
+//! either side, as the threshold test of the exact loop.
 //!
-//! With AVX (detected at run time) four scores a compare and a `movmskpd`; else SSE2,
-//! part of x86-64, two; elsewhere a plain loop. The SIMD variants are compared with
-//! the plain loop in the tests, on every chunk length up to 70. The only unsafe is the
-//! unaligned loads, each inside the chunk, and the call of the AVX variant after the
-//! detection.
+//! With AVX (detected at run time; the builder's whole relation loop then runs compiled for
+//! AVX, the pass inlined) four scores a compare and a `movmskpd`; else SSE2, part of x86-64,
+//! two; elsewhere a plain loop. The SIMD variants are compared with the plain loop in the
+//! tests, on every chunk length up to 70, and the builder with each variant against the exact
+//! per-layer argmax (`multilayer::tests`). The `unsafe` is the unaligned loads, each inside
+//! the chunk, the prefetch, and the call of the AVX build after the detection (a safe
+//! `#[target_feature]` function may be called without `unsafe` only from code compiled with
+//! the same features).
+//!
+//! Measured (callgrind, `MultiLayerBuilder::build` inclusive, phase1 bench frames): at 20
+//! objects 14.8 M instructions a hundred frames with AVX, 19.5 M with SSE2, 21.7 M with the
+//! plain loop; at 200 objects 121 M, 171 M and 194 M for ten frames.
+
+#![allow(unsafe_code)]
+
+use super::{FrameGraph, MultiLayerBuilder};
+use grasp_core::{Frame, Vocab};
 
 /// Which variant [`ge_word`] runs, chosen once by [`Kernel::detect`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) enum Kernel {
+pub(super) enum Kernel {
     /// The plain loop, on every target (on x86-64 only the tests run it).
     #[cfg_attr(target_arch = "x86_64", allow(dead_code))]
     Scalar,
@@ -24,16 +38,21 @@ pub(crate) enum Kernel {
     Sse2,
     /// AVX, when the CPU has it.
     #[cfg(target_arch = "x86_64")]
-    Avx,
+    Avx(HasAvx),
 }
+
+/// Proof that the CPU has AVX: made only by [`Kernel::detect`], after asking the CPU.
+#[cfg(target_arch = "x86_64")]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) struct HasAvx(());
 
 impl Kernel {
     /// The fastest variant this CPU runs.
-    pub(crate) fn detect() -> Self {
+    pub(super) fn detect() -> Self {
         #[cfg(target_arch = "x86_64")]
         {
             if std::arch::is_x86_feature_detected!("avx") {
-                Kernel::Avx
+                Kernel::Avx(HasAvx(()))
             } else {
                 Kernel::Sse2
             }
@@ -43,35 +62,54 @@ impl Kernel {
             Kernel::Scalar
         }
     }
+
+    /// [`MultiLayerBuilder::relations`] with this variant's threshold pass; with AVX, the
+    /// loop compiled for AVX with the pass inlined.
+    #[inline]
+    pub(super) fn relations(
+        self,
+        b: &mut MultiLayerBuilder,
+        frame: &Frame,
+        vocab: &Vocab,
+        out: &mut FrameGraph,
+    ) {
+        match self {
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx(_) => {
+                // SAFETY: a `HasAvx` exists only where the CPU said it has AVX, the one
+                // feature `relations_avx` is compiled for.
+                unsafe { relations_avx(b, frame, vocab, out) }
+            }
+            k => b.relations(frame, vocab, out, |c, thr| ge_word(k, c, thr)),
+        }
+    }
+}
+
+/// [`MultiLayerBuilder::relations`] compiled for AVX, the threshold pass inlined.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+fn relations_avx(b: &mut MultiLayerBuilder, frame: &Frame, vocab: &Vocab, out: &mut FrameGraph) {
+    b.relations(frame, vocab, out, |c, thr| {
+        assert!(c.len() <= 64, "a word holds 64 scores");
+        x86::word_avx(c, thr)
+    })
 }
 
 /// The bits of the positions of `chunk` (at most 64 scores) whose score is `>= thr`:
 /// one word of the bit set.
 #[inline(always)]
-pub(crate) fn ge_word(kernel: Kernel, chunk: &[f64], thr: f64) -> u64 {
+pub(super) fn ge_word(kernel: Kernel, chunk: &[f64], thr: f64) -> u64 {
     assert!(chunk.len() <= 64, "a word holds 64 scores");
     match kernel {
         Kernel::Scalar => word_scalar(chunk, thr),
         #[cfg(target_arch = "x86_64")]
         Kernel::Sse2 => x86::word_sse2(chunk, thr),
         #[cfg(target_arch = "x86_64")]
-        Kernel::Avx => {
-            // SAFETY: `Kernel::Avx` comes only from `detect`, after the CPU said it
-            // has AVX.
+        Kernel::Avx(_) => {
+            // SAFETY: a `HasAvx` exists only where the CPU said it has AVX.
             unsafe { x86::word_avx(chunk, thr) }
         }
     }
-}
-
-/// [`ge_word`] with AVX, for a caller compiled with AVX to inline.
-///
-/// Safety: the CPU has AVX.
-#[cfg(target_arch = "x86_64")]
-#[inline(always)]
-pub(crate) unsafe fn ge_word_avx(chunk: &[f64], thr: f64) -> u64 {
-    assert!(chunk.len() <= 64, "a word holds 64 scores");
-    // SAFETY: the caller's AVX.
-    unsafe { x86::word_avx(chunk, thr) }
 }
 
 /// The word of up to 64 scores, one compare at a time.
@@ -81,6 +119,31 @@ fn word_scalar(c: &[f64], thr: f64) -> u64 {
         w |= u64::from(s >= thr) << i;
     }
     w
+}
+
+/// How many relations ahead the builder asks for a distribution's scores.
+pub(super) const PREFETCH_AHEAD: usize = 12;
+
+/// Asks the CPU to start loading the cache lines of `scores` (up to eight, 64
+/// scores), [`PREFETCH_AHEAD`] relations ahead of the builder. A frame's
+/// distributions are separate allocations, which the hardware prefetcher does not
+/// follow from one to the next; at 200 objects (12 MB of scores per frame) the builder
+/// otherwise waits on memory. Measured at 200 objects, frame by frame in one process
+/// with the variants taking turns: no prefetch 3.6 ms, the first three lines six ahead
+/// 3.0 ms, every line twelve ahead 2.7 ms (`NTA` hints were slower, 3.4 ms). Small
+/// frames stay in the caches and skip it.
+#[inline(always)]
+pub(super) fn prefetch(scores: &[f64]) {
+    #[cfg(target_arch = "x86_64")]
+    for line in scores.chunks(8).take(8) {
+        // SAFETY: SSE is part of x86-64; a prefetch never faults, and the address is
+        // inside a live slice.
+        unsafe {
+            std::arch::x86_64::_mm_prefetch(line.as_ptr().cast(), std::arch::x86_64::_MM_HINT_T0)
+        };
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = scores;
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -112,7 +175,8 @@ mod x86 {
     /// The bits of the four scores from `p` that are `>= t` (ordered, quiet: false
     /// when either side is NaN, as `>=`).
     ///
-    /// Safety: the CPU has AVX; `p` to `p + 4` are readable f64s (read unaligned).
+    /// # Safety
+    /// `p` to `p + 4` are readable f64s (read unaligned).
     #[inline]
     #[target_feature(enable = "avx")]
     unsafe fn quad(p: *const f64, t: __m256d) -> u64 {
@@ -128,18 +192,16 @@ mod x86 {
     /// three scores come with the quad that ends at the end of the chunk, which
     /// overlaps the one before: the positions both cover get the same bit twice.
     /// Chunks under four scores take a masked load.
-    ///
-    /// Safety: the CPU has AVX.
     #[target_feature(enable = "avx")]
     #[inline]
-    pub(super) unsafe fn word_avx(c: &[f64], thr: f64) -> u64 {
+    pub(super) fn word_avx(c: &[f64], thr: f64) -> u64 {
         let t = _mm256_set1_pd(thr);
         let n = c.len();
         debug_assert!(n <= 64);
         let p = c.as_ptr();
         if n < 4 {
             // SAFETY: the mask loads only the first `n` lanes, inside `c`; the others
-            // read as 0 and their bits are cleared.
+            // read as 0 and their bits are cleared. The mask is read from a 32-byte array.
             let v = unsafe {
                 let mask = _mm256_loadu_si256(TAIL[n].as_ptr().cast());
                 _mm256_maskload_pd(p, mask)
