@@ -6,6 +6,9 @@
 
 use grasp_core::BBox;
 
+#[cfg(target_arch = "x86_64")]
+mod simd;
+
 /// Grey of the border, as REACT's and Ultralytics' letterbox.
 pub const PAD_VALUE: u8 = 114;
 
@@ -117,9 +120,8 @@ fn unit(v: i32) -> f32 {
 /// the horizontal pass writes them split) so that every loop after the split is a
 /// straight run over a channel's values, which LLVM vectorises; on x86-64 the
 /// horizontal pass uses SSE2's `pmaddwd` (the baseline), and with AVX2 (detected at
-/// run time) the loops are compiled a second time for AVX2 and the two common cases,
-/// no resize (640x480) and the exact half (1280x720), read the interleaved rows with
-/// their own kernels.
+/// run time) the loops are compiled a second time for AVX2 and the exact half
+/// (1280x720) reads the interleaved rows with its own kernel (`letterbox/simd.rs`).
 #[derive(Debug, Clone)]
 pub struct Resampler {
     lb: Letterbox,
@@ -127,13 +129,9 @@ pub struct Resampler {
     xofs: Vec<(u32, u32)>,
     /// Per output column: their weights (sum 2048).
     xw: Vec<(i32, i32)>,
-    /// The weights as i16 pairs in one i32 (`pmaddwd`'s operand).
-    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
-    xw16: Vec<i32>,
-    /// How many columns the SSE2 pass does: a multiple of 4, all of whose pixels have
-    /// 4 bytes inside a row (it reads a pixel as a u32).
-    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
-    quads: usize,
+    /// The first columns' taps as the SSE2 pass reads them.
+    #[cfg(target_arch = "x86_64")]
+    taps: simd::Taps,
     /// Per output row: its two source rows and their weights.
     ytab: Vec<(u32, u32, i32, i32)>,
     /// Horizontally resampled rows, channels first (3 x new_w sums scaled by 2048), and
@@ -156,9 +154,9 @@ enum Level {
     /// x86-64's baseline: the horizontal pass with SSE2.
     #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
     Sse2,
-    /// AVX2 and SSSE3, detected at run time.
-    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
-    Avx2,
+    /// AVX2 and SSSE3, detected at run time (the proof rides along).
+    #[cfg(target_arch = "x86_64")]
+    Avx2(simd::HasAvx2),
 }
 
 impl Level {
@@ -166,13 +164,7 @@ impl Level {
     fn detect() -> Level {
         #[cfg(target_arch = "x86_64")]
         {
-            if std::arch::is_x86_feature_detected!("avx2")
-                && std::arch::is_x86_feature_detected!("ssse3")
-            {
-                Level::Avx2
-            } else {
-                Level::Sse2
-            }
+            simd::HasAvx2::detect().map_or(Level::Sse2, Level::Avx2)
         }
         #[cfg(not(target_arch = "x86_64"))]
         {
@@ -220,14 +212,8 @@ impl Resampler {
                 (row(s), row(s + 1), b0, b1)
             })
             .collect();
-        let xw16 = xw.iter().map(|&(a, b)| (b << 16) | (a & 0xffff)).collect();
-        let row = 3 * sw;
-        let quads = xofs
-            .iter()
-            .position(|&(a, b): &(u32, u32)| a.max(b) as usize + 4 > row)
-            .unwrap_or(nw)
-            / 4
-            * 4;
+        #[cfg(target_arch = "x86_64")]
+        let taps = simd::Taps::new(&xofs, &xw, 3 * sw);
         let split = if nw == sw && nh == sh {
             3 * sw
         } else if sw == 2 * nw && sh == 2 * nh {
@@ -239,8 +225,8 @@ impl Resampler {
             lb,
             xofs,
             xw,
-            xw16,
-            quads,
+            #[cfg(target_arch = "x86_64")]
+            taps,
             ytab,
             rows: [vec![0; nw * 3], vec![0; nw * 3]],
             held: [u32::MAX; 2],
@@ -281,10 +267,8 @@ impl Resampler {
         // the rows its last read (one output row, a one-row image) would reuse them.
         self.held = [u32::MAX; 2];
         #[cfg(target_arch = "x86_64")]
-        if self.level == Level::Avx2 {
-            // SAFETY: `Level::Avx2` is set only where `Level::detect` found AVX2 and
-            // SSSE3 on this CPU, the features `image_avx2` is compiled for.
-            unsafe { self.image_avx2(rgb, [r, g, b]) };
+        if let Level::Avx2(avx2) = self.level {
+            simd::image(avx2, self, rgb, [r, g, b]);
             return;
         }
         self.image(rgb, [r, g, b], self.level);
@@ -301,13 +285,9 @@ impl Resampler {
         let (dg, db) = rest.split_at_mut(n);
         #[cfg(target_arch = "x86_64")]
         let done = if level >= Level::Sse2 {
-            assert_eq!(line.len(), 3 * self.lb.src_w as usize);
-            let q = self.quads;
-            let dst = [&mut dr[..q], &mut dg[..q], &mut db[..q]];
-            // SAFETY: SSE2 is part of x86-64; `new` counted `quads` so that the pixels
-            // of those columns have 4 bytes inside a row of `src_w * 3` bytes, as
-            // `line` is.
-            unsafe { simd::hresample_sse2(line, &self.xofs[..q], &self.xw16[..q], dst) };
+            let q = self.taps.len();
+            self.taps
+                .hresample(line, [&mut dr[..q], &mut dg[..q], &mut db[..q]]);
             q
         } else {
             0
@@ -325,13 +305,6 @@ impl Resampler {
         );
     }
 
-    /// [`image`](Self::image) compiled for AVX2: the same code, wider vectors.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,ssse3")]
-    unsafe fn image_avx2(&mut self, rgb: &[u8], out: [&mut [f32]; 3]) {
-        self.image(rgb, out, Level::Avx2);
-    }
-
     /// The resized image into the three planes (the border is already filled).
     /// `level`: the instructions this CPU has (and this build is compiled for).
     #[inline(always)]
@@ -346,21 +319,6 @@ impl Resampler {
         let mut planes = [r, g, b];
         if nw == sw && nh == sh {
             // No resize (the reference skips it too): bytes to floats.
-            #[cfg(target_arch = "x86_64")]
-            if level == Level::Avx2 {
-                for y in 0..nh {
-                    let base = (py + y) * size + px;
-                    let [r, g, b] = &mut planes;
-                    let out = [
-                        &mut r[base..base + nw],
-                        &mut g[base..base + nw],
-                        &mut b[base..base + nw],
-                    ];
-                    // SAFETY: `Level::Avx2` only where AVX2 and SSSE3 were detected.
-                    unsafe { simd::unit_rows_avx2(line(y), out) };
-                }
-                return;
-            }
             let (sr, rest) = self.split.split_at_mut(sw);
             let (sg, sb) = rest.split_at_mut(sw);
             for y in 0..nh {
@@ -377,7 +335,7 @@ impl Resampler {
             // of each 2x2 block rounded, which is also what the weights (1024, 1024) of
             // the general path give; this is the same arithmetic without the tables.
             #[cfg(target_arch = "x86_64")]
-            if level == Level::Avx2 {
+            if let Level::Avx2(avx2) = level {
                 for y in 0..nh {
                     let base = (py + y) * size + px;
                     let [r, g, b] = &mut planes;
@@ -386,8 +344,7 @@ impl Resampler {
                         &mut g[base..base + nw],
                         &mut b[base..base + nw],
                     ];
-                    // SAFETY: `Level::Avx2` only where AVX2 and SSSE3 were detected.
-                    unsafe { simd::half_rows_avx2(line(2 * y), line(2 * y + 1), out) };
+                    simd::half_rows(avx2, line(2 * y), line(2 * y + 1), out);
                 }
                 return;
             }
@@ -492,227 +449,6 @@ fn deinterleave(src: &[u8], r: &mut [u8], g: &mut [u8], b: &mut [u8]) {
         *r = p[0];
         *g = p[1];
         *b = p[2];
-    }
-}
-
-#[cfg(target_arch = "x86_64")]
-mod simd {
-    //! The steps LLVM does not vectorise well on its own, written with x86-64
-    //! intrinsics: the horizontal pass (a gather of pixel pairs; SSE2, the baseline)
-    //! and, with AVX2, the rows without resize and the exact half read straight from
-    //! the interleaved rows (RGB split into channels by `pshufb`). Each is compared bit
-    //! for bit with the scalar reference in the tests. The unsafe is the unaligned
-    //! loads and stores, inside bounds checked just before them, or (the horizontal
-    //! pass) inside the row as `Resampler::new` counted its columns.
-    use std::arch::x86_64::*;
-
-    /// `pshufb` masks: entry `3 * c + k` takes, into byte `i` of channel `c`'s 16,
-    /// source byte `3 * i + c` when it lies in the `k`-th 16 bytes of the 48 (and zero,
-    /// 0x80, otherwise); or-ing the three shuffles gives the channel.
-    const MASKS: [[u8; 16]; 9] = masks();
-
-    const fn masks() -> [[u8; 16]; 9] {
-        let mut m = [[0x80u8; 16]; 9];
-        let mut c = 0;
-        while c < 3 {
-            let mut i = 0;
-            while i < 16 {
-                let s = 3 * i + c;
-                m[3 * c + s / 16][i] = (s % 16) as u8;
-                i += 1;
-            }
-            c += 1;
-        }
-        m
-    }
-
-    /// One column's R, G and B sums (and a fourth of the bytes after its pixels,
-    /// unused): the two pixels' bytes interleaved and widened to i16, then `pmaddwd`
-    /// with the weights as i16 pairs (at most 2048), exact i32 sums as the scalar's.
-    /// Safety: 4 bytes from `p + a` and from `p + b` are readable. (SSE2 is part of
-    /// x86-64, so this needs no `target_feature` and inlines.)
-    #[inline(always)]
-    unsafe fn column(p: *const u8, (a, b): (u32, u32), w: i32) -> __m128i {
-        // SAFETY: the caller's 4 bytes at each offset, read unaligned.
-        let (pa, pb) = unsafe {
-            (
-                p.add(a as usize).cast::<i32>().read_unaligned(),
-                p.add(b as usize).cast::<i32>().read_unaligned(),
-            )
-        };
-        let px = _mm_unpacklo_epi8(_mm_cvtsi32_si128(pa), _mm_cvtsi32_si128(pb));
-        let px = _mm_unpacklo_epi8(px, _mm_setzero_si128());
-        _mm_madd_epi16(px, _mm_set1_epi32(w))
-    }
-
-    /// [`super::Resampler::hresample`] four columns at a time: four [`column()`]s
-    /// transposed into four sums of each channel, for all of `xofs` (a multiple of 4
-    /// columns). Safety: the CPU has SSE2 (every x86-64), and every offset in `xofs`
-    /// has 4 bytes after it inside `line`.
-    #[target_feature(enable = "sse2")]
-    pub(super) unsafe fn hresample_sse2(
-        line: &[u8],
-        xofs: &[(u32, u32)],
-        xw16: &[i32],
-        dst: [&mut [i32]; 3],
-    ) {
-        let [dr, dg, db] = dst;
-        let n = xofs.len();
-        assert!(n % 4 == 0 && xw16.len() == n && dr.len() == n && dg.len() == n && db.len() == n);
-        let p = line.as_ptr();
-        let cols = xofs.chunks_exact(4).zip(xw16.chunks_exact(4));
-        let out = dr
-            .chunks_exact_mut(4)
-            .zip(dg.chunks_exact_mut(4))
-            .zip(db.chunks_exact_mut(4));
-        for ((o, w), ((r, g), b)) in cols.zip(out) {
-            // SAFETY: the caller's 4 readable bytes at each offset.
-            let (v0, v1, v2, v3) = unsafe {
-                (
-                    column(p, o[0], w[0]),
-                    column(p, o[1], w[1]),
-                    column(p, o[2], w[2]),
-                    column(p, o[3], w[3]),
-                )
-            };
-            let t0 = _mm_unpacklo_epi32(v0, v1); // r0 r1 g0 g1
-            let t1 = _mm_unpacklo_epi32(v2, v3); // r2 r3 g2 g3
-            let t2 = _mm_unpackhi_epi32(v0, v1); // b0 b1 . .
-            let t3 = _mm_unpackhi_epi32(v2, v3); // b2 b3 . .
-                                                 // SAFETY: each chunk is 4 i32, the 16 bytes stored (unaligned).
-            unsafe {
-                _mm_storeu_si128(r.as_mut_ptr().cast(), _mm_unpacklo_epi64(t0, t1));
-                _mm_storeu_si128(g.as_mut_ptr().cast(), _mm_unpackhi_epi64(t0, t1));
-                _mm_storeu_si128(b.as_mut_ptr().cast(), _mm_unpacklo_epi64(t2, t3));
-            }
-        }
-    }
-
-    /// Eight values (i32, 0..=255) as [`super::unit()`] makes them: the same
-    /// multiplications and addition, lane by lane, in the same order.
-    #[inline]
-    #[target_feature(enable = "avx2")]
-    unsafe fn unit8(v: __m256i) -> __m256 {
-        let f = _mm256_cvtepi32_ps(v);
-        _mm256_add_ps(
-            _mm256_mul_ps(f, _mm256_set1_ps(super::K_HI)),
-            _mm256_mul_ps(f, _mm256_set1_ps(super::K_LO)),
-        )
-    }
-
-    /// One output row of the exact half into its three channels, from the two source
-    /// rows still interleaved, 16 output pixels at a time: 32 source pixels of each row
-    /// split into channels by `pshufb` (one 16-pixel half per 128-bit lane), the pairs
-    /// summed by `pmaddubsw` with ones, the two rows added, `+ 2 >> 2`, then to floats.
-    /// The last pixels (fewer than 16) as [`super::half_row`]. Safety: the CPU has
-    /// AVX2 and SSSE3.
-    #[target_feature(enable = "avx2,ssse3")]
-    pub(super) unsafe fn half_rows_avx2(top: &[u8], bottom: &[u8], mut out: [&mut [f32]; 3]) {
-        let nw = out[0].len();
-        assert!(top.len() == 6 * nw && bottom.len() == 6 * nw);
-        assert!(out[1].len() == nw && out[2].len() == nw);
-        let mut m = [_mm256_setzero_si256(); 9];
-        for (v, bytes) in m.iter_mut().zip(&MASKS) {
-            // SAFETY: 16 bytes read from a 16-byte array, into both lanes.
-            *v = unsafe { _mm256_broadcastsi128_si256(_mm_loadu_si128(bytes.as_ptr().cast())) };
-        }
-        let ones = _mm256_set1_epi8(1);
-        let two = _mm256_set1_epi16(2);
-        let body = nw / 16 * 16;
-        for x in (0..body).step_by(16) {
-            let (t, u) = (&top[6 * x..6 * x + 96], &bottom[6 * x..6 * x + 96]);
-            // SAFETY: `t` and `u` are 96 bytes: six unaligned 16-byte loads from each.
-            let (st, su) = unsafe { (load96(t), load96(u)) };
-            for (c, o) in out.iter_mut().enumerate() {
-                let mc = &m[3 * c..3 * c + 3];
-                let pt = _mm256_maddubs_epi16(channel256(&st, mc), ones);
-                let pu = _mm256_maddubs_epi16(channel256(&su, mc), ones);
-                let v = _mm256_srli_epi16(_mm256_add_epi16(_mm256_add_epi16(pt, pu), two), 2);
-                let lo = unit8(_mm256_cvtepi16_epi32(_mm256_castsi256_si128(v)));
-                let hi = unit8(_mm256_cvtepi16_epi32(_mm256_extracti128_si256(v, 1)));
-                let o = &mut o[x..x + 16];
-                // SAFETY: `o` is 16 floats, the two unaligned 8-float stores.
-                unsafe {
-                    _mm256_storeu_ps(o.as_mut_ptr(), lo);
-                    _mm256_storeu_ps(o.as_mut_ptr().add(8), hi);
-                }
-            }
-        }
-        for x in body..nw {
-            for (c, o) in out.iter_mut().enumerate() {
-                let (i, j) = (6 * x + c, 6 * x + 3 + c);
-                let s = u16::from(top[i]) + u16::from(top[j]);
-                let s = s + u16::from(bottom[i]) + u16::from(bottom[j]);
-                o[x] = super::unit(i32::from((s + 2) >> 2));
-            }
-        }
-    }
-
-    /// One interleaved row into its three channels as floats, without resize, 32
-    /// pixels at a time: split by `pshufb` as [`half_rows_avx2`], widened to i32, then
-    /// [`unit8`]. The last pixels (fewer than 32) one at a time. Safety: the CPU has
-    /// AVX2 and SSSE3.
-    #[target_feature(enable = "avx2,ssse3")]
-    pub(super) unsafe fn unit_rows_avx2(src: &[u8], mut out: [&mut [f32]; 3]) {
-        let nw = out[0].len();
-        assert!(src.len() == 3 * nw && out[1].len() == nw && out[2].len() == nw);
-        let mut m = [_mm256_setzero_si256(); 9];
-        for (v, bytes) in m.iter_mut().zip(&MASKS) {
-            // SAFETY: 16 bytes read from a 16-byte array, into both lanes.
-            *v = unsafe { _mm256_broadcastsi128_si256(_mm_loadu_si128(bytes.as_ptr().cast())) };
-        }
-        let body = nw / 32 * 32;
-        for x in (0..body).step_by(32) {
-            // SAFETY: 96 bytes from 3x lie in `src` (x + 32 <= nw).
-            let s = unsafe { load96(&src[3 * x..3 * x + 96]) };
-            for (c, o) in out.iter_mut().enumerate() {
-                let v = channel256(&s, &m[3 * c..3 * c + 3]);
-                let (lo, hi) = (_mm256_castsi256_si128(v), _mm256_extracti128_si256(v, 1));
-                let q = [
-                    unit8(_mm256_cvtepu8_epi32(lo)),
-                    unit8(_mm256_cvtepu8_epi32(_mm_srli_si128(lo, 8))),
-                    unit8(_mm256_cvtepu8_epi32(hi)),
-                    unit8(_mm256_cvtepu8_epi32(_mm_srli_si128(hi, 8))),
-                ];
-                let o = &mut o[x..x + 32];
-                for (k, q) in q.into_iter().enumerate() {
-                    // SAFETY: `o` is 32 floats; 8 stored from 8k (unaligned).
-                    unsafe { _mm256_storeu_ps(o.as_mut_ptr().add(8 * k), q) };
-                }
-            }
-        }
-        for x in body..nw {
-            for (c, o) in out.iter_mut().enumerate() {
-                o[x] = super::unit(i32::from(src[3 * x + c]));
-            }
-        }
-    }
-
-    /// 32 pixels' 96 bytes as three vectors whose low lanes hold the first 48 bytes
-    /// and high lanes the next 48, for [`channel256`]. Safety: `p` is 96 bytes.
-    #[inline]
-    #[target_feature(enable = "avx2")]
-    unsafe fn load96(p: &[u8]) -> [__m256i; 3] {
-        debug_assert_eq!(p.len(), 96);
-        let q = p.as_ptr().cast::<__m128i>();
-        // SAFETY: the caller's 96 bytes are six 16-byte blocks.
-        unsafe {
-            [
-                _mm256_set_m128i(_mm_loadu_si128(q.add(3)), _mm_loadu_si128(q)),
-                _mm256_set_m128i(_mm_loadu_si128(q.add(4)), _mm_loadu_si128(q.add(1))),
-                _mm256_set_m128i(_mm_loadu_si128(q.add(5)), _mm_loadu_si128(q.add(2))),
-            ]
-        }
-    }
-
-    /// One channel of 32 pixels from [`load96`]'s vectors.
-    #[inline]
-    #[target_feature(enable = "avx2")]
-    unsafe fn channel256(s: &[__m256i; 3], m: &[__m256i]) -> __m256i {
-        let a = _mm256_shuffle_epi8(s[0], m[0]);
-        let b = _mm256_shuffle_epi8(s[1], m[1]);
-        let c = _mm256_shuffle_epi8(s[2], m[2]);
-        _mm256_or_si256(_mm256_or_si256(a, b), c)
     }
 }
 
@@ -1004,7 +740,10 @@ mod tests {
             let l = Letterbox::new(w, h, size);
             let n = 3 * (size * size) as usize;
             let mut want = vec![0f32; n];
-            for level in [Level::Scalar, Level::Sse2, Level::Avx2] {
+            // Every level this CPU runs (AVX2 only where it was detected).
+            let mut levels = vec![Level::Scalar, Level::Sse2];
+            levels.extend(Some(Level::detect()).filter(|&l| l > Level::Sse2));
+            for level in levels {
                 let mut r = Resampler::new(l);
                 if level > r.level {
                     continue;
