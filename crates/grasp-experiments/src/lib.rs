@@ -37,5 +37,6 @@ pub mod sweep;
 pub mod table4;
 pub mod table4_served;
 pub mod transitions;
+mod wait4;
 
 pub use error::Error;

@@ -87,21 +87,15 @@ pub struct Measure {
 pub fn measure(cmd: &mut Command) -> Result<Measure> {
     let start = Instant::now();
     let child = cmd.spawn().map_err(Error::Spawn)?;
-    let pid = child.id() as libc::pid_t;
-    let mut status = 0;
-    // SAFETY: plain libc call with valid pointers; the child is ours and not yet waited.
-    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
-    let r = unsafe { libc::wait4(pid, &mut status, 0, &mut usage) };
+    let waited = crate::wait4::wait4(child.id() as libc::pid_t);
     let seconds = start.elapsed().as_secs_f64();
-    if r != pid {
-        return Err(Error::Wait(std::io::Error::last_os_error()));
-    }
+    let (status, peak_rss_kib) = waited.map_err(Error::Wait)?;
     if !(libc::WIFEXITED(status) && libc::WEXITSTATUS(status) == 0) {
         return Err(Error::ChildFailed(status));
     }
     Ok(Measure {
         seconds,
-        peak_rss_kib: usage.ru_maxrss,
+        peak_rss_kib,
     })
 }
 
@@ -237,6 +231,30 @@ pub fn run(cfg: &StreamConfig, progress: &dyn Fn(&str)) -> Result<Vec<StreamRow>
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn measure_reads_the_peak_of_the_child_just_waited() {
+        // A child that holds about 30 MB, then one that holds next to nothing: each peak is
+        // its own (the largest of every child so far would repeat the first).
+        let big = measure(
+            Command::new("sh")
+                .arg("-c")
+                .arg("x=$(head -c 30000000 /dev/zero | tr '\\0' a); echo ${#x} >/dev/null"),
+        )
+        .unwrap();
+        let small = measure(&mut Command::new("true")).unwrap();
+        assert!(big.peak_rss_kib > 25_000, "{big:?}");
+        assert!(
+            small.peak_rss_kib > 0 && small.peak_rss_kib < big.peak_rss_kib / 2,
+            "{small:?}"
+        );
+        assert!(big.seconds > 0.0 && small.seconds > 0.0);
+        // A failing child is an error with its raw status (exit code 1).
+        match measure(&mut Command::new("false")) {
+            Err(Error::ChildFailed(status)) => assert_eq!(status, 1 << 8),
+            other => panic!("{other:?}"),
+        }
+    }
 
     #[test]
     fn the_stream_has_a_header_and_one_line_per_frame() {
