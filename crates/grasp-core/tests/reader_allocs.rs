@@ -1,6 +1,10 @@
 //! The native reader allocates nothing per frame once warm, when the caller recycles
 //! its frame (`FrameReader::next_into`): blocks that live one frame, between the few
 //! that live long, grew glibc's heap with the length of a stream (issue 16).
+//!
+//! The counting allocator is `unsafe` by its trait; it hands every call to `System`.
+
+#![allow(unsafe_code)]
 
 use grasp_core::input::{FrameReader, ReaderOptions};
 use grasp_core::Frame;
@@ -24,16 +28,21 @@ fn count() {
     }
 }
 
+// SAFETY: every method is `System`'s, called with the caller's arguments; counting
+// allocates nothing (an atomic and a thread-local `Cell<bool>` with a const initialiser).
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, l: Layout) -> *mut u8 {
         count();
+        // SAFETY: the caller's layout, as `GlobalAlloc::alloc` requires.
         unsafe { System.alloc(l) }
     }
     unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        // SAFETY: `p` came from this allocator, that is from `System`, with layout `l`.
         unsafe { System.dealloc(p, l) }
     }
     unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
         count();
+        // SAFETY: as `dealloc`, and `n` is the caller's valid new size.
         unsafe { System.realloc(p, l, n) }
     }
 }
