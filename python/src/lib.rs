@@ -8,8 +8,6 @@
 //! * [`plan`]: `Domain`, `Problem`, `parse_domain`, `parse_problem`, `plan` (grasp-plan).
 //! * [`eval`]: `eval_actions`, `eval_domain`, the scores of `grasp eval`.
 
-#![warn(missing_docs)]
-
 use pyo3::prelude::*;
 
 mod eval;

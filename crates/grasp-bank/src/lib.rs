@@ -26,8 +26,6 @@
 //! # Ok(()) }
 //! ```
 
-#![warn(missing_docs)]
-
 /// The skill registry of the simulated dinner table (`data/dinner_skills.toml`):
 /// pick knife, fork or spoon; place left of, right of or inside the plate.
 pub const DINNER_SKILLS: &str = include_str!("../data/dinner_skills.toml");

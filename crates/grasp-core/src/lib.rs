@@ -13,8 +13,6 @@
 //! * [`files`]: all-or-nothing writes of a run's output files.
 //! * [`vote`]: the majority label of a node over its detections.
 
-#![warn(missing_docs)]
-
 pub mod files;
 #[doc(hidden)]
 pub mod fuzzing;

@@ -18,8 +18,6 @@
 //! Nothing here does input or output beyond (de)serialising these records; the
 //! PDDL *reader* with located errors is `grasp-plan`.
 
-#![warn(missing_docs)]
-
 pub mod atom;
 pub mod kind;
 pub mod name;

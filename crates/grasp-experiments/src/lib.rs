@@ -22,8 +22,6 @@
 //! - [`stats`]: the Wilson interval.
 //! - [`error`]: the error type of every driver.
 
-#![warn(missing_docs)]
-
 pub mod error;
 pub mod goal;
 pub mod models;

@@ -10,8 +10,6 @@
 //!   above, below, inside a reference; an agent holding what its box overlaps), the
 //!   relation source for detector-only input such as the dinner table.
 
-#![warn(missing_docs)]
-
 pub mod continuous;
 pub mod multilayer;
 pub mod qsr;

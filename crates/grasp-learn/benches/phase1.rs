@@ -18,7 +18,7 @@
 //! instruction counts that repeat from run to run (wall time moves with the load of the
 //! machine).
 
-use criterion::{criterion_group, BenchmarkId, Criterion, Throughput};
+use criterion::{BenchmarkId, Criterion, Throughput};
 use grasp_core::{BBox, Dist, Frame, LayerTable, Object, RelScores, Relation, Vocab};
 use grasp_graph::{ContinuousGraph, FrameGraph, GraphConfig, MultiLayerBuilder, MultiLayerConfig};
 use grasp_learn::{ActionExtractor, ExtractConfig};
@@ -355,7 +355,15 @@ fn ratio_to_limit() {
     }
 }
 
-criterion_group!(benches, bench, bench_graph, bench_limit);
+/// The criterion group, in a private module: the macro defines a `pub fn benches`.
+mod group {
+    criterion::criterion_group!(
+        benches,
+        super::bench,
+        super::bench_graph,
+        super::bench_limit
+    );
+}
 
 fn main() {
     if let Some(n) = std::env::var("GRASP_BENCH_FRAMES")
@@ -380,7 +388,7 @@ fn main() {
         ratio_to_limit();
         return;
     }
-    benches();
+    group::benches();
     Criterion::default().configure_from_args().final_summary();
     // Only a full run (no filter) prints the ratio.
     if std::env::args().skip(1).all(|a| a.starts_with('-')) {

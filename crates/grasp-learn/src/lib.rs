@@ -19,8 +19,6 @@
 //!   `grasp learn --timeline` streams for `grasp view`.
 //! * [`reid`]: re-identification of a lost node by class, behind the tracker.
 
-#![warn(missing_docs)]
-
 pub mod extract;
 pub mod generalize;
 pub mod learner;

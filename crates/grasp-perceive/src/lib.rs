@@ -17,8 +17,6 @@
 //! Nothing here links ONNX Runtime at build time: the library is opened when a model is
 //! loaded ([`runtime::Runtime::load`]), so a build without a model needs none.
 
-#![warn(missing_docs)]
-
 pub mod decode;
 pub mod informative;
 pub mod letterbox;

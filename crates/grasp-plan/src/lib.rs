@@ -94,8 +94,6 @@
 //! The pipeline is [`parse_domain`]/[`parse_problem`] → [`check_problem`] → [`ground`] →
 //! [`search()`], wrapped by [`plan`]; [`validate_plan`] replays a plan on the lifted domain.
 
-#![warn(missing_docs)]
-
 mod check;
 mod error;
 #[doc(hidden)]

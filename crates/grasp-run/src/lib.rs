@@ -15,8 +15,6 @@
 //! [`Environment`], the bank's `sim` backend, reproduction episodes) lives in the
 //! crate `grasp-sim-robot`.
 
-#![warn(missing_docs)]
-
 pub mod env;
 pub mod goal;
 pub mod orchestrator;

@@ -20,8 +20,6 @@
 //! * [`perception`]: the frame of a request from its camera image, by a model on
 //!   the server (`grasp serve --perception`).
 
-#![warn(missing_docs)]
-
 pub mod env;
 pub mod frames;
 pub mod perception;

@@ -15,8 +15,6 @@
 //!   (`grasp sim-robot`): observations with the simulator's perception frames
 //!   out, action chunks in.
 
-#![warn(missing_docs)]
-
 pub mod backend;
 pub mod env;
 pub mod episode;

@@ -34,8 +34,6 @@
 //! gets. The library never prints and never exits; bad configurations are
 //! [`SimError`]s.
 
-#![warn(missing_docs)]
-
 pub mod dinner;
 pub mod kitchen;
 pub mod model_score;

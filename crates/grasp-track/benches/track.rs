@@ -6,7 +6,7 @@
 
 use std::hint::black_box;
 
-use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use criterion::{criterion_main, Criterion, Throughput};
 use grasp_track::mot::{self, MotSequence};
 use grasp_track::{OcSort, OcSortConfig, Track};
 
@@ -45,5 +45,8 @@ fn bench(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, bench);
-criterion_main!(benches);
+/// The criterion group, in a private module: the macro defines a `pub fn benches`.
+mod group {
+    criterion::criterion_group!(benches, super::bench);
+}
+criterion_main!(group::benches);

@@ -17,8 +17,6 @@
 //!
 //! The library never prints and never exits the process.
 
-#![warn(missing_docs)]
-
 pub mod association;
 mod class_aware;
 mod config;

@@ -8,8 +8,6 @@
 //! The page has no outside reference (script, styles and drawing inline), so it
 //! opens from a file with no network.
 
-#![warn(missing_docs)]
-
 pub mod page;
 pub mod pddl;
 pub mod record;
