@@ -22,8 +22,6 @@
 //! - [`stats`]: the Wilson interval.
 //! - [`error`]: the error type of every driver.
 
-#![warn(missing_docs)]
-
 pub mod error;
 pub mod goal;
 pub mod models;
@@ -37,5 +35,6 @@ pub mod sweep;
 pub mod table4;
 pub mod table4_served;
 pub mod transitions;
+mod wait4;
 
 pub use error::Error;

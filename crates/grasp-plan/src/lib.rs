@@ -94,8 +94,6 @@
 //! The pipeline is [`parse_domain`]/[`parse_problem`] → [`check_problem`] → [`ground`] →
 //! [`search()`], wrapped by [`plan`]; [`validate_plan`] replays a plan on the lifted domain.
 
-#![warn(missing_docs)]
-
 mod check;
 mod error;
 #[doc(hidden)]
@@ -106,6 +104,8 @@ pub mod lexer;
 mod parse;
 pub mod search;
 mod spans;
+#[doc(hidden)]
+pub mod testkit;
 mod validate;
 
 pub use check::{check_domain, check_problem};
