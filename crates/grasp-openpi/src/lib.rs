@@ -44,8 +44,6 @@
 //! # Ok(()) }
 //! ```
 
-#![warn(missing_docs)]
-
 pub mod bounds;
 pub mod client;
 pub mod codec;
