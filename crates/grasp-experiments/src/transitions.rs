@@ -50,15 +50,16 @@ pub const MAX_GROUND_ACTIONS: usize = 100_000;
 pub enum TransitionError {
     /// Grounding the domain over one scoring state failed (the domain does not check, or
     /// grounds to more than [`MAX_GROUND_ACTIONS`]).
-    #[error("grounding the domain with a {class} {from} the plate: {source}")]
+    /// (The planner's text is in the message, so it is not also the `source`: a
+    /// printer of the chain would say it twice.)
+    #[error("grounding the domain with a {class} {from} the plate: {error}")]
     Ground {
         /// The class of the object placed.
         class: String,
         /// Where it was placed.
         from: String,
         /// Why (boxed: a planner error carries its diagnostics and search statistics).
-        #[source]
-        source: Box<PlanError>,
+        error: Box<PlanError>,
     },
 }
 
@@ -316,11 +317,11 @@ fn score_expected(
                     goal: Vec::new(),
                 };
                 let task =
-                    grasp_plan::ground(domain, &problem, MAX_GROUND_ACTIONS).map_err(|source| {
+                    grasp_plan::ground(domain, &problem, MAX_GROUND_ACTIONS).map_err(|error| {
                         TransitionError::Ground {
                             class: c.clone(),
                             from: f.clone(),
-                            source: Box::new(source),
+                            error: Box::new(error),
                         }
                     })?;
                 // fact id -> (predicate, args) by name, to read states in the problem's terms

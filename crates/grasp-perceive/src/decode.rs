@@ -275,7 +275,7 @@ impl ReactDecoder {
         lb: &Letterbox,
     ) -> Result<Detections, DecodeError> {
         let (n, _, b) = rows("boxes", boxes, Some(6))?;
-        let obj_names: Vec<&str> = self.obj.names().collect();
+        let n_obj = self.obj.names().count();
         let mut kept = vec![None; n];
         let mut out = Detections::default();
         for i in 0..n {
@@ -291,16 +291,12 @@ impl ReactDecoder {
             if score < self.box_threshold {
                 continue;
             }
-            let name = self.obj.get(label).ok_or_else(|| {
+            let class = self.obj.index(label).ok_or_else(|| {
                 derr(
                     "boxes",
-                    format!("[{i}][4] = {label}: no such class in obj_classes ({} names, labels 1-based)", obj_names.len()),
+                    format!("[{i}][4] = {label}: no such class in obj_classes ({n_obj} names, labels 1-based)"),
                 )
             })?;
-            let class = obj_names
-                .iter()
-                .position(|n| *n == name)
-                .expect("name from the list");
             // Boxes below the threshold are not checked: exports fill absent
             // classes with anything (the tiny test models: an inverted box).
             let c = corners("boxes", &format!("[{i}]"), [r[0], r[1], r[2], r[3]])?;
@@ -347,16 +343,13 @@ impl ReactDecoder {
                     RelScoresOut::Dist(row[1..].to_vec())
                 }
                 None => {
-                    if label >= n_pred {
+                    let Some(predicate) = self.rel.index(label) else {
                         return Err(derr(
                             "rels",
                             format!("[{j}][2] = {label}: no such predicate in rel_classes ({} with background)", n_pred),
                         ));
-                    }
-                    RelScoresOut::Single {
-                        predicate: label - 1,
-                        score,
-                    }
+                    };
+                    RelScoresOut::Single { predicate, score }
                 }
             };
             out.relations.push(RelationOut {
@@ -464,10 +457,16 @@ mod tests {
 
     fn react() -> ReactDecoder {
         ReactDecoder {
-            obj: Labels::one_based(json_names("obj_classes", r#"["hand", "cup", "mat"]"#).unwrap()),
+            obj: Labels::one_based(
+                "obj_classes",
+                json_names("obj_classes", r#"["hand", "cup", "mat"]"#).unwrap(),
+            )
+            .unwrap(),
             rel: Labels::one_based(
+                "rel_classes",
                 json_names("rel_classes", r#"["__background__", "on", "holding"]"#).unwrap(),
-            ),
+            )
+            .unwrap(),
             box_threshold: 0.4,
             rel_threshold: 0.05,
         }

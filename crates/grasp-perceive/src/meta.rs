@@ -51,14 +51,33 @@ pub struct Labels {
 }
 
 impl Labels {
-    /// From a metadata list.
-    pub fn one_based(names: Vec<String>) -> Self {
+    /// From the metadata list of `key` (`obj_classes`, `rel_classes`).
+    ///
+    /// # Errors
+    ///
+    /// When a background name (`__background__`, `background`, `__bg__`, `bg`) stands
+    /// anywhere but first: label `i` would then name no class, and the labels after it
+    /// would be off by one.
+    pub fn one_based(key: &str, names: Vec<String>) -> Result<Self, MetaError> {
+        if let Some((i, n)) = names
+            .iter()
+            .enumerate()
+            .skip(1)
+            .find(|(_, n)| is_background(n))
+        {
+            return Err(err(
+                key,
+                format!(
+                    "{n:?} at index {i} is a background name; only the first name may be the background (index 0, the label 0 of the model's outputs)"
+                ),
+            ));
+        }
         let offset = if names.first().is_some_and(|n| is_background(n)) {
             0
         } else {
             1
         };
-        Self { names, offset }
+        Ok(Self { names, offset })
     }
 
     /// The name of label `label`, or None when it is the background or out of range.
@@ -71,6 +90,17 @@ impl Labels {
     /// The number of labels the model can output, background included (C + 1).
     pub fn with_background(&self) -> usize {
         self.names.len() + self.offset
+    }
+
+    /// The position of label `label` among [`names`](Self::names), or None when it is
+    /// the background or out of range.
+    pub fn index(&self, label: usize) -> Option<usize> {
+        let i = label.checked_sub(self.offset)?;
+        if i >= self.names.len() || is_background(&self.names[i]) {
+            return None;
+        }
+        // Only the first name may be the background (checked by `one_based`).
+        Some(i - usize::from(is_background(&self.names[0])))
     }
 
     /// The real names (background left out), in label order.
@@ -179,14 +209,28 @@ mod tests {
     #[test]
     fn react_lists_are_one_based() {
         let rel = Labels::one_based(
+            "rel_classes",
             json_names("rel_classes", r#"["__background__", "on", "holding"]"#).unwrap(),
-        );
+        )
+        .unwrap();
         assert_eq!(
             (rel.get(0), rel.get(1), rel.get(2), rel.get(3)),
             (None, Some("on"), Some("holding"), None)
         );
         assert_eq!(rel.with_background(), 3);
-        let obj = Labels::one_based(json_names("obj_classes", r#"["hand", "cup"]"#).unwrap());
+        assert_eq!(
+            (rel.index(0), rel.index(1), rel.index(2), rel.index(3)),
+            (None, Some(0), Some(1), None)
+        );
+        let obj = Labels::one_based(
+            "obj_classes",
+            json_names("obj_classes", r#"["hand", "cup"]"#).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(
+            (obj.index(0), obj.index(1), obj.index(2)),
+            (None, Some(0), Some(1))
+        );
         assert_eq!(
             (obj.get(0), obj.get(1), obj.get(2), obj.get(3)),
             (None, Some("hand"), Some("cup"), None)
@@ -201,6 +245,22 @@ mod tests {
         assert!(e.to_string().contains("JSON list"), "{e}");
         assert!(json_names("rel_classes", "[]").is_err());
         assert!(json_names("rel_classes", "[1, 2]").is_err());
+    }
+
+    #[test]
+    fn a_second_background_name_is_refused() {
+        // Issue 25 row 3: `bg` at 2 made label 2 a predicate of no name, and the
+        // decoder indexed past the predicate list (a panic).
+        let names = json_names("rel_classes", r#"["__background__", "holding", "bg"]"#).unwrap();
+        let e = Labels::one_based("rel_classes", names).unwrap_err();
+        assert_eq!(e.key, "rel_classes");
+        assert!(
+            e.to_string()
+                .contains("\"bg\" at index 2 is a background name"),
+            "{e}"
+        );
+        let names = json_names("obj_classes", r#"["hand", "Background"]"#).unwrap();
+        assert!(Labels::one_based("obj_classes", names).is_err());
     }
 
     #[test]

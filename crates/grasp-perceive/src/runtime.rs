@@ -65,19 +65,21 @@ pub enum RuntimeError {
         /// What was wrong.
         what: String,
     },
-    /// A metadata value is missing or malformed.
-    #[error("model {path}: {source}")]
+    /// A metadata value is missing or malformed. (Its text is in the message, so it
+    /// is not also the error's `source`: a printer of the chain would say it twice.)
+    #[error("model {path}: {error}")]
     Meta {
         /// The model file.
         path: PathBuf,
         /// The metadata problem.
-        source: MetaError,
+        error: MetaError,
     },
     /// Running the model failed.
     #[error("running the model: {0}")]
     Run(String),
-    /// An output did not have its layout.
-    #[error("model output: {0}")]
+    /// An output did not have its layout (the message names the output, row and
+    /// column).
+    #[error(transparent)]
     Decode(#[from] DecodeError),
 }
 
@@ -229,6 +231,11 @@ pub struct Model {
     pub timings: Timings,
 }
 
+/// The largest side of a model's square input, in pixels (4,096: an input tensor of
+/// 192 MiB, 3 x side x side floats, allocated when the model loads). REACT and
+/// Ultralytics exports take 640, sometimes 1,280.
+pub const MAX_INPUT_SIZE: u32 = 4096;
+
 /// Input and output names REACT exports use (Scene-Graph-Benchmark's export).
 const REACT_INPUT: &str = "images";
 /// Names accepted for the optional predicate distribution output.
@@ -290,6 +297,11 @@ impl Model {
             .map(|s| s.iter().copied().collect())
             .unwrap_or_default();
         let size = match shape.as_slice() {
+            [_, 3, h, w] if *h > i64::from(MAX_INPUT_SIZE) && h == w => {
+                return Err(sig(format!(
+                    "input {input:?} has shape {shape:?}: a side of {h} pixels is above the bound of {MAX_INPUT_SIZE} (the input is 3 x side x side floats, allocated at load)"
+                )))
+            }
             [_, 3, h, w] if *h > 0 && h == w => *h as u32,
             [_, 3, -1, -1] => 640,
             s => {
@@ -310,17 +322,17 @@ impl Model {
             let names = |key: &str| -> Result<Labels, RuntimeError> {
                 let v = custom(key).ok_or_else(|| RuntimeError::Meta {
                     path: path.to_path_buf(),
-                    source: MetaError {
+                    error: MetaError {
                         key: key.to_owned(),
                         what: "missing (a REACT export stores its names there, as a JSON list)"
                             .into(),
                     },
                 })?;
                 json_names(key, &v)
-                    .map(Labels::one_based)
-                    .map_err(|source| RuntimeError::Meta {
+                    .and_then(|n| Labels::one_based(key, n))
+                    .map_err(|error| RuntimeError::Meta {
                         path: path.to_path_buf(),
-                        source,
+                        error,
                     })
             };
             let dist = outputs
@@ -347,10 +359,10 @@ impl Model {
             }
         } else if outputs.len() == 1 && custom("names").is_some() {
             let names =
-                ultralytics_names(&custom("names").unwrap_or_default()).map_err(|source| {
+                ultralytics_names(&custom("names").unwrap_or_default()).map_err(|error| {
                     RuntimeError::Meta {
                         path: path.to_path_buf(),
-                        source,
+                        error,
                     }
                 })?;
             ModelKind::Yolo {

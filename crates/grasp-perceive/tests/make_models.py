@@ -12,7 +12,10 @@ score 0. Relations are computed from the boxes:
   cup on tray/shelf  1 when the cup's centre is 5 px or more inside the box, 0 outside
 
 Usage: make_models.py OUT_DIR   (writes react.onnx, react_dist.onnx, yolo.onnx,
-                                 bad_outputs.onnx, bad_meta.onnx)
+                                 bad_outputs.onnx, bad_meta.onnx, and the hostile
+                                 models of hostile(): huge_input.onnx,
+                                 many_boxes.onnx, nan_boxes.onnx, boxes_3d.onnx,
+                                 bad_rel_classes.onnx)
 """
 import json
 import os
@@ -194,6 +197,51 @@ def bad_outputs():
     return finish(graph, {"obj_classes": json.dumps(CLASSES)})
 
 
+def constant_react(boxes, rels, side=S, meta=None):
+    """A REACT export whose outputs are constants (plus 0 times the image's maximum, so
+    that the graph reads its input): for outputs no real model should give."""
+    g = G()
+    zero = g.op("Mul", [g.op("ReduceMax", ["images"], keepdims=0), g.const(0.0)])
+    outs = []
+    for name, value in (("boxes", boxes), ("rels", rels)):
+        value = np.asarray(value, dtype=np.float32)
+        g.nodes.append(helper.make_node("Add", [g.const(value), zero], [name]))
+        outs.append(helper.make_tensor_value_info(name, TensorProto.FLOAT, list(value.shape)))
+    graph = helper.make_graph(
+        g.nodes, "constant_react",
+        [helper.make_tensor_value_info("images", TensorProto.FLOAT, [1, 3, side, side])],
+        outs, g.inits,
+    )
+    names = {"obj_classes": json.dumps(CLASSES), "rel_classes": json.dumps(PREDICATES)}
+    names.update(meta or {})
+    return finish(graph, names)
+
+
+def hostile(out):
+    """Models an adversary could hand to grasp perceive: each must be refused with a
+    message naming what is wrong, never a panic or an allocation without bound."""
+    one_box = [[10.0, 10.0, 50.0, 50.0, 1.0, 0.9]]
+    no_rels = np.zeros((0, 5), dtype=np.float32)
+    # A declared input of 200,000 x 200,000 pixels: 480 GB of floats.
+    onnx.save(constant_react(one_box, no_rels, side=200000), os.path.join(out, "huge_input.onnx"))
+    # 20,000 boxes a frame, all above the threshold, in a grid of 4 x 4 px cells.
+    i = np.arange(20000, dtype=np.float32)
+    x, y = (i % 150) * 4.0, (i // 150) * 4.0
+    many = np.stack([x, y, x + 3.0, y + 3.0, np.full_like(i, 2.0), 0.5 + (i % 7) / 20.0], axis=1)
+    onnx.save(constant_react(many, no_rels), os.path.join(out, "many_boxes.onnx"))
+    # A NaN corner.
+    onnx.save(constant_react([[10.0, float("nan"), 50.0, 50.0, 1.0, 0.9]], no_rels),
+              os.path.join(out, "nan_boxes.onnx"))
+    # boxes of three dimensions (2, 1, 6): no batch of 1 in front.
+    onnx.save(constant_react([one_box, one_box], no_rels), os.path.join(out, "boxes_3d.onnx"))
+    # A second background-like name in rel_classes: label 2 would be no predicate.
+    m = react(False)
+    for p in m.metadata_props:
+        if p.key == "rel_classes":
+            p.value = json.dumps(["__background__", "holding", "bg"])
+    onnx.save(m, os.path.join(out, "bad_rel_classes.onnx"))
+
+
 def finish(graph, meta):
     model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)], producer_name="grasp-tests")
     model.ir_version = 8
@@ -216,6 +264,7 @@ def main():
         if p.key == "obj_classes":
             p.value = "hand, cup"  # not JSON
     onnx.save(m, os.path.join(out, "bad_meta.onnx"))
+    hostile(out)
 
 
 if __name__ == "__main__":

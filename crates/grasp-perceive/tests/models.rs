@@ -117,7 +117,7 @@ fn wrong_outputs_and_metadata_are_refused() {
         &dir.path().join("bad_meta.onnx"),
         PerceiveOptions::default(),
     ) {
-        Err(RuntimeError::Meta { source, .. }) => assert_eq!(source.key, "obj_classes"),
+        Err(RuntimeError::Meta { error, .. }) => assert_eq!(error.key, "obj_classes"),
         Err(e) => panic!("{e}"),
         Ok(_) => panic!("accepted"),
     }
@@ -134,4 +134,48 @@ fn wrong_outputs_and_metadata_are_refused() {
         Runtime::load(Some(Path::new("/elsewhere.so"))),
         Err(RuntimeError::OtherLibrary { .. })
     ));
+}
+
+/// Issue 25 row 3: a second background-like name in `rel_classes` made label 2 a
+/// predicate of no name; the decoder indexed past the predicate list (a panic, exit
+/// 101, every request of `grasp serve --perception` failing). Now the load refuses it.
+#[test]
+fn a_second_background_name_in_rel_classes_is_refused_at_load() {
+    let (dir, rt) = setup();
+    match Model::load(
+        rt,
+        &dir.path().join("bad_rel_classes.onnx"),
+        PerceiveOptions::default(),
+    ) {
+        Err(RuntimeError::Meta { error, .. }) => {
+            assert_eq!(error.key, "rel_classes");
+            assert!(error.what.contains("\"bg\" at index 2"), "{}", error.what);
+        }
+        Err(e) => panic!("{e}"),
+        Ok(mut m) => {
+            // Today's code loads it; running it on the touching squares panics.
+            let d = m.infer(&image());
+            panic!("accepted: {d:?}");
+        }
+    }
+}
+
+/// Issue 25 row 4: a model declaring a (1, 3, 200000, 200000) input made the load
+/// allocate its input buffer, 480 GB (an abort). Now the load refuses it, naming the
+/// bound.
+#[test]
+fn a_huge_declared_input_is_refused_against_the_bound() {
+    let (dir, rt) = setup();
+    match Model::load(
+        rt,
+        &dir.path().join("huge_input.onnx"),
+        PerceiveOptions::default(),
+    ) {
+        Err(RuntimeError::Signature { what, .. }) => {
+            assert!(what.contains("[1, 3, 200000, 200000]"), "{what}");
+            assert!(what.contains("above the bound of 4096"), "{what}");
+        }
+        Err(e) => panic!("{e}"),
+        Ok(_) => panic!("accepted"),
+    }
 }

@@ -166,14 +166,14 @@ pub enum PlanError {
 /// Errors of the file-reading helpers: I/O, syntax, or planning.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
-    /// The file could not be read.
-    #[error("cannot read {}: {source}", .path.display())]
+    /// The file could not be read. (The I/O error's text is in the message, so it is
+    /// not also the `source`: a printer of the chain would say it twice.)
+    #[error("cannot read {}: {error}", .path.display())]
     Io {
         /// The file.
         path: PathBuf,
         /// Why.
-        #[source]
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// The text is not in the supported PDDL subset.
     #[error(transparent)]

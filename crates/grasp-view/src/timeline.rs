@@ -15,13 +15,14 @@ pub const MAX_LINE: usize = 16 << 20;
 /// Why a timeline file cannot be read.
 #[derive(Debug, thiserror::Error)]
 pub enum TimelineError {
-    /// The file could not be read.
-    #[error("line {line}: {source}")]
+    /// The file could not be read. (The I/O error's text is in the message, so it is
+    /// not also the `source`: a printer of the chain would say it twice.)
+    #[error("line {line}: {error}")]
     Io {
         /// The line being read.
         line: u64,
         /// The error.
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// A line is not one record.
     #[error("line {line}: {message}")]
@@ -128,9 +129,9 @@ impl Timeline {
             buf.clear();
             let n = std::io::Read::take(&mut r, MAX_LINE as u64 + 1)
                 .read_until(b'\n', &mut buf)
-                .map_err(|source| TimelineError::Io {
+                .map_err(|error| TimelineError::Io {
                     line: line + 1,
-                    source,
+                    error,
                 })?;
             if n == 0 {
                 break;
