@@ -90,7 +90,7 @@ pub struct BadInput(pub anyhow::Error);
 
 impl std::fmt::Display for BadInput {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{:#}", self.0)
+        f.write_str(&chain_text(&self.0))
     }
 }
 
@@ -102,8 +102,26 @@ pub struct ExitWith(pub u8, pub anyhow::Error);
 
 impl std::fmt::Display for ExitWith {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{:#}", self.1)
+        f.write_str(&chain_text(&self.1))
     }
+}
+
+/// An error and its causes on one line, `outer: inner: ...` as anyhow's `{:#}` prints
+/// them, but each text once: a cause whose text its wrapper's message already ends with
+/// (a `#[error("...: {source}")]` that is also the error's `source`) is left out.
+pub fn chain_text(e: &anyhow::Error) -> String {
+    let mut out = String::new();
+    for cause in e.chain() {
+        let s = cause.to_string();
+        if s.is_empty() || out.ends_with(&s) {
+            continue;
+        }
+        if !out.is_empty() {
+            out.push_str(": ");
+        }
+        out.push_str(&s);
+    }
+    out
 }
 
 impl std::error::Error for ExitWith {}
@@ -142,7 +160,7 @@ where
     match result {
         Ok(()) => 0,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", chain_text(&e));
             if let Some(ExitWith(code, _)) = e.downcast_ref::<ExitWith>() {
                 *code
             } else if e.downcast_ref::<BadInput>().is_some() {
@@ -151,5 +169,50 @@ where
                 1
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// As thiserror's `#[error("cannot read {path}: {source}")]` with a `source` field.
+    #[derive(Debug)]
+    struct Wrapper {
+        path: &'static str,
+        source: std::io::Error,
+    }
+
+    impl std::fmt::Display for Wrapper {
+        fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+            write!(f, "cannot read {}: {}", self.path, self.source)
+        }
+    }
+
+    impl std::error::Error for Wrapper {
+        fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+            Some(&self.source)
+        }
+    }
+
+    /// Issue 25 row 14: a wrapper whose message carries its source's text, and which
+    /// is also the source, printed the clause twice through anyhow's `{:#}`.
+    #[test]
+    fn each_cause_is_printed_once() {
+        let io = || std::io::Error::new(std::io::ErrorKind::NotFound, "no such file");
+        let e = anyhow::Error::new(Wrapper {
+            path: "d.pddl",
+            source: io(),
+        })
+        .context("frame 3");
+        assert_eq!(
+            format!("{e:#}"),
+            "frame 3: cannot read d.pddl: no such file: no such file"
+        );
+        assert_eq!(chain_text(&e), "frame 3: cannot read d.pddl: no such file");
+        // Through BadInput, and causes that are not repeated are all kept.
+        let e = anyhow::Error::new(BadInput(anyhow::Error::new(io()).context("opening x")))
+            .context("input 1");
+        assert_eq!(chain_text(&e), "input 1: opening x: no such file");
     }
 }

@@ -508,3 +508,145 @@ fn eval_sgg_scores_perceived_frames() {
         text(&o)
     );
 }
+
+/// One rendered frame in which the hand holds the cup (a relation of label `holding`),
+/// in a folder of its own: the input of the hostile models' tests.
+fn holding_pngs(dir: &Path) -> PathBuf {
+    let pngs = dir.join("holding");
+    std::fs::create_dir_all(&pngs).unwrap();
+    render_frame(25).save(pngs.join("frame_025.png")).unwrap();
+    pngs
+}
+
+/// `grasp perceive` of the holding frame with `model` into `out`.
+fn perceive_model(model: &Path, input: &Path, out: &Path) -> std::process::Output {
+    perceive(&[
+        input.to_str().unwrap(),
+        "--model",
+        model.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ])
+}
+
+/// Issue 25 row 3: a second background-like name in `rel_classes` panicked (index
+/// out of range, exit 101) on the first frame with a relation.
+#[test]
+fn a_second_background_name_in_rel_classes_is_exit_2_naming_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let m = models(dir.path());
+    let out = dir.path().join("frames.jsonl");
+    let o = perceive_model(
+        &m.join("bad_rel_classes.onnx"),
+        &holding_pngs(dir.path()),
+        &out,
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(
+        text(&o).contains("metadata \"rel_classes\": \"bg\" at index 2 is a background name"),
+        "{}",
+        text(&o)
+    );
+    assert!(!text(&o).contains("panicked"), "{}", text(&o));
+    assert!(!out.exists());
+}
+
+/// Issue 25 row 4: a declared input of (1, 3, 200000, 200000) allocated 480 GB at
+/// load (an abort, exit 134).
+#[test]
+fn a_huge_declared_input_is_exit_2_naming_the_bound() {
+    let dir = tempfile::tempdir().unwrap();
+    let m = models(dir.path());
+    let out = dir.path().join("frames.jsonl");
+    let o = perceive_model(&m.join("huge_input.onnx"), &holding_pngs(dir.path()), &out);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(
+        text(&o)
+            .contains("[1, 3, 200000, 200000]: a side of 200000 pixels is above the bound of 4096"),
+        "{}",
+        text(&o)
+    );
+}
+
+/// Issue 25 row 17: a NaN in a model's output and a model file that is not ONNX are
+/// bad input (exit 2, as README's Limits say), not failures (exit 1).
+#[test]
+fn a_nan_output_and_a_file_that_is_not_onnx_are_exit_2() {
+    let dir = tempfile::tempdir().unwrap();
+    let m = models(dir.path());
+    let pngs = holding_pngs(dir.path());
+    let out = dir.path().join("frames.jsonl");
+    let o = perceive_model(&m.join("nan_boxes.onnx"), &pngs, &out);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(
+        text(&o).contains("frame_025.png): output \"boxes\": [0][1] = NaN: not a finite number"),
+        "{}",
+        text(&o)
+    );
+    let not_onnx = dir.path().join("not.onnx");
+    std::fs::write(&not_onnx, "not a model\n").unwrap();
+    let o = perceive_model(&not_onnx, &pngs, &out);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("loading model"), "{}", text(&o));
+    assert!(!out.exists());
+}
+
+/// Issue 25 row 14: the clause of a bad output was printed twice (`model output:
+/// output "boxes": ...: output "boxes": ...`), the wrapper's message carrying its
+/// source's text and the chain printing the source again.
+#[test]
+fn a_bad_output_is_named_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let m = models(dir.path());
+    let out = dir.path().join("frames.jsonl");
+    let o = perceive_model(&m.join("boxes_3d.onnx"), &holding_pngs(dir.path()), &out);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    let e = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(
+        e.contains(
+            "output \"boxes\": expected a 2-D tensor (rows, columns), found shape [2, 1, 6]"
+        ),
+        "{e}"
+    );
+    assert_eq!(e.matches("found shape").count(), 1, "{e}");
+}
+
+/// Issue 25 row 15: `ORT_DYLIB_PATH=` (set, empty) was clap's "a value is required for
+/// `--ort-lib`"; it is the runtime's message saying how to get the library.
+#[test]
+fn an_empty_ort_dylib_path_gets_the_runtime_message() {
+    let dir = tempfile::tempdir().unwrap();
+    let m = models(dir.path());
+    let o = grasp()
+        .arg("perceive")
+        .arg(holding_pngs(dir.path()))
+        .arg("--model")
+        .arg(m.join("react.onnx"))
+        .arg("--out")
+        .arg(dir.path().join("frames.jsonl"))
+        .env("ORT_DYLIB_PATH", "")
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    assert!(!o.status.success(), "{}", text(&o));
+    assert!(!text(&o).contains("a value is required"), "{}", text(&o));
+    assert!(
+        text(&o).contains("pass --ort-lib PATH or set ORT_DYLIB_PATH")
+            && text(&o).contains("pip install onnxruntime"),
+        "{}",
+        text(&o)
+    );
+    // The variable, when set, is the library (no --ort-lib).
+    let o = grasp()
+        .arg("perceive")
+        .arg(holding_pngs(dir.path()))
+        .arg("--model")
+        .arg(m.join("react.onnx"))
+        .arg("--out")
+        .arg(dir.path().join("frames.jsonl"))
+        .env("ORT_DYLIB_PATH", ort_lib())
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+}

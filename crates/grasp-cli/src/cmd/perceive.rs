@@ -7,7 +7,7 @@ use clap::ValueEnum;
 use grasp_core::input::Header;
 use grasp_core::{ClassId, Frame, PredId, Vocab};
 use grasp_perceive::informative::InformativeTable;
-use grasp_perceive::{Device, Model, PerceiveOptions, Runtime, Source};
+use grasp_perceive::{Device, Model, PerceiveOptions, Runtime, RuntimeError, Source};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
@@ -44,8 +44,10 @@ pub struct ModelArgs {
     pub device: DeviceArg,
 
     /// The ONNX Runtime shared library (libonnxruntime.so.*; the PyPI onnxruntime wheel
-    /// ships it in onnxruntime/capi/, onnxruntime-gpu for CUDA).
-    #[arg(long, env = "ORT_DYLIB_PATH")]
+    /// ships it in onnxruntime/capi/, onnxruntime-gpu for CUDA) [default: $ORT_DYLIB_PATH].
+    // Not clap's `env`: an empty ORT_DYLIB_PATH would be clap's "a value is required"
+    // instead of the runtime's message saying how to get the library.
+    #[arg(long)]
     pub ort_lib: Option<PathBuf>,
 
     /// Detections scoring below are dropped [default: 0.4 for REACT, as its demo; 0.25 for YOLO, as Ultralytics].
@@ -164,11 +166,7 @@ impl Perceiver {
             informative,
             informative_top: p.informative_top,
         };
-        let model = Model::load(rt, path, opts).map_err(|e| match e {
-            grasp_perceive::RuntimeError::Signature { .. }
-            | grasp_perceive::RuntimeError::Meta { .. } => BadInput(anyhow!("{e}")).into(),
-            e => anyhow::Error::from(e),
-        })?;
+        let model = Model::load(rt, path, opts).map_err(model_error)?;
         let class_ids = model
             .class_names()
             .iter()
@@ -210,7 +208,11 @@ impl Perceiver {
         let det = self
             .model
             .infer(&img)
-            .with_context(|| format!("frame {}", img.index))?;
+            .map_err(model_error)
+            .with_context(|| match &img.name {
+                Some(name) => format!("frame {} ({name})", img.index),
+                None => format!("frame {}", img.index),
+            })?;
         let frame = det.to_frame(img.index, img.t, &self.class_ids, &self.pred_ids);
         src.recycle(img.rgb);
         Ok(Some((frame, img.name)))
@@ -230,6 +232,19 @@ impl Perceiver {
             ms(t.post),
             ms(self.decode + t.letterbox + t.post)
         )
+    }
+}
+
+/// A model error with its exit code: 2 (bad input) for what the model file or its
+/// outputs got wrong (not a model, not an export grasp reads, bad metadata, an output
+/// out of its layout or bounds), 1 for the runtime and the machine.
+fn model_error(e: RuntimeError) -> anyhow::Error {
+    match e {
+        RuntimeError::Model { .. }
+        | RuntimeError::Signature { .. }
+        | RuntimeError::Meta { .. }
+        | RuntimeError::Decode(_) => BadInput(anyhow::Error::new(e)).into(),
+        e => e.into(),
     }
 }
 
