@@ -112,6 +112,46 @@ pub struct Detections {
 }
 
 impl Detections {
+    /// Keeps the `cap` highest-scoring objects (the earlier of equal scores), in their
+    /// order; the relations naming a dropped object go. Returns how many objects were
+    /// dropped.
+    pub fn keep_best(&mut self, cap: usize) -> usize {
+        let n = self.objects.len();
+        if n <= cap {
+            return 0;
+        }
+        let mut order: Vec<usize> = (0..n).collect();
+        // Stable: among equal scores the earlier objects stay.
+        order.sort_by(|&a, &b| self.objects[b].score.total_cmp(&self.objects[a].score));
+        let mut new_index = vec![None; n];
+        let mut keep = vec![false; n];
+        for &i in &order[..cap] {
+            keep[i] = true;
+        }
+        let mut next = 0;
+        for (i, k) in keep.iter().enumerate() {
+            if *k {
+                new_index[i] = Some(next);
+                next += 1;
+            }
+        }
+        let mut i = 0;
+        self.objects.retain(|_| {
+            i += 1;
+            keep[i - 1]
+        });
+        self.relations
+            .retain_mut(|r| match (new_index[r.subject], new_index[r.object]) {
+                (Some(s), Some(o)) => {
+                    r.subject = s;
+                    r.object = o;
+                    true
+                }
+                _ => false,
+            });
+        n - cap
+    }
+
     /// The frame of grasp's data model: classes and predicates mapped through the ids
     /// the model's names were interned to (`class_ids[i]` for class name `i`).
     pub fn to_frame(
@@ -605,6 +645,36 @@ mod tests {
             .unwrap_err();
         assert_eq!(e.output, "boxes");
         assert!(e.what.contains("2-D"), "{e}");
+    }
+
+    #[test]
+    fn keep_best_keeps_the_highest_scores_and_their_relations() {
+        let det = |score: f32| Detection {
+            bbox: BBox::new(0.0, 0.0, 1.0, 1.0),
+            class: 0,
+            score,
+        };
+        let rel = |subject, object| RelationOut {
+            subject,
+            object,
+            scores: RelScoresOut::Single {
+                predicate: 0,
+                score: 0.5,
+            },
+            triplet_score: 0.5,
+        };
+        let mut d = Detections {
+            objects: [0.5, 0.9, 0.5, 0.1, 0.7].map(det).to_vec(),
+            relations: vec![rel(1, 4), rel(3, 1), rel(4, 0), rel(2, 1)],
+        };
+        assert_eq!(d.keep_best(3), 2);
+        // 0.9, 0.7 and the first 0.5 stay, in their order.
+        let scores: Vec<f32> = d.objects.iter().map(|o| o.score).collect();
+        assert_eq!(scores, [0.5, 0.9, 0.7]);
+        let pairs: Vec<(usize, usize)> =
+            d.relations.iter().map(|r| (r.subject, r.object)).collect();
+        assert_eq!(pairs, [(1, 2), (2, 0)]);
+        assert_eq!(d.keep_best(3), 0);
     }
 
     #[test]

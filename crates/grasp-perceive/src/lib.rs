@@ -30,5 +30,7 @@ pub mod source;
 
 pub use decode::{Detection, Detections, RelationOut};
 pub use letterbox::Letterbox;
-pub use runtime::{Device, Model, ModelKind, PerceiveOptions, Runtime, RuntimeError, Timings};
+pub use runtime::{
+    Capped, Device, Model, ModelKind, PerceiveOptions, Runtime, RuntimeError, Timings,
+};
 pub use source::{Image, Source, SourceError};

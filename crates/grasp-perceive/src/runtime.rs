@@ -10,6 +10,7 @@ use crate::informative::InformativeTable;
 use crate::letterbox::{Letterbox, Resampler};
 use crate::meta::{json_names, ultralytics_names, Labels, MetaError};
 use crate::source::Image;
+use grasp_core::input::MAX_OBJECTS_PER_FRAME;
 use ort::session::Session;
 use ort::value::TensorRef;
 use std::path::{Path, PathBuf};
@@ -167,6 +168,13 @@ pub struct PerceiveOptions {
     pub informative: Option<InformativeTable>,
     /// Relations kept per frame by Informative Selection.
     pub informative_top: usize,
+    /// Objects one frame may have at most, after the thresholds and NMS (default
+    /// [`MAX_OBJECTS_PER_FRAME`], the cap of `grasp learn`'s readers: the tracker's
+    /// cost grows with the square of it).
+    pub max_objects: usize,
+    /// A frame with more than `max_objects` objects keeps the best-scoring ones
+    /// (counted in [`Model::capped`]) instead of being an error.
+    pub lenient: bool,
 }
 
 impl Default for PerceiveOptions {
@@ -180,6 +188,8 @@ impl Default for PerceiveOptions {
             threads: 0,
             informative: None,
             informative_top: 20,
+            max_objects: MAX_OBJECTS_PER_FRAME,
+            lenient: false,
         }
     }
 }
@@ -217,6 +227,18 @@ pub struct Timings {
     pub post: Duration,
 }
 
+/// What a lenient model ([`PerceiveOptions::lenient`]) dropped from frames with more
+/// objects than [`PerceiveOptions::max_objects`].
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Capped {
+    /// Frames that had too many objects.
+    pub frames: u64,
+    /// Objects dropped from them (the lowest scores).
+    pub objects: u64,
+    /// The most objects one of them had.
+    pub most: usize,
+}
+
 /// A loaded model with its decoder and a reusable input buffer.
 pub struct Model {
     session: Session,
@@ -229,6 +251,8 @@ pub struct Model {
     opts: PerceiveOptions,
     /// Time spent per stage.
     pub timings: Timings,
+    /// What the frames over the object cap lost (lenient models only).
+    pub capped: Capped,
 }
 
 /// The largest side of a model's square input, in pixels (4,096: an input tensor of
@@ -389,6 +413,7 @@ impl Model {
             resampler: None,
             opts,
             timings: Timings::default(),
+            capped: Capped::default(),
         })
     }
 
@@ -493,6 +518,22 @@ impl Model {
             }
         };
         drop(outputs);
+        let (n, cap) = (det.objects.len(), self.opts.max_objects);
+        if n > cap {
+            if !self.opts.lenient {
+                let output = match &self.kind {
+                    ModelKind::React { .. } => "boxes",
+                    ModelKind::Yolo { output, .. } => output.as_str(),
+                };
+                return Err(RuntimeError::Decode(DecodeError {
+                    output: output.to_owned(),
+                    what: format!("{n} objects, more than the cap of {cap} per frame"),
+                }));
+            }
+            self.capped.frames += 1;
+            self.capped.objects += det.keep_best(cap) as u64;
+            self.capped.most = self.capped.most.max(n);
+        }
         if let Some(table) = &self.opts.informative {
             let names = self.class_names();
             let preds = self.predicate_names();

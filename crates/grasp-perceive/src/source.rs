@@ -37,6 +37,17 @@ pub enum SourceError {
     /// ffmpeg or ffprobe is missing or failed.
     #[error("{0}")]
     Ffmpeg(String),
+    /// A video ended before the frames its container announces (a file cut short).
+    /// The source ends with it; the frames before it were good.
+    #[error("{path}: the video ended after {decoded} frames, but its container announces {announced} (is the file cut?)")]
+    Short {
+        /// The video.
+        path: String,
+        /// Frames decoded.
+        decoded: u64,
+        /// Frames the container announces (ffprobe's `nb_frames`).
+        announced: u64,
+    },
 }
 
 /// One RGB image.
@@ -623,6 +634,13 @@ impl Video {
                 return Err(SourceError::Open {
                     path: self.path.display().to_string(),
                     msg: "the video has no frames".into(),
+                });
+            }
+            if let Some(announced) = self.frames.filter(|&n| self.next < n) {
+                return Err(SourceError::Short {
+                    path: self.path.display().to_string(),
+                    decoded: self.next,
+                    announced,
                 });
             }
             return Ok(None);

@@ -179,3 +179,38 @@ fn a_huge_declared_input_is_refused_against_the_bound() {
         Ok(_) => panic!("accepted"),
     }
 }
+
+/// Issue 25 row 5: a model giving 20,000 boxes a frame fed the tracker (quadratic)
+/// without a cap, where the same frames from a file are refused at 4,096. Now the
+/// model's frames have that cap: an error, or for a lenient model the best scores.
+#[test]
+fn a_frame_over_the_object_cap_is_an_error_or_keeps_the_best() {
+    let (dir, rt) = setup();
+    let path = dir.path().join("many_boxes.onnx");
+    let mut m = Model::load(rt, &path, PerceiveOptions::default()).unwrap();
+    match m.infer(&image()) {
+        Err(RuntimeError::Decode(e)) => {
+            assert_eq!(e.output, "boxes");
+            assert_eq!(e.what, "20000 objects, more than the cap of 4096 per frame");
+        }
+        Err(e) => panic!("{e}"),
+        Ok(d) => panic!("accepted {} objects", d.objects.len()),
+    }
+    let lenient = PerceiveOptions {
+        lenient: true,
+        ..PerceiveOptions::default()
+    };
+    let mut m = Model::load(rt, &path, lenient).unwrap();
+    let d = m.infer(&image()).unwrap();
+    assert_eq!(d.objects.len(), 4096);
+    // Scores 0.5 + (i % 7) / 20: the best are the 0.8s, then the 0.75s.
+    assert!(
+        d.objects.iter().all(|o| o.score >= 0.75),
+        "{:?}",
+        d.objects[0]
+    );
+    assert_eq!(
+        (m.capped.frames, m.capped.objects, m.capped.most),
+        (1, 20000 - 4096, 20000)
+    );
+}
