@@ -650,3 +650,172 @@ fn an_empty_ort_dylib_path_gets_the_runtime_message() {
         .unwrap();
     assert!(o.status.success(), "{}", text(&o));
 }
+
+/// Issue 25 row 5: a model giving 20,000 boxes a frame went to the tracker uncapped
+/// (minutes per frame: it is quadratic), where the same frames from a file are refused
+/// at 4,096. Now the same cap: an error, or with --lenient the best scores kept.
+#[test]
+fn learn_with_a_model_caps_the_objects_per_frame() {
+    let dir = tempfile::tempdir().unwrap();
+    let m = models(dir.path());
+    let pngs = holding_pngs(dir.path());
+    let learn = |lenient: bool| {
+        let mut c = grasp();
+        c.arg("learn")
+            .arg(&pngs)
+            .arg("--model")
+            .arg(m.join("many_boxes.onnx"))
+            .arg("--ort-lib")
+            .arg(ort_lib())
+            .arg("--out")
+            .arg(dir.path().join("out"))
+            .arg("--quiet")
+            .stdin(Stdio::null());
+        if lenient {
+            c.arg("--lenient");
+        }
+        c.output().unwrap()
+    };
+    let o = learn(false);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(
+        text(&o).contains(
+            "frame_025.png): output \"boxes\": 20000 objects, more than the cap of 4096 per frame"
+        ),
+        "{}",
+        text(&o)
+    );
+    let o = learn(true);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(
+        text(&o).contains("dropped 15904 objects over the per-frame cap of 4096"),
+        "{}",
+        text(&o)
+    );
+    let r: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("out/report.json")).unwrap())
+            .unwrap();
+    assert_eq!(
+        r["extra"]["inputs"][0]["dropped"]["objects over the per-frame cap"],
+        15904
+    );
+    // grasp perceive has the cap too.
+    let o = perceive_model(
+        &m.join("many_boxes.onnx"),
+        &pngs,
+        &dir.path().join("frames.jsonl"),
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("cap of 4096 per frame"), "{}", text(&o));
+}
+
+/// The demonstration as an mp4 whose index is at the front (`+faststart`), cut after
+/// half its bytes: its container still announces 100 frames.
+fn cut_mp4(dir: &Path) -> PathBuf {
+    let pngs = dir.join("pngs");
+    render_pngs(&pngs, N);
+    let whole = dir.join("whole.mp4");
+    let st = ffmpeg()
+        .args(["-v", "error", "-y", "-framerate", "30", "-i"])
+        .arg(pngs.join("frame_%03d.png"))
+        .args(["-c:v", "libx264", "-crf", "12", "-pix_fmt", "yuv420p"])
+        .args(["-movflags", "+faststart"])
+        .arg(&whole)
+        .status()
+        .expect("ffmpeg is installed (scripts/setup-python installs it)");
+    assert!(st.success());
+    let bytes = std::fs::read(&whole).unwrap();
+    let cut = dir.join("cut.mp4");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    cut
+}
+
+/// Issue 25 row 6: an mp4 cut in half gave exit 0 with half the frames and no word.
+/// Now the end before the frames the container announces is an error, or with
+/// --lenient a warning that counts the missing frames.
+#[test]
+fn a_video_cut_short_is_an_error_or_a_counted_warning() {
+    let dir = tempfile::tempdir().unwrap();
+    let m = models(dir.path());
+    let video = cut_mp4(dir.path());
+    let out = dir.path().join("frames.jsonl");
+    let model = m.join("react.onnx");
+    let run = |extra: &[&str]| {
+        let mut args = vec![
+            video.to_str().unwrap(),
+            "--model",
+            model.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        perceive(&args)
+    };
+    let o = run(&[]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    let e = text(&o);
+    let at = e
+        .find("cut.mp4: the video ended after ")
+        .unwrap_or_else(|| panic!("{e}"));
+    let decoded: usize = e[at + "cut.mp4: the video ended after ".len()..]
+        .split(' ')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(
+        e.contains(&format!(
+            "the video ended after {decoded} frames, but its container announces {N} (is the file cut?)"
+        )),
+        "{e}"
+    );
+    assert!(decoded > 0 && decoded < N, "{e}");
+    assert!(!out.exists());
+    let o = run(&["--lenient"]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(
+        text(&o).contains(&format!(
+            "kept the {decoded} frames, {} missing",
+            N - decoded
+        )),
+        "{}",
+        text(&o)
+    );
+    assert_eq!(lines(&out).len(), decoded + 1);
+    // grasp learn VIDEO --model the same.
+    let learn = |lenient: bool| {
+        let mut c = grasp();
+        c.arg("learn")
+            .arg(&video)
+            .arg("--model")
+            .arg(m.join("react.onnx"))
+            .arg("--ort-lib")
+            .arg(ort_lib())
+            .arg("--out")
+            .arg(dir.path().join("out"))
+            .arg("--quiet")
+            .stdin(Stdio::null());
+        if lenient {
+            c.arg("--lenient");
+        }
+        c.output().unwrap()
+    };
+    let o = learn(false);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(
+        text(&o).contains(&format!("the video ended after {decoded} frames")),
+        "{}",
+        text(&o)
+    );
+    assert_eq!(text(&o).matches("cut.mp4").count(), 1, "{}", text(&o));
+    let o = learn(true);
+    assert!(o.status.success(), "{}", text(&o));
+    let r: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("out/report.json")).unwrap())
+            .unwrap();
+    assert_eq!(r["extra"]["inputs"][0]["frames"], decoded as u64);
+    assert_eq!(
+        r["extra"]["inputs"][0]["dropped"]["frames the container announces but the video lacks"],
+        (N - decoded) as u64
+    );
+}

@@ -137,7 +137,7 @@ pub struct Args {
     #[arg(long)]
     pub fps: Option<f64>,
 
-    /// Drop bad objects, relations and out-of-order frames with a warning instead of failing.
+    /// Drop bad objects, relations and out-of-order frames with a warning instead of failing (with --model: keep the 4,096 best detections of a frame that has more, and the frames of a video cut short).
     #[arg(long)]
     pub lenient: bool,
 
@@ -348,6 +348,7 @@ pub fn run(a: Args) -> Result<()> {
                 &a.perception,
                 a.fps,
                 a.quiet,
+                a.lenient,
                 learner,
                 &mut vocab,
                 online.as_mut(),

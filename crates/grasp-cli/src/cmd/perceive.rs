@@ -5,9 +5,10 @@ use crate::BadInput;
 use anyhow::{anyhow, Context, Result};
 use clap::ValueEnum;
 use grasp_core::input::Header;
+use grasp_core::input::MAX_OBJECTS_PER_FRAME;
 use grasp_core::{ClassId, Frame, PredId, Vocab};
 use grasp_perceive::informative::InformativeTable;
-use grasp_perceive::{Device, Model, PerceiveOptions, Runtime, RuntimeError, Source};
+use grasp_perceive::{Device, Model, PerceiveOptions, Runtime, RuntimeError, Source, SourceError};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
@@ -105,6 +106,12 @@ pub struct Args {
     #[arg(long)]
     pub fps: Option<f64>,
 
+    /// Keep what can be kept, with a warning, instead of failing: the 4,096 best-scoring
+    /// detections of a frame that has more, the frames of a video that ends before the
+    /// frames its container announces.
+    #[arg(long)]
+    pub lenient: bool,
+
     /// No progress bar, no summary.
     #[arg(long, short)]
     pub quiet: bool,
@@ -117,21 +124,32 @@ pub struct Perceiver {
     pred_ids: Vec<PredId>,
     /// Time spent waiting for the next image (decoding).
     pub decode: Duration,
+    /// Whether a video cut short ends the input with a warning instead of an error.
+    lenient: bool,
+    /// A video that ended before the frames its container announces (lenient only):
+    /// the message, the frames decoded and announced.
+    short: Option<(String, u64, u64)>,
 }
 
 impl Perceiver {
-    /// Loads the runtime and the model named by `p`, interning its names into `vocab`.
-    pub fn load(p: &PerceptionArgs, vocab: &mut Vocab) -> Result<Perceiver> {
+    /// Loads the runtime and the model named by `p`, interning its names into `vocab`;
+    /// `lenient` as `--lenient` says.
+    pub fn load(p: &PerceptionArgs, vocab: &mut Vocab, lenient: bool) -> Result<Perceiver> {
         let path = p
             .model
             .as_ref()
             .ok_or_else(|| BadInput(anyhow!("--model is required")))?;
-        Perceiver::load_model(path, &p.run, vocab)
+        Perceiver::load_model(path, &p.run, vocab, lenient)
     }
 
     /// Loads the runtime and the model at `path`, run as `p` says, interning its
-    /// names into `vocab`.
-    pub fn load_model(path: &Path, p: &ModelArgs, vocab: &mut Vocab) -> Result<Perceiver> {
+    /// names into `vocab`; `lenient` as `--lenient` says.
+    pub fn load_model(
+        path: &Path,
+        p: &ModelArgs,
+        vocab: &mut Vocab,
+        lenient: bool,
+    ) -> Result<Perceiver> {
         for (name, v) in [
             ("--triplet-threshold", p.triplet_threshold),
             ("--nms-iou", p.nms_iou),
@@ -165,6 +183,8 @@ impl Perceiver {
             threads: p.threads.unwrap_or(0),
             informative,
             informative_top: p.informative_top,
+            lenient,
+            ..PerceiveOptions::default()
         };
         let model = Model::load(rt, path, opts).map_err(model_error)?;
         let class_ids = model
@@ -182,6 +202,8 @@ impl Perceiver {
             class_ids,
             pred_ids,
             decode: Duration::ZERO,
+            lenient,
+            short: None,
         })
     }
 
@@ -202,6 +224,15 @@ impl Perceiver {
         let t0 = Instant::now();
         let img = match src.next() {
             None => return Ok(None),
+            Some(Err(e @ SourceError::Short { .. })) if self.lenient => {
+                if let SourceError::Short {
+                    decoded, announced, ..
+                } = e
+                {
+                    self.short = Some((e.to_string(), decoded, announced));
+                }
+                return Ok(None);
+            }
             Some(r) => r.map_err(|e| BadInput(anyhow!("{e}")))?,
         };
         self.decode += t0.elapsed();
@@ -216,6 +247,44 @@ impl Perceiver {
         let frame = det.to_frame(img.index, img.t, &self.class_ids, &self.pred_ids);
         src.recycle(img.rgb);
         Ok(Some((frame, img.name)))
+    }
+
+    /// What `--lenient` dropped, one warning each (none when nothing was).
+    pub fn warnings(&self) -> Vec<String> {
+        let mut out = Vec::new();
+        let c = &self.model.capped;
+        if c.frames > 0 {
+            out.push(format!(
+                "dropped {} objects over the per-frame cap of {MAX_OBJECTS_PER_FRAME} ({} frames had more, the most {}); the best scores were kept",
+                c.objects, c.frames, c.most
+            ));
+        }
+        if let Some((msg, decoded, announced)) = &self.short {
+            out.push(format!(
+                "{msg}: kept the {decoded} frames, {} missing",
+                announced - decoded
+            ));
+        }
+        out
+    }
+
+    /// What `--lenient` dropped, by kind, for the report's input record (empty when
+    /// nothing was).
+    pub fn dropped(&self) -> std::collections::BTreeMap<String, u64> {
+        let mut out = std::collections::BTreeMap::new();
+        if self.model.capped.objects > 0 {
+            out.insert(
+                "objects over the per-frame cap".to_owned(),
+                self.model.capped.objects,
+            );
+        }
+        if let Some((_, decoded, announced)) = &self.short {
+            out.insert(
+                "frames the container announces but the video lacks".to_owned(),
+                announced - decoded,
+            );
+        }
+        out
     }
 
     /// Per-frame milliseconds of each stage, for the summary.
@@ -309,7 +378,7 @@ fn write_frames(
 
 pub fn run(a: Args) -> Result<()> {
     let mut vocab = Vocab::default();
-    let mut p = Perceiver::load(&a.perception, &mut vocab)?;
+    let mut p = Perceiver::load(&a.perception, &mut vocab, a.lenient)?;
     let mut src = open_source(&a.input, a.fps)?;
     let header = p.header(src.fps());
     let pb = frame_bar(src.len_hint(), a.quiet);
@@ -346,6 +415,9 @@ pub fn run(a: Args) -> Result<()> {
         res?;
     }
     pb.finish_and_clear();
+    for w in p.warnings() {
+        eprintln!("warning: {}: {w}", a.input);
+    }
     if !a.quiet {
         eprintln!("{}", p.summary());
     }
@@ -354,24 +426,34 @@ pub fn run(a: Args) -> Result<()> {
 
 /// `grasp learn --model`: perceives `input` and feeds each frame straight into a
 /// [`grasp_learn::Learner`], in one stream (memory does not grow with the frames).
-/// Actions go to `online` as they are emitted. Returns what was learned and the
-/// input's entry of the report.
+/// Actions go to `online` as they are emitted; `lenient` as `grasp learn --lenient`.
+/// Returns what was learned and the input's entry of the report.
+#[allow(clippy::too_many_arguments)]
 pub fn learn_input(
     input: &std::path::Path,
     p: &PerceptionArgs,
     fps: Option<f64>,
     quiet: bool,
+    lenient: bool,
     learner: grasp_learn::Learner,
     vocab: &mut Vocab,
     mut online: Option<&mut Box<dyn Write>>,
 ) -> Result<(grasp_learn::Learned, serde_json::Value)> {
     let label = input.display().to_string();
-    let mut per = Perceiver::load(p, vocab)?;
+    let mut per = Perceiver::load(p, vocab, lenient)?;
     let mut src = open_source(&label, fps)?;
     let pb = frame_bar(src.len_hint(), quiet);
     let mut learner = learner;
     let mut n_actions = 0usize;
-    while let Some((frame, _img)) = per.next(&mut src).with_context(|| label.clone())? {
+    // The input's name in front, unless the message starts with it (a video's errors).
+    let in_input = |e: anyhow::Error| {
+        if crate::chain_text(&e).starts_with(&format!("{label}: ")) {
+            e
+        } else {
+            e.context(label.clone())
+        }
+    };
+    while let Some((frame, _img)) = per.next(&mut src).map_err(in_input)? {
         let emitted = learner
             .push(frame, vocab)
             .map_err(|e| BadInput(anyhow!("{label}: {e}")))?
@@ -394,11 +476,14 @@ pub fn learn_input(
     if per.model.timings.frames == 0 {
         return Err(BadInput(anyhow!("{label}: no frames")).into());
     }
+    for w in per.warnings() {
+        eprintln!("warning: {label}: {w}");
+    }
     if !quiet {
         eprintln!("{label}: {}", per.summary());
     }
     let learned = learner.finish();
-    let info = serde_json::json!({
+    let mut info = serde_json::json!({
         "input": label,
         "format": "model",
         "model": p.model.as_ref().map(|m| m.display().to_string()),
@@ -409,6 +494,10 @@ pub fn learn_input(
         "below_alpha": learned.below_alpha,
         "actions": learned.actions.len(),
     });
+    let dropped = per.dropped();
+    if !dropped.is_empty() {
+        info["dropped"] = serde_json::json!(dropped);
+    }
     Ok((learned, info))
 }
 
@@ -434,7 +523,7 @@ impl PerceiverPool {
     pub fn load(path: &Path, p: &ModelArgs, sessions: usize, fps: f64) -> Result<PerceiverPool> {
         let mut vocab = Vocab::default();
         let idle = (0..sessions.max(1))
-            .map(|_| Perceiver::load_model(path, p, &mut vocab))
+            .map(|_| Perceiver::load_model(path, p, &mut vocab, false))
             .collect::<Result<Vec<_>>>()?;
         Ok(PerceiverPool {
             idle: std::sync::Mutex::new(idle),
