@@ -819,3 +819,46 @@ fn a_video_cut_short_is_an_error_or_a_counted_warning() {
         (N - decoded) as u64
     );
 }
+
+/// Issue 25 row 7: `.ppm`, `.bmp` and `.webp` files are image types of `grasp
+/// perceive` (a folder of them is read as images), yet each was "The image format ...
+/// is not supported". The same frame in each type gives the PNG's objects.
+#[test]
+fn every_listed_image_type_is_perceived_as_the_png() {
+    let dir = tempfile::tempdir().unwrap();
+    let m = models(dir.path());
+    let png = holding_pngs(dir.path()).join("frame_025.png");
+    let model = m.join("react.onnx");
+    let objects = |input: &Path| {
+        let out = dir.path().join("frames.jsonl");
+        let o = perceive_model(&model, input, &out);
+        assert!(o.status.success(), "{}: {}", input.display(), text(&o));
+        lines(&out)[1..]
+            .iter()
+            .map(|f| f["objects"].clone())
+            .collect::<Vec<_>>()
+    };
+    let want = objects(&png);
+    assert_eq!(want.len(), 1);
+    assert!(!want[0].as_array().unwrap().is_empty());
+    let types = dir.path().join("types");
+    std::fs::create_dir_all(&types).unwrap();
+    for (ext, args) in [
+        ("ppm", &[][..]),
+        ("bmp", &[][..]),
+        ("webp", &["-lossless", "1"][..]),
+    ] {
+        let file = types.join(format!("frame.{ext}"));
+        let st = ffmpeg()
+            .args(["-v", "error", "-y", "-i"])
+            .arg(&png)
+            .args(args)
+            .arg(&file)
+            .status()
+            .unwrap();
+        assert!(st.success(), "ffmpeg writing {ext}");
+        assert_eq!(objects(&file), want, "{ext}");
+    }
+    // The folder: its three files, each the PNG's objects.
+    assert_eq!(objects(&types), vec![want[0].clone(); 3]);
+}

@@ -748,6 +748,69 @@ mod tests {
             .contains("out of range"));
     }
 
+    /// Issue 25 row 7: `.ppm`, `.pnm`, `.bmp` and `.webp` are listed as image types,
+    /// yet decoding them was "The image format Pnm is not supported" (the `image`
+    /// crate's features). Every listed type decodes: a 2x2 image red, green / blue,
+    /// white, written by ffmpeg (BMP, lossless WebP) or by hand (PPM).
+    #[test]
+    fn every_listed_image_type_decodes() {
+        const PPM: &[u8] = b"P6\n2 2\n255\n\xff\x00\x00\x00\xff\x00\x00\x00\xff\xff\xff\xff";
+        const BMP: &[u8] = &[
+            0x42, 0x4d, 0x46, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x36, 0x00, 0x00, 0x00,
+            0x28, 0x00, 0x00, 0x00, 0x02, 0x00, 0x00, 0x00, 0x02, 0x00, 0x00, 0x00, 0x01, 0x00,
+            0x18, 0x00, 0x00, 0x00, 0x00, 0x00, 0x10, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00,
+            0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0xff, 0x00,
+            0x00, 0xff, 0xff, 0xff, 0x00, 0x00, 0x00, 0x00, 0xff, 0x00, 0xff, 0x00, 0x00, 0x00,
+        ];
+        const WEBP: &[u8] = &[
+            0x52, 0x49, 0x46, 0x46, 0x2c, 0x00, 0x00, 0x00, 0x57, 0x45, 0x42, 0x50, 0x56, 0x50,
+            0x38, 0x4c, 0x1f, 0x00, 0x00, 0x00, 0x2f, 0x01, 0x40, 0x00, 0x00, 0x1f, 0x20, 0x10,
+            0x48, 0xde, 0x1f, 0x3a, 0x8d, 0xf9, 0x17, 0x10, 0x14, 0xfc, 0x1f, 0xdd, 0xfc, 0x47,
+            0x64, 0x0f, 0xe0, 0x06, 0x0c, 0x11, 0xfd, 0x0f, 0x01, 0x00,
+        ];
+        const RGB: [u8; 12] = [255, 0, 0, 0, 255, 0, 0, 0, 255, 255, 255, 255];
+        let mut jpeg = Vec::new();
+        image::RgbImage::from_raw(2, 2, RGB.to_vec())
+            .unwrap()
+            .write_to(
+                &mut std::io::Cursor::new(&mut jpeg),
+                image::ImageFormat::Jpeg,
+            )
+            .unwrap();
+        let png = {
+            let mut out = Vec::new();
+            image::RgbImage::from_raw(2, 2, RGB.to_vec())
+                .unwrap()
+                .write_to(&mut std::io::Cursor::new(&mut out), image::ImageFormat::Png)
+                .unwrap();
+            out
+        };
+        let dir = tempfile::tempdir().unwrap();
+        for ext in IMAGE_EXTENSIONS {
+            let bytes: &[u8] = match ext {
+                "png" => &png,
+                "jpg" | "jpeg" => &jpeg,
+                "ppm" | "pnm" => PPM,
+                "bmp" => BMP,
+                "webp" => WEBP,
+                other => panic!("no test image for the listed type {other}"),
+            };
+            std::fs::write(dir.path().join(format!("{ext}.{ext}")), bytes).unwrap();
+        }
+        let imgs: Vec<Image> = Source::open(dir.path().to_str().unwrap(), None)
+            .unwrap()
+            .collect::<Result<_, _>>()
+            .unwrap();
+        assert_eq!(imgs.len(), IMAGE_EXTENSIONS.len());
+        for img in &imgs {
+            let name = img.name.as_deref().unwrap();
+            assert_eq!((img.width, img.height), (2, 2), "{name}");
+            if !name.ends_with(".jpg") && !name.ends_with(".jpeg") {
+                assert_eq!(img.rgb, RGB, "{name}");
+            }
+        }
+    }
+
     #[test]
     fn directories_globs_and_missing_inputs() {
         let dir = tempfile::tempdir().unwrap();
