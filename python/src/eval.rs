@@ -54,6 +54,8 @@ pub fn eval_domain(
     learned: &crate::plan::PyDomain,
     reference: &crate::plan::PyDomain,
 ) -> PyResult<String> {
-    let s = py.detach(|| grasp_sim::model_score::score(learned.domain(), reference.domain()));
+    let s = py
+        .detach(|| grasp_sim::model_score::score(learned.domain(), reference.domain()))
+        .map_err(bad)?;
     serde_json::to_string(&s).map_err(bad)
 }

@@ -470,6 +470,81 @@ fn eval_reference_matches_by_effects_and_scores_moves() {
     );
 }
 
+/// Issue 25 rows 8 and 18: `grasp eval --reference` scored a domain whose types form a
+/// cycle (exit 0), and kept a score per matched pair of look-alike schemas (memory with
+/// the square of their number: 4 GB at 1,000, an abort at 2,000). Now the planner's
+/// checks refuse the cycle and the pairs are bounded, both exit 2 naming what is wrong.
+#[test]
+fn eval_reference_refuses_type_cycles_and_bounds_look_alike_schemas() {
+    let dir = tempfile::tempdir().unwrap();
+    let reference = workspace().join("crates/grasp-sim/data/dinner_reference.pddl");
+    let cyclic = dir.path().join("cyclic.pddl");
+    std::fs::write(
+        &cyclic,
+        "(define (domain g) (:requirements :strips :typing)
+  (:types a - b b - a hand plate - object)
+  (:predicates (left_of ?x0 - object ?x1 - object))
+  (:action to_left
+    ; trigger: (holding ?h ?o)
+    :parameters (?h - hand ?o - a ?p - plate) :precondition (and)
+    :effect (left_of ?o ?p)))",
+    )
+    .unwrap();
+    for (r, d) in [(&reference, &cyclic), (&cyclic, &reference)] {
+        let o = run(&[
+            "eval",
+            "--reference",
+            r.to_str().unwrap(),
+            "--domain",
+            d.to_str().unwrap(),
+        ]);
+        assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+        assert!(
+            text(&o).contains("cyclic.pddl:2:")
+                && text(&o).contains("error: the type hierarchy has a cycle"),
+            "{}",
+            text(&o)
+        );
+    }
+    // 101 schemas that all move to the left of the plate: 10,201 matched pairs.
+    let acts: String = (0..101)
+        .map(|i| {
+            format!(
+                "(:action left_{i} ; trigger: (holding ?a ?o)
+                   :parameters (?a - hand ?o - movable ?p - plate)
+                   :precondition (p{i} ?o) :effect (left_of ?o ?p))\n"
+            )
+        })
+        .collect();
+    let preds: String = (0..101).map(|i| format!("(p{i} ?x - object)")).collect();
+    let alike = dir.path().join("alike.pddl");
+    std::fs::write(
+        &alike,
+        format!(
+            "(define (domain g) (:requirements :strips :typing)
+  (:types agent movable static - object knife - movable hand - agent plate - static)
+  (:predicates (left_of ?x0 - object ?x1 - object) {preds})
+  {acts})"
+        ),
+    )
+    .unwrap();
+    let o = run(&[
+        "eval",
+        "--reference",
+        alike.to_str().unwrap(),
+        "--domain",
+        alike.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(
+        text(&o).contains("alike.pddl against ")
+            && text(&o).contains("above the bound of 10000 for scoring"),
+        "{}",
+        text(&o)
+    );
+}
+
 #[test]
 fn bench_models_prints_grasp_beside_sam() {
     // n-sam must be in the Python (scripts/setup-python): without it the bench fails.

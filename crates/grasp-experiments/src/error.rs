@@ -24,6 +24,9 @@ pub enum Error {
     /// The true dinner-table domain did not parse.
     #[error("reference: {0}")]
     Reference(grasp_plan::ParseError),
+    /// A learned domain could not be scored literal by literal (a bound of the scorer).
+    #[error(transparent)]
+    Score(#[from] grasp_sim::model_score::ScoreError),
     /// A learned domain could not be scored at the transition level.
     #[error(transparent)]
     Transitions(#[from] crate::transitions::TransitionError),

@@ -54,7 +54,7 @@ pub struct ModelsRow {
 
 fn scored(d: &Domain, reference: &Domain) -> Result<(ModelScore, TransitionScore)> {
     let t = transitions::score(d, &TableDynamics::dinner())?;
-    Ok((model_score::score(d, reference), t))
+    Ok((model_score::score(d, reference)?, t))
 }
 
 /// Learns `cfg.runs` domains from `n` demonstrations each (seeds

@@ -111,6 +111,33 @@ pub struct ModelScore {
 
 type Canon = (String, Vec<String>);
 
+/// Most schemas a domain may have to be scored: every learned schema is unified with
+/// every reference one (learned domains have a few dozen).
+pub const MAX_SCHEMAS: usize = 1000;
+
+/// Most matched pairs of a learned and a reference schema: each pair is scored and kept
+/// (domains of look-alike schemas pair with the square of their number; learned
+/// domains against the dinner table's reference pair in the tens).
+pub const MAX_PAIRS: usize = 10_000;
+
+/// Why two domains were not scored.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum ScoreError {
+    /// A domain has more than [`MAX_SCHEMAS`] schemas.
+    #[error(
+        "the {side} domain has {schemas} schemas, more than the bound of {MAX_SCHEMAS} for scoring"
+    )]
+    TooManySchemas {
+        /// `learned` or `reference`.
+        side: &'static str,
+        /// Its schemas.
+        schemas: usize,
+    },
+    /// More than [`MAX_PAIRS`] pairs of a learned and a reference schema matched.
+    #[error("more than {MAX_PAIRS} pairs of a learned and a reference schema match (each learned schema pairs with every reference schema it unifies with): above the bound of {MAX_PAIRS} for scoring")]
+    TooManyPairs,
+}
+
 /// Most parameters a schema may have to be unified (the search is exponential in them;
 /// learned and reference schemas have two or three).
 const MAX_UNIFY_PARAMS: usize = 8;
@@ -270,10 +297,24 @@ fn compare(l: &[BTreeSet<Canon>; 4], r: &[BTreeSet<Canon>; 4]) -> [Counts; 4] {
 }
 
 /// Scores `learned` against `reference`.
-pub fn score(learned: &Domain, reference: &Domain) -> ModelScore {
+///
+/// # Errors
+///
+/// When a domain has more than [`MAX_SCHEMAS`] schemas, or more than [`MAX_PAIRS`]
+/// pairs match (the scores of the pairs are kept, so their number bounds the memory).
+pub fn score(learned: &Domain, reference: &Domain) -> Result<ModelScore, ScoreError> {
+    for (side, d) in [("learned", learned), ("reference", reference)] {
+        if d.actions.len() > MAX_SCHEMAS {
+            return Err(ScoreError::TooManySchemas {
+                side,
+                schemas: d.actions.len(),
+            });
+        }
+    }
     let empty: [BTreeSet<Canon>; 4] = Default::default();
     let mut actions = Vec::new();
     let mut matched_ref = vec![false; reference.actions.len()];
+    let mut pairs = 0usize;
     for l in &learned.actions {
         let mut any = false;
         for (ri, r) in reference.actions.iter().enumerate() {
@@ -282,6 +323,10 @@ pub fn score(learned: &Domain, reference: &Domain) -> ModelScore {
             };
             any = true;
             matched_ref[ri] = true;
+            pairs += 1;
+            if pairs > MAX_PAIRS {
+                return Err(ScoreError::TooManyPairs);
+            }
             actions.push(ActionScore {
                 action: l.name.clone(),
                 matched: Some(r.name.clone()),
@@ -342,11 +387,11 @@ pub fn score(learned: &Domain, reference: &Domain) -> ModelScore {
             }
         })
         .collect();
-    ModelScore {
+    Ok(ModelScore {
         actions,
         parts,
         total,
-    }
+    })
 }
 
 #[cfg(test)]
@@ -380,7 +425,8 @@ mod tests {
         let s = score(
             &grasp_plan::parse_domain(learned).unwrap(),
             &grasp_plan::parse_domain(REF).unwrap(),
-        );
+        )
+        .unwrap();
         let a = |n: &str| s.actions.iter().find(|a| a.action == n).unwrap();
         let mi = a("move_in");
         assert_eq!(mi.found_in, "both");
@@ -456,7 +502,7 @@ mod tests {
         assert!((add.macro_recall - 2.0 / 3.0).abs() < 1e-12);
         // a domain scored against itself is perfect
         let r = grasp_plan::parse_domain(REF).unwrap();
-        let s = score(&r, &r);
+        let s = score(&r, &r).unwrap();
         assert_eq!(s.total.fp + s.total.fn_, 0);
     }
 
@@ -488,7 +534,7 @@ mod tests {
             grasp_plan::parse_domain(&reference).unwrap(),
             grasp_plan::parse_domain(&learned).unwrap(),
         );
-        let s = score(&l, &r);
+        let s = score(&l, &r).unwrap();
         let pairs: Vec<(&str, Option<&str>, &str)> = s
             .actions
             .iter()
@@ -519,7 +565,7 @@ mod tests {
         );
         // The other way round: a learned kind-level schema against per-class references
         // pairs with each of them.
-        let s = score(&r, &l);
+        let s = score(&r, &l).unwrap();
         let both: Vec<_> = s.actions.iter().filter(|a| a.found_in == "both").collect();
         assert_eq!(both.len(), 2);
         assert!(both.iter().all(|a| a.action == "to_left"));
@@ -546,15 +592,61 @@ mod tests {
                 "{HEAD} (:action put {other} :precondition (and) :effect (inside ?o ?p)))"
             ))
             .unwrap();
-            let s = score(&l, &r);
+            let s = score(&l, &r).unwrap();
             assert!(s.actions.iter().all(|a| a.found_in != "both"), "{other}");
         }
-        let s = score(&r, &r);
+        let s = score(&r, &r).unwrap();
         assert_eq!(s.total.fp + s.total.fn_, 0);
         // the shipped reference against itself is perfect too
         let d = grasp_plan::parse_domain(DINNER_REFERENCE).unwrap();
-        let s = score(&d, &d);
+        let s = score(&d, &d).unwrap();
         assert_eq!(s.actions.len(), 3);
         assert_eq!(s.total.fp + s.total.fn_, 0);
+    }
+
+    /// `n` schemas that all do the same (move to the left of the plate), each with a
+    /// precondition of its own: every one unifies with every one of another such domain.
+    fn look_alike(n: usize) -> Domain {
+        let acts: String = (0..n)
+            .map(|i| {
+                format!(
+                    "(:action left_{i} :parameters (?a - hand ?o - knife ?p - plate)
+                       :precondition (p{i} ?o) :effect (left_of ?o ?p))"
+                )
+            })
+            .collect();
+        let preds: String = (0..n).map(|i| format!("(p{i} ?x)")).collect();
+        grasp_plan::parse_domain(&format!(
+            "(define (domain d) (:requirements :strips :typing)
+               (:types knife plate hand - object)
+               (:predicates (left_of ?x ?y) {preds}) {acts})"
+        ))
+        .unwrap()
+    }
+
+    /// Issue 25 row 8: look-alike schemas pair with the square of their number, and
+    /// every pair's score was kept (4 GB at 1,000 schemas a side, an abort at 2,000).
+    /// Now the pairs and the schemas are bounded, each bound an error that names it.
+    #[test]
+    fn look_alike_schemas_are_bounded() {
+        let d = look_alike(100);
+        assert_eq!(score(&d, &d).unwrap().actions.len(), 100 * 100);
+        let d = look_alike(101);
+        let e = score(&d, &d).unwrap_err();
+        assert_eq!(e, ScoreError::TooManyPairs);
+        assert!(e.to_string().contains("above the bound of 10000"), "{e}");
+        let big = look_alike(MAX_SCHEMAS + 1);
+        let e = score(&big, &look_alike(1)).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "the learned domain has 1001 schemas, more than the bound of 1000 for scoring"
+        );
+        assert!(matches!(
+            score(&look_alike(1), &big),
+            Err(ScoreError::TooManySchemas {
+                side: "reference",
+                ..
+            })
+        ));
     }
 }

@@ -55,10 +55,16 @@ fn read_json(p: &PathBuf) -> Result<serde_json::Value> {
     serde_json::from_str(&text).map_err(|e| BadInput(anyhow!("{}: {e}", p.display())).into())
 }
 
+/// Reads a domain and runs the planner's checks on it (undeclared symbols, a cycle in
+/// the types, ...): a domain with errors is not scored.
 fn read_domain(p: &std::path::Path) -> Result<grasp_plan::Domain> {
-    grasp_plan::read_domain(p)
-        .map(grasp_plan::LoadedDomain::into_inner)
-        .map_err(|e| BadInput(anyhow!("{e}")).into())
+    let d = grasp_plan::read_domain(p).map_err(|e| BadInput(anyhow!("{e}")))?;
+    let diags = grasp_plan::check_domain(&d);
+    if diags.has_errors() {
+        let errors: Vec<String> = diags.errors().map(ToString::to_string).collect();
+        return Err(BadInput(anyhow!("{}", errors.join("\n"))).into());
+    }
+    Ok(d.into_inner())
 }
 
 fn model_scores(reference: &std::path::Path, domains: &[PathBuf], json: bool) -> Result<()> {
@@ -67,7 +73,13 @@ fn model_scores(reference: &std::path::Path, domains: &[PathBuf], json: bool) ->
     let table = grasp_experiments::transitions::TableDynamics::dinner();
     for d in domains {
         let learned = read_domain(d)?;
-        let s = grasp_sim::model_score::score(&learned, &r);
+        let s = grasp_sim::model_score::score(&learned, &r).map_err(|e| {
+            BadInput(anyhow!(
+                "{} against {}: {e}",
+                d.display(),
+                reference.display()
+            ))
+        })?;
         let t = grasp_experiments::transitions::score_against(&learned, &r, &table)
             .map_err(|e| BadInput(anyhow!("{}: {e}", d.display())))?;
         if !json {
