@@ -271,3 +271,58 @@ fn a_failed_learn_leaves_no_timeline() {
         .unwrap_or_default();
     assert!(left.is_empty(), "{left:?}");
 }
+
+/// Issue 25 row 13: boxes of ±1e300 are accepted by `grasp learn`; with `--timeline`
+/// the recorder's move test overflowed (a panic in debug builds) and the page's extent
+/// wrapped to `[i64::MIN, i64::MIN, -1, -1]`. Now both saturate.
+#[test]
+fn boxes_far_out_give_a_saturated_extent() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = stream(dir.path());
+    // A crate far out to the top left, then far out to the bottom right.
+    let text_in = text(&input);
+    let mut s = String::new();
+    for (k, line) in text_in.lines().enumerate() {
+        if k == 0 {
+            s.push_str(line);
+        } else {
+            let b = if k < 75 {
+                "[-1e300, -1e300, -1e299, -1e299]"
+            } else {
+                "[1e299, 1e299, 1e300, 1e300]"
+            };
+            s.push_str(&line.replacen(
+                r#""objects": ["#,
+                &format!(
+                    r#""objects": [{{"id": 9, "label": "crate", "box": {b}, "score": 0.9}}, "#
+                ),
+                1,
+            ));
+        }
+        s.push('\n');
+    }
+    std::fs::write(&input, &s).unwrap();
+    let out = dir.path().join("out");
+    let o = run(&[
+        "learn",
+        input.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--timeline",
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = run(&["view", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let page = text(&out.join("view.html"));
+    let start = page.find(r#"id="grasp-data">"#).unwrap() + r#"id="grasp-data">"#.len();
+    let end = start + page[start..].find("</script>").unwrap();
+    let data: serde_json::Value = serde_json::from_str(&page[start..end]).unwrap();
+    let extent: Vec<i64> = data["timeline"]["extent"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_i64().unwrap())
+        .collect();
+    assert_eq!(extent, [i64::MIN, i64::MIN, i64::MAX, i64::MAX]);
+}

@@ -226,7 +226,9 @@ impl<W: Write> TimelineRecorder<W> {
                         let far = seen.shown.is_none_or(|s| {
                             s.iter()
                                 .zip(&b)
-                                .any(|(a, b)| ((a - b).abs() as f64) >= min_move)
+                                // abs_diff: a box far out (1e300 saturates to
+                                // i64::MAX) must not overflow the difference.
+                                .any(|(a, b)| (a.abs_diff(*b) as f64) >= min_move)
                         });
                         if far {
                             seen.shown = Some(b);

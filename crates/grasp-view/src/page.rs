@@ -170,10 +170,17 @@ fn tracks(t: &Timeline) -> (Vec<Value>, [i64; 4]) {
         }
         out.push(json!([id, flat]));
     }
+    // Saturating: boxes far out (a coordinate of 1e300 is i64::MAX in the timeline)
+    // must not wrap the extent's width and height negative.
     let extent = if x0 > x1 {
         [0, 0, 640, 480]
     } else {
-        [x0.min(0), y0.min(0), x1 - x0.min(0), y1 - y0.min(0)]
+        [
+            x0.min(0),
+            y0.min(0),
+            x1.saturating_sub(x0.min(0)),
+            y1.saturating_sub(y0.min(0)),
+        ]
     };
     (out, extent)
 }
@@ -384,4 +391,28 @@ pub fn write_page(p: &PageInput, w: &mut dyn Write) -> Result<(), PageError> {
         pre("problem.pddl", p.problem),
     )?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Issue 25 row 13: boxes of ±1e300 (accepted by `grasp learn`) are i64::MIN and
+    /// i64::MAX in the timeline; the extent's width wrapped to -1.
+    #[test]
+    fn boxes_far_out_saturate_the_extent() {
+        let (min, max) = (i64::MIN, i64::MAX);
+        let text = format!(
+            r#"{{"timeline":{{"version":1,"zeta":10,"slack":30,"theta":3,"box_every":5,"box_move":2.0,"weight_step":0.05}}}}
+{{"vocab":{{"classes":[[0,"crate"]],"predicates":[]}}}}
+{{"node":[0,1,0,false]}}
+{{"b":[0,[[1,{min},{min},{min},{min}]],[]]}}
+{{"b":[5,[[1,{max},{max},{max},{max}]],[]]}}
+{{"end":{{"first_frame":0,"last_frame":9,"frames":10,"actions":0}}}}
+"#
+        );
+        let t = Timeline::read(text.as_bytes()).unwrap();
+        let (_, extent) = tracks(&t);
+        assert_eq!(extent, [min, min, max, max]);
+    }
 }
