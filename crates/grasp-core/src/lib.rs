@@ -9,6 +9,8 @@
 //! * [`layers`]: the predicate-to-layer table (paper III-A) with per-triplet overrides.
 //! * [`input`]: readers for the native JSONL format and REACT dumps, with errors
 //!   that name the line and field.
+//! * [`letterbox`]: the inverse of the REACT / Ultralytics letterbox, for the boxes
+//!   of a model and of a REACT ONNX dump.
 //! * [`output`]: the native JSONL writer.
 //! * [`files`]: all-or-nothing writes of a run's output files.
 //! * [`vote`]: the majority label of a node over its detections.
@@ -20,6 +22,7 @@ pub mod files;
 pub mod fuzzing;
 pub mod input;
 pub mod layers;
+pub mod letterbox;
 pub mod model;
 pub mod output;
 pub mod vocab;

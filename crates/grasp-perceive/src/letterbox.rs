@@ -4,6 +4,7 @@
 //! channels first. [`Letterbox::to_original`] maps a box of the model's frame back to
 //! the original image's pixels.
 
+use grasp_core::letterbox::Unletterbox;
 use grasp_core::BBox;
 
 /// Grey of the border, as REACT's and Ultralytics' letterbox.
@@ -33,42 +34,44 @@ pub struct Letterbox {
 impl Letterbox {
     /// The letterbox of a `w` x `h` image into a `size` square: scale
     /// `min(size/w, size/h)`, scaled size rounded, borders split with the odd pixel at
-    /// the right and bottom.
+    /// the right and bottom: grasp-core's [`Unletterbox`], the geometry its inverse
+    /// uses.
     pub fn new(w: u32, h: u32, size: u32) -> Self {
-        let scale = (f64::from(size) / f64::from(w)).min(f64::from(size) / f64::from(h));
-        let new_w = ((f64::from(w) * scale).round() as u32).clamp(1, size);
-        let new_h = ((f64::from(h) * scale).round() as u32).clamp(1, size);
+        let u = Unletterbox::new(f64::from(w), f64::from(h), f64::from(size));
         Self {
             size,
             src_w: w,
             src_h: h,
-            scale,
-            new_w,
-            new_h,
-            pad_x: (size - new_w) / 2,
-            pad_y: (size - new_h) / 2,
+            scale: u.gain,
+            new_w: u.scaled_w as u32,
+            new_h: u.scaled_h as u32,
+            pad_x: u.pad_x as u32,
+            pad_y: u.pad_y as u32,
         }
+    }
+
+    /// The inverse: grasp-core's one definition of it, which the reader of REACT ONNX
+    /// dumps uses too.
+    fn inverse(&self) -> Unletterbox {
+        Unletterbox::new(
+            f64::from(self.src_w),
+            f64::from(self.src_h),
+            f64::from(self.size),
+        )
     }
 
     /// A box of the letterboxed frame in the original image's pixels, clipped to the
     /// image.
     pub fn to_original(&self, b: [f32; 4]) -> BBox {
-        let sx = f64::from(self.new_w) / f64::from(self.src_w);
-        let sy = f64::from(self.new_h) / f64::from(self.src_h);
-        let (w, h) = (f64::from(self.src_w), f64::from(self.src_h));
-        let x = |v: f32| ((f64::from(v) - f64::from(self.pad_x)) / sx).clamp(0.0, w);
-        let y = |v: f32| ((f64::from(v) - f64::from(self.pad_y)) / sy).clamp(0.0, h);
-        BBox::new(x(b[0]), y(b[1]), x(b[2]), y(b[3]))
+        BBox::from(self.inverse().to_original(b.map(f64::from)))
     }
 
     /// A box of the original image in the letterboxed frame (the inverse of
     /// [`to_original`](Self::to_original) inside the image).
     pub fn to_letterboxed(&self, b: &BBox) -> [f32; 4] {
-        let sx = f64::from(self.new_w) / f64::from(self.src_w);
-        let sy = f64::from(self.new_h) / f64::from(self.src_h);
-        let x = |v: f64| (v * sx + f64::from(self.pad_x)) as f32;
-        let y = |v: f64| (v * sy + f64::from(self.pad_y)) as f32;
-        [x(b.x1), y(b.y1), x(b.x2), y(b.y2)]
+        self.inverse()
+            .to_letterboxed(b.to_array())
+            .map(|v| v as f32)
     }
 
     /// Fills `out` (3 x size x size floats, channels first) from `rgb` (the original
