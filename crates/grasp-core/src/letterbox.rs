@@ -111,4 +111,18 @@ mod tests {
         // An empty side is one pixel, as Letterbox::new makes it.
         assert_eq!(Unletterbox::new(0.0, 10.0, 640.0).scaled_w, 1.0);
     }
+
+    /// The reader of REACT ONNX dumps undoes the letterbox with this inverse too (it
+    /// had its own: the gain and a fractional border, no clipping, so a 720 x 480
+    /// image's box of the whole scaled image came back as y -0.75 to 479.6).
+    #[test]
+    fn the_react_onnx_reader_uses_this_inverse() {
+        let text = r#"{"header": {"classes": ["cup"], "predicates": ["on"], "image_size": [720, 480]}}
+{"boxes": [[0, 106, 640, 533, 1, 0.9]], "rels": []}
+"#;
+        let mut r =
+            crate::input::FrameReader::new(text.as_bytes(), crate::input::ReaderOptions::default());
+        let f = r.next().unwrap().unwrap();
+        assert_eq!(f.objects[0].bbox.to_array(), [0.0, 0.0, 720.0, 480.0]);
+    }
 }

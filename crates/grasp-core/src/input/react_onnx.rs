@@ -4,6 +4,7 @@
 use super::check::{check_box, score01, uint};
 use super::react::{box_corners, pair_ends};
 use super::{FrameReader, InputError, Location};
+use crate::letterbox::Unletterbox;
 use crate::model::{BBox, Frame, Object, RelScores, Relation};
 use serde_json::{Map, Value};
 use std::io::BufRead;
@@ -17,22 +18,18 @@ impl<R: BufRead> FrameReader<R> {
         let Some((index, t, classes, predicates)) = self.react_prologue(obj, &mut at)? else {
             return Ok(None);
         };
-        // Undo the 640x640 letterbox when the original size is known.
-        let unletterbox = self.header.image_size.map(|[w, h]| {
-            let scale = (640.0 / w).min(640.0 / h);
-            (scale, (640.0 - w * scale) / 2.0, (640.0 - h * scale) / 2.0)
-        });
+        // Undo the 640x640 letterbox when the original size is known: the inverse
+        // grasp perceive uses for a model's boxes (crate::letterbox).
+        let unletterbox = self
+            .header
+            .image_size
+            .map(|[w, h]| Unletterbox::new(w, h, 640.0));
         let boxes = self.rows(obj, "boxes", 6, &at)?;
         let mut objects = Vec::with_capacity(boxes.len());
         for (i, b) in boxes.iter().enumerate() {
             let mut c = box_corners(b, i, &at)?;
-            if let Some((s, px, py)) = unletterbox {
-                c = [
-                    (c[0] - px) / s,
-                    (c[1] - py) / s,
-                    (c[2] - px) / s,
-                    (c[3] - py) / s,
-                ];
+            if let Some(u) = &unletterbox {
+                c = u.to_original(c);
             }
             let bbox = check_box(BBox::from(c), &at, &format!("boxes[{i}]"))?;
             let label = uint(&b[4], &at, &format!("boxes[{i}][4]"))?;
