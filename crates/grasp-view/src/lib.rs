@@ -10,6 +10,8 @@
 
 #![warn(missing_docs)]
 
+#[doc(hidden)]
+pub mod fuzzing;
 pub mod page;
 pub mod pddl;
 pub mod record;

@@ -112,7 +112,7 @@ pub struct PageInput<'a> {
 }
 
 fn lanes(t: &Timeline) -> Vec<Value> {
-    let end = t.end.last_frame + 1;
+    let end = t.end.last_frame.saturating_add(1);
     let mut out: Vec<(u8, String, String, Value)> = Vec::new();
     for (&(s, o, l), events) in &t.lanes {
         let mut seg: Vec<Value> = Vec::new();

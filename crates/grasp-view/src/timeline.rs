@@ -188,11 +188,24 @@ impl Timeline {
             match rec {
                 Record::Timeline(_) => return Err(bad(line, "a second \"timeline\" header")),
                 Record::Vocab(d) => {
-                    for (id, name) in d.classes {
-                        t.classes.insert(id, name);
-                    }
-                    for (id, name) in d.predicates {
-                        t.predicates.insert(id, name);
+                    // Ids in the order grasp learn interns them (0, 1, 2, ...): the page
+                    // lays the predicates out by id, so an id must not stand for a gap.
+                    for (what, names, map) in [
+                        ("class", d.classes, &mut t.classes),
+                        ("predicate", d.predicates, &mut t.predicates),
+                    ] {
+                        for (id, name) in names {
+                            if id as usize != map.len() {
+                                return Err(bad(
+                                    line,
+                                    format!(
+                                        "{what} id {id} out of order: expected {} (ids are numbered 0, 1, 2, ... as names are first seen)",
+                                        map.len()
+                                    ),
+                                ));
+                            }
+                            map.insert(id, name);
+                        }
                     }
                 }
                 Record::Node(n) => {
@@ -331,7 +344,7 @@ impl Timeline {
     }
 }
 
-fn check_pair(_t: &Timeline, line: u64, s: u64, o: u64, layer: u8) -> Result<(), TimelineError> {
+fn check_pair(t: &Timeline, line: u64, s: u64, o: u64, layer: u8) -> Result<(), TimelineError> {
     if usize::from(layer) >= LAYERS.len() {
         return Err(bad(
             line,
@@ -340,6 +353,14 @@ fn check_pair(_t: &Timeline, line: u64, s: u64, o: u64, layer: u8) -> Result<(),
     }
     if s == o {
         return Err(bad(line, format!("a relation of node {s} to itself")));
+    }
+    for id in [s, o] {
+        if !t.nodes.contains_key(&id) {
+            return Err(bad(
+                line,
+                format!("a relation of node {id}, which no earlier node record names"),
+            ));
+        }
     }
     Ok(())
 }
@@ -423,6 +444,21 @@ mod tests {
         let e = err(&GOOD.replace(r#"{"w":[25,1,2,0,0.9]}"#, r#"{"w":[25,1,2,0,1.9]}"#));
         assert!(e.starts_with("line 10: confidence 1.9"), "{e}");
         assert!(err("").starts_with("empty"));
+        // Found by the fuzzer: lanes of undeclared nodes, and vocabulary ids that leave
+        // gaps (the page lays predicates out by id: an id of 4e9 took 100 GB).
+        let e = err(&GOOD.replace(
+            r#"{"s":[20,2,3,1,null,0.0]}"#,
+            r#"{"s":[20,2,6,1,null,0.0]}"#,
+        ));
+        assert!(
+            e.starts_with("line 9: a relation of node 6, which no earlier node record names"),
+            "{e}"
+        );
+        let e = err(&GOOD.replace(r#"[1,"holding"]"#, r#"[4000000000,"holding"]"#));
+        assert!(
+            e.starts_with("line 2: predicate id 4000000000 out of order: expected 1"),
+            "{e}"
+        );
         let e = err("{\"s\":[1,2,3,0,null,0.0]}\n");
         assert!(e.starts_with("line 1: the first record"), "{e}");
     }
