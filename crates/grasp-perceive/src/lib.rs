@@ -20,6 +20,8 @@
 #![warn(missing_docs)]
 
 pub mod decode;
+#[doc(hidden)]
+pub mod fuzzing;
 pub mod informative;
 pub mod letterbox;
 pub mod meta;

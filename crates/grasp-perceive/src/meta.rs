@@ -117,6 +117,9 @@ impl Labels {
 pub fn ultralytics_names(value: &str) -> Result<Vec<String>, MetaError> {
     const KEY: &str = "names";
     if let Ok(list) = serde_json::from_str::<Vec<String>>(value) {
+        if list.is_empty() {
+            return Err(err(KEY, "no names"));
+        }
         return Ok(list);
     }
     let s = value.trim();
@@ -280,5 +283,7 @@ mod tests {
         assert!(ultralytics_names("{0: 'a").is_err());
         assert!(ultralytics_names("person").is_err());
         assert!(ultralytics_names("{}").is_err());
+        // Found by the fuzzer: an empty JSON list was a detector of no class.
+        assert_eq!(ultralytics_names("[]").unwrap_err().what, "no names");
     }
 }
