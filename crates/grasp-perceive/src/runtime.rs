@@ -547,3 +547,35 @@ impl Model {
         Ok(det)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Issue 25 row 14: a wrapper whose message carries its source's text must not
+    /// also be that text's `source`, or a printer of the chain (anyhow's `{:#}`) says
+    /// it twice (`model output: output "boxes": ...: output "boxes": ...`).
+    #[test]
+    fn errors_say_their_cause_once() {
+        let decode = RuntimeError::from(DecodeError {
+            output: "boxes".into(),
+            what: "expected a 2-D tensor".into(),
+        });
+        let meta = RuntimeError::Meta {
+            path: "m.onnx".into(),
+            error: MetaError {
+                key: "rel_classes".into(),
+                what: "missing".into(),
+            },
+        };
+        for e in [decode, meta] {
+            let mut chain = e.to_string();
+            let mut cause = std::error::Error::source(&e);
+            while let Some(c) = cause {
+                chain = format!("{chain}: {c}");
+                cause = c.source();
+            }
+            assert_eq!(chain, e.to_string());
+        }
+    }
+}

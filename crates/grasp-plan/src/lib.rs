@@ -361,6 +361,19 @@ mod fuzz;
 
 #[cfg(test)]
 mod tests {
+    /// Issue 25 row 14: the I/O error's text was in the message and the error's
+    /// `source` too, so a printer of the chain (anyhow's `{:#}`) said it twice.
+    #[test]
+    fn a_read_error_says_its_cause_once() {
+        let e = super::read_domain(std::path::Path::new("/nonexistent/d.pddl")).unwrap_err();
+        let text = e.to_string();
+        assert!(
+            text.starts_with("cannot read /nonexistent/d.pddl: "),
+            "{text}"
+        );
+        assert!(std::error::Error::source(&e).is_none(), "{text}");
+    }
+
     #[test]
     fn searches_are_bounded_by_default() {
         for o in [super::PlanOptions::default(), super::PlanOptions::optimal()] {
