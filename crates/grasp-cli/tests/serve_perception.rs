@@ -208,3 +208,79 @@ fn served_perception_sees_the_camera_images_of_an_openpi_client() {
         "{log_text}"
     );
 }
+
+/// Issue 25 rows 3 and 4 under `grasp serve --perception`: a model with a second
+/// background name in `rel_classes` loaded and then failed every request (a panic per
+/// frame with a relation); a declared input of 200,000 pixels a side allocated 480 GB.
+/// Both are refused before the server listens, exit 2, naming what is wrong.
+#[test]
+fn hostile_models_are_refused_before_serving() {
+    let dir = tempfile::tempdir().unwrap();
+    let m = models(dir.path());
+    let demo = dir.path().join("demo");
+    let out = dir.path().join("out");
+    let o = grasp()
+        .args(["sim", "--seed", "4", "--actions", "1", "--out"])
+        .arg(&demo)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let o = grasp()
+        .arg("learn")
+        .arg(demo.join("frames.jsonl"))
+        .arg("--out")
+        .arg(&out)
+        .arg("--quiet")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let skills = common::workspace().join("crates/grasp-bank/data/dinner_skills.toml");
+    for (model, words) in [
+        (
+            "bad_rel_classes.onnx",
+            "metadata \"rel_classes\": \"bg\" at index 2",
+        ),
+        ("huge_input.onnx", "above the bound of 4096"),
+    ] {
+        let port = std::net::TcpListener::bind("127.0.0.1:0")
+            .unwrap()
+            .local_addr()
+            .unwrap()
+            .port();
+        let log = dir.path().join("serve.log");
+        let child = grasp()
+            .arg("serve")
+            .arg("--actions")
+            .arg(out.join("report.json"))
+            .arg("--skills")
+            .arg(&skills)
+            .arg("--sim")
+            .arg("--perception")
+            .arg(m.join(model))
+            .arg("--ort-lib")
+            .arg(ort_lib())
+            .args(["--listen", &format!("127.0.0.1:{port}")])
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(std::fs::File::create(&log).unwrap())
+            .spawn()
+            .unwrap();
+        let mut served = Served { child, port };
+        let t = Instant::now();
+        let status = loop {
+            if let Some(s) = served.child.try_wait().unwrap() {
+                break s;
+            }
+            assert!(
+                t.elapsed() < Duration::from_secs(60),
+                "{model}: grasp serve started (healthz {}): {}",
+                healthz(port),
+                std::fs::read_to_string(&log).unwrap_or_default()
+            );
+            std::thread::sleep(Duration::from_millis(100));
+        };
+        let log_text = std::fs::read_to_string(&log).unwrap_or_default();
+        assert_eq!(status.code(), Some(2), "{model}: {log_text}");
+        assert!(log_text.contains(words), "{model}: {log_text}");
+    }
+}
