@@ -508,3 +508,357 @@ fn eval_sgg_scores_perceived_frames() {
         text(&o)
     );
 }
+
+/// One rendered frame in which the hand holds the cup (a relation of label `holding`),
+/// in a folder of its own: the input of the hostile models' tests.
+fn holding_pngs(dir: &Path) -> PathBuf {
+    let pngs = dir.join("holding");
+    std::fs::create_dir_all(&pngs).unwrap();
+    render_frame(25).save(pngs.join("frame_025.png")).unwrap();
+    pngs
+}
+
+/// `grasp perceive` of the holding frame with `model` into `out`.
+fn perceive_model(model: &Path, input: &Path, out: &Path) -> std::process::Output {
+    perceive(&[
+        input.to_str().unwrap(),
+        "--model",
+        model.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ])
+}
+
+/// Issue 25 row 3: a second background-like name in `rel_classes` panicked (index
+/// out of range, exit 101) on the first frame with a relation.
+#[test]
+fn a_second_background_name_in_rel_classes_is_exit_2_naming_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let m = models(dir.path());
+    let out = dir.path().join("frames.jsonl");
+    let o = perceive_model(
+        &m.join("bad_rel_classes.onnx"),
+        &holding_pngs(dir.path()),
+        &out,
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(
+        text(&o).contains("metadata \"rel_classes\": \"bg\" at index 2 is a background name"),
+        "{}",
+        text(&o)
+    );
+    assert!(!text(&o).contains("panicked"), "{}", text(&o));
+    assert!(!out.exists());
+}
+
+/// Issue 25 row 4: a declared input of (1, 3, 200000, 200000) allocated 480 GB at
+/// load (an abort, exit 134).
+#[test]
+fn a_huge_declared_input_is_exit_2_naming_the_bound() {
+    let dir = tempfile::tempdir().unwrap();
+    let m = models(dir.path());
+    let out = dir.path().join("frames.jsonl");
+    let o = perceive_model(&m.join("huge_input.onnx"), &holding_pngs(dir.path()), &out);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(
+        text(&o)
+            .contains("[1, 3, 200000, 200000]: a side of 200000 pixels is above the bound of 4096"),
+        "{}",
+        text(&o)
+    );
+}
+
+/// Issue 25 row 17: a NaN in a model's output and a model file that is not ONNX are
+/// bad input (exit 2, as README's Limits say), not failures (exit 1).
+#[test]
+fn a_nan_output_and_a_file_that_is_not_onnx_are_exit_2() {
+    let dir = tempfile::tempdir().unwrap();
+    let m = models(dir.path());
+    let pngs = holding_pngs(dir.path());
+    let out = dir.path().join("frames.jsonl");
+    let o = perceive_model(&m.join("nan_boxes.onnx"), &pngs, &out);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(
+        text(&o).contains("frame_025.png): output \"boxes\": [0][1] = NaN: not a finite number"),
+        "{}",
+        text(&o)
+    );
+    let not_onnx = dir.path().join("not.onnx");
+    std::fs::write(&not_onnx, "not a model\n").unwrap();
+    let o = perceive_model(&not_onnx, &pngs, &out);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("loading model"), "{}", text(&o));
+    assert!(!out.exists());
+}
+
+/// Issue 25 row 14: the clause of a bad output was printed twice (`model output:
+/// output "boxes": ...: output "boxes": ...`), the wrapper's message carrying its
+/// source's text and the chain printing the source again.
+#[test]
+fn a_bad_output_is_named_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let m = models(dir.path());
+    let out = dir.path().join("frames.jsonl");
+    let o = perceive_model(&m.join("boxes_3d.onnx"), &holding_pngs(dir.path()), &out);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    let e = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(
+        e.contains(
+            "output \"boxes\": expected a 2-D tensor (rows, columns), found shape [2, 1, 6]"
+        ),
+        "{e}"
+    );
+    assert_eq!(e.matches("found shape").count(), 1, "{e}");
+}
+
+/// Issue 25 row 15: `ORT_DYLIB_PATH=` (set, empty) was clap's "a value is required for
+/// `--ort-lib`"; it is the runtime's message saying how to get the library.
+#[test]
+fn an_empty_ort_dylib_path_gets_the_runtime_message() {
+    let dir = tempfile::tempdir().unwrap();
+    let m = models(dir.path());
+    let o = grasp()
+        .arg("perceive")
+        .arg(holding_pngs(dir.path()))
+        .arg("--model")
+        .arg(m.join("react.onnx"))
+        .arg("--out")
+        .arg(dir.path().join("frames.jsonl"))
+        .env("ORT_DYLIB_PATH", "")
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    assert!(!o.status.success(), "{}", text(&o));
+    assert!(!text(&o).contains("a value is required"), "{}", text(&o));
+    assert!(
+        text(&o).contains("pass --ort-lib PATH or set ORT_DYLIB_PATH")
+            && text(&o).contains("pip install onnxruntime"),
+        "{}",
+        text(&o)
+    );
+    // The variable, when set, is the library (no --ort-lib).
+    let o = grasp()
+        .arg("perceive")
+        .arg(holding_pngs(dir.path()))
+        .arg("--model")
+        .arg(m.join("react.onnx"))
+        .arg("--out")
+        .arg(dir.path().join("frames.jsonl"))
+        .env("ORT_DYLIB_PATH", ort_lib())
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+}
+
+/// Issue 25 row 5: a model giving 20,000 boxes a frame went to the tracker uncapped
+/// (minutes per frame: it is quadratic), where the same frames from a file are refused
+/// at 4,096. Now the same cap: an error, or with --lenient the best scores kept.
+#[test]
+fn learn_with_a_model_caps_the_objects_per_frame() {
+    let dir = tempfile::tempdir().unwrap();
+    let m = models(dir.path());
+    let pngs = holding_pngs(dir.path());
+    let learn = |lenient: bool| {
+        let mut c = grasp();
+        c.arg("learn")
+            .arg(&pngs)
+            .arg("--model")
+            .arg(m.join("many_boxes.onnx"))
+            .arg("--ort-lib")
+            .arg(ort_lib())
+            .arg("--out")
+            .arg(dir.path().join("out"))
+            .arg("--quiet")
+            .stdin(Stdio::null());
+        if lenient {
+            c.arg("--lenient");
+        }
+        c.output().unwrap()
+    };
+    let o = learn(false);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(
+        text(&o).contains(
+            "frame_025.png): output \"boxes\": 20000 objects, more than the cap of 4096 per frame"
+        ),
+        "{}",
+        text(&o)
+    );
+    let o = learn(true);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(
+        text(&o).contains("dropped 15904 objects over the per-frame cap of 4096"),
+        "{}",
+        text(&o)
+    );
+    let r: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("out/report.json")).unwrap())
+            .unwrap();
+    assert_eq!(
+        r["extra"]["inputs"][0]["dropped"]["objects over the per-frame cap"],
+        15904
+    );
+    // grasp perceive has the cap too.
+    let o = perceive_model(
+        &m.join("many_boxes.onnx"),
+        &pngs,
+        &dir.path().join("frames.jsonl"),
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("cap of 4096 per frame"), "{}", text(&o));
+}
+
+/// The demonstration as an mp4 whose index is at the front (`+faststart`), cut after
+/// half its bytes: its container still announces 100 frames.
+fn cut_mp4(dir: &Path) -> PathBuf {
+    let pngs = dir.join("pngs");
+    render_pngs(&pngs, N);
+    let whole = dir.join("whole.mp4");
+    let st = ffmpeg()
+        .args(["-v", "error", "-y", "-framerate", "30", "-i"])
+        .arg(pngs.join("frame_%03d.png"))
+        .args(["-c:v", "libx264", "-crf", "12", "-pix_fmt", "yuv420p"])
+        .args(["-movflags", "+faststart"])
+        .arg(&whole)
+        .status()
+        .expect("ffmpeg is installed (scripts/setup-python installs it)");
+    assert!(st.success());
+    let bytes = std::fs::read(&whole).unwrap();
+    let cut = dir.join("cut.mp4");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    cut
+}
+
+/// Issue 25 row 6: an mp4 cut in half gave exit 0 with half the frames and no word.
+/// Now the end before the frames the container announces is an error, or with
+/// --lenient a warning that counts the missing frames.
+#[test]
+fn a_video_cut_short_is_an_error_or_a_counted_warning() {
+    let dir = tempfile::tempdir().unwrap();
+    let m = models(dir.path());
+    let video = cut_mp4(dir.path());
+    let out = dir.path().join("frames.jsonl");
+    let model = m.join("react.onnx");
+    let run = |extra: &[&str]| {
+        let mut args = vec![
+            video.to_str().unwrap(),
+            "--model",
+            model.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        perceive(&args)
+    };
+    let o = run(&[]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    let e = text(&o);
+    let at = e
+        .find("cut.mp4: the video ended after ")
+        .unwrap_or_else(|| panic!("{e}"));
+    let decoded: usize = e[at + "cut.mp4: the video ended after ".len()..]
+        .split(' ')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(
+        e.contains(&format!(
+            "the video ended after {decoded} frames, but its container announces {N} (is the file cut?)"
+        )),
+        "{e}"
+    );
+    assert!(decoded > 0 && decoded < N, "{e}");
+    assert!(!out.exists());
+    let o = run(&["--lenient"]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(
+        text(&o).contains(&format!(
+            "kept the {decoded} frames, {} missing",
+            N - decoded
+        )),
+        "{}",
+        text(&o)
+    );
+    assert_eq!(lines(&out).len(), decoded + 1);
+    // grasp learn VIDEO --model the same.
+    let learn = |lenient: bool| {
+        let mut c = grasp();
+        c.arg("learn")
+            .arg(&video)
+            .arg("--model")
+            .arg(m.join("react.onnx"))
+            .arg("--ort-lib")
+            .arg(ort_lib())
+            .arg("--out")
+            .arg(dir.path().join("out"))
+            .arg("--quiet")
+            .stdin(Stdio::null());
+        if lenient {
+            c.arg("--lenient");
+        }
+        c.output().unwrap()
+    };
+    let o = learn(false);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(
+        text(&o).contains(&format!("the video ended after {decoded} frames")),
+        "{}",
+        text(&o)
+    );
+    assert_eq!(text(&o).matches("cut.mp4").count(), 1, "{}", text(&o));
+    let o = learn(true);
+    assert!(o.status.success(), "{}", text(&o));
+    let r: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("out/report.json")).unwrap())
+            .unwrap();
+    assert_eq!(r["extra"]["inputs"][0]["frames"], decoded as u64);
+    assert_eq!(
+        r["extra"]["inputs"][0]["dropped"]["frames the container announces but the video lacks"],
+        (N - decoded) as u64
+    );
+}
+
+/// Issue 25 row 7: `.ppm`, `.bmp` and `.webp` files are image types of `grasp
+/// perceive` (a folder of them is read as images), yet each was "The image format ...
+/// is not supported". The same frame in each type gives the PNG's objects.
+#[test]
+fn every_listed_image_type_is_perceived_as_the_png() {
+    let dir = tempfile::tempdir().unwrap();
+    let m = models(dir.path());
+    let png = holding_pngs(dir.path()).join("frame_025.png");
+    let model = m.join("react.onnx");
+    let objects = |input: &Path| {
+        let out = dir.path().join("frames.jsonl");
+        let o = perceive_model(&model, input, &out);
+        assert!(o.status.success(), "{}: {}", input.display(), text(&o));
+        lines(&out)[1..]
+            .iter()
+            .map(|f| f["objects"].clone())
+            .collect::<Vec<_>>()
+    };
+    let want = objects(&png);
+    assert_eq!(want.len(), 1);
+    assert!(!want[0].as_array().unwrap().is_empty());
+    let types = dir.path().join("types");
+    std::fs::create_dir_all(&types).unwrap();
+    for (ext, args) in [
+        ("ppm", &[][..]),
+        ("bmp", &[][..]),
+        ("webp", &["-lossless", "1"][..]),
+    ] {
+        let file = types.join(format!("frame.{ext}"));
+        let st = ffmpeg()
+            .args(["-v", "error", "-y", "-i"])
+            .arg(&png)
+            .args(args)
+            .arg(&file)
+            .status()
+            .unwrap();
+        assert!(st.success(), "ffmpeg writing {ext}");
+        assert_eq!(objects(&file), want, "{ext}");
+    }
+    // The folder: its three files, each the PNG's objects.
+    assert_eq!(objects(&types), vec![want[0].clone(); 3]);
+}

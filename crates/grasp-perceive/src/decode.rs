@@ -112,6 +112,46 @@ pub struct Detections {
 }
 
 impl Detections {
+    /// Keeps the `cap` highest-scoring objects (the earlier of equal scores), in their
+    /// order; the relations naming a dropped object go. Returns how many objects were
+    /// dropped.
+    pub fn keep_best(&mut self, cap: usize) -> usize {
+        let n = self.objects.len();
+        if n <= cap {
+            return 0;
+        }
+        let mut order: Vec<usize> = (0..n).collect();
+        // Stable: among equal scores the earlier objects stay.
+        order.sort_by(|&a, &b| self.objects[b].score.total_cmp(&self.objects[a].score));
+        let mut new_index = vec![None; n];
+        let mut keep = vec![false; n];
+        for &i in &order[..cap] {
+            keep[i] = true;
+        }
+        let mut next = 0;
+        for (i, k) in keep.iter().enumerate() {
+            if *k {
+                new_index[i] = Some(next);
+                next += 1;
+            }
+        }
+        let mut i = 0;
+        self.objects.retain(|_| {
+            i += 1;
+            keep[i - 1]
+        });
+        self.relations
+            .retain_mut(|r| match (new_index[r.subject], new_index[r.object]) {
+                (Some(s), Some(o)) => {
+                    r.subject = s;
+                    r.object = o;
+                    true
+                }
+                _ => false,
+            });
+        n - cap
+    }
+
     /// The frame of grasp's data model: classes and predicates mapped through the ids
     /// the model's names were interned to (`class_ids[i]` for class name `i`).
     pub fn to_frame(
@@ -275,7 +315,7 @@ impl ReactDecoder {
         lb: &Letterbox,
     ) -> Result<Detections, DecodeError> {
         let (n, _, b) = rows("boxes", boxes, Some(6))?;
-        let obj_names: Vec<&str> = self.obj.names().collect();
+        let n_obj = self.obj.names().count();
         let mut kept = vec![None; n];
         let mut out = Detections::default();
         for i in 0..n {
@@ -291,16 +331,12 @@ impl ReactDecoder {
             if score < self.box_threshold {
                 continue;
             }
-            let name = self.obj.get(label).ok_or_else(|| {
+            let class = self.obj.index(label).ok_or_else(|| {
                 derr(
                     "boxes",
-                    format!("[{i}][4] = {label}: no such class in obj_classes ({} names, labels 1-based)", obj_names.len()),
+                    format!("[{i}][4] = {label}: no such class in obj_classes ({n_obj} names, labels 1-based)"),
                 )
             })?;
-            let class = obj_names
-                .iter()
-                .position(|n| *n == name)
-                .expect("name from the list");
             // Boxes below the threshold are not checked: exports fill absent
             // classes with anything (the tiny test models: an inverted box).
             let c = corners("boxes", &format!("[{i}]"), [r[0], r[1], r[2], r[3]])?;
@@ -347,16 +383,13 @@ impl ReactDecoder {
                     RelScoresOut::Dist(row[1..].to_vec())
                 }
                 None => {
-                    if label >= n_pred {
+                    let Some(predicate) = self.rel.index(label) else {
                         return Err(derr(
                             "rels",
                             format!("[{j}][2] = {label}: no such predicate in rel_classes ({} with background)", n_pred),
                         ));
-                    }
-                    RelScoresOut::Single {
-                        predicate: label - 1,
-                        score,
-                    }
+                    };
+                    RelScoresOut::Single { predicate, score }
                 }
             };
             out.relations.push(RelationOut {
@@ -464,10 +497,16 @@ mod tests {
 
     fn react() -> ReactDecoder {
         ReactDecoder {
-            obj: Labels::one_based(json_names("obj_classes", r#"["hand", "cup", "mat"]"#).unwrap()),
+            obj: Labels::one_based(
+                "obj_classes",
+                json_names("obj_classes", r#"["hand", "cup", "mat"]"#).unwrap(),
+            )
+            .unwrap(),
             rel: Labels::one_based(
+                "rel_classes",
                 json_names("rel_classes", r#"["__background__", "on", "holding"]"#).unwrap(),
-            ),
+            )
+            .unwrap(),
             box_threshold: 0.4,
             rel_threshold: 0.05,
         }
@@ -606,6 +645,36 @@ mod tests {
             .unwrap_err();
         assert_eq!(e.output, "boxes");
         assert!(e.what.contains("2-D"), "{e}");
+    }
+
+    #[test]
+    fn keep_best_keeps_the_highest_scores_and_their_relations() {
+        let det = |score: f32| Detection {
+            bbox: BBox::new(0.0, 0.0, 1.0, 1.0),
+            class: 0,
+            score,
+        };
+        let rel = |subject, object| RelationOut {
+            subject,
+            object,
+            scores: RelScoresOut::Single {
+                predicate: 0,
+                score: 0.5,
+            },
+            triplet_score: 0.5,
+        };
+        let mut d = Detections {
+            objects: [0.5, 0.9, 0.5, 0.1, 0.7].map(det).to_vec(),
+            relations: vec![rel(1, 4), rel(3, 1), rel(4, 0), rel(2, 1)],
+        };
+        assert_eq!(d.keep_best(3), 2);
+        // 0.9, 0.7 and the first 0.5 stay, in their order.
+        let scores: Vec<f32> = d.objects.iter().map(|o| o.score).collect();
+        assert_eq!(scores, [0.5, 0.9, 0.7]);
+        let pairs: Vec<(usize, usize)> =
+            d.relations.iter().map(|r| (r.subject, r.object)).collect();
+        assert_eq!(pairs, [(1, 2), (2, 0)]);
+        assert_eq!(d.keep_best(3), 0);
     }
 
     #[test]

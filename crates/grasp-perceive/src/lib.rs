@@ -18,6 +18,8 @@
 //! loaded ([`runtime::Runtime::load`]), so a build without a model needs none.
 
 pub mod decode;
+#[doc(hidden)]
+pub mod fuzzing;
 pub mod informative;
 pub mod letterbox;
 pub mod meta;
@@ -28,5 +30,7 @@ pub mod source;
 
 pub use decode::{Detection, Detections, RelationOut};
 pub use letterbox::Letterbox;
-pub use runtime::{Device, Model, ModelKind, PerceiveOptions, Runtime, RuntimeError, Timings};
+pub use runtime::{
+    Capped, Device, Model, ModelKind, PerceiveOptions, Runtime, RuntimeError, Timings,
+};
 pub use source::{Image, Source, SourceError};
