@@ -10,6 +10,7 @@ use crate::informative::InformativeTable;
 use crate::letterbox::{Letterbox, Resampler};
 use crate::meta::{json_names, ultralytics_names, Labels, MetaError};
 use crate::source::Image;
+use grasp_core::input::MAX_OBJECTS_PER_FRAME;
 use ort::session::Session;
 use ort::value::TensorRef;
 use std::path::{Path, PathBuf};
@@ -65,19 +66,21 @@ pub enum RuntimeError {
         /// What was wrong.
         what: String,
     },
-    /// A metadata value is missing or malformed.
-    #[error("model {path}: {source}")]
+    /// A metadata value is missing or malformed. (Its text is in the message, so it
+    /// is not also the error's `source`: a printer of the chain would say it twice.)
+    #[error("model {path}: {error}")]
     Meta {
         /// The model file.
         path: PathBuf,
         /// The metadata problem.
-        source: MetaError,
+        error: MetaError,
     },
     /// Running the model failed.
     #[error("running the model: {0}")]
     Run(String),
-    /// An output did not have its layout.
-    #[error("model output: {0}")]
+    /// An output did not have its layout (the message names the output, row and
+    /// column).
+    #[error(transparent)]
     Decode(#[from] DecodeError),
 }
 
@@ -165,6 +168,13 @@ pub struct PerceiveOptions {
     pub informative: Option<InformativeTable>,
     /// Relations kept per frame by Informative Selection.
     pub informative_top: usize,
+    /// Objects one frame may have at most, after the thresholds and NMS (default
+    /// [`MAX_OBJECTS_PER_FRAME`], the cap of `grasp learn`'s readers: the tracker's
+    /// cost grows with the square of it).
+    pub max_objects: usize,
+    /// A frame with more than `max_objects` objects keeps the best-scoring ones
+    /// (counted in [`Model::capped`]) instead of being an error.
+    pub lenient: bool,
 }
 
 impl Default for PerceiveOptions {
@@ -178,6 +188,8 @@ impl Default for PerceiveOptions {
             threads: 0,
             informative: None,
             informative_top: 20,
+            max_objects: MAX_OBJECTS_PER_FRAME,
+            lenient: false,
         }
     }
 }
@@ -215,6 +227,18 @@ pub struct Timings {
     pub post: Duration,
 }
 
+/// What a lenient model ([`PerceiveOptions::lenient`]) dropped from frames with more
+/// objects than [`PerceiveOptions::max_objects`].
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Capped {
+    /// Frames that had too many objects.
+    pub frames: u64,
+    /// Objects dropped from them (the lowest scores).
+    pub objects: u64,
+    /// The most objects one of them had.
+    pub most: usize,
+}
+
 /// A loaded model with its decoder and a reusable input buffer.
 pub struct Model {
     session: Session,
@@ -227,7 +251,14 @@ pub struct Model {
     opts: PerceiveOptions,
     /// Time spent per stage.
     pub timings: Timings,
+    /// What the frames over the object cap lost (lenient models only).
+    pub capped: Capped,
 }
+
+/// The largest side of a model's square input, in pixels (4,096: an input tensor of
+/// 192 MiB, 3 x side x side floats, allocated when the model loads). REACT and
+/// Ultralytics exports take 640, sometimes 1,280.
+pub const MAX_INPUT_SIZE: u32 = 4096;
 
 /// Input and output names REACT exports use (Scene-Graph-Benchmark's export).
 const REACT_INPUT: &str = "images";
@@ -290,6 +321,11 @@ impl Model {
             .map(|s| s.iter().copied().collect())
             .unwrap_or_default();
         let size = match shape.as_slice() {
+            [_, 3, h, w] if *h > i64::from(MAX_INPUT_SIZE) && h == w => {
+                return Err(sig(format!(
+                    "input {input:?} has shape {shape:?}: a side of {h} pixels is above the bound of {MAX_INPUT_SIZE} (the input is 3 x side x side floats, allocated at load)"
+                )))
+            }
             [_, 3, h, w] if *h > 0 && h == w => *h as u32,
             [_, 3, -1, -1] => 640,
             s => {
@@ -310,17 +346,17 @@ impl Model {
             let names = |key: &str| -> Result<Labels, RuntimeError> {
                 let v = custom(key).ok_or_else(|| RuntimeError::Meta {
                     path: path.to_path_buf(),
-                    source: MetaError {
+                    error: MetaError {
                         key: key.to_owned(),
                         what: "missing (a REACT export stores its names there, as a JSON list)"
                             .into(),
                     },
                 })?;
                 json_names(key, &v)
-                    .map(Labels::one_based)
-                    .map_err(|source| RuntimeError::Meta {
+                    .and_then(|n| Labels::one_based(key, n))
+                    .map_err(|error| RuntimeError::Meta {
                         path: path.to_path_buf(),
-                        source,
+                        error,
                     })
             };
             let dist = outputs
@@ -347,10 +383,10 @@ impl Model {
             }
         } else if outputs.len() == 1 && custom("names").is_some() {
             let names =
-                ultralytics_names(&custom("names").unwrap_or_default()).map_err(|source| {
+                ultralytics_names(&custom("names").unwrap_or_default()).map_err(|error| {
                     RuntimeError::Meta {
                         path: path.to_path_buf(),
-                        source,
+                        error,
                     }
                 })?;
             ModelKind::Yolo {
@@ -377,6 +413,7 @@ impl Model {
             resampler: None,
             opts,
             timings: Timings::default(),
+            capped: Capped::default(),
         })
     }
 
@@ -481,6 +518,22 @@ impl Model {
             }
         };
         drop(outputs);
+        let (n, cap) = (det.objects.len(), self.opts.max_objects);
+        if n > cap {
+            if !self.opts.lenient {
+                let output = match &self.kind {
+                    ModelKind::React { .. } => "boxes",
+                    ModelKind::Yolo { output, .. } => output.as_str(),
+                };
+                return Err(RuntimeError::Decode(DecodeError {
+                    output: output.to_owned(),
+                    what: format!("{n} objects, more than the cap of {cap} per frame"),
+                }));
+            }
+            self.capped.frames += 1;
+            self.capped.objects += det.keep_best(cap) as u64;
+            self.capped.most = self.capped.most.max(n);
+        }
         if let Some(table) = &self.opts.informative {
             let names = self.class_names();
             let preds = self.predicate_names();
@@ -492,5 +545,37 @@ impl Model {
         self.timings.model += t2 - t1;
         self.timings.post += t3 - t2;
         Ok(det)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Issue 25 row 14: a wrapper whose message carries its source's text must not
+    /// also be that text's `source`, or a printer of the chain (anyhow's `{:#}`) says
+    /// it twice (`model output: output "boxes": ...: output "boxes": ...`).
+    #[test]
+    fn errors_say_their_cause_once() {
+        let decode = RuntimeError::from(DecodeError {
+            output: "boxes".into(),
+            what: "expected a 2-D tensor".into(),
+        });
+        let meta = RuntimeError::Meta {
+            path: "m.onnx".into(),
+            error: MetaError {
+                key: "rel_classes".into(),
+                what: "missing".into(),
+            },
+        };
+        for e in [decode, meta] {
+            let mut chain = e.to_string();
+            let mut cause = std::error::Error::source(&e);
+            while let Some(c) = cause {
+                chain = format!("{chain}: {c}");
+                cause = c.source();
+            }
+            assert_eq!(chain, e.to_string());
+        }
     }
 }

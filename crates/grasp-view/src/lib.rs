@@ -8,6 +8,8 @@
 //! The page has no outside reference (script, styles and drawing inline), so it
 //! opens from a file with no network.
 
+#[doc(hidden)]
+pub mod fuzzing;
 pub mod page;
 pub mod pddl;
 pub mod record;
