@@ -47,7 +47,7 @@ async fn main() -> ExitCode {
             return ExitCode::FAILURE;
         }
     };
-    let mut o = match Orchestrator::new(ToyTable::new(), client, RunConfig::default()) {
+    let mut o = match Orchestrator::new(ToyTable::new(), client, RunConfig::default()).await {
         Ok(o) => o,
         Err(e) => {
             eprintln!("example-robot: {e}");

@@ -2,9 +2,10 @@
 
 use crate::BadInput;
 use anyhow::{anyhow, Context, Result};
-use grasp_bank::{Backend, BackendSpec, Bank, Registry, Server, ServerConfig};
+use grasp_bank::{Backend, BackendSpec, Bank, Registry};
+use grasp_openpi::{Server, ServerConfig};
 use grasp_run::RunConfig;
-use grasp_serve::{task_bank_with, ServeConfig, Task};
+use grasp_serve::{task_policy_with, ServeConfig, Task};
 use grasp_sim_robot::SimBackend;
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -99,7 +100,7 @@ pub struct Args {
 }
 
 /// Starts an in-process bank of the registry's skills on a free loopback port.
-async fn skills_bank(a: &Args, path: &std::path::Path) -> Result<grasp_bank::ServerHandle> {
+async fn skills_bank(a: &Args, path: &std::path::Path) -> Result<grasp_openpi::ServerHandle> {
     let registry = Registry::load(path).map_err(|e| BadInput(anyhow!("{e}")))?;
     let outcomes = super::sim_outcomes(a.perfect_skills);
     let sim: Arc<dyn Backend> = SimBackend::new(outcomes, a.seed);
@@ -223,10 +224,10 @@ pub fn run(a: Args) -> Result<()> {
             observation_keys: keys,
             max_task_seconds: a.max_task_seconds,
         };
-        let bank = task_bank_with(cfg, perception)
+        let policy = task_policy_with(cfg, perception)
             .await
             .map_err(|e| anyhow!("{e}"))?;
-        if let Some(actions) = bank
+        if let Some(actions) = policy
             .metadata()
             .get("task")
             .and_then(|t| t.get("actions"))
@@ -258,7 +259,7 @@ pub fn run(a: Args) -> Result<()> {
             idle_timeout: Some(Duration::from_secs_f64(a.idle_timeout)),
             ..ServerConfig::default()
         };
-        let server = Server::bind(Arc::new(bank), server_cfg)
+        let server = Server::bind(Arc::new(policy), server_cfg)
             .await
             .map_err(|e| BadInput(anyhow!("{e}")))?
             .on_event(Arc::new(|e| eprintln!("{e}")));

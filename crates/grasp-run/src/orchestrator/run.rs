@@ -7,17 +7,18 @@ use super::binding::Bindings;
 use super::check::Scene;
 use super::select::{plan, BoundSkill};
 use super::{ActionOutcome, ActionResult, RunConfig, RunError, RunResult, SkillCall};
-use crate::env::{Environment, SkillTarget};
+use crate::env::{AsyncEnvironment, SkillTarget};
 use crate::task::TaskAction;
-use grasp_bank::{Client, NdArray, SkillSpec, Value};
+use grasp_bank::{ClientSkills, SkillSpec};
 use grasp_core::{NodeId, Vocab};
 use grasp_domain::Atom;
 use grasp_learn::Learner;
+use grasp_openpi::{Client, NdArray, Value};
 use std::collections::BTreeMap;
 use std::time::Instant;
 
 /// Reproduces actions in an environment, calling skills through a policy bank.
-pub struct Orchestrator<E: Environment> {
+pub struct Orchestrator<E: AsyncEnvironment> {
     /// The parameters it runs with.
     pub config: RunConfig,
     env: E,
@@ -30,13 +31,14 @@ pub struct Orchestrator<E: Environment> {
     binding: Bindings,
 }
 
-impl<E: Environment> Orchestrator<E> {
-    /// Connects the pieces and lets perception see the scene for a moment.
+impl<E: AsyncEnvironment> Orchestrator<E> {
+    /// Connects the pieces and lets perception see the scene for a moment (the
+    /// environment holds still for `settle_frames`).
     ///
     /// # Errors
     /// [`RunError::Perception`] when the live scene graph rejects a frame of the
     /// first settling.
-    pub fn new(env: E, client: Client, config: RunConfig) -> Result<Self, RunError> {
+    pub async fn new(env: E, client: Client, config: RunConfig) -> Result<Self, RunError> {
         let skills = client.skills();
         let vocab = env.vocab().clone();
         let live = Learner::new(
@@ -53,7 +55,7 @@ impl<E: Environment> Orchestrator<E> {
             steps: 0,
             binding: Bindings::default(),
         };
-        let frames = o.env.hold(o.config.settle_frames.max(1));
+        let frames = o.env.hold(o.config.settle_frames.max(1)).await;
         o.perceive(frames)?;
         Ok(o)
     }
@@ -152,14 +154,14 @@ impl<E: Environment> Orchestrator<E> {
             call.calls += 1;
             let rows = chunk_rows(&reply.actions);
             call.steps += rows.len();
-            let frames = self.env.act(&rows);
+            let frames = self.env.act(&rows).await;
             self.perceive(frames)?;
             if reply.done || rows.is_empty() {
                 call.done_reason = reply.done_reason.clone();
                 break;
             }
         }
-        let frames = self.env.hold(self.config.settle_frames);
+        let frames = self.env.hold(self.config.settle_frames).await;
         self.perceive(frames)?;
         call.seconds = started.elapsed().as_secs_f64();
         Ok(call)
@@ -204,7 +206,7 @@ impl<E: Environment> Orchestrator<E> {
         let mut missing = self.unmet(&pre, action);
         let mut waited = 0;
         while !missing.is_empty() && waited < self.config.precondition_wait {
-            let frames = self.env.hold(5);
+            let frames = self.env.hold(5).await;
             waited += 5;
             if let Err(e) = self.perceive(frames) {
                 self.binding.unbind_fresh();
