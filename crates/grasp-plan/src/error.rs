@@ -161,6 +161,12 @@ pub enum PlanError {
         /// What the search did until then.
         stats: SearchStats,
     },
+    /// The caller raised [`crate::PlanOptions::cancel`] before a plan was found.
+    #[error("the search was cancelled after {} expanded states", .stats.expanded)]
+    Cancelled {
+        /// What the search did until then.
+        stats: SearchStats,
+    },
 }
 
 /// Errors of the file-reading helpers: I/O, syntax, or planning.

@@ -126,6 +126,8 @@ pub use validate::{validate_plan, ValidationError};
 
 use std::fmt;
 use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 /// How [`plan`] searches and when it gives up.
@@ -142,7 +144,41 @@ pub struct PlanOptions {
     pub time_limit: Option<Duration>,
     /// Refuse tasks that ground to more actions than this, to bound memory.
     pub max_ground_actions: usize,
+    /// Stop when this flag is raised ([`PlanError::Cancelled`]): another thread (a
+    /// watcher of Ctrl-C, a caller that no longer needs the plan) cancels the search,
+    /// which checks the flag at every expansion.
+    pub cancel: Option<Cancel>,
 }
+
+/// A flag that cancels a running search from another thread ([`PlanOptions::cancel`]).
+/// Clones share the flag; two options are equal when they hold the same flag.
+#[derive(Debug, Clone, Default)]
+pub struct Cancel(Arc<AtomicBool>);
+
+impl Cancel {
+    /// A flag not raised yet.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Raises the flag: a search holding it stops at its next expansion.
+    pub fn cancel(&self) {
+        self.0.store(true, Ordering::Relaxed);
+    }
+
+    /// Whether the flag was raised.
+    pub fn is_cancelled(&self) -> bool {
+        self.0.load(Ordering::Relaxed)
+    }
+}
+
+impl PartialEq for Cancel {
+    fn eq(&self, other: &Self) -> bool {
+        Arc::ptr_eq(&self.0, &other.0)
+    }
+}
+
+impl Eq for Cancel {}
 
 /// Default bound on expanded states: memory grows with the states the search
 /// keeps, so an unbounded search of a large unsolvable task grows until the
@@ -162,6 +198,7 @@ impl Default for PlanOptions {
             max_expansions: Some(DEFAULT_MAX_EXPANSIONS),
             time_limit: Some(DEFAULT_TIME_LIMIT),
             max_ground_actions: 1_000_000,
+            cancel: None,
         }
     }
 }
@@ -282,7 +319,8 @@ pub fn ground(
 /// [`LoadedDomain`] / [`LoadedProblem`] read from text, whose diagnostics then carry
 /// positions. Returns [`PlanError::Invalid`] when the input has errors,
 /// [`PlanError::Unsolvable`] when the goal is provably unreachable, and
-/// [`PlanError::LimitReached`] when a limit of `options` stopped the search first.
+/// [`PlanError::LimitReached`] when a limit of `options` stopped the search first, and
+/// [`PlanError::Cancelled`] when its [`Cancel`] flag was raised.
 pub fn plan(
     domain: &impl AsDomain,
     problem: &impl AsProblem,
@@ -313,6 +351,9 @@ pub fn plan(
         }),
         Err(PlanError::LimitReached { limit, stats }) => Err(PlanError::LimitReached {
             limit,
+            stats: with_time(stats),
+        }),
+        Err(PlanError::Cancelled { stats }) => Err(PlanError::Cancelled {
             stats: with_time(stats),
         }),
         Err(e) => Err(e),

@@ -212,10 +212,11 @@ struct Space<'a> {
     start: Instant,
     max_expansions: Option<u64>,
     time_limit: Option<Duration>,
+    cancel: Option<&'a crate::Cancel>,
 }
 
 impl<'a> Space<'a> {
-    fn new(task: &'a Task, options: &PlanOptions) -> (Self, u32) {
+    fn new(task: &'a Task, options: &'a PlanOptions) -> (Self, u32) {
         let words = task.facts.len().div_ceil(64).max(1);
         let mut init = vec![0u64; words];
         for &f in &task.init {
@@ -233,6 +234,7 @@ impl<'a> Space<'a> {
             start: Instant::now(),
             max_expansions: options.max_expansions,
             time_limit: options.time_limit,
+            cancel: options.cancel.as_ref(),
         };
         let (root, _) = sp.register(&init, NONE, NONE, 0);
         (sp, root)
@@ -247,9 +249,14 @@ impl<'a> Space<'a> {
         (id, new)
     }
 
-    /// Counts an expansion and enforces the limits.
+    /// Counts an expansion and enforces the limits and the cancel flag.
     fn expand_check(&mut self) -> Result<(), PlanError> {
         self.stats.expanded += 1;
+        if self.cancel.is_some_and(crate::Cancel::is_cancelled) {
+            return Err(PlanError::Cancelled {
+                stats: self.finish(),
+            });
+        }
         if let Some(max) = self.max_expansions {
             if self.stats.expanded > max {
                 return Err(self.limit(Limit::Expansions(max)));

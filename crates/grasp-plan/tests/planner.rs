@@ -168,6 +168,75 @@ fn limits_are_reported() {
     ));
 }
 
+/// `n` switches, each `on` or `off`, and a goal that one switch be both: the relaxation
+/// reaches it, so the search covers all 2^n states before proving it unsolvable.
+fn switches(n: usize) -> (grasp_plan::Domain, grasp_plan::Problem) {
+    let d = parse_domain(
+        "(define (domain switches) (:requirements :strips :typing) (:types switch)
+           (:predicates (on ?s - switch) (off ?s - switch))
+           (:action turn_on :parameters (?s - switch) :precondition (off ?s)
+             :effect (and (on ?s) (not (off ?s))))
+           (:action turn_off :parameters (?s - switch) :precondition (on ?s)
+             :effect (and (off ?s) (not (on ?s)))))",
+    )
+    .unwrap();
+    let names: Vec<String> = (0..n).map(|i| format!("s{i}")).collect();
+    let p = parse_problem(&format!(
+        "(define (problem p) (:domain switches) (:objects {} - switch)
+           (:init {}) (:goal (and (on s0) (off s0))))",
+        names.join(" "),
+        names
+            .iter()
+            .map(|s| format!("(off {s})"))
+            .collect::<String>()
+    ))
+    .unwrap();
+    (d, p)
+}
+
+#[test]
+fn a_raised_cancel_flag_stops_the_search() {
+    let (d, p) = switches(22);
+    for strategy in [Strategy::Greedy, Strategy::Optimal, Strategy::BreadthFirst] {
+        // Raised before: the first expansion stops.
+        let cancel = grasp_plan::Cancel::new();
+        cancel.cancel();
+        let opts = PlanOptions {
+            cancel: Some(cancel),
+            ..with(strategy)
+        };
+        match plan(&d, &p, &opts) {
+            Err(e @ PlanError::Cancelled { .. }) => {
+                assert_eq!(
+                    e.to_string(),
+                    "the search was cancelled after 1 expanded states"
+                )
+            }
+            other => panic!("{strategy:?}: expected a cancelled search, got {other:?}"),
+        }
+        // Raised by another thread while it runs (4 million states: many seconds).
+        let cancel = grasp_plan::Cancel::new();
+        let opts = PlanOptions {
+            cancel: Some(cancel.clone()),
+            max_expansions: None,
+            time_limit: Some(Duration::from_secs(600)),
+            ..with(strategy)
+        };
+        let t = std::time::Instant::now();
+        let raised = std::thread::spawn(move || {
+            std::thread::sleep(Duration::from_millis(200));
+            cancel.cancel();
+        });
+        let r = plan(&d, &p, &opts);
+        raised.join().unwrap();
+        match r {
+            Err(PlanError::Cancelled { stats }) => assert!(stats.expanded > 1, "{stats:?}"),
+            other => panic!("{strategy:?}: expected a cancelled search, got {other:?}"),
+        }
+        assert!(t.elapsed() < Duration::from_secs(5), "{:?}", t.elapsed());
+    }
+}
+
 #[test]
 fn missing_requirement_warns_but_plans() {
     let (d, p) = files("negative");

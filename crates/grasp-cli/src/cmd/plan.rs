@@ -89,5 +89,7 @@ pub fn run(a: Args) -> Result<()> {
         Err(PlanError::Invalid(d)) => Err(BadInput(anyhow!("{d}")).into()),
         Err(e @ PlanError::Unsolvable { .. }) => Err(ExitWith(11, anyhow!("{e}")).into()),
         Err(e @ PlanError::LimitReached { .. }) => Err(ExitWith(12, anyhow!("{e}")).into()),
+        // The command sets no cancel flag.
+        Err(e @ PlanError::Cancelled { .. }) => Err(anyhow!("{e}")),
     }
 }
