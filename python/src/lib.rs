@@ -7,6 +7,7 @@
 //! * [`learn`]: `Learner` and `learn_file`, grasp-learn's streaming Phase I (paper III).
 //! * [`plan`]: `Domain`, `Problem`, `parse_domain`, `parse_problem`, `plan` (grasp-plan).
 //! * [`eval`]: `eval_actions`, `eval_domain`, the scores of `grasp eval`.
+//! * [`signals`]: Ctrl-C in the long calls made with the GIL released.
 
 #![warn(missing_docs)]
 
@@ -16,6 +17,7 @@ mod eval;
 mod learn;
 mod ocsort;
 mod plan;
+mod signals;
 
 pyo3::create_exception!(
     _native,

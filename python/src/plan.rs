@@ -3,10 +3,10 @@
 
 use crate::{LimitReached, PddlError, Unsolvable};
 use grasp_plan::{
-    check_domain, Diagnostics, LoadedDomain, LoadedProblem, ParseError, PlanError, PlanOptions,
-    Strategy,
+    check_domain, Cancel, Diagnostics, LoadedDomain, LoadedProblem, ParseError, PlanError,
+    PlanOptions, Strategy,
 };
-use pyo3::exceptions::{PyOSError, PyValueError};
+use pyo3::exceptions::{PyOSError, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use std::path::PathBuf;
 use std::time::Duration;
@@ -212,7 +212,8 @@ pub fn read_problem(py: Python<'_>, path: PathBuf) -> PyResult<PyProblem> {
 }
 
 /// A plan for `problem` with `domain` as `[(action, [arg, ...]), ...]`; raises
-/// `Unsolvable` or `LimitReached` as `grasp plan` exits 11 or 12.
+/// `Unsolvable` or `LimitReached` as `grasp plan` exits 11 or 12. The search runs with
+/// the GIL released and stops within a moment of Ctrl-C (`KeyboardInterrupt`).
 #[pyfunction]
 #[pyo3(signature = (domain, problem, optimal=false, time_limit=grasp_plan::DEFAULT_TIME_LIMIT.as_secs_f64(), max_expansions=grasp_plan::DEFAULT_MAX_EXPANSIONS))]
 pub fn plan(
@@ -245,7 +246,9 @@ pub fn plan(
     if optimal {
         opts.strategy = Strategy::Optimal;
     }
-    match py.detach(|| grasp_plan::plan(d, p, &opts)) {
+    let cancel = Cancel::new();
+    opts.cancel = Some(cancel.clone());
+    match crate::signals::interruptible(py, &cancel, || grasp_plan::plan(d, p, &opts))? {
         Ok(sol) => Ok(sol
             .plan
             .steps
@@ -255,6 +258,8 @@ pub fn plan(
         Err(PlanError::Invalid(diags)) => Err(diag_err(py, "domain or problem", &diags)),
         Err(e @ PlanError::Unsolvable { .. }) => Err(Unsolvable::new_err(e.to_string())),
         Err(e @ PlanError::LimitReached { .. }) => Err(LimitReached::new_err(e.to_string())),
+        // Only `signals::interruptible` raises the flag, and it returns Python's exception then.
+        Err(e @ PlanError::Cancelled { .. }) => Err(PyRuntimeError::new_err(e.to_string())),
     }
 }
 
