@@ -2,6 +2,7 @@
 //! continuous scene graphs, Algorithm 1), read by grasp-core's frame reader, with the
 //! parameters, messages and outputs of `grasp learn`.
 
+use crate::signals;
 use grasp_core::input::{Format, FrameReader, ReaderOptions};
 use grasp_core::{LayerTable, Vocab};
 use grasp_learn::model::Merge;
@@ -9,7 +10,6 @@ use grasp_learn::options::{input_record, report_extra};
 use grasp_learn::{ActionModel, LearnConfig, LearnOptions, Learner};
 use pyo3::exceptions::{PyOSError, PyValueError};
 use pyo3::prelude::*;
-use std::fs::File;
 use std::io::{BufRead, BufReader};
 use std::path::PathBuf;
 use std::sync::Mutex;
@@ -328,7 +328,8 @@ impl PyLearnResult {
     }
 }
 
-/// Learns from a whole file of frames, the GIL released throughout.
+/// Learns from a whole file of frames, the GIL released throughout; Ctrl-C while a read
+/// waits (a FIFO) raises `KeyboardInterrupt` within a moment.
 #[pyfunction]
 #[pyo3(signature = (path, options="{}", format="auto", fps=None, lenient=false, layers=None, config=None, name="grasp".to_owned()))]
 #[allow(clippy::too_many_arguments)]
@@ -345,17 +346,27 @@ pub fn learn_file(
 ) -> PyResult<PyLearnResult> {
     let s = setup(options, format, fps, lenient, layers, config, name)?;
     let label = path.display().to_string();
+    // Ctrl-C while a read (or the open of a FIFO) waits: the exception Python's handler
+    // raised, which ends the read and is raised in place of the reader's error.
+    let raised = signals::Raised::default();
     let r: Result<PyLearnResult, PyErr> = py.detach(|| {
-        let f =
-            File::open(&path).map_err(|e| PyOSError::new_err(format!("opening {label}: {e}")))?;
-        let mut sess = Session::new(s, BufReader::with_capacity(1 << 16, f), label);
+        let f = signals::open(&path, &raised)
+            .map_err(|e| PyOSError::new_err(format!("opening {label}: {e}")))?;
+        let input = BufReader::with_capacity(1 << 16, signals::SignalRead::new(f, &raised));
+        let mut sess = Session::new(s, input, label);
         while let Some(frame) = sess.reader.next() {
             let frame = frame.map_err(|e| bad(format!("{}: {e}", sess.label)))?;
             sess.push(frame).map_err(bad)?;
         }
         sess.finish().map_err(bad)
     });
-    r
+    let raised = raised
+        .into_inner()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    match raised {
+        Some(e) => Err(e),
+        None => r,
+    }
 }
 
 /// The default parameters (the paper's where it gives one) as TOML, the layout of

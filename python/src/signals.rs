@@ -3,12 +3,19 @@
 //! ([`Python::check_signals`]); work that holds no GIL must ask for it:
 //!
 //! * [`interruptible`]: a search on a thread of its own, stopped through its
-//!   [`Cancel`] flag when a handler raises (`grasp.plan`).
+//!   [`Cancel`] flag when a handler raises (`grasp.plan`);
+//! * [`SignalRead`], [`open`]: a file read (or opened) by a blocking system call, which a
+//!   signal interrupts with `EINTR` (Python installs its handlers without `SA_RESTART`):
+//!   there the handlers run, and an exception they raise ends the read
+//!   (`grasp.learn(path)`, on a FIFO that stays quiet).
 
 use grasp_plan::Cancel;
 use pyo3::exceptions::{PyOSError, PyRuntimeError};
 use pyo3::prelude::*;
-use std::sync::mpsc;
+use std::fs::File;
+use std::io::{self, Read};
+use std::path::Path;
+use std::sync::{mpsc, Mutex};
 use std::time::Duration;
 
 /// How often [`interruptible`] looks at Python's signals while it waits.
@@ -59,4 +66,87 @@ pub(crate) fn interruptible<T: Send>(
             }
         }
     })
+}
+
+/// The exception a signal handler raised during a read, kept for the caller: the reader
+/// between sees an I/O error and stops.
+pub(crate) type Raised = Mutex<Option<PyErr>>;
+
+/// Runs Python's signal handlers (the GIL taken for it); an exception one raises is kept
+/// in `raised` and comes back as an I/O error that ends the read.
+fn check(raised: &Raised) -> io::Result<()> {
+    match Python::attach(|py| py.check_signals()) {
+        Ok(()) => Ok(()),
+        Err(e) => {
+            *raised
+                .lock()
+                .unwrap_or_else(std::sync::PoisonError::into_inner) = Some(e);
+            Err(io::Error::other("interrupted by a signal"))
+        }
+    }
+}
+
+/// A reader whose interrupted reads run Python's signal handlers first: the read is
+/// retried (by the caller, as `BufRead` users retry `Interrupted`) unless a handler
+/// raised, which ends it with an error ([`Raised`] keeps the exception).
+pub(crate) struct SignalRead<'a, R> {
+    inner: R,
+    raised: &'a Raised,
+}
+
+impl<'a, R> SignalRead<'a, R> {
+    /// `inner`, its raised exceptions kept in `raised`.
+    pub(crate) fn new(inner: R, raised: &'a Raised) -> Self {
+        Self { inner, raised }
+    }
+}
+
+impl<R: Read> Read for SignalRead<'_, R> {
+    fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
+        match self.inner.read(buf) {
+            Err(e) if e.kind() == io::ErrorKind::Interrupted => {
+                check(self.raised)?;
+                Err(e)
+            }
+            r => r,
+        }
+    }
+}
+
+/// Opens `path` for reading. On Unix, an open interrupted by a signal (a FIFO waits in
+/// `open` for its writer) runs Python's signal handlers and is tried again unless one
+/// raised ([`Raised`] keeps the exception); `File::open` would retry by itself.
+///
+/// # Errors
+///
+/// Those of `open(2)`, or the error of [`check`] when a handler raised.
+#[cfg(unix)]
+pub(crate) fn open(path: &Path, raised: &Raised) -> io::Result<File> {
+    use std::os::fd::FromRawFd;
+    use std::os::unix::ffi::OsStrExt;
+    let c = std::ffi::CString::new(path.as_os_str().as_bytes())
+        .map_err(|_| io::Error::new(io::ErrorKind::InvalidInput, "a path with a NUL byte"))?;
+    loop {
+        // SAFETY: `c` is a NUL-terminated path; the call takes no other pointer.
+        let fd = unsafe { libc::open(c.as_ptr(), libc::O_RDONLY | libc::O_CLOEXEC) };
+        if fd >= 0 {
+            // SAFETY: `fd` was just opened and nothing else owns it.
+            return Ok(unsafe { File::from_raw_fd(fd) });
+        }
+        let e = io::Error::last_os_error();
+        if e.kind() != io::ErrorKind::Interrupted {
+            return Err(e);
+        }
+        check(raised)?;
+    }
+}
+
+/// Opens `path` for reading (`File::open`).
+///
+/// # Errors
+///
+/// Those of `File::open`.
+#[cfg(not(unix))]
+pub(crate) fn open(path: &Path, _raised: &Raised) -> io::Result<File> {
+    File::open(path)
 }

@@ -1,11 +1,13 @@
-"""Ctrl-C in the calls that run with the GIL released: a long ``grasp.plan`` raises
-``KeyboardInterrupt`` within a moment, not at the time limit."""
+"""Ctrl-C in the calls that run with the GIL released: a long ``grasp.plan`` and
+``grasp.learn`` of a FIFO that stays quiet raise ``KeyboardInterrupt`` within a moment,
+not at the time limit or at the end of the input."""
 
 from __future__ import annotations
 
 import contextlib
 import os
 import signal
+import subprocess
 import threading
 import time
 
@@ -78,3 +80,42 @@ def test_ctrl_c_stops_a_long_plan(optimal):
     with pytest.raises(grasp.Unsolvable):
         grasp.plan(SWITCHES, switches(3))
 
+
+def rescue(fifo, after=5.0):
+    """Unblocks a reader of ``fifo`` that Ctrl-C did not stop (end of input after ``after``
+    seconds), so that a failing test fails instead of hanging."""
+
+    def fire():
+        try:
+            os.close(os.open(fifo, os.O_WRONLY | os.O_NONBLOCK))
+        except OSError:  # no reader left: nothing to unblock
+            pass
+
+    t = threading.Timer(after, fire)
+    t.start()
+    return t
+
+
+@pytest.mark.parametrize("writer", ["a quiet writer", "no writer yet"])
+def test_ctrl_c_stops_learning_from_a_quiet_fifo(tmp_path, writer):
+    fifo = tmp_path / "frames.jsonl"
+    os.mkfifo(fifo)
+    # With a writer that opens the FIFO and sends nothing, the read waits; without one,
+    # the open does.
+    w = None
+    if writer == "a quiet writer":
+        w = subprocess.Popen(["sh", "-c", 'exec 3>"$1"; sleep 5', "sh", str(fifo)])
+    r = rescue(fifo)
+    try:
+        raises_soon(lambda: grasp.learn(fifo))
+    finally:
+        r.cancel()
+        if w is not None:
+            w.kill()
+            w.wait()
+    # Learning from a FIFO that gets its frames still works.
+    frames = '{"frame": 0, "objects": [{"label": "hand", "box": [0, 0, 10, 10]}]}\n'
+    w = subprocess.Popen(["sh", "-c", 'printf "%s" "$2" > "$1"', "sh", str(fifo), frames])
+    r = grasp.learn(fifo)
+    w.wait()
+    assert r.report["extra"]["inputs"][0]["frames"] == 1
