@@ -1,6 +1,7 @@
 //! `OCSort`: grasp-track's OC-SORT port behind boxmot's `OcSort.update` array layout, so a
 //! boxmot user swaps one class for the other.
 
+use grasp_track::mot::MAX_DETECTIONS_PER_FRAME;
 use grasp_track::{AssoFunc, ClassAwareOcSort, Detection, OcSort, OcSortConfig, Track};
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
@@ -14,8 +15,9 @@ enum Inner {
 /// OC-SORT (Cao et al., CVPR 2023), the port in grasp-track that reproduces the reference
 /// (and boxmot 25's `OcSort`) row for row.
 ///
-/// `update(dets)` takes a float array (N, 6) `[x1, y1, x2, y2, score, class]` and returns
-/// an (M, 8) float64 array `[x1, y1, x2, y2, id, score, class, det_index]` as boxmot's
+/// `update(dets)` (or boxmot's `update(dets, img)`, the image ignored) takes a float array
+/// (N, 6) `[x1, y1, x2, y2, score, class]`, at most 4,096 rows, and returns an (M, 8)
+/// float64 array `[x1, y1, x2, y2, id, score, class, det_index]` as boxmot's
 /// `OcSort.update` does: ids from 0, `det_index` the row of `dets` the track took this
 /// frame. Defaults are boxmot's (`det_thresh` 0.3, others as the reference).
 #[pyclass(module = "grasp._native", name = "OCSort")]
@@ -91,11 +93,17 @@ impl PyOcSort {
     }
 
     /// Processes one frame (call it for every frame, also those without detections).
+    /// `img` and `embs` are accepted for boxmot's call, `update(dets, img)`, and ignored:
+    /// OC-SORT uses no appearance.
+    #[pyo3(signature = (dets, img=None, embs=None))]
     fn update<'py>(
         &mut self,
         py: Python<'py>,
         dets: &Bound<'py, PyAny>,
+        img: Option<&Bound<'py, PyAny>>,
+        embs: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let _ = (img, embs);
         let arr: PyReadonlyArray2<'py, f64> = match dets.extract() {
             Ok(a) => a,
             Err(_) => {
@@ -116,6 +124,14 @@ impl PyOcSort {
             return Err(PyValueError::new_err(format!(
                 "dets: expected an array of shape (N, 6) [x1, y1, x2, y2, score, class], got shape ({}, {})",
                 shape[0], shape[1]
+            )));
+        }
+        // Association costs grow with the square of the detections: 60,000 would ask for
+        // tens of gigabytes. The cap of `grasp learn` and `grasp track`.
+        if shape[0] > MAX_DETECTIONS_PER_FRAME {
+            return Err(PyValueError::new_err(format!(
+                "dets: {} detections in one frame, more than the cap of {MAX_DETECTIONS_PER_FRAME} per frame",
+                shape[0]
             )));
         }
         self.dets.clear();

@@ -104,6 +104,40 @@ def test_bad_detections(dets, message):
     assert message in str(e.value)
 
 
+def test_boxmot_calls_with_an_image_give_the_same_tracks():
+    # boxmot's call is update(dets, img[, embs]); OC-SORT uses no appearance: ignored.
+    a, b = grasp.OCSort(min_hits=1), grasp.OCSort(min_hits=1)
+    img = np.zeros((48, 64, 3), np.uint8)
+    calls = [
+        lambda d: b.update(d, img),
+        lambda d: b.update(d, img, None),
+        lambda d: b.update(dets=d, img=img, embs=np.zeros((2, 8))),
+    ]
+    for k in range(5):
+        dets = np.array([[10 + 2 * k, 10, 30 + 2 * k, 50, 0.9, 0], [100, 0, 120, 40, 0.8, 1]], float)
+        want = a.update(dets)
+        assert np.array_equal(calls[k % 3](dets), want), k
+    assert b.frame_count == 5
+
+
+def test_more_detections_in_a_frame_than_the_cap_are_refused():
+    t = grasp.OCSort()
+    rng = np.random.default_rng(0)
+
+    def dets(n):
+        xy = rng.uniform(0, 1000, (n, 2))
+        return np.column_stack([xy, xy + 20, np.full(n, 0.9), np.zeros(n)])
+
+    # Before the cap, two frames of 60,000 asked for a 60,000 x 60,000 cost matrix (29 GB).
+    for _ in range(2):
+        with pytest.raises(ValueError, match="dets: 60000 detections in one frame, more than the cap of 4096 per frame"):
+            t.update(dets(60_000))
+    assert t.frame_count == 0
+    assert t.update(dets(4096)).shape[1] == 8
+    with pytest.raises(ValueError, match="4097 detections"):
+        t.update(dets(4097))
+
+
 def test_bad_parameters():
     with pytest.raises(ValueError, match="max_age"):
         grasp.OCSort(max_age=10**6)

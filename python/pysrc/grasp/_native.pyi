@@ -24,7 +24,8 @@ class LimitReached(RuntimeError):
 class OCSort:
     """OC-SORT (the reference, row for row) with boxmot's ``OcSort.update`` layout.
 
-    ``update(dets)``: ``dets`` (N, 6) ``[x1, y1, x2, y2, score, class]``; returns (M, 8)
+    ``update(dets)``, or boxmot's ``update(dets, img)`` (``img`` and ``embs`` ignored):
+    ``dets`` (N, 6) ``[x1, y1, x2, y2, score, class]``, N at most 4,096; returns (M, 8)
     float64 ``[x1, y1, x2, y2, id, score, class, det_index]``, ids from 0.
     """
 
@@ -43,7 +44,9 @@ class OCSort:
     ) -> None: ...
     @property
     def frame_count(self) -> int: ...
-    def update(self, dets: npt.ArrayLike) -> npt.NDArray[np.float64]: ...
+    def update(
+        self, dets: npt.ArrayLike, img: Optional[object] = None, embs: Optional[object] = None
+    ) -> npt.NDArray[np.float64]: ...
 
 class LearnResult:
     domain: str
