@@ -16,7 +16,10 @@
 //!   that would overrun the time limit is abandoned at the limit and answered with
 //!   `done: true, done_reason: "time_limit"` and an empty `[0, action_dim]` chunk;
 //! * a reply with `done: true` ends the run; the next request for that skill
-//!   starts a new one.
+//!   starts a new one;
+//! * a backend's chunk over the bounds of [`crate::bounds`], or with a NaN or infinite
+//!   value, fails the call (naming the skill and its backend) and ends the run: it is
+//!   never forwarded to the robot.
 //!
 //! Reply map: `actions` (`[horizon, dim]` f32), `done` (bool), `done_reason` (str or
 //! nil), `skill` (str), `step` (1-based call number in the run), `server_timing`
@@ -217,6 +220,11 @@ impl Connection {
                         ))));
                     }
                 };
+                // A NaN or infinite action would be sent to the robot as a command.
+                if let Err(m) = check_finite(&actions) {
+                    self.end().await;
+                    return Err(backend_err(BackendError::Policy(m)));
+                }
                 let limit_reason = if step_no >= spec.limits.max_steps {
                     Some("step_limit")
                 } else if run.started.elapsed() >= limit {
@@ -274,6 +282,23 @@ impl Connection {
         if let Some(mut run) = self.run.take() {
             let _ = tokio::time::timeout(CANCEL_TIMEOUT, run.session.cancel()).await;
         }
+    }
+}
+
+/// Refuses a chunk (`[horizon, dim]` f32, as [`NdArray::to_f32_array`] gives it) with a
+/// NaN or infinite element, naming the first; a value too large for f32 is infinite
+/// there. The caller's error names the skill and its backend.
+fn check_finite(actions: &NdArray) -> Result<(), String> {
+    let dim = actions.shape().get(1).copied().unwrap_or(1).max(1);
+    let values = actions.to_vec::<f32>().unwrap_or_default();
+    match values.iter().position(|x| !x.is_finite()) {
+        None => Ok(()),
+        Some(i) => Err(format!(
+            "actions[{}, {}] is {}: an action chunk must be finite",
+            i / dim,
+            i % dim,
+            values[i]
+        )),
     }
 }
 
