@@ -460,3 +460,24 @@ fn the_lerobot_robot_loop_disconnects_on_ctrl_c_and_on_a_dead_server() {
         assert!(seen.contains("robot disconnected"), "{all}");
     }
 }
+
+#[test]
+fn the_lerobot_worker_checks_what_it_is_given() {
+    // python/grasp-lerobot/tests/test_worker_checks.py (also a pytest file): processor
+    // steps that are not LeRobot's, NaN / inf observations and chunks, /healthz not
+    // logged.
+    let dir = tempfile::tempdir().unwrap();
+    let test = workspace().join("python/grasp-lerobot/tests/test_worker_checks.py");
+    let o = Command::new(lerobot_python())
+        .arg(&test)
+        .env("PYTHONPATH", checkout_pythonpath())
+        .env("HF_HUB_OFFLINE", "1")
+        .env("HF_LEROBOT_CALIBRATION", dir.path().join("calibration"))
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.trim_end().ends_with("ok"), "{}", text(&o));
+}
+

@@ -69,15 +69,68 @@ def _is_loopback(host):
         return False
 
 
+#: The processor files of a policy folder: LeRobot builds each step they list.
+PROCESSOR_FILES = ("policy_preprocessor.json", "policy_postprocessor.json")
+
+
+def lerobot_steps():
+    """LeRobot's own processor steps: the registry names its modules register (the
+    processor and policy modules; no plugin is imported), to the step classes."""
+    import lerobot.policies.factory  # noqa: F401  (imports the policies' processor steps)
+    import lerobot.processor  # noqa: F401
+    from lerobot.processor.pipeline import ProcessorStepRegistry
+
+    steps = {n: ProcessorStepRegistry.get(n) for n in ProcessorStepRegistry.list()}
+    return {n: c for n, c in steps.items() if c.__module__.split(".")[0] == "lerobot"}
+
+
+def check_processors(path):
+    """Refuses a policy folder whose processor files (:data:`PROCESSOR_FILES`) ask for
+    anything but LeRobot's own registered steps, before anything is loaded: LeRobot
+    imports and calls the ``class`` a step names (``"subprocess.Popen"`` would run a
+    command), and reads a step's ``state_file`` from anywhere. A step must name a
+    ``registry_name`` of :func:`lerobot_steps` and no ``class``; its ``state_file``, if
+    any, a ``.safetensors`` file in the folder."""
+    path = Path(path)
+    known = None
+    for name in PROCESSOR_FILES:
+        f = path / name
+        if not f.exists():
+            continue
+        try:
+            cfg = json.loads(f.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, ValueError) as e:
+            raise ValueError(f"{f}: not a LeRobot processor file (JSON): {e}") from e
+        steps = cfg.get("steps") if isinstance(cfg, dict) else None
+        if not isinstance(steps, list):
+            raise ValueError(f"{f}: not a LeRobot processor file: expected an object with a list of steps")
+        for i, step in enumerate(steps):
+            at = f"{f}: steps[{i}]"
+            if not isinstance(step, dict):
+                raise ValueError(f"{at}: expected an object, got {type(step).__name__}")
+            if "class" in step:
+                raise ValueError(f"{at} names the class {step['class']!r} to import: refused, a policy folder may only use LeRobot's own registered processor steps (registry_name)")
+            reg = step.get("registry_name")
+            if known is None:
+                known = lerobot_steps()
+            if not isinstance(reg, str) or reg not in known:
+                raise ValueError(f"{at}: registry_name {reg!r} is not one of LeRobot's {len(known)} registered processor steps")
+            sf = step.get("state_file")
+            if sf is not None and not (isinstance(sf, str) and Path(sf).name == sf and sf.endswith(".safetensors") and (path / sf).is_file()):
+                raise ValueError(f"{at}: state_file {sf!r}: expected a .safetensors file in {path}")
+
+
 def load_policy(path, device="cpu"):
     """Loads a LeRobot pretrained policy directory (``config.json``, weights and,
-    when saved with it, the pre- and post-processors)."""
-    from lerobot.configs.policies import PreTrainedConfig
-    from lerobot.policies.factory import get_policy_class, make_pre_post_processors
-
+    when saved with it, the pre- and post-processors), after
+    :func:`check_processors`."""
     path = Path(path)
     if not (path / "config.json").is_file():
         raise FileNotFoundError(f"{path}: no config.json (a LeRobot pretrained policy directory has config.json and model.safetensors)")
+    check_processors(path)
+    from lerobot.configs.policies import PreTrainedConfig
+    from lerobot.policies.factory import get_policy_class, make_pre_post_processors
+
     cfg = PreTrainedConfig.from_pretrained(str(path), local_files_only=True)
     cfg.device = device
     policy = get_policy_class(cfg.type).from_pretrained(str(path), config=cfg, local_files_only=True)
@@ -87,6 +140,16 @@ def load_policy(path, device="cpu"):
     if (path / "policy_preprocessor.json").is_file():
         pre, post = make_pre_post_processors(cfg, pretrained_path=str(path))
     return policy, pre, post
+
+
+def _check_finite(a, what):
+    """Refuses a NaN or infinite value in ``a`` (float32), naming ``what`` and where:
+    a policy given one answers NaN actions, which a robot would execute."""
+    bad = ~np.isfinite(a)
+    if bad.any():
+        at = tuple(int(i) for i in np.argwhere(bad)[0])
+        where = at[0] if len(at) == 1 else list(at)
+        raise ValueError(f"{what}: the value at {where} is {a[at]}: NaN and infinite values are refused")
 
 
 class PolicyWorker:
@@ -119,9 +182,10 @@ class PolicyWorker:
         }
 
     def _find(self, obs, candidates, what):
+        """The first of ``candidates`` in ``obs``: its key and value."""
         for k in candidates:
             if k in obs:
-                return obs[k]
+                return k, obs[k]
         raise KeyError(f"the observation has no {what}: expected one of {', '.join(candidates)} (or map it with --state-key / --image); keys: {', '.join(sorted(map(str, obs)))}")
 
     def batch(self, obs):
@@ -130,9 +194,12 @@ class PolicyWorker:
         b = {}
         skey = [self.keys.state] if self.keys.state else list(STATE_KEYS)
         if self.state_dim is not None:
-            state = np.asarray(self._find(obs, skey, "state"), dtype=np.float32).reshape(-1)
+            key, value = self._find(obs, skey, "state")
+            with np.errstate(over="ignore"):  # a value beyond float32 is inf, refused below
+                state = np.asarray(value, dtype=np.float32).reshape(-1)
             if state.shape[0] != self.state_dim:
                 raise ValueError(f"state has {state.shape[0]} values, the policy takes {self.state_dim}")
+            _check_finite(state, f"observation key {key!r} (the state)")
             b["observation.state"] = torch.from_numpy(state.copy())[None]
         for name in self.image_names:
             if name in self.keys.images:
@@ -141,13 +208,16 @@ class PolicyWorker:
                 cands = [f"observation.images.{name}", f"observation/images/{name}", f"observation/{name}"]
                 if len(self.image_names) == 1:
                     cands.append("observation/image")
-            img = np.asarray(self._find(obs, cands, f"image for camera {name!r}"))
+            key, value = self._find(obs, cands, f"image for camera {name!r}")
+            img = np.asarray(value)
             if img.ndim != 3:
                 raise ValueError(f"camera {name!r}: an image must be HWC or CHW, got shape {img.shape}")
             if img.dtype == np.uint8:
                 img = img.astype(np.float32) / 255.0
             else:
-                img = img.astype(np.float32)
+                with np.errstate(over="ignore"):
+                    img = img.astype(np.float32)
+                _check_finite(img, f"observation key {key!r} (camera {name!r})")
             if img.shape[-1] in (1, 3) and img.shape[0] not in (1, 3):
                 img = np.transpose(img, (2, 0, 1))
             b[f"observation.images.{name}"] = torch.from_numpy(np.ascontiguousarray(img))[None]
@@ -168,8 +238,24 @@ class PolicyWorker:
             chunk = self.policy.predict_action_chunk(batch)
             if self.post is not None:
                 chunk = self.post(chunk)
-        actions = chunk[0].detach().to("cpu").numpy().astype(np.float32)
+        with np.errstate(over="ignore"):
+            actions = chunk[0].detach().to("cpu").numpy().astype(np.float32)
+        _check_finite(actions, "the policy's action chunk")
         return actions, (time.perf_counter() - t0) * 1000.0
+
+
+class _QuietHealthz(logging.Filter):
+    """Drops the line websockets logs for each answered ``GET /healthz`` (``HTTP response
+    sent (200 OK)``: the only 200 answered without an upgrade), which a supervisor polls
+    every few seconds; refused keys (401) and connections are still logged."""
+
+    def filter(self, record):
+        return not (record.msg == "HTTP response sent (%d %s)" and record.args and record.args[0] == 200)
+
+
+#: websockets' log of the worker's port, without the ``/healthz`` polls.
+ws_log = logging.getLogger("grasp_lerobot.websockets")
+ws_log.addFilter(_QuietHealthz())
 
 
 async def serve(worker, host="127.0.0.1", port=8001, api_key=None, max_message_bytes=8 << 20):
@@ -220,7 +306,7 @@ async def serve(worker, host="127.0.0.1", port=8001, api_key=None, max_message_b
                 await ws.close(1011, "Internal server error. Traceback in previous frame.")
                 return
 
-    async with ws_serve(handler, host, port, compression=None, max_size=max_message_bytes, process_request=process_request) as server:
+    async with ws_serve(handler, host, port, compression=None, max_size=max_message_bytes, process_request=process_request, logger=ws_log) as server:
         log.info("serving %s on ws://%s:%d", worker.type, host, port)
         await server.serve_forever()
 
