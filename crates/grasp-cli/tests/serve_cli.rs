@@ -465,7 +465,7 @@ fn the_lerobot_robot_loop_disconnects_on_ctrl_c_and_on_a_dead_server() {
 fn the_lerobot_worker_checks_what_it_is_given() {
     // python/grasp-lerobot/tests/test_worker_checks.py (also a pytest file): processor
     // steps that are not LeRobot's, NaN / inf observations and chunks, /healthz not
-    // logged.
+    // logged, and a robot's missing SDK named by its extra (the README's SO-101 line).
     let dir = tempfile::tempdir().unwrap();
     let test = workspace().join("python/grasp-lerobot/tests/test_worker_checks.py");
     let o = Command::new(lerobot_python())

@@ -6,6 +6,8 @@
 * A NaN or infinite state or image is refused naming its key (in a call and on the
   wire), and so is a policy's non-finite chunk.
 * ``GET /healthz`` polls are not logged.
+* A robot whose SDK is missing (the README's SO-101 line, without the ``feetech``
+  extra; a robot whose ``connect`` imports it) ends with an error naming the extra.
 
 Run with the LeRobot venv's Python (``cargo test -p grasp-cli --test serve_cli`` does),
 or with pytest there. Prints ``ok`` at the end.
@@ -13,9 +15,12 @@ or with pytest there. Prints ``ok`` at the end.
 
 import asyncio
 import contextlib
+import io
 import json
 import logging
 import os
+import re
+import shlex
 import socket
 import sys
 import tempfile
@@ -33,8 +38,9 @@ from websockets.sync.client import connect
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from test_bank_roundtrip import make_policy  # noqa: E402  (a tiny ACT policy, saved)
 
-from grasp_lerobot import wire, worker as w  # noqa: E402
+from grasp_lerobot import cli, wire, worker as w  # noqa: E402
 
+ROOT = Path(__file__).resolve().parents[3]
 DIM = 6
 
 
@@ -241,6 +247,57 @@ def test_the_wire_refuses_a_non_finite_state_naming_the_key():
             ws.send(wire.packb(observation(state=s)))
             text = ws.recv()
     assert isinstance(text, str) and "observation key 'state' (the state): the value at 0 is nan" in text, text
+
+
+# ---- robots whose SDK is missing ----------------------------------------------------
+
+
+def run_cli(args):
+    """``grasp-lerobot ARGS`` in this process: exit code, stdout, stderr."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = cli.main(args)
+    return code, out.getvalue(), err.getvalue()
+
+
+def readme_commands(path, start):
+    """The commands of ``path``'s sh blocks that begin with ``start`` (continuation
+    lines joined), as argument lists."""
+    text = path.read_text(encoding="utf-8")
+    cmds = []
+    for block in re.findall(r"```sh\n(.*?)```", text, re.S):
+        for cmd in block.replace("\\\n", " ").splitlines():
+            if cmd.strip().startswith(start):
+                cmds.append(shlex.split(cmd, comments=True))
+    return cmds
+
+
+def test_the_readme_so101_line_names_the_feetech_extra():
+    cmds = [c for p in (ROOT / "README.md", ROOT / "python" / "grasp-lerobot" / "README.md")
+            for c in readme_commands(p, "grasp-lerobot robot --robot.type=so101_follower")]
+    assert len(cmds) == 2, cmds
+    with tempfile.TemporaryDirectory() as tmp:
+        # The README's detector, as a user writes it.
+        Path(tmp, "my_perception.py").write_text("def detect(obs):\n    return {'objects': []}\n")
+        sys.path.insert(0, tmp)
+        try:
+            for cmd in cmds:
+                assert cmd[0] == "grasp-lerobot", cmd
+                assert any(a.startswith("--robot.id=") for a in cmd), f"no --robot.id: LeRobot would calibrate: {cmd}"
+                code, out, err = run_cli(cmd[1:])
+                assert code == 2, (code, out, err)
+                assert "robot type so101_follower needs the Python module scservo_sdk, which is not installed: pip install 'grasp-lerobot[feetech]'" in err, err
+        finally:
+            sys.path.remove(tmp)
+
+
+def test_a_robot_whose_connect_misses_its_sdk_names_the_extra():
+    with served(w.PolicyWorker(StandIn())) as port:
+        code, out, err = run_cli(["robot", "--robot.type=grasp_test_missing_sdk", "--robot-module", "grasp_test_missing_sdk",
+                                  "--server", f"ws://127.0.0.1:{port}"])
+    assert code == 2, (code, out, err)
+    assert "connecting the robot grasp_test_missing_sdk: the Python module scservo_sdk is not installed: pip install 'grasp-lerobot[feetech]'" in err, err
+    assert "Traceback" not in err, err
 
 
 if __name__ == "__main__":

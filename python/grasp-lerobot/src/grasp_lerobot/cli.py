@@ -31,7 +31,7 @@ def _make_robot(robot_args, modules):
     from lerobot.robots import RobotConfig, make_robot_from_config
     from lerobot.utils.import_utils import register_third_party_plugins
 
-    from .robot import LoopError
+    from .robot import LoopError, check_modules, missing_module
 
     for name in ("lerobot.cameras.opencv.configuration_opencv", "lerobot.cameras.realsense.configuration_realsense",
                  "lerobot.cameras.zmq.configuration_zmq", "lerobot.robots.so_follower", "lerobot.robots.koch_follower",
@@ -48,7 +48,8 @@ def _make_robot(robot_args, modules):
             importlib.import_module(m)
         except Exception as e:
             raise LoopError(f"--robot-module {m}: {type(e).__name__}: {e}") from e
-    if not any(x == "--robot.type" or x.startswith("--robot.type=") for x in robot_args):
+    rtype = next((x.split("=", 1)[1] for x in robot_args if x.startswith("--robot.type=")), None)
+    if rtype is None and not any(x == "--robot.type" for x in robot_args):
         known = ", ".join(sorted(RobotConfig.get_known_choices()))
         raise LoopError(f"--robot.type is required (one of: {known})")
 
@@ -60,7 +61,11 @@ def _make_robot(robot_args, modules):
         cfg = draccus.parse(config_class=_Robot, args=robot_args)
     except SystemExit as e:
         raise LoopError(f"the --robot.* flags: {' '.join(robot_args)}: not a robot configuration (draccus exit {e.code})") from e
-    return make_robot_from_config(cfg.robot)
+    check_modules(cfg.robot, rtype)
+    try:
+        return make_robot_from_config(cfg.robot)
+    except ImportError as e:
+        raise missing_module(e, f"making the robot {cfg.robot.type}") from e
 
 
 def _robot(a, robot_args):
@@ -83,7 +88,10 @@ def _robot(a, robot_args):
     loop = r.RobotLoop(robot, client, detector, a.fps, keys, a.state_key, a.prompt, out, a.max_requests)
     connected = False
     try:
-        robot.connect()
+        try:
+            robot.connect()
+        except ImportError as e:
+            raise r.missing_module(e, f"connecting the robot {robot.name}") from e
         connected = True
         out(f"robot {robot.name} connected: state {', '.join(loop.obs_map.state) or 'none'}; cameras {', '.join(loop.obs_map.cameras) or 'none'}; actions {', '.join(loop.action_keys)}")
         g = loop.run()

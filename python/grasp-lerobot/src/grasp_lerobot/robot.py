@@ -43,6 +43,72 @@ class LoopError(Exception):
     """The loop cannot go on: the message says why, in words."""
 
 
+#: What a LeRobot robot type needs beyond LeRobot's base install: the Python module its
+#: motors (or link) import, and the extra of grasp-lerobot that installs it (LeRobot's
+#: extra of the same name).
+ROBOT_NEEDS = {
+    "so100_follower": ("scservo_sdk", "feetech"),
+    "so101_follower": ("scservo_sdk", "feetech"),
+    "bi_so_follower": ("scservo_sdk", "feetech"),
+    "hope_jr_arm": ("scservo_sdk", "hopejr"),
+    "hope_jr_hand": ("scservo_sdk", "hopejr"),
+    "lekiwi": ("scservo_sdk", "lekiwi"),
+    "lekiwi_client": ("zmq", "lekiwi"),
+    "koch_follower": ("dynamixel_sdk", "dynamixel"),
+    "omx_follower": ("dynamixel_sdk", "dynamixel"),
+    "openarm_follower": ("can", "openarms"),
+    "bi_openarm_follower": ("can", "openarms"),
+    "reachy2": ("reachy2_sdk", "reachy2"),
+    "unitree_g1": ("zmq", "unitree-g1"),
+}
+#: The same for LeRobot's camera types.
+CAMERA_NEEDS = {
+    "intelrealsense": ("pyrealsense2", "intelrealsense"),
+    "zmq": ("zmq", "lekiwi"),
+    "reachy2_camera": ("reachy2_sdk", "reachy2"),
+}
+#: The extra that installs a module, for an import that fails later.
+MODULE_EXTRAS = {
+    "scservo_sdk": "feetech",
+    "dynamixel_sdk": "dynamixel",
+    "can": "damiao",
+    "reachy2_sdk": "reachy2",
+    "pyrealsense2": "intelrealsense",
+    "placo": "kinematics",
+    "zmq": "lekiwi",
+}
+
+
+def _install(extra):
+    return f"pip install 'grasp-lerobot[{extra}]'"
+
+
+def check_modules(robot_config, rtype=None):
+    """Refuses, before the robot is made, a robot whose type ``rtype`` (default: its
+    configuration's; a type of several names gives its first) or a camera's needs a
+    module that is not installed, naming the extra that installs it."""
+    needs = []
+    rtype = rtype or robot_config.type
+    if rtype in ROBOT_NEEDS:
+        needs.append((f"robot type {rtype}", *ROBOT_NEEDS[rtype]))
+    for name, cam in (getattr(robot_config, "cameras", None) or {}).items():
+        ctype = getattr(cam, "type", None)
+        if ctype in CAMERA_NEEDS:
+            needs.append((f"camera {name} (type {ctype})", *CAMERA_NEEDS[ctype]))
+    for what, module, extra in needs:
+        if importlib.util.find_spec(module) is None:
+            raise LoopError(f"{what} needs the Python module {module}, which is not installed: {_install(extra)} (LeRobot's {extra} extra)")
+
+
+def missing_module(e, what):
+    """A LoopError for an ImportError of LeRobot's robot code, naming the extra that
+    installs the missing module when it is known."""
+    mod = (getattr(e, "name", None) or "").split(".")[0]
+    extra = MODULE_EXTRAS.get(mod)
+    hint = f": {_install(extra)} (LeRobot's {extra} extra)" if extra else ""
+    return LoopError(f"{what}: the Python module {mod or '?'} is not installed{hint}: {e}")
+
+
 def load_callable(spec, what="--detector"):
     """``module:function`` (an importable module) or ``path/to/file.py:function``."""
     mod, sep, name = spec.rpartition(":")
