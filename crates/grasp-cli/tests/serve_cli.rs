@@ -481,3 +481,51 @@ fn the_lerobot_worker_checks_what_it_is_given() {
     assert!(out.trim_end().ends_with("ok"), "{}", text(&o));
 }
 
+#[test]
+fn the_readmes_openpi_client_loop_drives_grasp_serve_to_done() {
+    // examples/openpi_loop.py, the loop the README shows, word for word.
+    let example = workspace().join("examples/openpi_loop.py");
+    let code = std::fs::read_to_string(&example).unwrap();
+    let body = &code[code.find("from openpi_client").unwrap()..];
+    let readme = std::fs::read_to_string(workspace().join("README.md")).unwrap();
+    assert!(
+        readme.contains(body.trim_end()),
+        "the README's openpi-client loop is not examples/openpi_loop.py's"
+    );
+    let dir = tempfile::tempdir().unwrap();
+    sim_and_learn(dir.path(), "4", "3");
+    let s = serve(&dir.path().join("out/report.json"), &["--perfect-skills"]);
+    // The robot: the test double of the simulated table, its detector the perception.
+    let driver = r#"
+import runpy, sys
+import grasp_test_table as t
+loop = runpy.run_path(sys.argv[1])
+robot = t.GraspTestTable(t.GraspTestTableConfig())
+robot.connect()
+keys = list(robot.action_features)
+def act(row):
+    if row is not None:
+        robot.send_action(dict(zip(keys, map(float, row))))
+results = loop["run"](robot.get_observation, act, t.detect, port=int(sys.argv[2]))
+robot.disconnect()
+print(sum(r["outcome"] == "done" for r in results), "of", len(results), "done")
+"#;
+    let o = Command::new(lerobot_python())
+        .args(["-c", driver, example.to_str().unwrap(), &s.port.to_string()])
+        .env("PYTHONPATH", checkout_pythonpath())
+        .env("HF_HUB_OFFLINE", "1")
+        .env("HF_LEROBOT_CALIBRATION", dir.path().join("calibration"))
+        .env("GRASP_TEST_TABLE_END", dir.path().join("end.txt"))
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(
+        String::from_utf8_lossy(&o.stdout).contains("3 of 3 done"),
+        "{}",
+        text(&o)
+    );
+    let (_, end) = demonstrated(dir.path());
+    let got = std::fs::read_to_string(dir.path().join("end.txt")).unwrap();
+    assert_eq!(got.trim(), end, "{}", text(&o));
+}
