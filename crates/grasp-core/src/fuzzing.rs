@@ -17,8 +17,9 @@ use crate::vocab::Vocab;
 ///   `image_size` (REACT settings, meaningless to native frames), so those are not
 ///   compared; distributions are compared as sets (the writer writes them as a JSON
 ///   object, whose keys come back in name order);
-/// * the native reader's typed fast path changes nothing: read again without it, the
-///   stream gives the same frames, vocabulary and error message.
+/// * the scanner changes nothing: read again with serde_json alone filling the
+///   records, the stream gives the same frames, vocabulary and error message; and so
+///   does a reader whose caller recycles one frame through `next_into`.
 pub fn frames(data: &[u8]) {
     let Some((&sel, input)) = data.split_first() else {
         return;
@@ -39,7 +40,7 @@ pub fn frames(data: &[u8]) {
         },
         ..ReaderOptions::default()
     };
-    same_without_fast_path(input, &opts);
+    same_without_scanner(input, &opts);
     let mut reader = FrameReader::new(input, opts);
     let mut frames = Vec::new();
     for r in reader.by_ref() {
@@ -94,14 +95,11 @@ pub fn frames(data: &[u8]) {
     );
 }
 
-/// Reads `input` with and without the fast path: the same frames, class and predicate
+/// Reads `input` with and without the scanner: the same frames, class and predicate
 /// names in the same order, and the same error (or none) after them.
-fn same_without_fast_path(input: &[u8], opts: &ReaderOptions) {
-    let read = |fast: bool, scan: bool| {
+fn same_without_scanner(input: &[u8], opts: &ReaderOptions) {
+    let read = |scan: bool| {
         let mut r = FrameReader::new(input, opts.clone());
-        if !fast {
-            r = r.without_fast_path();
-        }
         if !scan {
             r = r.without_scanner();
         }
@@ -121,8 +119,7 @@ fn same_without_fast_path(input: &[u8], opts: &ReaderOptions) {
             v.predicates.names().to_vec(),
         )
     };
-    let (fast, slow) = (read(true, true), read(false, false));
-    let seeds = read(true, false);
+    let (fast, seeds) = (read(true), read(false));
     assert_eq!(fast.1, seeds.1, "the scanner changed the error");
     assert_eq!(fast.0, seeds.0, "the scanner changed the frames");
     assert_eq!(
@@ -161,13 +158,6 @@ fn same_without_fast_path(input: &[u8], opts: &ReaderOptions) {
     }
     assert_eq!(err, fast.1, "recycling the frame changed the error");
     assert_eq!(recycled, fast.0, "recycling the frame changed the frames");
-    assert_eq!(fast.1, slow.1, "the fast path changed the error");
-    assert_eq!(fast.0, slow.0, "the fast path changed the frames");
-    assert_eq!(
-        (fast.2, fast.3),
-        (slow.2, slow.3),
-        "the fast path changed the vocabulary"
-    );
 }
 
 /// The error has a location, on a line of the input, and its message starts with it.

@@ -15,32 +15,55 @@
 //! skipped; times (`t`) must not decrease. Every error names the line, the frame when known, and the
 //! field (`line 13 (frame 12), objects[3].box: x2 < x1`).
 //!
-//! Modules: [`format`](mod@format) (recognition), [`header`], `native` and `fast` (its
-//! typed fast path, which accepts or hands the line to `native`), `react` (shared by the
-//! two dump readers), `react_torch`, `react_onnx`, `check` (field checks) and
-//! [`error`] (location and error type).
+//! One record, one builder. A native frame, from whatever source, is first a
+//! [`FrameRecord`] (its fields as given, [`record`]) and then goes through the one
+//! [`FrameBuilder`] ([`builder`]), which applies every check and fills a
+//! [`Frame`](crate::Frame). [`FrameReader`] is the line framing around it (the cap,
+//! the byte-order mark, UTF-8, a cut last line, blank lines, the header line); a JSON
+//! line is read into the record by a scanner of the plain line (`scan`), else by
+//! serde_json, and both only fill the record: neither checks, so the messages are one
+//! code. The robot's msgpack frames (`grasp serve`), Python dicts and a model's frames
+//! fill the record directly, never through JSON text. REACT dumps, whose shapes
+//! differ, are read from a `serde_json::Value` (`react`, `react_torch`,
+//! `react_onnx`) on the builder's shared checks (frame order, time, ids, the cap, the
+//! vocabulary).
+//!
+//! Why the scanner stays: on the 73,800-frame stream of `grasp bench stream`, serde_json's
+//! generic deserialization into the record costs about twice the instructions of the
+//! scanner on the same lines, and the reader is most of `grasp learn` on such a stream
+//! (ARCHITECTURE.md, "Hand-written code, and why", has the figures). The fuzz check
+//! reads every input with and without it and requires the same frames, vocabulary and
+//! error.
+//!
+//! A builder can read against a closed vocabulary ([`ReaderOptions::closed_vocab`]):
+//! names outside it are looked up, never interned, and what carries them is dropped,
+//! so that a long `grasp serve` task keeps the memory it started with.
+//!
+//! Modules: [`format`](mod@format) (recognition), [`header`], [`record`], [`builder`],
+//! `scan`, `react` (shared by the two dump readers), `react_torch`, `react_onnx`,
+//! `check` (field checks) and [`error`] (location and error type).
 
+pub mod builder;
 mod check;
 pub mod error;
-mod fast;
 pub mod format;
 pub mod header;
-mod native;
 mod react;
 mod react_onnx;
 mod react_torch;
+pub mod record;
+mod scan;
 
+pub use builder::FrameBuilder;
 pub use error::{InputError, Location};
 pub use format::Format;
 pub use header::Header;
+pub use record::{BoxRecord, FrameRecord, ObjectRecord, Raw, RelationRecord, ScoresRecord, Text};
 
-use crate::model::{Frame, PredId};
+use crate::model::Frame;
 use crate::vocab::Vocab;
-use check::{finite, invalid, kind, uint};
-use serde_json::{Map, Value};
 use std::collections::BTreeMap;
 use std::io::BufRead;
-use std::sync::Arc;
 
 /// Default frame rate when neither the header nor the caller gives one.
 pub const DEFAULT_FPS: f64 = 30.0;
@@ -66,6 +89,12 @@ pub struct ReaderOptions {
     /// The most detections per frame ([`MAX_OBJECTS_PER_FRAME`] by default). A lenient
     /// reader keeps the highest-scoring ones and counts the others as dropped.
     pub max_objects: usize,
+    /// Read against the vocabulary given ([`FrameReader::with_vocab`]) alone: a name
+    /// outside it is looked up, never interned, and the objects of other classes (with
+    /// the relations naming them), the relations of other predicates and the scores
+    /// of other predicates in a distribution (a distribution left empty too) are
+    /// dropped, uncounted, after every check. Off by default.
+    pub closed_vocab: bool,
 }
 
 impl Default for ReaderOptions {
@@ -76,6 +105,7 @@ impl Default for ReaderOptions {
             lenient: false,
             max_line_bytes: MAX_LINE_BYTES,
             max_objects: MAX_OBJECTS_PER_FRAME,
+            closed_vocab: false,
         }
     }
 }
@@ -90,7 +120,7 @@ pub struct Dropped {
 }
 
 impl Dropped {
-    fn add(&mut self, kind: &str, err: &InputError) {
+    pub(crate) fn add(&mut self, kind: &str, err: &InputError) {
         *self.counts.entry(kind.to_owned()).or_default() += 1;
         self.first
             .entry(kind.to_owned())
@@ -102,162 +132,99 @@ impl Dropped {
     }
 }
 
-/// The predicate lists of a stream's distributions, so that distributions over the
-/// same predicates in the same order share one list ([`crate::Dist`]): a frame reads
-/// without allocating a list once its lists have been seen.
-#[derive(Debug, Default)]
-struct PredLists {
-    /// The lists, the most recently used first.
-    lists: Vec<Arc<[PredId]>>,
-}
-
-impl PredLists {
-    /// The most lists kept; past it the least recently used goes.
-    const CAP: usize = 32;
-
-    /// The shared list equal to `preds`, made when new.
-    fn share(&mut self, preds: &[PredId]) -> Arc<[PredId]> {
-        match self.lists.iter().position(|l| **l == *preds) {
-            Some(0) => self.lists[0].clone(),
-            Some(i) => {
-                self.lists[..=i].rotate_right(1);
-                self.lists[0].clone()
-            }
-            None => {
-                let l: Arc<[PredId]> = preds.into();
-                if self.lists.len() == Self::CAP {
-                    self.lists.pop();
-                }
-                self.lists.insert(0, l.clone());
-                l
-            }
-        }
-    }
-}
-
-/// A streaming reader of frames. Iterate it to get frames in order.
+/// A streaming reader of frames: the line framing of a JSON Lines input around a
+/// [`FrameBuilder`]. Iterate it to get frames in order.
 pub struct FrameReader<R> {
     input: R,
     buf: Vec<u8>,
-    line: usize,
-    opts: ReaderOptions,
-    format: Option<Format>,
-    header: Header,
-    vocab: Vocab,
-    /// Whether the stream's objects carry ids; fixed by the first frame with objects.
-    has_ids: Option<bool>,
-    last_frame: Option<u64>,
-    /// The time of the last frame read, to check that times do not decrease.
-    last_t: Option<f64>,
-    /// Frame counter for REACT dumps that carry no frame number.
-    next_auto_frame: u64,
-    dropped: Dropped,
-    /// Header predicate ids, for distributions given as arrays (the list they share).
-    header_preds: Arc<[PredId]>,
-    /// The predicate lists of the distributions read so far, shared between them.
-    lists: PredLists,
-    /// Whether native lines try the typed fast path first (off only to check it
-    /// against the `Value` path, in the fuzz checks).
-    fast: bool,
-    /// Whether the fast path tries its scanner before its serde seeds (off only to
-    /// check the one against the other, in the fuzz checks).
-    scan: bool,
-    /// The fast path's buffers, reused from line to line.
-    scratch: fast::Scratch,
+    builder: FrameBuilder,
     done: bool,
 }
 
 impl<R: BufRead> FrameReader<R> {
     /// A reader of `input` with a fresh vocabulary.
     pub fn new(input: R, opts: ReaderOptions) -> Self {
+        Self::with_vocab(input, opts, Vocab::default())
+    }
+
+    /// A reader that continues `vocab` (so that class and predicate ids agree across
+    /// several streams), or reads against it alone ([`ReaderOptions::closed_vocab`]).
+    pub fn with_vocab(input: R, opts: ReaderOptions, vocab: Vocab) -> Self {
         Self {
             input,
             buf: Vec::new(),
-            line: 0,
-            format: opts.format,
-            opts,
-            header: Header::default(),
-            vocab: Vocab::default(),
-            has_ids: None,
-            last_frame: None,
-            last_t: None,
-            next_auto_frame: 0,
-            dropped: Dropped::default(),
-            header_preds: Arc::default(),
-            lists: PredLists::default(),
-            fast: true,
-            scan: true,
-            scratch: fast::Scratch::default(),
+            builder: FrameBuilder::with_vocab(opts, vocab),
             done: false,
         }
     }
 
-    /// Reads every line through the `Value` path alone (the fuzz checks compare).
-    pub(crate) fn without_fast_path(mut self) -> Self {
-        self.fast = false;
+    /// Reads every JSON line through serde_json alone, without the scanner (the fuzz
+    /// checks and the measurements compare). Not a public API.
+    #[doc(hidden)]
+    pub fn without_scanner(mut self) -> Self {
+        self.builder.scan = false;
         self
     }
 
-    /// Reads native lines through the fast path's serde seeds alone, without its
-    /// scanner (the fuzz checks compare).
-    pub(crate) fn without_scanner(mut self) -> Self {
-        self.scan = false;
-        self
+    /// The builder: the stream's checks and state.
+    pub fn builder(&self) -> &FrameBuilder {
+        &self.builder
     }
 
-    /// A reader that continues `vocab` (so that class and predicate ids agree across
-    /// several streams).
-    pub fn with_vocab(input: R, opts: ReaderOptions, vocab: Vocab) -> Self {
-        let mut r = Self::new(input, opts);
-        r.vocab = vocab;
-        r
+    /// The builder, to push frames given in memory ([`FrameBuilder::push_record`]).
+    pub fn builder_mut(&mut self) -> &mut FrameBuilder {
+        &mut self.builder
     }
 
     /// The vocabulary, for the next stream.
     pub fn into_vocab(self) -> Vocab {
-        self.vocab
+        self.builder.into_vocab()
     }
 
     /// The header, once read (empty before the first frame or when there is none).
     pub fn header(&self) -> &Header {
-        &self.header
+        self.builder.header()
     }
 
     /// The class and predicate names seen so far.
     pub fn vocab(&self) -> &Vocab {
-        &self.vocab
+        self.builder.vocab()
     }
 
     /// Mutable access, so a caller can pre-intern names (the agent classes, say).
     pub fn vocab_mut(&mut self) -> &mut Vocab {
-        &mut self.vocab
+        self.builder.vocab_mut()
     }
 
     /// The format in use (known after the first frame line).
     pub fn format(&self) -> Option<Format> {
-        self.format
+        self.builder.format()
     }
 
     /// Whether the stream carries track ids (known after the first frame with objects).
     pub fn has_ids(&self) -> Option<bool> {
-        self.has_ids
+        self.builder.has_ids()
     }
 
     /// What a lenient reader dropped so far.
     pub fn dropped(&self) -> &Dropped {
-        &self.dropped
+        self.builder.dropped()
     }
 
     /// Frames per second: the caller's, else the header's, else 30.
     pub fn fps(&self) -> f64 {
-        self.opts.fps.or(self.header.fps).unwrap_or(DEFAULT_FPS)
+        self.builder.fps()
     }
+
     /// Reads the next frame into `frame`, reusing its buffers (and its relations'
     /// distributions): `Ok(false)` at the end. A caller that hands the same frame back
-    /// each time makes the reader allocate nothing per frame on the native fast path,
-    /// so that glibc's heap stays flat on a long stream (blocks that live one frame,
-    /// between the few that live long, fragment it). After an error or the end it
-    /// reads no further, as the iterator; `frame` is then unspecified.
+    /// each time makes the reader allocate nothing per frame on a native stream of
+    /// plain lines, so that glibc's heap stays flat on a long stream (blocks that live
+    /// one frame, between the few that live long, fragment it). After an error or the
+    /// end it reads no further, as the iterator; `frame` is then unspecified.
+    ///
+    /// # Errors
+    /// The located error of the line ([`InputError`]), or the input's.
     pub fn next_into(&mut self, frame: &mut Frame) -> Result<bool, InputError> {
         if self.done {
             return Ok(false);
@@ -269,39 +236,23 @@ impl<R: BufRead> FrameReader<R> {
         r
     }
 
-    /// Reads the next line into `out`; `Ok(false)` at the end.
+    /// Reads lines until one gives a frame into `out`; `Ok(false)` at the end.
     fn next_frame(&mut self, out: &mut Frame) -> Result<bool, InputError> {
+        let cap = self.builder.opts.max_line_bytes;
         loop {
             self.buf.clear();
-            let end = read_capped(&mut self.input, &mut self.buf, self.opts.max_line_bytes)?;
-            let newline = match end {
+            let newline = match read_capped(&mut self.input, &mut self.buf, cap)? {
                 LineEnd::Eof => return Ok(false),
-                LineEnd::TooLong => {
-                    self.line += 1;
-                    return Err(self.too_long());
+                LineEnd::TooLong => return Err(self.builder.too_long()),
+                LineEnd::Newline => {
+                    self.buf.pop();
+                    true
                 }
-                LineEnd::Newline => true,
                 LineEnd::Unterminated => false,
             };
-            let buf = std::mem::take(&mut self.buf);
-            let parsed = self.parse_line(&buf, newline, out);
-            self.buf = buf;
-            if parsed? {
+            if self.builder.line_into(&mut self.buf, newline, out)? {
                 return Ok(true);
             }
-        }
-    }
-
-    fn too_long(&self) -> InputError {
-        InputError::Line {
-            at: Location {
-                line: self.line,
-                frame: None,
-            },
-            message: format!(
-                "longer than the cap of {} bytes per line",
-                self.opts.max_line_bytes
-            ),
         }
     }
 
@@ -309,247 +260,11 @@ impl<R: BufRead> FrameReader<R> {
     /// memory, by the Python binding say), with the checks, line count and messages of a
     /// streamed line; `Ok(None)` for a header, a blank line or a frame a lenient reader
     /// dropped. A trailing newline is optional.
+    ///
+    /// # Errors
+    /// The located error of the line ([`InputError`]).
     pub fn push_line(&mut self, line: &[u8]) -> Result<Option<Frame>, InputError> {
-        let line = line.strip_suffix(b"\n").unwrap_or(line);
-        if line.len() > self.opts.max_line_bytes {
-            self.line += 1;
-            return Err(self.too_long());
-        }
-        let mut f = Frame::default();
-        Ok(self.parse_line(line, true, &mut f)?.then_some(f))
-    }
-
-    /// Parses one line (without its newline; `newline` tells whether it had one) into
-    /// `out`; `Ok(false)` for a header, a blank line or a dropped frame.
-    fn parse_line(
-        &mut self,
-        raw: &[u8],
-        newline: bool,
-        out: &mut Frame,
-    ) -> Result<bool, InputError> {
-        self.line += 1;
-        let at = Location {
-            line: self.line,
-            frame: None,
-        };
-        let mut raw = raw;
-        if self.line == 1 {
-            // A UTF-8 byte-order mark some editors write: skip it.
-            raw = raw.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(raw);
-        }
-        let parsed = match std::str::from_utf8(raw) {
-            Err(e) => Err(InputError::Line {
-                at: at.clone(),
-                message: format!(
-                    "not valid UTF-8 (at byte {} of the line)",
-                    e.valid_up_to() + 1
-                ),
-            }),
-            Ok(text) => {
-                let text = text.trim();
-                if text.is_empty() {
-                    return Ok(false);
-                }
-                if self.fast
-                    && self.format == Some(Format::Native)
-                    && !self.opts.lenient
-                    && self.native_fast_into(text, out)
-                {
-                    return self.cap_objects(out, Format::Native).map(|()| true);
-                }
-                serde_json::from_str::<Value>(text).map_err(|e| InputError::Json {
-                    at: at.clone(),
-                    message: if newline {
-                        e.to_string()
-                    } else {
-                        format!("{e} (the last line has no newline: is the input cut?)")
-                    },
-                })
-            }
-        };
-        let value = match parsed {
-            Ok(v) => v,
-            // A stream cut mid-line: a lenient reader drops the last line.
-            Err(e) if !newline && self.opts.lenient => {
-                self.dropped.add("truncated last line", &e);
-                return Ok(false);
-            }
-            Err(e) => return Err(e),
-        };
-        let Value::Object(obj) = value else {
-            return Err(invalid(
-                &at,
-                "line",
-                format!("expected a JSON object, found {}", kind(&value)),
-            ));
-        };
-        if let Some(h) = obj.get("header") {
-            if self.last_frame.is_some() || self.next_auto_frame > 0 {
-                return Err(invalid(&at, "header", "a header must be the first line"));
-            }
-            self.read_header(h, &at)?;
-            return Ok(false);
-        }
-        let format = match self.format {
-            Some(f) => f,
-            None => {
-                let f = Format::detect(&obj).ok_or_else(|| {
-                    invalid(&at, "line", "unknown format: expected a native frame (\"frame\", \"objects\") or a REACT dump (\"boxes\", \"pred_labels\" or \"rels\")")
-                })?;
-                self.format = Some(f);
-                f
-            }
-        };
-        let parsed = match format {
-            Format::Native => self.native(&obj, at),
-            Format::ReactTorch => self.react_torch(&obj, at),
-            Format::ReactOnnx => self.react_onnx(&obj, at),
-        };
-        match parsed {
-            Ok(Some(f)) => {
-                *out = f;
-                self.cap_objects(out, format).map(|()| true)
-            }
-            Ok(None) => Ok(false), // a dropped frame
-            Err(e) => Err(e),
-        }
-    }
-
-    /// At most `max_objects` detections per frame: an error, or for a lenient reader
-    /// the highest-scoring ones (in their order; relations naming a dropped one go).
-    fn cap_objects(&mut self, f: &mut Frame, format: Format) -> Result<(), InputError> {
-        let cap = self.opts.max_objects;
-        let n = f.objects.len();
-        if n <= cap {
-            return Ok(());
-        }
-        let e = invalid(
-            &Location {
-                line: self.line,
-                frame: Some(f.index),
-            },
-            if format == Format::Native {
-                "objects"
-            } else {
-                "boxes"
-            },
-            format!("{n} objects, more than the cap of {cap} per frame"),
-        );
-        if !self.opts.lenient {
-            return Err(e);
-        }
-        let mut order: Vec<usize> = (0..n).collect();
-        // Stable: among equal scores the earlier objects stay.
-        order.sort_by(|&a, &b| f.objects[b].score.total_cmp(&f.objects[a].score));
-        let mut keep = vec![false; n];
-        for &i in &order[..cap] {
-            keep[i] = true;
-        }
-        let mut i = 0;
-        f.retain_objects(|_| {
-            i += 1;
-            keep[i - 1]
-        });
-        for _ in cap..n {
-            self.dropped.add("objects over the per-frame cap", &e);
-        }
-        Ok(())
-    }
-
-    /// Frame number and time; checks the order. `Ok(None)` when a lenient reader
-    /// drops an out-of-order frame.
-    fn frame_index(
-        &mut self,
-        obj: &Map<String, Value>,
-        at: &mut Location,
-        required: bool,
-    ) -> Result<Option<(u64, f64)>, InputError> {
-        let index =
-            match obj
-                .get("frame")
-                .or_else(|| if required { None } else { obj.get("image_id") })
-            {
-                Some(v) => uint(v, at, "frame")?,
-                None if required => return Err(invalid(at, "frame", "missing")),
-                None => self.next_auto_frame,
-            };
-        at.frame = Some(index);
-        if let Some(last) = self.last_frame {
-            if index <= last {
-                let e = invalid(
-                    at,
-                    "frame",
-                    format!("frame {index} comes after frame {last}: frames must increase"),
-                );
-                if self.opts.lenient {
-                    self.dropped.add("out-of-order frames", &e);
-                    return Ok(None);
-                }
-                return Err(e);
-            }
-        }
-        let t = match obj.get("t") {
-            Some(v) => finite(v, at, "t")?,
-            None => {
-                let fps = self.fps();
-                if !(fps.is_finite() && fps > 0.0) {
-                    return Err(invalid(
-                        at,
-                        "t",
-                        format!("missing, and the frame rate {fps} is not a positive rate to time the frame by"),
-                    ));
-                }
-                index as f64 / fps
-            }
-        };
-        if let Some(last) = self.last_t.filter(|&last| t < last) {
-            let e = invalid(
-                at,
-                "t",
-                format!("{t} is earlier than the previous frame's {last}: times must not decrease"),
-            );
-            if self.opts.lenient {
-                self.dropped.add("frames with decreasing t", &e);
-                return Ok(None);
-            }
-            return Err(e);
-        }
-        self.last_t = Some(t);
-        self.last_frame = Some(index);
-        self.next_auto_frame = index + 1;
-        Ok(Some((index, t)))
-    }
-
-    /// Records whether this stream has ids; errors when a frame disagrees.
-    fn check_ids(
-        &mut self,
-        with: usize,
-        without: usize,
-        at: &Location,
-    ) -> Result<bool, InputError> {
-        if with > 0 && without > 0 {
-            return Err(invalid(at, "objects[].id", format!("{with} objects have an id and {without} have none: give every object an id, or none")));
-        }
-        if with + without == 0 {
-            return Ok(self.has_ids.unwrap_or(false));
-        }
-        let this = with > 0;
-        match self.has_ids {
-            None => self.has_ids = Some(this),
-            Some(prev) if prev != this => {
-                return Err(invalid(
-                    at,
-                    "objects[].id",
-                    if prev {
-                        "objects have no id, but earlier frames have ids"
-                    } else {
-                        "objects have ids, but earlier frames have none"
-                    },
-                ))
-            }
-            _ => {}
-        }
-        Ok(this)
+        self.builder.push_line(line)
     }
 }
 

@@ -1,10 +1,9 @@
 //! The optional header line (`{"header": {...}}`): source, fps, class and predicate
 //! names, agent classes, and for REACT dumps the label base and image size.
 
-use super::check::{array, finite, invalid, kind, string_list, uint};
-use super::{FrameReader, InputError, Location};
+use super::check::{array, finite, invalid, string_list, uint, View};
+use super::{FrameBuilder, InputError, Location};
 use serde_json::Value;
-use std::io::BufRead;
 
 /// The optional first line of a native stream (`{"header": {...}}`). REACT dumps may
 /// carry the same header line to give class and predicate names once.
@@ -29,13 +28,13 @@ pub struct Header {
     pub image_size: Option<[f64; 2]>,
 }
 
-impl<R: BufRead> FrameReader<R> {
+impl FrameBuilder {
     pub(super) fn read_header(&mut self, h: &Value, at: &Location) -> Result<(), InputError> {
         let h = h.as_object().ok_or_else(|| {
             invalid(
                 at,
                 "header",
-                format!("expected an object, found {}", kind(h)),
+                format!("expected an object, found {}", View::json(Some(h)).kind()),
             )
         })?;
         let mut header = Header::default();
@@ -47,7 +46,7 @@ impl<R: BufRead> FrameReader<R> {
             );
         }
         if let Some(v) = h.get("fps") {
-            let fps = finite(v, at, "header.fps")?;
+            let fps = finite(View::json(Some(v)), at, "header.fps")?;
             if fps <= 0.0 {
                 return Err(invalid(
                     at,
@@ -67,7 +66,7 @@ impl<R: BufRead> FrameReader<R> {
             header.agent_classes = Some(string_list(v, at, "header.agent_classes")?);
         }
         if let Some(v) = h.get("label_base") {
-            let b = uint(v, at, "header.label_base")?;
+            let b = uint(View::json(Some(v)), at, "header.label_base")?;
             if b > 1 {
                 return Err(invalid(at, "header.label_base", "expected 0 or 1"));
             }
@@ -78,8 +77,8 @@ impl<R: BufRead> FrameReader<R> {
             if a.len() != 2 {
                 return Err(invalid(at, "header.image_size", "expected [width, height]"));
             }
-            let w = finite(&a[0], at, "header.image_size[0]")?;
-            let hh = finite(&a[1], at, "header.image_size[1]")?;
+            let w = finite(View::json(Some(&a[0])), at, "header.image_size[0]")?;
+            let hh = finite(View::json(Some(&a[1])), at, "header.image_size[1]")?;
             if w <= 0.0 || hh <= 0.0 {
                 return Err(invalid(
                     at,
@@ -89,11 +88,9 @@ impl<R: BufRead> FrameReader<R> {
             }
             header.image_size = Some([w, hh]);
         }
-        let preds: Vec<_> = header
-            .predicates
-            .iter()
-            .map(|p| self.vocab.predicates.intern(p))
-            .collect();
+        let names = std::mem::take(&mut header.predicates);
+        let preds: Vec<_> = names.iter().map(|p| self.pred_id(p)).collect();
+        header.predicates = names;
         self.header_preds = self.lists.share(&preds);
         self.header = header;
         Ok(())

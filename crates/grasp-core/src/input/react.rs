@@ -1,12 +1,16 @@
 //! What the two REACT dump readers share: frame numbering without ids, the class
 //! and predicate name lists, label lookup and row-shaped arrays.
 
-use super::check::{array, finite, invalid, is_background, string_list, uint};
-use super::{FrameReader, InputError, Location};
+use super::check::{array, finite, invalid, is_background, string_list, uint, View};
+use super::{FrameBuilder, InputError, Location};
 use serde_json::{Map, Value};
-use std::io::BufRead;
 
-impl<R: BufRead> FrameReader<R> {
+/// A dump's value, to check.
+pub(super) fn v(x: &Value) -> View<'_> {
+    View::json(Some(x))
+}
+
+impl FrameBuilder {
     /// The class names of a REACT dump: its own list, else the header's.
     fn class_list(
         &self,
@@ -72,7 +76,8 @@ impl<R: BufRead> FrameReader<R> {
         obj: &Map<String, Value>,
         at: &mut Location,
     ) -> Result<Option<(u64, f64, Vec<String>, Vec<String>)>, InputError> {
-        let Some((index, t)) = self.frame_index(obj, at, false)? else {
+        let frame = View::json(obj.get("frame").or_else(|| obj.get("image_id")));
+        let Some((index, t)) = self.frame_index(frame, View::json(obj.get("t")), at, false)? else {
             return Ok(None);
         };
         self.check_ids(0, 1, at)?;
@@ -123,7 +128,7 @@ impl<R: BufRead> FrameReader<R> {
 pub(super) fn box_corners(row: &[Value], i: usize, at: &Location) -> Result<[f64; 4], InputError> {
     let mut c = [0.0; 4];
     for (j, x) in row.iter().take(4).enumerate() {
-        c[j] = finite(x, at, &format!("boxes[{i}][{j}]"))?;
+        c[j] = finite(v(x), at, &format!("boxes[{i}][{j}]"))?;
     }
     Ok(c)
 }
@@ -137,8 +142,8 @@ pub(super) fn pair_ends(
     n: usize,
     at: &Location,
 ) -> Result<(usize, usize), InputError> {
-    let s = uint(&row[0], at, &format!("{key}[{i}][0]"))? as usize;
-    let o = uint(&row[1], at, &format!("{key}[{i}][1]"))? as usize;
+    let s = uint(v(&row[0]), at, &format!("{key}[{i}][0]"))? as usize;
+    let o = uint(v(&row[1]), at, &format!("{key}[{i}][1]"))? as usize;
     for (k, v) in [(0, s), (1, o)] {
         if v >= n {
             return Err(invalid(

@@ -2,13 +2,12 @@
 //! 640 frame, `rels` (M,5) `[subj, obj, label, triplet_score, rel_score]`.
 
 use super::check::{check_box, score01, uint};
-use super::react::{box_corners, pair_ends};
-use super::{FrameReader, InputError, Location};
+use super::react::{box_corners, pair_ends, v};
+use super::{FrameBuilder, InputError, Location};
 use crate::model::{BBox, Frame, Object, RelScores, Relation};
 use serde_json::{Map, Value};
-use std::io::BufRead;
 
-impl<R: BufRead> FrameReader<R> {
+impl FrameBuilder {
     pub(super) fn react_onnx(
         &mut self,
         obj: &Map<String, Value>,
@@ -34,21 +33,21 @@ impl<R: BufRead> FrameReader<R> {
                     (c[3] - py) / s,
                 ];
             }
-            let bbox = check_box(BBox::from(c), &at, &format!("boxes[{i}]"))?;
-            let label = uint(&b[4], &at, &format!("boxes[{i}][4]"))?;
+            let bbox = check_box(BBox::from(c), &at, &|| format!("boxes[{i}]"))?;
+            let label = uint(v(&b[4]), &at, &format!("boxes[{i}][4]"))?;
             let name = self.react_name(&classes, label, "class", &at, &format!("boxes[{i}][4]"))?;
             objects.push(Object {
                 id: None,
-                class: self.vocab.classes.intern(&name),
+                class: self.class_id(&name),
                 bbox,
-                score: score01(&b[5], &at, &format!("boxes[{i}][5]"))?,
+                score: score01(v(&b[5]), &at, &format!("boxes[{i}][5]"))?,
             });
         }
         let rels = self.rows(obj, "rels", 5, &at)?;
         let mut relations = Vec::with_capacity(rels.len());
         for (i, r) in rels.iter().enumerate() {
             let (s, o) = pair_ends(r, "rels", i, objects.len(), &at)?;
-            let label = uint(&r[2], &at, &format!("rels[{i}][2]"))?;
+            let label = uint(v(&r[2]), &at, &format!("rels[{i}][2]"))?;
             let name = self.react_name(
                 &predicates,
                 label,
@@ -56,9 +55,9 @@ impl<R: BufRead> FrameReader<R> {
                 &at,
                 &format!("rels[{i}][2]"),
             )?;
-            let predicate = self.vocab.predicates.intern(&name);
-            let score = score01(&r[4], &at, &format!("rels[{i}][4]"))?;
-            score01(&r[3], &at, &format!("rels[{i}][3]"))?;
+            let predicate = self.pred_id(&name);
+            let score = score01(v(&r[4]), &at, &format!("rels[{i}][4]"))?;
+            score01(v(&r[3]), &at, &format!("rels[{i}][3]"))?;
             if s != o {
                 relations.push(Relation {
                     subject: s,

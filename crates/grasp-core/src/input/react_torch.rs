@@ -3,13 +3,12 @@
 //! `pred_rel_scores` (R,C+1) with background in column 0.
 
 use super::check::{array, check_box, invalid, is_background, score01, uint};
-use super::react::{box_corners, pair_ends};
-use super::{FrameReader, InputError, Location};
+use super::react::{box_corners, pair_ends, v};
+use super::{FrameBuilder, InputError, Location};
 use crate::model::{BBox, Dist, Frame, Object, RelScores, Relation};
 use serde_json::{Map, Value};
-use std::io::BufRead;
 
-impl<R: BufRead> FrameReader<R> {
+impl FrameBuilder {
     pub(super) fn react_torch(
         &mut self,
         obj: &Map<String, Value>,
@@ -44,16 +43,16 @@ impl<R: BufRead> FrameReader<R> {
         let mut objects = Vec::with_capacity(boxes.len());
         for (i, b) in boxes.iter().enumerate() {
             let c = box_corners(b, i, &at)?;
-            let bbox = check_box(BBox::from(c), &at, &format!("boxes[{i}]"))?;
-            let label = uint(&labels[i], &at, &format!("pred_labels[{i}]"))?;
+            let bbox = check_box(BBox::from(c), &at, &|| format!("boxes[{i}]"))?;
+            let label = uint(v(&labels[i]), &at, &format!("pred_labels[{i}]"))?;
             let name =
                 self.react_name(&classes, label, "class", &at, &format!("pred_labels[{i}]"))?;
             objects.push(Object {
                 id: None,
-                class: self.vocab.classes.intern(&name),
+                class: self.class_id(&name),
                 bbox,
                 score: match scores {
-                    Some(sc) => score01(&sc[i], &at, &format!("pred_scores[{i}]"))?,
+                    Some(sc) => score01(v(&sc[i]), &at, &format!("pred_scores[{i}]"))?,
                     None => 1.0,
                 },
             });
@@ -76,7 +75,7 @@ impl<R: BufRead> FrameReader<R> {
         let pred_ids: Vec<u32> = predicates
             .iter()
             .filter(|p| !is_background(p))
-            .map(|p| self.vocab.predicates.intern(p))
+            .map(|p| self.pred_id(p))
             .collect();
         let pred_ids = self.lists.share(&pred_ids);
         let mut relations = Vec::with_capacity(pairs.len());
@@ -95,8 +94,8 @@ impl<R: BufRead> FrameReader<R> {
                 ));
             }
             let mut d = Vec::with_capacity(pred_ids.len());
-            for (j, v) in row.iter().enumerate().skip(1) {
-                d.push(score01(v, &at, &format!("pred_rel_scores[{i}][{j}]"))?);
+            for (j, x) in row.iter().enumerate().skip(1) {
+                d.push(score01(v(x), &at, &format!("pred_rel_scores[{i}][{j}]"))?);
             }
             if s != o {
                 relations.push(Relation {

@@ -1,13 +1,21 @@
-//! The fast path's first tier: a scanner of the plain native line only — the keys
-//! `frame`, `t`, `objects` and `relations` and the keys of objects and relations,
-//! each once; no null, no escape, no other key. It fills the same [`Scratch`] as the
-//! serde seeds and declines (`None`) anything else, which then goes to the seeds, so
-//! it changes nothing but speed: on the lines it takes, it must read what the seeds
-//! read. Floats are Rust's correctly rounded parse of the JSON number's text, as
-//! serde_json's `float_roundtrip` parse is; integers as serde_json reads them.
+//! The scanner: the plain native line read into a [`FrameRecord`] in one pass, the
+//! first way a JSON line is read. It takes only the keys `frame`, `t`, `objects` and
+//! `relations` and the keys of objects and relations, each once; no null, no escape,
+//! no other key, a box of four numbers. It declines (`None`) anything else, which
+//! serde_json then reads into the record, so it changes nothing but speed: on the
+//! lines it takes it must fill the record serde_json fills (the fuzz check compares
+//! the two). Numbers are held as serde_json holds them (a non-negative integer as
+//! `U64`, a negative one as `I64`, `-0` and any other number as a float); floats are
+//! the correctly rounded value of the text, as serde_json's `float_roundtrip` parse
+//! reads it.
+//!
+//! It stays because it pays: on the stream bench's lines serde_json's generic
+//! deserialization costs about twice the instructions of the whole scanner (the
+//! module docs of [`input`](super) give the figures).
 
-use super::{Line, Obj, Opt, Rel, Scores, Scratch, Span};
-use serde_json::Number;
+use super::record::{
+    BoxRecord, FrameRecord, ObjectRecord, Raw, RelationRecord, ScoresRecord, Text,
+};
 
 struct Cur<'a> {
     text: &'a str,
@@ -55,22 +63,6 @@ impl<'a> Cur<'a> {
             self.i += 1;
         }
         Some(e)
-    }
-    /// A string without escapes or control characters.
-    fn str(&mut self) -> Option<Span> {
-        self.eat(b'"')?;
-        let start = self.i;
-        let n = self.b[start..]
-            .iter()
-            .position(|&c| c == b'"' || c == b'\\' || c < 0x20)?;
-        if self.b[start + n] != b'"' {
-            return None;
-        }
-        self.i = start + n + 1;
-        Some(Span {
-            start,
-            end: start + n,
-        })
     }
     /// Which of `names` the key is (its bytes compared in place, closing quote
     /// included), and its colon; `None` for any other key. The first byte rules out
@@ -121,7 +113,8 @@ impl<'a> Cur<'a> {
             b'1'..=b'9' => digits(&mut i),
             _ => return None,
         };
-        let plain = !neg && !matches!(b.get(i), Some(b'.' | b'e' | b'E'));
+        let integer = !matches!(b.get(i), Some(b'.' | b'e' | b'E'));
+        let plain = !neg && integer;
         let mut frac = 0;
         if b.get(i) == Some(&b'.') {
             i += 1;
@@ -163,12 +156,15 @@ impl<'a> Cur<'a> {
         Some(Num {
             span: s..i,
             plain,
+            integer,
             neg,
             // 19 digits are below 2^64, so the integer did not wrap.
             digits: (count <= 19).then_some(m),
             exp: exp.map(|x| i64::from(x) - frac as i64),
         })
     }
+    /// A finite float, as serde_json's parse gives it.
+    #[cfg(test)]
     fn f64(&mut self) -> Option<f64> {
         let n = self.num()?;
         let x = match n.exact() {
@@ -177,20 +173,59 @@ impl<'a> Cur<'a> {
         };
         x.is_finite().then_some(x)
     }
-    /// A number as serde_json holds it: a u64 when it is a plain integer that fits,
-    /// else a float (a negative integer's `I64` reads the same in `uint_of`).
-    fn number(&mut self) -> Option<Number> {
+
+    /// A number as serde_json holds it: `U64` for a non-negative integer that fits,
+    /// `I64` for a negative one, a float for the rest (`-0`, integers past the range,
+    /// fractions, exponents). `None` for what serde_json refuses (out of range).
+    #[inline(always)]
+    fn raw(&mut self) -> Option<Raw> {
         let n = self.num()?;
-        if let Some(u) = n.int() {
-            return Some(Number::from(u));
-        }
-        let text = &self.text[n.span];
         if n.plain {
-            if let Ok(u) = text.parse::<u64>() {
-                return Some(Number::from(u));
+            if let Some(u) = n.int() {
+                return Some(Raw::U64(u));
             }
         }
-        Number::from_f64(text.parse().ok()?)
+        if n.integer {
+            let text = &self.text[n.span.clone()];
+            // serde_json: digits gathered into a u64, a float past it; a negative
+            // integer is an i64 unless that would be `-0` or wrap.
+            let digits = if n.neg { &text[1..] } else { text };
+            return Some(match (digits.parse::<u64>(), n.neg) {
+                (Ok(u), false) => Raw::U64(u),
+                (Ok(u), true) => {
+                    let neg = (u as i64).wrapping_neg();
+                    if neg >= 0 {
+                        Raw::F64(-(u as f64))
+                    } else {
+                        Raw::I64(neg)
+                    }
+                }
+                (Err(_), _) => Raw::float(text.parse().ok()?),
+            })
+            .filter(|r| *r != Raw::Null);
+        }
+        let x = match n.exact() {
+            Some(x) => x,
+            None => self.text[n.span].parse().ok()?,
+        };
+        x.is_finite().then_some(Raw::F64(x))
+    }
+
+    /// A string as a record field: where it lies in the line, which becomes the
+    /// record's text.
+    fn text(&mut self) -> Option<Text> {
+        self.eat(b'"')?;
+        let start = self.i;
+        let n = self.b[start..]
+            .iter()
+            .position(|&c| c == b'"' || c == b'\\' || c < 0x20)?;
+        if self.b[start + n] != b'"' {
+            return None;
+        }
+        self.i = start + n + 1;
+        // The line is below 4 GiB (checked once), and the quotes are ASCII: the range
+        // is on character boundaries.
+        Some(Text::at(start, start + n))
     }
 }
 
@@ -201,6 +236,8 @@ struct Num {
     span: std::ops::Range<usize>,
     /// A non-negative integer: no sign, point or exponent.
     plain: bool,
+    /// An integer: no point or exponent.
+    integer: bool,
     /// A minus sign.
     neg: bool,
     /// Its digits, integer and fraction, as one integer, when there are at most 19.
@@ -243,36 +280,45 @@ fn exact_f64(neg: bool, m: u64, e: i64) -> Option<f64> {
     Some(if neg { -x } else { x })
 }
 
-/// Reads a plain line into `sc` (cleared by the caller); `None` declines it.
-pub(super) fn line(text: &str, sc: &mut Scratch) -> Option<Line> {
+/// Reads the plain JSON at `start..end` of `line` into `rec` (cleared first), its
+/// strings as ranges of `line`, which is to become the record's text
+/// ([`FrameRecord::set_text`]); `None` declines it, and `rec` is then to be cleared
+/// and read another way.
+pub(super) fn line(line: &str, start: usize, end: usize, rec: &mut FrameRecord) -> Option<()> {
+    rec.clear();
+    // Ranges of the line are `u32`s.
+    if end > u32::MAX as usize {
+        return None;
+    }
+    let text = line.get(..end)?;
     let mut c = Cur {
         text,
         b: text.as_bytes(),
-        i: 0,
+        i: start,
     };
-    let mut line = Line::default();
     let mut seen = 0u32;
     c.eat(b'{')?;
+    rec.kind = Raw::Object;
     if !c.empty(b'}')? {
         loop {
             match c.key(&["frame", "t", "objects", "relations"])? {
                 0 => {
                     once(&mut seen, 0)?;
-                    line.frame = Opt::Val(c.number()?);
+                    rec.frame = c.raw()?;
                 }
                 1 => {
                     once(&mut seen, 1)?;
-                    line.t = Opt::Val(c.f64()?);
+                    rec.t = c.raw()?;
                 }
                 2 => {
                     once(&mut seen, 2)?;
-                    objects(&mut c, sc)?;
-                    line.objects = Opt::Val(());
+                    objects(&mut c, rec)?;
+                    rec.objects = Raw::Array;
                 }
                 3 => {
                     once(&mut seen, 3)?;
-                    relations(&mut c, sc)?;
-                    line.relations = Opt::Val(());
+                    relations(&mut c, rec)?;
+                    rec.relations = Raw::Array;
                 }
                 _ => return None,
             }
@@ -282,7 +328,7 @@ pub(super) fn line(text: &str, sc: &mut Scratch) -> Option<Line> {
         }
     }
     c.ws();
-    (c.i == c.b.len()).then_some(line)
+    (c.i == c.b.len()).then_some(())
 }
 
 /// `None` for a key seen before.
@@ -292,13 +338,16 @@ fn once(seen: &mut u32, k: u32) -> Option<()> {
     first.then_some(())
 }
 
-fn objects(c: &mut Cur, sc: &mut Scratch) -> Option<()> {
+fn objects(c: &mut Cur, rec: &mut FrameRecord) -> Option<()> {
     c.eat(b'[')?;
     if c.empty(b']')? {
         return Some(());
     }
     loop {
-        let mut o = Obj::default();
+        let mut o = ObjectRecord {
+            kind: Raw::Object,
+            ..ObjectRecord::default()
+        };
         let mut seen = 0;
         c.eat(b'{')?;
         if !c.empty(b'}')? {
@@ -306,28 +355,28 @@ fn objects(c: &mut Cur, sc: &mut Scratch) -> Option<()> {
                 match c.key(&["id", "label", "box", "score"])? {
                     0 => {
                         once(&mut seen, 0)?;
-                        o.id = Opt::Val(c.number()?);
+                        o.id = c.raw()?;
                     }
                     1 => {
                         once(&mut seen, 1)?;
-                        o.label = Opt::Val(c.str()?);
+                        o.label = Raw::Str(c.text()?);
                     }
                     2 => {
                         once(&mut seen, 2)?;
                         c.eat(b'[')?;
-                        let x1 = c.f64()?;
+                        let x1 = c.raw()?;
                         c.eat(b',')?;
-                        let y1 = c.f64()?;
+                        let y1 = c.raw()?;
                         c.eat(b',')?;
-                        let x2 = c.f64()?;
+                        let x2 = c.raw()?;
                         c.eat(b',')?;
-                        let y2 = c.f64()?;
+                        let y2 = c.raw()?;
                         c.eat(b']')?;
-                        o.bbox = Opt::Val([x1, y1, x2, y2]);
+                        o.bbox = BoxRecord::corners([x1, y1, x2, y2]);
                     }
                     3 => {
                         once(&mut seen, 3)?;
-                        o.score = Opt::Val(c.f64()?);
+                        o.score = c.raw()?;
                     }
                     _ => return None,
                 }
@@ -336,20 +385,23 @@ fn objects(c: &mut Cur, sc: &mut Scratch) -> Option<()> {
                 }
             }
         }
-        sc.objs.push(o);
+        rec.objs.push(o);
         if !c.next(b']')? {
             return Some(());
         }
     }
 }
 
-fn relations(c: &mut Cur, sc: &mut Scratch) -> Option<()> {
+fn relations(c: &mut Cur, rec: &mut FrameRecord) -> Option<()> {
     c.eat(b'[')?;
     if c.empty(b']')? {
         return Some(());
     }
     loop {
-        let mut r = Rel::default();
+        let mut r = RelationRecord {
+            kind: Raw::Object,
+            ..RelationRecord::default()
+        };
         let mut seen = 0;
         c.eat(b'{')?;
         if !c.empty(b'}')? {
@@ -358,27 +410,27 @@ fn relations(c: &mut Cur, sc: &mut Scratch) -> Option<()> {
                 match c.key(&keys)? {
                     0 => {
                         once(&mut seen, 0)?;
-                        r.subject = Opt::Val(c.number()?);
+                        r.subject = c.raw()?;
                     }
                     1 => {
                         once(&mut seen, 1)?;
-                        r.object = Opt::Val(c.number()?);
+                        r.object = c.raw()?;
                     }
                     2 => {
                         once(&mut seen, 2)?;
-                        r.scores = Opt::Val(scores(c, sc)?);
+                        r.scores = scores(c, rec)?;
                     }
                     3 => {
                         once(&mut seen, 3)?;
-                        r.predicate = Opt::Val(c.str()?);
+                        r.predicate = Raw::Str(c.text()?);
                     }
                     4 => {
                         once(&mut seen, 4)?;
-                        r.score = Opt::Val(c.f64()?);
+                        r.score = c.raw()?;
                     }
                     5 => {
                         once(&mut seen, 5)?;
-                        r.layer = Opt::Val(c.str()?);
+                        r.layer = Raw::Str(c.text()?);
                     }
                     _ => return None,
                 }
@@ -387,7 +439,7 @@ fn relations(c: &mut Cur, sc: &mut Scratch) -> Option<()> {
                 }
             }
         }
-        sc.rels.push(r);
+        rec.rels.push(r);
         if !c.next(b']')? {
             return Some(());
         }
@@ -395,35 +447,37 @@ fn relations(c: &mut Cur, sc: &mut Scratch) -> Option<()> {
 }
 
 /// A distribution: name to score, or an array of scores.
-fn scores(c: &mut Cur, sc: &mut Scratch) -> Option<Scores> {
+fn scores(c: &mut Cur, rec: &mut FrameRecord) -> Option<ScoresRecord> {
     match c.peek()? {
         b'{' => {
             c.i += 1;
-            let start = sc.dist.len();
+            let start = rec.dist.len() as u32;
             if !c.empty(b'}')? {
                 loop {
-                    let k = c.str()?;
+                    let k = c.text()?;
                     c.eat(b':')?;
-                    sc.dist.push((k, c.f64()?));
+                    let x = c.raw()?;
+                    rec.dist.push((k, x));
                     if !c.next(b'}')? {
                         break;
                     }
                 }
             }
-            Some(Scores::Map(start..sc.dist.len()))
+            Some(ScoresRecord::Map(start, rec.dist.len() as u32))
         }
         b'[' => {
             c.i += 1;
-            let start = sc.arr.len();
+            let start = rec.arr.len() as u32;
             if !c.empty(b']')? {
                 loop {
-                    sc.arr.push(c.f64()?);
+                    let x = c.raw()?;
+                    rec.arr.push(x);
                     if !c.next(b']')? {
                         break;
                     }
                 }
             }
-            Some(Scores::Array(start..sc.arr.len()))
+            Some(ScoresRecord::Array(start, rec.arr.len() as u32))
         }
         _ => None,
     }
@@ -431,8 +485,91 @@ fn scores(c: &mut Cur, sc: &mut Scratch) -> Option<Scores> {
 
 #[cfg(test)]
 mod tests {
-    use super::Cur;
-    use serde_json::Number;
+    use super::{Cur, Raw};
+    use crate::input::FrameRecord;
+
+    const HEADER: &str = r#"{"header": {"fps": 10, "predicates": ["on", "near"]}}"#;
+
+    /// Where a line's JSON is, white space trimmed.
+    fn trimmed(line: &str) -> (usize, usize) {
+        let t = line.trim();
+        let start = t.as_ptr() as usize - line.as_ptr() as usize;
+        (start, start + t.len())
+    }
+
+    /// The scanner takes plain lines, numbers written every JSON way among them, and
+    /// fills the record serde_json fills (the fuzz check compares the frames read both
+    /// ways); it declines the rest.
+    #[test]
+    fn scanner_fills_what_serde_json_fills() {
+        let taken = [
+            r#"{"frame": 1, "t": 0.1, "objects": [{"id": 1, "label": "cup", "box": [-0, 1e2, 1E+2, 1.5e300], "score": 0.30000000000000004}, {"id": 18446744073709551615, "label": "b", "box": [0.1, 0.2, 12345678901234567890123, 3e22]}], "relations": [{"subject": 1, "object": 18446744073709551615, "scores": {"on": 1e-400, "near": 1, "in": 0.0}}, {"subject": 1, "object": 18446744073709551615, "scores": [0.25, 5e-1]}]}"#,
+            r#"{"frame":2.0,"objects":[{"id":-0,"label":"a","box":[0,0,1,1]},{"id":3.0,"label":"b","box":[0,0,1,1],"score":1}],"relations":[{"subject":3e0,"object":0,"predicate":"on","layer":"part-whole","score":0}]}"#,
+            " {\t\"frame\" : 18446744073709551616 , \"objects\" : [ ] , \"relations\" : [ ] } ",
+            r#"{"frame": 9007199254740993, "t": 123456789012345678901234567890, "objects": [{"label": "x", "box": [1, 2, 3, 4]}], "relations": [{"subject": 0, "object": 0.0, "predicate": "on"}]}"#,
+            r#"{"objects": [{"label": "x", "box": [1, 2, 3, 4]}], "frame": 4}"#,
+            r#"{"frame": -5, "objects": [{"id": -9223372036854775808, "label": "x", "box": [1, 2, 3, 4]}, {"id": -9223372036854775809, "label": "", "box": [-1, -2, -3, -4]}]}"#,
+            r#"{"frame": 1, "objects": [{"label": "a", "box": [0, 0, 1, 1]}], "relations": [{"subject": 0, "object": 1, "scores": {"on": 2, "on": 0.5}}]}"#,
+        ];
+        for line in taken {
+            let mut scanned = FrameRecord::default();
+            let (start, end) = trimmed(line);
+            assert!(
+                super::line(line, start, end, &mut scanned).is_some(),
+                "declined: {line}"
+            );
+            scanned.set_text(line.to_owned());
+            let mut de = serde_json::Deserializer::from_str(line);
+            let mut filled = FrameRecord::default();
+            filled.fill(&mut de).unwrap();
+            de.end().unwrap();
+            assert_eq!(scanned.resolved(), filled.resolved(), "{line}");
+            let input = format!("{HEADER}\n{line}\n");
+            crate::fuzzing::frames(&[&[1u8][..], input.as_bytes()].concat());
+        }
+        let declined = [
+            r#"{"frame": 1, "objects": [], "extra": 1}"#,
+            r#"{"frame": 1, "objects": [{"label": "c\u0075p", "box": [0, 0, 1, 1]}]}"#,
+            r#"{"frame": 1, "objects": [{"label": "cup", "box": [0, 0, 1, 1], "score": null}]}"#,
+            r#"{"frame": 1, "objects": [{"label": "cup", "box": [0, 0, 1, 1, 2]}]}"#,
+            r#"{"frame": 1, "objects": [{"label": "cup", "box": [01, 0, 1, 1]}]}"#,
+            r#"{"frame": 1, "objects": [{"label": "cup", "box": [1., 0, 1, 1]}]}"#,
+            r#"{"frame": 1, "objects": [{"label": "cup", "box": [0, 0, 1, 1e999]}]}"#,
+            r#"{"frame": 1e999, "objects": []}"#,
+            r#"{"frame": 1, "objects": [], }"#,
+            r#"{"frame": 1, "frame": 2, "objects": []}"#,
+            r#"{"frame": 1, "objects": []} x"#,
+            "{\"frame\": 1, \"objects\": [{\"label\": \"a\u{1}b\", \"box\": [0, 0, 1, 1]}]}",
+        ];
+        for line in declined {
+            let (start, end) = trimmed(line);
+            assert!(
+                super::line(line, start, end, &mut FrameRecord::default()).is_none(),
+                "taken: {line}"
+            );
+            let input = format!("{HEADER}\n{line}\n");
+            crate::fuzzing::frames(&[&[1u8][..], input.as_bytes()].concat());
+        }
+    }
+
+    /// The number serde_json reads from `text` as a record holds it (`None`: refused).
+    fn serde_raw(text: &str) -> Option<Raw> {
+        let v: serde_json::Value = serde_json::from_str(text).ok()?;
+        let n = v.as_number()?;
+        Some(match (n.as_u64(), n.as_i64()) {
+            (Some(u), _) => Raw::U64(u),
+            (None, Some(i)) => Raw::I64(i),
+            _ => Raw::F64(n.as_f64()?),
+        })
+    }
+
+    /// Bit-for-bit equality of two fields (a float's sign of zero included).
+    fn same(a: Option<Raw>, b: Option<Raw>) -> bool {
+        match (a, b) {
+            (Some(Raw::F64(x)), Some(Raw::F64(y))) => x.to_bits() == y.to_bits(),
+            (a, b) => a == b,
+        }
+    }
 
     /// Where a JSON number's text ends and whether it is plain, as the scanner read it
     /// before it learned the value on the way (two passes: this, then `str::parse`).
@@ -483,8 +620,9 @@ mod tests {
     }
 
     /// The one-pass number reader against the two-pass one: the same end, the same
-    /// plainness, and the value `str::parse` gives (bit for bit), as a float and as
-    /// serde_json's `Number`, on numbers and on text that is almost one.
+    /// plainness, the value `str::parse` gives (bit for bit) as a float, and the field
+    /// serde_json's parse gives (`U64`, `I64` or `F64`, bit for bit), on numbers and on
+    /// text that is almost one.
     #[test]
     fn numbers_read_as_parse_reads_them() {
         let mut texts: Vec<String> = [
@@ -580,7 +718,7 @@ mod tests {
                 "end and plainness of {t:?}"
             );
             let Some((end, plain)) = want else {
-                assert!(cur(t).f64().is_none() && cur(t).number().is_none(), "{t:?}");
+                assert!(cur(t).f64().is_none() && cur(t).raw().is_none(), "{t:?}");
                 continue;
             };
             let text = &t[ws..ws + end];
@@ -594,11 +732,9 @@ mod tests {
             }
             let f = text.parse::<f64>().ok().filter(|v| v.is_finite());
             assert_eq!(cur(t).f64().map(f64::to_bits), f.map(f64::to_bits), "{t:?}");
-            let number = match text.parse::<u64>() {
-                Ok(u) if plain => Some(Number::from(u)),
-                _ => text.parse().ok().and_then(Number::from_f64),
-            };
-            assert_eq!(cur(t).number(), number, "{t:?}");
+            let _ = plain;
+            let (got, want) = (cur(t).raw(), serde_raw(text));
+            assert!(same(got, want), "{t:?}: {got:?}, serde_json {want:?}");
         }
         // The fast path answers the usual numbers.
         assert!(exact > 60_000, "{exact} numbers by the fast path");

@@ -556,3 +556,31 @@ fn pushed_lines_read_as_a_streamed_input() {
         "{e}"
     );
 }
+
+#[test]
+fn unknown_keys_are_read_as_json_on_every_line() {
+    // Found when the reader became one record and one builder: the old typed fast path
+    // skipped an unknown key's value without serde_json's checks, so from the second
+    // line of a strict native stream on, a number out of range, a lone surrogate or a
+    // nesting past serde_json's limit there was accepted, while on the first line, or
+    // with --lenient, the same line was refused as not JSON.
+    let deep = format!("{}{}", "[".repeat(200), "]".repeat(200));
+    for bad in ["1e999", "\"\\ud800\"", deep.as_str()] {
+        let line = format!("{{\"frame\": 1, \"objects\": [], \"x\": {bad}}}");
+        let inner = format!(
+            "{{\"frame\": 1, \"objects\": [{{\"label\": \"a\", \"box\": [0, 0, 1, 1], \"x\": {bad}}}]}}"
+        );
+        for line in [line, inner] {
+            for lenient in [false, true] {
+                let opts = ReaderOptions {
+                    lenient,
+                    ..Default::default()
+                };
+                for text in [format!("{line}\n"), format!("{{\"frame\": 0}}\n{line}\n")] {
+                    let got = read_opts(&text, opts.clone()).unwrap_err().to_string();
+                    assert!(got.contains("not valid JSON"), "{text}: {got}");
+                }
+            }
+        }
+    }
+}
