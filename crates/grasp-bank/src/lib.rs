@@ -45,6 +45,7 @@ pub mod matching;
 pub mod registry;
 pub mod server;
 pub mod value;
+pub mod value_de;
 
 pub use backend::openpi::{OpenpiBackend, OpenpiConfig};
 pub use backend::scripted::{ScriptedBackend, ScriptedConfig, ScriptedStats};

@@ -5,21 +5,25 @@
 //! Each frame is the same object as one line of the native JSON Lines input
 //! (README, "Input"): `frame` (strictly increasing, across requests too), optional
 //! `t`, `objects` with `label`, `box`, `score` and optional `id`, optional
-//! `relations`. It may come as a msgpack map or as the JSON text of that line; both
-//! go through `grasp-core`'s native reader, so its checks and error messages
-//! (`line 2 (frame 12), objects[3].box: x2 < x1`, lines counted within the request)
-//! are the same as for a file.
+//! `relations`. It may come as a msgpack map or as the JSON text of that line. A map
+//! is read straight into `grasp-core`'s [`FrameRecord`] (through `grasp-bank`'s
+//! serde deserializer of a [`Value`], no JSON text between), text through the native
+//! reader's line; either way `grasp-core`'s one [`FrameBuilder`] checks it, so the
+//! checks and error messages (`line 2 (frame 12), objects[3].box: x2 < x1`, lines
+//! counted within the request) are those of a file. A frame the server's own
+//! perception saw comes as a record too ([`FrameParser::parse_record`]).
 //!
 //! The orchestrator's vocabulary is fixed when a task starts (the task's classes,
-//! the perception's agent and reference classes, the predicates the task names):
-//! objects of other classes and relations with other predicates do not concern the
-//! task and are dropped, so the ids of every frame agree with the live graph's.
+//! the perception's agent and reference classes, the predicates the task names), and
+//! the builder reads against it closed ([`ReaderOptions::closed_vocab`]): objects of
+//! other classes and relations with other predicates do not concern the task and are
+//! dropped without their names being interned, so the ids of every frame agree with
+//! the live graph's and a long task's memory stays what it was, whatever names the
+//! robot sends (issue 25).
 
 use grasp_bank::Value;
-use grasp_core::input::{Format, FrameReader, ReaderOptions};
-use grasp_core::{Dist, Frame, PredId, RelScores, Vocab};
-use serde_json::Value as Json;
-use std::sync::Arc;
+use grasp_core::input::{Format, FrameBuilder, FrameRecord, ReaderOptions};
+use grasp_core::{Frame, Vocab};
 
 /// The observation key of one native frame.
 pub const FRAME_KEY: &str = "grasp/frame";
@@ -31,28 +35,36 @@ pub const MAX_FRAMES_PER_REQUEST: usize = 1024;
 /// Deepest nesting of a frame given as a msgpack map (a native frame needs 4).
 const MAX_DEPTH: usize = 16;
 
+/// One frame of a request: JSON text, a msgpack map, or a record made in memory.
+enum Item<'a> {
+    Text(&'a str),
+    Map(&'a Value),
+    Record(&'a FrameRecord),
+}
+
 /// Reads the frames of each request of one task, checking that frame numbers keep
 /// increasing from one request to the next.
 #[derive(Debug, Clone)]
 pub struct FrameParser {
     vocab: Vocab,
-    classes: usize,
-    predicates: usize,
     fps: f64,
     last: Option<u64>,
 }
 
 impl FrameParser {
     /// A parser whose frames refer to `vocab` (the task's; names outside it are
-    /// dropped), timing frames without `t` at `fps`.
+    /// dropped, never interned), timing frames without `t` at `fps`.
     pub fn new(vocab: Vocab, fps: f64) -> FrameParser {
         FrameParser {
-            classes: vocab.classes.len(),
-            predicates: vocab.predicates.len(),
             vocab,
             fps,
             last: None,
         }
+    }
+
+    /// The task's vocabulary the frames refer to (never grown by a request).
+    pub fn vocab(&self) -> &Vocab {
+        &self.vocab
     }
 
     /// The number the next frame must have at least (after the last one read).
@@ -95,52 +107,74 @@ impl FrameParser {
                 items.len()
             ));
         }
-        let mut text = String::new();
+        // Every frame's shape first, before any is read (a bad one anywhere is named
+        // before the reader's first error).
+        let mut read = Vec::with_capacity(items.len());
         for (i, item) in items.iter().enumerate() {
-            let line = match item {
+            read.push(match item {
                 Value::Str(s) => {
                     if s.contains('\n') {
                         return Err(format!(
                             "{key}[{i}]: a frame given as text must be one JSON line"
                         ));
                     }
-                    s.clone()
+                    Item::Text(s)
                 }
-                Value::Map(_) => to_json(item, 0)
-                    .map_err(|m| format!("{key}[{i}]: {m}"))?
-                    .to_string(),
+                Value::Map(_) => {
+                    check_map(item, 0).map_err(|m| format!("{key}[{i}]: {m}"))?;
+                    Item::Map(item)
+                }
                 v => {
                     return Err(format!(
                         "{key}[{i}]: a frame must be a map (or its JSON text), got {}",
                         v.kind()
                     ))
                 }
-            };
-            text.push_str(&line);
-            text.push('\n');
+            });
         }
+        self.read(key, &read)
+    }
+
+    /// The frame the server's own perception saw, read as the request's one frame
+    /// under `grasp/frame` (its checks, its messages, the order across requests).
+    pub fn parse_record(&mut self, rec: &FrameRecord) -> Result<Vec<Frame>, String> {
+        self.read(FRAME_KEY, &[Item::Record(rec)])
+    }
+
+    /// Reads the frames of one request in order, against the task's vocabulary.
+    fn read(&mut self, key: &str, items: &[Item<'_>]) -> Result<Vec<Frame>, String> {
         let opts = ReaderOptions {
             format: Some(Format::Native),
             fps: Some(self.fps),
+            closed_vocab: true,
             ..ReaderOptions::default()
         };
-        let mut reader = FrameReader::with_vocab(
-            std::io::Cursor::new(text.into_bytes()),
-            opts,
-            std::mem::take(&mut self.vocab),
-        );
+        let mut builder = FrameBuilder::with_vocab(opts, std::mem::take(&mut self.vocab));
+        let mut rec = FrameRecord::default();
         let mut frames = Vec::with_capacity(items.len());
         let mut failed = None;
-        for f in reader.by_ref() {
-            match f {
-                Ok(f) => frames.push(f),
+        for (i, item) in items.iter().enumerate() {
+            let r = match item {
+                Item::Text(s) => builder.push_line(s.as_bytes()),
+                Item::Record(r) => builder.push_record(r),
+                Item::Map(v) => match rec.fill(*v) {
+                    Ok(()) => builder.push_record(&rec),
+                    Err(e) => {
+                        self.vocab = builder.into_vocab();
+                        return Err(format!("{key}[{i}]: {e}"));
+                    }
+                },
+            };
+            match r {
+                Ok(Some(f)) => frames.push(f),
+                Ok(None) => {}
                 Err(e) => {
                     failed = Some(e.to_string());
                     break;
                 }
             }
         }
-        self.vocab = reader.into_vocab();
+        self.vocab = builder.into_vocab();
         if let Some(e) = failed {
             return Err(format!("{key} (lines count the request's frames): {e}"));
         }
@@ -158,81 +192,37 @@ impl FrameParser {
             }
         }
         self.last = frames.last().map(|f| f.index);
-        for f in &mut frames {
-            self.restrict(f);
-        }
         Ok(frames)
-    }
-
-    /// Drops the objects and relation scores outside the task's vocabulary.
-    fn restrict(&self, f: &mut Frame) {
-        let classes = self.classes as u32;
-        let preds = self.predicates as u32;
-        f.retain_objects(|o| o.class < classes);
-        // The last list restricted and what is left of it, so that the frame's
-        // distributions keep sharing one list (and the scores are filtered in place).
-        type List = Arc<[PredId]>;
-        let mut last: Option<(List, List)> = None;
-        f.relations.retain_mut(|r| match &mut r.scores {
-            RelScores::Single { predicate, .. } => *predicate < preds,
-            RelScores::Dist(d) => {
-                if d.preds.iter().any(|&p| p >= preds) {
-                    if d.scores.len() == d.preds.len() {
-                        let kept = match &last {
-                            Some((from, kept)) if Arc::ptr_eq(from, &d.preds) => kept.clone(),
-                            _ => {
-                                let kept: List =
-                                    d.preds.iter().copied().filter(|&p| p < preds).collect();
-                                last = Some((d.preds.clone(), kept.clone()));
-                                kept
-                            }
-                        };
-                        let mut i = 0;
-                        let from = &d.preds;
-                        d.scores.retain(|_| {
-                            i += 1;
-                            from[i - 1] < preds
-                        });
-                        d.preds = kept;
-                    } else {
-                        *d = Dist::from_pairs(d.iter().filter(|&(p, _)| p < preds));
-                    }
-                }
-                !d.is_empty()
-            }
-        });
     }
 }
 
-/// A msgpack value as JSON, for the native reader: maps with str keys, arrays,
-/// numbers, strings, bools, nil.
-fn to_json(v: &Value, depth: usize) -> Result<Json, String> {
+/// The values a frame given as a msgpack map may hold, checked before it is read:
+/// maps with str keys, arrays, numbers (finite), strings, bools, nil, one-dimensional
+/// numeric numpy arrays (a box), at most [`MAX_DEPTH`] levels deep. The first fault in
+/// wire order is named.
+fn check_map(v: &Value, depth: usize) -> Result<(), String> {
     if depth > MAX_DEPTH {
         return Err(format!("nested deeper than {MAX_DEPTH} levels"));
     }
-    Ok(match v {
-        Value::Nil => Json::Null,
-        Value::Bool(b) => Json::Bool(*b),
-        Value::Int(i) => Json::from(*i),
-        Value::UInt(u) => Json::from(*u),
-        Value::Float(x) => serde_json::Number::from_f64(*x)
-            .map(Json::Number)
-            .ok_or_else(|| format!("the number {x} is not finite"))?,
-        Value::Str(s) => Json::String(s.clone()),
-        Value::Array(a) => Json::Array(
-            a.iter()
-                .map(|x| to_json(x, depth + 1))
-                .collect::<Result<_, _>>()?,
-        ),
-        Value::Map(m) => {
-            let mut o = serde_json::Map::with_capacity(m.len());
-            for (k, x) in m {
-                let Value::Str(k) = k else {
-                    return Err(format!("map keys must be str, got {}", k.kind()));
-                };
-                o.insert(k.clone(), to_json(x, depth + 1)?);
+    match v {
+        Value::Nil | Value::Bool(_) | Value::Int(_) | Value::UInt(_) | Value::Str(_) => {}
+        Value::Float(x) => {
+            if !x.is_finite() {
+                return Err(format!("the number {x} is not finite"));
             }
-            Json::Object(o)
+        }
+        Value::Array(a) => {
+            for x in a {
+                check_map(x, depth + 1)?;
+            }
+        }
+        Value::Map(m) => {
+            for (k, x) in m {
+                if !matches!(k, Value::Str(_)) {
+                    return Err(format!("map keys must be str, got {}", k.kind()));
+                }
+                check_map(x, depth + 1)?;
+            }
         }
         Value::NdArray(a) => {
             let Some(x) = a.to_f64_vec() else {
@@ -244,25 +234,22 @@ fn to_json(v: &Value, depth: usize) -> Result<Json, String> {
             if a.shape().len() != 1 {
                 return Err("a numpy array in a frame must be one-dimensional (a box)".into());
             }
-            Json::Array(
-                x.into_iter()
-                    .map(|x| {
-                        serde_json::Number::from_f64(x)
-                            .map(Json::Number)
-                            .ok_or_else(|| format!("the number {x} is not finite"))
-                    })
-                    .collect::<Result<_, _>>()?,
-            )
+            if let Some(x) = x.iter().find(|x| !x.is_finite()) {
+                return Err(format!("the number {x} is not finite"));
+            }
         }
         Value::Bin(_) | Value::Ext(..) => {
             return Err(format!("a frame holds no {} values", v.kind()));
         }
-    })
+    }
+    Ok(())
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use grasp_core::{Dist, RelScores};
+    use std::sync::Arc;
 
     fn vocab() -> Vocab {
         let mut v = Vocab::default();
@@ -373,5 +360,78 @@ mod tests {
         assert_eq!(named(dists[0]), pairs(&[("holding", 0.125), ("on", 0.25)]));
         assert_eq!(named(dists[1]), pairs(&[("holding", 0.375), ("on", 0.75)]));
         assert!(Arc::ptr_eq(&dists[0].preds, &dists[1].preds));
+    }
+
+    /// Issue 25: requests carrying thousands of labels and predicates never seen
+    /// before kept every name interned for the task's life (+350 MB per 100 requests).
+    /// Names outside the task are now dropped without being interned: the vocabulary,
+    /// the only thing that grew, stays the task's over a long task.
+    #[test]
+    fn names_outside_the_task_are_never_interned() {
+        let mut v = vocab();
+        v.predicates.intern("on");
+        let before = (v.classes.len(), v.predicates.len());
+        let mut p = FrameParser::new(v, 30.0);
+        let bx = || Value::Array([0.0, 0.0, 5.0, 5.0].into_iter().map(Value::from).collect());
+        for req in 0..300u64 {
+            let mut objects = vec![Value::map([
+                ("id", Value::from(1i64)),
+                ("label", Value::from("plate")),
+                ("box", bx()),
+            ])];
+            let mut relations = Vec::new();
+            for k in 0..40i64 {
+                objects.push(Value::map([
+                    ("id", Value::from(k + 2)),
+                    ("label", Value::from(format!("thing-{req}-{k}"))),
+                    ("box", bx()),
+                ]));
+                relations.push(Value::map([
+                    ("subject", Value::from(1i64)),
+                    ("object", Value::from(k + 2)),
+                    ("predicate", Value::from(format!("near-{req}-{k}"))),
+                ]));
+            }
+            relations.push(Value::map([
+                ("subject", Value::from(2i64)),
+                ("object", Value::from(1i64)),
+                (
+                    "scores",
+                    Value::map([
+                        ("on", Value::from(0.5)),
+                        (format!("under-{req}").as_str(), Value::from(0.25)),
+                    ]),
+                ),
+            ]));
+            let map = Value::map([
+                ("frame", Value::from(2 * req as i64)),
+                ("objects", Value::Array(objects)),
+                ("relations", Value::Array(relations)),
+            ]);
+            // The same names as text, after a header naming fresh predicates.
+            let text = format!(
+                r#"{{"frame": {}, "objects": [{{"id": 5, "label": "cup-{req}", "box": [0, 0, 1, 1]}}, {{"id": 6, "label": "knife", "box": [0, 0, 1, 1]}}, {{"id": 7, "label": "hand", "box": [0, 0, 1, 1]}}], "relations": [{{"subject": 5, "object": 6, "predicate": "over-{req}"}}, {{"subject": 6, "object": 7, "scores": [0.5, 0.5]}}]}}"#,
+                2 * req + 1
+            );
+            let header = format!(r#"{{"header": {{"predicates": ["on", "beside-{req}"]}}}}"#);
+            let obs = Value::map([(
+                "grasp/frames",
+                Value::Array(vec![Value::from(header), map, Value::from(text)]),
+            )]);
+            let f = p.parse(&obs).unwrap();
+            // The plate alone, with what the thing of the task scored for it.
+            assert_eq!(f[0].objects.len(), 1);
+            assert!(f[0].relations.is_empty());
+            assert_eq!(f[1].objects.len(), 2);
+            // The header-aligned distribution keeps the task's `on`.
+            let [r] = &f[1].relations[..] else {
+                panic!("{:?}", f[1].relations)
+            };
+            let RelScores::Dist(d) = &r.scores else {
+                panic!("{r:?}")
+            };
+            assert_eq!(d.len(), 1);
+        }
+        assert_eq!((p.vocab.classes.len(), p.vocab.predicates.len()), before);
     }
 }

@@ -24,6 +24,8 @@
 
 pub mod env;
 pub mod frames;
+#[doc(hidden)]
+pub mod fuzzing;
 pub mod perception;
 pub mod status;
 pub mod task;

@@ -7,12 +7,15 @@
 //! runtime. [`ServedPerception::complete`] finds the image, checks it (numpy
 //! `uint8`, `H x W x 3` or `3 x H x W`), runs the model on a blocking thread (a model
 //! takes tens of milliseconds; the server's async workers keep serving other
-//! robots meanwhile) and inserts the resulting native frame, numbered after the
-//! request's predecessors, into the observation. Everything after that is the path
-//! of a robot-sent frame: [`crate::FrameParser`] reads and checks it.
+//! robots meanwhile) and gives back the resulting native frame as a record
+//! ([`FrameRecord`], numbered after the request's predecessors): no JSON text.
+//! Everything after that is the path of a robot-sent frame: [`crate::FrameParser`]
+//! checks it ([`FrameParser::parse_record`](crate::FrameParser::parse_record)) as the
+//! request's `grasp/frame`.
 
 use crate::frames::{FRAMES_KEY, FRAME_KEY};
 use grasp_bank::{DType, NdArray, Value};
+use grasp_core::input::FrameRecord;
 use std::sync::Arc;
 
 /// The observation key of the camera image by default (openpi's LIBERO and
@@ -34,16 +37,18 @@ pub struct RgbImage<'a> {
     pub rgb: &'a [u8],
 }
 
-/// A model that turns an image into one native frame.
+/// A model that turns an image into one native frame (a record: names, boxes and
+/// scores as the model gives them, checked by the task's reader).
 ///
 /// Implementations are shared by every connection (several robots at once), so
 /// `perceive` takes `&self` and must serialise or pool what cannot run twice at a
 /// time. It is called on a blocking thread.
 pub trait Perception: Send + Sync {
-    /// The native frame (the object of one JSON line of the native input: `frame`,
-    /// `t`, `objects`, optional `relations`) the model sees in `image`, numbered
-    /// `index`; an error in words when the model fails.
-    fn perceive(&self, image: RgbImage<'_>, index: u64) -> Result<serde_json::Value, String>;
+    /// The native frame (what one line of the native input holds: `frame`, `t`,
+    /// `objects`, optional `relations`; [`FrameRecord::from_frame`] makes it from a
+    /// [`grasp_core::Frame`]) the model sees in `image`, numbered `index`; an error in
+    /// words when the model fails.
+    fn perceive(&self, image: RgbImage<'_>, index: u64) -> Result<FrameRecord, String>;
 }
 
 /// A [`Perception`] and where it finds the image in an observation.
@@ -69,11 +74,11 @@ impl std::fmt::Debug for ServedPerception {
 }
 
 impl ServedPerception {
-    /// The observation to read frames from: `None` when the robot sent frames itself
-    /// (they win: the model is not run), else a copy of `obs` with `grasp/frame` set
-    /// to what the model sees in its image, numbered `index`. An error in words when
-    /// the image is missing or not an RGB `uint8` array, or the model fails.
-    pub async fn complete(&self, obs: &Value, index: u64) -> Result<Option<Value>, String> {
+    /// The frame of a request that sent none: `None` when the robot sent frames
+    /// itself (they win: the model is not run), else what the model sees in the
+    /// request's image, numbered `index`. An error in words when the image is missing
+    /// or not an RGB `uint8` array, or the model fails.
+    pub async fn complete(&self, obs: &Value, index: u64) -> Result<Option<FrameRecord>, String> {
         if obs.get(FRAME_KEY).is_some() || obs.get(FRAMES_KEY).is_some() {
             return Ok(None);
         }
@@ -93,9 +98,7 @@ impl ServedPerception {
         })
         .await
         .map_err(|e| format!("the perception thread failed: {e}"))??;
-        let mut out = obs.clone();
-        out.insert(FRAME_KEY, Value::from(frame.to_string().as_str()));
-        Ok(Some(out))
+        Ok(Some(frame))
     }
 
     /// The image array of `obs` under the key (module docs).
@@ -176,7 +179,7 @@ mod tests {
     struct Fake(Mutex<Vec<(u32, u32, u64)>>);
 
     impl Perception for Fake {
-        fn perceive(&self, img: RgbImage<'_>, index: u64) -> Result<serde_json::Value, String> {
+        fn perceive(&self, img: RgbImage<'_>, index: u64) -> Result<FrameRecord, String> {
             self.0.lock().unwrap().push((img.width, img.height, index));
             let i = img
                 .rgb
@@ -184,8 +187,11 @@ mod tests {
                 .position(|p| p == [255, 0, 0])
                 .ok_or("no red pixel")?;
             let (x, y) = ((i as u32 % img.width) as f64, (i as u32 / img.width) as f64);
-            Ok(serde_json::json!({"frame": index, "objects": [
+            let mut rec = FrameRecord::new();
+            rec.fill(&serde_json::json!({"frame": index, "objects": [
                 {"label": "hand", "box": [x, y, x + 1.0, y + 1.0], "score": 0.9}]}))
+                .map_err(|e| e.to_string())?;
+            Ok(rec)
         }
     }
 
@@ -199,6 +205,14 @@ mod tests {
             },
             fake,
         )
+    }
+
+    /// The first object's box of a perceived frame.
+    fn corners(rec: &FrameRecord) -> [f64; 4] {
+        rec.objs[0].bbox.corners.map(|c| match c {
+            grasp_core::input::Raw::F64(x) => x,
+            other => panic!("{other:?}"),
+        })
     }
 
     fn image(shape: Vec<usize>, data: Vec<u8>) -> Value {
@@ -218,9 +232,8 @@ mod tests {
         let mut px = vec![0u8; 24];
         px[18] = 255;
         let obs = Value::map([("observation/image", image(vec![2, 4, 3], px.clone()))]);
-        let out = rt().block_on(p.complete(&obs, 7)).unwrap().unwrap();
-        let text = out.get(FRAME_KEY).and_then(|v| v.as_str()).unwrap();
-        assert!(text.contains("[2.0,1.0,3.0,2.0]"), "{text}");
+        let rec = rt().block_on(p.complete(&obs, 7)).unwrap().unwrap();
+        assert_eq!(corners(&rec), [2.0, 1.0, 3.0, 2.0]);
         assert_eq!(fake.0.lock().unwrap()[0], (4, 2, 7));
         // The same image channels first, and nested under `images/cam`.
         let mut chw = vec![0u8; 24];
@@ -231,9 +244,8 @@ mod tests {
         }
         let (p, _) = served("images/cam");
         let obs = Value::map([("images", Value::map([("cam", image(vec![3, 2, 4], chw))]))]);
-        let out = rt().block_on(p.complete(&obs, 8)).unwrap().unwrap();
-        let text = out.get(FRAME_KEY).and_then(|v| v.as_str()).unwrap();
-        assert!(text.contains("[2.0,1.0,3.0,2.0]"), "{text}");
+        let rec = rt().block_on(p.complete(&obs, 8)).unwrap().unwrap();
+        assert_eq!(corners(&rec), [2.0, 1.0, 3.0, 2.0]);
     }
 
     #[test]

@@ -346,11 +346,11 @@ impl Session for TaskSession {
                     .map_err(BackendError::BadObservation)?,
                 None => None,
             };
-            let observation = perceived.as_ref().unwrap_or(observation);
-            let frames = self
-                .parser
-                .parse(observation)
-                .map_err(BackendError::BadObservation)?;
+            let frames = match &perceived {
+                Some(rec) => self.parser.parse_record(rec),
+                None => self.parser.parse(observation),
+            }
+            .map_err(BackendError::BadObservation)?;
             let tx = self
                 .tx
                 .as_ref()

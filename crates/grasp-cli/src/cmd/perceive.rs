@@ -479,7 +479,7 @@ impl grasp_serve::Perception for PerceiverPool {
         &self,
         img: grasp_serve::RgbImage<'_>,
         index: u64,
-    ) -> std::result::Result<serde_json::Value, String> {
+    ) -> std::result::Result<grasp_core::input::FrameRecord, String> {
         let mut lease = self.take();
         let p = lease.p.as_mut().expect("leased");
         let d = p
@@ -487,6 +487,6 @@ impl grasp_serve::Perception for PerceiverPool {
             .infer_rgb(img.width, img.height, img.rgb)
             .map_err(|e| format!("perception: {e}"))?;
         let f = d.to_frame(index, index as f64 / self.fps, &p.class_ids, &p.pred_ids);
-        Ok(grasp_core::output::frame_value(&f, &self.vocab))
+        Ok(grasp_core::input::FrameRecord::from_frame(&f, &self.vocab))
     }
 }

@@ -492,7 +492,8 @@ impl FrameBuilder {
         f.retain_objects(|o| o.class != UNKNOWN);
         // The last list restricted and what is left of it, so that the frame's
         // distributions keep sharing one list (and the scores are filtered in place).
-        let mut last: Option<(Arc<[PredId]>, Arc<[PredId]>)> = None;
+        type List = Arc<[PredId]>;
+        let mut last: Option<(List, List)> = None;
         let lists = &mut self.lists;
         let scratch = &mut self.scratch.list;
         f.relations.retain_mut(|r| match &mut r.scores {

@@ -165,7 +165,7 @@ pub(super) fn uint(v: View, at: &Location, field: &str) -> Result<u64, InputErro
 pub(super) fn uint_of(v: View) -> Option<u64> {
     match v {
         View::U64(u) => Some(u),
-        View::F64(f) if f.fract() == 0.0 && f >= 0.0 && f < 9.0e15 => Some(f as u64),
+        View::F64(f) if f.fract() == 0.0 && (0.0..9.0e15).contains(&f) => Some(f as u64),
         _ => None,
     }
 }
