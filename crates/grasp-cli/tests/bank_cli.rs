@@ -402,3 +402,43 @@ fn serving_unreachable_policies_suggests_sim_and_sim_takes_no_options() {
         text(&o)
     );
 }
+
+#[test]
+fn a_pretty_report_on_stdin_runs_as_the_file_does() {
+    // `grasp run --actions -` reads a pretty-printed report whole, as one JSON value
+    // turned into its actions (no second parse of its text): the same run as the file,
+    // and a malformed action named as before.
+    let b = bank(&["--perfect-skills"]);
+    let dir = tempfile::tempdir().unwrap();
+    sim_and_learn(dir.path(), "4");
+    let report = dir.path().join("out/report.json");
+    let url = format!("ws://127.0.0.1:{}", b.port);
+    let piped = |path: &std::path::Path| {
+        grasp()
+            .args(["run", "--actions", "-", "--bank", &url])
+            .stdin(std::fs::File::open(path).unwrap())
+            .output()
+            .unwrap()
+    };
+    let file = run(&["run", "--actions", report.to_str().unwrap(), "--bank", &url]);
+    let stdin = piped(&report);
+    assert!(file.status.success(), "{}", text(&file));
+    assert_eq!(stdin.status.code(), file.status.code(), "{}", text(&stdin));
+    assert_eq!(
+        String::from_utf8_lossy(&stdin.stdout),
+        String::from_utf8_lossy(&file.stdout)
+    );
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    v["actions"][0]["trigger"] = serde_json::json!(5);
+    let bad = dir.path().join("bad.json");
+    std::fs::write(&bad, serde_json::to_string_pretty(&v).unwrap()).unwrap();
+    let o = piped(&bad);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(
+        String::from_utf8_lossy(&o.stderr)
+            .contains("error: -: action 1: action 0: expected a relation"),
+        "{}",
+        text(&o)
+    );
+}

@@ -59,7 +59,15 @@ impl TaskAction {
     /// The actions of a report, or the one action of a stream line, from JSON text;
     /// the version is checked either way.
     pub fn from_json(text: &str) -> Result<Vec<TaskAction>, ReportError> {
-        let v: serde_json::Value = serde_json::from_str(text)?;
+        Self::from_value(serde_json::from_str(text)?)
+    }
+
+    /// The actions of a report, or the one action of a stream line, from its JSON
+    /// value (already parsed); the version is checked either way.
+    ///
+    /// # Errors
+    /// A record of another version, or one that is not the layout of its version.
+    pub fn from_value(v: serde_json::Value) -> Result<Vec<TaskAction>, ReportError> {
         if v.get("actions").is_some() {
             Ok(Self::from_report(&Report::from_value(v)?))
         } else {

@@ -193,6 +193,7 @@ pub fn run(a: Args) -> Result<()> {
         let mut lines: Box<dyn Iterator<Item = std::io::Result<String>>> = Box::new(input.lines());
         let mut first = String::new();
         let mut pending: Vec<String> = Vec::new();
+        let mut report: Option<Vec<TaskAction>> = None;
         for l in lines.by_ref() {
             let l = l?;
             if l.trim().is_empty() {
@@ -206,14 +207,22 @@ pub fn run(a: Args) -> Result<()> {
             for l in lines.by_ref() {
                 pending.push(l?);
             }
+            // Parsed once and read as a value: no text between.
             let v: serde_json::Value = serde_json::from_str(&pending.join("\n"))
                 .map_err(|e| BadInput(anyhow!("{label}: {e}")))?;
-            lines = Box::new(std::iter::once(Ok(v.to_string())));
+            report = Some(
+                TaskAction::from_value(v)
+                    .map_err(|e| BadInput(anyhow!("{label}: action 1: {e}")))?,
+            );
+            lines = Box::new(std::iter::empty());
         } else if !first.is_empty() {
             lines = Box::new(std::iter::once(Ok(first)).chain(lines));
         }
         let mut index = 0;
-        while let Some(actions) = next(&mut *lines, index)? {
+        while let Some(actions) = match report.take() {
+            Some(actions) => Some(actions),
+            None => next(&mut *lines, index)?,
+        } {
             for act in actions {
                 let r = o.run_action(index, &act).await;
                 print_result(&r);
