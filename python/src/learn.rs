@@ -2,7 +2,8 @@
 //! continuous scene graphs, Algorithm 1), read by grasp-core's frame reader, with the
 //! parameters, messages and outputs of `grasp learn`.
 
-use grasp_core::input::{Format, FrameReader, ReaderOptions};
+use crate::frame::{PyDe, PyDeError};
+use grasp_core::input::{Format, FrameReader, FrameRecord, ReaderOptions};
 use grasp_core::{LayerTable, Vocab};
 use grasp_learn::model::Merge;
 use grasp_learn::options::{input_record, report_extra};
@@ -108,6 +109,8 @@ struct Session<R> {
     learner: Option<Learner>,
     label: String,
     started: Instant,
+    /// The record pushed dicts are read into, reused from frame to frame.
+    record: FrameRecord,
 }
 
 impl<R: BufRead> Session<R> {
@@ -119,6 +122,7 @@ impl<R: BufRead> Session<R> {
             learner: None,
             label,
             started: Instant::now(),
+            record: FrameRecord::new(),
         }
     }
 
@@ -259,6 +263,57 @@ impl PyLearner {
             let n = s.push(frame)?;
             Ok(s.stream(n))
         });
+        r.map_err(|e| {
+            // A rejected frame ends the stream, as it ends `grasp learn`.
+            *self.session() = None;
+            bad(e)
+        })
+    }
+
+    /// Feeds one frame given as a Python object (a dict in the native contract, numpy
+    /// values in it taken; a header dict first is allowed), read straight into the
+    /// reader's record (no JSON text); returns the actions emitted at this frame as
+    /// action-stream JSON records. A `TypeError` for what `json.dumps` could not write,
+    /// which leaves the stream as it was; any other fault ends it.
+    fn push(&mut self, py: Python<'_>, frame: &Bound<'_, PyAny>) -> PyResult<Vec<String>> {
+        let s = self
+            .session()
+            .as_mut()
+            .ok_or_else(|| bad("the learner is finished"))?;
+        // A REACT dump is read as a JSON value; a native frame as a record.
+        let mut rec = std::mem::take(&mut s.record);
+        let filled = rec.fill(PyDe::new(frame));
+        let value = match filled {
+            Ok(()) if s.reader.builder().wants_value(&rec) => {
+                Some(serde::Deserialize::deserialize(PyDe::new(frame)))
+            }
+            Ok(()) => None,
+            Err(e) => Some(Err(e)),
+        };
+        let value: Option<Result<serde_json::Value, PyDeError>> = value;
+        let r: Result<Vec<String>, String> = match value {
+            Some(Err(PyDeError::Py(e))) => {
+                s.record = rec;
+                return Err(e);
+            }
+            Some(Err(PyDeError::Json(m))) => {
+                let e = s.reader.builder_mut().push_invalid_json(m);
+                Err(format!("{}: {e}", s.label))
+            }
+            Some(Ok(v)) => py.detach(|| match s.reader.builder_mut().push_value(&v) {
+                Ok(Some(f)) => s.push(f).map(|n| s.stream(n)),
+                Ok(None) => Ok(Vec::new()),
+                Err(e) => Err(format!("{}: {e}", s.label)),
+            }),
+            None => py.detach(|| match s.reader.builder_mut().push_record(&rec) {
+                Ok(Some(f)) => s.push(f).map(|n| s.stream(n)),
+                Ok(None) => Ok(Vec::new()),
+                Err(e) => Err(format!("{}: {e}", s.label)),
+            }),
+        };
+        if let Some(s) = self.session().as_mut() {
+            s.record = rec;
+        }
         r.map_err(|e| {
             // A rejected frame ends the stream, as it ends `grasp learn`.
             *self.session() = None;

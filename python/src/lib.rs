@@ -13,6 +13,7 @@
 use pyo3::prelude::*;
 
 mod eval;
+mod frame;
 mod learn;
 mod ocsort;
 mod plan;

@@ -184,3 +184,32 @@ def test_no_frames_is_an_error(tmp_path):
         grasp.learn(empty)
     with pytest.raises(OSError):
         grasp.learn(tmp_path / "missing.jsonl")
+
+
+def test_pushed_dicts_read_as_their_lines():
+    """A dict goes straight into the reader's record (no json.dumps): the frames and the
+    messages of its JSON line, tuples and numpy values taken; json.dumps's TypeError for
+    what it could not write, the stream left as it was; a NaN named by its field."""
+    bad = {"frame": 0, "objects": [{"id": 1, "label": "cup", "box": (10, 0, 5, np.int64(10)), "score": np.float32(0.5)}]}
+    with pytest.raises(ValueError) as from_dict:
+        grasp.Learner().push(bad)
+    line = json.dumps({"frame": 0, "objects": [{"id": 1, "label": "cup", "box": [10, 0, 5, 10], "score": 0.5}]})
+    with pytest.raises(ValueError) as from_line:
+        grasp.Learner().push(line)
+    assert str(from_dict.value) == str(from_line.value)
+    assert str(from_dict.value).startswith("<frames>: line 1 (frame 0), objects[0].box: x2 < x1")
+
+    learner = grasp.Learner()
+    with pytest.raises(TypeError, match="^set is not JSON serializable$"):
+        learner.push({"frame": 0, "objects": [], "extra": {1, 2}})
+    learner.push({"frame": 0, "objects": [{"label": "cup", "box": np.array([0.0, 0.0, 1.0, 1.0])}]})
+    assert learner.frames == 1
+    with pytest.raises(ValueError, match=r"line 2 \(frame 1\), objects\[0\]\.box\[2\]: null \(a NaN or missing value\?\)"):
+        learner.push({"frame": 1, "objects": [{"label": "cup", "box": [0.0, 0.0, float("nan"), 1.0]}]})
+
+    # A REACT dump given as a dict is read as the dump it is.
+    learner = grasp.Learner()
+    learner.push({"header": {"classes": ["hand", "cup"], "predicates": ["on", "holding"]}})
+    learner.push({"boxes": [[0, 0, 10, 10], [5, 5, 20, 20]], "pred_labels": [1, 2], "pred_scores": [0.9, 0.8],
+                  "rel_pair_idxs": [[0, 1]], "pred_rel_scores": [[0.5, 0.1, 0.4]]})
+    assert learner.frames == 1

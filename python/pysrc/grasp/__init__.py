@@ -59,7 +59,7 @@ _READER_KEYS = ("format", "fps", "lenient", "layers", "config", "name")
 
 
 def _json_default(o: Any) -> Any:
-    # numpy arrays and scalars in a frame dict become lists and numbers.
+    # numpy arrays and scalars in the options become lists and numbers.
     if hasattr(o, "tolist"):
         return o.tolist()
     raise TypeError(f"{type(o).__name__} is not JSON serializable")
@@ -130,16 +130,21 @@ class Learner:
 
     def push(self, frame: Frame) -> List[Dict[str, Any]]:
         """Feeds one frame (a dict in the native contract, or its JSON line; a header line
-        first is allowed). Returns the actions emitted at this frame, as the records of
-        ``grasp learn --actions-jsonl``. A bad frame raises :class:`ValueError` naming the
-        line (frames pushed so far, from 1), frame and field, and ends the stream."""
+        first is allowed). A dict is read straight into the reader's record, as its JSON
+        line would read (numpy arrays and scalars taken as ``tolist()`` gives them; a NaN
+        is a missing value, named by its field). Returns the actions emitted at this frame,
+        as the records of ``grasp learn --actions-jsonl``. A bad frame raises
+        :class:`ValueError` naming the line (frames pushed so far, from 1), frame and field,
+        and ends the stream; a value ``json.dumps`` could not write raises ``TypeError`` and
+        leaves the stream as it was."""
         if isinstance(frame, str):
-            line = frame.encode()
+            out = self._n.push_line(frame.encode())
         elif isinstance(frame, (bytes, bytearray)):
-            line = bytes(frame)
+            out = self._n.push_line(bytes(frame))
         else:
-            line = json.dumps(frame, default=_json_default).encode()
-        return [json.loads(a) for a in self._n.push_line(line)]
+            # Read straight into the reader's record, as json.dumps would write it.
+            out = self._n.push(frame)
+        return [json.loads(a) for a in out]
 
     @property
     def frames(self) -> int:

@@ -1,7 +1,7 @@
 """Type stubs of the Rust extension ``grasp._native`` (use the ``grasp`` package instead)."""
 
 from os import PathLike
-from typing import List, Optional, Tuple, Union
+from typing import Any, List, Optional, Tuple, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -66,6 +66,7 @@ class Learner:
         label: str = "<frames>",
     ) -> None: ...
     def push_line(self, line: bytes) -> List[str]: ...
+    def push(self, frame: Any) -> List[str]: ...
     @property
     def frames(self) -> int: ...
     def finish(self) -> LearnResult: ...
