@@ -42,8 +42,8 @@ unsafe impl GlobalAlloc for Counting {
 static A: Counting = Counting;
 
 /// A frame with ids, both kinds of relation, both kinds of distribution and unknown
-/// keys. (An unknown key holding nested arrays or objects costs one allocation per
-/// line: serde_json's stack for skipping them, in a deserializer made per line.)
+/// keys (a line with one is read by serde_json rather than the scanner: into the same
+/// reused record, its unknown values read through without a buffer).
 fn line(i: usize) -> String {
     let objects: Vec<String> = (0..12)
         .map(|k| {
@@ -66,7 +66,7 @@ fn line(i: usize) -> String {
             r#"{{"subject": 3, "object": 4, "scores": [0.{}, 0.5, 0.25]}}"#,
             i % 10
         ),
-        // Unknown keys on odd frames (the scanner hands those to the serde seeds).
+        // Unknown keys on odd frames (the scanner leaves those lines to serde_json).
         if i % 2 == 1 {
             r#"{"subject": 4, "object": 1, "predicate": "holding", "note": "x", "n": [1, 2]}"#
         } else {
