@@ -52,6 +52,7 @@ pub mod fuzzing;
 mod http;
 pub mod server;
 pub mod value;
+pub mod value_de;
 
 pub use bytes::Bytes;
 pub use client::{Client, ClientConfig, ClientError, Reply};

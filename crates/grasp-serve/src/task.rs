@@ -588,11 +588,11 @@ impl TaskRun {
                 .map_err(TaskFailure::BadObservation)?,
             None => None,
         };
-        let observation = perceived.as_ref().unwrap_or(observation);
-        let frames = self
-            .parser
-            .parse(observation)
-            .map_err(TaskFailure::BadObservation)?;
+        let frames = match &perceived {
+            Some(rec) => self.parser.parse_record(rec),
+            None => self.parser.parse(observation),
+        }
+        .map_err(TaskFailure::BadObservation)?;
         let body = self
             .body
             .as_mut()
