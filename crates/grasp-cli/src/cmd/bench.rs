@@ -481,6 +481,9 @@ fn goal_bench(a: GoalArgs) -> Result<()> {
             r.rate(r.plans)
         );
     })?;
+    println!(
+        "unsolvable: the learned domain has no plan from the shuffled start to the goal. One demonstration allows only the moves it implies (its schemas, lifted by kind), so a short one reaches few goals: longer demonstrations and --demos N (merged) reach more. step failed: a skill failed at the paper's rates and the replans, if any, ran out. plans: plans made per episode."
+    );
     Ok(())
 }
 
@@ -504,7 +507,7 @@ pub struct ModelsArgs {
     /// Repetitions (different demonstrations) per row; counts are pooled.
     #[arg(long, default_value_t = 20)]
     pub runs: u64,
-    /// The Python with n-sam installed [default: $GRASP_PYTHON, else .venv/bin/python, as
+    /// The Python with n-sam installed [default: $GRASP_PYTHON, else .venv/bin/python in the working directory or a folder above the grasp binary, as
     /// scripts/setup-python builds it].
     #[arg(long)]
     pub python: Option<PathBuf>,
@@ -514,12 +517,31 @@ pub struct ModelsArgs {
     pub sam_labels: String,
 }
 
+/// `.venv/bin/python` (what scripts/setup-python builds) in the working directory, else
+/// in a folder above the running binary (the checkout of `target/release/grasp`).
+fn checkout_venv() -> Option<PathBuf> {
+    let venv = |dir: &std::path::Path| dir.join(".venv/bin/python");
+    let cwd = std::env::current_dir().ok().map(|d| venv(&d));
+    let exe = std::env::current_exe().ok();
+    let above = exe
+        .iter()
+        .flat_map(|e| e.ancestors().skip(1))
+        .map(venv)
+        .collect::<Vec<_>>();
+    cwd.into_iter().chain(above).find(|p| p.is_file())
+}
+
 fn models_bench(a: ModelsArgs) -> Result<()> {
     let python = a
         .python
         .clone()
         .or_else(|| std::env::var_os("GRASP_PYTHON").map(PathBuf::from))
-        .unwrap_or_else(|| PathBuf::from(".venv/bin/python"));
+        .or_else(checkout_venv)
+        .ok_or_else(|| {
+            crate::BadInput(anyhow::anyhow!(
+                "grasp bench models needs a Python with n-sam: no .venv/bin/python in the working directory or a folder above the grasp binary; pass --python PATH or set GRASP_PYTHON (scripts/setup-python builds .venv in the checkout)"
+            ))
+        })?;
     let sam_labels = match a.sam_labels.as_str() {
         "class" => grasp_experiments::sam::Labels::Class,
         _ => grasp_experiments::sam::Labels::Reference,
