@@ -326,3 +326,40 @@ fn boxes_far_out_give_a_saturated_extent() {
         .collect();
     assert_eq!(extent, [i64::MIN, i64::MIN, i64::MAX, i64::MAX]);
 }
+
+/// The text of the PNG `tEXt` chunk with this keyword.
+fn png_text(png: &[u8], keyword: &str) -> Option<String> {
+    let mut at = 8;
+    while at + 8 <= png.len() {
+        let len = u32::from_be_bytes(png[at..at + 4].try_into().unwrap()) as usize;
+        let kind = &png[at + 4..at + 8];
+        let data = png.get(at + 8..at + 8 + len)?;
+        if kind == b"tEXt" {
+            if let Some(rest) = data.strip_prefix(keyword.as_bytes()) {
+                if let Some(text) = rest.strip_prefix(b"\0") {
+                    return Some(String::from_utf8_lossy(text).into_owned());
+                }
+            }
+        }
+        at += 12 + len;
+    }
+    None
+}
+
+/// docs/view.png is the demo of today's code: scripts/docs-view-png keeps the demo's
+/// domain in the picture, and it must be the domain `grasp demo` learns now.
+#[test]
+fn the_guides_picture_shows_the_domain_the_demo_learns_today() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let png = std::fs::read(root.join("docs/view.png")).unwrap();
+    let pictured = png_text(&png, "grasp-demo-domain")
+        .expect("docs/view.png has no grasp-demo-domain text chunk: run scripts/docs-view-png");
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("demo");
+    let o = run(&["demo", "--learn-only", "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        pictured == text(&out.join("domain.pddl")),
+        "docs/view.png shows another domain than the demo learns today: run scripts/docs-view-png"
+    );
+}

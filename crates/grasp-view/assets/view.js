@@ -78,12 +78,15 @@
     const ew = svg('rect', { class: 'ewin', y: 20, height: 8 }, g);
     const ep = svg('rect', { class: 'episode', y: 29, height: 7, 'data-index': i }, g);
     const mk = svg('rect', { class: 'action-mark', y: 17, height: 22, width: 6, 'data-index': i, 'data-schema': a.schema }, g);
+    // Each mark says which action it is: its number, as in the details and Phase II.
+    const lb = svg('text', { class: 'action-label', y: 15 }, g);
+    lb.textContent = String(a.index + 1);
     for (const e of [ep, mk]) {
       e.addEventListener('click', (ev) => { ev.stopPropagation(); select(i); });
       e.addEventListener('mousemove', (ev) => tip(ev, actionTip(a)));
       e.addEventListener('mouseleave', untip);
     }
-    return { a, pw, ew, ep, mk };
+    return { a, pw, ew, ep, mk, lb };
   });
 
   function niceStep(span, px) {
@@ -155,6 +158,8 @@
       const vis = x >= LABEL_W - 3 && x <= LABEL_W + plotW + 3;
       m.mk.setAttribute('x', x - 3);
       m.mk.setAttribute('visibility', vis ? 'visible' : 'hidden');
+      m.lb.setAttribute('x', x - 3);
+      m.lb.setAttribute('visibility', vis ? 'visible' : 'hidden');
     }
     if (selected >= 0) {
       const a = D.actions[selected];
@@ -383,6 +388,7 @@
       }
     }
     if (count > 300) html('div', `... and ${count - 300} more`, 'dim', rel);
+    if (count === 0) html('div', 'none yet: a relation is shown once state refinement confirms it (theta equal observations in a row), so the first frames after objects appear have none', 'note', rel);
   }
   {
     const tb = $('object-table');
@@ -430,7 +436,7 @@
       lab.textContent = `${a.index + 1}. ${a.outcome === 'done' ? 'done' : a.outcome.replace(/_/g, ' ')}${a.attempts > 1 ? ' (' + a.attempts + ' tries)' : ''}`;
       svg('line', { x1: x0, x2: x0, y1: 4, y2: 44, stroke: '#9aa3ad' }, g);
     }
-    const note = html('p', `${p.actions.length} actions, ${p.actions.reduce((n, a) => n + a.calls.length, 0)} skill calls over ${total} control steps; green: the skill's effects were seen on the live graph, red: not; grey: skipped (preconditions not seen) or no skill.`, 'note', root);
+    const note = html('p', `${p.actions.length} actions, ${p.actions.reduce((n, a) => n + a.calls.length, 0)} skill calls over ${total} control steps (the strip's axis: Phase II's control steps, each call as wide as its steps, not the demonstration's frames of the lanes above); green: the skill's effects were seen on the live graph, red: not; grey: skipped (preconditions not seen) or no skill.`, 'note', root);
     note.style.margin = '4px 0';
   }
   function showRun(r) {
