@@ -1,7 +1,7 @@
 //! The bank's bounds on what a registry, a backend or a peer may make it hold.
 //!
 //! Every bound is checked before the memory or time it guards is spent, and a value
-//! over it is an error whose text names the bound (the README lists them all). The
+//! over it is an error whose text names the bound (docs/limits.md lists them all). The
 //! bounds of an action chunk are the wire's ([`grasp_openpi::bounds`], re-exported
 //! here); the sizes of the wire (largest message, request head, nesting) and the
 //! connection and timeout settings are [`grasp_openpi::ServerConfig`]'s and

@@ -126,6 +126,27 @@ pub fn chain_text(e: &anyhow::Error) -> String {
 
 impl std::error::Error for ExitWith {}
 
+/// Checks the command line `args` (the program name first) against the `grasp` command's
+/// subcommands and flags without running it. The guide's test runs every `grasp` command
+/// that `README.md` and `docs/` show through it.
+///
+/// # Errors
+///
+/// The error clap would print for that command line (help and version requests too).
+pub fn check_args<I, T>(args: I) -> Result<(), clap::Error>
+where
+    I: IntoIterator<Item = T>,
+    T: Into<std::ffi::OsString> + Clone,
+{
+    Cli::try_parse_from(args).map(|_| ())
+}
+
+/// The `grasp` command's definition (subcommands, flags, help texts), for tools and tests
+/// that read it: the guide's test checks every flag the pages name against it.
+pub fn command() -> clap::Command {
+    <Cli as clap::CommandFactory>::command()
+}
+
 /// Runs the command line `args` (the program name first) as the `grasp` binary does:
 /// messages on standard output and error, the exit code returned.
 pub fn main_from<I, T>(args: I) -> u8

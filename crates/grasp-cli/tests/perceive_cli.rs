@@ -569,7 +569,7 @@ fn a_huge_declared_input_is_exit_2_naming_the_bound() {
 }
 
 /// Issue 25 row 17: a NaN in a model's output and a model file that is not ONNX are
-/// bad input (exit 2, as README's Limits say), not failures (exit 1).
+/// bad input (exit 2, as docs/limits.md says), not failures (exit 1).
 #[test]
 fn a_nan_output_and_a_file_that_is_not_onnx_are_exit_2() {
     let dir = tempfile::tempdir().unwrap();

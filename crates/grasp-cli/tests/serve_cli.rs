@@ -465,7 +465,7 @@ fn the_lerobot_robot_loop_disconnects_on_ctrl_c_and_on_a_dead_server() {
 fn the_lerobot_worker_checks_what_it_is_given() {
     // python/grasp-lerobot/tests/test_worker_checks.py (also a pytest file): processor
     // steps that are not LeRobot's, NaN / inf observations and chunks, /healthz not
-    // logged, and a robot's missing SDK named by its extra (the README's SO-101 line).
+    // logged, and a robot's missing SDK named by its extra (the SO-101 line of docs/serve.md).
     let dir = tempfile::tempdir().unwrap();
     let test = workspace().join("python/grasp-lerobot/tests/test_worker_checks.py");
     let o = Command::new(lerobot_python())
@@ -483,14 +483,14 @@ fn the_lerobot_worker_checks_what_it_is_given() {
 
 #[test]
 fn the_readmes_openpi_client_loop_drives_grasp_serve_to_done() {
-    // examples/openpi_loop.py, the loop the README shows, word for word.
+    // examples/openpi_loop.py, the loop docs/serve.md shows, word for word.
     let example = workspace().join("examples/openpi_loop.py");
     let code = std::fs::read_to_string(&example).unwrap();
     let body = &code[code.find("from openpi_client").unwrap()..];
-    let readme = std::fs::read_to_string(workspace().join("README.md")).unwrap();
+    let readme = std::fs::read_to_string(workspace().join("docs/serve.md")).unwrap();
     assert!(
         readme.contains(body.trim_end()),
-        "the README's openpi-client loop is not examples/openpi_loop.py's"
+        "docs/serve.md's openpi-client loop is not examples/openpi_loop.py's"
     );
     let dir = tempfile::tempdir().unwrap();
     sim_and_learn(dir.path(), "4", "3");

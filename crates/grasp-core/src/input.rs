@@ -1,6 +1,6 @@
 //! Readers for the frame streams grasp learns from.
 //!
-//! * the native JSON Lines format (README.md, "Input: native JSON Lines"): an optional
+//! * the native JSON Lines format (docs/learn.md, "Input: native JSON Lines"): an optional
 //!   header line, then one frame per line;
 //! * REACT / SGG-Benchmark PyTorch post-processor dumps, one JSON object per line:
 //!   `boxes` (N,4) xyxy, `pred_labels` (N,) 1-based, `pred_scores` (N,),

@@ -3,7 +3,7 @@
 //! reply, oldest first).
 //!
 //! Each frame is the same object as one line of the native JSON Lines input
-//! (README, "Input"): `frame` (strictly increasing, across requests too), optional
+//! (docs/learn.md, "Input"): `frame` (strictly increasing, across requests too), optional
 //! `t`, `objects` with `label`, `box`, `score` and optional `id`, optional
 //! `relations`. It may come as a msgpack map or as the JSON text of that line. A map
 //! is read straight into `grasp-core`'s [`FrameRecord`] (through `grasp-bank`'s

@@ -103,7 +103,7 @@ fn a_task_the_bank_has_no_skill_for_fails_and_a_bad_command_line_exits_2() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("usage: example-robot <bank-url>"));
 }
 
-/// The README's promise: a robot depends on `grasp-run` alone. Among the
+/// The promise of docs/phase2.md and ARCHITECTURE.md: a robot depends on `grasp-run` alone. Among the
 /// workspace's crates (grasp's), the example's normal dependencies are exactly
 /// `grasp-run`; the bank it is tested against, and the wire's server that serves
 /// it, are dev-dependencies.

@@ -6,7 +6,7 @@
 * A NaN or infinite state or image is refused naming its key (in a call and on the
   wire), and so is a policy's non-finite chunk.
 * ``GET /healthz`` polls are not logged.
-* A robot whose SDK is missing (the README's SO-101 line, without the ``feetech``
+* A robot whose SDK is missing (the SO-101 line of docs/serve.md, without the ``feetech``
   extra; a robot whose ``connect`` imports it) ends with an error naming the extra.
 
 Run with the LeRobot venv's Python (``cargo test -p grasp-cli --test serve_cli`` does),
@@ -273,7 +273,7 @@ def readme_commands(path, start):
 
 
 def test_the_readme_so101_line_names_the_feetech_extra():
-    cmds = [c for p in (ROOT / "README.md", ROOT / "python" / "grasp-lerobot" / "README.md")
+    cmds = [c for p in (ROOT / "docs" / "serve.md", ROOT / "python" / "grasp-lerobot" / "README.md")
             for c in readme_commands(p, "grasp-lerobot robot --robot.type=so101_follower")]
     assert len(cmds) == 2, cmds
     with tempfile.TemporaryDirectory() as tmp:
