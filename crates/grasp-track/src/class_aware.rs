@@ -29,6 +29,10 @@ pub struct ClassAwareOcSort {
 
 impl ClassAwareOcSort {
     /// A class-aware tracker; every class uses the same parameters.
+    ///
+    /// # Errors
+    ///
+    /// [`ConfigError`] when `cfg` fails [`OcSortConfig::validate`].
     pub fn new(cfg: OcSortConfig) -> Result<Self, ConfigError> {
         cfg.validate()?;
         Ok(Self {

@@ -108,6 +108,12 @@ impl OcSortConfig {
     /// and `min_hits` are within [`MAX_DELTA_T`], [`MAX_MAX_AGE`] and [`MAX_MIN_HITS`]. Other
     /// values (even odd ones such as `min_conf > det_thresh`) are accepted, as the reference
     /// accepts them.
+    ///
+    /// # Errors
+    ///
+    /// [`ConfigError::TooLarge`] when `delta_t`, `max_age` or `min_hits` is above its bound;
+    /// [`ConfigError::NotFinite`] when `det_thresh`, `iou_threshold`, `inertia` or `min_conf` is NaN or
+    /// infinite.
     pub fn validate(&self) -> Result<(), ConfigError> {
         for (field, value, max) in [
             ("delta_t", self.delta_t as u64, MAX_DELTA_T as u64),

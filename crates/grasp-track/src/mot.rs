@@ -432,6 +432,11 @@ fn checked(
 }
 
 /// Parses one line (`line_no` is 1-based, for the error). Blank lines give `Ok(None)`.
+///
+/// # Errors
+///
+/// [`MotError::Parse`] (with `line_no`) when the line is malformed: too few columns, a field
+/// that is not a finite number, a negative size, a bad frame, id or class.
 pub fn parse_line(line: &str, line_no: usize) -> Result<Option<MotLine>, MotError> {
     parse_fields(line).map_err(|kind| MotError::Parse {
         line: line_no,
@@ -441,6 +446,10 @@ pub fn parse_line(line: &str, line_no: usize) -> Result<Option<MotLine>, MotErro
 
 /// Parses a whole file's text into its lines (blank lines skipped; a UTF-8 byte-order mark
 /// at the start is skipped).
+///
+/// # Errors
+///
+/// [`MotError::Parse`] naming the first malformed line (see [`parse_line`]).
 pub fn parse_lines(text: &str) -> Result<Vec<MotLine>, MotError> {
     let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let mut out = Vec::new();
@@ -544,6 +553,11 @@ impl MotSequence {
 
 /// Parses `det.txt` text into a sequence (with the default [`MotLimits`]'s detections per
 /// frame).
+///
+/// # Errors
+///
+/// [`MotError::Parse`] naming the first malformed line (see [`parse_line`]), or the line
+/// that gives its frame more detections than the cap ([`ParseErrorKind::TooManyDetections`]).
 pub fn parse_det(text: &str) -> Result<MotSequence, MotError> {
     let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let mut s = SequenceBuilder::new(MotLimits::default().max_detections_per_frame);
@@ -629,6 +643,13 @@ impl SequenceBuilder {
 ///
 /// Lines that lie whole in the reader's buffer are parsed there; only a line cut by the
 /// buffer's end is copied (up to the cap) before it is parsed.
+///
+/// # Errors
+///
+/// [`MotError::Read`] when `input` fails; [`MotError::Parse`] naming the line that is
+/// malformed (see [`parse_line`]), longer than the cap ([`ParseErrorKind::LineTooLong`]), not UTF-8
+/// ([`ParseErrorKind::NotUtf8`]) or over its frame's cap of detections
+/// ([`ParseErrorKind::TooManyDetections`]).
 pub fn read_det<R: BufRead>(mut input: R, limits: &MotLimits) -> Result<MotSequence, MotError> {
     let cap = limits.max_line_bytes;
     let mut s = SequenceBuilder::new(limits.max_detections_per_frame);
@@ -751,6 +772,11 @@ fn read_capped<R: BufRead>(input: &mut R, buf: &mut Vec<u8>, cap: usize) -> io::
 }
 
 /// Reads and parses a `det.txt` file (streaming, with the default [`MotLimits`]).
+///
+/// # Errors
+///
+/// [`MotError::Io`] naming `path` when it cannot be opened or read; otherwise as
+/// [`read_det`].
 pub fn read_det_file(path: impl AsRef<Path>) -> Result<MotSequence, MotError> {
     let path = path.as_ref();
     let io_err = |source| MotError::Io {
@@ -850,6 +876,10 @@ pub fn run_sequence<T: MultiObjectTracker + ?Sized>(
 }
 
 /// Writes rows, one per line.
+///
+/// # Errors
+///
+/// The first [`io::Error`] of `w`.
 pub fn write_rows<W: Write>(mut w: W, rows: &[MotRow]) -> io::Result<()> {
     // The bytes of `writeln!(w, "{r}")` for each row, built without the formatting
     // machinery (a sixth of `grasp track`'s instructions went to it) straight into a buffer
@@ -1078,6 +1108,10 @@ fn push_scaled(out: &mut Vec<u8>, r: u64, dec: usize) {
 }
 
 /// Parses a tracks file's text (`frame,id,x,y,w,h,score,...`) into rows.
+///
+/// # Errors
+///
+/// [`MotError::Parse`] naming the first malformed line (see [`parse_line`]).
 pub fn parse_tracks(text: &str) -> Result<Vec<MotRow>, MotError> {
     Ok(parse_lines(text)?.iter().map(MotRow::from_line).collect())
 }

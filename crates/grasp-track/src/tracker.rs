@@ -194,6 +194,10 @@ pub struct OcSort {
 impl OcSort {
     /// A tracker with the given parameters (ids restart at 1, like `KalmanBoxTracker.count = 0`
     /// in `OCSort.__init__`).
+    ///
+    /// # Errors
+    ///
+    /// [`ConfigError`] when `cfg` fails [`OcSortConfig::validate`].
     pub fn new(cfg: OcSortConfig) -> Result<Self, ConfigError> {
         cfg.validate()?;
         Ok(Self {
