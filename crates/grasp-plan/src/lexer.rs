@@ -52,17 +52,32 @@ pub struct Token {
 ///
 /// Only printable ASCII is accepted inside words: PDDL names are ASCII, and refusing other
 /// characters early gives a precise position instead of a confusing error later on.
+///
+/// # Errors
+///
+/// [`ParseError`] at the first character outside a comment that is neither whitespace, a
+/// parenthesis nor printable ASCII.
 pub fn tokenize(text: &str) -> Result<Vec<Token>, ParseError> {
     lex(text, Pos { line: 1, col: 1 }, false)
 }
 
 /// [`tokenize`], keeping each `;` comment as a [`TokenKind::Comment`] token.
+///
+/// # Errors
+///
+/// [`ParseError`] at the first character outside a comment that is neither whitespace, a
+/// parenthesis nor printable ASCII.
 pub fn tokenize_with_comments(text: &str) -> Result<Vec<Token>, ParseError> {
     lex(text, Pos { line: 1, col: 1 }, true)
 }
 
 /// [`tokenize`] for text that starts at `start` of a larger text (a comment's contents),
 /// so that positions point into the larger text.
+///
+/// # Errors
+///
+/// [`ParseError`] at the first character outside a comment that is neither whitespace, a
+/// parenthesis nor printable ASCII.
 pub fn tokenize_at(text: &str, start: Pos) -> Result<Vec<Token>, ParseError> {
     lex(text, start, false)
 }

@@ -299,8 +299,12 @@ pub struct Solution {
     pub warnings: Diagnostics,
 }
 
-/// Checks and grounds a domain and problem. Fails with [`PlanError::Invalid`] when the check
-/// finds errors, or [`PlanError::LimitReached`] past `max_ground_actions`.
+/// Checks and grounds a domain and problem.
+///
+/// # Errors
+///
+/// [`PlanError::Invalid`] when the check finds errors; [`PlanError::LimitReached`] when
+/// grounding makes more than `max_ground_actions` actions.
 pub fn ground(
     domain: &impl AsDomain,
     problem: &impl AsProblem,
@@ -317,10 +321,14 @@ pub fn ground(
 ///
 /// Either may be a plain [`Domain`] / [`Problem`], as goal mode builds in memory, or a
 /// [`LoadedDomain`] / [`LoadedProblem`] read from text, whose diagnostics then carry
-/// positions. Returns [`PlanError::Invalid`] when the input has errors,
-/// [`PlanError::Unsolvable`] when the goal is provably unreachable, and
-/// [`PlanError::LimitReached`] when a limit of `options` stopped the search first, and
-/// [`PlanError::Cancelled`] when its [`Cancel`] flag was raised.
+/// positions.
+///
+/// # Errors
+///
+/// [`PlanError::Invalid`] when the input has errors, [`PlanError::Unsolvable`] when the goal
+/// is provably unreachable, [`PlanError::LimitReached`] when a limit of `options` stopped
+/// grounding or the search first, and [`PlanError::Cancelled`] when its [`Cancel`] flag was
+/// raised.
 pub fn plan(
     domain: &impl AsDomain,
     problem: &impl AsProblem,
@@ -371,6 +379,11 @@ fn read(path: &Path) -> Result<String, Error> {
 /// [`check_domain`], [`check_problem`] and [`plan`] given the result, name the file, line and
 /// column. The result dereferences to the [`Domain`]; [`LoadedDomain::into_inner`] drops the
 /// positions.
+///
+/// # Errors
+///
+/// [`Error::Io`] when the file cannot be read; [`Error::Parse`] (naming the file) when its
+/// text is not a domain in the supported PDDL subset.
 pub fn read_domain(path: &Path) -> Result<LoadedDomain, Error> {
     let name = path.display().to_string();
     let d = parse_domain_spanned(&read(path)?).map_err(|e| e.in_file(&name))?;
@@ -378,6 +391,11 @@ pub fn read_domain(path: &Path) -> Result<LoadedDomain, Error> {
 }
 
 /// Reads and parses a problem file, keeping positions (see [`read_domain`]).
+///
+/// # Errors
+///
+/// [`Error::Io`] when the file cannot be read; [`Error::Parse`] (naming the file) when its
+/// text is not a problem in the supported PDDL subset.
 pub fn read_problem(path: &Path) -> Result<LoadedProblem, Error> {
     let name = path.display().to_string();
     let p = parse_problem_spanned(&read(path)?).map_err(|e| e.in_file(&name))?;
@@ -385,12 +403,22 @@ pub fn read_problem(path: &Path) -> Result<LoadedProblem, Error> {
 }
 
 /// Reads a plan file (one `(action arg...)` per line).
+///
+/// # Errors
+///
+/// [`Error::Io`] when the file cannot be read; [`Error::Parse`] (naming the file) when a
+/// line is not an `(action arg...)` step.
 pub fn read_plan(path: &Path) -> Result<Plan, Error> {
     let name = path.display().to_string();
     Ok(parse_plan(&read(path)?).map_err(|e| e.in_file(name))?)
 }
 
 /// [`read_domain`] + [`read_problem`] + [`plan`].
+///
+/// # Errors
+///
+/// As [`read_domain`] and [`read_problem`] for either file, then [`Error::Plan`] as
+/// [`plan`] fails.
 pub fn plan_files(domain: &Path, problem: &Path, options: &PlanOptions) -> Result<Solution, Error> {
     let d = read_domain(domain)?;
     let p = read_problem(problem)?;

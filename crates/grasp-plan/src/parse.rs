@@ -574,12 +574,24 @@ fn once(seen: &mut Vec<String>, kw: &Ident) -> Result<(), ParseError> {
 }
 
 /// Parses a domain file's text.
+///
+/// # Errors
+///
+/// [`ParseError`] at the first place the text is not a domain in the supported PDDL subset:
+/// a character outside ASCII, unbalanced parentheses, a missing or duplicate section, an
+/// unsupported feature.
 pub fn parse_domain(text: &str) -> Result<Domain, ParseError> {
     parse_domain_spanned(text).map(LoadedDomain::into_inner)
 }
 
 /// Parses a domain file's text, keeping where each part was read (for diagnostics that
 /// point into the text; name the file with [`LoadedDomain::in_file`]).
+///
+/// # Errors
+///
+/// [`ParseError`] at the first place the text is not a domain in the supported PDDL subset:
+/// a character outside ASCII, unbalanced parentheses, a missing or duplicate section, an
+/// unsupported feature.
 pub fn parse_domain_spanned(text: &str) -> Result<LoadedDomain, ParseError> {
     let (top, triggers) = read_sexpr(text)?;
     let (dname, sections) = define(&top, "domain")?;
@@ -814,12 +826,24 @@ fn action(body: &[Sx], pos: Pos) -> Result<(Schema, SchemaSpans), ParseError> {
 }
 
 /// Parses a problem file's text.
+///
+/// # Errors
+///
+/// [`ParseError`] at the first place the text is not a problem in the supported PDDL subset:
+/// a character outside ASCII, unbalanced parentheses, a missing `(:domain ...)`, `(:init ...)` or
+/// `(:goal ...)` section, a duplicate section, an unsupported feature.
 pub fn parse_problem(text: &str) -> Result<Problem, ParseError> {
     parse_problem_spanned(text).map(LoadedProblem::into_inner)
 }
 
 /// Parses a problem file's text, keeping where each part was read (see
 /// [`parse_domain_spanned`]).
+///
+/// # Errors
+///
+/// [`ParseError`] at the first place the text is not a problem in the supported PDDL subset:
+/// a character outside ASCII, unbalanced parentheses, a missing `(:domain ...)`, `(:init ...)` or
+/// `(:goal ...)` section, a duplicate section, an unsupported feature.
 pub fn parse_problem_spanned(text: &str) -> Result<LoadedProblem, ParseError> {
     let (top, _) = read_sexpr(text)?;
     let (pname, sections) = define(&top, "problem")?;
@@ -937,6 +961,11 @@ pub fn parse_problem_spanned(text: &str) -> Result<LoadedProblem, ParseError> {
 
 /// Parses a plan as written by [`crate::Plan`]'s `Display`, Fast Downward or VAL users:
 /// one `(action arg...)` per line, `;` comments ignored.
+///
+/// # Errors
+///
+/// [`ParseError`] at the first character outside ASCII or the first step that is not a
+/// parenthesised `(action arg...)`.
 pub fn parse_plan(text: &str) -> Result<crate::Plan, ParseError> {
     let tokens = tokenize(text)?;
     let mut steps = Vec::new();

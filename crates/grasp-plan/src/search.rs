@@ -300,6 +300,12 @@ impl<'a> Space<'a> {
 }
 
 /// Searches `task` for a plan; returns the ground action ids in order and the counters.
+///
+/// # Errors
+///
+/// [`PlanError::Unsolvable`] when the goal is provably unreachable, [`PlanError::LimitReached`]
+/// when `options`' expansion or time limit stops the search first, [`PlanError::Cancelled`] when
+/// its cancel flag is raised.
 pub fn search(task: &Task, options: &PlanOptions) -> Result<(Vec<u32>, SearchStats), PlanError> {
     let (mut sp, root) = Space::new(task, options);
     if task.goal_unreachable {

@@ -105,6 +105,13 @@ fn show(positive: bool, (p, args): &GroundAtom) -> String {
 
 /// Simulates `plan` from the problem's initial state. Returns the final state's atoms
 /// (sorted, as `(pred arg...)` strings) when every step is applicable and the goal holds.
+///
+/// # Errors
+///
+/// The first failing step's [`ValidationError`]: [`UnknownAction`](ValidationError::UnknownAction),
+/// [`Arity`](ValidationError::Arity), [`UnknownObject`](ValidationError::UnknownObject),
+/// [`WrongType`](ValidationError::WrongType) or [`Precondition`](ValidationError::Precondition);
+/// [`ValidationError::Goal`] when every step applies but a goal literal is false at the end.
 pub fn validate_plan(
     domain: &Domain,
     problem: &Problem,
