@@ -204,6 +204,11 @@ impl Literal {
     /// Reads `pred(?a, ?b)`, `not pred(..)`, `!pred(..)`, `(pred ?a ?b)` or
     /// `(not (pred ?a ?b))`. Predicates and arguments (without their `?`) must be
     /// PDDL names ([`crate::is_symbol`]).
+    ///
+    /// # Errors
+    ///
+    /// [`LiteralSyntaxError`] (saying what is wrong) when `s` is none of these forms or a
+    /// predicate or argument is not a PDDL name.
     pub fn parse(s: &str) -> Result<Literal, LiteralSyntaxError> {
         let s = s.trim();
         if s.starts_with('(') {

@@ -194,11 +194,23 @@ fn check_version(v: &serde_json::Value) -> Result<(), ReportError> {
 
 impl Report {
     /// Reads a report, checking its version first.
+    ///
+    /// # Errors
+    ///
+    /// [`ReportError::Json`] when `text` is not JSON or not a report's layout; otherwise as
+    /// [`Report::from_value`].
     pub fn from_json(text: &str) -> Result<Report, ReportError> {
         Self::from_value(serde_json::from_str(text)?)
     }
 
     /// [`Report::from_json`] on parsed JSON.
+    ///
+    /// # Errors
+    ///
+    /// [`ReportError::NoVersion`] without a `"version"`, [`ReportError::Version`] for another
+    /// version, [`ReportError::Action`] naming a malformed action, [`ReportError::Json`] for a
+    /// malformed rest (or a non-integer `"version"`, a non-array `"actions"`), and
+    /// [`ReportError::UnknownObject`] when an action names an object missing from `"objects"`.
     pub fn from_value(mut v: serde_json::Value) -> Result<Report, ReportError> {
         check_version(&v)?;
         // Each action on its own, so that an error names the action.
@@ -261,11 +273,21 @@ fn current_version() -> u32 {
 
 impl StreamAction {
     /// Reads one stream line, checking its version.
+    ///
+    /// # Errors
+    ///
+    /// [`ReportError::Json`] when `text` is not JSON; otherwise as [`StreamAction::from_value`].
     pub fn from_json(text: &str) -> Result<StreamAction, ReportError> {
         Self::from_value(serde_json::from_str(text)?)
     }
 
     /// [`StreamAction::from_json`] on parsed JSON.
+    ///
+    /// # Errors
+    ///
+    /// [`ReportError::Version`] when it names another version, [`ReportError::Json`] when it is
+    /// not a stream line's layout (or its `"version"` is not an integer), and
+    /// [`ReportError::UnknownObject`] when the action names an object missing from `"objects"`.
     pub fn from_value(v: serde_json::Value) -> Result<StreamAction, ReportError> {
         if v.get("version").is_some() {
             check_version(&v)?;

@@ -187,6 +187,11 @@ fn tracks(t: &Timeline) -> (Vec<Value>, [i64; 4]) {
 
 /// The page's data object: the report's actions (with their windows from the
 /// timeline), schemas, objects, and the timeline's lanes and tracks.
+///
+/// # Errors
+///
+/// [`PageError::Mismatch`] when the timeline's actions are not the report's: another count,
+/// or an action whose frames differ.
 pub fn page_data(p: &PageInput) -> Result<Value, PageError> {
     let r = p.report;
     if let Some(t) = p.timeline {
@@ -330,6 +335,10 @@ pub fn page_data(p: &PageInput) -> Result<Value, PageError> {
 }
 
 /// Writes the page.
+///
+/// # Errors
+///
+/// As [`page_data`]; [`PageError::Io`] when `w` fails.
 pub fn write_page(p: &PageInput, w: &mut dyn Write) -> Result<(), PageError> {
     let data = page_data(p)?;
     // `<` never appears raw inside the data element, so no text closes it.

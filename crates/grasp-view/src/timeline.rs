@@ -96,6 +96,15 @@ fn bad(line: u64, message: impl Into<String>) -> TimelineError {
 
 impl Timeline {
     /// Reads a whole timeline file.
+    ///
+    /// # Errors
+    ///
+    /// [`TimelineError::Io`] when `r` fails; [`TimelineError::Bad`] naming the first line that is
+    /// over the cap, not UTF-8, not a record, out of order (no header first, another version, a
+    /// second header, a decreasing frame, an id out of sequence, a record after the end) or
+    /// inconsistent (a class, predicate, node or lane no earlier record named, a box with
+    /// x2 < x1 or y2 < y1, a relation of a node to itself); [`TimelineError::Empty`] for an
+    /// input without records; [`TimelineError::Cut`] when the end record is missing.
     pub fn read(mut r: impl BufRead) -> Result<Timeline, TimelineError> {
         let mut buf = Vec::new();
         let mut line = 0u64;
