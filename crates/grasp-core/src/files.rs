@@ -78,6 +78,11 @@ fn roll_back(done: &[(PathBuf, Option<PathBuf>)]) {
 /// new ones are removed, and the error is returned. Special targets (see the module
 /// docs) are written last, in place; if one fails, the regular files are rolled back
 /// too. On success the backups are deleted.
+///
+/// # Errors
+///
+/// The first [`io::Error`]: creating `dir`, a writer's own error, or a failed rename or
+/// in-place write (after the rollback above).
 pub fn write_all_atomic(dir: &Path, files: &[OutputFile<'_>]) -> io::Result<Vec<PathBuf>> {
     fs::create_dir_all(dir)?;
     let tag = unique_tag();
@@ -153,6 +158,11 @@ pub fn write_all_atomic(dir: &Path, files: &[OutputFile<'_>]) -> io::Result<Vec<
 
 /// Writes one file atomically: readers see the old contents or the new ones, never
 /// a partial file. The folder of `path` is created if missing.
+///
+/// # Errors
+///
+/// An [`io::Error`] of kind [`InvalidInput`](io::ErrorKind::InvalidInput) when `path` has no
+/// UTF-8 file name; otherwise as [`write_all_atomic`].
 pub fn write_atomic(
     path: &Path,
     write: impl Fn(&mut dyn Write) -> io::Result<()>,

@@ -18,7 +18,7 @@
 //! One record, one builder. A native frame, from whatever source, is first a
 //! [`FrameRecord`] (its fields as given, [`record`]) and then goes through the one
 //! [`FrameBuilder`] ([`builder`]), which applies every check and fills a
-//! [`Frame`](crate::Frame). [`FrameReader`] is the line framing around it (the cap,
+//! [`Frame`]. [`FrameReader`] is the line framing around it (the cap,
 //! the byte-order mark, UTF-8, a cut last line, blank lines, the header line); a JSON
 //! line is read into the record by a scanner of the plain line (`scan`), else by
 //! serde_json, and both only fill the record: neither checks, so the messages are one

@@ -104,6 +104,13 @@ pub fn normalize(name: &str) -> String {
 
 impl LayerTable {
     /// Parses a table in the TOML layout of `data/layers.toml`.
+    ///
+    /// # Errors
+    ///
+    /// [`LayerTableError::Toml`] when `text` is not TOML of that layout;
+    /// [`LayerTableError::UnknownLayer`], [`LayerTableError::UnknownOverrideLayer`] or
+    /// [`LayerTableError::UnknownDefault`] when a predicate, an override or `unknown_layer` names
+    /// no layer.
     pub fn from_toml(text: &str) -> Result<Self, LayerTableError> {
         let raw: RawTable = toml::from_str(text)?;
         let unknown = match raw.unknown_layer.as_deref() {

@@ -86,6 +86,10 @@ pub fn frame_value(f: &Frame, vocab: &Vocab) -> Value {
 }
 
 /// Writes a header line (when given) and one line per frame.
+///
+/// # Errors
+///
+/// The first [`io::Error`] of `w`.
 pub fn write_jsonl<'a, W: Write>(
     mut w: W,
     header: Option<&Header>,

@@ -2,7 +2,7 @@
 //!
 //! Every source of native frames fills a [`FrameRecord`] and hands it to the one
 //! builder ([`FrameBuilder`](super::FrameBuilder)), which applies every check (bounds,
-//! order, ids, distributions) and fills a [`Frame`](crate::Frame): a JSON line (the
+//! order, ids, distributions) and fills a [`Frame`]: a JSON line (the
 //! scanner, else serde_json), a msgpack map of a robot's request (`grasp-bank`'s
 //! `&Value` deserializer), a Python dict (`grasp._native`), a frame a model saw
 //! ([`FrameRecord::from_frame`]). So the checks and their messages are one code
@@ -193,7 +193,7 @@ pub struct FrameRecord {
     pub objects: Raw,
     /// `relations`: `Array` (items in [`FrameRecord::rels`]), absent, or another kind.
     pub relations: Raw,
-    /// Which of the REACT dump keys ([`Format::REACT_KEYS`]) the line has, one bit each.
+    /// Which of the REACT dump keys (`Format::REACT_KEYS`) the line has, one bit each.
     pub react_keys: u8,
     /// The items of `objects`.
     pub objs: Vec<ObjectRecord>,
@@ -310,7 +310,7 @@ impl FrameRecord {
         push_text(&mut self.text, s)
     }
 
-    /// The first REACT key the line has, in [`Format::REACT_KEYS`] order.
+    /// The first REACT key the line has, in `Format::REACT_KEYS` order.
     pub fn react_key(&self) -> Option<&'static str> {
         Format::REACT_KEYS
             .iter()
