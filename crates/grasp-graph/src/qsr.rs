@@ -33,7 +33,6 @@
 
 use grasp_core::{ClassId, Frame, Layer, PredId, RelScores, Relation, Vocab};
 use serde::{Deserialize, Serialize};
-use std::fmt;
 
 /// Predicate names produced by the QSR source (in the default layer table, `left_of`
 /// normalises to `left of`, and so on).
@@ -122,19 +121,18 @@ impl Default for QsrConfig {
 }
 
 /// An invalid [`QsrConfig`].
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("qsr config: {0}")]
 pub struct QsrConfigError(pub String);
-
-impl fmt::Display for QsrConfigError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "qsr config: {}", self.0)
-    }
-}
-
-impl std::error::Error for QsrConfigError {}
 
 impl QsrConfig {
     /// Checks the numeric parameters.
+    ///
+    /// # Errors
+    ///
+    /// [`QsrConfigError`] naming the first parameter out of its range: `holding_iou` outside
+    /// (0, 1], `inside.margin` outside [0, 0.5), a sector `half_angle_deg` outside (0, 90],
+    /// `min_score` outside [0, 1].
     pub fn validate(&self) -> Result<(), QsrConfigError> {
         let bad = |m: String| Err(QsrConfigError(m));
         if !(self.holding_iou > 0.0 && self.holding_iou <= 1.0) {
