@@ -122,6 +122,11 @@ impl Bank {
     }
 
     /// Resolves a request to a skill index ([`crate::matching`] rules).
+    ///
+    /// # Errors
+    ///
+    /// As [`matching::by_name`] when `skill` is given, else as [`matching::by_prompt`];
+    /// [`MatchError::Missing`] when neither is.
     pub fn resolve(&self, skill: Option<&str>, prompt: Option<&str>) -> Result<usize, MatchError> {
         match (skill, prompt) {
             (Some(name), _) => matching::by_name(name, &self.skills),
@@ -219,6 +224,13 @@ impl BankBuilder {
 
     /// Validates the skills, constructs the missing backends, then loads every
     /// distinct backend (concurrently) and fails if any does not load.
+    ///
+    /// # Errors
+    ///
+    /// [`BankError::Empty`] without skills; [`BankError::Registry`] when a skill is invalid or
+    /// clashes with an earlier one; [`BankError::UnknownKind`] when no factory builds its backend
+    /// kind; [`BankError::Backend`] when the factory fails; [`BankError::Load`] when a backend does
+    /// not load; [`BankError::Metadata`] when the metadata map cannot be encoded.
     pub async fn build(self) -> Result<Bank, BankError> {
         if self.entries.is_empty() {
             return Err(BankError::Empty);

@@ -64,6 +64,10 @@ pub const DEFAULT_MIN_SCORE: f64 = 0.3;
 const STOP_WORDS: &[&str] = &["the", "a", "an", "of", "to", "from", "and", "please", "up"];
 
 /// The index of the skill with exactly this name.
+///
+/// # Errors
+///
+/// [`MatchError::UnknownSkill`] when no skill has that name.
 pub fn by_name(name: &str, skills: &[SkillSpec]) -> Result<usize, MatchError> {
     skills
         .iter()
@@ -75,6 +79,11 @@ pub fn by_name(name: &str, skills: &[SkillSpec]) -> Result<usize, MatchError> {
 }
 
 /// The index of the skill whose instruction the prompt matches (rules 2.1 to 2.3).
+///
+/// # Errors
+///
+/// [`MatchError::NoMatch`] when no rule matches and the best token overlap is zero or below
+/// `min_score`; [`MatchError::Ambiguous`] when several skills share the best overlap.
 pub fn by_prompt(prompt: &str, skills: &[SkillSpec], min_score: f64) -> Result<usize, MatchError> {
     if let Some(i) = skills
         .iter()

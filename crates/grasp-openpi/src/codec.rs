@@ -76,12 +76,24 @@ const MAX_DEPTH: usize = 64;
 
 /// Decodes one msgpack value that must span the whole input (bin values are
 /// copied out of `bytes`).
+///
+/// # Errors
+///
+/// [`CodecError::Truncated`] when the input ends inside a value, [`CodecError::TrailingBytes`]
+/// after it, [`CodecError::InvalidMarker`] for a byte that starts no msgpack value,
+/// [`CodecError::InvalidUtf8`] for a str that is not UTF-8, [`CodecError::TooDeep`] past 64
+/// levels of nesting, and [`CodecError::BadNdArray`] or [`CodecError::UnsupportedDtype`] for a
+/// msgpack-numpy array whose fields, size or dtype are wrong.
 pub fn decode(bytes: &[u8]) -> Result<Value, CodecError> {
     run_decoder(bytes, None)
 }
 
 /// Decodes a received message without copying: bin values and array data are
 /// slices sharing `bytes`' buffer.
+///
+/// # Errors
+///
+/// As [`decode`].
 pub fn decode_bytes(bytes: &Bytes) -> Result<Value, CodecError> {
     run_decoder(bytes, Some(bytes))
 }
@@ -134,6 +146,11 @@ impl EncodeBuf for BytesMut {
 }
 
 /// Encodes a value.
+///
+/// # Errors
+///
+/// [`CodecError::TooLong`] when a str, bin, array, map or ext has more than `u32::MAX` bytes
+/// or items.
 pub fn encode(value: &Value) -> Result<Vec<u8>, CodecError> {
     let mut out = Vec::new();
     encode_into(value, &mut out)?;
@@ -141,6 +158,10 @@ pub fn encode(value: &Value) -> Result<Vec<u8>, CodecError> {
 }
 
 /// Encodes a value, appending to `out` (reserving the whole size first).
+///
+/// # Errors
+///
+/// As [`encode`].
 pub fn encode_into<O: EncodeBuf>(value: &Value, out: &mut O) -> Result<(), CodecError> {
     out.reserve(size_hint(value));
     put_value(value, out)

@@ -274,6 +274,10 @@ impl DType {
 
     /// Parses a numpy dtype string: `<f4`, `|u1`, `>i8`, `=f8`, or without the order
     /// character (`f4`). Returns the type and whether the data is big-endian.
+    ///
+    /// # Errors
+    ///
+    /// [`CodecError::UnsupportedDtype`] for any other string.
     pub fn parse_numpy(s: &str) -> Result<(DType, bool), CodecError> {
         let unsupported = || CodecError::UnsupportedDtype(s.to_owned());
         let (big, code) = match s.as_bytes().first() {
@@ -363,6 +367,11 @@ pub struct NdArray {
 
 impl NdArray {
     /// Wraps raw little-endian C-order bytes; checks that their length fits the shape.
+    ///
+    /// # Errors
+    ///
+    /// [`CodecError::BadNdArray`] when the shape's size overflows or `data` is not
+    /// `product(shape) * itemsize` bytes long.
     pub fn new(
         dtype: DType,
         shape: Vec<usize>,
@@ -387,6 +396,11 @@ impl NdArray {
     }
 
     /// Builds an array from typed elements (C order).
+    ///
+    /// # Errors
+    ///
+    /// [`CodecError::BadNdArray`] when `values` does not fill `shape` exactly (see
+    /// [`NdArray::new`]).
     pub fn from_slice<T: Element>(shape: Vec<usize>, values: &[T]) -> Result<NdArray, CodecError> {
         let mut data = Vec::with_capacity(values.len() * T::DTYPE.itemsize());
         for &v in values {

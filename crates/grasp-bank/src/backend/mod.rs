@@ -152,6 +152,10 @@ pub(crate) fn opt<'a>(skill: &'a SkillSpec, key: &str) -> Option<&'a toml::Value
 /// Refuses the options of a skill's `backend` table that its kind does not know
 /// (`known`), so a typo cannot fall back to a default. For backend factories,
 /// including those registered outside this crate.
+///
+/// # Errors
+///
+/// [`BackendError::Config`] naming the first option not in `known`.
 pub fn check_keys(skill: &SkillSpec, known: &[&str]) -> Result<(), BackendError> {
     for k in skill.backend.options.keys() {
         if !known.contains(&k.as_str()) {

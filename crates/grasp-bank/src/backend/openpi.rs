@@ -77,6 +77,11 @@ impl OpenpiConfig {
     }
 
     /// Reads the options of a skill's `backend` table (module docs).
+    ///
+    /// # Errors
+    ///
+    /// [`BackendError::Config`] naming the option that is unknown, missing (`url`), of the wrong
+    /// type, not a `ws://` URL or out of range.
     pub fn from_skill(skill: &SkillSpec) -> Result<OpenpiConfig, BackendError> {
         check_keys(
             skill,

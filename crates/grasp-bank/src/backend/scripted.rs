@@ -68,6 +68,11 @@ impl Default for ScriptedConfig {
 
 impl ScriptedConfig {
     /// Reads the options of a skill's `backend` table (see the module docs).
+    ///
+    /// # Errors
+    ///
+    /// [`BackendError::Config`] naming the option that is unknown, of the wrong type, too large
+    /// (beyond the bank's bounds on horizon, dim, chunk size and delay) or out of range.
     pub fn from_skill(skill: &SkillSpec) -> Result<ScriptedConfig, BackendError> {
         check_keys(
             skill,

@@ -150,6 +150,11 @@ pub struct Registry {
 impl Registry {
     /// A registry of skills built in code; validates each, and that names and
     /// instructions are unique ([`SkillSpec::check_distinct`]).
+    ///
+    /// # Errors
+    ///
+    /// The first skill's [`RegistryError::Field`] ([`SkillSpec::validate`]), or
+    /// [`RegistryError::Duplicate`] / [`RegistryError::DuplicateInstruction`].
     pub fn new(skills: Vec<SkillSpec>) -> Result<Registry, RegistryError> {
         for (i, s) in skills.iter().enumerate() {
             s.validate()?;
@@ -159,6 +164,11 @@ impl Registry {
     }
 
     /// Reads a registry file.
+    ///
+    /// # Errors
+    ///
+    /// [`RegistryError::Io`] when the file cannot be read; otherwise as
+    /// [`Registry::from_toml_str`].
     pub fn load(path: &Path) -> Result<Registry, RegistryError> {
         let text = std::fs::read_to_string(path).map_err(|source| RegistryError::Io {
             path: path.to_owned(),

@@ -87,6 +87,14 @@ fn split(e: PathError) -> (Option<String>, String) {
 
 impl Registry {
     /// Parses registry TOML (format in the [module docs](super)).
+    ///
+    /// # Errors
+    ///
+    /// [`RegistryError::Toml`] when `text` is not TOML; [`RegistryError::Top`] for a malformed
+    /// top-level table; [`RegistryError::Empty`] without skills; [`RegistryError::Field`] naming the
+    /// skill and field that is missing or invalid (see [`SkillSpec::validate`]);
+    /// [`RegistryError::Duplicate`] or [`RegistryError::DuplicateInstruction`] when two skills share
+    /// a name or an instruction.
     pub fn from_toml_str(text: &str) -> Result<Registry, RegistryError> {
         let root: toml::Table = text.parse()?;
         let raw: RawRegistry =

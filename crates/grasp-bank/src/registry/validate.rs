@@ -23,6 +23,10 @@ impl SkillSpec {
     /// Checks the invariants the TOML reader checks (for specs built in code): PDDL
     /// names, a non-empty instruction, distinct parameters, every `?variable` of a
     /// literal declared, positive limits and action width.
+    ///
+    /// # Errors
+    ///
+    /// [`RegistryError::Field`] naming the first field that breaks one of these invariants.
     pub fn validate(&self) -> Result<(), RegistryError> {
         let err = |field: &str, message: String| RegistryError::Field {
             skill: self.name.clone(),
@@ -105,6 +109,10 @@ impl SkillSpec {
     /// ([`RegistryError::Duplicate`]) or instruction, compared as prompt matching
     /// compares them (case, whitespace and a trailing `.`/`!` ignored:
     /// [`RegistryError::DuplicateInstruction`]).
+    ///
+    /// # Errors
+    ///
+    /// [`RegistryError::Duplicate`] or [`RegistryError::DuplicateInstruction`], as above.
     pub fn check_distinct(&self, earlier: &[SkillSpec]) -> Result<(), RegistryError> {
         if earlier.iter().any(|s| s.name == self.name) {
             return Err(RegistryError::Duplicate {
