@@ -1,8 +1,9 @@
 //! `eval_actions` and `eval_domain`: the two scores of `grasp eval` (learned actions
-//! against a simulator's ground truth, paper Table IV; a learned domain against a
-//! reference domain), returned as JSON in the layout of `grasp eval --json`.
+//! against a demonstration's ground truth, paper Table IV; a learned domain against a
+//! reference domain), by grasp-eval's scorers, returned as JSON in the layout of `grasp
+//! eval --json`.
 
-use grasp_sim::{score_demo, GroundTruth, Tally};
+use grasp_eval::{GroundTruth, ReportScores};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
@@ -27,22 +28,20 @@ pub fn eval_actions(
         )));
     }
     let label = |v: &[String], i: usize, d: &str| v.get(i).cloned().unwrap_or_else(|| d.into());
-    let mut tally = Tally::default();
-    let mut demos = Vec::new();
+    let mut scores = ReportScores::default();
     for (i, (t, r)) in truths.iter().zip(&reports).enumerate() {
         let (tl, rl) = (
             label(&truth_labels, i, "<truth>"),
             label(&report_labels, i, "<report>"),
         );
-        let truth: GroundTruth = serde_json::from_str(t)
+        let truth = GroundTruth::from_json(t)
             .map_err(|e| bad(format!("{tl}: not a ground truth file: {e}")))?;
         let report = grasp_domain::Report::from_json(r).map_err(|e| bad(format!("{rl}: {e}")))?;
-        let learned = grasp_experiments::pipeline::report_keys(&report);
-        let s = score_demo(&learned, &truth.action_keys());
-        tally.add(&s);
-        demos.push(serde_json::json!({"report": rl, "tp": s.tp, "fp": s.fp, "fn": s.fn_, "all_right": s.all_right}));
+        scores.add(rl, &report, &truth);
     }
-    serde_json::to_string(&serde_json::json!({"demos": demos, "total": tally.summary()}))
+    // Through a serde_json::Value, whose objects keep their keys sorted, as grasp eval's.
+    serde_json::to_value(&scores)
+        .and_then(|v| serde_json::to_string(&v))
         .map_err(bad)
 }
 
@@ -55,7 +54,7 @@ pub fn eval_domain(
     reference: &crate::plan::PyDomain,
 ) -> PyResult<String> {
     let s = py
-        .detach(|| grasp_sim::model_score::score(learned.domain(), reference.domain()))
+        .detach(|| grasp_eval::model_score::score(learned.domain(), reference.domain()))
         .map_err(bad)?;
     serde_json::to_string(&s).map_err(bad)
 }

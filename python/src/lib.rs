@@ -6,7 +6,11 @@
 //! * [`ocsort`]: `OCSort`, grasp-track's OC-SORT with boxmot's array layout.
 //! * [`learn`]: `Learner` and `learn_file`, grasp-learn's streaming Phase I (paper III).
 //! * [`plan`]: `Domain`, `Problem`, `parse_domain`, `parse_problem`, `plan` (grasp-plan).
-//! * [`eval`]: `eval_actions`, `eval_domain`, the scores of `grasp eval`.
+//! * [`eval`]: `eval_actions`, `eval_domain`, the scores of `grasp eval` (grasp-eval).
+//!
+//! The extension links the libraries only, not the command line: the `grasp` command of
+//! pip users is the binary of the `grasp-cli` wheel (`python/grasp-cli`), which
+//! `grasp._cli` runs.
 
 use pyo3::prelude::*;
 
@@ -56,13 +60,5 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(plan::plan, m)?)?;
     m.add_function(wrap_pyfunction!(eval::eval_actions, m)?)?;
     m.add_function(wrap_pyfunction!(eval::eval_domain, m)?)?;
-    m.add_function(wrap_pyfunction!(cli_main, m)?)?;
     Ok(())
-}
-
-/// Runs the `grasp` command line `args` (program name first) in this process, the GIL
-/// released; returns its exit code.
-#[pyfunction]
-fn cli_main(py: Python<'_>, args: Vec<String>) -> u8 {
-    py.detach(|| grasp_cli::main_from(args))
 }

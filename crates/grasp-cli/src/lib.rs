@@ -1,6 +1,7 @@
 //! `grasp`: one subcommand per job. The libraries return typed errors; this crate
 //! owns the messages and exit codes (0 success, 1 failure, 2 bad usage or input). The
-//! binary (`main.rs`) and the Python package's `grasp` command both call [`main_from`].
+//! binary (`main.rs`) calls [`main_from`]; the Python package's `grasp` command is this
+//! binary, shipped as the `grasp-cli` wheel (`python/grasp-cli`).
 
 mod cmd;
 mod progress;

@@ -114,6 +114,17 @@ impl Vocab {
     }
 }
 
+/// Whether a name is the background class of a scene-graph vocabulary (`__background__`,
+/// `background`, `__bg__` or `bg`, in any case, spaces around ignored): the name in a
+/// model's metadata or a scene-graph ground truth that is no class or predicate. (The
+/// REACT dump readers of [`crate::input`] accept the first three, as the dumps spell them.)
+pub fn is_background(name: &str) -> bool {
+    matches!(
+        name.trim().to_ascii_lowercase().as_str(),
+        "__background__" | "background" | "__bg__" | "bg"
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -26,10 +26,10 @@ pub enum Error {
     Reference(grasp_plan::ParseError),
     /// A learned domain could not be scored literal by literal (a bound of the scorer).
     #[error(transparent)]
-    Score(#[from] grasp_sim::model_score::ScoreError),
+    Score(#[from] grasp_eval::ScoreError),
     /// A learned domain could not be scored at the transition level.
     #[error(transparent)]
-    Transitions(#[from] crate::transitions::TransitionError),
+    Transitions(#[from] grasp_eval::TransitionError),
     /// The SAM baseline could not be run.
     #[error(transparent)]
     Sam(#[from] crate::sam::SamError),

@@ -4,7 +4,7 @@
 //!
 //! Modules:
 //! - [`pipeline`]: Phase I on in-memory frames and learned actions in the comparable form
-//!   of `grasp_sim::score` (shared with `grasp demo` and `grasp eval`).
+//!   of `grasp_eval::action_score` (shared with `grasp demo`).
 //! - [`stream`]: the synthetic long stream and the wall time and peak memory of a child
 //!   `grasp learn` on it.
 //! - [`sweep`]: Phase I accuracy over seeds per task length, and the noise sweep.
@@ -13,8 +13,6 @@
 //!   as its robot-side client.
 //! - [`goal`]: goal-mode reproduction, with and without replanning.
 //! - [`models`]: learned domains scored against the true dinner-table domain.
-//! - [`transitions`]: which pick-and-place moves a learned domain allows, against the
-//!   table's true dynamics (transition-level precision, recall and F1).
 //! - [`sam`]: the baseline beside grasp, n-sam's SAM learner on the true states and
 //!   action labels of the same demonstrations (PyPI `n-sam`, run through Python).
 //! - [`par`]: the one way work runs in parallel (threads, or tokio tasks), results in
@@ -34,7 +32,6 @@ pub mod stream;
 pub mod sweep;
 pub mod table4;
 pub mod table4_served;
-pub mod transitions;
 mod wait4;
 
 pub use error::Error;

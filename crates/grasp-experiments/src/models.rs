@@ -6,9 +6,9 @@
 use crate::error::{Error, Result};
 use crate::pipeline::learn_domain;
 use crate::sam::{self, Labels, Skeleton};
-use crate::transitions::{self, TableDynamics, TransitionScore, TransitionSummary};
 use grasp_domain::Domain;
-use grasp_sim::model_score::{self, ModelScore};
+use grasp_eval::model_score::{self, ModelScore};
+use grasp_eval::transitions::{self, TransitionScore, TransitionSummary};
 use serde::Serialize;
 use std::path::PathBuf;
 
@@ -36,7 +36,7 @@ pub struct LearnerRow {
     /// delete effects): counts pooled over the runs, micro scores of the pooled
     /// counts, macro scores averaged over the runs.
     pub parts: Vec<model_score::PartSummary>,
-    /// Transition-level counts pooled over the runs ([`crate::transitions`]), with the
+    /// Transition-level counts pooled over the runs ([`grasp_eval::transitions`]), with the
     /// precision, recall and F1 of the pooled counts.
     pub transitions: TransitionSummary,
 }
@@ -53,7 +53,7 @@ pub struct ModelsRow {
 }
 
 fn scored(d: &Domain, reference: &Domain) -> Result<(ModelScore, TransitionScore)> {
-    let t = transitions::score(d, &TableDynamics::dinner())?;
+    let t = transitions::score(d, &grasp_sim::dinner::table_dynamics())?;
     Ok((model_score::score(d, reference)?, t))
 }
 
@@ -62,7 +62,7 @@ fn scored(d: &Domain, reference: &Domain) -> Result<(ModelScore, TransitionScore
 /// domain.
 pub fn group(cfg: &ModelsConfig, n: u64) -> Result<ModelsRow> {
     let reference =
-        grasp_plan::parse_domain(model_score::DINNER_REFERENCE).map_err(Error::Reference)?;
+        grasp_plan::parse_domain(grasp_sim::dinner::REFERENCE).map_err(Error::Reference)?;
     let skel = Skeleton::new(&reference, cfg.sam_labels);
     let scores = crate::par::map_seeds(0..cfg.runs, cfg.jobs, |run| -> Result<_> {
         let seeds: Vec<u64> = (0..n).map(|d| 50_000 + run * 100 + d).collect();

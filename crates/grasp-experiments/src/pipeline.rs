@@ -1,11 +1,10 @@
-//! Phase I on simulated demonstrations, shared by the drivers and by `grasp demo` and
-//! `grasp eval`: learn from in-memory frames, put learned actions in the comparable form
-//! of `grasp_sim::score`, and learn one domain from several demonstrations.
+//! Phase I on simulated demonstrations, shared by the drivers and by `grasp demo`: learn
+//! from in-memory frames, put learned actions in the comparable form of
+//! `grasp_eval::action_score`, and learn one domain from several demonstrations.
 
 use grasp_core::{Frame, LayerTable, Triple, Vocab};
-use grasp_domain::Report;
+use grasp_eval::ActionKey;
 use grasp_learn::{LearnConfig, LearnError, Learned, Learner};
-use grasp_sim::ActionKey;
 
 /// Runs the whole of Phase I (alpha, tracking, relations, both graphs, Algorithm 1)
 /// over `frames`.
@@ -49,36 +48,6 @@ pub fn action_keys(learned: &Learned, vocab: &Vocab) -> Vec<ActionKey> {
             ActionKey::new(
                 vocab.predicate_name(a.trigger.predicate),
                 &class(a.trigger.object),
-                rel(&a.pre),
-                rel(&a.add),
-                rel(&a.del),
-            )
-        })
-        .collect()
-}
-
-/// The actions of a report written by `grasp learn`, at class level.
-pub fn report_keys(report: &Report) -> Vec<ActionKey> {
-    // Report::from_json checked that every object named is in the table.
-    let class = |name: &str| {
-        report
-            .objects
-            .get(name)
-            .map_or("unknown", |o| o.class.as_str())
-    };
-    let rel = |v: &[grasp_domain::Atom]| {
-        v.iter()
-            .map(|t| (t.predicate.clone(), class(t.object().unwrap_or_default())))
-            .collect::<Vec<_>>()
-    };
-    report
-        .actions
-        .iter()
-        .map(|r| {
-            let a = &r.action;
-            ActionKey::new(
-                &a.trigger.predicate,
-                class(a.trigger.object().unwrap_or_default()),
                 rel(&a.pre),
                 rel(&a.add),
                 rel(&a.del),

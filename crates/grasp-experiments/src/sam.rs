@@ -374,10 +374,10 @@ pub fn learn(skel: &Skeleton, truths: &[GroundTruth], python: &Path) -> Result<D
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::transitions;
+    use grasp_eval::transitions;
 
     fn reference() -> Domain {
-        grasp_plan::parse_domain(grasp_sim::model_score::DINNER_REFERENCE).unwrap()
+        grasp_plan::parse_domain(grasp_sim::dinner::REFERENCE).unwrap()
     }
 
     fn truth(seed: u64) -> GroundTruth {
@@ -488,7 +488,7 @@ mod tests {
         // SAM is safe: every action it saw has the true from-place as a positive
         // precondition and the true add and delete; one demonstration of 4 moves gives
         // at most 4 transitions, all true.
-        let s = transitions::score(&d, &transitions::TableDynamics::dinner()).unwrap();
+        let s = transitions::score(&d, &grasp_sim::dinner::table_dynamics()).unwrap();
         assert_eq!(s.fp, 0, "{:?}", s.wrong);
         let distinct: BTreeSet<(String, String, String)> = t
             .actions

@@ -5,8 +5,9 @@
 use crate::error::Result;
 use crate::pipeline::{action_keys, learn_frames};
 use grasp_core::LayerTable;
+use grasp_eval::{ActionKey, DemoScore, Tally};
 use grasp_learn::LearnConfig;
-use grasp_sim::{ActionKey, DemoScore, NoiseConfig, ScenarioConfig, Tally};
+use grasp_sim::{NoiseConfig, ScenarioConfig};
 use serde::Serialize;
 use std::ops::Range;
 
@@ -46,7 +47,7 @@ pub fn score_scenario(
         let mut vocab = demo.vocab.clone();
         let learned = learn_frames(demo.frames, &mut vocab, config, &table)?;
         let keys = action_keys(&learned, &vocab);
-        let score = grasp_sim::score_demo(&keys, &truth);
+        let score = grasp_eval::score_demo(&keys, &truth);
         let miss = (!score.all_right).then(|| Miss {
             seed,
             score: score.clone(),

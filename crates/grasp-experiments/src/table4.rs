@@ -146,7 +146,7 @@ pub fn learn_episode(spec: &EpisodeSpec) -> Result<LearnedEpisode> {
         &grasp_core::LayerTable::default_table(),
     )?;
     let keys = action_keys(&learned, &vocab);
-    let actions_right = grasp_sim::score_demo(&keys, &truth).all_right;
+    let actions_right = grasp_eval::score_demo(&keys, &truth).all_right;
     let model = grasp_learn::ActionModel::build(&learned, &vocab, "dinner");
     let actions =
         grasp_run::TaskAction::from_report(&model.report(&vocab, serde_json::Value::Null));

@@ -11,8 +11,6 @@
 //! * [`runtime`]: ONNX Runtime through `ort`, the shared library loaded at run time.
 //! * [`source`]: frames from a video (an `ffmpeg` subprocess), image files, or a stream
 //!   of images on standard input.
-//! * [`sgg_eval`]: Recall@K and mean Recall@K of a scene-graph model against a COCO-style
-//!   scene-graph ground truth, by Scene-Graph-Benchmark's rules.
 //!
 //! Nothing here links ONNX Runtime at build time: the library is opened when a model is
 //! loaded ([`runtime::Runtime::load`]), so a build without a model needs none.
@@ -25,7 +23,6 @@ pub mod letterbox;
 pub mod meta;
 pub mod nms;
 pub mod runtime;
-pub mod sgg_eval;
 pub mod source;
 
 pub use decode::{Detection, Detections, RelationOut};

@@ -5,6 +5,7 @@
 //! the outputs are 1-based. Ultralytics exports store `names` as a Python dict literal,
 //! `{0: 'person', 1: 'bicycle'}`, and `imgsz` as `[640, 640]`.
 
+use grasp_core::vocab::is_background;
 use thiserror::Error;
 
 /// A metadata value that could not be read.
@@ -32,14 +33,6 @@ pub fn json_names(key: &str, value: &str) -> Result<Vec<String>, MetaError> {
         return Err(err(key, "the list of names is empty"));
     }
     Ok(v)
-}
-
-/// Whether a name is the background class of a scene-graph vocabulary.
-pub fn is_background(name: &str) -> bool {
-    matches!(
-        name.trim().to_ascii_lowercase().as_str(),
-        "__background__" | "background" | "__bg__" | "bg"
-    )
 }
 
 /// Names indexed by the model's 1-based labels: the list as is when it starts with the

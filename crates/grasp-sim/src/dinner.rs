@@ -30,9 +30,11 @@ use crate::scene::{
     true_action, true_object, Finish, Script, Span,
 };
 use crate::traj::{move_frames, Path, Pt};
-use crate::truth::{ObjectRelation, TrueRelation};
 use crate::{check_count, check_fps, Demo, SimError};
 use grasp_core::{BBox, ClassId, Frame, Layer, NodeId, Object, RelScores, Vocab};
+use grasp_domain::pred_name;
+use grasp_eval::transitions::TableDynamics;
+use grasp_eval::truth::{ObjectRelation, TrueRelation};
 use grasp_graph::qsr::{self, QsrConfig, QsrSource};
 use serde::{Deserialize, Serialize};
 
@@ -47,6 +49,28 @@ pub const HAND: &str = "hand";
 pub const PLATE: &str = "plate";
 /// Image size in pixels.
 pub const IMAGE: (f64, f64) = (640.0, 480.0);
+
+/// The true model of the table, as PDDL: pick any of fork, knife and spoon from anywhere
+/// and place it left of, right of or inside the plate (the reference of `grasp eval
+/// --reference` and `grasp bench models`, `data/dinner_reference.pddl`).
+pub const REFERENCE: &str = include_str!("../data/dinner_reference.pddl");
+
+/// The true pick-and-place dynamics of the table, for the transition score
+/// ([`grasp_eval::transitions`]): fork, knife and spoon, from below (the loading area),
+/// left of, right of or inside the plate to left of, right of or inside it.
+pub fn table_dynamics() -> TableDynamics {
+    let name = |p: Place| pred_name(p.predicate());
+    TableDynamics {
+        movables: OBJECTS.iter().map(|s| s.to_string()).collect(),
+        agent: HAND.to_owned(),
+        support: PLATE.to_owned(),
+        places: [Place::Loading, Place::Left, Place::Right, Place::Inside]
+            .into_iter()
+            .map(name)
+            .collect(),
+        targets: Place::TARGETS.into_iter().map(name).collect(),
+    }
+}
 
 /// True ids: hand 1, plate 2, the movable objects 3, 4, ... in loading-area order
 /// (fork 3, knife 4, spoon 5 on the default table).

@@ -33,9 +33,9 @@ use crate::scene::{
     true_action, true_object, Finish, Script, Span,
 };
 use crate::traj::{min_jerk, move_frames, Path, Pt};
-use crate::truth::{ObjectRelation, TrueRelation};
 use crate::{check_count, check_fps, Demo, SimError};
 use grasp_core::{BBox, ClassId, Dist, Frame, Layer, NodeId, PredId, RelScores, Relation, Vocab};
+use grasp_eval::truth::{ObjectRelation, TrueRelation};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 

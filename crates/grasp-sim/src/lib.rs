@@ -12,11 +12,10 @@
 //!   IV-B).
 //! * [`noise`]: the simulated detector (jitter, misses, occlusions, false positives,
 //!   label confusions, scores, threshold alpha).
-//! * [`truth`]: the true action sequence and per-frame relations.
-//! * [`score`]: learned actions against the truth (TP / FP / FN, action accuracy).
-//! * [`model_score`]: a learned PDDL domain against a reference one (the dinner
-//!   table's true domain ships as [`model_score::DINNER_REFERENCE`]), per action and
-//!   part, micro and macro precision and recall.
+//! * the ground truth: the true action sequence and per-frame relations, the record
+//!   [`GroundTruth`] (`truth.json`) of `grasp-eval`, whose scorers compare the learner
+//!   with it; the dinner table's true domain ([`dinner::REFERENCE`]) and its
+//!   pick-and-place dynamics ([`dinner::table_dynamics`]) for the domain scores.
 //! * [`traj`]: minimum-jerk movements along paths with rounded corners.
 //! * [`rng`]: the seeded generator, one independent stream per concern.
 //! * [`world`]: the dinner table as a world a robot acts in, watched by the same
@@ -36,26 +35,28 @@
 
 pub mod dinner;
 pub mod kitchen;
-pub mod model_score;
 pub mod noise;
 pub mod rng;
 mod scene;
-pub mod score;
 pub mod skills;
 pub mod traj;
-pub mod truth;
+mod truth;
 pub mod world;
 
 pub use dinner::{DinnerConfig, DinnerTask, DinnerTiming, Place};
 pub use kitchen::{KitchenConfig, KitchenTask, KitchenTiming, SggNoise};
-pub use noise::{Confusion, NoiseConfig, NoiseStats, ScoreDist};
-pub use score::{score_demo, score_demos, ActionKey, DemoScore, Tally, TallySummary};
+// The ground truth the simulator writes is grasp-eval's record.
+pub use grasp_eval::truth::{
+    FrameTruth, GroundTruth, NoiseStats, ObjectRelation, TrueAction, TrueBox, TrueObject,
+    TrueRelation,
+};
+pub use noise::{Confusion, NoiseConfig, ScoreDist};
 pub use skills::{OutcomeModel, SkillKind};
-pub use truth::{FrameTruth, GroundTruth, ObjectRelation, TrueAction, TrueObject, TrueRelation};
 pub use world::{SimView, World, WorldConfig};
 
 use grasp_core::input::Header;
 use grasp_core::{Frame, Vocab};
+use grasp_eval::ActionKey;
 use serde::{Deserialize, Serialize};
 use std::io::{self, Write};
 use thiserror::Error;
@@ -131,12 +132,12 @@ impl Demo {
         grasp_core::output::write_jsonl(w, Some(&self.header), &self.frames, &self.vocab)
     }
 
-    /// Writes the ground truth as pretty JSON.
+    /// Writes the ground truth as pretty JSON ([`GroundTruth::write_json`]).
     pub fn write_truth<W: Write>(&self, w: W) -> serde_json::Result<()> {
-        serde_json::to_writer_pretty(w, &self.truth)
+        self.truth.write_json(w)
     }
 
-    /// The true action sequence in the comparable form of [`score`].
+    /// The true action sequence in the comparable form of [`grasp_eval::action_score`].
     pub fn truth_keys(&self) -> Vec<ActionKey> {
         self.truth.action_keys()
     }

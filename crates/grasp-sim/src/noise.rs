@@ -20,6 +20,7 @@
 use crate::rng::SimRng;
 use crate::SimError;
 use grasp_core::{BBox, ClassId, Object, Vocab};
+use grasp_eval::truth::NoiseStats;
 use serde::{Deserialize, Serialize};
 
 /// A beta distribution given by its mean and concentration (`a + b`).
@@ -201,30 +202,6 @@ impl NoiseConfig {
             .validate("noise.false_positive_score")?;
         Ok(())
     }
-}
-
-/// What the detector did over a demonstration, to check the noise against the config
-/// and to report it next to the learner's results.
-#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
-pub struct NoiseStats {
-    /// Frames generated.
-    pub frames: u64,
-    /// True objects in view, summed over frames.
-    pub true_instances: u64,
-    /// True objects that came out as detections (after the threshold).
-    pub detected: u64,
-    /// Dropped by a random miss (not counting occlusions).
-    pub missed: u64,
-    /// Dropped because occluded.
-    pub occluded: u64,
-    /// True detections dropped by the threshold alpha.
-    pub below_alpha: u64,
-    /// True detections that came out with the wrong class.
-    pub confused: u64,
-    /// False positives drawn, and those that passed the threshold.
-    pub false_positives_drawn: u64,
-    /// False positives that passed the threshold.
-    pub false_positives_kept: u64,
 }
 
 /// One true object in one frame, for the detector.

@@ -7,16 +7,17 @@
 //! between the dinner table and the kitchen is the scene (who moves, where things
 //! rest, which relation source); this module holds what does not.
 
-use crate::noise::{NoiseStats, TrueBox as DetBox};
+use crate::noise::TrueBox as DetBox;
 use crate::rng::SimRng;
 use crate::traj::Pt;
-use crate::truth::{
-    run_around, FrameTruth, GroundTruth, ObjectRelation, TrueAction, TrueBox, TrueObject,
-    TrueRelation,
-};
+use crate::truth::{describe, run_around};
 use crate::{Demo, SimError};
 use grasp_core::input::Header;
 use grasp_core::{BBox, ClassId, Frame, Layer, NodeId, Vocab};
+use grasp_eval::truth::{
+    FrameTruth, GroundTruth, NoiseStats, ObjectRelation, TrueAction, TrueBox, TrueObject,
+    TrueRelation,
+};
 
 /// Checks a timing section: every duration in [0, 600] s, every speed > 0 px/s, the
 /// variability in [0, 0.5]; the first fault is reported, in that order.
@@ -263,7 +264,7 @@ pub(crate) fn true_action(
         del: vec![from],
         description: String::new(),
     };
-    a.describe();
+    describe(&mut a);
     a
 }
 

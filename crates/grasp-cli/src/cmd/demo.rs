@@ -6,9 +6,10 @@ use crate::{write_json, OutputFile};
 use anyhow::{Context, Result};
 use grasp_core::files::write_all_atomic;
 use grasp_core::LayerTable;
+use grasp_eval::score_demo;
 use grasp_learn::{ActionModel, LearnConfig, Learner, TimelineOptions, TimelineRecorder};
 use grasp_run::TaskAction;
-use grasp_sim::{score_demo, ScenarioConfig};
+use grasp_sim::ScenarioConfig;
 use std::path::PathBuf;
 use std::time::Instant;
 

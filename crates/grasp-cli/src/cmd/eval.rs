@@ -2,7 +2,7 @@
 
 use crate::BadInput;
 use anyhow::{anyhow, Context, Result};
-use grasp_sim::{score_demo, GroundTruth, Tally};
+use grasp_eval::{GroundTruth, ReportScores};
 use std::path::PathBuf;
 
 /// Score learned actions against the ground truth, per demonstration and over all; or
@@ -70,17 +70,17 @@ fn read_domain(p: &std::path::Path) -> Result<grasp_plan::Domain> {
 fn model_scores(reference: &std::path::Path, domains: &[PathBuf], json: bool) -> Result<()> {
     let r = read_domain(reference)?;
     let mut all = Vec::new();
-    let table = grasp_experiments::transitions::TableDynamics::dinner();
+    let table = grasp_sim::dinner::table_dynamics();
     for d in domains {
         let learned = read_domain(d)?;
-        let s = grasp_sim::model_score::score(&learned, &r).map_err(|e| {
+        let s = grasp_eval::model_score::score(&learned, &r).map_err(|e| {
             BadInput(anyhow!(
                 "{} against {}: {e}",
                 d.display(),
                 reference.display()
             ))
         })?;
-        let t = grasp_experiments::transitions::score_against(&learned, &r, &table)
+        let t = grasp_eval::transitions::score_against(&learned, &r, &table)
             .map_err(|e| BadInput(anyhow!("{}: {e}", d.display())))?;
         if !json {
             println!("{} against {}:", d.display(), reference.display());
@@ -153,8 +153,7 @@ pub fn run(a: Args) -> Result<()> {
         ))
         .into());
     }
-    let mut tally = Tally::default();
-    let mut rows = Vec::new();
+    let mut scores = ReportScores::default();
     for (t, r) in a.truth.iter().zip(&a.report) {
         let truth: GroundTruth = serde_json::from_value(read_json(t)?)
             .map_err(|e| BadInput(anyhow!("{}: not a ground truth file: {e}", t.display())))?;
@@ -162,43 +161,37 @@ pub fn run(a: Args) -> Result<()> {
             std::fs::read_to_string(r).with_context(|| format!("reading {}", r.display()))?;
         let report = grasp_domain::Report::from_json(&text)
             .map_err(|e| BadInput(anyhow!("{}: {e}", r.display())))?;
-        let learned = grasp_experiments::pipeline::report_keys(&report);
-        let s = score_demo(&learned, &truth.action_keys());
-        tally.add(&s);
-        rows.push((r.display().to_string(), s));
+        scores.add(r.display().to_string(), &report, &truth);
     }
     if a.json {
-        let demos: Vec<_> = rows
-            .iter()
-            .map(|(r, s)| serde_json::json!({"report": r, "tp": s.tp, "fp": s.fp, "fn": s.fn_, "all_right": s.all_right}))
-            .collect();
+        // Through a serde_json::Value, whose objects keep their keys sorted.
         println!(
             "{}",
-            serde_json::to_string_pretty(
-                &serde_json::json!({"demos": demos, "total": tally.summary()})
-            )?
+            serde_json::to_string_pretty(&serde_json::to_value(&scores)?)?
         );
         return Ok(());
     }
     println!("{:>4} {:>4} {:>4} {:>6}  report", "TP", "FP", "FN", "right");
-    for (r, s) in &rows {
+    for d in &scores.demos {
         println!(
-            "{:>4} {:>4} {:>4} {:>6}  {r}",
-            s.tp,
-            s.fp,
-            s.fn_,
-            if s.all_right { "yes" } else { "no" }
+            "{:>4} {:>4} {:>4} {:>6}  {}",
+            d.tp,
+            d.fp,
+            d.fn_,
+            if d.all_right { "yes" } else { "no" },
+            d.report
         );
     }
+    let total = &scores.total;
     println!(
         "total: TP {} FP {} FN {}; precision {:.3}, recall {:.3}, action accuracy {:.3} ({} demonstrations)",
-        tally.tp,
-        tally.fp,
-        tally.fn_,
-        tally.precision(),
-        tally.recall(),
-        tally.action_accuracy(),
-        rows.len()
+        total.tally.tp,
+        total.tally.fp,
+        total.tally.fn_,
+        total.precision,
+        total.recall,
+        total.action_accuracy,
+        scores.demos.len()
     );
     Ok(())
 }
@@ -240,14 +233,14 @@ pub struct SggArgs {
 fn eval_sgg(a: SggArgs) -> Result<()> {
     use grasp_core::input::{FrameReader, ReaderOptions};
     use grasp_core::RelScores;
-    use grasp_perceive::sgg_eval::{self, norm, Scored, Triplet};
+    use grasp_eval::sgg::{self, norm, Scored, Triplet};
     use std::io::BufRead;
     if a.k.is_empty() || a.k.contains(&0) {
         return Err(BadInput(anyhow!("--k: give positive Ks")).into());
     }
     let text = std::fs::read_to_string(&a.truth)
         .map_err(|e| BadInput(anyhow!("reading {}: {e}", a.truth.display())))?;
-    let gt = sgg_eval::GroundTruth::from_json(&text)
+    let gt = sgg::GroundTruth::from_json(&text)
         .map_err(|e| BadInput(anyhow!("{}: {e}", a.truth.display())))?;
     let open = || {
         std::fs::File::open(&a.frames)
@@ -296,7 +289,7 @@ fn eval_sgg(a: SggArgs) -> Result<()> {
             continue;
         };
         let vocab = reader.vocab();
-        let ranked = sgg_eval::rank(
+        let ranked = sgg::rank(
             frame
                 .relations
                 .iter()
@@ -337,7 +330,7 @@ fn eval_sgg(a: SggArgs) -> Result<()> {
             }
         );
     }
-    let s = sgg_eval::evaluate(&gt, &preds, &a.k);
+    let s = sgg::evaluate(&gt, &preds, &a.k);
     if a.json {
         println!("{}", serde_json::to_string_pretty(&s)?);
         return Ok(());

@@ -18,12 +18,11 @@
 //! `(inside ?x ?p)` agree whatever the variables are called. A learned schema without
 //! a reference counterpart counts only false positives, a reference schema that no
 //! learned one matches only false negatives.
+//!
+//! The simulated dinner table's true domain, to score against, ships with the simulator
+//! (`grasp_sim::dinner::REFERENCE`, `crates/grasp-sim/data/dinner_reference.pddl`).
 
 use grasp_domain::{Atom, Domain, Literal, Schema};
-
-/// The true model of the simulated dinner table: pick any of fork, knife and spoon
-/// from anywhere and place it left of, right of or inside the plate.
-pub const DINNER_REFERENCE: &str = include_str!("../data/dinner_reference.pddl");
 use serde::Serialize;
 use std::collections::{BTreeMap, BTreeSet};
 
@@ -596,11 +595,6 @@ mod tests {
             assert!(s.actions.iter().all(|a| a.found_in != "both"), "{other}");
         }
         let s = score(&r, &r).unwrap();
-        assert_eq!(s.total.fp + s.total.fn_, 0);
-        // the shipped reference against itself is perfect too
-        let d = grasp_plan::parse_domain(DINNER_REFERENCE).unwrap();
-        let s = score(&d, &d).unwrap();
-        assert_eq!(s.actions.len(), 3);
         assert_eq!(s.total.fp + s.total.fn_, 0);
     }
 

@@ -24,6 +24,7 @@
 //! `subject_id`, `object_id` naming annotation ids, `predicate_id`); `relations` and
 //! `predicate_categories` are accepted as other names of the last two.
 
+use grasp_core::vocab::is_background;
 use grasp_core::BBox;
 use serde::Deserialize;
 use std::collections::HashMap;
@@ -221,7 +222,7 @@ impl GroundTruth {
             .rel_categories
             .iter()
             .map(|c| norm(&c.name))
-            .filter(|n| !crate::meta::is_background(n))
+            .filter(|n| !is_background(n))
             .collect();
         Ok(GroundTruth { images, predicates })
     }

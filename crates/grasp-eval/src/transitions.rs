@@ -1,17 +1,19 @@
 //! Transition-level scoring of a learned domain: which pick-and-place moves it allows,
-//! against the true dynamics of the simulated dinner table.
+//! against the true dynamics of a table (the simulated dinner table's, for `grasp eval
+//! --reference`).
 //!
-//! Literal-level scores ([`grasp_sim::model_score`]) count the preconditions and effects a
+//! Literal-level scores ([`crate::model_score`]) count the preconditions and effects a
 //! learner got right, but two domains with the same counts can behave very differently: a
 //! missing delete leaves an object in two places at once, a missing precondition lets an
 //! action fire where it should not, a schema lifted to the object's kind moves classes it
 //! was never shown with. What a planner or the orchestrator sees is the set of moves a
 //! domain allows, so this scorer measures that set.
 //!
-//! The table's truth ([`TableDynamics::dinner`]): a hand picks any of fork, knife and spoon
-//! from any place (the loading area below the plate, left of, right of or inside the plate)
-//! and puts it left of, right of or inside the plate, somewhere else than it was: 3 classes
-//! x 9 = 27 transitions `(class, from, to)`.
+//! A table's truth is a [`TableDynamics`]; the simulated dinner table's
+//! (`grasp_sim::dinner::table_dynamics`): a hand picks any of fork, knife and spoon from
+//! any place (the loading area below the plate, left of, right of or inside the plate) and
+//! puts it left of, right of or inside the plate, somewhere else than it was: 3 classes x 9
+//! = 27 transitions `(class, from, to)`.
 //!
 //! For each class `c` and from-place `f` the scorer builds one state: an object of class `c`
 //! at `f` relative to the plate, the other objects in the loading area (below the plate),
@@ -34,10 +36,9 @@
 //! the state. Schemas with or without an agent parameter, with or without negative
 //! preconditions, are grounded as they are.
 
-use grasp_domain::{class_types, object_name, pred_name, Atom, Domain, ObjectKind, Problem};
+use grasp_domain::{class_types, object_name, Atom, Domain, ObjectKind, Problem};
 use grasp_domain::{TypedName, OBJECT};
 use grasp_plan::PlanError;
-use grasp_sim::{dinner, Place};
 use serde::Serialize;
 use std::collections::{BTreeMap, BTreeSet};
 
@@ -73,30 +74,14 @@ pub struct TableDynamics {
     pub agent: String,
     /// Class label of the object places are relative to.
     pub support: String,
-    /// Every place an object can be at, as the PDDL predicate `(place ?obj ?support)`.
+    /// Every place an object can be at, as the PDDL predicate `(place ?obj ?support)`;
+    /// the first is where the objects not moved rest (the dinner table's loading area).
     pub places: Vec<String>,
     /// The places an object can be put (a subset of `places`).
     pub targets: Vec<String>,
 }
 
 impl TableDynamics {
-    /// The simulated dinner table ([`grasp_sim::dinner`]): fork, knife and spoon, from
-    /// below (the loading area), left of, right of or inside the plate to left of, right
-    /// of or inside it.
-    pub fn dinner() -> TableDynamics {
-        let name = |p: Place| pred_name(p.predicate());
-        TableDynamics {
-            movables: dinner::OBJECTS.iter().map(|s| s.to_string()).collect(),
-            agent: dinner::HAND.to_owned(),
-            support: dinner::PLATE.to_owned(),
-            places: [Place::Loading, Place::Left, Place::Right, Place::Inside]
-                .into_iter()
-                .map(name)
-                .collect(),
-            targets: Place::TARGETS.into_iter().map(name).collect(),
-        }
-    }
-
     /// The true transitions: every movable class from every place to every target
     /// other than that place, sorted.
     pub fn transitions(&self) -> BTreeSet<Transition> {
@@ -410,171 +395,4 @@ fn score_expected(
         missed,
         wrong,
     })
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use grasp_plan::parse_domain;
-
-    fn tr(class: &str, from: &str, to: &str) -> Transition {
-        Transition {
-            class: class.into(),
-            from: from.into(),
-            to: to.into(),
-        }
-    }
-
-    #[test]
-    fn the_dinner_table_has_27_transitions() {
-        let t = TableDynamics::dinner();
-        assert_eq!(t.places, ["below", "left_of", "right_of", "inside"]);
-        assert_eq!(t.targets, ["left_of", "right_of", "inside"]);
-        let all = t.transitions();
-        assert_eq!(all.len(), 27);
-        assert!(all.contains(&tr("knife", "below", "inside")));
-        assert!(!all.contains(&tr("knife", "inside", "inside")));
-        assert!(!all.contains(&tr("knife", "inside", "below")));
-    }
-
-    #[test]
-    fn the_shipped_reference_allows_exactly_the_true_transitions() {
-        let d = parse_domain(grasp_sim::model_score::DINNER_REFERENCE).unwrap();
-        let s = score(&d, &TableDynamics::dinner()).unwrap();
-        assert_eq!((s.tp, s.fp, s.fn_), (27, 0, 0), "{:?}", s.wrong);
-        let m = s.summary();
-        assert_eq!((m.precision, m.recall, m.f1), (1.0, 1.0, 1.0));
-    }
-
-    /// The dinner table's frame: types and predicates as grasp learns them.
-    const HEAD: &str = "(define (domain t) (:requirements :strips :typing :negative-preconditions)
-      (:types agent movable static - object fork knife spoon - movable hand - agent plate - static)
-      (:predicates (below ?x0 - object ?x1 - object) (inside ?x0 - object ?x1 - object)
-        (left_of ?x0 - object ?x1 - object) (right_of ?x0 - object ?x1 - object))";
-
-    #[test]
-    fn a_missing_delete_leaves_the_object_in_two_places() {
-        // One schema, knife only, to inside: from below only (positive precondition),
-        // deleting below. Then the same without the delete.
-        let good = format!(
-            "{HEAD} (:action put_in :parameters (?a - hand ?o - knife ?p - plate)
-               :precondition (below ?o ?p) :effect (and (inside ?o ?p) (not (below ?o ?p)))))"
-        );
-        let s = score(&parse_domain(&good).unwrap(), &TableDynamics::dinner()).unwrap();
-        assert_eq!(s.allowed, [tr("knife", "below", "inside")]);
-        assert_eq!((s.tp, s.fp, s.fn_), (1, 0, 26));
-        let bad = good.replace("(and (inside ?o ?p) (not (below ?o ?p)))", "(inside ?o ?p)");
-        let s = score(&parse_domain(&bad).unwrap(), &TableDynamics::dinner()).unwrap();
-        assert_eq!((s.tp, s.fp, s.fn_), (0, 1, 27));
-        assert_eq!(
-            s.wrong,
-            [WrongMove {
-                class: "knife".into(),
-                from: "below".into(),
-                after: vec!["below".into(), "inside".into()],
-                action: "(put_in hand_4 knife_2 plate_5)".into(),
-            }]
-        );
-        let m = s.summary();
-        assert_eq!((m.precision, m.recall, m.f1), (0.0, 0.0, 0.0));
-    }
-
-    #[test]
-    fn no_precondition_moves_from_everywhere_and_in_place() {
-        // No precondition, deletes of all other places: from below, left, right the
-        // spoon goes inside (3 TP); from inside it stays inside (from == to: 1 FP).
-        let d = format!(
-            "{HEAD} (:action in :parameters (?o - spoon ?p - plate) :precondition (and)
-               :effect (and (inside ?o ?p) (not (below ?o ?p)) (not (left_of ?o ?p))
-                 (not (right_of ?o ?p)))))"
-        );
-        let s = score(&parse_domain(&d).unwrap(), &TableDynamics::dinner()).unwrap();
-        assert_eq!(
-            s.allowed,
-            [
-                tr("spoon", "below", "inside"),
-                tr("spoon", "left_of", "inside"),
-                tr("spoon", "right_of", "inside")
-            ]
-        );
-        assert_eq!(s.fp, 1);
-        assert_eq!(s.wrong[0].from, "inside");
-        assert_eq!(s.wrong[0].after, ["inside"]);
-        let m = s.summary();
-        assert!((m.precision - 0.75).abs() < 1e-12);
-        assert!((m.recall - 3.0 / 27.0).abs() < 1e-12);
-        let f1 = 2.0 * 0.75 * (3.0 / 27.0) / (0.75 + 3.0 / 27.0);
-        assert!((m.f1 - f1).abs() < 1e-12);
-    }
-
-    #[test]
-    fn kind_level_lifting_moves_every_class() {
-        // `?o - movable` with a negative precondition, no agent parameter: every class,
-        // from each of the three other places, to the left: 9 TP, no FP.
-        let d = format!(
-            "{HEAD} (:action left :parameters (?o - movable ?p - plate)
-               :precondition (not (left_of ?o ?p))
-               :effect (and (left_of ?o ?p) (not (below ?o ?p)) (not (inside ?o ?p))
-                 (not (right_of ?o ?p)))))"
-        );
-        let s = score(&parse_domain(&d).unwrap(), &TableDynamics::dinner()).unwrap();
-        assert_eq!((s.tp, s.fp, s.fn_), (9, 0, 18), "{:?}", s.wrong);
-        assert!(s
-            .allowed
-            .iter()
-            .all(|t| t.to == "left_of" && t.from != "left_of"));
-        // A class without its own type is still a movable: drop `fork` from the types.
-        let d = d.replace("fork knife spoon - movable", "knife spoon - movable");
-        let s = score(&parse_domain(&d).unwrap(), &TableDynamics::dinner()).unwrap();
-        assert_eq!(s.tp, 9);
-        // Per-class schemas for a class the domain has no type for, nor its kind: nothing.
-        let d = "(define (domain t) (:requirements :strips :typing)
-               (:types knife plate) (:predicates (below ?x ?y) (inside ?x ?y))
-               (:action in :parameters (?o - knife ?p - plate) :precondition (below ?o ?p)
-                 :effect (and (inside ?o ?p) (not (below ?o ?p)))))";
-        let s = score(&parse_domain(d).unwrap(), &TableDynamics::dinner()).unwrap();
-        assert_eq!(s.allowed, [tr("knife", "below", "inside")]);
-        assert_eq!(s.fp, 0);
-    }
-
-    #[test]
-    fn actions_that_do_not_move_the_object_are_not_moves() {
-        // A schema that only deletes a place the knife is not at changes nothing.
-        let d = format!(
-            "{HEAD} (:action clear :parameters (?o - knife ?p - plate) :precondition (and)
-               :effect (not (inside ?o ?p))))"
-        );
-        let s = score(&parse_domain(&d).unwrap(), &TableDynamics::dinner()).unwrap();
-        // From inside, deleting inside leaves the knife nowhere: one wrong move.
-        assert_eq!((s.tp, s.fp), (0, 1));
-        assert_eq!(s.wrong[0].from, "inside");
-        assert!(s.wrong[0].after.is_empty());
-    }
-
-    #[test]
-    fn against_a_reference_domain() {
-        let r = parse_domain(grasp_sim::model_score::DINNER_REFERENCE).unwrap();
-        let t = TableDynamics::dinner();
-        let d = format!(
-            "{HEAD} (:action in :parameters (?o - spoon ?p - plate) :precondition (and)
-               :effect (and (inside ?o ?p) (not (below ?o ?p)) (not (left_of ?o ?p))
-                 (not (right_of ?o ?p)))))"
-        );
-        let d = parse_domain(&d).unwrap();
-        assert_eq!(score_against(&d, &r, &t).unwrap(), score(&d, &t).unwrap());
-        // Against a reference that only moves spoons inside, from anywhere else.
-        let s = score_against(&r, &d, &t).unwrap();
-        assert_eq!((s.tp, s.fn_), (3, 0));
-        assert_eq!(s.fp, 24);
-    }
-
-    #[test]
-    fn an_invalid_domain_is_an_error() {
-        let d = format!(
-            "{HEAD} (:action in :parameters (?o - knife ?p - plate) :precondition (on ?o ?p)
-               :effect (inside ?o ?p)))"
-        );
-        let e = score(&parse_domain(&d).unwrap(), &TableDynamics::dinner()).unwrap_err();
-        assert!(e.to_string().contains("undeclared predicate `on`"), "{e}");
-    }
 }

@@ -1,4 +1,5 @@
-//! Scoring learned actions against the simulator's ground truth.
+//! The action score: learned actions against a demonstration's ground truth
+//! ([`crate::truth`]).
 //!
 //! The paper reports, per number of skills, the share of demonstrations whose action
 //! descriptions were all right ("Action Acc.", Table IV), and on DAHLIA true and false
@@ -13,9 +14,12 @@
 //! Per demonstration the learned sequence is aligned with the true one in order by a
 //! longest common subsequence of equal keys: TP = aligned pairs, FP = learned actions
 //! left out, FN = true actions left out. A demonstration is *all right* when the two
-//! sequences are equal.
+//! sequences are equal. [`ReportScores`] scores the reports of `grasp learn` so, as
+//! `grasp eval` prints them.
 
+use crate::truth::GroundTruth;
 use grasp_core::layers::normalize;
+use grasp_domain::Report;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeSet;
 use std::fmt;
@@ -283,6 +287,90 @@ pub fn score_demos<'a>(
         })
         .collect();
     (scores, t)
+}
+
+/// The actions of a report written by `grasp learn`, at class level.
+pub fn report_keys(report: &Report) -> Vec<ActionKey> {
+    // Report::from_json checked that every object named is in the table.
+    let class = |name: &str| {
+        report
+            .objects
+            .get(name)
+            .map_or("unknown", |o| o.class.as_str())
+    };
+    let rel = |v: &[grasp_domain::Atom]| {
+        v.iter()
+            .map(|t| (t.predicate.clone(), class(t.object().unwrap_or_default())))
+            .collect::<Vec<_>>()
+    };
+    report
+        .actions
+        .iter()
+        .map(|r| {
+            let a = &r.action;
+            ActionKey::new(
+                &a.trigger.predicate,
+                class(a.trigger.object().unwrap_or_default()),
+                rel(&a.pre),
+                rel(&a.add),
+                rel(&a.del),
+            )
+        })
+        .collect()
+}
+
+/// One scored report of [`ReportScores`].
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct ReportRow {
+    /// The report's label (its path, for `grasp eval`).
+    pub report: String,
+    /// [`DemoScore::tp`].
+    pub tp: usize,
+    /// [`DemoScore::fp`].
+    pub fp: usize,
+    /// [`DemoScore::fn_`] (`fn` in JSON).
+    #[serde(rename = "fn")]
+    pub fn_: usize,
+    /// [`DemoScore::all_right`].
+    pub all_right: bool,
+}
+
+/// Reports of `grasp learn` scored against their demonstrations' ground truth: one row
+/// per report, and the totals (`grasp eval --truth --report --json`, and the Python
+/// package's `eval_actions`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ReportScores {
+    /// One row per report, in the order added.
+    pub demos: Vec<ReportRow>,
+    /// The totals over the rows, with their rates.
+    pub total: TallySummary,
+}
+
+impl Default for ReportScores {
+    fn default() -> Self {
+        Self {
+            demos: Vec::new(),
+            total: Tally::default().summary(),
+        }
+    }
+}
+
+impl ReportScores {
+    /// Scores the actions of `learned` against `truth` ([`score_demo`]) and adds the row
+    /// `report`.
+    pub fn add(&mut self, report: impl Into<String>, learned: &Report, truth: &GroundTruth) {
+        let s = score_demo(&report_keys(learned), &truth.action_keys());
+        let mut tally = self.total.tally.clone();
+        tally.add(&s);
+        self.total = tally.summary();
+        self.demos.push(ReportRow {
+            report: report.into(),
+            tp: s.tp,
+            fp: s.fp,
+            fn_: s.fn_,
+            all_right: s.all_right,
+        });
+    }
 }
 
 #[cfg(test)]
