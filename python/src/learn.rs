@@ -2,14 +2,15 @@
 //! continuous scene graphs, Algorithm 1), read by grasp-core's frame reader, with the
 //! parameters, messages and outputs of `grasp learn`.
 
-use grasp_core::input::{Format, FrameReader, ReaderOptions};
+use crate::frame::{PyDe, PyDeError};
+use crate::signals;
+use grasp_core::input::{Format, FrameReader, FrameRecord, ReaderOptions};
 use grasp_core::{LayerTable, Vocab};
 use grasp_learn::model::Merge;
 use grasp_learn::options::{input_record, report_extra};
 use grasp_learn::{ActionModel, LearnConfig, LearnOptions, Learner};
 use pyo3::exceptions::{PyOSError, PyValueError};
 use pyo3::prelude::*;
-use std::fs::File;
 use std::io::{BufRead, BufReader};
 use std::path::PathBuf;
 use std::sync::Mutex;
@@ -108,6 +109,8 @@ struct Session<R> {
     learner: Option<Learner>,
     label: String,
     started: Instant,
+    /// The record pushed dicts are read into, reused from frame to frame.
+    record: FrameRecord,
 }
 
 impl<R: BufRead> Session<R> {
@@ -119,6 +122,7 @@ impl<R: BufRead> Session<R> {
             learner: None,
             label,
             started: Instant::now(),
+            record: FrameRecord::new(),
         }
     }
 
@@ -266,6 +270,57 @@ impl PyLearner {
         })
     }
 
+    /// Feeds one frame given as a Python object (a dict in the native contract, numpy
+    /// values in it taken; a header dict first is allowed), read straight into the
+    /// reader's record (no JSON text); returns the actions emitted at this frame as
+    /// action-stream JSON records. A `TypeError` for what `json.dumps` could not write,
+    /// which leaves the stream as it was; any other fault ends it.
+    fn push(&mut self, py: Python<'_>, frame: &Bound<'_, PyAny>) -> PyResult<Vec<String>> {
+        let s = self
+            .session()
+            .as_mut()
+            .ok_or_else(|| bad("the learner is finished"))?;
+        // A REACT dump is read as a JSON value; a native frame as a record.
+        let mut rec = std::mem::take(&mut s.record);
+        let filled = rec.fill(PyDe::new(frame));
+        let value = match filled {
+            Ok(()) if s.reader.builder().wants_value(&rec) => {
+                Some(serde::Deserialize::deserialize(PyDe::new(frame)))
+            }
+            Ok(()) => None,
+            Err(e) => Some(Err(e)),
+        };
+        let value: Option<Result<serde_json::Value, PyDeError>> = value;
+        let r: Result<Vec<String>, String> = match value {
+            Some(Err(PyDeError::Py(e))) => {
+                s.record = rec;
+                return Err(e);
+            }
+            Some(Err(PyDeError::Json(m))) => {
+                let e = s.reader.builder_mut().push_invalid_json(m);
+                Err(format!("{}: {e}", s.label))
+            }
+            Some(Ok(v)) => py.detach(|| match s.reader.builder_mut().push_value(&v) {
+                Ok(Some(f)) => s.push(f).map(|n| s.stream(n)),
+                Ok(None) => Ok(Vec::new()),
+                Err(e) => Err(format!("{}: {e}", s.label)),
+            }),
+            None => py.detach(|| match s.reader.builder_mut().push_record(&rec) {
+                Ok(Some(f)) => s.push(f).map(|n| s.stream(n)),
+                Ok(None) => Ok(Vec::new()),
+                Err(e) => Err(format!("{}: {e}", s.label)),
+            }),
+        };
+        if let Some(s) = self.session().as_mut() {
+            s.record = rec;
+        }
+        r.map_err(|e| {
+            // A rejected frame ends the stream, as it ends `grasp learn`.
+            *self.session() = None;
+            bad(e)
+        })
+    }
+
     /// Frames learned from so far.
     #[getter]
     fn frames(&mut self) -> u64 {
@@ -328,7 +383,8 @@ impl PyLearnResult {
     }
 }
 
-/// Learns from a whole file of frames, the GIL released throughout.
+/// Learns from a whole file of frames, the GIL released throughout; Ctrl-C while a read
+/// waits (a FIFO) raises `KeyboardInterrupt` within a moment.
 #[pyfunction]
 #[pyo3(signature = (path, options="{}", format="auto", fps=None, lenient=false, layers=None, config=None, name="grasp".to_owned()))]
 #[allow(clippy::too_many_arguments)]
@@ -345,17 +401,27 @@ pub fn learn_file(
 ) -> PyResult<PyLearnResult> {
     let s = setup(options, format, fps, lenient, layers, config, name)?;
     let label = path.display().to_string();
+    // Ctrl-C while a read (or the open of a FIFO) waits: the exception Python's handler
+    // raised, which ends the read and is raised in place of the reader's error.
+    let raised = signals::Raised::default();
     let r: Result<PyLearnResult, PyErr> = py.detach(|| {
-        let f =
-            File::open(&path).map_err(|e| PyOSError::new_err(format!("opening {label}: {e}")))?;
-        let mut sess = Session::new(s, BufReader::with_capacity(1 << 16, f), label);
+        let f = signals::open(&path, &raised)
+            .map_err(|e| PyOSError::new_err(format!("opening {label}: {e}")))?;
+        let input = BufReader::with_capacity(1 << 16, signals::SignalRead::new(f, &raised));
+        let mut sess = Session::new(s, input, label);
         while let Some(frame) = sess.reader.next() {
             let frame = frame.map_err(|e| bad(format!("{}: {e}", sess.label)))?;
             sess.push(frame).map_err(bad)?;
         }
         sess.finish().map_err(bad)
     });
-    r
+    let raised = raised
+        .into_inner()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    match raised {
+        Some(e) => Err(e),
+        None => r,
+    }
 }
 
 /// The default parameters (the paper's where it gives one) as TOML, the layout of

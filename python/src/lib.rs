@@ -7,6 +7,7 @@
 //! * [`learn`]: `Learner` and `learn_file`, grasp-learn's streaming Phase I (paper III).
 //! * [`plan`]: `Domain`, `Problem`, `parse_domain`, `parse_problem`, `plan` (grasp-plan).
 //! * [`eval`]: `eval_actions`, `eval_domain`, the scores of `grasp eval` (grasp-eval).
+//! * [`signals`]: Ctrl-C in the long calls made with the GIL released.
 //!
 //! The extension links the libraries only, not the command line: the `grasp` command of
 //! pip users is the binary of the `grasp-cli` wheel (`python/grasp-cli`), which
@@ -15,9 +16,11 @@
 use pyo3::prelude::*;
 
 mod eval;
+mod frame;
 mod learn;
 mod ocsort;
 mod plan;
+mod signals;
 
 pyo3::create_exception!(
     _native,

@@ -6,11 +6,12 @@ use std::sync::Arc;
 use crate::backend::openpi::{OpenpiBackend, OpenpiConfig};
 use crate::backend::scripted::{ScriptedBackend, ScriptedConfig};
 use crate::backend::{Backend, BackendError, BackendFactory};
-use crate::codec;
 use crate::conn::Connection;
 use crate::matching::{self, MatchError};
 use crate::registry::{Registry, RegistryError, SkillSpec};
-use crate::value::Value;
+use grasp_openpi::codec;
+use grasp_openpi::value::Value;
+use grasp_openpi::Policy;
 
 /// Why a bank could not be built.
 #[derive(Debug, thiserror::Error)]
@@ -62,17 +63,12 @@ pub struct BankConfig {
     /// Minimum token overlap for matching a `prompt` to an instruction
     /// ([`crate::matching`]).
     pub prompt_min_score: f64,
-    /// Every request goes to the bank's only skill, whatever its `prompt` (a
-    /// `skill` key must still name it): for a bank that is one policy to its
-    /// clients (`grasp serve`, the whole task). Default false.
-    pub single_policy: bool,
 }
 
 impl Default for BankConfig {
     fn default() -> Self {
         BankConfig {
             prompt_min_score: matching::DEFAULT_MIN_SCORE,
-            single_policy: false,
         }
     }
 }
@@ -83,7 +79,6 @@ pub struct Bank {
     backends: Vec<Arc<dyn Backend>>,
     config: BankConfig,
     metadata: Value,
-    metadata_bytes: Vec<u8>,
 }
 
 impl std::fmt::Debug for Bank {
@@ -121,10 +116,6 @@ impl Bank {
         &self.metadata
     }
 
-    pub(crate) fn metadata_bytes(&self) -> &[u8] {
-        &self.metadata_bytes
-    }
-
     /// A fresh per-connection state (one running skill at most).
     pub fn connection(self: &Arc<Self>) -> Connection {
         Connection::new(self.clone())
@@ -132,9 +123,6 @@ impl Bank {
 
     /// Resolves a request to a skill index ([`crate::matching`] rules).
     pub fn resolve(&self, skill: Option<&str>, prompt: Option<&str>) -> Result<usize, MatchError> {
-        if self.config.single_policy && self.skills.len() == 1 && skill.is_none() {
-            return Ok(0);
-        }
         match (skill, prompt) {
             (Some(name), _) => matching::by_name(name, &self.skills),
             (None, Some(p)) => matching::by_prompt(p, &self.skills, self.config.prompt_min_score),
@@ -142,6 +130,20 @@ impl Bank {
                 known: self.skills.iter().map(|s| s.name.clone()).collect(),
             }),
         }
+    }
+}
+
+/// The bank on the wire: [`grasp_openpi::Server`] serves it, sending
+/// [`Bank::metadata`] on connect and giving each connection a [`Connection`].
+impl Policy for Bank {
+    type Session = Connection;
+
+    fn metadata(&self) -> &Value {
+        &self.metadata
+    }
+
+    fn connect(self: &Arc<Self>) -> Connection {
+        self.connection()
     }
 }
 
@@ -279,13 +281,13 @@ impl BankBuilder {
         ];
         meta.extend(self.extra.into_iter().map(|(k, v)| (Value::Str(k), v)));
         let metadata = Value::Map(meta);
-        let metadata_bytes = codec::encode(&metadata)?;
+        // Encoded here too, so that a bank that builds can be served.
+        codec::encode(&metadata)?;
         Ok(Bank {
             skills,
             backends,
             config: self.config,
             metadata,
-            metadata_bytes,
         })
     }
 }

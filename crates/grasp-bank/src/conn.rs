@@ -16,7 +16,10 @@
 //!   that would overrun the time limit is abandoned at the limit and answered with
 //!   `done: true, done_reason: "time_limit"` and an empty `[0, action_dim]` chunk;
 //! * a reply with `done: true` ends the run; the next request for that skill
-//!   starts a new one.
+//!   starts a new one;
+//! * a backend's chunk over the bounds of [`crate::bounds`], or with a NaN or infinite
+//!   value, fails the call (naming the skill and its backend) and ends the run: it is
+//!   never forwarded to the robot.
 //!
 //! Reply map: `actions` (`[horizon, dim]` f32), `done` (bool), `done_reason` (str or
 //! nil), `skill` (str), `step` (1-based call number in the run), `server_timing`
@@ -26,15 +29,16 @@
 
 use std::sync::Arc;
 
-use bytes::Bytes;
+use grasp_openpi::Bytes;
 use std::time::{Duration, Instant};
 
 use crate::backend::{BackendError, Session, Step};
 use crate::bank::Bank;
 use crate::bounds::check_chunk;
-use crate::codec::{self, CodecError};
 use crate::matching::MatchError;
-use crate::value::{NdArray, Value};
+use grasp_openpi::codec::{self, CodecError};
+use grasp_openpi::value::{shape_text, NdArray, Value};
+use grasp_openpi::PolicySession;
 
 /// Bound on [`Session::cancel`], so that a stuck backend cannot stall a connection.
 const CANCEL_TIMEOUT: Duration = Duration::from_secs(5);
@@ -108,7 +112,13 @@ impl Connection {
         self.prev_total = Some(total);
     }
 
-    /// Decodes a request, runs it and encodes the reply.
+    /// Decodes a request, runs it and encodes the reply (what the server does around
+    /// [`Connection::call`]).
+    ///
+    /// # Errors
+    ///
+    /// As [`Connection::call`], and [`CallError::Codec`] when the request is not
+    /// msgpack.
     pub async fn call_bytes(&mut self, request: &Bytes) -> Result<Vec<u8>, CallError> {
         let obs = codec::decode_bytes(request)?;
         let reply = self.call(obs).await?;
@@ -116,6 +126,11 @@ impl Connection {
     }
 
     /// Runs one request (an observation map) and returns the reply map.
+    ///
+    /// # Errors
+    ///
+    /// [`CallError`]: not a map, a bank key of the wrong type, no skill matched, or
+    /// the backend failed (the run is then over).
     pub async fn call(&mut self, mut obs: Value) -> Result<Value, CallError> {
         if !matches!(obs, Value::Map(_)) {
             return Err(CallError::NotAMap(obs.kind()));
@@ -217,6 +232,11 @@ impl Connection {
                         ))));
                     }
                 };
+                // A NaN or infinite action would be sent to the robot as a command.
+                if let Err(m) = check_finite(&actions) {
+                    self.end().await;
+                    return Err(backend_err(BackendError::Policy(m)));
+                }
                 let limit_reason = if step_no >= spec.limits.max_steps {
                     Some("step_limit")
                 } else if run.started.elapsed() >= limit {
@@ -277,12 +297,44 @@ impl Connection {
     }
 }
 
-/// `[2, 3]`, as numpy prints a shape's list.
-pub(crate) fn shape_text(shape: &[usize]) -> String {
-    let dims: Vec<String> = shape.iter().map(usize::to_string).collect();
-    format!("[{}]", dims.join(", "))
+/// Refuses a chunk (`[horizon, dim]` f32, as [`NdArray::to_f32_array`] gives it) with a
+/// NaN or infinite element, naming the first; a value too large for f32 is infinite
+/// there. The caller's error names the skill and its backend.
+fn check_finite(actions: &NdArray) -> Result<(), String> {
+    let dim = actions.shape().get(1).copied().unwrap_or(1).max(1);
+    let values = actions.to_vec::<f32>().unwrap_or_default();
+    match values.iter().position(|x| !x.is_finite()) {
+        None => Ok(()),
+        Some(i) => Err(format!(
+            "actions[{}, {}] is {}: an action chunk must be finite",
+            i / dim,
+            i % dim,
+            values[i]
+        )),
+    }
 }
 
 fn ms(d: Duration) -> f64 {
     d.as_secs_f64() * 1000.0
+}
+
+/// The bank on the wire: each connection of [`grasp_openpi::Server`] is a
+/// [`Connection`].
+impl PolicySession for Connection {
+    type Error = CallError;
+
+    fn call(
+        &mut self,
+        request: Value,
+    ) -> impl std::future::Future<Output = Result<Value, CallError>> + Send {
+        Connection::call(self, request)
+    }
+
+    fn record_total(&mut self, total: Duration) {
+        Connection::record_total(self, total);
+    }
+
+    fn end(&mut self) -> impl std::future::Future<Output = ()> + Send {
+        Connection::end(self)
+    }
 }

@@ -22,7 +22,7 @@ pub mod goal;
 pub mod orchestrator;
 pub mod task;
 
-pub use env::{Environment, Observation, SkillTarget};
+pub use env::{AsyncEnvironment, Environment, Observation, SkillTarget};
 pub use orchestrator::{
     ActionOutcome, ActionResult, Orchestrator, RunConfig, RunError, RunResult, SkillCall,
 };
@@ -35,6 +35,7 @@ pub use env::{
     BBox, ClassId, CodecError, DType, Dist, Element, Frame, Interner, Layer, NdArray, NodeId,
     Object, PredId, RelScores, Relation, Value, Vocab,
 };
-pub use grasp_bank::{Client, ClientConfig, ClientError, Reply, SkillSpec};
+pub use grasp_bank::SkillSpec;
 pub use grasp_domain::{Atom, ObjectKind, ObjectRecord};
 pub use grasp_learn::{LearnConfig, LearnError};
+pub use grasp_openpi::{Client, ClientConfig, ClientError, Reply};

@@ -3,10 +3,8 @@
 
 use crate::backend::SimBackend;
 use crate::env::SimEnv;
-use grasp_bank::{
-    BackendSpec, Bank, BankError, Client, ClientConfig, Registry, Server, ServerConfig,
-    ServerHandle,
-};
+use grasp_bank::{BackendSpec, Bank, BankError, Registry};
+use grasp_openpi::{Client, ClientConfig, Server, ServerConfig, ServerHandle};
 use grasp_run::goal::{run_goal_instances, GoalAtom, GoalObject, GoalResult};
 use grasp_run::{Orchestrator, RunConfig, RunError, RunResult, TaskAction};
 use grasp_sim::skills::OutcomeModel;
@@ -143,7 +141,7 @@ pub async fn reproduce_on(
     let env = SimEnv::with_objects(world, seed, &objects, &vec![Place::Loading; objects.len()])
         .map_err(|e| RunError::Env(e.to_string()))?;
     let client = Client::connect(url, ClientConfig::default()).await?;
-    let mut o = Orchestrator::new(env, client, config)?;
+    let mut o = Orchestrator::new(env, client, config).await?;
     let run = o.run(actions).await;
     let places = o.env().world.places();
     let task_success = same_ends(&places, goal);
@@ -208,7 +206,7 @@ pub async fn reach_goal_on(
         .map_err(|e| RunError::Env(e.to_string()))?;
     env.audit.names = false;
     let client = Client::connect(url, ClientConfig::default()).await?;
-    let mut o = Orchestrator::new(env, client, config)?;
+    let mut o = Orchestrator::new(env, client, config).await?;
     let atoms: Vec<GoalAtom> = goal
         .iter()
         .enumerate()

@@ -1,7 +1,8 @@
 //! The toy robot end to end: its binary against a bank serving `skills.toml` in
 //! this process, and its dependencies among grasp's crates (`grasp-run` alone).
 
-use grasp_bank::{Bank, Registry, Server, ServerConfig};
+use grasp_bank::{Bank, Registry};
+use grasp_openpi::{Server, ServerConfig};
 use std::net::SocketAddr;
 use std::path::Path;
 use std::process::{Command, Output};
@@ -104,7 +105,8 @@ fn a_task_the_bank_has_no_skill_for_fails_and_a_bad_command_line_exits_2() {
 
 /// The README's promise: a robot depends on `grasp-run` alone. Among the
 /// workspace's crates (grasp's), the example's normal dependencies are exactly
-/// `grasp-run`; the bank it is tested against is a dev-dependency.
+/// `grasp-run`; the bank it is tested against, and the wire's server that serves
+/// it, are dev-dependencies.
 #[test]
 fn the_robot_depends_on_grasp_run_alone() {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
@@ -145,5 +147,5 @@ fn the_robot_depends_on_grasp_run_alone() {
         v
     };
     assert_eq!(grasp(None), ["grasp-run"]);
-    assert_eq!(grasp(Some("dev")), ["grasp-bank"]);
+    assert_eq!(grasp(Some("dev")), ["grasp-bank", "grasp-openpi"]);
 }

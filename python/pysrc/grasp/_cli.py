@@ -32,11 +32,16 @@ def executable() -> str:
 
 def main(argv: Optional[List[str]] = None) -> int:
     """Runs ``grasp`` with ``argv`` (default ``sys.argv``; its first item, the program
-    name, is left out) and returns its exit code; with ``argv`` None, exits with it."""
+    name, is left out) and returns its exit code; with ``argv`` None, exits with it (on
+    POSIX the binary replaces this process, as ``python -m ruff`` does: its exit code and
+    Ctrl-C are the binary's own)."""
     args = list(sys.argv if argv is None else argv)
+    exe = executable()
     sys.stdout.flush()
     sys.stderr.flush()
-    code = subprocess.call([executable(), *args[1:]])
+    if argv is None and os.name != "nt":
+        os.execv(exe, [exe, *args[1:]])
+    code = subprocess.call([exe, *args[1:]])
     if argv is None:
         sys.exit(code)
     return code

@@ -43,8 +43,8 @@ mod select;
 pub use run::Orchestrator;
 pub use select::skills_for;
 
-use grasp_bank::ClientError;
 use grasp_learn::LearnConfig;
+use grasp_openpi::ClientError;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
