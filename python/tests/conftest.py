@@ -1,5 +1,5 @@
-"""Shared fixtures: the repository's paths, a simulated demonstration made by the package's
-own ``grasp sim``, and the ``grasp`` command run in this process."""
+"""Shared fixtures: the repository's paths, a simulated demonstration made by
+``grasp sim``, and the ``grasp`` command (the grasp-cli wheel's binary, run by ``grasp._cli``)."""
 
 from __future__ import annotations
 
@@ -16,7 +16,8 @@ GOLDEN = ROOT / "crates" / "grasp-track" / "tests" / "data"
 
 
 def run_cli(*args: str) -> int:
-    """``grasp ARGS`` in this process; its exit code."""
+    """``grasp ARGS`` through ``grasp._cli`` (the binary, its output on this process's
+    stdout and stderr); its exit code."""
     return _cli.main(["grasp", *map(str, args)])
 
 

@@ -4,10 +4,15 @@
 from __future__ import annotations
 
 import json
+import pathlib
+import subprocess
+import sys
+import sysconfig
 
 import pytest
 
 import grasp
+from grasp import _cli
 from conftest import ROOT, run_cli
 
 REFERENCE = ROOT / "crates" / "grasp-sim" / "data" / "dinner_reference.pddl"
@@ -99,4 +104,16 @@ def test_cli_entry_point_help_and_usage(capfd):
     assert run_cli("--help") == 0
     assert "learn" in capfd.readouterr().out
     assert run_cli("nope") == 2
+    assert "nope" in capfd.readouterr().err
+
+
+def test_the_grasp_command_is_installed_beside_the_package(capfd):
+    # The grasp-cli wheel puts the binary in this environment's scripts folder, where
+    # grasp._cli finds it (the extension itself links no command line).
+    exe = pathlib.Path(_cli.executable())
+    assert exe.parent == pathlib.Path(sysconfig.get_path("scripts"))
+    assert subprocess.call([str(exe), "--help"]) == 0
+    assert "learn" in capfd.readouterr().out
+    # python -m grasp._cli runs it in the place of Python: its exit code and messages.
+    assert subprocess.call([sys.executable, "-m", "grasp._cli", "nope"]) == 2
     assert "nope" in capfd.readouterr().err
