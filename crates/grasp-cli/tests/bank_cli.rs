@@ -161,6 +161,50 @@ print("ok", a.shape, r["skill"], r["done"])
     );
 }
 
+/// Issue 25 row 1: a `sim` entry off the table planned ~1e14 rows and aborted the
+/// bank (allocation failure, exit 134); now that request is refused, naming the field
+/// and the bound, and the bank serves the next one.
+#[test]
+fn a_sim_hand_off_the_table_is_refused_and_the_bank_serves_on() {
+    let b = bank(&[]);
+    let script = r#"
+import sys, numpy as np
+from openpi_client import websocket_client_policy as wcp
+connect = lambda: wcp.WebsocketClientPolicy(host="127.0.0.1", port=int(sys.argv[1]))
+objects = {"fork": [260.0, 370.0], "knife": [320.0, 370.0], "spoon": [380.0, 370.0]}
+# The bank answers an error with its text and closes the connection (openpi's way).
+for hand in ([1e15, 440.0], [float("inf"), 440.0], [300.0, -1e300]):
+    p = connect()
+    obs = {"skill": "pick_knife", "restart": True, "state": np.zeros(6, dtype=np.float32),
+           "sim": {"hand": hand, "grip": False, "held": None, "objects": objects}}
+    try:
+        p.infer(obs)
+        raise SystemExit(f"hand {hand} was accepted")
+    except Exception as e:
+        assert "sim.hand: " in str(e) and "is off the table (" in str(e), e
+        print(str(e).splitlines()[-1])
+obs["sim"]["hand"] = [606.0, 280.0]
+r = connect().infer(obs)
+print("served on", r["actions"].shape)
+"#;
+    let o = Command::new(python())
+        .args(["-c", script, &b.port.to_string()])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        out.contains("bad observation: sim.hand: x = 1e15 is off the table (x from -32 to 672 px: the 640x480 image and a 32 px margin)"),
+        "{out}"
+    );
+    assert!(out.contains("sim.hand: x = inf is off the table"), "{out}");
+    assert!(
+        out.contains("sim.hand: y = -1e300 is off the table (y from -32 to 512 px"),
+        "{out}"
+    );
+    assert!(out.contains("served on (50, 6)"), "{out}");
+}
+
 #[test]
 fn a_dead_bank_is_a_clear_error() {
     let port = std::net::TcpListener::bind("127.0.0.1:0")

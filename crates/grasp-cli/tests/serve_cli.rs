@@ -207,6 +207,52 @@ print("served on")
     assert!(out.contains("served on"), "{out}");
 }
 
+/// Issue 25 row 1: a robot whose `sim` entry puts the hand off the table made the sim
+/// skill plan ~1e14 rows and took `grasp serve` down (allocation failure, exit 134, every
+/// robot lost the server). Now that skill call is refused, naming the field and the
+/// bound, the action fails with that message, and the server serves on.
+#[test]
+fn a_sim_hand_off_the_table_fails_its_action_and_grasp_serve_serves_on() {
+    let dir = tempfile::tempdir().unwrap();
+    sim_and_learn(dir.path(), "4", "2");
+    let s = serve(&dir.path().join("out/report.json"), &["--perfect-skills"]);
+    let script = r#"
+import json, sys, numpy as np
+from openpi_client import websocket_client_policy as wcp
+port, frames_path = int(sys.argv[1]), sys.argv[2]
+frames = [json.loads(l) for l in open(frames_path) if '"header"' not in l][:400]
+objects = {"fork": [260.0, 370.0], "knife": [320.0, 370.0], "spoon": [380.0, 370.0]}
+p = wcp.WebsocketClientPolicy(host="127.0.0.1", port=port)
+sim = {"hand": [1e15, 440.0], "grip": False, "held": None, "objects": objects}
+for f in frames:
+    r = p.infer({"state": np.zeros(6, dtype=np.float32), "sim": sim, "grasp/frame": f})
+    if r["done"]:
+        print(r["grasp"]["results"][0]["message"])
+        break
+else:
+    raise SystemExit("no done")
+p2 = wcp.WebsocketClientPolicy(host="127.0.0.1", port=port)
+r = p2.infer({"grasp/frame": frames[0]})
+print("served on", r["grasp"]["phase"])
+"#;
+    let o = Command::new(python())
+        .args([
+            "-c",
+            script,
+            &s.port.to_string(),
+            dir.path().join("frames.jsonl").to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        out.contains("bad observation: sim.hand: x = 1e15 is off the table (x from -32 to 672 px: the 640x480 image and a 32 px margin)"),
+        "{out}"
+    );
+    assert!(out.contains("served on starting"), "{out}");
+}
+
 /// The LeRobot venv's Python: $GRASP_LEROBOT_PYTHON, else the workspace's
 /// .venv-lerobot. Missing is a failure, not a skip: run `scripts/setup-python`.
 fn lerobot_python() -> PathBuf {

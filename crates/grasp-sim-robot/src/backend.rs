@@ -1,8 +1,10 @@
 //! The policy bank's `sim` backend: scripted skills on the simulated tabletop.
 //!
 //! At the first call of a run it reads the world's true state from the
-//! observation's `sim` entry, draws whether the skill works from the outcome model
-//! (default: the paper's Table III), plans the motion, then serves it chunk by chunk;
+//! observation's `sim` entry (refused when a coordinate is off the table,
+//! [`grasp_sim::skills::check_view`]), draws whether the skill works from the outcome model
+//! (default: the paper's Table III), plans the motion (on tokio's blocking pool, at
+//! most [`grasp_sim::skills::MAX_PLAN_ROWS`] rows), then serves it chunk by chunk;
 //! the last chunk says done (`completed`). The bank enforces the step and time limits.
 //! With the observation's optional `target` entry (the box of the instance the
 //! orchestrator bound the action to), a pick goes for the object of its class nearest
@@ -11,7 +13,7 @@
 use crate::env::view_from_value;
 use grasp_bank::{Backend, BackendError, BoxFuture, NdArray, Session, SkillSpec, Step, Value};
 use grasp_sim::rng::SimRng;
-use grasp_sim::skills::{run_skill_at, skill_kind, OutcomeModel};
+use grasp_sim::skills::{check_view, run_skill_at, skill_kind, OutcomeModel};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 
@@ -87,12 +89,21 @@ impl Session for SimSession {
                     .get("sim")
                     .and_then(view_from_value)
                     .ok_or_else(|| BackendError::BadObservation("the sim backend needs the simulator's `sim` entry (hand, grip, held, objects)".into()))?;
+                check_view(&view).map_err(|e| BackendError::BadObservation(e.to_string()))?;
                 let target = observation.get("target").and_then(target_centre);
-                let (_, rows) =
-                    run_skill_at(&self.skill, &view, target, &self.outcomes, &mut self.rng)
-                        .ok_or_else(|| {
-                            BackendError::Policy(format!("unknown sim skill {}", self.skill))
-                        })?;
+                // Planning is CPU work: off the async worker that serves the other robots.
+                let (skill, outcomes, mut rng) =
+                    (self.skill.clone(), self.outcomes.clone(), self.rng.clone());
+                let (planned, rng) = tokio::task::spawn_blocking(move || {
+                    let planned = run_skill_at(&skill, &view, target, &outcomes, &mut rng);
+                    (planned, rng)
+                })
+                .await
+                .map_err(|e| BackendError::Policy(format!("sim skill planning failed: {e}")))?;
+                self.rng = rng;
+                let (_, rows) = planned.ok_or_else(|| {
+                    BackendError::Policy(format!("unknown sim skill {}", self.skill))
+                })?;
                 self.plan = Some(rows);
             }
             let plan = self.plan.as_ref().expect("planned");

@@ -11,7 +11,7 @@
 //! the scene, where the orchestrator must notice it on its continuous scene graph.
 //! The bank backend that serves these skills lives in the crate `grasp-sim-robot`.
 
-use crate::dinner::{Place, INSIDE_X, LEFT_X, OBJECTS, REST, RIGHT_X, ROW_Y};
+use crate::dinner::{Place, IMAGE, INSIDE_X, LEFT_X, OBJECTS, REST, RIGHT_X, ROW_Y};
 use crate::rng::SimRng;
 use crate::traj::Pt;
 use crate::world::{SimView, LANE};
@@ -81,9 +81,81 @@ const DWELL: usize = 8;
 /// How far beside the object a failing pick closes the gripper.
 const MISS_PX: f64 = 25.0;
 
+/// How far outside the image a coordinate of a [`SimView`] may lie and still be on
+/// the table (a held object hangs off the hand, which the world keeps in the image).
+pub const TABLE_MARGIN_PX: f64 = 32.0;
+
+/// Most rows of one straight move: the table's diagonal at the skills' speed, so
+/// that no view, however wrong, makes a plan longer than [`MAX_PLAN_ROWS`].
+const MAX_MOVE_ROWS: usize = 160;
+
+/// Most rows of one skill's motion plan (six moves and three dwells).
+pub const MAX_PLAN_ROWS: usize = 6 * MAX_MOVE_ROWS + 3 * DWELL;
+
+/// A coordinate of a [`SimView`] that is not on the table ([`check_view`]).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error(
+    "{field}: {axis} = {} is off the table ({axis} from {lo} to {hi} px: the {w}x{h} image and a {margin} px margin)",
+    number_text(*value),
+    lo = -TABLE_MARGIN_PX,
+    w = IMAGE.0,
+    h = IMAGE.1,
+    margin = TABLE_MARGIN_PX
+)]
+pub struct OffTable {
+    /// The view's field, as the `sim` entry of an observation names it
+    /// (`sim.hand`, `sim.objects.knife`).
+    pub field: String,
+    /// `x` or `y`.
+    pub axis: char,
+    /// The coordinate.
+    pub value: f64,
+    /// Its bound (the image's width or height plus the margin).
+    pub hi: f64,
+}
+
+/// A number for a message as the bank writes its bounds: as written for everyday
+/// sizes, in exponent form (`1e15`) for huge or tiny ones, never hundreds of digits.
+fn number_text(x: f64) -> String {
+    if x != 0.0 && !(1e-6..1e15).contains(&x.abs()) {
+        format!("{x:e}")
+    } else {
+        format!("{x}")
+    }
+}
+
+/// Checks that every coordinate of `view` (hand and objects) is a finite number on
+/// the table: the image extended by [`TABLE_MARGIN_PX`]. A skill plans its motion
+/// from these, so a view off the table would make a plan of any length.
+///
+/// # Errors
+/// The first coordinate off the table, named as in the observation's `sim` entry.
+pub fn check_view(view: &SimView) -> Result<(), OffTable> {
+    let point = |field: String, p: Pt| -> Result<(), OffTable> {
+        for (axis, value, size) in [('x', p.0, IMAGE.0), ('y', p.1, IMAGE.1)] {
+            let hi = size + TABLE_MARGIN_PX;
+            if !(-TABLE_MARGIN_PX..=hi).contains(&value) {
+                return Err(OffTable {
+                    field,
+                    axis,
+                    value,
+                    hi,
+                });
+            }
+        }
+        Ok(())
+    };
+    point("sim.hand".into(), view.hand)?;
+    for (class, p) in &view.objects {
+        point(format!("sim.objects.{class}"), *p)?;
+    }
+    Ok(())
+}
+
 fn go(rows: &mut Vec<[f32; 6]>, from: &mut Pt, to: Pt, grip: bool) {
     let d = (to.0 - from.0).hypot(to.1 - from.1);
-    let n = (d / SPEED).ceil().max(1.0) as usize;
+    // A view off the table (1e15, infinity) stops at the bound, not at usize::MAX.
+    let n = (d / SPEED).ceil().max(1.0).min(MAX_MOVE_ROWS as f64) as usize;
     for i in 1..=n {
         let s = i as f64 / n as f64;
         rows.push([
@@ -154,7 +226,9 @@ fn pick_target(view: &SimView, class: &str, target: Option<Pt>) -> Option<Pt> {
     }
 }
 
-/// The motion of a skill from `view`; `success` says whether it will work.
+/// The motion of a skill from `view`; `success` says whether it will work. At most
+/// [`MAX_PLAN_ROWS`] rows, whatever the view (check it with [`check_view`] first: a
+/// view off the table gives a plan that means nothing).
 pub fn plan(kind: &SkillKind, view: &SimView, success: bool) -> Vec<[f32; 6]> {
     plan_at(kind, view, None, success)
 }
@@ -342,6 +416,60 @@ mod tests {
             (v.objects[1].1 .0 - v.objects[2].1 .0).abs() > 30.0,
             "{v:?}"
         );
+    }
+
+    #[test]
+    fn a_plan_from_a_view_off_the_table_is_bounded() {
+        let mut far = world().view();
+        for hand in [
+            (1e15, 440.0),
+            (f64::INFINITY, 440.0),
+            (300.0, f64::NEG_INFINITY),
+        ] {
+            far.hand = hand;
+            for kind in [
+                SkillKind::Pick("knife".into()),
+                SkillKind::Place(Place::Left),
+            ] {
+                for ok in [true, false] {
+                    let rows = plan(&kind, &far, ok);
+                    assert!(rows.len() <= MAX_PLAN_ROWS, "{hand:?}: {}", rows.len());
+                }
+            }
+        }
+        // Every view on the table plans below the bound: a corner to the far corner.
+        let mut corner = world().view();
+        corner.hand = (-TABLE_MARGIN_PX, -TABLE_MARGIN_PX);
+        corner.objects[0].1 = (IMAGE.0 + TABLE_MARGIN_PX, IMAGE.1 + TABLE_MARGIN_PX);
+        let rows = plan(&SkillKind::Pick("fork".into()), &corner, true);
+        let d = (IMAGE.0 + 2.0 * TABLE_MARGIN_PX).hypot(IMAGE.1 + 2.0 * TABLE_MARGIN_PX);
+        assert!((d / SPEED).ceil() as usize <= MAX_MOVE_ROWS, "{d}");
+        assert!(rows.len() < MAX_PLAN_ROWS, "{}", rows.len());
+    }
+
+    #[test]
+    fn a_view_off_the_table_is_refused() {
+        let w = world();
+        assert_eq!(check_view(&w.view()), Ok(()));
+        let mut far = w.view();
+        far.hand = (1e15, 440.0);
+        let e = check_view(&far).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "sim.hand: x = 1e15 is off the table (x from -32 to 672 px: the 640x480 image and a 32 px margin)"
+        );
+        for hand in [(f64::INFINITY, 440.0), (300.0, f64::NEG_INFINITY)] {
+            far.hand = hand;
+            assert!(check_view(&far).is_err(), "{hand:?}");
+        }
+        let mut obj = w.view();
+        obj.objects[1].1 .1 = 513.0;
+        assert_eq!(
+            check_view(&obj).unwrap_err().to_string(),
+            "sim.objects.knife: y = 513 is off the table (y from -32 to 512 px: the 640x480 image and a 32 px margin)"
+        );
+        obj.objects[1].1 .1 = f64::NAN;
+        assert_eq!(check_view(&obj).unwrap_err().value.to_string(), "NaN");
     }
 
     #[test]
