@@ -47,7 +47,7 @@ use futures_util::stream::{SplitSink, SplitStream};
 use futures_util::{SinkExt, StreamExt};
 use tokio::net::{TcpListener, TcpStream};
 use tokio::sync::{oneshot, watch, Semaphore};
-use tokio_tungstenite::tungstenite::error::{CapacityError, Error as WsError};
+use tokio_tungstenite::tungstenite::error::{CapacityError, Error as WsError, ProtocolError};
 use tokio_tungstenite::tungstenite::protocol::frame::coding::CloseCode;
 use tokio_tungstenite::tungstenite::protocol::{CloseFrame, Role, WebSocketConfig};
 use tokio_tungstenite::tungstenite::Message;
@@ -646,6 +646,31 @@ async fn answer<S: PolicySession>(session: &mut S, request: &Bytes) -> Result<Ve
     codec::encode(&reply).map_err(codec_err)
 }
 
+/// Why reading a connection failed, for [`ServerEvent::Disconnected`]: a peer that
+/// went away without a websocket close (its process ended, the network dropped) is a
+/// disconnect, not a protocol error; what the peer sent wrong stays a websocket error.
+fn read_error(e: &WsError) -> String {
+    use std::io::ErrorKind;
+    match e {
+        WsError::Protocol(ProtocolError::ResetWithoutClosingHandshake) => {
+            "the client left without a websocket close".to_owned()
+        }
+        WsError::Io(io)
+            if matches!(
+                io.kind(),
+                ErrorKind::ConnectionReset
+                    | ErrorKind::ConnectionAborted
+                    | ErrorKind::BrokenPipe
+                    | ErrorKind::UnexpectedEof
+            ) =>
+        {
+            format!("the connection was reset by the client: {io}")
+        }
+        WsError::ConnectionClosed | WsError::AlreadyClosed => "connection ended".to_owned(),
+        e => format!("websocket error: {e}"),
+    }
+}
+
 async fn run_session<P: Policy>(tx: &mut Tx, rx: &mut Rx, ctx: &ConnCtx<P>) -> String {
     let mut stop = ctx.stop.clone();
     if let Err(e) = send(tx, Message::Binary(ctx.metadata.clone()), ctx).await {
@@ -681,7 +706,7 @@ async fn run_session<P: Policy>(tx: &mut Tx, rx: &mut Rx, ctx: &ConnCtx<P>) -> S
                             );
                             break fail(tx, rx, ctx, text, CloseCode::Size, "message too big").await;
                         }
-                        Some(Some(Err(e))) => break format!("websocket error: {e}"),
+                        Some(Some(Err(e))) => break read_error(&e),
                         Some(Some(Ok(m))) => m,
                     },
                     _ = stopped(&mut stop) => {

@@ -175,3 +175,72 @@ async fn the_server_refuses_what_is_not_a_map_and_ends_sessions_left_mid_call() 
     ended_soon(&ended, 3).await;
     h.shutdown().await.unwrap();
 }
+
+/// Issue 25: every robot that went away was logged as a "WebSocket protocol error".
+/// A clean close and a peer that leaves without one are disconnects; a frame that
+/// breaks the protocol stays a websocket error.
+#[tokio::test]
+async fn a_peer_that_leaves_is_a_disconnect_and_a_broken_frame_a_protocol_error() {
+    use grasp_openpi::ServerEvent;
+    use std::sync::Mutex;
+    use tokio::io::{AsyncReadExt, AsyncWriteExt};
+    let reasons: Arc<Mutex<Vec<String>>> = Arc::default();
+    let log = reasons.clone();
+    let ended = Arc::new(AtomicUsize::new(0));
+    let policy = Arc::new(Counter {
+        metadata: Value::map([("server", Value::from("counter"))]),
+        ended: ended.clone(),
+    });
+    let config = ServerConfig {
+        addr: "127.0.0.1:0".parse().unwrap(),
+        ..ServerConfig::default()
+    };
+    let h = Server::bind(policy, config)
+        .await
+        .unwrap()
+        .on_event(Arc::new(move |e| {
+            if let ServerEvent::Disconnected { reason, .. } = e {
+                log.lock().unwrap().push(reason.clone());
+            }
+        }))
+        .spawn();
+    let url = format!("ws://{}", h.local_addr());
+    // A clean close.
+    let c = Client::connect(&url, no_reconnect()).await.unwrap();
+    c.close().await;
+    ended_soon(&ended, 1).await;
+    // Gone without a close (the process ended).
+    let c = Client::connect(&url, no_reconnect()).await.unwrap();
+    drop(c);
+    ended_soon(&ended, 2).await;
+    // A client frame without a mask: a real protocol error.
+    let mut s = tokio::net::TcpStream::connect(h.local_addr())
+        .await
+        .unwrap();
+    s.write_all(
+        b"GET / HTTP/1.1\r\nHost: x\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n\
+          Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n\r\n",
+    )
+    .await
+    .unwrap();
+    let mut buf = vec![0u8; 4096];
+    let n = s.read(&mut buf).await.unwrap();
+    assert!(
+        buf[..n].starts_with(b"HTTP/1.1 101"),
+        "{:?}",
+        String::from_utf8_lossy(&buf[..n])
+    );
+    s.write_all(&[0x82, 0x01, 0x00]).await.unwrap();
+    ended_soon(&ended, 3).await;
+    let reasons = reasons.lock().unwrap().clone();
+    assert_eq!(reasons[0], "client closed", "{reasons:?}");
+    assert_eq!(
+        reasons[1], "the client left without a websocket close",
+        "{reasons:?}"
+    );
+    assert!(
+        reasons[2].starts_with("websocket error: WebSocket protocol error: "),
+        "{reasons:?}"
+    );
+    h.shutdown().await.unwrap();
+}
