@@ -5,13 +5,19 @@
 //! scripted `sim` skills, as a privileged policy would read it) and, under
 //! `grasp/frames`, the native frames its detector saw since the previous reply.
 //! Each reply's chunk is executed row by row; an empty chunk with `grasp.hold = n`
-//! means "hold still for n control steps"; `done: true` ends the task.
+//! means "hold still for n control steps"; `done: true` ends the task. A chunk
+//! narrower than the robot's [`ACTION_DIM`] or with a non-finite value is refused
+//! ([`RobotError::Protocol`]), and the robot closes its websocket when it leaves.
 
 use crate::env::SimEnv;
 use grasp_core::Frame;
 use grasp_openpi::{Client, ClientConfig, ClientError, Value};
 use grasp_run::Environment;
 use grasp_sim::{Place, WorldConfig};
+
+/// Columns of an action row the simulated robot takes: its state's (hand x, hand y,
+/// grip, then three unused), as `grasp-lerobot robot` takes one per action key.
+pub const ACTION_DIM: usize = 6;
 
 /// Bound on the requests of one task, so that a server that never says done cannot
 /// keep the robot forever (a 6-action task takes a few hundred).
@@ -80,6 +86,26 @@ impl ServedEpisode {
     }
 }
 
+/// Refuses a chunk the robot cannot execute, as `grasp-lerobot robot` does: rows
+/// narrower than [`ACTION_DIM`], or a value that is not finite (a NaN row would leave
+/// the hand where it is, silently).
+fn check_chunk(dim: usize, values: &[f64]) -> Result<(), RobotError> {
+    if dim < ACTION_DIM {
+        return Err(RobotError::Protocol(format!(
+            "actions of {dim} values, the robot takes {ACTION_DIM} (hand x, hand y, grip, then three unused)"
+        )));
+    }
+    if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+        return Err(RobotError::Protocol(format!(
+            "a chunk with a non-finite value: actions[{}, {}] is {}",
+            i / dim,
+            i % dim,
+            values[i]
+        )));
+    }
+    Ok(())
+}
+
 /// The observation the simulated robot sends: state, `sim`, the frames seen.
 fn observation(env: &mut SimEnv, frames: &[Frame], first: bool) -> Value {
     let mut obs = env.observe().to_value();
@@ -145,11 +171,24 @@ pub async fn drive_on(
         },
     )
     .await?;
+    let r = run_task(&mut client, &mut env, goal).await;
+    // A websocket close at the end, whatever the outcome: the server logs a robot
+    // that left, not a connection reset.
+    client.close().await;
+    r
+}
+
+/// The request loop of [`drive_on`] on a connected client.
+async fn run_task(
+    client: &mut Client,
+    env: &mut SimEnv,
+    goal: Option<&[(String, Place)]>,
+) -> Result<ServedEpisode, RobotError> {
     let metadata = client.metadata().clone();
     let mut frames = env.hold(1);
     let mut steps = 1;
     for requests in 1..=MAX_REQUESTS {
-        let obs = observation(&mut env, &frames, requests == 1);
+        let obs = observation(env, &frames, requests == 1);
         let reply = client.infer(&obs).await?;
         let grasp = reply.rest.get("grasp").cloned().unwrap_or(Value::Nil);
         if reply.done {
@@ -170,10 +209,13 @@ pub async fn drive_on(
             .to_f64_vec()
             .ok_or_else(|| RobotError::Protocol("a non-numeric action chunk".into()))?;
         let rows: Vec<Vec<f32>> = match shape.as_slice() {
-            [h, d] if *h > 0 && *d > 0 => values
-                .chunks(*d)
-                .map(|r| r.iter().map(|&x| x as f32).collect())
-                .collect(),
+            [h, d] if *h > 0 && *d > 0 => {
+                check_chunk(*d, &values)?;
+                values
+                    .chunks(*d)
+                    .map(|r| r.iter().map(|&x| x as f32).collect())
+                    .collect()
+            }
             [_, _] => Vec::new(),
             s => {
                 return Err(RobotError::Protocol(format!(
