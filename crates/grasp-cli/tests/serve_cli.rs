@@ -253,6 +253,88 @@ print("served on", r["grasp"]["phase"])
     assert!(out.contains("served on starting"), "{out}");
 }
 
+/// Issue 25 row 17: `grasp serve --max-task-seconds 0` exited 1 with the bank's text
+/// about a skill `grasp_task`; bad numbers of serve, bank serve and sim-robot are bad
+/// input (exit 2) naming the flag, before anything is loaded or bound.
+#[test]
+fn bad_numeric_flags_of_serve_and_sim_robot_exit_2_naming_the_flag() {
+    let dir = tempfile::tempdir().unwrap();
+    sim_and_learn(dir.path(), "4", "1");
+    let report = dir.path().join("out/report.json");
+    let skills = workspace().join("crates/grasp-bank/data/dinner_skills.toml");
+    let serve = |flag: &str| {
+        run(&[
+            "serve",
+            "--skills",
+            skills.to_str().unwrap(),
+            "--sim",
+            "--listen",
+            "127.0.0.1:0",
+            "--actions",
+            report.to_str().unwrap(),
+            flag,
+        ])
+    };
+    for (flag, message) in [
+        (
+            "--max-task-seconds=0",
+            "--max-task-seconds 0: must be a positive number of seconds, at most a day (86400)",
+        ),
+        ("--max-task-seconds=-1", "--max-task-seconds -1: must be"),
+        ("--max-task-seconds=NaN", "--max-task-seconds NaN: must be"),
+        ("--max-task-seconds=inf", "--max-task-seconds inf: must be"),
+        (
+            "--max-task-seconds=86401",
+            "--max-task-seconds 86401: must be",
+        ),
+        (
+            "--horizon=0",
+            "--horizon 0: expected 1 to 10000 (the wire's bound on the rows of a chunk)",
+        ),
+        ("--horizon=10001", "--horizon 10001: expected 1 to 10000"),
+        (
+            "--max-message-bytes=0",
+            "--max-message-bytes 0: must be a positive number of bytes",
+        ),
+        (
+            "--idle-timeout=0",
+            "--idle-timeout 0: must be a positive number of seconds, at most a day",
+        ),
+        ("--idle-timeout=NaN", "--idle-timeout NaN: must be"),
+        ("--fps=inf", "--fps inf: must be a positive rate"),
+        ("--fps=-1", "--fps -1: must be a positive rate"),
+    ] {
+        let o = serve(flag);
+        assert_eq!(o.status.code(), Some(2), "{flag}: {}", text(&o));
+        assert!(text(&o).contains(message), "{flag}: {}", text(&o));
+    }
+    let o = run(&[
+        "bank",
+        "serve",
+        "--skills",
+        skills.to_str().unwrap(),
+        "--listen",
+        "127.0.0.1:0",
+        "--max-message-bytes",
+        "0",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("--max-message-bytes 0: must be a positive number of bytes"));
+    for (args, message) in [
+        (&["--episodes", "0"][..], "--episodes 0: expected at least 1"),
+        (
+            &["--seed", "18446744073709551615", "--episodes", "2"][..],
+            "--seed 18446744073709551615 with --episodes 2: the episodes' seeds (--seed, --seed + 1, ...) would pass 18446744073709551615",
+        ),
+    ] {
+        let mut a = vec!["sim-robot", "--server", "ws://127.0.0.1:9"];
+        a.extend_from_slice(args);
+        let o = run(&a);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", text(&o));
+        assert!(text(&o).contains(message), "{args:?}: {}", text(&o));
+    }
+}
+
 /// The LeRobot venv's Python: $GRASP_LEROBOT_PYTHON, else the workspace's
 /// .venv-lerobot. Missing is a failure, not a skip: run `scripts/setup-python`.
 fn lerobot_python() -> PathBuf {

@@ -62,6 +62,12 @@ pub fn run(a: Args) -> Result<()> {
 }
 
 fn serve(a: ServeArgs) -> Result<()> {
+    if a.max_message_bytes == 0 {
+        return Err(BadInput(anyhow!(
+            "--max-message-bytes 0: must be a positive number of bytes"
+        ))
+        .into());
+    }
     let registry = Registry::load(&a.skills).map_err(|e| BadInput(anyhow!("{e}")))?;
     let registry_kinds: Vec<String> = registry
         .skills()

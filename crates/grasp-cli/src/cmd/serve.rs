@@ -145,6 +145,31 @@ pub fn run(a: Args) -> Result<()> {
         ))
         .into());
     }
+    if !(a.max_task_seconds.is_finite()
+        && a.max_task_seconds > 0.0
+        && a.max_task_seconds <= grasp_bank::bounds::MAX_SECONDS)
+    {
+        return Err(BadInput(anyhow!(
+            "--max-task-seconds {}: must be a positive number of seconds, at most a day ({})",
+            a.max_task_seconds,
+            grasp_bank::bounds::MAX_SECONDS
+        ))
+        .into());
+    }
+    if !(1..=grasp_openpi::bounds::MAX_HORIZON).contains(&a.horizon) {
+        return Err(BadInput(anyhow!(
+            "--horizon {}: expected 1 to {} (the wire's bound on the rows of a chunk)",
+            a.horizon,
+            grasp_openpi::bounds::MAX_HORIZON
+        ))
+        .into());
+    }
+    if a.max_message_bytes == Some(0) {
+        return Err(BadInput(anyhow!(
+            "--max-message-bytes 0: must be a positive number of bytes"
+        ))
+        .into());
+    }
     if a.sim && a.skills.is_none() {
         return Err(BadInput(anyhow!(
             "--sim serves the skills of --skills with the simulator: give --skills"

@@ -40,6 +40,18 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> Result<()> {
+    if a.episodes == 0 {
+        return Err(BadInput(anyhow!("--episodes 0: expected at least 1")).into());
+    }
+    if a.seed.checked_add(a.episodes - 1).is_none() {
+        return Err(BadInput(anyhow!(
+            "--seed {} with --episodes {}: the episodes' seeds (--seed, --seed + 1, ...) would pass {}",
+            a.seed,
+            a.episodes,
+            u64::MAX
+        ))
+        .into());
+    }
     let goal = match &a.truth {
         Some(p) => {
             let text =
