@@ -5,6 +5,15 @@
 mod cmd;
 mod progress;
 
+/// `n` and the noun, plural unless `n` is 1: `1 action`, `3 actions`.
+pub(crate) fn count(n: usize, noun: &str) -> String {
+    if n == 1 {
+        format!("1 {noun}")
+    } else {
+        format!("{n} {noun}s")
+    }
+}
+
 use clap::{Parser, Subcommand};
 
 #[derive(Parser)]

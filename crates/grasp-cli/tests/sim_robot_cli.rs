@@ -115,4 +115,32 @@ fn sim_robot_closes_its_websocket_at_the_end() {
     let (o, reasons) = against(NdArray::filled_f32(2, 6, 300.0));
     assert!(o.status.success(), "{}", text(&o));
     assert_eq!(reasons, ["client closed"]);
+    // Issue 25: "objects end fork loading, ..." said where nothing is.
+    assert!(
+        text(&o).contains("objects end: fork in the loading area, knife in the loading area, spoon in the loading area"),
+        "{}",
+        text(&o)
+    );
+}
+
+/// Issue 25: one action was "1 actions".
+#[test]
+fn one_action_is_one_action() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path().to_str().unwrap();
+    let o = run(&["sim", "--out", d, "--seed", "4", "--actions", "1"]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(text(&o).contains(" frames, 1 true action:"), "{}", text(&o));
+    let o = run(&[
+        "learn",
+        &format!("{d}/frames.jsonl"),
+        "--out",
+        &format!("{d}/out"),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(
+        text(&o).contains(" frames, 1 action, 1 schema ("),
+        "{}",
+        text(&o)
+    );
 }

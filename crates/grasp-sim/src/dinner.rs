@@ -48,6 +48,16 @@ pub const PLATE: &str = "plate";
 /// Image size in pixels.
 pub const IMAGE: (f64, f64) = (640.0, 480.0);
 
+/// Where each object ended ([`crate::World::places`]), for people: `fork in the
+/// loading area, knife left of the plate, spoon in the hand` (`None`: held).
+pub fn describe_places(places: &[(String, Option<Place>)]) -> String {
+    places
+        .iter()
+        .map(|(o, p)| format!("{o} {}", p.map_or("in the hand", Place::describe)))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 /// True ids: hand 1, plate 2, the movable objects 3, 4, ... in loading-area order
 /// (fork 3, knife 4, spoon 5 on the default table).
 pub(crate) const HAND_ID: NodeId = 1;
@@ -117,6 +127,17 @@ impl Place {
             Place::Left => "left",
             Place::Right => "right",
             Place::Inside => "inside",
+        }
+    }
+
+    /// Where an object at this place is, for people: `in the loading area`, `left of
+    /// the plate`, `right of the plate`, `inside the plate`.
+    pub fn describe(self) -> &'static str {
+        match self {
+            Place::Loading => "in the loading area",
+            Place::Left => "left of the plate",
+            Place::Right => "right of the plate",
+            Place::Inside => "inside the plate",
         }
     }
 

@@ -300,6 +300,28 @@ def test_a_robot_whose_connect_misses_its_sdk_names_the_extra():
     assert "Traceback" not in err, err
 
 
+# ---- the robot loop's results ----------------------------------------------------
+
+def test_results_say_each_outcome_once():
+    from grasp_lerobot import robot
+    lines = []
+    g = {"results": [
+        {"index": 0, "action": "a", "outcome": "failed", "message": "failed, effects not seen: left_of(knife_3, plate_2)",
+         "skills": [{"skill": "pick_knife", "effects_seen": False}]},
+        {"index": 1, "action": "b", "outcome": "skipped", "message": "skipped, preconditions not seen: below(fork_5, plate_2)"},
+        {"index": 2, "action": "c", "outcome": "failed", "message": "bank error: policy bank: gone"},
+        {"index": 3, "action": "d", "outcome": "done", "message": "done"},
+    ]}
+    assert not robot.print_results(g, lines.append)
+    assert lines == [
+        "   1. a: failed, effects not seen: left_of(knife_3, plate_2) [pick_knife failed]",
+        "   2. b: skipped, preconditions not seen: below(fork_5, plate_2) []",
+        "   3. c: failed (bank error: policy bank: gone) []",
+        "   4. d: done []",
+        "1/4 actions done",
+    ], lines
+
+
 if __name__ == "__main__":
     for name, f in list(globals().items()):
         if name.startswith("test_") and callable(f):

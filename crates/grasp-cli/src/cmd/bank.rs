@@ -125,8 +125,8 @@ fn serve(a: ServeArgs) -> Result<()> {
             .map_err(|e| BadInput(anyhow!("{e}")))?
             .on_event(Arc::new(|e| eprintln!("{e}")));
         eprintln!(
-            "policy bank: {} skills loaded: {}",
-            names.len(),
+            "policy bank: {} loaded: {}",
+            crate::count(names.len(), "skill"),
             names.join(", ")
         );
         eprintln!(

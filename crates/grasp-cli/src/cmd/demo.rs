@@ -100,9 +100,9 @@ pub fn run(a: Args) -> Result<()> {
     };
     let model = ActionModel::build(&learned, &vocab, "dinner-table");
     println!(
-        "  learned {} actions ({} schemas):",
-        model.actions.len(),
-        model.schemas.len()
+        "  learned {} ({}):",
+        crate::count(model.actions.len(), "action"),
+        crate::count(model.schemas.len(), "schema")
     );
     let extra = serde_json::json!({"scenario": "dinner", "seed": a.seed, "frames": learned.frames, "config": config});
     let report = model.report(&vocab, extra);
@@ -217,7 +217,7 @@ fn reproduce(
             crate::cmd::run::print_result(r);
         }
         println!(
-            "  task {} ({} skill calls, {:.1} s of robot time); objects end {}",
+            "  task {} ({} skill calls, {:.1} s of robot time); objects end: {}",
             if e.task_success {
                 "succeeded: every object where the demonstration left it"
             } else {
@@ -225,11 +225,7 @@ fn reproduce(
             },
             e.run.actions.iter().map(|r| r.calls.len()).sum::<usize>(),
             e.run.steps as f64 / 30.0,
-            e.places
-                .iter()
-                .map(|(o, p)| format!("{o} {}", p.map_or("held", |p| p.as_str())))
-                .collect::<Vec<_>>()
-                .join(", ")
+            grasp_sim::dinner::describe_places(&e.places)
         );
         if a.objects.is_some() {
             println!(

@@ -420,7 +420,7 @@ pub fn run(a: Args) -> Result<()> {
                 w.flush()?;
             }
             if emitted > 0 {
-                pb.set_message(format!("{n_actions} actions"));
+                pb.set_message(crate::count(n_actions, "action"));
             }
         }
         pb.finish_and_clear();
@@ -503,10 +503,10 @@ pub fn run(a: Args) -> Result<()> {
         }
         let _ = writeln!(
             summary,
-            "{} frames, {} actions, {} schemas ({:.2} s)",
+            "{} frames, {}, {} ({:.2} s)",
             learned.frames,
-            model.actions.len(),
-            model.schemas.len(),
+            crate::count(model.actions.len(), "action"),
+            crate::count(model.schemas.len(), "schema"),
             elapsed.as_secs_f64()
         );
         for i in 0..model.actions.len() {

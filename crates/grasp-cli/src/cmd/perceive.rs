@@ -468,7 +468,7 @@ pub fn learn_input(
             w.flush()?;
         }
         if emitted > 0 {
-            pb.set_message(format!("{n_actions} actions"));
+            pb.set_message(crate::count(n_actions, "action"));
         }
         pb.inc(1);
     }

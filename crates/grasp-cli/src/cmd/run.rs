@@ -159,8 +159,8 @@ pub fn run(a: Args) -> Result<()> {
     let results = rt.block_on(async {
         let mut o = orchestrator(&a, world).await?;
         println!(
-            "Phase II: {} skills in the bank at {}",
-            o.skills().len(),
+            "Phase II: {} in the bank at {}",
+            crate::count(o.skills().len(), "skill"),
             a.bank
         );
         let mut results = Vec::new();
@@ -240,11 +240,11 @@ pub fn run(a: Args) -> Result<()> {
         .count();
     let success = goal.map(|g| places.iter().zip(g).all(|((_, p), g)| *p == Some(g)));
     println!(
-        "{done}/{} actions done, {} skill calls, {steps} control steps ({:.1} s at 30 Hz); objects end {}",
+        "{done}/{} actions done, {} skill calls, {steps} control steps ({:.1} s at 30 Hz); objects end: {}",
         results.len(),
         results.iter().map(|r| r.calls.len()).sum::<usize>(),
         steps as f64 / 30.0,
-        places.iter().map(|(o, p)| format!("{o} {}", p.map_or("held", |p| p.as_str()))).collect::<Vec<_>>().join(", ")
+        grasp_sim::dinner::describe_places(&places)
     );
     if let Some(s) = success {
         println!(
@@ -381,10 +381,10 @@ fn run_goal(
     let (r, places) = rt.block_on(async {
         let mut o = orchestrator(a, world).await?;
         println!(
-            "Goal mode: reaching the goal of {} with {} ({} skills in the bank)",
+            "Goal mode: reaching the goal of {} with {} ({} in the bank)",
             goal.display(),
             dpath.display(),
-            o.skills().len()
+            crate::count(o.skills().len(), "skill")
         );
         let r = grasp_run::goal::run_goal_instances(&mut o, &domain, &atoms, a.task.replans).await;
         Ok::<_, anyhow::Error>((r, o.env().world.places()))
@@ -393,15 +393,11 @@ fn run_goal(
         print_result(s);
     }
     println!(
-        "{} after {} plan(s), {} steps; objects end {}",
+        "{} after {} plan(s), {} steps; objects end: {}",
         r.outcome,
         r.plans,
         r.steps.len(),
-        places
-            .iter()
-            .map(|(o, p)| format!("{o} {}", p.map_or("held", |p| p.as_str())))
-            .collect::<Vec<_>>()
-            .join(", ")
+        grasp_sim::dinner::describe_places(&places)
     );
     if let Some(out) = &a.out {
         let text =

@@ -232,8 +232,10 @@ pub fn run(a: Args) -> Result<()> {
             (None, None) => unreachable!("clap requires --skills or --bank"),
         };
         let n = match &task {
-            Task::Actions(v) => format!("{} actions", v.len()),
-            Task::Goal { goal, .. } => format!("goal mode, {} goal relations", goal.len()),
+            Task::Actions(v) => crate::count(v.len(), "action"),
+            Task::Goal { goal, .. } => {
+                format!("goal mode, {}", crate::count(goal.len(), "goal relation"))
+            }
         };
         let cfg = ServeConfig {
             task,

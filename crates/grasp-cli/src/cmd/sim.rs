@@ -86,9 +86,9 @@ pub fn run(a: Args) -> Result<()> {
     write_all_atomic(&a.out, &[("frames.jsonl", &frames), ("truth.json", &truth)])
         .with_context(|| format!("writing into {}", a.out.display()))?;
     println!(
-        "{} frames, {} true actions:",
+        "{} frames, {}:",
         demo.frames.len(),
-        demo.truth.actions.len()
+        crate::count(demo.truth.actions.len(), "true action")
     );
     for (i, t) in demo.truth.actions.iter().enumerate() {
         println!(

@@ -142,16 +142,11 @@ pub fn print_results(e: &ServedEpisode) -> usize {
         );
     }
     let not_done = e.outcomes().iter().filter(|o| *o != "done").count();
-    let places: Vec<String> = e
-        .places
-        .iter()
-        .map(|(o, p)| format!("{o} {}", p.map_or("held", |p| p.as_str())))
-        .collect();
     println!(
-        "  {}/{} actions done; objects end {}{}",
+        "  {}/{} actions done; objects end: {}{}",
         results.len() - not_done,
         results.len(),
-        places.join(", "),
+        grasp_sim::dinner::describe_places(&e.places),
         match e.task_success {
             Some(true) => "; task succeeded",
             Some(false) => "; task failed: the end differs from the demonstration",

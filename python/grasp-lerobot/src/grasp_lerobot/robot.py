@@ -318,7 +318,13 @@ def print_results(g, out):
             f"{c.get('skill')}{' ok' if c.get('effects_seen') else ' failed'}" for c in r.get("skills") or []
         )
         outcome, message = r.get("outcome"), r.get("message")
-        said = outcome if message in (None, outcome) else f"{outcome} ({message})"
+        # The message of a skipped or failed action starts with its outcome word already.
+        if message in (None, outcome):
+            said = outcome
+        elif message.startswith(f"{outcome},"):
+            said = message
+        else:
+            said = f"{outcome} ({message})"
         out(f"  {r.get('index', 0) + 1:>2}. {r.get('action')}: {said} [{skills}]")
     out(f"{done}/{len(results)} actions done")
     return done == len(results)
