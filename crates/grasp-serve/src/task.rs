@@ -4,9 +4,11 @@
 //! it, with its key, size, time and connection rules). Its metadata lists the task
 //! and the one policy it is on the wire, `grasp_task` ([`TASK_SKILL`], in the same
 //! `skills` form as a bank's). Each connection is a [`TaskConnection`]: its first
-//! request (and one with `restart: true`, and the first after a task ended) starts
-//! a task, today's [`Orchestrator`] over a [`RobotEnv`]; each request of the robot
-//! is handed to the task, which runs on the connection's own tokio task until it
+//! request (and one with `restart: true`) starts a task; after the reply that says
+//! `done`, a request without `restart: true` is refused ([`CallError::TaskOver`]:
+//! a robot that ignores `done` stops rather than doing the task again). A task is
+//! today's [`Orchestrator`] over a [`RobotEnv`]; each request of the robot is
+//! handed to the task, which runs on the connection's own tokio task until it
 //! answers (a chunk, a hold, or the task's end). No thread and no runtime of its
 //! own: the orchestrator's awaits are the robot's next request and the skills'
 //! bank. The task is dropped where it waits when the robot leaves, goes silent past
@@ -128,6 +130,14 @@ pub enum CallError {
     /// `skill` names another policy than [`TASK_SKILL`].
     #[error(transparent)]
     Match(#[from] MatchError),
+    /// A request after the task's `done` reply without `restart: true`: the robot
+    /// ignored `done`. Refused rather than starting the task again, so a robot loop
+    /// that does not stop at `done` stops here instead of repeating the task.
+    #[error("the task on this connection is over (done_reason {reason}): stop at `done`, or send `restart: true` to start a new task")]
+    TaskOver {
+        /// The `done_reason` of the last reply (`task_done`, `time_limit`, `step_limit`).
+        reason: &'static str,
+    },
     /// The task failed (the task then ends).
     #[error("skill {:?} ({describe}): {source}", TASK_SKILL)]
     Task {
@@ -381,6 +391,7 @@ impl Policy for TaskPolicy {
             policy: self.clone(),
             run: None,
             prev_total: None,
+            over: None,
         }
     }
 }
@@ -390,6 +401,8 @@ pub struct TaskConnection {
     policy: Arc<TaskPolicy>,
     run: Option<Run>,
     prev_total: Option<Duration>,
+    /// The `done_reason` of the reply that ended the last task, until `restart`.
+    over: Option<&'static str>,
 }
 
 /// A task in progress on a connection.
@@ -453,6 +466,10 @@ impl TaskConnection {
         };
         if restart {
             self.run = None;
+            self.over = None;
+        }
+        if let Some(reason) = self.over {
+            return Err(CallError::TaskOver { reason });
         }
         let run = self.run.get_or_insert_with(|| Run {
             task: TaskRun::start(&policy),
@@ -474,6 +491,7 @@ impl TaskConnection {
         let (actions, done, grasp) = match outcome {
             None => {
                 self.run = None;
+                self.over = Some("time_limit");
                 let empty = NdArray::filled_f32(0, policy.action_dim, 0.0);
                 (empty, Some("time_limit"), None)
             }
@@ -513,6 +531,7 @@ impl TaskConnection {
                 };
                 if done.is_some() {
                     self.run = None;
+                    self.over = done;
                 }
                 (actions, done, Some(a.grasp))
             }

@@ -1,6 +1,6 @@
 //! What a robot sees of the served task on the wire, request by request: the reply
-//! keys, the policy's name, `restart: true`, the task's time limit and a new task
-//! after the last one ended, and the errors of keys of the wrong type.
+//! keys, the policy's name, `restart: true`, the task's time limit and a request
+//! after the last one ended refused without `restart: true`, and the errors of keys of the wrong type.
 
 use grasp_openpi::{Client, ClientConfig, Server, ServerConfig, ServerHandle, Value};
 use grasp_run::{RunConfig, TaskAction};
@@ -172,7 +172,7 @@ async fn replies_name_the_task_and_restart_starts_it_over() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn a_task_past_its_time_ends_and_the_next_request_starts_another() {
+async fn a_task_past_its_time_ends_and_only_restart_starts_another() {
     let skills = serve_sim_bank(OutcomeModel::perfect(), 3, any_port())
         .await
         .unwrap();
@@ -190,11 +190,24 @@ async fn a_task_past_its_time_ends_and_the_next_request_starts_another() {
     assert_eq!(r.actions.shape(), &[0, 6]);
     assert_eq!(int(&r.rest, "step"), Some(2));
     assert!(r.rest.get("grasp").is_none(), "{:?}", r.rest);
-    // The next request starts a new task, on the same connection.
-    let r = c.infer(&request(0, &[])).await.unwrap();
+    // `restart: true` starts a new task, on the same connection.
+    let r = c
+        .infer(&request(0, &[("restart", Value::Bool(true))]))
+        .await
+        .unwrap();
     assert!(!r.done);
     assert_eq!(int(&r.rest, "step"), Some(1));
     assert_eq!(phase(&r.rest), Some("starting"));
+    // Issue 25: a robot that ignores `done` silently started the task again. The
+    // request after `done` without `restart` is refused, naming what to do.
+    tokio::time::sleep(Duration::from_millis(1100)).await;
+    let r = c.infer(&request(1, &[])).await.unwrap();
+    assert_eq!(r.done_reason.as_deref(), Some("time_limit"));
+    let e = c.infer(&request(2, &[])).await.unwrap_err().to_string();
+    assert!(
+        e.contains("the task on this connection is over (done_reason time_limit): stop at `done`, or send `restart: true` to start a new task"),
+        "{e}"
+    );
     served.shutdown().await.unwrap();
     skills.shutdown().await.unwrap();
 }

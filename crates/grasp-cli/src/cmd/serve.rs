@@ -27,9 +27,10 @@ use std::time::Duration;
 /// control steps; `last`: the last finished action, done, skipped or failed); `done: true`
 /// ends the task, with every action's result. The orchestrator is `grasp run`'s:
 /// preconditions on the live continuous scene graph, skills until done, effects, retries,
-/// replanning in goal mode. One task per connection: `restart: true` starts over, the next
-/// request after `done` starts a new task, and a robot that leaves or stays silent past
-/// --idle-timeout ends its task.
+/// replanning in goal mode. One task per connection: `restart: true` starts over (after
+/// `done`, a request without it is refused, so a robot that ignores `done` stops rather than
+/// repeating the task), and a robot that leaves or stays silent past --idle-timeout ends its
+/// task.
 #[derive(clap::Args)]
 pub struct Args {
     #[command(flatten)]
