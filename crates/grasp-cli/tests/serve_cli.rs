@@ -88,6 +88,15 @@ fn sim_robot_completes_episodes_through_grasp_serve() {
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert_eq!(stdout.matches("3/3 actions done").count(), 2, "{stdout}");
     assert_eq!(stdout.matches("task succeeded").count(), 2, "{stdout}");
+    // Issue 25: the run ended without a summary; now its last line counts the
+    // successes with their 95% Wilson interval.
+    let (lo, hi) = grasp_experiments::stats::wilson(2, 2);
+    let summary = format!(
+        "2 of 2 episodes completed as demonstrated (100%, 95% Wilson interval {:.0}% to {:.0}%)",
+        100.0 * lo,
+        100.0 * hi
+    );
+    assert_eq!(stdout.lines().last(), Some(summary.as_str()), "{stdout}");
 }
 
 #[test]

@@ -14,7 +14,8 @@ use std::path::PathBuf;
 /// every request carries the robot's state, the simulator's `sim` entry (for --sim skills)
 /// and the frames its simulated detector saw since the last reply (`grasp/frames`); every
 /// chunk is executed row by row, an empty chunk with `grasp.hold = n` holds still for n
-/// steps, and `done: true` ends the episode. Exit 1 when an action was not done or, with
+/// steps, and `done: true` ends the episode. The last line counts the episodes completed as
+/// demonstrated, with a 95% Wilson interval. Exit 1 when an action was not done or, with
 /// --truth, the table ended otherwise than the demonstration.
 #[derive(clap::Args)]
 pub struct Args {
@@ -93,6 +94,15 @@ pub fn run(a: Args) -> Result<()> {
             failed += 1;
         }
     }
+    let succeeded = a.episodes - failed;
+    let (lo, hi) = grasp_experiments::stats::wilson(succeeded, a.episodes);
+    println!(
+        "{succeeded} of {} completed as demonstrated ({:.0}%, 95% Wilson interval {:.0}% to {:.0}%)",
+        crate::count(a.episodes as usize, "episode"),
+        100.0 * succeeded as f64 / a.episodes as f64,
+        100.0 * lo,
+        100.0 * hi
+    );
     if failed > 0 {
         return Err(crate::ExitWith(
             1,
