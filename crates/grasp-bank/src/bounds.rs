@@ -7,7 +7,9 @@
 //! connection and timeout settings are [`grasp_openpi::ServerConfig`]'s and
 //! [`grasp_openpi::codec`]'s; the time bound here belongs to skills and backends.
 
-pub use grasp_openpi::bounds::{check_chunk, MAX_ACTION_DIM, MAX_CHUNK_ELEMENTS, MAX_HORIZON};
+pub use grasp_openpi::bounds::{
+    check_chunk, ChunkError, MAX_ACTION_DIM, MAX_CHUNK_ELEMENTS, MAX_HORIZON,
+};
 
 /// Longest time limit or backend timeout, in seconds: one day. Also keeps every
 /// value inside what a `Duration` can hold.

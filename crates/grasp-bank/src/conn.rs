@@ -218,7 +218,7 @@ impl Connection {
                 if let [h, d] = *actions.shape() {
                     if let Err(m) = check_chunk(h, d) {
                         self.end().await;
-                        return Err(backend_err(BackendError::Policy(m)));
+                        return Err(backend_err(BackendError::Policy(m.to_string())));
                     }
                 }
                 let actions = match actions.to_f32_array() {

@@ -20,28 +20,46 @@ pub const MAX_HORIZON: usize = 10_000;
 /// Most elements in one action chunk (`horizon x dim`): 1 Mi f32, 4 MiB per reply.
 pub const MAX_CHUNK_ELEMENTS: usize = 1 << 20;
 
+/// An action chunk over one of the bounds ([`check_chunk`]).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum ChunkError {
+    /// More rows than [`MAX_HORIZON`].
+    #[error("an action chunk of {horizon} rows is over the bank's bound of {MAX_HORIZON} rows (horizon)")]
+    Rows {
+        /// The chunk's rows.
+        horizon: usize,
+    },
+    /// More columns than [`MAX_ACTION_DIM`].
+    #[error("an action chunk of {dim} columns is over the bank's bound of {MAX_ACTION_DIM} columns (action_dim)")]
+    Columns {
+        /// The chunk's columns.
+        dim: usize,
+    },
+    /// More elements than [`MAX_CHUNK_ELEMENTS`].
+    #[error("an action chunk of {horizon} x {dim} = {} elements is over the bank's bound of {MAX_CHUNK_ELEMENTS} elements (horizon x dim)", horizon * dim)]
+    Elements {
+        /// The chunk's rows.
+        horizon: usize,
+        /// The chunk's columns.
+        dim: usize,
+    },
+}
+
 /// Checks a `[horizon, dim]` chunk against [`MAX_HORIZON`], [`MAX_ACTION_DIM`] and
 /// [`MAX_CHUNK_ELEMENTS`].
 ///
 /// # Errors
 ///
-/// The text names the bound that was passed.
-pub fn check_chunk(horizon: usize, dim: usize) -> Result<(), String> {
+/// [`ChunkError`]: the bound that was passed, named in its text.
+pub fn check_chunk(horizon: usize, dim: usize) -> Result<(), ChunkError> {
     if horizon > MAX_HORIZON {
-        return Err(format!(
-            "an action chunk of {horizon} rows is over the bank's bound of {MAX_HORIZON} rows (horizon)"
-        ));
+        return Err(ChunkError::Rows { horizon });
     }
     if dim > MAX_ACTION_DIM {
-        return Err(format!(
-            "an action chunk of {dim} columns is over the bank's bound of {MAX_ACTION_DIM} columns (action_dim)"
-        ));
+        return Err(ChunkError::Columns { dim });
     }
     if horizon * dim > MAX_CHUNK_ELEMENTS {
-        return Err(format!(
-            "an action chunk of {horizon} x {dim} = {} elements is over the bank's bound of {MAX_CHUNK_ELEMENTS} elements (horizon x dim)",
-            horizon * dim
-        ));
+        return Err(ChunkError::Elements { horizon, dim });
     }
     Ok(())
 }
@@ -55,15 +73,25 @@ mod tests {
         assert!(check_chunk(50, 6).is_ok());
         assert!(check_chunk(MAX_HORIZON, 100).is_ok());
         assert!(check_chunk(0, 0).is_ok());
-        assert!(check_chunk(MAX_HORIZON + 1, 1)
-            .unwrap_err()
-            .contains("10000 rows"));
-        assert!(check_chunk(1, MAX_ACTION_DIM + 1)
-            .unwrap_err()
-            .contains("4096 columns"));
+        assert_eq!(
+            check_chunk(MAX_HORIZON + 1, 1).unwrap_err().to_string(),
+            "an action chunk of 10001 rows is over the bank's bound of 10000 rows (horizon)"
+        );
+        assert_eq!(
+            check_chunk(1, MAX_ACTION_DIM + 1).unwrap_err().to_string(),
+            "an action chunk of 4097 columns is over the bank's bound of 4096 columns (action_dim)"
+        );
+        assert_eq!(
+            check_chunk(1000, 4096).unwrap_err(),
+            ChunkError::Elements {
+                horizon: 1000,
+                dim: 4096
+            }
+        );
         assert!(check_chunk(1000, 4096)
             .unwrap_err()
-            .contains("1048576 elements"));
+            .to_string()
+            .contains("4096000 elements is over the bank's bound of 1048576 elements"));
         // Both within their bound: the product cannot overflow.
         assert!(check_chunk(MAX_HORIZON, MAX_ACTION_DIM).is_err());
     }

@@ -129,6 +129,26 @@ impl ClientError {
     }
 }
 
+/// Why a reply map is not a reply ([`Reply::from_value`]).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum ReplyError {
+    /// The reply is not a map.
+    #[error("a reply must be a map, got {kind}")]
+    NotAMap {
+        /// What it is (msgpack's word).
+        kind: &'static str,
+    },
+    /// `actions` is there but not an array.
+    #[error("reply `actions` is {kind}, not an array")]
+    ActionsNotAnArray {
+        /// What it is.
+        kind: &'static str,
+    },
+    /// No `actions`.
+    #[error("reply has no `actions`")]
+    NoActions,
+}
+
 /// One reply of the policy server.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Reply {
@@ -146,16 +166,19 @@ pub struct Reply {
 
 impl Reply {
     /// Splits a reply map; fails when it has no `actions` array.
-    pub fn from_value(mut v: Value) -> Result<Reply, String> {
+    ///
+    /// # Errors
+    ///
+    /// [`ReplyError`]: the reply is not a map, or its `actions` are missing or not
+    /// an array.
+    pub fn from_value(mut v: Value) -> Result<Reply, ReplyError> {
         if !matches!(v, Value::Map(_)) {
-            return Err(format!("a reply must be a map, got {}", v.kind()));
+            return Err(ReplyError::NotAMap { kind: v.kind() });
         }
         let actions = match v.remove("actions") {
             Some(Value::NdArray(a)) => a,
-            Some(other) => {
-                return Err(format!("reply `actions` is {}, not an array", other.kind()))
-            }
-            None => return Err("reply has no `actions`".into()),
+            Some(other) => return Err(ReplyError::ActionsNotAnArray { kind: other.kind() }),
+            None => return Err(ReplyError::NoActions),
         };
         Ok(Reply {
             actions,
@@ -196,6 +219,11 @@ impl std::fmt::Debug for Client {
 
 impl Client {
     /// Connects and reads the metadata. `url` is `ws://host:port` or `host:port`.
+    ///
+    /// # Errors
+    ///
+    /// [`ClientError::Connect`] (unreachable, handshake refused), a timeout, or a
+    /// first frame that is not the metadata map.
     pub async fn connect(url: &str, config: ClientConfig) -> Result<Client, ClientError> {
         let url = if url.contains("://") {
             url.to_owned()
@@ -230,6 +258,10 @@ impl Client {
 
     /// Drops the current connection, if any, and opens a new one (reading the
     /// metadata again).
+    ///
+    /// # Errors
+    ///
+    /// As [`Client::connect`].
     pub async fn reconnect(&mut self) -> Result<(), ClientError> {
         self.ws = None;
         let t = self.config.connect_timeout;
@@ -292,15 +324,25 @@ impl Client {
     }
 
     /// Sends an observation map and returns the reply (see [`Reply`]).
+    ///
+    /// # Errors
+    ///
+    /// As [`Client::infer_bytes`], and [`ClientError::Protocol`] for a reply that is
+    /// not a reply ([`ReplyError`]).
     pub async fn infer(&mut self, observation: &Value) -> Result<Reply, ClientError> {
         let v = self.infer_value(observation).await?;
-        Reply::from_value(v).map_err(|message| ClientError::Protocol {
+        Reply::from_value(v).map_err(|e| ClientError::Protocol {
             url: self.url.clone(),
-            message,
+            message: e.to_string(),
         })
     }
 
     /// Sends an observation map and returns the raw reply map.
+    ///
+    /// # Errors
+    ///
+    /// As [`Client::infer_bytes`], and [`ClientError::Codec`] when the observation
+    /// cannot be encoded.
     pub async fn infer_value(&mut self, observation: &Value) -> Result<Value, ClientError> {
         // tungstenite copies the payload into its own write buffer, so by the next
         // call this buffer is unshared again and `reserve` reuses its allocation.
@@ -311,6 +353,12 @@ impl Client {
     }
 
     /// Sends an already encoded observation and returns the decoded reply.
+    ///
+    /// # Errors
+    ///
+    /// [`ClientError::Server`] (the server's error text), a closed or broken
+    /// connection that could not be made again, a timeout, or a reply that cannot be
+    /// decoded.
     pub async fn infer_bytes(&mut self, bytes: Bytes) -> Result<Value, ClientError> {
         let mut fresh = false;
         if self.ws.is_none() {

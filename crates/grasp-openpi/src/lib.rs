@@ -55,7 +55,7 @@ pub mod value;
 pub mod value_de;
 
 pub use bytes::Bytes;
-pub use client::{Client, ClientConfig, ClientError, Reply};
+pub use client::{Client, ClientConfig, ClientError, Reply, ReplyError};
 pub use codec::{decode, decode_bytes, encode, encode_into, CodecError, EncodeBuf};
 pub use server::{
     EventHook, Policy, PolicySession, Server, ServerConfig, ServerError, ServerEvent, ServerHandle,

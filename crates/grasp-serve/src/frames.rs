@@ -35,6 +35,86 @@ pub const MAX_FRAMES_PER_REQUEST: usize = 1024;
 /// Deepest nesting of a frame given as a msgpack map (a native frame needs 4).
 const MAX_DEPTH: usize = 16;
 
+/// Why a request's frames were refused ([`FrameParser::parse`]): the key, the
+/// frame and the field in words.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum FramesError {
+    /// Both keys in one observation.
+    #[error("the observation has both `{FRAME_KEY}` and `{FRAMES_KEY}`: send one")]
+    BothKeys,
+    /// `grasp/frames` is not an array.
+    #[error("`{FRAMES_KEY}` must be an array of native frames, got {kind}")]
+    FramesNotAnArray {
+        /// What it is (msgpack's word).
+        kind: &'static str,
+    },
+    /// Neither key.
+    #[error("the observation carries no perception: send `{FRAME_KEY}` (one native frame: objects with labels, boxes, scores) or `{FRAMES_KEY}` (the frames seen since the last reply)")]
+    NoPerception,
+    /// `grasp/frames` is empty.
+    #[error("`{FRAMES_KEY}` is empty: send at least the frame seen now")]
+    Empty,
+    /// More than [`MAX_FRAMES_PER_REQUEST`] frames.
+    #[error("`{FRAMES_KEY}` holds {frames} frames, over the bound of {MAX_FRAMES_PER_REQUEST} per request")]
+    TooMany {
+        /// The frames sent.
+        frames: usize,
+    },
+    /// A frame given as text holds a newline.
+    #[error("{key}[{index}]: a frame given as text must be one JSON line")]
+    NotOneLine {
+        /// The observation key.
+        key: &'static str,
+        /// The frame's position in the request.
+        index: usize,
+    },
+    /// A frame that is neither a map nor its JSON text.
+    #[error("{key}[{index}]: a frame must be a map (or its JSON text), got {kind}")]
+    NotAFrame {
+        /// The observation key.
+        key: &'static str,
+        /// The frame's position in the request.
+        index: usize,
+        /// What it is (msgpack's word).
+        kind: &'static str,
+    },
+    /// A frame map holds a value a frame cannot, or does not fit a frame record.
+    #[error("{key}[{index}]: {message}")]
+    BadMap {
+        /// The observation key.
+        key: &'static str,
+        /// The frame's position in the request.
+        index: usize,
+        /// What is wrong.
+        message: String,
+    },
+    /// The frame reader refused a frame (its message, lines counting the request's
+    /// frames).
+    #[error("{key} (lines count the request's frames): {message}")]
+    Read {
+        /// The observation key.
+        key: &'static str,
+        /// The reader's message.
+        message: String,
+    },
+    /// No frame in the request (a header only).
+    #[error("{key}: no frame in it (a header line only?): send at least the frame seen now")]
+    NoFrame {
+        /// The observation key.
+        key: &'static str,
+    },
+    /// The first frame does not come after the previous request's last.
+    #[error("{key}: frame {first} comes after frame {last} of the previous request: frames must increase (observations out of order?)")]
+    OutOfOrder {
+        /// The observation key.
+        key: &'static str,
+        /// This request's first frame.
+        first: u64,
+        /// The previous request's last frame.
+        last: u64,
+    },
+}
+
 /// One frame of a request: JSON text, a msgpack map, or a record made in memory.
 enum Item<'a> {
     Text(&'a str),
@@ -72,40 +152,29 @@ impl FrameParser {
         self.last.map_or(0, |l| l + 1)
     }
 
-    /// The frames of one observation: an error (in words, naming the key, the frame
-    /// and the field) when there is none, when one is malformed, or when the first
-    /// does not come after the previous request's last.
-    pub fn parse(&mut self, obs: &Value) -> Result<Vec<Frame>, String> {
-        let (key, items): (&str, Vec<&Value>) = match (obs.get(FRAME_KEY), obs.get(FRAMES_KEY)) {
-            (Some(_), Some(_)) => {
-                return Err(format!(
-                    "the observation has both `{FRAME_KEY}` and `{FRAMES_KEY}`: send one"
-                ))
-            }
-            (Some(f), None) => (FRAME_KEY, vec![f]),
-            (None, Some(Value::Array(a))) => (FRAMES_KEY, a.iter().collect()),
-            (None, Some(v)) => {
-                return Err(format!(
-                    "`{FRAMES_KEY}` must be an array of native frames, got {}",
-                    v.kind()
-                ))
-            }
-            (None, None) => {
-                return Err(format!(
-                    "the observation carries no perception: send `{FRAME_KEY}` (one native frame: objects with labels, boxes, scores) or `{FRAMES_KEY}` (the frames seen since the last reply)"
-                ))
-            }
-        };
+    /// The frames of one observation.
+    ///
+    /// # Errors
+    ///
+    /// [`FramesError`] (in words, naming the key, the frame and the field): there is
+    /// no frame, one is malformed, or the first does not come after the previous
+    /// request's last.
+    pub fn parse(&mut self, obs: &Value) -> Result<Vec<Frame>, FramesError> {
+        let (key, items): (&'static str, Vec<&Value>) =
+            match (obs.get(FRAME_KEY), obs.get(FRAMES_KEY)) {
+                (Some(_), Some(_)) => return Err(FramesError::BothKeys),
+                (Some(f), None) => (FRAME_KEY, vec![f]),
+                (None, Some(Value::Array(a))) => (FRAMES_KEY, a.iter().collect()),
+                (None, Some(v)) => return Err(FramesError::FramesNotAnArray { kind: v.kind() }),
+                (None, None) => return Err(FramesError::NoPerception),
+            };
         if items.is_empty() {
-            return Err(format!(
-                "`{FRAMES_KEY}` is empty: send at least the frame seen now"
-            ));
+            return Err(FramesError::Empty);
         }
         if items.len() > MAX_FRAMES_PER_REQUEST {
-            return Err(format!(
-                "`{FRAMES_KEY}` holds {} frames, over the bound of {MAX_FRAMES_PER_REQUEST} per request",
-                items.len()
-            ));
+            return Err(FramesError::TooMany {
+                frames: items.len(),
+            });
         }
         // Every frame's shape first, before any is read (a bad one anywhere is named
         // before the reader's first error).
@@ -114,21 +183,24 @@ impl FrameParser {
             read.push(match item {
                 Value::Str(s) => {
                     if s.contains('\n') {
-                        return Err(format!(
-                            "{key}[{i}]: a frame given as text must be one JSON line"
-                        ));
+                        return Err(FramesError::NotOneLine { key, index: i });
                     }
                     Item::Text(s)
                 }
                 Value::Map(_) => {
-                    check_map(item, 0).map_err(|m| format!("{key}[{i}]: {m}"))?;
+                    check_map(item, 0).map_err(|message| FramesError::BadMap {
+                        key,
+                        index: i,
+                        message,
+                    })?;
                     Item::Map(item)
                 }
                 v => {
-                    return Err(format!(
-                        "{key}[{i}]: a frame must be a map (or its JSON text), got {}",
-                        v.kind()
-                    ))
+                    return Err(FramesError::NotAFrame {
+                        key,
+                        index: i,
+                        kind: v.kind(),
+                    })
                 }
             });
         }
@@ -137,12 +209,16 @@ impl FrameParser {
 
     /// The frame the server's own perception saw, read as the request's one frame
     /// under `grasp/frame` (its checks, its messages, the order across requests).
-    pub fn parse_record(&mut self, rec: &FrameRecord) -> Result<Vec<Frame>, String> {
+    ///
+    /// # Errors
+    ///
+    /// As [`FrameParser::parse`], for a frame that is read.
+    pub fn parse_record(&mut self, rec: &FrameRecord) -> Result<Vec<Frame>, FramesError> {
         self.read(FRAME_KEY, &[Item::Record(rec)])
     }
 
     /// Reads the frames of one request in order, against the task's vocabulary.
-    fn read(&mut self, key: &str, items: &[Item<'_>]) -> Result<Vec<Frame>, String> {
+    fn read(&mut self, key: &'static str, items: &[Item<'_>]) -> Result<Vec<Frame>, FramesError> {
         let opts = ReaderOptions {
             format: Some(Format::Native),
             fps: Some(self.fps),
@@ -161,7 +237,11 @@ impl FrameParser {
                     Ok(()) => builder.push_record(&rec),
                     Err(e) => {
                         self.vocab = builder.into_vocab();
-                        return Err(format!("{key}[{i}]: {e}"));
+                        return Err(FramesError::BadMap {
+                            key,
+                            index: i,
+                            message: e.to_string(),
+                        });
                     }
                 },
             };
@@ -175,20 +255,19 @@ impl FrameParser {
             }
         }
         self.vocab = builder.into_vocab();
-        if let Some(e) = failed {
-            return Err(format!("{key} (lines count the request's frames): {e}"));
+        if let Some(message) = failed {
+            return Err(FramesError::Read { key, message });
         }
         if frames.is_empty() {
-            return Err(format!(
-                "{key}: no frame in it (a header line only?): send at least the frame seen now"
-            ));
+            return Err(FramesError::NoFrame { key });
         }
         if let (Some(last), Some(first)) = (self.last, frames.first()) {
             if first.index <= last {
-                return Err(format!(
-                    "{key}: frame {} comes after frame {last} of the previous request: frames must increase (observations out of order?)",
-                    first.index
-                ));
+                return Err(FramesError::OutOfOrder {
+                    key,
+                    first: first.index,
+                    last,
+                });
             }
         }
         self.last = frames.last().map(|f| f.index);
@@ -297,28 +376,35 @@ mod tests {
         assert_eq!(f[0].objects[0].class, 1);
         let e = p
             .parse(&Value::map([("grasp/frame", frame(4, "knife"))]))
-            .unwrap_err();
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("frame 4 comes after frame 4"), "{e}");
     }
 
     #[test]
     fn refuses_missing_and_malformed_frames() {
         let mut p = FrameParser::new(vocab(), 30.0);
-        let e = p.parse(&Value::map([("state", Value::Nil)])).unwrap_err();
+        let e = p
+            .parse(&Value::map([("state", Value::Nil)]))
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("carries no perception"), "{e}");
         let e = p
             .parse(&Value::map([("grasp/frames", Value::Array(vec![]))]))
-            .unwrap_err();
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("is empty"), "{e}");
         let bad =
             r#"{"frame": 1, "objects": [{"label": "knife", "box": [50, 0, 5, 5], "score": 0.8}]}"#;
         let e = p
             .parse(&Value::map([("grasp/frame", Value::from(bad))]))
-            .unwrap_err();
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("objects[0].box"), "{e}");
         let e = p
             .parse(&Value::map([("grasp/frame", Value::Int(3))]))
-            .unwrap_err();
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("must be a map"), "{e}");
         // A failed request leaves the vocabulary usable.
         assert!(p

@@ -33,7 +33,7 @@ pub fn served_frames(data: &[u8]) {
     let mut parser = FrameParser::new(vocab.clone(), 30.0);
     let mut old = reference::Parser::new(vocab, 30.0);
     for request in 0..2 {
-        let new = parser.parse(&obs);
+        let new = parser.parse(&obs).map_err(|e| e.to_string());
         let want = old.parse(&obs);
         assert_eq!(
             new, want,

@@ -29,8 +29,8 @@ pub mod status;
 pub mod task;
 
 pub use env::RobotEnv;
-pub use frames::FrameParser;
-pub use perception::{Perception, RgbImage, ServedPerception};
+pub use frames::{FrameParser, FramesError};
+pub use perception::{Perception, PerceptionError, RgbImage, ServedPerception};
 pub use status::{Phase, Status};
 pub use task::{
     task_policy, task_policy_with, CallError, ServeConfig, ServeError, Task, TaskConnection,

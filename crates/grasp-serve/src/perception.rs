@@ -51,6 +51,59 @@ pub trait Perception: Send + Sync {
     fn perceive(&self, image: RgbImage<'_>, index: u64) -> Result<FrameRecord, String>;
 }
 
+/// Why a request's image gave no frame ([`ServedPerception::complete`]).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PerceptionError {
+    /// No image under the key and no frame of the robot's own.
+    #[error("the observation has no camera image `{key}` and no `{FRAME_KEY}`: send the image (numpy uint8, H x W x 3) under `{key}` (or start the server with --perception-image KEY); its keys are [{}]", keys.join(", "))]
+    NoImage {
+        /// The image key.
+        key: String,
+        /// The observation's keys.
+        keys: Vec<String>,
+    },
+    /// The value under the key is not an array.
+    #[error("`{key}` must be a numpy uint8 image (H x W x 3), got {kind}")]
+    NotAnArray {
+        /// The image key.
+        key: String,
+        /// What it is (msgpack's word).
+        kind: &'static str,
+    },
+    /// The array is not `uint8`.
+    #[error("`{key}` has dtype {dtype}; a camera image must be uint8 (H x W x 3, values 0-255)")]
+    DType {
+        /// The image key.
+        key: String,
+        /// numpy's name of its dtype (`<f4`).
+        dtype: String,
+    },
+    /// The array is not `H x W x 3` or `3 x H x W`.
+    #[error("`{key}` has shape {shape:?}; a camera image is H x W x 3 (or 3 x H x W), RGB")]
+    Shape {
+        /// The image key.
+        key: String,
+        /// Its shape.
+        shape: Vec<usize>,
+    },
+    /// Empty, or more than [`MAX_IMAGE_PIXELS`].
+    #[error("`{key}` is {width} x {height} pixels: out of range (1 to {MAX_IMAGE_PIXELS} pixels)")]
+    Size {
+        /// The image key.
+        key: String,
+        /// Width in pixels.
+        width: usize,
+        /// Height in pixels.
+        height: usize,
+    },
+    /// The model failed (its words).
+    #[error("{0}")]
+    Model(String),
+    /// The blocking thread that ran the model panicked or was cancelled.
+    #[error("the perception thread failed: {0}")]
+    Thread(String),
+}
+
 /// A [`Perception`] and where it finds the image in an observation.
 #[derive(Clone)]
 pub struct ServedPerception {
@@ -76,9 +129,17 @@ impl std::fmt::Debug for ServedPerception {
 impl ServedPerception {
     /// The frame of a request that sent none: `None` when the robot sent frames
     /// itself (they win: the model is not run), else what the model sees in the
-    /// request's image, numbered `index`. An error in words when the image is missing
-    /// or not an RGB `uint8` array, or the model fails.
-    pub async fn complete(&self, obs: &Value, index: u64) -> Result<Option<FrameRecord>, String> {
+    /// request's image, numbered `index`.
+    ///
+    /// # Errors
+    ///
+    /// [`PerceptionError`]: the image is missing or not an RGB `uint8` array, or the
+    /// model fails.
+    pub async fn complete(
+        &self,
+        obs: &Value,
+        index: u64,
+    ) -> Result<Option<FrameRecord>, PerceptionError> {
         if obs.get(FRAME_KEY).is_some() || obs.get(FRAMES_KEY).is_some() {
             return Ok(None);
         }
@@ -87,22 +148,24 @@ impl ServedPerception {
         let key = self.image_key.clone();
         let frame = tokio::task::spawn_blocking(move || {
             let (width, height, rgb) = rgb_of(&arr, &key)?;
-            model.perceive(
-                RgbImage {
-                    width,
-                    height,
-                    rgb: &rgb,
-                },
-                index,
-            )
+            model
+                .perceive(
+                    RgbImage {
+                        width,
+                        height,
+                        rgb: &rgb,
+                    },
+                    index,
+                )
+                .map_err(PerceptionError::Model)
         })
         .await
-        .map_err(|e| format!("the perception thread failed: {e}"))??;
+        .map_err(|e| PerceptionError::Thread(e.to_string()))??;
         Ok(Some(frame))
     }
 
     /// The image array of `obs` under the key (module docs).
-    fn image_of<'a>(&self, obs: &'a Value) -> Result<&'a NdArray, String> {
+    fn image_of<'a>(&self, obs: &'a Value) -> Result<&'a NdArray, PerceptionError> {
         let key = &self.image_key;
         let found = obs.get(key).or_else(|| {
             key.split('/')
@@ -110,32 +173,37 @@ impl ServedPerception {
                 .filter(|_| key.contains('/'))
         });
         let Some(v) = found else {
-            let keys: Vec<&str> = obs
+            let keys = obs
                 .as_map()
-                .map(|m| m.iter().filter_map(|(k, _)| k.as_str()).collect())
+                .map(|m| {
+                    m.iter()
+                        .filter_map(|(k, _)| k.as_str().map(str::to_owned))
+                        .collect()
+                })
                 .unwrap_or_default();
-            return Err(format!(
-                "the observation has no camera image `{key}` and no `{FRAME_KEY}`: send the image (numpy uint8, H x W x 3) under `{key}` (or start the server with --perception-image KEY); its keys are [{}]",
-                keys.join(", ")
-            ));
+            return Err(PerceptionError::NoImage {
+                key: key.clone(),
+                keys,
+            });
         };
-        v.as_ndarray().ok_or_else(|| {
-            format!(
-                "`{key}` must be a numpy uint8 image (H x W x 3), got {}",
-                v.kind()
-            )
+        v.as_ndarray().ok_or_else(|| PerceptionError::NotAnArray {
+            key: key.clone(),
+            kind: v.kind(),
         })
     }
 }
 
 /// Width, height and interleaved RGB bytes of an `H x W x 3` (as is) or `3 x H x W`
 /// (transposed) `uint8` array.
-fn rgb_of<'a>(a: &'a NdArray, key: &str) -> Result<(u32, u32, std::borrow::Cow<'a, [u8]>), String> {
+fn rgb_of<'a>(
+    a: &'a NdArray,
+    key: &str,
+) -> Result<(u32, u32, std::borrow::Cow<'a, [u8]>), PerceptionError> {
     if a.dtype() != DType::U8 {
-        return Err(format!(
-            "`{key}` has dtype {}; a camera image must be uint8 (H x W x 3, values 0-255)",
-            a.dtype().numpy_str()
-        ));
+        return Err(PerceptionError::DType {
+            key: key.to_owned(),
+            dtype: a.dtype().numpy_str().to_string(),
+        });
     }
     let shape = a.shape();
     // H x W x 3 first: a 3 x W x 3 image is read as 3 rows of W pixels.
@@ -143,15 +211,18 @@ fn rgb_of<'a>(a: &'a NdArray, key: &str) -> Result<(u32, u32, std::borrow::Cow<'
         [h, w, 3] => (h, w, false),
         [3, h, w] => (h, w, true),
         _ => {
-            return Err(format!(
-                "`{key}` has shape {shape:?}; a camera image is H x W x 3 (or 3 x H x W), RGB"
-            ))
+            return Err(PerceptionError::Shape {
+                key: key.to_owned(),
+                shape: shape.to_vec(),
+            })
         }
     };
     if h == 0 || w == 0 || h.saturating_mul(w) > MAX_IMAGE_PIXELS {
-        return Err(format!(
-            "`{key}` is {w} x {h} pixels: out of range (1 to {MAX_IMAGE_PIXELS} pixels)"
-        ));
+        return Err(PerceptionError::Size {
+            key: key.to_owned(),
+            width: w,
+            height: h,
+        });
     }
     let data = a.data();
     let rgb = if chw {
@@ -262,7 +333,7 @@ mod tests {
     #[test]
     fn bad_images_are_clear_errors() {
         let (p, _) = served("image");
-        let run = |obs: Value| rt().block_on(p.complete(&obs, 0)).unwrap_err();
+        let run = |obs: Value| rt().block_on(p.complete(&obs, 0)).unwrap_err().to_string();
         let e = run(Value::map([("state", Value::Nil)]));
         assert!(
             e.contains("no camera image `image`") && e.contains("[state]"),

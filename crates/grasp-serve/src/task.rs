@@ -291,7 +291,10 @@ pub async fn task_policy_with(
                                         plan.iter().map(|s| Value::from(s.as_str())).collect(),
                                     ),
                                 ),
-                                ("error", err.map_or(Value::Nil, Value::Str)),
+                                (
+                                    "error",
+                                    err.map_or(Value::Nil, |e| Value::Str(e.to_string())),
+                                ),
                             ])
                         })
                         .collect(),
@@ -508,7 +511,7 @@ impl TaskConnection {
                 let actions = match (bad, a.actions.to_f32_array()) {
                     (Some(m), _) => {
                         self.run = None;
-                        return Err(failed(TaskFailure::Failed(m)));
+                        return Err(failed(TaskFailure::Failed(m.to_string())));
                     }
                     (None, Some(x)) if x.shape().len() == 2 => x,
                     (None, _) => {
@@ -604,14 +607,14 @@ impl TaskRun {
             Some(p) => p
                 .complete(observation, self.parser.next_index())
                 .await
-                .map_err(TaskFailure::BadObservation)?,
+                .map_err(|e| TaskFailure::BadObservation(e.to_string()))?,
             None => None,
         };
         let frames = match &perceived {
             Some(rec) => self.parser.parse_record(rec),
             None => self.parser.parse(observation),
         }
-        .map_err(TaskFailure::BadObservation)?;
+        .map_err(|e| TaskFailure::BadObservation(e.to_string()))?;
         let body = self
             .body
             .as_mut()

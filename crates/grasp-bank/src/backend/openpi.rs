@@ -313,7 +313,7 @@ fn step_from_reply(reply: Value) -> Result<Step, String> {
                         ));
                     };
                     // Before converting: the remote cannot make the bank allocate more.
-                    check_chunk(h, d)?;
+                    check_chunk(h, d).map_err(|e| e.to_string())?;
                     actions = Some(
                         a.to_f32_array()
                             .ok_or("actions are float16, which the bank does not convert")?,

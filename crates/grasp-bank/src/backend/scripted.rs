@@ -108,9 +108,9 @@ impl ScriptedConfig {
         }
         c.dim = bounded("dim", MAX_ACTION_DIM)?;
         let width = c.dim.unwrap_or(skill.action_dim);
-        check_chunk(c.horizon, width).map_err(|message| BackendError::Config {
+        check_chunk(c.horizon, width).map_err(|e| BackendError::Config {
             field: if c.dim.is_some() { "dim" } else { "horizon" }.into(),
-            message,
+            message: e.to_string(),
         })?;
         if let Some(v) = opt(skill, "fill") {
             c.fill = match v {
@@ -184,14 +184,14 @@ impl ScriptedBackend {
 
 /// A config's chunk against the bank's bounds ([`check_chunk`]), with this width.
 fn check_config(c: &ScriptedConfig, width: usize) -> Result<(), BackendError> {
-    check_chunk(c.horizon, width).map_err(|message| BackendError::Config {
+    check_chunk(c.horizon, width).map_err(|e| BackendError::Config {
         field: if c.horizon > MAX_HORIZON || c.dim.is_none() {
             "horizon"
         } else {
             "dim"
         }
         .into(),
-        message,
+        message: e.to_string(),
     })
 }
 

@@ -41,7 +41,7 @@ mod run;
 mod select;
 
 pub use run::Orchestrator;
-pub use select::skills_for;
+pub use select::{skills_for, NoSkillError};
 
 use grasp_learn::LearnConfig;
 use grasp_openpi::ClientError;

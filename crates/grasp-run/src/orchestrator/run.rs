@@ -190,8 +190,10 @@ impl<E: AsyncEnvironment> Orchestrator<E> {
         };
         let skills = match plan(&self.skills, action) {
             Ok(s) => s,
-            Err(reason) => {
-                result.outcome = ActionOutcome::NoSkill { reason };
+            Err(e) => {
+                result.outcome = ActionOutcome::NoSkill {
+                    reason: e.to_string(),
+                };
                 return result;
             }
         };

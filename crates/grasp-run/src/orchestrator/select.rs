@@ -109,9 +109,20 @@ fn bind(skill: &SkillSpec, goals: &[&Atom], action: &TaskAction) -> Option<Bound
     })
 }
 
+/// No skill of the bank brings about these atoms of an action ([`skills_for`]).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("no skill brings about {}", atoms.join(", "))]
+pub struct NoSkillError {
+    /// The atoms, as `holding(hand_1, cup_4)`: the trigger, or the effects.
+    pub atoms: Vec<String>,
+}
+
 /// The skills that reproduce `action`: one for the trigger, one for the effects
 /// (or a single skill doing both); the error says which atom no skill brings about.
-pub(crate) fn plan(skills: &[SkillSpec], action: &TaskAction) -> Result<Vec<BoundSkill>, String> {
+pub(crate) fn plan(
+    skills: &[SkillSpec],
+    action: &TaskAction,
+) -> Result<Vec<BoundSkill>, NoSkillError> {
     let adds: Vec<&Atom> = action.add.iter().collect();
     // A single skill that does it all.
     let all: Vec<&Atom> = std::iter::once(&action.trigger)
@@ -123,18 +134,14 @@ pub(crate) fn plan(skills: &[SkillSpec], action: &TaskAction) -> Result<Vec<Boun
     let first = skills
         .iter()
         .find_map(|s| bind(s, &[&action.trigger], action))
-        .ok_or_else(|| format!("no skill brings about {}", action.trigger))?;
+        .ok_or_else(|| NoSkillError {
+            atoms: vec![action.trigger.to_string()],
+        })?;
     let second = skills
         .iter()
         .find_map(|s| bind(s, &adds, action))
-        .ok_or_else(|| {
-            format!(
-                "no skill brings about {}",
-                adds.iter()
-                    .map(|a| a.to_string())
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            )
+        .ok_or_else(|| NoSkillError {
+            atoms: adds.iter().map(|a| a.to_string()).collect(),
         })?;
     Ok(vec![first, second])
 }
@@ -143,7 +150,11 @@ pub(crate) fn plan(skills: &[SkillSpec], action: &TaskAction) -> Result<Vec<Boun
 /// trigger, one for the effects, or a single one), as
 /// [`Orchestrator::run_action`](super::Orchestrator::run_action) would call them;
 /// the error says which atom no skill brings about.
-pub fn skills_for(skills: &[SkillSpec], action: &TaskAction) -> Result<Vec<String>, String> {
+///
+/// # Errors
+///
+/// [`NoSkillError`]: the atoms (the trigger, or the effects) no skill brings about.
+pub fn skills_for(skills: &[SkillSpec], action: &TaskAction) -> Result<Vec<String>, NoSkillError> {
     Ok(plan(skills, action)?
         .into_iter()
         .map(|s| s.spec.name)
@@ -211,9 +222,13 @@ backend = {{ kind = "scripted" }}
         assert_eq!(p[1].pre[0].0.to_string(), "holding(hand_1, knife_4)");
         let p = plan(&s, &action("spoon", "right_of", "inside")).unwrap();
         assert_eq!(names(&p), ["pick_spoon", "place_inside"]);
-        let e = plan(&s, &action("cup", "below", "inside")).unwrap_err();
+        let e = plan(&s, &action("cup", "below", "inside"))
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("holding(hand_1, cup_4)"), "{e}");
-        let e = plan(&s, &action("fork", "below", "above")).unwrap_err();
+        let e = plan(&s, &action("fork", "below", "above"))
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("above(fork_4, plate_2)"), "{e}");
     }
 
@@ -250,14 +265,20 @@ backend = {{ kind = "scripted" }}
             place("place_right", "knife", "right_of")
         ));
         // no skill's effects bring about left_of
-        let e = plan(&s, &action("knife", "below", "left_of")).unwrap_err();
+        let e = plan(&s, &action("knife", "below", "left_of"))
+            .unwrap_err()
+            .to_string();
         assert_eq!(e, "no skill brings about left_of(knife_4, plate_2)");
         // the effects match, but `?o - knife` takes no fork: neither the pick nor the place
-        let e = plan(&s, &action("fork", "below", "right_of")).unwrap_err();
+        let e = plan(&s, &action("fork", "below", "right_of"))
+            .unwrap_err()
+            .to_string();
         assert_eq!(e, "no skill brings about holding(hand_1, fork_4)");
         assert_eq!(
             skills_for(&s, &action("fork", "below", "right_of")).unwrap_err(),
-            e
+            NoSkillError {
+                atoms: vec!["holding(hand_1, fork_4)".into()]
+            }
         );
         // a skill without signature brings nothing about
         let bare = skills("[[skill]]\nname = \"wave\"\ninstruction = \"Wave\"\nbackend = { kind = \"scripted\" }\n");
