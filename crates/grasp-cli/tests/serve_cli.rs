@@ -88,6 +88,15 @@ fn sim_robot_completes_episodes_through_grasp_serve() {
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert_eq!(stdout.matches("3/3 actions done").count(), 2, "{stdout}");
     assert_eq!(stdout.matches("task succeeded").count(), 2, "{stdout}");
+    // Issue 25: the run ended without a summary; now its last line counts the
+    // successes with their 95% Wilson interval.
+    let (lo, hi) = grasp_experiments::stats::wilson(2, 2);
+    let summary = format!(
+        "2 of 2 episodes completed as demonstrated (100%, 95% Wilson interval {:.0}% to {:.0}%)",
+        100.0 * lo,
+        100.0 * hi
+    );
+    assert_eq!(stdout.lines().last(), Some(summary.as_str()), "{stdout}");
 }
 
 #[test]
@@ -205,6 +214,134 @@ print("served on")
     assert!(out.starts_with("ok pick_"), "{}", text(&o));
     assert!(out.contains("starting"), "{out}");
     assert!(out.contains("served on"), "{out}");
+}
+
+/// Issue 25 row 1: a robot whose `sim` entry puts the hand off the table made the sim
+/// skill plan ~1e14 rows and took `grasp serve` down (allocation failure, exit 134, every
+/// robot lost the server). Now that skill call is refused, naming the field and the
+/// bound, the action fails with that message, and the server serves on.
+#[test]
+fn a_sim_hand_off_the_table_fails_its_action_and_grasp_serve_serves_on() {
+    let dir = tempfile::tempdir().unwrap();
+    sim_and_learn(dir.path(), "4", "2");
+    let s = serve(&dir.path().join("out/report.json"), &["--perfect-skills"]);
+    let script = r#"
+import json, sys, numpy as np
+from openpi_client import websocket_client_policy as wcp
+port, frames_path = int(sys.argv[1]), sys.argv[2]
+frames = [json.loads(l) for l in open(frames_path) if '"header"' not in l][:400]
+objects = {"fork": [260.0, 370.0], "knife": [320.0, 370.0], "spoon": [380.0, 370.0]}
+p = wcp.WebsocketClientPolicy(host="127.0.0.1", port=port)
+sim = {"hand": [1e15, 440.0], "grip": False, "held": None, "objects": objects}
+for f in frames:
+    r = p.infer({"state": np.zeros(6, dtype=np.float32), "sim": sim, "grasp/frame": f})
+    if r["done"]:
+        print(r["grasp"]["results"][0]["message"])
+        break
+else:
+    raise SystemExit("no done")
+p2 = wcp.WebsocketClientPolicy(host="127.0.0.1", port=port)
+r = p2.infer({"grasp/frame": frames[0]})
+print("served on", r["grasp"]["phase"])
+"#;
+    let o = Command::new(python())
+        .args([
+            "-c",
+            script,
+            &s.port.to_string(),
+            dir.path().join("frames.jsonl").to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        out.contains("bad observation: sim.hand: x = 1e15 is off the table (x from -32 to 672 px: the 640x480 image and a 32 px margin)"),
+        "{out}"
+    );
+    assert!(out.contains("served on starting"), "{out}");
+}
+
+/// Issue 25 row 17: `grasp serve --max-task-seconds 0` exited 1 with the bank's text
+/// about a skill `grasp_task`; bad numbers of serve, bank serve and sim-robot are bad
+/// input (exit 2) naming the flag, before anything is loaded or bound.
+#[test]
+fn bad_numeric_flags_of_serve_and_sim_robot_exit_2_naming_the_flag() {
+    let dir = tempfile::tempdir().unwrap();
+    sim_and_learn(dir.path(), "4", "1");
+    let report = dir.path().join("out/report.json");
+    let skills = workspace().join("crates/grasp-bank/data/dinner_skills.toml");
+    let serve = |flag: &str| {
+        run(&[
+            "serve",
+            "--skills",
+            skills.to_str().unwrap(),
+            "--sim",
+            "--listen",
+            "127.0.0.1:0",
+            "--actions",
+            report.to_str().unwrap(),
+            flag,
+        ])
+    };
+    for (flag, message) in [
+        (
+            "--max-task-seconds=0",
+            "--max-task-seconds 0: must be a positive number of seconds, at most a day (86400)",
+        ),
+        ("--max-task-seconds=-1", "--max-task-seconds -1: must be"),
+        ("--max-task-seconds=NaN", "--max-task-seconds NaN: must be"),
+        ("--max-task-seconds=inf", "--max-task-seconds inf: must be"),
+        (
+            "--max-task-seconds=86401",
+            "--max-task-seconds 86401: must be",
+        ),
+        (
+            "--horizon=0",
+            "--horizon 0: expected 1 to 10000 (the wire's bound on the rows of a chunk)",
+        ),
+        ("--horizon=10001", "--horizon 10001: expected 1 to 10000"),
+        (
+            "--max-message-bytes=0",
+            "--max-message-bytes 0: must be a positive number of bytes",
+        ),
+        (
+            "--idle-timeout=0",
+            "--idle-timeout 0: must be a positive number of seconds, at most a day",
+        ),
+        ("--idle-timeout=NaN", "--idle-timeout NaN: must be"),
+        ("--fps=inf", "--fps inf: must be a positive rate"),
+        ("--fps=-1", "--fps -1: must be a positive rate"),
+    ] {
+        let o = serve(flag);
+        assert_eq!(o.status.code(), Some(2), "{flag}: {}", text(&o));
+        assert!(text(&o).contains(message), "{flag}: {}", text(&o));
+    }
+    let o = run(&[
+        "bank",
+        "serve",
+        "--skills",
+        skills.to_str().unwrap(),
+        "--listen",
+        "127.0.0.1:0",
+        "--max-message-bytes",
+        "0",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("--max-message-bytes 0: must be a positive number of bytes"));
+    for (args, message) in [
+        (&["--episodes", "0"][..], "--episodes 0: expected at least 1"),
+        (
+            &["--seed", "18446744073709551615", "--episodes", "2"][..],
+            "--seed 18446744073709551615 with --episodes 2: the episodes' seeds (--seed, --seed + 1, ...) would pass 18446744073709551615",
+        ),
+    ] {
+        let mut a = vec!["sim-robot", "--server", "ws://127.0.0.1:9"];
+        a.extend_from_slice(args);
+        let o = run(&a);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", text(&o));
+        assert!(text(&o).contains(message), "{args:?}: {}", text(&o));
+    }
 }
 
 /// The LeRobot venv's Python: $GRASP_LEROBOT_PYTHON, else the workspace's

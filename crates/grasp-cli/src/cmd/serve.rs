@@ -27,9 +27,10 @@ use std::time::Duration;
 /// control steps; `last`: the last finished action, done, skipped or failed); `done: true`
 /// ends the task, with every action's result. The orchestrator is `grasp run`'s:
 /// preconditions on the live continuous scene graph, skills until done, effects, retries,
-/// replanning in goal mode. One task per connection: `restart: true` starts over, the next
-/// request after `done` starts a new task, and a robot that leaves or stays silent past
-/// --idle-timeout ends its task.
+/// replanning in goal mode. One task per connection: `restart: true` starts over (after
+/// `done`, a request without it is refused, so a robot that ignores `done` stops rather than
+/// repeating the task), and a robot that leaves or stays silent past --idle-timeout ends its
+/// task.
 #[derive(clap::Args)]
 pub struct Args {
     #[command(flatten)]
@@ -145,6 +146,31 @@ pub fn run(a: Args) -> Result<()> {
         ))
         .into());
     }
+    if !(a.max_task_seconds.is_finite()
+        && a.max_task_seconds > 0.0
+        && a.max_task_seconds <= grasp_bank::bounds::MAX_SECONDS)
+    {
+        return Err(BadInput(anyhow!(
+            "--max-task-seconds {}: must be a positive number of seconds, at most a day ({})",
+            a.max_task_seconds,
+            grasp_bank::bounds::MAX_SECONDS
+        ))
+        .into());
+    }
+    if !(1..=grasp_openpi::bounds::MAX_HORIZON).contains(&a.horizon) {
+        return Err(BadInput(anyhow!(
+            "--horizon {}: expected 1 to {} (the wire's bound on the rows of a chunk)",
+            a.horizon,
+            grasp_openpi::bounds::MAX_HORIZON
+        ))
+        .into());
+    }
+    if a.max_message_bytes == Some(0) {
+        return Err(BadInput(anyhow!(
+            "--max-message-bytes 0: must be a positive number of bytes"
+        ))
+        .into());
+    }
     if a.sim && a.skills.is_none() {
         return Err(BadInput(anyhow!(
             "--sim serves the skills of --skills with the simulator: give --skills"
@@ -207,8 +233,10 @@ pub fn run(a: Args) -> Result<()> {
             (None, None) => unreachable!("clap requires --skills or --bank"),
         };
         let n = match &task {
-            Task::Actions(v) => format!("{} actions", v.len()),
-            Task::Goal { goal, .. } => format!("goal mode, {} goal relations", goal.len()),
+            Task::Actions(v) => crate::count(v.len(), "action"),
+            Task::Goal { goal, .. } => {
+                format!("goal mode, {}", crate::count(goal.len(), "goal relation"))
+            }
         };
         let cfg = ServeConfig {
             task,
