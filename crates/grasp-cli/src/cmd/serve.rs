@@ -73,7 +73,8 @@ pub struct Args {
     /// The robot's control rate, in steps per second (times frames without `t`).
     #[arg(long, default_value_t = 30.0)]
     pub fps: f64,
-    /// The usual chunk length, announced in the metadata.
+    /// The most rows of a chunk, announced in the metadata as `action_horizon` (a skill's
+    /// last chunk holds what is left of its motion, often fewer rows).
     #[arg(long, default_value_t = 50)]
     pub horizon: usize,
     /// Observation keys the skills need besides the frames, announced in the metadata
