@@ -14,6 +14,8 @@
 //!   type names of classes. One normaliser for the whole project.
 //! * [`report`]: the records of `report.json` and of the action stream, with the
 //!   `version` every reader checks.
+//! * [`timeline`]: the records of a timeline file (`grasp learn --timeline`, read by
+//!   `grasp view`), with their own version.
 //!
 //! Nothing here does input or output beyond (de)serialising these records; the
 //! PDDL *reader* with located errors is `grasp-plan`.
@@ -23,6 +25,7 @@ pub mod kind;
 pub mod name;
 pub mod pddl;
 pub mod report;
+pub mod timeline;
 
 pub use atom::{Atom, Literal, LiteralSyntaxError};
 pub use kind::ObjectKind;

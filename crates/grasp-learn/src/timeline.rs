@@ -9,12 +9,12 @@
 //! record of the pair and layer), a confidence when it moved by
 //! [`TimelineOptions::weight_step`], boxes every [`TimelineOptions::box_every`]
 //! frames and only those that moved by [`TimelineOptions::box_move`] pixels. The
-//! layout is `grasp_view::record`.
+//! layout is `grasp_domain::timeline`.
 
 use crate::extract::GroundedAction;
 use crate::learner::{Learned, Learner};
 use grasp_core::{ClassId, NodeId, Triple, Vocab};
-use grasp_view::record::{
+use grasp_domain::timeline::{
     ActionRec, BoxRec, EndRec, Header, NodeRec, Record, StateRec, TripleRec, VocabDelta, WeightRec,
     TIMELINE_VERSION,
 };
@@ -296,7 +296,7 @@ mod tests {
     use super::*;
     use crate::LearnConfig;
     use grasp_core::{BBox, Frame, LayerTable, Object, RelScores, Relation};
-    use grasp_view::record::Record;
+    use grasp_domain::timeline::Record;
 
     /// A hand holds a cup over a table for frames 20..40, moving it from the table
     /// to a shelf; 120 frames in all.

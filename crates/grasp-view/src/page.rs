@@ -9,8 +9,8 @@
 //! stream parses in milliseconds.
 
 use crate::pddl::{escape, highlight};
-use crate::record::LAYERS;
 use crate::timeline::{LaneEvent, Timeline};
+use grasp_domain::timeline::LAYERS;
 use grasp_domain::Report;
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};

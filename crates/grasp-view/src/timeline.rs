@@ -4,7 +4,7 @@
 //! A bad file stops with the line and what was wrong; a file cut before its
 //! [`Record::End`] is refused, since its last actions would be missing.
 
-use crate::record::{ActionRec, EndRec, Header, Record, LAYERS, TIMELINE_VERSION};
+use grasp_domain::timeline::{ActionRec, EndRec, Header, Record, LAYERS, TIMELINE_VERSION};
 use std::collections::BTreeMap;
 use std::io::BufRead;
 

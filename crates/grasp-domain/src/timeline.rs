@@ -11,6 +11,9 @@
 //!
 //! Ids are the scene graph's: node ids (track ids), class and predicate ids of the
 //! [`Record::Vocab`] records, layers by their index in [`LAYERS`].
+//!
+//! `grasp-learn`'s recorder writes these records and `grasp-view` reads them back;
+//! they live here so that the learner does not depend on the page's crate.
 
 use serde::{Deserialize, Serialize};
 
