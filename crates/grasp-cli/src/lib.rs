@@ -69,6 +69,18 @@ pub fn write_file(
     Ok(())
 }
 
+/// Starts one output file written as a stream goes
+/// ([`grasp_core::files::StreamFile`]: renamed into place at its commit, written
+/// through when it is a device or FIFO).
+pub fn stream_file(path: &std::path::Path) -> anyhow::Result<grasp_core::files::StreamFile> {
+    use anyhow::Context;
+    if path.file_name().is_none() {
+        return Err(BadInput(anyhow::anyhow!("{}: not a file name", path.display())).into());
+    }
+    grasp_core::files::StreamFile::create(path)
+        .with_context(|| format!("writing {}", path.display()))
+}
+
 /// Writes `value` as pretty JSON and a newline (the JSON outputs of every subcommand).
 pub fn write_json<T: serde::Serialize>(
     w: &mut dyn std::io::Write,

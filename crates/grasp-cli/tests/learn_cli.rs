@@ -789,3 +789,42 @@ fn predicates_spelled_two_ways_are_one_predicate() {
         "the kitchen stream learns its moves:\n{domain}"
     );
 }
+
+/// A learn that finds no action says why on stderr (issue 25): no agent in view, or
+/// agents that never held anything; one that learns says nothing more.
+#[test]
+fn a_demonstration_with_no_action_gets_a_hint_why() {
+    let text = kitchen_lines().join("\n");
+    let (o, _d) = learn_bytes(text.as_bytes(), &[]);
+    assert!(o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!err.contains("hint:"), "{err}");
+
+    let (o, _d) = learn_bytes(text.as_bytes(), &["--agent-classes", "robot"]);
+    assert!(o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("hint: ") && err.contains("no object of an agent class (robot) was in view"),
+        "{err}"
+    );
+
+    // No relation from the person: it never holds anything.
+    let unheld: Vec<String> = kitchen_lines()
+        .iter()
+        .map(|l| {
+            let mut v: Value = serde_json::from_str(l).unwrap();
+            if let Some(rels) = v.get_mut("relations").and_then(Value::as_array_mut) {
+                rels.retain(|r| r["subject"] != 1);
+            }
+            v.to_string()
+        })
+        .collect();
+    let (o, d) = learn_bytes(unheld.join("\n").as_bytes(), &[]);
+    assert!(o.status.success());
+    assert_eq!(report(&d.path().join("o"))["actions"], Value::Array(vec![]));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("no action: agents were in view but never held anything"),
+        "{err}"
+    );
+}

@@ -862,3 +862,58 @@ fn every_listed_image_type_is_perceived_as_the_png() {
     // The folder: its three files, each the PNG's objects.
     assert_eq!(objects(&types), vec![want[0].clone(); 3]);
 }
+
+/// Every option of `grasp learn` works the same whatever the input: `--timeline` and
+/// `--actions-jsonl` with `--model` write what they write for the model's frames
+/// perceived first (issue 25: `--model --timeline` wrote no timeline).
+#[test]
+fn learn_with_a_model_writes_the_timeline_and_the_action_stream_of_its_frames() {
+    let dir = tempfile::tempdir().unwrap();
+    let m = models(dir.path());
+    let video = render_mp4(dir.path());
+    let model = m.join("react.onnx");
+    let learn = |input: &Path, out: &Path, with_model: bool| {
+        let mut c = grasp();
+        c.arg("learn").arg(input);
+        if with_model {
+            c.arg("--model").arg(&model).arg("--ort-lib").arg(ort_lib());
+        }
+        let o = c
+            .arg("--timeline")
+            .arg("--actions-jsonl")
+            .arg(out.with_extension("actions.jsonl"))
+            .arg("--out")
+            .arg(out)
+            .arg("--quiet")
+            .stdin(Stdio::null())
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", text(&o));
+    };
+    let direct = dir.path().join("direct");
+    learn(&video, &direct, true);
+    let frames = dir.path().join("frames.jsonl");
+    let o = perceive(&[
+        video.to_str().unwrap(),
+        "--model",
+        model.to_str().unwrap(),
+        "--out",
+        frames.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let read = dir.path().join("read");
+    learn(&frames, &read, false);
+    let timeline = std::fs::read_to_string(direct.join("timeline.jsonl"))
+        .unwrap_or_else(|e| panic!("--model --timeline: {e}"));
+    assert!(timeline.lines().count() > 2, "{timeline}");
+    assert_eq!(
+        timeline,
+        std::fs::read_to_string(read.join("timeline.jsonl")).unwrap()
+    );
+    let actions = std::fs::read_to_string(direct.with_extension("actions.jsonl")).unwrap();
+    assert_eq!(actions.lines().count(), 1, "{actions}");
+    assert_eq!(
+        actions,
+        std::fs::read_to_string(read.with_extension("actions.jsonl")).unwrap()
+    );
+}

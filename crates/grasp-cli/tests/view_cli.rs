@@ -326,3 +326,48 @@ fn boxes_far_out_give_a_saturated_extent() {
         .collect();
     assert_eq!(extent, [i64::MIN, i64::MIN, i64::MAX, i64::MAX]);
 }
+
+/// `results.json` is a versioned record: `grasp demo --view` writes its version and
+/// `grasp view` refuses another version, or none, with exit 2 naming the file.
+#[test]
+fn results_of_another_version_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("demo");
+    let o = run(&[
+        "demo",
+        "--view",
+        "--actions",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let path = out.join("results.json");
+    let good: serde_json::Value = serde_json::from_str(&text(&path)).unwrap();
+    assert_eq!(good["version"], 1, "{good}");
+    let o = run(&["view", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+
+    let mut other = good.clone();
+    other["version"] = 7.into();
+    std::fs::write(&path, other.to_string()).unwrap();
+    let o = run(&["view", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o)
+            .contains("results.json: version 7 is not supported (this grasp reads version 1)"),
+        "{}",
+        stderr(&o)
+    );
+
+    let mut none = good;
+    none.as_object_mut().unwrap().remove("version");
+    std::fs::write(&path, none.to_string()).unwrap();
+    let o = run(&["view", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("results.json: no \"version\": not a result written by grasp run"),
+        "{}",
+        stderr(&o)
+    );
+}

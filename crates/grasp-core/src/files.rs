@@ -1,4 +1,5 @@
-//! All-or-nothing file output.
+//! All-or-nothing file output: a set of files written at once
+//! ([`write_all_atomic`]), or one written as a stream goes ([`StreamFile`]).
 //!
 //! A learned domain, its problem and its report belong together: a reader that finds
 //! the domain of one run next to the report of another draws wrong conclusions. So
@@ -157,6 +158,100 @@ pub fn write_atomic(
     path: &Path,
     write: impl Fn(&mut dyn Write) -> io::Result<()>,
 ) -> io::Result<PathBuf> {
+    let (dir, name) = split(path)?;
+    let mut out = write_all_atomic(dir, &[(name, &write)])?;
+    Ok(out.remove(0))
+}
+
+/// One output file written as a stream goes (frames as they are perceived, a
+/// timeline as the demonstration is learned), whole or absent all the same: the
+/// bytes go to a temporary in the target's folder (`.{name}.{tag}.partial`) that
+/// [`commit`](Self::commit) flushes, syncs and renames into place; dropped
+/// uncommitted (an error stopped the writer), the temporary is removed, so the
+/// folder never holds half a file. A special target (a device, a FIFO, a link to
+/// one; see the module docs) is written through in place instead, never replaced.
+pub struct StreamFile {
+    w: BufWriter<File>,
+    path: PathBuf,
+    /// The temporary renamed at commit; `None` when written through.
+    tmp: Option<PathBuf>,
+    committed: bool,
+}
+
+impl StreamFile {
+    /// Starts the file at `path`, creating its folder if needed.
+    ///
+    /// # Errors
+    /// When `path` has no file name, or the folder or the temporary cannot be
+    /// created (or the special file opened).
+    pub fn create(path: &Path) -> io::Result<StreamFile> {
+        let (dir, name) = split(path)?;
+        fs::create_dir_all(dir)?;
+        let path = dir.join(name);
+        if is_special(&path) {
+            let f = fs::OpenOptions::new().write(true).open(&path)?;
+            return Ok(StreamFile {
+                w: BufWriter::with_capacity(1 << 16, f),
+                path,
+                tmp: None,
+                committed: false,
+            });
+        }
+        let tmp = dir.join(format!(".{name}.{}.partial", unique_tag()));
+        let f = File::create(&tmp)?;
+        Ok(StreamFile {
+            w: BufWriter::with_capacity(1 << 16, f),
+            path,
+            tmp: Some(tmp),
+            committed: false,
+        })
+    }
+
+    /// The final path.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Flushes and syncs what was written and renames the temporary to the final
+    /// name (a special target is only flushed); returns the final path.
+    ///
+    /// # Errors
+    /// When flushing, syncing or renaming fails; the temporary is removed then.
+    pub fn commit(mut self) -> io::Result<PathBuf> {
+        self.w.flush()?;
+        if let Some(tmp) = &self.tmp {
+            self.w.get_ref().sync_all()?;
+            fs::rename(tmp, &self.path)?;
+        }
+        self.committed = true;
+        Ok(self.path.clone())
+    }
+}
+
+impl Write for StreamFile {
+    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+        self.w.write(buf)
+    }
+
+    fn write_all(&mut self, buf: &[u8]) -> io::Result<()> {
+        self.w.write_all(buf)
+    }
+
+    fn flush(&mut self) -> io::Result<()> {
+        self.w.flush()
+    }
+}
+
+impl Drop for StreamFile {
+    fn drop(&mut self) {
+        if let (false, Some(tmp)) = (self.committed, &self.tmp) {
+            let _ = fs::remove_file(tmp);
+        }
+    }
+}
+
+/// The folder (`.` for a bare name) and the file name of `path`.
+fn split(path: &Path) -> io::Result<(&Path, &str)> {
     let name = path.file_name().and_then(|n| n.to_str()).ok_or_else(|| {
         io::Error::new(
             io::ErrorKind::InvalidInput,
@@ -167,8 +262,7 @@ pub fn write_atomic(
         Some(p) if !p.as_os_str().is_empty() => p,
         _ => Path::new("."),
     };
-    let mut out = write_all_atomic(dir, &[(name, &write)])?;
-    Ok(out.remove(0))
+    Ok((dir, name))
 }
 
 #[cfg(test)]
@@ -275,6 +369,55 @@ mod tests {
             .file_type()
             .is_symlink());
         assert_eq!(reader.join().unwrap(), "linked");
+        fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_stream_file_appears_whole_at_commit_and_not_at_all_when_dropped() {
+        let dir = scratch("stream");
+        let path = dir.join("frames.jsonl");
+        let mut f = StreamFile::create(&path).unwrap();
+        f.write_all(b"line 1\n").unwrap();
+        f.flush().unwrap();
+        assert!(
+            !path.exists(),
+            "nothing under the final name before the commit"
+        );
+        assert_eq!(names(&dir).len(), 1);
+        assert_eq!(f.commit().unwrap(), path);
+        assert_eq!(fs::read_to_string(&path).unwrap(), "line 1\n");
+        assert_eq!(names(&dir), ["frames.jsonl"]);
+
+        // An error stops the writer: the old file stays, the temporary goes.
+        let mut f = StreamFile::create(&path).unwrap();
+        f.write_all(b"half").unwrap();
+        drop(f);
+        assert_eq!(fs::read_to_string(&path).unwrap(), "line 1\n");
+        assert_eq!(names(&dir), ["frames.jsonl"]);
+        fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_stream_file_writes_through_a_fifo() {
+        use std::os::unix::fs::FileTypeExt;
+        let dir = scratch("stream-fifo");
+        fs::create_dir_all(&dir).unwrap();
+        let fifo = dir.join("out.fifo");
+        let made = std::process::Command::new("mkfifo")
+            .arg(&fifo)
+            .status()
+            .unwrap();
+        assert!(made.success());
+        let reader = {
+            let fifo = fifo.clone();
+            std::thread::spawn(move || fs::read_to_string(fifo).unwrap())
+        };
+        let mut f = StreamFile::create(&fifo).unwrap();
+        f.write_all(b"streamed").unwrap();
+        assert_eq!(f.commit().unwrap(), fifo);
+        assert!(fs::symlink_metadata(&fifo).unwrap().file_type().is_fifo());
+        assert_eq!(reader.join().unwrap(), "streamed");
+        assert_eq!(names(&dir), ["out.fifo"]);
         fs::remove_dir_all(&dir).unwrap();
     }
 

@@ -14,6 +14,7 @@
 //!   type names of classes. One normaliser for the whole project.
 //! * [`report`]: the records of `report.json` and of the action stream, with the
 //!   `version` every reader checks.
+//! * [`results`]: the record of a Phase II run (`results.json`), with its own version.
 //! * [`timeline`]: the records of a timeline file (`grasp learn --timeline`, read by
 //!   `grasp view`), with their own version.
 //!
@@ -25,6 +26,7 @@ pub mod kind;
 pub mod name;
 pub mod pddl;
 pub mod report;
+pub mod results;
 pub mod timeline;
 
 pub use atom::{Atom, Literal, LiteralSyntaxError};
@@ -35,3 +37,4 @@ pub use report::{
     ActionRecord, MutexGroup, ObjectRecord, Ontology, OntologyEntry, Report, ReportAction,
     ReportError, SchemaEvidence, StreamAction, REPORT_VERSION,
 };
+pub use results::{ResultsError, RunAction, RunCall, RunResults, RESULTS_VERSION};

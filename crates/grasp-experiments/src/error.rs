@@ -9,6 +9,9 @@ pub enum Error {
     /// Phase I failed on a demonstration.
     #[error(transparent)]
     Learn(#[from] grasp_learn::LearnError),
+    /// Phase I's pipeline failed on a demonstration (a frame the learner rejected).
+    #[error(transparent)]
+    Pipeline(#[from] grasp_learn::PipelineError),
     /// Phase II (the orchestrator or its environment) failed.
     #[error(transparent)]
     Run(#[from] grasp_run::RunError),

@@ -4,22 +4,25 @@
 
 use grasp_core::{Frame, LayerTable, Triple, Vocab};
 use grasp_domain::Report;
-use grasp_learn::{LearnConfig, LearnError, Learned, Learner};
+use grasp_learn::{LearnConfig, Learned, Pipeline, PipelineError};
 use grasp_sim::ActionKey;
 
 /// Runs the whole of Phase I (alpha, tracking, relations, both graphs, Algorithm 1)
-/// over `frames`.
+/// over `frames`, through the one [`Pipeline`] every front end drives.
+///
+/// # Errors
+/// A frame the learner rejects.
 pub fn learn_frames(
     frames: impl IntoIterator<Item = Frame>,
     vocab: &mut Vocab,
     config: &LearnConfig,
     table: &LayerTable,
-) -> Result<Learned, LearnError> {
-    let mut l = Learner::new(config.clone(), table.clone());
-    for f in frames {
-        l.push(f, vocab)?;
+) -> Result<Learned, PipelineError> {
+    let mut p = Pipeline::new(config.clone(), table.clone());
+    for mut f in frames {
+        p.push(&mut f, vocab)?;
     }
-    Ok(l.finish())
+    Ok(p.finish(vocab)?.learned)
 }
 
 /// The learned actions at class level (`knife below plate -> knife right_of plate`),

@@ -351,3 +351,31 @@ mod tests {
         assert_eq!(one[0].episodes, 4);
     }
 }
+
+/// One row of the paper's Table IV (the real robot, 10 runs each): what the drivers'
+/// rows are printed beside.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PaperRow {
+    /// GraSP-VLA's action accuracy.
+    pub action_accuracy: f64,
+    /// GraSP-VLA's task success.
+    pub task_success: f64,
+    /// The task success of the fully fine-tuned VLA the paper compares with.
+    pub full_ft: f64,
+}
+
+/// The paper's Table IV row for tasks of `skills` pick-and-places (2, 4 or 6; `None`
+/// for a length the paper did not run).
+pub fn paper_row(skills: usize) -> Option<PaperRow> {
+    let (action_accuracy, task_success, full_ft) = match skills {
+        2 => (1.0, 0.6, 0.2),
+        4 => (1.0, 0.4, 0.1),
+        6 => (0.9, 0.4, 0.0),
+        _ => return None,
+    };
+    Some(PaperRow {
+        action_accuracy,
+        task_success,
+        full_ft,
+    })
+}

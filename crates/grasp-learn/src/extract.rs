@@ -125,6 +125,16 @@ struct Pending {
     pre: Vec<Triple>,
 }
 
+/// The windows that gave no action (line 7 of Algorithm 1: `P` and `E` must be
+/// non-empty and differ), by why; what a stream with no action had instead.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Fruitless {
+    /// The held object had no topological relation before (`P` empty).
+    pub no_before: u64,
+    /// It had none after that was not already a precondition (`E` empty).
+    pub no_change: u64,
+}
+
 /// Runs Algorithm 1 online over the changes of a [`ContinuousGraph`].
 #[derive(Debug, Clone, Default)]
 pub struct ActionExtractor {
@@ -137,6 +147,7 @@ pub struct ActionExtractor {
     pending: VecDeque<Pending>,
     /// Literal mode: the actions already emitted (Algorithm 1's set `A`).
     emitted: HashSet<(Triple, Vec<Triple>, Vec<Triple>)>,
+    fruitless: Fruitless,
 }
 
 impl ActionExtractor {
@@ -280,7 +291,12 @@ impl ActionExtractor {
             .filter(|r| !p.pre.contains(r))
             .copied()
             .collect();
-        if p.pre.is_empty() || add.is_empty() || add == p.pre {
+        if p.pre.is_empty() {
+            self.fruitless.no_before += 1;
+            return;
+        }
+        if add.is_empty() || add == p.pre {
+            self.fruitless.no_change += 1;
             return;
         }
         let del: Vec<Triple> = p
@@ -331,6 +347,11 @@ impl ActionExtractor {
             let after = Self::topo(g, p.trigger.object, now);
             self.emit(p, after, now, out);
         }
+    }
+
+    /// The windows so far that gave no action, by why.
+    pub fn fruitless(&self) -> Fruitless {
+        self.fruitless
     }
 
     /// Episodes open and windows pending: bounded by the live functional relations.

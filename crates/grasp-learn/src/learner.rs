@@ -153,6 +153,8 @@ pub struct Learner {
     tracker: Option<Box<dyn Tracker>>,
     qsr: Option<QsrSource>,
     input_relations_seen: bool,
+    /// The last frame's relations came from QSR.
+    qsr_now: bool,
     fg: FrameGraph,
     changes: Vec<Change>,
     /// Scratch: the ids of the frame being pushed, to find a duplicate.
@@ -181,6 +183,7 @@ impl Learner {
             tracker: None,
             qsr: None,
             input_relations_seen: false,
+            qsr_now: false,
             fg: FrameGraph::default(),
             changes: Vec::new(),
             ids: Vec::new(),
@@ -222,6 +225,20 @@ impl Learner {
     /// recorder writes).
     pub fn changes(&self) -> &[Change] {
         &self.changes
+    }
+
+    /// QSR's reference class (paper IV-C: the plate), when the last frame's
+    /// relations came from QSR and it has one.
+    pub fn qsr_reference(&self) -> Option<ClassId> {
+        match (self.qsr_now, &self.qsr) {
+            (true, Some(q)) => q.reference_class(),
+            _ => None,
+        }
+    }
+
+    /// Algorithm 1's windows so far that gave no action, by why.
+    pub fn fruitless(&self) -> crate::extract::Fruitless {
+        self.extractor.fruitless()
     }
 
     fn resolve_agents(&mut self, vocab: &Vocab) {
@@ -301,6 +318,7 @@ impl Learner {
             RelationMode::Qsr => true,
             RelationMode::Auto => !self.input_relations_seen,
         };
+        self.qsr_now = use_qsr;
         if use_qsr {
             let cfg = &self.config;
             let q = self.qsr.get_or_insert_with(|| {

@@ -10,7 +10,11 @@
 //! * [`model`]: lifting, ontology, domain and problem.
 //! * [`generalize`]: schemas beyond the demonstration: over kinds, from any place,
 //!   complete deletes from mutex groups, safe negative preconditions.
-//! * [`options`]: the parameters as the `grasp learn` flags name them, their checks.
+//! * [`options`]: the parameters as the `grasp learn` flags name them, their checks,
+//!   the per-input record of the report.
+//! * [`pipeline`]: the loop every front end drives (a reader, a model, Python,
+//!   frames in memory): the learner, the timeline and an action sink, the header's
+//!   rules, and why a demonstration gave nothing.
 //! * [`sam`]: merging several demonstrations as safe action-model learning does.
 //! * [`report`]: the report, ontology and action-stream records (`grasp_domain`'s
 //!   types) filled from the model.
@@ -24,16 +28,18 @@ pub mod generalize;
 pub mod learner;
 pub mod model;
 pub mod options;
+pub mod pipeline;
 pub mod reid;
 pub mod report;
 pub mod sam;
 pub mod timeline;
 pub mod tracking;
 
-pub use extract::{ActionExtractor, ExtractConfig, ExtractMode, GroundedAction};
+pub use extract::{ActionExtractor, ExtractConfig, ExtractMode, Fruitless, GroundedAction};
 pub use generalize::{FromPlace, Lift, ModelConfig};
 pub use learner::{LearnConfig, LearnError, Learned, Learner, RelationMode, Tracker};
 pub use model::{ActionModel, ObjectInfo};
-pub use options::{InvalidConfig, LearnOptions};
+pub use options::{InputRecord, InvalidConfig, LearnOptions};
+pub use pipeline::{ActionSink, Finished, Hint, JsonLines, Pipeline, PipelineError, Progress};
 pub use timeline::{TimelineOptions, TimelineRecorder};
 pub use tracking::{Grouping, OcSortTracker, TrackingConfig};

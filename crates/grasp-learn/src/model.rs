@@ -129,11 +129,7 @@ impl ActionModel {
     ) -> ActionModel {
         let learned = &demos[0];
         // Ontology.
-        let movable: BTreeSet<NodeId> = learned
-            .actions
-            .iter()
-            .flat_map(|a| a.add.iter().chain(&a.del).map(|t| t.subject))
-            .collect();
+        let movable = moved_objects(learned);
         let mut objects = BTreeMap::new();
         for (&id, &class) in &learned.classes {
             let kind = if learned.agents.contains(&id) {
@@ -162,11 +158,7 @@ impl ActionModel {
         }
         // Classes of the other demonstrations.
         for d in &demos[1..] {
-            let moved: BTreeSet<NodeId> = d
-                .actions
-                .iter()
-                .flat_map(|a| a.add.iter().chain(&a.del).map(|t| t.subject))
-                .collect();
+            let moved = moved_objects(d);
             for (&id, &class) in &d.classes {
                 let kind = if d.agents.contains(&id) {
                     ObjectKind::Agent
@@ -491,4 +483,28 @@ fn schema_of(
             .chain(atoms(&key.del).into_iter().map(Literal::neg))
             .collect(),
     }
+}
+
+/// The objects some action of `learned` moved (the subjects of its effects): the
+/// ontology's movable objects.
+pub(crate) fn moved_objects(learned: &Learned) -> BTreeSet<NodeId> {
+    learned
+        .actions
+        .iter()
+        .flat_map(|a| a.add.iter().chain(&a.del).map(|t| t.subject))
+        .collect()
+}
+
+/// The problem's goal of one demonstration: the relations of its moved objects at the
+/// last frame, between objects whose class it knows (what [`ActionModel::build`]
+/// makes atoms of).
+pub(crate) fn goal_triples<'a>(
+    learned: &'a Learned,
+    moved: &'a BTreeSet<NodeId>,
+) -> impl Iterator<Item = &'a Triple> + 'a {
+    learned.last.iter().filter(move |t| {
+        moved.contains(&t.subject)
+            && learned.classes.contains_key(&t.subject)
+            && learned.classes.contains_key(&t.object)
+    })
 }

@@ -196,32 +196,86 @@ impl LearnConfig {
     }
 }
 
-/// One input's entry of the report's `inputs`: where it came from, its format, frame
-/// span, the frame the initial state was read at, detections under alpha, what a lenient
-/// reader dropped, and how many actions it gave.
-pub fn input_record(
-    input: &str,
-    format: Option<&str>,
-    learned: &Learned,
-    dropped: &BTreeMap<String, usize>,
-) -> serde_json::Value {
-    serde_json::json!({
-        "input": input,
-        "format": format,
-        "frames": learned.frames,
-        "first_frame": learned.first_frame,
-        "last_frame": learned.last_frame,
-        "init_frame": learned.init_frame,
-        "below_alpha": learned.below_alpha,
-        "dropped": dropped,
-        "actions": learned.actions.len(),
-    })
+/// One input's entry of the report's `inputs`: where it came from, its format (or
+/// `model` and the model's path), frame span, the frame the initial state was read
+/// at, detections under alpha, what a lenient reader or model dropped, and how many
+/// actions it gave. (Written inside the report's `extra`, keys in alphabetical order.)
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct InputRecord {
+    /// The input's name (a path, `<stdin>`).
+    pub input: String,
+    /// The reader's format, `model` for frames from a model.
+    pub format: Option<String>,
+    /// The model's path, for frames from a model.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub model: Option<String>,
+    /// Frames learned from.
+    pub frames: u64,
+    /// Index of the first frame.
+    pub first_frame: Option<u64>,
+    /// Index of the last frame.
+    pub last_frame: Option<u64>,
+    /// The frame the initial state was read at.
+    pub init_frame: u64,
+    /// Detections under alpha.
+    pub below_alpha: u64,
+    /// What was dropped, by kind (a reader's record always has it; a model's only
+    /// when something was).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub dropped: Option<BTreeMap<String, u64>>,
+    /// Actions it gave.
+    pub actions: usize,
+}
+
+impl InputRecord {
+    /// The record of `input`, read in `format`, from what was `learned`, with
+    /// `dropped` as the reader counted it.
+    pub fn new(
+        input: &str,
+        format: Option<&str>,
+        learned: &Learned,
+        dropped: &BTreeMap<String, usize>,
+    ) -> InputRecord {
+        InputRecord {
+            input: input.to_owned(),
+            format: format.map(str::to_owned),
+            model: None,
+            frames: learned.frames,
+            first_frame: learned.first_frame,
+            last_frame: learned.last_frame,
+            init_frame: learned.init_frame,
+            below_alpha: learned.below_alpha,
+            dropped: Some(
+                dropped
+                    .iter()
+                    .map(|(k, &n)| (k.clone(), n as u64))
+                    .collect(),
+            ),
+            actions: learned.actions.len(),
+        }
+    }
+
+    /// The record of frames the model at `model` made from `input`, with what it
+    /// `dropped` (left out when nothing was).
+    pub fn of_model(
+        input: &str,
+        model: &str,
+        learned: &Learned,
+        dropped: BTreeMap<String, u64>,
+    ) -> InputRecord {
+        InputRecord {
+            format: Some("model".to_owned()),
+            model: Some(model.to_owned()),
+            dropped: (!dropped.is_empty()).then_some(dropped),
+            ..InputRecord::new(input, None, learned, &BTreeMap::new())
+        }
+    }
 }
 
 /// The report's `extra` part: the inputs, the merge, the seconds learning took and the
 /// parameters used.
 pub fn report_extra(
-    inputs: Vec<serde_json::Value>,
+    inputs: Vec<InputRecord>,
     merge: Merge,
     seconds: f64,
     config: &LearnConfig,

@@ -8,6 +8,7 @@
 //! * [`decode`]: REACT / REACT++ outputs (`boxes`, `rels`, an optional predicate
 //!   distribution) and Ultralytics YOLO outputs (`(1, 4+nc, anchors)`), with [`nms`].
 //! * [`informative`]: REACT++'s Informative Selection of relations.
+//! * [`pool`]: copies of a loaded model lent to several callers at once.
 //! * [`runtime`]: ONNX Runtime through `ort`, the shared library loaded at run time.
 //! * [`source`]: frames from a video (an `ffmpeg` subprocess), image files, or a stream
 //!   of images on standard input.
@@ -24,12 +25,14 @@ pub mod informative;
 pub mod letterbox;
 pub mod meta;
 pub mod nms;
+pub mod pool;
 pub mod runtime;
 pub mod sgg_eval;
 pub mod source;
 
 pub use decode::{Detection, Detections, RelationOut};
 pub use letterbox::Letterbox;
+pub use pool::ModelPool;
 pub use runtime::{
     Capped, Device, Model, ModelKind, PerceiveOptions, Runtime, RuntimeError, Timings,
 };

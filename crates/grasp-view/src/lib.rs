@@ -18,5 +18,6 @@ pub mod pddl;
 pub use grasp_domain::timeline as record;
 pub mod timeline;
 
-pub use page::{write_page, PageError, PageInput, RunResults};
+pub use grasp_domain::results::{RunAction, RunCall, RunResults};
+pub use page::{write_page, PageError, PageInput};
 pub use timeline::{Timeline, TimelineError};

@@ -10,9 +10,9 @@
 
 use crate::pddl::{escape, highlight};
 use crate::timeline::{LaneEvent, Timeline};
+use grasp_domain::results::RunResults;
 use grasp_domain::timeline::LAYERS;
 use grasp_domain::Report;
-use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};
 use std::collections::BTreeMap;
 use std::io::Write;
@@ -29,70 +29,6 @@ pub enum PageError {
     /// Writing failed.
     #[error(transparent)]
     Io(#[from] std::io::Error),
-}
-
-/// One skill call of a Phase II result (`grasp run --out results.json`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct RunCall {
-    /// The skill's name in the bank.
-    pub skill: String,
-    /// The attempt of the action, from 0.
-    pub attempt: u32,
-    /// Bank calls (action chunks).
-    pub calls: usize,
-    /// Control steps executed.
-    pub steps: usize,
-    /// Why the bank ended the run.
-    #[serde(default)]
-    pub done_reason: Option<String>,
-    /// Whether the skill's effects held on the live graph afterwards.
-    pub effects_seen: bool,
-    /// Wall time, in seconds.
-    #[serde(default)]
-    pub seconds: f64,
-}
-
-/// One action of a Phase II result.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct RunAction {
-    /// Position in the run.
-    pub index: usize,
-    /// The action as `trigger: P -> E`.
-    pub action: String,
-    /// The skills it maps to.
-    #[serde(default)]
-    pub plan: Vec<String>,
-    /// `done`, `preconditions_failed`, `effects_missing`, `no_skill`, `bank_error`.
-    pub outcome: String,
-    /// The preconditions or effects that were not seen.
-    #[serde(default)]
-    pub missing: Vec<String>,
-    /// Why no skill applies.
-    #[serde(default)]
-    pub reason: Option<String>,
-    /// The bank's error.
-    #[serde(default)]
-    pub message: Option<String>,
-    /// Attempts made.
-    pub attempts: u32,
-    /// Every skill call, across attempts.
-    pub calls: Vec<RunCall>,
-    /// Wall time, in seconds.
-    #[serde(default)]
-    pub seconds: f64,
-}
-
-/// A Phase II result file, as `grasp run --out` writes it.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct RunResults {
-    /// One result per action.
-    pub actions: Vec<RunAction>,
-    /// Control steps in all.
-    #[serde(default)]
-    pub steps: u64,
-    /// Whether the task ended as demonstrated, when the run knew the truth.
-    #[serde(default)]
-    pub task_success: Option<bool>,
 }
 
 /// What a page shows.

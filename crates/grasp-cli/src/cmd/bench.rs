@@ -188,10 +188,8 @@ fn sweep(a: SweepArgs) -> Result<()> {
         jobs,
     };
     // Table IV of the paper: action accuracy for 2 / 4 / 6 pick-and-places (real robot, 10 runs).
-    let paper = |n: usize| match n {
-        2 | 4 => "1.0",
-        6 => "0.9",
-        _ => "-",
+    let paper = |n: usize| {
+        table4::paper_row(n).map_or("-".to_owned(), |p| format!("{:.1}", p.action_accuracy))
     };
     println!(
         "scenario {}, {} seeds per length, default noise",
@@ -328,11 +326,13 @@ fn objects_arg(o: &Option<Vec<String>>) -> Result<Option<Vec<String>>> {
 }
 
 fn table4(a: Table4Args) -> Result<()> {
-    let paper = |n: usize| match n {
-        2 => ("1.0", "0.6", "0.2"),
-        4 => ("1.0", "0.4", "0.1"),
-        6 => ("0.9", "0.4", "0.0"),
-        _ => ("-", "-", "-"),
+    let paper = |n: usize| match table4::paper_row(n) {
+        Some(p) => (
+            format!("{:.1}", p.action_accuracy),
+            format!("{:.1}", p.task_success),
+            format!("{:.1}", p.full_ft),
+        ),
+        None => ("-".to_owned(), "-".to_owned(), "-".to_owned()),
     };
     let cfg = table4::Table4Config {
         episodes: a.episodes,

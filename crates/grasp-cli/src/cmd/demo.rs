@@ -6,7 +6,7 @@ use crate::{write_json, OutputFile};
 use anyhow::{Context, Result};
 use grasp_core::files::write_all_atomic;
 use grasp_core::LayerTable;
-use grasp_learn::{ActionModel, LearnConfig, Learner, TimelineOptions, TimelineRecorder};
+use grasp_learn::{ActionModel, LearnConfig, Pipeline, TimelineOptions};
 use grasp_run::TaskAction;
 use grasp_sim::{score_demo, ScenarioConfig};
 use std::path::PathBuf;
@@ -78,25 +78,19 @@ pub fn run(a: Args) -> Result<()> {
     let truth = demo.truth_keys();
     let mut vocab = demo.vocab.clone();
     let config = LearnConfig::default();
-    let (learned, timeline) = if a.view {
-        let (file, w) = crate::cmd::view::StreamFile::create(&a.out, "timeline.jsonl")?;
-        let mut l = Learner::new(config.clone(), LayerTable::default_table());
-        let mut rec = TimelineRecorder::new(w, TimelineOptions::default(), &l)?;
-        for f in demo.frames.iter().cloned() {
-            l.push(f, &mut vocab)?;
-            rec.record(&l, &vocab)?;
+    let mut timeline = match a.view {
+        true => Some(crate::stream_file(&a.out.join("timeline.jsonl"))?),
+        false => None,
+    };
+    let learned = {
+        let mut p = Pipeline::new(config.clone(), LayerTable::default_table());
+        if let Some(t) = timeline.as_mut() {
+            p = p.timeline(t, TimelineOptions::default());
         }
-        let learned = l.finish();
-        let w = rec.finish(&learned)?;
-        (learned, Some((file, w)))
-    } else {
-        let learned = grasp_experiments::pipeline::learn_frames(
-            demo.frames.iter().cloned(),
-            &mut vocab,
-            &config,
-            &LayerTable::default_table(),
-        )?;
-        (learned, None)
+        for mut f in demo.frames.iter().cloned() {
+            p.push(&mut f, &mut vocab)?;
+        }
+        p.finish(&vocab)?.learned
     };
     let model = ActionModel::build(&learned, &vocab, "dinner-table");
     println!(
@@ -142,15 +136,19 @@ pub fn run(a: Args) -> Result<()> {
     write_all_atomic(&a.out, &files)
         .with_context(|| format!("writing into {}", a.out.display()))?;
     println!("  wrote {0}/domain.pddl, {0}/problem.pddl, {0}/ontology.json, {0}/report.json (and the demonstration: frames.jsonl, truth.json)", a.out.display());
-    if let Some((file, w)) = timeline {
-        println!("  wrote {}", file.commit(w)?.display());
+    if let Some(f) = timeline {
+        let path = f.path().to_owned();
+        let path = f
+            .commit()
+            .with_context(|| format!("writing {}", path.display()))?;
+        println!("  wrote {}", path.display());
     }
     if !a.learn_only && a.served {
         reproduce_served(&a, TaskAction::from_report(&report), &demo.truth)?;
     } else if !a.learn_only {
         let results = reproduce(&a, &TaskAction::from_report(&report), &demo.truth)?;
         if a.view {
-            let text = serde_json::to_string_pretty(&results)? + "\n";
+            let text = results.to_json()?;
             let w = |w: &mut dyn std::io::Write| w.write_all(text.as_bytes());
             let path = a.out.join("results.json");
             crate::write_file(&path, &w)?;
@@ -176,7 +174,7 @@ fn reproduce(
     a: &Args,
     actions: &[TaskAction],
     truth: &grasp_sim::GroundTruth,
-) -> Result<serde_json::Value> {
+) -> Result<grasp_domain::RunResults<grasp_run::ActionResult, String>> {
     let outcomes = super::sim_outcomes(a.perfect_skills);
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
@@ -241,11 +239,12 @@ fn reproduce(
             .shutdown()
             .await
             .map_err(|e| anyhow::anyhow!("{e}"))?;
-        Ok(serde_json::json!({
-            "actions": e.run.actions,
-            "steps": e.run.steps,
-            "task_success": e.task_success,
-        }))
+        Ok(grasp_domain::RunResults::<_, String>::new(
+            e.run.actions,
+            None,
+            e.run.steps,
+            Some(e.task_success),
+        ))
     })
 }
 

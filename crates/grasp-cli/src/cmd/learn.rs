@@ -10,13 +10,12 @@ use grasp_core::input::{Format, FrameReader, ReaderOptions};
 use grasp_core::LayerTable;
 use grasp_domain::ReportAction;
 use grasp_learn::model::Merge;
-use grasp_learn::options::{input_record, report_extra};
+use grasp_learn::options::report_extra;
 use grasp_learn::{
-    ActionModel, ExtractMode, FromPlace, Grouping, LearnConfig, LearnOptions, Learned, Learner,
-    Lift, TimelineOptions, TimelineRecorder,
+    ActionModel, ExtractMode, Finished, FromPlace, Grouping, Hint, InputRecord, JsonLines,
+    LearnConfig, LearnOptions, Learned, Lift, Pipeline, PipelineError, TimelineOptions,
 };
 use std::fs::File;
-use std::io::Write as _;
 use std::io::{BufRead, BufReader};
 use std::path::PathBuf;
 use std::time::Instant;
@@ -319,131 +318,58 @@ pub fn run(a: Args) -> Result<()> {
         FormatArg::ReactTorch => Some(Format::ReactTorch),
         FormatArg::ReactOnnx => Some(Format::ReactOnnx),
     };
-    let mut online: Option<Box<dyn std::io::Write>> = match &a.actions_jsonl {
+    let mut online: Option<Box<dyn std::io::Write + Send>> = match &a.actions_jsonl {
         None => None,
         Some(p) if p.as_os_str() == "-" => Some(Box::new(std::io::stdout())),
         Some(p) => Some(Box::new(
             File::create(p).with_context(|| format!("creating {}", p.display()))?,
         )),
     };
-    let (timeline_file, mut timeline_w) = match a.timeline {
-        true => {
-            let (f, w) = crate::cmd::view::StreamFile::create(&out_dir, "timeline.jsonl")?;
-            (Some(f), Some(w))
-        }
-        false => (None, None),
+    // The timeline is the first demonstration's, the one the report's actions are from.
+    let mut timeline = match a.timeline {
+        true => Some(crate::stream_file(&out_dir.join("timeline.jsonl"))?),
+        false => None,
     };
-    let mut recorder: Option<TimelineRecorder<std::io::BufWriter<File>>> = None;
-    let mut finished_timeline = None;
+    // The header's agent classes apply unless the user named them.
+    let agents_given = a.agent_classes.is_some() || a.config.is_some();
     let started = Instant::now();
     let mut vocab = grasp_core::Vocab::default();
     let mut demos: Vec<Learned> = Vec::new();
     let mut inputs = Vec::new();
-    for path in &a.frames {
-        if a.perception.model.is_some() {
+    let mut hints = Vec::new();
+    for (i, path) in a.frames.iter().enumerate() {
+        let mut pipeline =
+            Pipeline::new(config.clone(), table.clone()).agent_classes_given(agents_given);
+        if let (0, Some(t)) = (i, timeline.as_mut()) {
+            pipeline = pipeline.timeline(t, TimelineOptions::default());
+        }
+        if let Some(w) = online.as_mut() {
+            pipeline = pipeline.sink(JsonLines(w));
+        }
+        let (finished, info) = if a.perception.model.is_some() {
             // --model: FRAMES are videos or images, perceived and learned in one stream.
-            let learner = Learner::new(config.clone(), table.clone());
-            let (learned, info) = crate::cmd::perceive::learn_input(
+            crate::cmd::perceive::learn_input(
                 path,
                 &a.perception,
                 a.fps,
                 a.quiet,
                 a.lenient,
-                learner,
+                pipeline,
                 &mut vocab,
-                online.as_mut(),
-            )?;
-            inputs.push(info);
-            demos.push(learned);
-            continue;
-        }
-        let stdin = path.as_os_str() == "-";
-        let label = if stdin {
-            "<stdin>".to_owned()
+            )?
         } else {
-            path.display().to_string()
+            learn_file(path, &a, format, pipeline, &mut vocab)?
         };
-        let (input, total): (Box<dyn std::io::Read>, Option<u64>) = if stdin {
-            (Box::new(std::io::stdin().lock()), None)
-        } else {
-            let f = File::open(path).map_err(|e| BadInput(anyhow!("opening {label}: {e}")))?;
-            let n = f.metadata().ok().map(|m| m.len());
-            (Box::new(f), n)
-        };
-        let pb = progress::bar(total, a.quiet);
-        let input: Box<dyn BufRead> =
-            Box::new(BufReader::with_capacity(1 << 16, pb.wrap_read(input)));
-        let mut reader = FrameReader::with_vocab(
-            input,
-            ReaderOptions {
-                format,
-                fps: a.fps,
-                lenient: a.lenient,
-                ..ReaderOptions::default()
-            },
-            std::mem::take(&mut vocab),
-        );
-        let mut learner: Option<Learner> = None;
-        let mut n_actions = 0usize;
-        // One frame read into and pushed again and again: the reader reuses its buffers.
-        let mut frame = grasp_core::Frame::default();
-        while reader
-            .next_into(&mut frame)
-            .map_err(|e| BadInput(anyhow!("{label}: {e}")))?
-        {
-            let l = learner.get_or_insert_with(|| {
-                // The header's agent classes apply unless the user named them.
-                if a.agent_classes.is_none() && a.config.is_none() {
-                    if let Some(ac) = &reader.header().agent_classes {
-                        config.agent_classes = ac.clone();
-                    }
-                }
-                Learner::new(config.clone(), table.clone())
-            });
-            if let Some(w) = timeline_w.take() {
-                recorder = Some(TimelineRecorder::new(w, TimelineOptions::default(), l)?);
-            }
-            let emitted = l
-                .push_mut(&mut frame, reader.vocab_mut())
-                .map_err(|e| BadInput(anyhow!("{label}: {e}")))?
-                .len();
-            if let Some(r) = recorder.as_mut() {
-                r.record(l, reader.vocab())?;
-            }
-            n_actions += emitted;
-            if let (Some(w), true) = (online.as_mut(), emitted > 0) {
-                let acts = &l.learned().actions;
-                for act in &acts[acts.len() - emitted..] {
-                    let line = serde_json::to_string(&l.stream_action(act, reader.vocab()))?;
-                    writeln!(w, "{line}")?;
-                }
-                w.flush()?;
-            }
-            if emitted > 0 {
-                pb.set_message(format!("{n_actions} actions"));
+        // The problem is the first demonstration's: only its goal can be empty.
+        if let Some(h) = finished.hint {
+            if i == 0 || !matches!(h, Hint::EmptyGoal { .. }) {
+                hints.push((info.input.clone(), h));
             }
         }
-        pb.finish_and_clear();
-        let learner = learner.ok_or_else(|| BadInput(anyhow!("{label}: no frames")))?;
-        let learned = learner.finish();
-        // The timeline is the first demonstration's, the one the report's actions are from.
-        if let Some(r) = recorder.take() {
-            finished_timeline = Some(r.finish(&learned)?);
-        }
-        for (kind, n) in &reader.dropped().counts {
-            eprintln!(
-                "warning: {label}: dropped {n} {kind} (first: {})",
-                reader.dropped().first[kind]
-            );
-        }
-        inputs.push(input_record(
-            &label,
-            reader.format().map(Format::as_str),
-            &learned,
-            &reader.dropped().counts,
-        ));
-        demos.push(learned);
-        vocab = reader.into_vocab();
+        // A header's agent classes stay for the next input, and the report records them.
+        config = finished.config;
+        inputs.push(info);
+        demos.push(finished.learned);
     }
     let elapsed = started.elapsed();
     let learned = &demos[0];
@@ -457,6 +383,9 @@ pub fn run(a: Args) -> Result<()> {
     let model = ActionModel::build_with(&demos, vocab, &a.name, merge, &config.model);
     for c in &model.conflicts {
         eprintln!("warning: conflicting observations: {c}");
+    }
+    for (input, h) in &hints {
+        eprintln!("hint: {input}: {h}");
     }
     let extra = report_extra(inputs, merge, elapsed.as_secs_f64(), &config);
     let domain = model.domain.to_string();
@@ -475,8 +404,12 @@ pub fn run(a: Args) -> Result<()> {
     ];
     let mut written = write_all_atomic(&out_dir, &files)
         .with_context(|| format!("writing into {}", out_dir.display()))?;
-    if let (Some(f), Some(w)) = (timeline_file, finished_timeline) {
-        written.push(f.commit(w)?);
+    if let Some(f) = timeline {
+        let path = f.path().to_owned();
+        written.push(
+            f.commit()
+                .with_context(|| format!("writing {}", path.display()))?,
+        );
     }
 
     if !a.quiet {
@@ -549,4 +482,71 @@ pub fn describe(r: &ReportAction) -> String {
         ts(&a.add),
         del
     )
+}
+
+/// Reads the frames of one FRAMES file (or standard input) into `pipeline`, with the
+/// progress bar; returns what was learned and the input's record of the report.
+fn learn_file(
+    path: &std::path::Path,
+    a: &Args,
+    format: Option<Format>,
+    mut pipeline: Pipeline<'_>,
+    vocab: &mut grasp_core::Vocab,
+) -> Result<(Finished, InputRecord)> {
+    let stdin = path.as_os_str() == "-";
+    let label = if stdin {
+        "<stdin>".to_owned()
+    } else {
+        path.display().to_string()
+    };
+    let (input, total): (Box<dyn std::io::Read>, Option<u64>) = if stdin {
+        (Box::new(std::io::stdin().lock()), None)
+    } else {
+        let f = File::open(path).map_err(|e| BadInput(anyhow!("opening {label}: {e}")))?;
+        let n = f.metadata().ok().map(|m| m.len());
+        (Box::new(f), n)
+    };
+    let pb = progress::bar(total, a.quiet);
+    let input: Box<dyn BufRead> = Box::new(BufReader::with_capacity(1 << 16, pb.wrap_read(input)));
+    let mut reader = FrameReader::with_vocab(
+        input,
+        ReaderOptions {
+            format,
+            fps: a.fps,
+            lenient: a.lenient,
+            ..ReaderOptions::default()
+        },
+        std::mem::take(vocab),
+    );
+    let read = pipeline.read(&mut reader, |p| {
+        if p.emitted > 0 {
+            pb.set_message(format!("{} actions", p.actions));
+        }
+    });
+    match read {
+        Ok(()) => {}
+        Err(e @ (PipelineError::Read(_) | PipelineError::Learn(_))) => {
+            return Err(BadInput(anyhow!("{label}: {e}")).into())
+        }
+        Err(e) => return Err(e.into()),
+    }
+    pb.finish_and_clear();
+    if pipeline.learner().is_none() {
+        return Err(BadInput(anyhow!("{label}: no frames")).into());
+    }
+    let finished = pipeline.finish(reader.vocab())?;
+    for (kind, n) in &reader.dropped().counts {
+        eprintln!(
+            "warning: {label}: dropped {n} {kind} (first: {})",
+            reader.dropped().first[kind]
+        );
+    }
+    let info = InputRecord::new(
+        &label,
+        reader.format().map(Format::as_str),
+        &finished.learned,
+        &reader.dropped().counts,
+    );
+    *vocab = reader.into_vocab();
+    Ok((finished, info))
 }

@@ -395,24 +395,10 @@ pub fn run(a: Args) -> Result<()> {
         )?;
     } else {
         // Whole or absent: the frames go to a temporary file renamed at the end.
-        let state = std::cell::RefCell::new((&mut p, &mut src));
-        let failure = std::cell::RefCell::new(None);
-        let res = crate::write_file(&a.out, &|w| {
-            let mut st = state.borrow_mut();
-            let (p, src) = &mut *st;
-            let mut bw = std::io::BufWriter::with_capacity(1 << 16, w);
-            match write_frames(&mut bw, p, src, &header, &vocab, &pb, false) {
-                Ok(()) => Ok(()),
-                Err(e) => {
-                    *failure.borrow_mut() = Some(e);
-                    Err(std::io::Error::other("perception failed"))
-                }
-            }
-        });
-        if let Some(e) = failure.into_inner() {
-            return Err(e);
-        }
-        res?;
+        let mut f = crate::stream_file(&a.out)?;
+        write_frames(&mut f, &mut p, &mut src, &header, &vocab, &pb, false)?;
+        f.commit()
+            .with_context(|| format!("writing {}", a.out.display()))?;
     }
     pb.finish_and_clear();
     for w in p.warnings() {
@@ -424,27 +410,23 @@ pub fn run(a: Args) -> Result<()> {
     Ok(())
 }
 
-/// `grasp learn --model`: perceives `input` and feeds each frame straight into a
-/// [`grasp_learn::Learner`], in one stream (memory does not grow with the frames).
-/// Actions go to `online` as they are emitted; `lenient` as `grasp learn --lenient`.
+/// `grasp learn --model`: perceives `input` and feeds each frame straight into
+/// `pipeline` (its timeline and action sink as `grasp learn` set them), in one stream
+/// (memory does not grow with the frames); `lenient` as `grasp learn --lenient`.
 /// Returns what was learned and the input's entry of the report.
-#[allow(clippy::too_many_arguments)]
 pub fn learn_input(
     input: &std::path::Path,
     p: &PerceptionArgs,
     fps: Option<f64>,
     quiet: bool,
     lenient: bool,
-    learner: grasp_learn::Learner,
+    mut pipeline: grasp_learn::Pipeline<'_>,
     vocab: &mut Vocab,
-    mut online: Option<&mut Box<dyn Write>>,
-) -> Result<(grasp_learn::Learned, serde_json::Value)> {
+) -> Result<(grasp_learn::Finished, grasp_learn::InputRecord)> {
     let label = input.display().to_string();
     let mut per = Perceiver::load(p, vocab, lenient)?;
     let mut src = open_source(&label, fps)?;
     let pb = frame_bar(src.len_hint(), quiet);
-    let mut learner = learner;
-    let mut n_actions = 0usize;
     // The input's name in front, unless the message starts with it (a video's errors).
     let in_input = |e: anyhow::Error| {
         if crate::chain_text(&e).starts_with(&format!("{label}: ")) {
@@ -453,22 +435,16 @@ pub fn learn_input(
             e.context(label.clone())
         }
     };
-    while let Some((frame, _img)) = per.next(&mut src).map_err(in_input)? {
-        let emitted = learner
-            .push(frame, vocab)
-            .map_err(|e| BadInput(anyhow!("{label}: {e}")))?
-            .len();
-        n_actions += emitted;
-        if let (Some(w), true) = (online.as_mut(), emitted > 0) {
-            let acts = &learner.learned().actions;
-            for act in &acts[acts.len() - emitted..] {
-                let line = serde_json::to_string(&learner.stream_action(act, vocab))?;
-                writeln!(w, "{line}")?;
+    while let Some((mut frame, _img)) = per.next(&mut src).map_err(in_input)? {
+        let emitted = match pipeline.push(&mut frame, vocab) {
+            Ok(e) => e.len(),
+            Err(e @ grasp_learn::PipelineError::Learn(_)) => {
+                return Err(BadInput(anyhow!("{label}: {e}")).into())
             }
-            w.flush()?;
-        }
+            Err(e) => return Err(e.into()),
+        };
         if emitted > 0 {
-            pb.set_message(format!("{n_actions} actions"));
+            pb.set_message(format!("{} actions", pipeline.actions()));
         }
         pb.inc(1);
     }
@@ -482,99 +458,40 @@ pub fn learn_input(
     if !quiet {
         eprintln!("{label}: {}", per.summary());
     }
-    let learned = learner.finish();
-    let mut info = serde_json::json!({
-        "input": label,
-        "format": "model",
-        "model": p.model.as_ref().map(|m| m.display().to_string()),
-        "frames": learned.frames,
-        "first_frame": learned.first_frame,
-        "last_frame": learned.last_frame,
-        "init_frame": learned.init_frame,
-        "below_alpha": learned.below_alpha,
-        "actions": learned.actions.len(),
-    });
-    let dropped = per.dropped();
-    if !dropped.is_empty() {
-        info["dropped"] = serde_json::json!(dropped);
-    }
-    Ok((learned, info))
+    let finished = pipeline.finish(vocab)?;
+    let model = p.model.as_ref().map(|m| m.display().to_string());
+    let info = grasp_learn::InputRecord::of_model(
+        &label,
+        model.as_deref().unwrap_or_default(),
+        &finished.learned,
+        per.dropped(),
+    );
+    Ok((finished, info))
 }
 
-/// `grasp serve --perception`: the loaded models, shared by every robot connection.
-///
-/// A model run needs its session to itself (ONNX Runtime's `run` takes it mutably,
-/// and the letterbox buffer is the model's), so requests take a model from the pool
-/// and give it back. The default is one model, i.e. a mutex: ONNX Runtime already
-/// spreads one run over all cores (its intra-op threads), so two concurrent runs on
-/// the same cores would not finish sooner, and each extra session holds another copy
-/// of the weights. `--perception-sessions N` with `--threads` splits the cores
-/// between N robots instead (a GPU, or many cores). Robots waiting for a model wait
-/// on a blocking thread, never on the server's async workers.
-pub struct PerceiverPool {
-    idle: std::sync::Mutex<Vec<Perceiver>>,
-    freed: std::sync::Condvar,
-    vocab: Vocab,
-    fps: f64,
-}
+/// `grasp serve --perception`: the loaded models, shared by every robot connection
+/// ([`grasp_perceive::ModelPool`]: the default is one model, i.e. a mutex;
+/// `--perception-sessions N` with `--threads` splits the cores between N robots).
+pub struct PerceiverPool(grasp_perceive::ModelPool);
 
 impl PerceiverPool {
     /// Loads `sessions` copies of the model at `path`; frames are timed at `fps`.
     pub fn load(path: &Path, p: &ModelArgs, sessions: usize, fps: f64) -> Result<PerceiverPool> {
         let mut vocab = Vocab::default();
-        let idle = (0..sessions.max(1))
-            .map(|_| Perceiver::load_model(path, p, &mut vocab, false))
+        let models = (0..sessions.max(1))
+            .map(|_| Perceiver::load_model(path, p, &mut vocab, false).map(|p| p.model))
             .collect::<Result<Vec<_>>>()?;
-        Ok(PerceiverPool {
-            idle: std::sync::Mutex::new(idle),
-            freed: std::sync::Condvar::new(),
-            vocab,
-            fps,
-        })
+        Ok(PerceiverPool(grasp_perceive::ModelPool::new(models, fps)))
     }
 
     /// The model's class names.
     pub fn class_names(&self) -> Vec<String> {
-        self.vocab.classes.names().to_vec()
+        self.0.class_names()
     }
 
     /// The model's predicate names (none for a detector).
     pub fn predicate_names(&self) -> Vec<String> {
-        self.vocab.predicates.names().to_vec()
-    }
-
-    /// A model, waiting for one to be free; it goes back when the lease drops
-    /// (a panicking run too, so the pool never shrinks).
-    fn take(&self) -> Lease<'_> {
-        let mut idle = self.idle.lock().unwrap_or_else(|e| e.into_inner());
-        loop {
-            if let Some(p) = idle.pop() {
-                return Lease {
-                    pool: self,
-                    p: Some(p),
-                };
-            }
-            idle = self.freed.wait(idle).unwrap_or_else(|e| e.into_inner());
-        }
-    }
-}
-
-/// A model taken from a [`PerceiverPool`].
-struct Lease<'a> {
-    pool: &'a PerceiverPool,
-    p: Option<Perceiver>,
-}
-
-impl Drop for Lease<'_> {
-    fn drop(&mut self) {
-        if let Some(p) = self.p.take() {
-            self.pool
-                .idle
-                .lock()
-                .unwrap_or_else(|e| e.into_inner())
-                .push(p);
-            self.pool.freed.notify_one();
-        }
+        self.0.predicate_names()
     }
 }
 
@@ -584,13 +501,10 @@ impl grasp_serve::Perception for PerceiverPool {
         img: grasp_serve::RgbImage<'_>,
         index: u64,
     ) -> std::result::Result<serde_json::Value, String> {
-        let mut lease = self.take();
-        let p = lease.p.as_mut().expect("leased");
-        let d = p
-            .model
-            .infer_rgb(img.width, img.height, img.rgb)
+        let f = self
+            .0
+            .perceive(img.width, img.height, img.rgb, index)
             .map_err(|e| format!("perception: {e}"))?;
-        let f = d.to_frame(index, index as f64 / self.fps, &p.class_ids, &p.pred_ids);
-        Ok(grasp_core::output::frame_value(&f, &self.vocab))
+        Ok(grasp_core::output::frame_value(&f, self.0.vocab()))
     }
 }

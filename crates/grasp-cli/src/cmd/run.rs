@@ -248,8 +248,9 @@ pub fn run(a: Args) -> Result<()> {
         );
     }
     if let Some(out) = &a.out {
-        let v = serde_json::json!({"actions": results, "steps": steps, "task_success": success, "places": places});
-        let text = serde_json::to_string_pretty(&v)? + "\n";
+        let text =
+            grasp_domain::RunResults::new(results.iter().collect(), Some(places), steps, success)
+                .to_json()?;
         let w = |w: &mut dyn std::io::Write| w.write_all(text.as_bytes());
         crate::write_file(out, &w)?;
         println!("wrote {}", out.display());

@@ -1,11 +1,11 @@
 //! `grasp view`: one self-contained HTML page of what a run learned and did.
 
 use crate::BadInput;
-use anyhow::{anyhow, Context, Result};
+use anyhow::{anyhow, Result};
 use grasp_domain::Report;
 use grasp_view::{PageInput, RunResults, Timeline};
 use std::fs::File;
-use std::io::{BufReader, BufWriter, Write};
+use std::io::{BufReader, Write};
 use std::path::{Path, PathBuf};
 
 /// Write one HTML page of a run: the continuous scene graph over time, the actions and their
@@ -82,8 +82,8 @@ pub fn write_view(
     };
     let results: Option<RunResults> = match optional(dir, "results.json", results) {
         Some(p) => Some(
-            serde_json::from_str(&read_text(&p)?)
-                .map_err(|e| BadInput(anyhow!("{}: not a grasp run result: {e}", p.display())))?,
+            RunResults::from_json(&read_text(&p)?)
+                .map_err(|e| BadInput(anyhow!("{}: {e}", p.display())))?,
         ),
         None => None,
     };
@@ -105,50 +105,4 @@ pub fn write_view(
     })?;
     let w = |w: &mut dyn Write| w.write_all(&page);
     crate::write_file(out, &w)
-}
-
-/// A file written as a stream goes (the timeline), under a temporary name in its
-/// folder until [`commit`](Self::commit) renames it; dropped uncommitted (an error
-/// stopped the run), the temporary is removed, so the folder never holds half a file.
-pub struct StreamFile {
-    tmp: PathBuf,
-    path: PathBuf,
-    armed: bool,
-}
-
-impl StreamFile {
-    /// Creates `dir` if needed and the temporary for `dir/name`, and a writer to it.
-    pub fn create(dir: &Path, name: &str) -> Result<(StreamFile, BufWriter<File>)> {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        let path = dir.join(name);
-        let tmp = dir.join(format!(".{name}.{}.partial", std::process::id()));
-        let f = File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
-        let s = StreamFile {
-            tmp,
-            path,
-            armed: true,
-        };
-        Ok((s, BufWriter::with_capacity(1 << 16, f)))
-    }
-
-    /// Flushes and syncs `w` (the writer [`create`](Self::create) gave), and renames
-    /// the temporary to the final name.
-    pub fn commit(mut self, mut w: BufWriter<File>) -> Result<PathBuf> {
-        w.flush()?;
-        w.get_ref().sync_all()?;
-        drop(w);
-        std::fs::rename(&self.tmp, &self.path).with_context(|| {
-            format!("renaming {} to {}", self.tmp.display(), self.path.display())
-        })?;
-        self.armed = false;
-        Ok(self.path.clone())
-    }
-}
-
-impl Drop for StreamFile {
-    fn drop(&mut self) {
-        if self.armed {
-            let _ = std::fs::remove_file(&self.tmp);
-        }
-    }
 }
