@@ -2,14 +2,15 @@
 //! continuous scene graphs, Algorithm 1), read by grasp-core's frame reader, with the
 //! parameters, messages and outputs of `grasp learn`.
 
-use grasp_core::input::{Format, FrameReader, ReaderOptions};
+use crate::frame::{PyDe, PyDeError};
+use crate::signals;
+use grasp_core::input::{Format, FrameReader, FrameRecord, ReaderOptions};
 use grasp_core::{LayerTable, Vocab};
 use grasp_learn::model::Merge;
-use grasp_learn::options::{input_record, report_extra};
-use grasp_learn::{ActionModel, LearnConfig, LearnOptions, Learner};
+use grasp_learn::options::report_extra;
+use grasp_learn::{ActionModel, InputRecord, LearnConfig, LearnOptions, Pipeline};
 use pyo3::exceptions::{PyOSError, PyValueError};
 use pyo3::prelude::*;
-use std::fs::File;
 use std::io::{BufRead, BufReader};
 use std::path::PathBuf;
 use std::sync::Mutex;
@@ -100,67 +101,66 @@ fn setup(
     })
 }
 
-/// One stream being learned: the reader (its line count, header and vocabulary) and the
-/// learner, made at the first frame as `grasp learn` makes it.
+/// One stream being learned: the reader (its line count, header and vocabulary) and
+/// the Phase I pipeline `grasp learn` drives (the header's rules applied at the first
+/// frame as there).
 struct Session<R> {
     setup: Setup,
     reader: FrameReader<R>,
-    learner: Option<Learner>,
+    pipeline: Pipeline<'static>,
     label: String,
     started: Instant,
+    /// The record pushed dicts are read into, reused from frame to frame.
+    record: FrameRecord,
 }
 
 impl<R: BufRead> Session<R> {
     fn new(setup: Setup, input: R, label: String) -> Self {
         let reader = FrameReader::new(input, setup.opts.clone());
+        let pipeline = Pipeline::new(setup.config.clone(), setup.table.clone())
+            .agent_classes_given(!setup.header_agents);
         Self {
             setup,
             reader,
-            learner: None,
+            pipeline,
             label,
             started: Instant::now(),
+            record: FrameRecord::new(),
         }
     }
 
     /// Feeds one frame; returns how many actions it emitted.
-    fn push(&mut self, frame: grasp_core::Frame) -> Result<usize, String> {
-        let s = &mut self.setup;
-        let reader = &mut self.reader;
-        let l = self.learner.get_or_insert_with(|| {
-            if s.header_agents {
-                if let Some(ac) = &reader.header().agent_classes {
-                    s.config.agent_classes = ac.clone();
-                }
-            }
-            Learner::new(s.config.clone(), s.table.clone())
-        });
-        l.push(frame, reader.vocab_mut())
+    fn push(&mut self, mut frame: grasp_core::Frame) -> Result<usize, String> {
+        if self.pipeline.learner().is_none() {
+            self.pipeline.header(self.reader.header());
+        }
+        self.pipeline
+            .push(&mut frame, self.reader.vocab_mut())
             .map(<[_]>::len)
             .map_err(|e| format!("{}: {e}", self.label))
     }
 
     /// The last `n` actions as action-stream records (JSON).
     fn stream(&self, n: usize) -> Vec<String> {
-        let Some(l) = &self.learner else {
-            return Vec::new();
-        };
-        let acts = &l.learned().actions;
-        acts[acts.len() - n..]
+        self.pipeline
+            .emitted_stream(n, self.reader.vocab())
             .iter()
-            .map(|a| {
-                serde_json::to_string(&l.stream_action(a, self.reader.vocab())).unwrap_or_default()
-            })
+            .map(|a| serde_json::to_string(a).unwrap_or_default())
             .collect()
     }
 
     /// Ends the stream: the four outputs of `grasp learn`, as text.
     fn finish(self) -> Result<PyLearnResult, String> {
-        let learner = self
-            .learner
-            .ok_or_else(|| format!("{}: no frames", self.label))?;
-        let learned = learner.finish();
+        if self.pipeline.learner().is_none() {
+            return Err(format!("{}: no frames", self.label));
+        }
+        let finished = self
+            .pipeline
+            .finish(self.reader.vocab())
+            .map_err(|e| format!("{}: {e}", self.label))?;
+        let (learned, config) = (finished.learned, finished.config);
         let elapsed = self.started.elapsed();
-        let inputs = vec![input_record(
+        let inputs = vec![InputRecord::new(
             &self.label,
             self.reader.format().map(Format::as_str),
             &learned,
@@ -186,9 +186,9 @@ impl<R: BufRead> Session<R> {
             &vocab,
             &self.setup.name,
             merge,
-            &self.setup.config.model,
+            &config.model,
         );
-        let extra = report_extra(inputs, merge, elapsed.as_secs_f64(), &self.setup.config);
+        let extra = report_extra(inputs, merge, elapsed.as_secs_f64(), &config);
         Ok(PyLearnResult {
             domain: model.domain.to_string(),
             problem: model.problem.to_string(),
@@ -266,13 +266,61 @@ impl PyLearner {
         })
     }
 
+    /// Feeds one frame given as a Python object (a dict in the native contract, numpy
+    /// values in it taken; a header dict first is allowed), read straight into the
+    /// reader's record (no JSON text); returns the actions emitted at this frame as
+    /// action-stream JSON records. A `TypeError` for what `json.dumps` could not write,
+    /// which leaves the stream as it was; any other fault ends it.
+    fn push(&mut self, py: Python<'_>, frame: &Bound<'_, PyAny>) -> PyResult<Vec<String>> {
+        let s = self
+            .session()
+            .as_mut()
+            .ok_or_else(|| bad("the learner is finished"))?;
+        // A REACT dump is read as a JSON value; a native frame as a record.
+        let mut rec = std::mem::take(&mut s.record);
+        let filled = rec.fill(PyDe::new(frame));
+        let value = match filled {
+            Ok(()) if s.reader.builder().wants_value(&rec) => {
+                Some(serde::Deserialize::deserialize(PyDe::new(frame)))
+            }
+            Ok(()) => None,
+            Err(e) => Some(Err(e)),
+        };
+        let value: Option<Result<serde_json::Value, PyDeError>> = value;
+        let r: Result<Vec<String>, String> = match value {
+            Some(Err(PyDeError::Py(e))) => {
+                s.record = rec;
+                return Err(e);
+            }
+            Some(Err(PyDeError::Json(m))) => {
+                let e = s.reader.builder_mut().push_invalid_json(m);
+                Err(format!("{}: {e}", s.label))
+            }
+            Some(Ok(v)) => py.detach(|| match s.reader.builder_mut().push_value(&v) {
+                Ok(Some(f)) => s.push(f).map(|n| s.stream(n)),
+                Ok(None) => Ok(Vec::new()),
+                Err(e) => Err(format!("{}: {e}", s.label)),
+            }),
+            None => py.detach(|| match s.reader.builder_mut().push_record(&rec) {
+                Ok(Some(f)) => s.push(f).map(|n| s.stream(n)),
+                Ok(None) => Ok(Vec::new()),
+                Err(e) => Err(format!("{}: {e}", s.label)),
+            }),
+        };
+        if let Some(s) = self.session().as_mut() {
+            s.record = rec;
+        }
+        r.map_err(|e| {
+            // A rejected frame ends the stream, as it ends `grasp learn`.
+            *self.session() = None;
+            bad(e)
+        })
+    }
+
     /// Frames learned from so far.
     #[getter]
     fn frames(&mut self) -> u64 {
-        self.session()
-            .as_ref()
-            .and_then(|s| s.learner.as_ref())
-            .map_or(0, |l| l.learned().frames)
+        self.session().as_ref().map_or(0, |s| s.pipeline.frames())
     }
 
     /// Ends the stream and returns the outputs.
@@ -328,7 +376,8 @@ impl PyLearnResult {
     }
 }
 
-/// Learns from a whole file of frames, the GIL released throughout.
+/// Learns from a whole file of frames, the GIL released throughout; Ctrl-C while a read
+/// waits (a FIFO) raises `KeyboardInterrupt` within a moment.
 #[pyfunction]
 #[pyo3(signature = (path, options="{}", format="auto", fps=None, lenient=false, layers=None, config=None, name="grasp".to_owned()))]
 #[allow(clippy::too_many_arguments)]
@@ -345,17 +394,27 @@ pub fn learn_file(
 ) -> PyResult<PyLearnResult> {
     let s = setup(options, format, fps, lenient, layers, config, name)?;
     let label = path.display().to_string();
+    // Ctrl-C while a read (or the open of a FIFO) waits: the exception Python's handler
+    // raised, which ends the read and is raised in place of the reader's error.
+    let raised = signals::Raised::default();
     let r: Result<PyLearnResult, PyErr> = py.detach(|| {
-        let f =
-            File::open(&path).map_err(|e| PyOSError::new_err(format!("opening {label}: {e}")))?;
-        let mut sess = Session::new(s, BufReader::with_capacity(1 << 16, f), label);
+        let f = signals::open(&path, &raised)
+            .map_err(|e| PyOSError::new_err(format!("opening {label}: {e}")))?;
+        let input = BufReader::with_capacity(1 << 16, signals::SignalRead::new(f, &raised));
+        let mut sess = Session::new(s, input, label);
         while let Some(frame) = sess.reader.next() {
             let frame = frame.map_err(|e| bad(format!("{}: {e}", sess.label)))?;
             sess.push(frame).map_err(bad)?;
         }
         sess.finish().map_err(bad)
     });
-    r
+    let raised = raised
+        .into_inner()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    match raised {
+        Some(e) => Err(e),
+        None => r,
+    }
 }
 
 /// The default parameters (the paper's where it gives one) as TOML, the layout of

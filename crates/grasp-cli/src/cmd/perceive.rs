@@ -500,11 +500,14 @@ impl grasp_serve::Perception for PerceiverPool {
         &self,
         img: grasp_serve::RgbImage<'_>,
         index: u64,
-    ) -> std::result::Result<serde_json::Value, String> {
+    ) -> std::result::Result<grasp_core::input::FrameRecord, String> {
         let f = self
             .0
             .perceive(img.width, img.height, img.rgb, index)
             .map_err(|e| format!("perception: {e}"))?;
-        Ok(grasp_core::output::frame_value(&f, self.0.vocab()))
+        Ok(grasp_core::input::FrameRecord::from_frame(
+            &f,
+            self.0.vocab(),
+        ))
     }
 }
