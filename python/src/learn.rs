@@ -7,8 +7,8 @@ use crate::signals;
 use grasp_core::input::{Format, FrameReader, FrameRecord, ReaderOptions};
 use grasp_core::{LayerTable, Vocab};
 use grasp_learn::model::Merge;
-use grasp_learn::options::{input_record, report_extra};
-use grasp_learn::{ActionModel, LearnConfig, LearnOptions, Learner};
+use grasp_learn::options::report_extra;
+use grasp_learn::{ActionModel, InputRecord, LearnConfig, LearnOptions, Pipeline};
 use pyo3::exceptions::{PyOSError, PyValueError};
 use pyo3::prelude::*;
 use std::io::{BufRead, BufReader};
@@ -101,12 +101,13 @@ fn setup(
     })
 }
 
-/// One stream being learned: the reader (its line count, header and vocabulary) and the
-/// learner, made at the first frame as `grasp learn` makes it.
+/// One stream being learned: the reader (its line count, header and vocabulary) and
+/// the Phase I pipeline `grasp learn` drives (the header's rules applied at the first
+/// frame as there).
 struct Session<R> {
     setup: Setup,
     reader: FrameReader<R>,
-    learner: Option<Learner>,
+    pipeline: Pipeline<'static>,
     label: String,
     started: Instant,
     /// The record pushed dicts are read into, reused from frame to frame.
@@ -116,10 +117,12 @@ struct Session<R> {
 impl<R: BufRead> Session<R> {
     fn new(setup: Setup, input: R, label: String) -> Self {
         let reader = FrameReader::new(input, setup.opts.clone());
+        let pipeline = Pipeline::new(setup.config.clone(), setup.table.clone())
+            .agent_classes_given(!setup.header_agents);
         Self {
             setup,
             reader,
-            learner: None,
+            pipeline,
             label,
             started: Instant::now(),
             record: FrameRecord::new(),
@@ -127,44 +130,37 @@ impl<R: BufRead> Session<R> {
     }
 
     /// Feeds one frame; returns how many actions it emitted.
-    fn push(&mut self, frame: grasp_core::Frame) -> Result<usize, String> {
-        let s = &mut self.setup;
-        let reader = &mut self.reader;
-        let l = self.learner.get_or_insert_with(|| {
-            if s.header_agents {
-                if let Some(ac) = &reader.header().agent_classes {
-                    s.config.agent_classes = ac.clone();
-                }
-            }
-            Learner::new(s.config.clone(), s.table.clone())
-        });
-        l.push(frame, reader.vocab_mut())
+    fn push(&mut self, mut frame: grasp_core::Frame) -> Result<usize, String> {
+        if self.pipeline.learner().is_none() {
+            self.pipeline.header(self.reader.header());
+        }
+        self.pipeline
+            .push(&mut frame, self.reader.vocab_mut())
             .map(<[_]>::len)
             .map_err(|e| format!("{}: {e}", self.label))
     }
 
     /// The last `n` actions as action-stream records (JSON).
     fn stream(&self, n: usize) -> Vec<String> {
-        let Some(l) = &self.learner else {
-            return Vec::new();
-        };
-        let acts = &l.learned().actions;
-        acts[acts.len() - n..]
+        self.pipeline
+            .emitted_stream(n, self.reader.vocab())
             .iter()
-            .map(|a| {
-                serde_json::to_string(&l.stream_action(a, self.reader.vocab())).unwrap_or_default()
-            })
+            .map(|a| serde_json::to_string(a).unwrap_or_default())
             .collect()
     }
 
     /// Ends the stream: the four outputs of `grasp learn`, as text.
     fn finish(self) -> Result<PyLearnResult, String> {
-        let learner = self
-            .learner
-            .ok_or_else(|| format!("{}: no frames", self.label))?;
-        let learned = learner.finish();
+        if self.pipeline.learner().is_none() {
+            return Err(format!("{}: no frames", self.label));
+        }
+        let finished = self
+            .pipeline
+            .finish(self.reader.vocab())
+            .map_err(|e| format!("{}: {e}", self.label))?;
+        let (learned, config) = (finished.learned, finished.config);
         let elapsed = self.started.elapsed();
-        let inputs = vec![input_record(
+        let inputs = vec![InputRecord::new(
             &self.label,
             self.reader.format().map(Format::as_str),
             &learned,
@@ -190,9 +186,9 @@ impl<R: BufRead> Session<R> {
             &vocab,
             &self.setup.name,
             merge,
-            &self.setup.config.model,
+            &config.model,
         );
-        let extra = report_extra(inputs, merge, elapsed.as_secs_f64(), &self.setup.config);
+        let extra = report_extra(inputs, merge, elapsed.as_secs_f64(), &config);
         Ok(PyLearnResult {
             domain: model.domain.to_string(),
             problem: model.problem.to_string(),
@@ -324,10 +320,7 @@ impl PyLearner {
     /// Frames learned from so far.
     #[getter]
     fn frames(&mut self) -> u64 {
-        self.session()
-            .as_ref()
-            .and_then(|s| s.learner.as_ref())
-            .map_or(0, |l| l.learned().frames)
+        self.session().as_ref().map_or(0, |s| s.pipeline.frames())
     }
 
     /// Ends the stream and returns the outputs.
