@@ -1,6 +1,6 @@
-//! The check of the fuzz target (`fuzz/`), shared with the stable-toolchain replay of
-//! its committed corpus (`tests/fuzz_corpus.rs`). Not a stable API. The wire's targets
-//! (`codec`, `http_head`) are grasp-openpi's.
+//! The check of the fuzz target (`fuzz/`), shared with the stable-toolchain replay of its
+//! committed corpus (`crates/grasp-test-support/tests/fuzz_corpus.rs`). Not a stable API. The
+//! wire's targets (`codec`, `http_head`) are grasp-openpi's.
 
 use grasp_openpi::{decode, encode};
 

@@ -27,6 +27,9 @@ limits = {{ max_seconds = 20 }}
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn forwards_to_a_python_openpi_server() {
+    if !grasp_test_support::tools_wanted("openpi-client in .venv (GRASP_PYTHON)") {
+        return;
+    }
     let remote = PyServer::start(&[]).await;
     let bank = within(
         20,
@@ -121,6 +124,9 @@ async fn remote_down_at_start_stops_the_bank() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn remote_dying_mid_skill_is_a_clear_error() {
+    if !grasp_test_support::tools_wanted("openpi-client in .venv (GRASP_PYTHON)") {
+        return;
+    }
     let remote = PyServer::start(&["--die-after", "2"]).await;
     let bank = within(
         20,
@@ -160,6 +166,9 @@ async fn remote_dying_mid_skill_is_a_clear_error() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn remote_error_text_reaches_the_client() {
+    if !grasp_test_support::tools_wanted("openpi-client in .venv (GRASP_PYTHON)") {
+        return;
+    }
     let remote = PyServer::start(&["--fail-after", "1"]).await;
     let bank = within(
         20,

@@ -10,6 +10,9 @@ use grasp_openpi::ServerConfig;
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn python_openpi_client_talks_to_the_bank() {
+    if !grasp_test_support::tools_wanted("openpi-client in .venv (GRASP_PYTHON)") {
+        return;
+    }
     let py = python();
     let (knife, kb, _) = scripted(
         "pick_knife",

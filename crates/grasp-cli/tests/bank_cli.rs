@@ -132,6 +132,9 @@ fn grasp_run_acts_while_grasp_learn_still_reads() {
 
 #[test]
 fn openpi_client_calls_grasp_bank_serve() {
+    if !grasp_test_support::tools_wanted("openpi-client in .venv (GRASP_PYTHON)") {
+        return;
+    }
     let b = bank(&[]);
     let script = r#"
 import sys, numpy as np

@@ -69,6 +69,9 @@ fn fast_downward_solves(dir: &Path) -> Vec<String> {
 
 #[test]
 fn kitchen_domain_passes_val_and_fast_downward() {
+    if !grasp_test_support::tools_wanted("Fast Downward and VAL in .venv (GRASP_PYTHON)") {
+        return;
+    }
     let dir = tempfile::tempdir().unwrap();
     learn(&fixture("kitchen.jsonl"), dir.path());
     val_parser_clean(dir.path());
@@ -81,6 +84,9 @@ fn kitchen_domain_passes_val_and_fast_downward() {
 
 #[test]
 fn fast_downward_translator_accepts_the_domain() {
+    if !grasp_test_support::tools_wanted("Fast Downward and VAL in .venv (GRASP_PYTHON)") {
+        return;
+    }
     let dir = tempfile::tempdir().unwrap();
     learn(&fixture("kitchen.jsonl"), dir.path());
     let out = Command::new(python())

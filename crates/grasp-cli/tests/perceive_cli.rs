@@ -96,6 +96,9 @@ fn relation(frame: &Value, subject: &str, predicate: &str, object_: &str) -> Opt
 
 #[test]
 fn react_model_on_pngs_gives_boxes_in_image_pixels_and_relations() {
+    if !grasp_test_support::tools_wanted("onnx and the onnxruntime wheel in .venv (GRASP_PYTHON)") {
+        return;
+    }
     let dir = tempfile::tempdir().unwrap();
     let m = models(dir.path());
     let pngs = dir.path().join("pngs");
@@ -158,6 +161,11 @@ fn react_model_on_pngs_gives_boxes_in_image_pixels_and_relations() {
 
 #[test]
 fn learn_from_an_mp4_learns_the_move() {
+    if !grasp_test_support::tools_wanted(
+        "onnx and the onnxruntime wheel in .venv (GRASP_PYTHON), and ffmpeg",
+    ) {
+        return;
+    }
     let dir = tempfile::tempdir().unwrap();
     let m = models(dir.path());
     let video = render_mp4(dir.path());
@@ -228,6 +236,11 @@ fn learn_from_an_mp4_learns_the_move() {
 
 #[test]
 fn perceive_reads_video_timestamps_and_streams_stdout() {
+    if !grasp_test_support::tools_wanted(
+        "onnx and the onnxruntime wheel in .venv (GRASP_PYTHON), and ffmpeg",
+    ) {
+        return;
+    }
     let dir = tempfile::tempdir().unwrap();
     let m = models(dir.path());
     let video = render_mp4(dir.path());
@@ -263,6 +276,9 @@ fn perceive_reads_video_timestamps_and_streams_stdout() {
 
 #[test]
 fn stdin_stream_of_pngs() {
+    if !grasp_test_support::tools_wanted("onnx and the onnxruntime wheel in .venv (GRASP_PYTHON)") {
+        return;
+    }
     let dir = tempfile::tempdir().unwrap();
     let m = models(dir.path());
     let pngs = dir.path().join("pngs");
@@ -299,6 +315,9 @@ fn stdin_stream_of_pngs() {
 
 #[test]
 fn yolo_model_detections_go_through_nms() {
+    if !grasp_test_support::tools_wanted("onnx and the onnxruntime wheel in .venv (GRASP_PYTHON)") {
+        return;
+    }
     let dir = tempfile::tempdir().unwrap();
     let m = models(dir.path());
     let pngs = dir.path().join("pngs");
@@ -335,6 +354,9 @@ fn yolo_model_detections_go_through_nms() {
 
 #[test]
 fn bad_models_and_missing_runtime_are_clear_errors() {
+    if !grasp_test_support::tools_wanted("onnx and the onnxruntime wheel in .venv (GRASP_PYTHON)") {
+        return;
+    }
     let dir = tempfile::tempdir().unwrap();
     let m = models(dir.path());
     let pngs = dir.path().join("pngs");
@@ -425,6 +447,9 @@ fn bad_models_and_missing_runtime_are_clear_errors() {
 /// images' near triplets are missed): 2/3.
 #[test]
 fn eval_sgg_scores_perceived_frames() {
+    if !grasp_test_support::tools_wanted("onnx and the onnxruntime wheel in .venv (GRASP_PYTHON)") {
+        return;
+    }
     let dir = tempfile::tempdir().unwrap();
     let m = models(dir.path());
     let pngs = dir.path().join("pngs");
@@ -533,6 +558,9 @@ fn perceive_model(model: &Path, input: &Path, out: &Path) -> std::process::Outpu
 /// out of range, exit 101) on the first frame with a relation.
 #[test]
 fn a_second_background_name_in_rel_classes_is_exit_2_naming_it() {
+    if !grasp_test_support::tools_wanted("onnx and the onnxruntime wheel in .venv (GRASP_PYTHON)") {
+        return;
+    }
     let dir = tempfile::tempdir().unwrap();
     let m = models(dir.path());
     let out = dir.path().join("frames.jsonl");
@@ -555,6 +583,9 @@ fn a_second_background_name_in_rel_classes_is_exit_2_naming_it() {
 /// load (an abort, exit 134).
 #[test]
 fn a_huge_declared_input_is_exit_2_naming_the_bound() {
+    if !grasp_test_support::tools_wanted("onnx and the onnxruntime wheel in .venv (GRASP_PYTHON)") {
+        return;
+    }
     let dir = tempfile::tempdir().unwrap();
     let m = models(dir.path());
     let out = dir.path().join("frames.jsonl");
@@ -572,6 +603,9 @@ fn a_huge_declared_input_is_exit_2_naming_the_bound() {
 /// bad input (exit 2, as README's Limits say), not failures (exit 1).
 #[test]
 fn a_nan_output_and_a_file_that_is_not_onnx_are_exit_2() {
+    if !grasp_test_support::tools_wanted("onnx and the onnxruntime wheel in .venv (GRASP_PYTHON)") {
+        return;
+    }
     let dir = tempfile::tempdir().unwrap();
     let m = models(dir.path());
     let pngs = holding_pngs(dir.path());
@@ -596,6 +630,9 @@ fn a_nan_output_and_a_file_that_is_not_onnx_are_exit_2() {
 /// source's text and the chain printing the source again.
 #[test]
 fn a_bad_output_is_named_once() {
+    if !grasp_test_support::tools_wanted("onnx and the onnxruntime wheel in .venv (GRASP_PYTHON)") {
+        return;
+    }
     let dir = tempfile::tempdir().unwrap();
     let m = models(dir.path());
     let out = dir.path().join("frames.jsonl");
@@ -615,6 +652,9 @@ fn a_bad_output_is_named_once() {
 /// `--ort-lib`"; it is the runtime's message saying how to get the library.
 #[test]
 fn an_empty_ort_dylib_path_gets_the_runtime_message() {
+    if !grasp_test_support::tools_wanted("onnx and the onnxruntime wheel in .venv (GRASP_PYTHON)") {
+        return;
+    }
     let dir = tempfile::tempdir().unwrap();
     let m = models(dir.path());
     let o = grasp()
@@ -656,6 +696,9 @@ fn an_empty_ort_dylib_path_gets_the_runtime_message() {
 /// at 4,096. Now the same cap: an error, or with --lenient the best scores kept.
 #[test]
 fn learn_with_a_model_caps_the_objects_per_frame() {
+    if !grasp_test_support::tools_wanted("onnx and the onnxruntime wheel in .venv (GRASP_PYTHON)") {
+        return;
+    }
     let dir = tempfile::tempdir().unwrap();
     let m = models(dir.path());
     let pngs = holding_pngs(dir.path());
@@ -735,6 +778,11 @@ fn cut_mp4(dir: &Path) -> PathBuf {
 /// --lenient a warning that counts the missing frames.
 #[test]
 fn a_video_cut_short_is_an_error_or_a_counted_warning() {
+    if !grasp_test_support::tools_wanted(
+        "onnx and the onnxruntime wheel in .venv (GRASP_PYTHON), and ffmpeg",
+    ) {
+        return;
+    }
     let dir = tempfile::tempdir().unwrap();
     let m = models(dir.path());
     let video = cut_mp4(dir.path());
@@ -825,6 +873,11 @@ fn a_video_cut_short_is_an_error_or_a_counted_warning() {
 /// is not supported". The same frame in each type gives the PNG's objects.
 #[test]
 fn every_listed_image_type_is_perceived_as_the_png() {
+    if !grasp_test_support::tools_wanted(
+        "onnx and the onnxruntime wheel in .venv (GRASP_PYTHON), and ffmpeg",
+    ) {
+        return;
+    }
     let dir = tempfile::tempdir().unwrap();
     let m = models(dir.path());
     let png = holding_pngs(dir.path()).join("frame_025.png");

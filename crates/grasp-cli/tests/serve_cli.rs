@@ -148,6 +148,9 @@ fn served_goal_mode_plans_and_sim_robot_reaches_the_goal() {
 
 #[test]
 fn openpi_client_drives_grasp_serve_with_native_frames() {
+    if !grasp_test_support::tools_wanted("openpi-client in .venv (GRASP_PYTHON)") {
+        return;
+    }
     let dir = tempfile::tempdir().unwrap();
     sim_and_learn(dir.path(), "4", "2");
     let s = serve(&dir.path().join("out/report.json"), &["--perfect-skills"]);
@@ -223,6 +226,11 @@ fn lerobot_python() -> PathBuf {
 
 #[test]
 fn a_lerobot_policy_serves_a_bank_skill_with_the_chunk_of_direct_inference() {
+    if !grasp_test_support::tools_wanted(
+        "LeRobot in .venv-lerobot (GRASP_LEROBOT_PYTHON) and openpi-client in .venv (GRASP_PYTHON)",
+    ) {
+        return;
+    }
     let test = workspace().join("python/grasp-lerobot/tests/test_bank_roundtrip.py");
     let o = Command::new(lerobot_python())
         .arg(&test)
@@ -242,6 +250,11 @@ fn a_lerobot_policy_serves_a_bank_skill_with_the_chunk_of_direct_inference() {
 
 #[test]
 fn the_lerobot_worker_resets_its_policy_when_the_bank_retries_a_skill() {
+    if !grasp_test_support::tools_wanted(
+        "LeRobot in .venv-lerobot (GRASP_LEROBOT_PYTHON) and openpi-client in .venv (GRASP_PYTHON)",
+    ) {
+        return;
+    }
     let test = workspace().join("python/grasp-lerobot/tests/test_bank_resets.py");
     let o = Command::new(lerobot_python())
         .arg(&test)
@@ -327,6 +340,11 @@ fn demonstrated(dir: &Path) -> (Vec<String>, String) {
 
 #[test]
 fn a_lerobot_robot_reproduces_the_task_through_grasp_serve() {
+    if !grasp_test_support::tools_wanted(
+        "LeRobot in .venv-lerobot (GRASP_LEROBOT_PYTHON) and openpi-client in .venv (GRASP_PYTHON)",
+    ) {
+        return;
+    }
     let dir = tempfile::tempdir().unwrap();
     sim_and_learn(dir.path(), "4", "3");
     let s = serve(&dir.path().join("out/report.json"), &["--perfect-skills"]);
@@ -355,6 +373,11 @@ fn a_lerobot_robot_reproduces_the_task_through_grasp_serve() {
 
 #[test]
 fn the_lerobot_robot_loop_says_when_grasp_serve_is_not_there() {
+    if !grasp_test_support::tools_wanted(
+        "LeRobot in .venv-lerobot (GRASP_LEROBOT_PYTHON) and openpi-client in .venv (GRASP_PYTHON)",
+    ) {
+        return;
+    }
     let dir = tempfile::tempdir().unwrap();
     let port = std::net::TcpListener::bind("127.0.0.1:0")
         .unwrap()
@@ -414,6 +437,11 @@ fn read_until(out: &mut impl std::io::BufRead, what: &str) -> String {
 
 #[test]
 fn the_lerobot_robot_loop_disconnects_on_ctrl_c_and_on_a_dead_server() {
+    if !grasp_test_support::tools_wanted(
+        "LeRobot in .venv-lerobot (GRASP_LEROBOT_PYTHON) and openpi-client in .venv (GRASP_PYTHON)",
+    ) {
+        return;
+    }
     let dir = tempfile::tempdir().unwrap();
     sim_and_learn(dir.path(), "4", "2");
     let report = dir.path().join("out/report.json");
@@ -463,6 +491,11 @@ fn the_lerobot_robot_loop_disconnects_on_ctrl_c_and_on_a_dead_server() {
 
 #[test]
 fn the_lerobot_worker_checks_what_it_is_given() {
+    if !grasp_test_support::tools_wanted(
+        "LeRobot in .venv-lerobot (GRASP_LEROBOT_PYTHON) and openpi-client in .venv (GRASP_PYTHON)",
+    ) {
+        return;
+    }
     // python/grasp-lerobot/tests/test_worker_checks.py (also a pytest file): processor
     // steps that are not LeRobot's, NaN / inf observations and chunks, /healthz not
     // logged, and a robot's missing SDK named by its extra (the README's SO-101 line).
@@ -483,6 +516,11 @@ fn the_lerobot_worker_checks_what_it_is_given() {
 
 #[test]
 fn the_readmes_openpi_client_loop_drives_grasp_serve_to_done() {
+    if !grasp_test_support::tools_wanted(
+        "LeRobot in .venv-lerobot (GRASP_LEROBOT_PYTHON) and openpi-client in .venv (GRASP_PYTHON)",
+    ) {
+        return;
+    }
     // examples/openpi_loop.py, the loop the README shows, word for word.
     let example = workspace().join("examples/openpi_loop.py");
     let code = std::fs::read_to_string(&example).unwrap();

@@ -97,6 +97,11 @@ print(json.dumps(report))
 
 #[test]
 fn served_perception_sees_the_camera_images_of_an_openpi_client() {
+    if !grasp_test_support::tools_wanted(
+        "onnx, onnxruntime and openpi-client in .venv (GRASP_PYTHON)",
+    ) {
+        return;
+    }
     let dir = tempfile::tempdir().unwrap();
     let model = models(dir.path()).join("react.onnx");
     let lib = ort_lib();
@@ -215,6 +220,11 @@ fn served_perception_sees_the_camera_images_of_an_openpi_client() {
 /// Both are refused before the server listens, exit 2, naming what is wrong.
 #[test]
 fn hostile_models_are_refused_before_serving() {
+    if !grasp_test_support::tools_wanted(
+        "onnx, onnxruntime and openpi-client in .venv (GRASP_PYTHON)",
+    ) {
+        return;
+    }
     let dir = tempfile::tempdir().unwrap();
     let m = models(dir.path());
     let demo = dir.path().join("demo");

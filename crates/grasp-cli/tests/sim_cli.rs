@@ -223,6 +223,9 @@ fn demo_served_runs_phase_two_through_grasp_serve() {
 
 #[test]
 fn learned_dinner_domains_pass_val_and_fast_downward() {
+    if !grasp_test_support::tools_wanted("Fast Downward and VAL in .venv (GRASP_PYTHON)") {
+        return;
+    }
     for seed in [1u64, 7, 12] {
         let dir = tempfile::tempdir().unwrap();
         sim_and_learn(dir.path(), seed, 5);
@@ -265,6 +268,9 @@ fn learned_dinner_domains_pass_val_and_fast_downward() {
 
 #[test]
 fn several_demonstrations_merge_into_one_domain() {
+    if !grasp_test_support::tools_wanted("Fast Downward and VAL in .venv (GRASP_PYTHON)") {
+        return;
+    }
     let dir = tempfile::tempdir().unwrap();
     let mut frames = Vec::new();
     let mut total = 0;
@@ -326,6 +332,9 @@ fn several_demonstrations_merge_into_one_domain() {
 
 #[test]
 fn grasp_plan_solves_learned_problems_and_val_accepts_the_plans() {
+    if !grasp_test_support::tools_wanted("Fast Downward and VAL in .venv (GRASP_PYTHON)") {
+        return;
+    }
     for seed in [2u64, 8] {
         let dir = tempfile::tempdir().unwrap();
         sim_and_learn(dir.path(), seed, 5);
@@ -547,6 +556,9 @@ fn eval_reference_refuses_type_cycles_and_bounds_look_alike_schemas() {
 
 #[test]
 fn bench_models_prints_grasp_beside_sam() {
+    if !grasp_test_support::tools_wanted("n-sam in .venv (GRASP_PYTHON)") {
+        return;
+    }
     // n-sam must be in the Python (scripts/setup-python): without it the bench fails.
     let py = python();
     let out = ok(&[

@@ -33,6 +33,11 @@ fn browser_check() -> (PathBuf, PathBuf) {
 
 #[test]
 fn the_demo_page_in_headless_chromium() {
+    if !grasp_test_support::tools_wanted(
+        "node, playwright-core and Chromium (scripts/setup-browser)",
+    ) {
+        return;
+    }
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("demo");
     let o = run(&[

@@ -1,5 +1,6 @@
-//! The checks of the `frames` fuzz target (`crates/grasp-core/fuzz`), shared with the
-//! stable-toolchain replay of its corpus (`tests/fuzz_corpus.rs`). Not a public API.
+//! The checks of the `frames` fuzz target (`fuzz/` at the top of the repository), shared with
+//! the stable-toolchain replay of its corpus
+//! (`crates/grasp-test-support/tests/fuzz_corpus.rs`). Not a public API.
 
 use crate::input::{Format, FrameReader, Header, InputError, ReaderOptions};
 use crate::model::{BBox, Dist, Frame, Object, RelScores, Relation};

@@ -1,6 +1,6 @@
-//! The checks of the fuzz targets (`fuzz/`), shared with the stable-toolchain replay of
-//! their committed corpora (`tests/fuzz_corpus.rs`), and entry points to parsers that are
-//! private to the crate. Not a stable API.
+//! The checks of the fuzz targets (`fuzz/`), shared with the stable-toolchain replay of their
+//! committed corpora (`crates/grasp-test-support/tests/fuzz_corpus.rs`), and entry points to
+//! parsers that are private to the crate. Not a stable API.
 
 use crate::{decode, decode_bytes, encode, Bytes, Value};
 

@@ -1,6 +1,6 @@
-//! The checks of grasp-perceive's fuzz targets (`crates/grasp-perceive/fuzz`:
+//! The checks of grasp-perceive's fuzz targets (`fuzz/` at the top of the repository:
 //! `informative`, `meta`), shared with the stable-toolchain replay of their corpora
-//! (`tests/fuzz_corpus.rs`). Not a public API.
+//! (`crates/grasp-test-support/tests/fuzz_corpus.rs`). Not a public API.
 
 use crate::decode::{Detection, Detections, RelScoresOut, RelationOut};
 use crate::informative::{select, InformativeTable};

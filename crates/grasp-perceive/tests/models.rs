@@ -66,6 +66,9 @@ fn image() -> Image {
 
 #[test]
 fn models_are_recognised_and_follow_the_squares() {
+    if !grasp_test_support::tools_wanted("onnx and the onnxruntime wheel in .venv (GRASP_PYTHON)") {
+        return;
+    }
     let (dir, rt) = setup();
     let mut m = Model::load(
         rt,
@@ -100,6 +103,9 @@ fn models_are_recognised_and_follow_the_squares() {
 
 #[test]
 fn wrong_outputs_and_metadata_are_refused() {
+    if !grasp_test_support::tools_wanted("onnx and the onnxruntime wheel in .venv (GRASP_PYTHON)") {
+        return;
+    }
     let (dir, rt) = setup();
     match Model::load(
         rt,
@@ -141,6 +147,9 @@ fn wrong_outputs_and_metadata_are_refused() {
 /// 101, every request of `grasp serve --perception` failing). Now the load refuses it.
 #[test]
 fn a_second_background_name_in_rel_classes_is_refused_at_load() {
+    if !grasp_test_support::tools_wanted("onnx and the onnxruntime wheel in .venv (GRASP_PYTHON)") {
+        return;
+    }
     let (dir, rt) = setup();
     match Model::load(
         rt,
@@ -165,6 +174,9 @@ fn a_second_background_name_in_rel_classes_is_refused_at_load() {
 /// bound.
 #[test]
 fn a_huge_declared_input_is_refused_against_the_bound() {
+    if !grasp_test_support::tools_wanted("onnx and the onnxruntime wheel in .venv (GRASP_PYTHON)") {
+        return;
+    }
     let (dir, rt) = setup();
     match Model::load(
         rt,
@@ -185,6 +197,9 @@ fn a_huge_declared_input_is_refused_against_the_bound() {
 /// model's frames have that cap: an error, or for a lenient model the best scores.
 #[test]
 fn a_frame_over_the_object_cap_is_an_error_or_keeps_the_best() {
+    if !grasp_test_support::tools_wanted("onnx and the onnxruntime wheel in .venv (GRASP_PYTHON)") {
+        return;
+    }
     let (dir, rt) = setup();
     let path = dir.path().join("many_boxes.onnx");
     let mut m = Model::load(rt, &path, PerceiveOptions::default()).unwrap();

@@ -1,5 +1,6 @@
-//! The checks of the `pddl` fuzz target (`crates/grasp-plan/fuzz`), shared with the
-//! stable-toolchain replay of its corpus (`tests/fuzz_corpus.rs`). Not a public API.
+//! The checks of the `pddl` fuzz target (`fuzz/` at the top of the repository), shared with the
+//! stable-toolchain replay of its corpus (`crates/grasp-test-support/tests/fuzz_corpus.rs`).
+//! Not a public API.
 
 use crate::{
     check_domain, check_problem, parse_domain, parse_domain_spanned, parse_plan, parse_problem,

@@ -334,6 +334,9 @@ fn optimal_modes_agree_on_small_generated_problems() {
 
 #[test]
 fn val_parser_accepts_the_fixtures() {
+    if !grasp_test_support::tools_wanted("Fast Downward and VAL in .venv (GRASP_PYTHON)") {
+        return;
+    }
     let t = tools();
     for name in SOLVABLE.iter().map(|s| s.0).chain(["unsolvable"]) {
         let (d, p) = files(name);
@@ -344,6 +347,9 @@ fn val_parser_accepts_the_fixtures() {
 
 #[test]
 fn val_validates_our_plans() {
+    if !grasp_test_support::tools_wanted("Fast Downward and VAL in .venv (GRASP_PYTHON)") {
+        return;
+    }
     let t = tools();
     let dir = temp_dir("val");
     for &(name, _) in SOLVABLE {
@@ -362,6 +368,9 @@ fn val_validates_our_plans() {
 
 #[test]
 fn simulator_and_val_reject_the_same_broken_plans() {
+    if !grasp_test_support::tools_wanted("Fast Downward and VAL in .venv (GRASP_PYTHON)") {
+        return;
+    }
     let t = tools();
     let dir = temp_dir("broken");
     for &(name, _) in SOLVABLE {
@@ -396,6 +405,9 @@ fn simulator_and_val_reject_the_same_broken_plans() {
 
 #[test]
 fn fast_downward_agrees() {
+    if !grasp_test_support::tools_wanted("Fast Downward and VAL in .venv (GRASP_PYTHON)") {
+        return;
+    }
     let t = tools();
     let dir = temp_dir("fd");
     for &(name, _) in SOLVABLE {

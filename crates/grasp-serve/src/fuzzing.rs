@@ -1,5 +1,6 @@
-//! The checks of the `served_frames` fuzz target (`crates/grasp-serve/fuzz`), shared with
-//! the stable-toolchain replay of its corpus (`tests/fuzz_corpus.rs`). Not a public API.
+//! The checks of the `served_frames` fuzz target (`fuzz/` at the top of the repository), shared
+//! with the stable-toolchain replay of its corpus
+//! (`crates/grasp-test-support/tests/fuzz_corpus.rs`). Not a public API.
 
 use crate::frames::{FrameParser, FRAMES_KEY, FRAME_KEY};
 use grasp_core::Vocab;

@@ -1,5 +1,6 @@
-//! The checks of the `det` fuzz target (`crates/grasp-track/fuzz`), shared with the
-//! stable-toolchain replay of its corpus (`tests/fuzz_corpus.rs`). Not a public API.
+//! The checks of the `det` fuzz target (`fuzz/` at the top of the repository), shared with the
+//! stable-toolchain replay of its corpus (`crates/grasp-test-support/tests/fuzz_corpus.rs`).
+//! Not a public API.
 
 use crate::mot::{parse_det, read_det, MotError, MotLimits, MotSequence};
 

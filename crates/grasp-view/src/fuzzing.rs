@@ -1,5 +1,6 @@
-//! The checks of the `timeline` fuzz target (`crates/grasp-view/fuzz`), shared with the
-//! stable-toolchain replay of its corpus (`tests/fuzz_corpus.rs`). Not a public API.
+//! The checks of the `timeline` fuzz target (`fuzz/` at the top of the repository), shared with
+//! the stable-toolchain replay of its corpus
+//! (`crates/grasp-test-support/tests/fuzz_corpus.rs`). Not a public API.
 
 use crate::page::{page_data, write_page, PageInput};
 use crate::timeline::{LaneEvent, Timeline, TimelineError};
