@@ -56,7 +56,13 @@ fn not_run(needs: &str) -> bool {
 
 /// The top of the repository (the main workspace's folder).
 pub fn workspace() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+    // crates/grasp-test-support, two levels down.
+    let crate_dir = Path::new(env!("CARGO_MANIFEST_DIR"));
+    crate_dir
+        .ancestors()
+        .nth(2)
+        .unwrap_or(crate_dir)
+        .to_path_buf()
 }
 
 /// The committed corpus of fuzz target `target`: `fuzz/corpus/<target>/` at the top of the
