@@ -255,7 +255,7 @@ fn grasp_deps(manifest: &Path) -> Vec<(String, Vec<String>)> {
 
 /// ARCHITECTURE.md's "Crates by role" table: one row per crate of the workspace (and the
 /// Python package), each row's "depends on" column the crate's grasp dependencies as
-/// `cargo metadata` gives them (`all`: every library crate of the workspace).
+/// `cargo metadata` gives them (`all`: every crate of the workspace another one builds with).
 #[test]
 fn the_architecture_crate_table_is_cargo_metadata() {
     let root = workspace();
@@ -288,11 +288,12 @@ fn the_architecture_crate_table_is_cargo_metadata() {
         rows.push((name.to_string(), deps));
     }
     let mut actual = grasp_deps(&root.join("Cargo.toml"));
-    let libraries: Vec<String> = actual
-        .iter()
-        .map(|(n, _)| n.trim_start_matches("grasp-").to_string())
-        .filter(|n| n != "cli" && !n.starts_with("example"))
-        .collect();
+    // `all`: every crate of the workspace that some crate builds with (a dev-only crate,
+    // such as the tests' support, is not a library of the binary).
+    let mut libraries: Vec<String> = actual.iter().flat_map(|(_, d)| d.clone()).collect();
+    libraries.sort();
+    libraries.dedup();
+    libraries.retain(|n| n != "cli");
     actual.extend(grasp_deps(&root.join("python/Cargo.toml")));
     let mut problems = Vec::new();
     for (name, deps) in &actual {
@@ -300,9 +301,7 @@ fn the_architecture_crate_table_is_cargo_metadata() {
             None => problems.push(format!("{name}: no row in the crate table")),
             Some((_, listed)) => {
                 let listed = if listed == &["all".to_string()] {
-                    let mut l = libraries.clone();
-                    l.sort();
-                    l
+                    libraries.clone()
                 } else {
                     listed.clone()
                 };
