@@ -14,7 +14,7 @@ use grasp_openpi::Value;
 ///   `&Value` deserializer, against the task's closed vocabulary) gives the frames,
 ///   or the message, of the served path it replaced: the map written as JSON text,
 ///   read by the native reader with an open vocabulary, then the names outside the
-///   task dropped ([`reference`]);
+///   task dropped ([`mod@reference`]);
 /// * the same observation read again (the next request) agrees too: frame order across
 ///   requests;
 /// * the parser's vocabulary is still the task's.
