@@ -169,6 +169,9 @@ print("ok", a.shape, r["skill"], r["done"])
 /// and the bound, and the bank serves the next one.
 #[test]
 fn a_sim_hand_off_the_table_is_refused_and_the_bank_serves_on() {
+    if !grasp_test_support::tools_wanted("openpi-client in .venv (GRASP_PYTHON)") {
+        return;
+    }
     let b = bank(&[]);
     let script = r#"
 import sys, numpy as np

@@ -921,6 +921,11 @@ fn every_listed_image_type_is_perceived_as_the_png() {
 /// perceived first (issue 25: `--model --timeline` wrote no timeline).
 #[test]
 fn learn_with_a_model_writes_the_timeline_and_the_action_stream_of_its_frames() {
+    if !grasp_test_support::tools_wanted(
+        "onnx and the onnxruntime wheel in .venv (GRASP_PYTHON), and ffmpeg",
+    ) {
+        return;
+    }
     let dir = tempfile::tempdir().unwrap();
     let m = models(dir.path());
     let video = render_mp4(dir.path());

@@ -225,6 +225,9 @@ print("served on")
 /// bound, the action fails with that message, and the server serves on.
 #[test]
 fn a_sim_hand_off_the_table_fails_its_action_and_grasp_serve_serves_on() {
+    if !grasp_test_support::tools_wanted("openpi-client in .venv (GRASP_PYTHON)") {
+        return;
+    }
     let dir = tempfile::tempdir().unwrap();
     sim_and_learn(dir.path(), "4", "2");
     let s = serve(&dir.path().join("out/report.json"), &["--perfect-skills"]);
