@@ -124,6 +124,12 @@ pub fn norm(s: &str) -> String {
 
 impl GroundTruth {
     /// Parses the COCO-style JSON.
+    ///
+    /// # Errors
+    ///
+    /// [`EvalError::Json`] when the text is not JSON of the layout (the path to the
+    /// field in the message); [`EvalError::Invalid`] when it refers to an image,
+    /// category or box that does not exist.
     pub fn from_json(text: &str) -> Result<Self, EvalError> {
         let de = &mut serde_json::Deserializer::from_str(text);
         let raw: RawGt = serde_path_to_error_lite(de)?;

@@ -212,6 +212,12 @@ fn object_type(
 }
 
 /// Scores `domain` against the true dynamics `truth` (see the module comment).
+///
+/// # Errors
+///
+/// [`TransitionError::Ground`] when the domain cannot be grounded over a scoring state
+/// (it does not pass the planner's checks, or grounds to more than
+/// [`MAX_GROUND_ACTIONS`]).
 pub fn score(domain: &Domain, truth: &TableDynamics) -> Result<TransitionScore, TransitionError> {
     score_expected(domain, truth, &truth.transitions())
 }
@@ -220,6 +226,11 @@ pub fn score(domain: &Domain, truth: &TableDynamics) -> Result<TransitionScore, 
 /// (objects, places and states of `table`; the reference's moves that leave the object
 /// in exactly one other place are the truth). The shipped dinner reference allows the
 /// table's 27 transitions, so against it this is [`score`].
+///
+/// # Errors
+///
+/// [`TransitionError::Ground`] when `domain` or `reference` cannot be grounded over a
+/// scoring state.
 pub fn score_against(
     domain: &Domain,
     reference: &Domain,

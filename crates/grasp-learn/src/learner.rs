@@ -265,6 +265,12 @@ impl Learner {
     }
 
     /// Feeds one frame; returns the actions emitted at this frame.
+    ///
+    /// # Errors
+    ///
+    /// [`LearnError::Tracker`] when the first frame without ids needs the tracker and
+    /// [`LearnConfig::tracking`] does not make one; [`LearnError::DuplicateId`] when two
+    /// objects of the frame carry one id.
     pub fn push(
         &mut self,
         mut frame: Frame,
@@ -276,6 +282,10 @@ impl Learner {
     /// [`Learner::push`] of a frame the caller keeps, to read the next one into
     /// ([`grasp_core::input::FrameReader::next_into`]): a stream then allocates no
     /// frame per frame. The frame is left filtered (and annotated, with QSR relations).
+    ///
+    /// # Errors
+    ///
+    /// Those of [`Learner::push`].
     pub fn push_mut(
         &mut self,
         frame: &mut Frame,

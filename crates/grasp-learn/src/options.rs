@@ -147,6 +147,10 @@ impl LearnConfig {
     /// Checks every parameter's range: scores and thresholds in [0, 1], rates and times
     /// non-negative, theta at least 1, the windows under their upper bounds (they bound
     /// memory), and the tracker's own checks.
+    ///
+    /// # Errors
+    ///
+    /// [`InvalidConfig`] naming the first parameter out of its range and the range.
     pub fn validate(&self) -> Result<(), InvalidConfig> {
         let bad = |m: String| Err(InvalidConfig(m));
         for (name, v) in [

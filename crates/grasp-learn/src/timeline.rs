@@ -83,6 +83,10 @@ fn triple(t: &Triple) -> TripleRec {
 
 impl<W: Write> TimelineRecorder<W> {
     /// A recorder writing to `w`, with the header line for `learner`'s parameters.
+    ///
+    /// # Errors
+    ///
+    /// The writer's error when the header line cannot be written.
     pub fn new(mut w: W, opts: TimelineOptions, learner: &Learner) -> io::Result<Self> {
         let c = &learner.config;
         let header = Record::Timeline(Header {
@@ -117,6 +121,10 @@ impl<W: Write> TimelineRecorder<W> {
     /// Records the frame `learner` was last pushed: names new to `vocab`, nodes that
     /// appeared or changed class, the refined-state changes, confidences that moved,
     /// the boxes on a sample frame, and the actions emitted.
+    ///
+    /// # Errors
+    ///
+    /// The writer's error when a line cannot be written.
     pub fn record(&mut self, learner: &Learner, vocab: &Vocab) -> io::Result<()> {
         let g = learner.graph();
         let Some(frame) = g.frame() else {
@@ -277,6 +285,10 @@ impl<W: Write> TimelineRecorder<W> {
 
     /// Writes the actions the end of the stream flushed and the closing line, and
     /// returns the writer, flushed.
+    ///
+    /// # Errors
+    ///
+    /// The writer's error when a line cannot be written or flushed.
     pub fn finish(mut self, learned: &Learned) -> io::Result<W> {
         self.actions_from(&learned.actions)?;
         let end = Record::End(EndRec {

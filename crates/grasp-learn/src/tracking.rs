@@ -81,6 +81,10 @@ pub struct OcSortTracker {
 
 impl OcSortTracker {
     /// `agent_classes`: the classes [`Grouping::AgentsApart`] tracks apart.
+    ///
+    /// # Errors
+    ///
+    /// The OC-SORT configuration's [`ConfigError`] when a parameter is out of its range.
     pub fn new(cfg: &TrackingConfig, agent_classes: &[String]) -> Result<Self, ConfigError> {
         let inner: Box<dyn MultiObjectTracker + Send> = match cfg.grouping {
             Grouping::All => Box::new(OcSort::new(cfg.ocsort.clone())?),

@@ -260,6 +260,10 @@ impl ServerHandle {
     }
 
     /// Stops accepting, closes every connection (close 1001) and waits for them.
+    ///
+    /// # Errors
+    ///
+    /// [`ServerError::Task`] when the server task panicked or was aborted.
     pub async fn shutdown(self) -> Result<(), ServerError> {
         let _ = self.stop.send(true);
         self.task

@@ -307,6 +307,12 @@ impl ReactDecoder {
 
     /// Decodes one image's outputs. `dist`, when the model has it, is the (M, C + 1)
     /// predicate distribution aligned with `rels`.
+    ///
+    /// # Errors
+    ///
+    /// [`DecodeError`] naming the output when a tensor does not have the REACT layout:
+    /// its shape, a value that is not finite, a score outside [0, 1], a box not ordered,
+    /// a label or an object index out of range.
     pub fn decode(
         &self,
         boxes: TensorView,
@@ -421,6 +427,12 @@ pub struct YoloDecoder {
 impl YoloDecoder {
     /// Decodes the (1, 4 + nc, anchors) output (the transposed (1, anchors, 4 + nc)
     /// layout is accepted too).
+    ///
+    /// # Errors
+    ///
+    /// [`DecodeError`] naming the output when it does not have a YOLO detection head's
+    /// layout for the model's classes (its shape, its number of values), or a kept box is
+    /// not finite and ordered.
     pub fn decode(&self, out: TensorView, lb: &Letterbox) -> Result<Detections, DecodeError> {
         let nc = self.names.len();
         let (rows_, cols) = match out.shape {

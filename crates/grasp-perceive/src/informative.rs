@@ -46,6 +46,10 @@ fn norm(s: &str) -> String {
 
 impl InformativeTable {
     /// Parses the table's text.
+    ///
+    /// # Errors
+    ///
+    /// [`TableError`] naming the first malformed line and what was wrong with it.
     pub fn parse(text: &str) -> Result<Self, TableError> {
         let mut rows = Vec::new();
         for (i, raw) in text.lines().enumerate() {

@@ -26,6 +26,10 @@ fn err(key: &str, what: impl Into<String>) -> MetaError {
 }
 
 /// A JSON list of strings (`obj_classes`, `rel_classes`).
+///
+/// # Errors
+///
+/// [`MetaError`] naming `key` when the value is not a JSON list of names or is empty.
 pub fn json_names(key: &str, value: &str) -> Result<Vec<String>, MetaError> {
     let v: Vec<String> = serde_json::from_str(value)
         .map_err(|e| err(key, format!("expected a JSON list of names: {e}")))?;
@@ -107,6 +111,11 @@ impl Labels {
 
 /// Ultralytics `names`: a Python dict literal from class index to name, or a JSON
 /// object or list. Returns the names in index order; indices must be 0..n.
+///
+/// # Errors
+///
+/// [`MetaError`] naming `names` when the value is none of those forms, is empty, or its
+/// indices are not 0..n.
 pub fn ultralytics_names(value: &str) -> Result<Vec<String>, MetaError> {
     const KEY: &str = "names";
     if let Ok(list) = serde_json::from_str::<Vec<String>>(value) {

@@ -106,6 +106,12 @@ impl Runtime {
     /// Opens the ONNX Runtime library at `lib` (else `ORT_DYLIB_PATH`). Once per
     /// process: later calls return the runtime already loaded when the path is the
     /// same, and an error naming both when it is another. A failed load is not kept.
+    ///
+    /// # Errors
+    ///
+    /// [`RuntimeError::NoLibrary`] when neither names a library (or `ORT_DYLIB_PATH` is
+    /// empty), [`RuntimeError::Library`] when it cannot be opened,
+    /// [`RuntimeError::OtherLibrary`] when another library is already loaded.
     pub fn load(lib: Option<&Path>) -> Result<&'static Runtime, RuntimeError> {
         let asked = match lib {
             Some(p) => p.to_path_buf(),
@@ -268,6 +274,13 @@ pub const DIST_OUTPUTS: [&str; 3] = ["rel_dists", "rel_scores", "pred_rel_scores
 impl Model {
     /// Loads `path` on `rt`, recognises the export from its signature and reads the
     /// names from its metadata.
+    ///
+    /// # Errors
+    ///
+    /// [`RuntimeError::Model`] when the file cannot be loaded, [`RuntimeError::Provider`]
+    /// when the device's execution provider is missing, [`RuntimeError::Signature`] when
+    /// its inputs and outputs are not a REACT or YOLO export's (or its input is above the
+    /// bound), [`RuntimeError::Meta`] when its names are missing or malformed.
     pub fn load(rt: &Runtime, path: &Path, opts: PerceiveOptions) -> Result<Model, RuntimeError> {
         let merr = |msg: String| RuntimeError::Model {
             path: path.to_path_buf(),
@@ -444,12 +457,22 @@ impl Model {
     }
 
     /// Runs the model on one RGB image.
+    ///
+    /// # Errors
+    ///
+    /// Those of [`Model::infer_rgb`].
     pub fn infer(&mut self, img: &Image) -> Result<Detections, RuntimeError> {
         self.infer_rgb(img.width, img.height, &img.rgb)
     }
 
     /// Runs the model on the RGB pixels of a `width` x `height` image (rows top to
     /// bottom, R, G, B interleaved): a camera frame borrowed from a request.
+    ///
+    /// # Errors
+    ///
+    /// [`RuntimeError::Run`] when the pixels do not fill the image or the runtime fails,
+    /// [`RuntimeError::Decode`] when an output does not have its layout (naming the
+    /// output, row and column) or holds more objects than the cap (unless lenient).
     pub fn infer_rgb(
         &mut self,
         width: u32,

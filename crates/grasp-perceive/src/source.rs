@@ -107,6 +107,11 @@ impl Source {
     /// image files in name order), a pattern with `*` or `?` in its file name (the
     /// matching image files in name order), an image file, or else a video file.
     /// `fps` times images (default 30); videos carry their own timestamps.
+    ///
+    /// # Errors
+    ///
+    /// [`SourceError::Open`] when the input does not exist, cannot be read or matches no
+    /// image; those of [`Video::open`] for a video.
     pub fn open(input: &str, fps: Option<f64>) -> Result<Source, SourceError> {
         let fps = fps.unwrap_or(30.0);
         let open_err = |msg: String| SourceError::Open {
@@ -470,6 +475,11 @@ fn widen_pipe(_: &ChildStdout) {}
 
 impl Video {
     /// Probes `path` with ffprobe (size, frame count, rate) and starts ffmpeg.
+    ///
+    /// # Errors
+    ///
+    /// [`SourceError::Ffmpeg`] when ffprobe or ffmpeg is missing or fails (a file that is
+    /// not a video).
     pub fn open(path: &Path) -> Result<Video, SourceError> {
         let ffprobe = ffmpeg_bin("ffprobe");
         let out = Command::new(&ffprobe)

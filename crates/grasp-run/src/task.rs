@@ -58,6 +58,11 @@ impl TaskAction {
 
     /// The actions of a report, or the one action of a stream line, from JSON text;
     /// the version is checked either way.
+    ///
+    /// # Errors
+    ///
+    /// [`ReportError`] when the text is not JSON, not a report or a stream line, or of
+    /// another version.
     pub fn from_json(text: &str) -> Result<Vec<TaskAction>, ReportError> {
         Self::from_value(serde_json::from_str(text)?)
     }

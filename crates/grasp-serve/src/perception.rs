@@ -48,6 +48,10 @@ pub trait Perception: Send + Sync {
     /// `objects`, optional `relations`; [`FrameRecord::from_frame`] makes it from a
     /// [`grasp_core::Frame`]) the model sees in `image`, numbered `index`; an error in
     /// words when the model fails.
+    ///
+    /// # Errors
+    ///
+    /// The model's failure in words (the server fails that request with it).
     fn perceive(&self, image: RgbImage<'_>, index: u64) -> Result<FrameRecord, String>;
 }
 
