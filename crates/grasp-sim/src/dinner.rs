@@ -360,6 +360,11 @@ impl Default for DinnerConfig {
 impl DinnerConfig {
     /// The movable objects of the table (checked): [`DinnerConfig::objects`] or
     /// fork, knife, spoon.
+    ///
+    /// # Errors
+    ///
+    /// [`SimError::Config`] when the list is empty, too long or names an object
+    /// the table does not have (see [`check_objects`]).
     pub fn object_list(&self) -> Result<Vec<String>, SimError> {
         let Some(list) = &self.objects else {
             return Ok(OBJECTS.iter().map(|o| o.to_string()).collect());
@@ -370,6 +375,11 @@ impl DinnerConfig {
 
 /// A table's movable objects, lower-cased: 1 to [`MAX_OBJECTS`], each one of
 /// [`OBJECTS`].
+///
+/// # Errors
+///
+/// [`SimError::Config`] naming the list when it is empty, longer than
+/// [`MAX_OBJECTS`] or names another object.
 pub fn check_objects(list: &[String]) -> Result<Vec<String>, SimError> {
     if list.is_empty() || list.len() > MAX_OBJECTS {
         return Err(SimError::Config(format!(
@@ -394,6 +404,13 @@ pub fn check_objects(list: &[String]) -> Result<Vec<String>, SimError> {
 
 /// The task list of a demonstration: `cfg.tasks` checked, or `cfg.actions` random
 /// tasks (uniform object, uniform target among those differing from its place).
+///
+/// # Errors
+///
+/// [`SimError::ActionCount`] for a number of tasks out of range,
+/// [`SimError::UnknownObject`] / [`SimError::UnknownTarget`] for a task naming what the
+/// table does not have, [`SimError::NoMove`] for a task that leaves its object in place,
+/// [`SimError::Config`] for a bad object list.
 pub fn plan(cfg: &DinnerConfig, seed: u64) -> Result<Vec<DinnerTask>, SimError> {
     let objects = cfg.object_list()?;
     let mut place = vec![Place::Loading; objects.len()];
@@ -487,6 +504,10 @@ impl Script<Snap> {
 }
 
 /// Generates one demonstration.
+///
+/// # Errors
+///
+/// Those of [`plan`], and [`SimError::Config`] for a parameter of `cfg` out of range.
 pub fn generate(cfg: &DinnerConfig, seed: u64) -> Result<Demo, SimError> {
     check_fps(cfg.fps)?;
     cfg.timing.validate()?;

@@ -317,6 +317,12 @@ impl KitchenTiming {
 }
 
 /// The task list: `cfg.tasks` checked, or `cfg.actions` random ones.
+///
+/// # Errors
+///
+/// [`SimError::ActionCount`] for a number of tasks out of range,
+/// [`SimError::UnknownObject`] / [`SimError::UnknownTarget`] for a task naming what the
+/// kitchen does not have, [`SimError::NoMove`] for a task that leaves its object in place.
 pub fn plan(cfg: &KitchenConfig, seed: u64) -> Result<Vec<KitchenTask>, SimError> {
     let mut at = [0usize; 3]; // all start on the table
     if let Some(tasks) = &cfg.tasks {
@@ -490,6 +496,10 @@ impl SggModel {
 }
 
 /// Generates one demonstration.
+///
+/// # Errors
+///
+/// Those of [`plan`], and [`SimError::Config`] for a parameter of `cfg` out of range.
 pub fn generate(cfg: &KitchenConfig, seed: u64) -> Result<Demo, SimError> {
     check_fps(cfg.fps)?;
     cfg.timing.validate()?;

@@ -128,11 +128,19 @@ pub struct Demo {
 
 impl Demo {
     /// Writes the frames as native JSONL (header line first).
+    ///
+    /// # Errors
+    ///
+    /// The writer's error.
     pub fn write_frames<W: Write>(&self, w: W) -> io::Result<()> {
         grasp_core::output::write_jsonl(w, Some(&self.header), &self.frames, &self.vocab)
     }
 
     /// Writes the ground truth as pretty JSON ([`GroundTruth::write_json`]).
+    ///
+    /// # Errors
+    ///
+    /// The writer's error, as serde_json reports it.
     pub fn write_truth<W: Write>(&self, w: W) -> serde_json::Result<()> {
         self.truth.write_json(w)
     }
@@ -197,6 +205,10 @@ impl ScenarioConfig {
 
     /// Sets the movable objects of the dinner table ([`DinnerConfig::objects`],
     /// checked); the kitchen has fixed objects.
+    ///
+    /// # Errors
+    ///
+    /// [`SimError::Config`] for a bad list, or any list for the kitchen.
     pub fn set_objects(&mut self, objects: &[String]) -> Result<(), SimError> {
         match self {
             ScenarioConfig::Dinner(c) => {
@@ -218,6 +230,10 @@ impl ScenarioConfig {
     }
 
     /// Generates one demonstration; the same seed gives the same demonstration.
+    ///
+    /// # Errors
+    ///
+    /// Those of the scenario's `generate` ([`dinner::generate`], [`kitchen::generate`]).
     pub fn generate(&self, seed: u64) -> Result<Demo, SimError> {
         match self {
             ScenarioConfig::Dinner(c) => dinner::generate(c, seed),

@@ -155,6 +155,10 @@ impl NoiseConfig {
 
     /// Every probability in [0, 1], no negative rate or jitter, known classes in the
     /// confusions.
+    ///
+    /// # Errors
+    ///
+    /// [`SimError::Config`] naming the first parameter out of its range.
     pub fn validate(&self, vocab: &Vocab) -> Result<(), SimError> {
         let prob = |name: &str, p: f64| {
             if (0.0..=1.0).contains(&p) {

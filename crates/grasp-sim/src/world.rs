@@ -92,6 +92,10 @@ pub struct World {
 impl World {
     /// A world with fork, knife and spoon at `start` (their loading slots when
     /// `Place::Loading`, else the first free slot of that place).
+    ///
+    /// # Errors
+    ///
+    /// Those of [`World::with_objects`].
     pub fn new(cfg: WorldConfig, seed: u64, start: [Place; 3]) -> Result<Self, SimError> {
         let objects: Vec<String> = OBJECTS.iter().map(|o| o.to_string()).collect();
         Self::with_objects(cfg, seed, &objects, &start)
@@ -100,6 +104,11 @@ impl World {
     /// A world with the movable objects `objects` (classes among fork, knife, spoon,
     /// one possibly more than once, at most [`crate::dinner::MAX_OBJECTS`]), object
     /// `i` at `start[i]` as in [`World::new`].
+    ///
+    /// # Errors
+    ///
+    /// [`SimError::Config`] for a bad object list (see [`crate::dinner::check_objects`])
+    /// or a `start` of another length.
     pub fn with_objects(
         cfg: WorldConfig,
         seed: u64,
