@@ -110,6 +110,10 @@ impl InstanceAudit {
 
 impl SimEnv {
     /// A fresh world with fork, knife and spoon at `start`.
+    ///
+    /// # Errors
+    ///
+    /// Those of [`World::new`].
     pub fn new(
         cfg: WorldConfig,
         seed: u64,
@@ -120,6 +124,10 @@ impl SimEnv {
 
     /// A fresh world with the movable objects `objects` (two knives, say), object
     /// `i` at `start[i]` ([`World::with_objects`]).
+    ///
+    /// # Errors
+    ///
+    /// Those of [`World::with_objects`]: a bad object list or a `start` of another length.
     pub fn with_objects(
         cfg: WorldConfig,
         seed: u64,

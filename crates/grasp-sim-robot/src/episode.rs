@@ -14,6 +14,10 @@ use std::sync::Arc;
 
 /// A bank serving the dinner-table skills (shipped with the bank) with the `sim`
 /// backend.
+///
+/// # Errors
+///
+/// [`BankError`] when the shipped registry does not read or the bank cannot be built.
 pub async fn sim_bank(outcomes: OutcomeModel, seed: u64) -> Result<Bank, BankError> {
     let registry = Registry::from_toml_str(grasp_bank::DINNER_SKILLS).map_err(BankError::from)?;
     let backend = SimBackend::new(outcomes, seed);
@@ -27,6 +31,11 @@ pub async fn sim_bank(outcomes: OutcomeModel, seed: u64) -> Result<Bank, BankErr
 }
 
 /// Starts a sim bank's server on `addr` (port 0: any free port).
+///
+/// # Errors
+///
+/// The bank's error ([`sim_bank`]) or the server's (`grasp_openpi::ServerError`: the
+/// address cannot be bound, or is not loopback without an API key).
 pub async fn serve_sim_bank(
     outcomes: OutcomeModel,
     seed: u64,
@@ -111,6 +120,11 @@ pub struct Episode {
 
 /// Reproduces `actions` in a fresh world (objects in their loading slots) through the
 /// bank at `url`, and compares the end with `goal`.
+///
+/// # Errors
+///
+/// [`RunError`] when the bank fails (unreachable, an error reply), the live scene
+/// graph rejects a frame, or the table cannot be made ([`RunError::Env`]).
 pub async fn reproduce(
     actions: &[TaskAction],
     goal: [Place; 3],
@@ -129,6 +143,10 @@ pub async fn reproduce(
 
 /// [`reproduce`] on a table with the objects of `goal` (`(class, end place)` in the
 /// table's order, [`final_places_of`]): two knives, say.
+///
+/// # Errors
+///
+/// Those of [`reproduce`], and [`RunError::Env`] when the table cannot be made.
 pub async fn reproduce_on(
     actions: &[TaskAction],
     goal: &[(String, Place)],
@@ -167,6 +185,11 @@ pub struct GoalEpisode {
 
 /// One goal-based episode: from `start`, reach `goal` (the object places of another
 /// demonstration) by planning with `domain`, replanning up to `max_replans` times.
+///
+/// # Errors
+///
+/// [`RunError`] when the bank fails, the live scene graph rejects a frame, or the table
+/// cannot be made ([`RunError::Env`]).
 #[allow(clippy::too_many_arguments)]
 pub async fn reach_goal(
     domain: &grasp_domain::Domain,
@@ -190,6 +213,10 @@ pub async fn reach_goal(
 /// [`reach_goal`] on a table with the objects of `goal` (`(class, place)` in the
 /// table's order), object `i` starting at `start[i]`. Each object is its own goal
 /// object: with two knives, one knife must end at each knife's place.
+///
+/// # Errors
+///
+/// Those of [`reach_goal`], and [`RunError::Env`] when the table cannot be made.
 #[allow(clippy::too_many_arguments)]
 pub async fn reach_goal_on(
     domain: &grasp_domain::Domain,

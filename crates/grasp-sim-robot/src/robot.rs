@@ -134,6 +134,13 @@ fn observation(env: &mut SimEnv, frames: &[Frame], first: bool) -> Value {
 /// Drives one task on a fresh table (objects in their loading slots, detector
 /// noise seeded by `seed`) through `grasp serve` at `url`, and compares the end
 /// with `goal` when given.
+///
+/// # Errors
+///
+/// [`RobotError::Server`] when `grasp serve` refuses, fails or goes away,
+/// [`RobotError::Protocol`] for a reply the robot cannot execute (a non-finite or narrow
+/// chunk), [`RobotError::TooLong`] without `done`, [`RobotError::Sim`] when the table
+/// cannot be made.
 pub async fn drive(
     url: &str,
     api_key: Option<String>,
@@ -153,6 +160,10 @@ pub async fn drive(
 /// their loading slots; `goal` is `(class, end place)` in the table's order
 /// ([`crate::episode::final_places_of`]), objects of one class being
 /// interchangeable ([`crate::episode::same_ends`]).
+///
+/// # Errors
+///
+/// Those of [`drive`], and [`RobotError::Sim`] when the table cannot be made.
 pub async fn drive_on(
     url: &str,
     api_key: Option<String>,
