@@ -60,6 +60,11 @@ enum Command {
 }
 
 /// Writes one output file whole or not at all (through a temporary file in its folder).
+///
+/// # Errors
+///
+/// [`BadInput`] when `path` names no file; the write's error, with the path, when the
+/// temporary file cannot be written or renamed.
 pub fn write_file(
     path: &std::path::Path,
     write: &dyn Fn(&mut dyn std::io::Write) -> std::io::Result<()>,
@@ -82,6 +87,10 @@ pub fn write_file(
 /// Starts one output file written as a stream goes
 /// ([`grasp_core::files::StreamFile`]: renamed into place at its commit, written
 /// through when it is a device or FIFO).
+///
+/// # Errors
+///
+/// [`BadInput`] when `path` names no file; the error of creating it, with the path.
 pub fn stream_file(path: &std::path::Path) -> anyhow::Result<grasp_core::files::StreamFile> {
     use anyhow::Context;
     if path.file_name().is_none() {
@@ -92,6 +101,10 @@ pub fn stream_file(path: &std::path::Path) -> anyhow::Result<grasp_core::files::
 }
 
 /// Writes `value` as pretty JSON and a newline (the JSON outputs of every subcommand).
+///
+/// # Errors
+///
+/// The writer's error, or serde_json's when `value` cannot be serialized.
 pub fn write_json<T: serde::Serialize>(
     w: &mut dyn std::io::Write,
     value: &T,
