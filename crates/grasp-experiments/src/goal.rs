@@ -86,6 +86,11 @@ pub fn shuffled_start_of(e: u64, n: usize) -> Vec<Place> {
 /// Runs every (length, replans) row in that order on a runtime of `cfg.jobs` threads;
 /// `on_row` hears each row as it is done. Each episode has its own simulated bank (see
 /// [`crate::table4::run`]), so the figures do not depend on `jobs`.
+///
+/// # Errors
+///
+/// [`Error`](crate::Error) of the first episode that fails: its simulation, learning, bank or orchestrator
+/// (see [`Error`](crate::Error)).
 pub fn run(cfg: &GoalConfig, on_row: &mut dyn FnMut(&GoalRow)) -> Result<Vec<GoalRow>> {
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(cfg.jobs.max(1))

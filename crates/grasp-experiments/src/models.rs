@@ -60,6 +60,11 @@ fn scored(d: &Domain, reference: &Domain) -> Result<(ModelScore, TransitionScore
 /// Learns `cfg.runs` domains from `n` demonstrations each (seeds
 /// `50_000 + run * 100 + d`) with grasp and with SAM, and scores both against the true
 /// domain.
+///
+/// # Errors
+///
+/// [`Error`] when a demonstration cannot be simulated or learned, SAM cannot be run
+/// ([`Error::Sam`]) or a domain cannot be scored ([`Error::Score`], [`Error::Transitions`]).
 pub fn group(cfg: &ModelsConfig, n: u64) -> Result<ModelsRow> {
     let reference =
         grasp_plan::parse_domain(grasp_sim::dinner::REFERENCE).map_err(Error::Reference)?;

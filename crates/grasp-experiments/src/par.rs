@@ -12,6 +12,10 @@ use std::sync::{Arc, Mutex};
 
 /// Runs `f` on every seed of `seeds` on `jobs` threads (at least one) and returns the
 /// results in seed order; the first error stops the workers and is returned.
+///
+/// # Errors
+///
+/// The first error `f` returns.
 pub fn map_seeds<T, E, F>(seeds: Range<u64>, jobs: usize, f: F) -> Result<Vec<T>, E>
 where
     T: Send,
@@ -52,6 +56,10 @@ where
 /// Runs the async `f` on every seed of `seeds` on `jobs` tokio tasks (at least one) of
 /// the current runtime and returns the results in seed order; the first error is
 /// returned (a panicking task gives `E::from(JoinError)`).
+///
+/// # Errors
+///
+/// The first error a task returns; `E::from(JoinError)` when one panics.
 pub async fn map_seeds_async<T, E, F, Fut>(
     seeds: Range<u64>,
     jobs: usize,
@@ -110,6 +118,11 @@ where
 /// Starts a simulated policy bank for one episode on a free local port, its skill
 /// outcomes seeded from `base` and the episode's `seed`, so an episode's outcomes do not
 /// depend on the episodes running beside it.
+///
+/// # Errors
+///
+/// [`Error`](crate::Error) when the bank cannot be built or its server cannot start
+/// ([`Error::BankStart`](crate::Error::BankStart)).
 pub async fn episode_bank(
     outcomes: grasp_sim::OutcomeModel,
     base: u64,

@@ -62,6 +62,11 @@ pub fn action_keys(learned: &Learned, vocab: &Vocab) -> Vec<ActionKey> {
 /// Learns one domain from the dinner-table demonstrations of `seeds` with `n`
 /// pick-and-places each (merged SAM-style when more than one), in one vocabulary;
 /// returns it with the ground truth of the first demonstration.
+///
+/// # Errors
+///
+/// [`Error::Sim`](crate::Error::Sim) when a demonstration cannot be simulated, [`Error::Pipeline`](crate::Error::Pipeline) when Phase I
+/// rejects one of its frames.
 pub fn learn_domain(
     seeds: &[u64],
     n: usize,
@@ -71,6 +76,10 @@ pub fn learn_domain(
 
 /// [`learn_domain`] on a table with the movable objects `objects` (`None`: fork,
 /// knife, spoon).
+///
+/// # Errors
+///
+/// Those of [`learn_domain`], and [`Error::Sim`](crate::Error::Sim) for a bad object list.
 pub fn learn_domain_on(
     seeds: &[u64],
     n: usize,

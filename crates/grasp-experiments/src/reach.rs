@@ -68,6 +68,11 @@ impl ReachRow {
 const PLACES: [&str; 4] = ["below", "left_of", "right_of", "inside"];
 
 /// Runs every length in order.
+///
+/// # Errors
+///
+/// [`Error`](crate::Error) when a demonstration cannot be simulated or learned, or a plan cannot be
+/// made or run on the table.
 pub fn run(cfg: &ReachConfig) -> Result<Vec<ReachRow>> {
     let mut rows = Vec::new();
     for &n in &cfg.lengths {

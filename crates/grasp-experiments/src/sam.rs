@@ -258,6 +258,10 @@ impl Skeleton {
 
 /// One demonstration for SAM: its problem (objects, initial state) and its trajectory
 /// text (true states and action labels).
+///
+/// # Errors
+///
+/// [`SamError::NoLabel`] when a true action matches no action of the skeleton.
 pub fn trajectory(
     skel: &Skeleton,
     truth: &GroundTruth,
@@ -341,6 +345,11 @@ pub fn trajectory(
 
 /// Runs SAM on the demonstrations whose truths are `truths` with `python` and returns the
 /// domain it learned.
+///
+/// # Errors
+///
+/// [`SamError`] when a true action matches no action of the skeleton, the inputs cannot
+/// be written, the Python cannot start, n-sam fails or the domain it wrote does not parse.
 pub fn learn(skel: &Skeleton, truths: &[GroundTruth], python: &Path) -> Result<Domain, SamError> {
     let dir = tempfile::tempdir()?;
     let p = dir.path();

@@ -11,6 +11,11 @@ use std::time::Instant;
 /// Writes a synthetic demonstration with ids: a person moves one item every 5 s
 /// between the table and the shelf (held 50 frames), every item always detected,
 /// one relation per item, so the frames look like a REACT ONNX stream.
+///
+/// # Errors
+///
+/// [`Error::TooFewObjects`] for fewer objects than the scene needs; [`Error::Create`] or
+/// [`Error::Io`] when the file cannot be written.
 pub fn write_stream(path: &Path, frames: u64, objects: usize) -> Result<()> {
     if objects < 4 {
         return Err(Error::TooFewObjects(objects));
@@ -84,6 +89,11 @@ pub struct Measure {
 
 /// Runs a command to its end and measures it with `wait4`'s resource usage of that one
 /// child; a non-zero exit is an error.
+///
+/// # Errors
+///
+/// [`Error::Spawn`] when the child does not start, [`Error::Wait`] when waiting for it
+/// fails, [`Error::ChildFailed`] when it exits with an error.
 pub fn measure(cmd: &mut Command) -> Result<Measure> {
     let start = Instant::now();
     let child = cmd.spawn().map_err(Error::Spawn)?;
@@ -114,6 +124,11 @@ pub struct Floor {
 }
 
 /// Measures [`Floor`] on `path`: the lines, then the frames.
+///
+/// # Errors
+///
+/// [`Error::Io`] when the file cannot be read, [`Error::Input`] when a frame does not
+/// read.
 pub fn floor(path: &Path) -> Result<Floor> {
     use std::io::Read;
     let start = Instant::now();
@@ -184,6 +199,10 @@ impl StreamRow {
 
 /// Writes each stream, runs `grasp learn --quiet` on it as a child, then measures the
 /// [`Floor`] on the same file; `progress` hears which file is being written.
+///
+/// # Errors
+///
+/// Those of [`write_stream`], [`measure`] and [`floor`].
 pub fn run(cfg: &StreamConfig, progress: &dyn Fn(&str)) -> Result<Vec<StreamRow>> {
     if cfg.objects < 4 {
         return Err(Error::TooFewObjects(cfg.objects));

@@ -34,6 +34,10 @@ pub struct Scored {
 }
 
 /// Learns and scores the demonstrations of `scenario` with `seeds`, on `jobs` threads.
+///
+/// # Errors
+///
+/// [`Error`](crate::Error) when a demonstration cannot be simulated, learned or scored.
 pub fn score_scenario(
     scenario: &ScenarioConfig,
     seeds: Range<u64>,
@@ -93,6 +97,10 @@ pub struct LengthRow {
 }
 
 /// Scores `cfg.seeds` demonstrations with `length` pick-and-places.
+///
+/// # Errors
+///
+/// Those of [`score_scenario`].
 pub fn length(cfg: &SweepConfig, length: usize) -> Result<LengthRow> {
     let mut s = cfg.scenario.clone();
     s.set_actions(length);
@@ -183,6 +191,10 @@ pub struct KnobRow {
 
 /// Scales `knob` (the rest of the noise at default) over [`FACTORS`] with
 /// `length` pick-and-places until precision or recall fall below [`BREAK`].
+///
+/// # Errors
+///
+/// Those of [`score_scenario`].
 pub fn noise_knob(cfg: &SweepConfig, knob: &Knob, length: usize) -> Result<KnobRow> {
     let mut levels = Vec::new();
     let mut broke_at = None;

@@ -130,6 +130,11 @@ pub struct LearnedEpisode {
 }
 
 /// Generates the demonstration of `spec` and learns its task (Phase I).
+///
+/// # Errors
+///
+/// [`Error::Sim`](crate::Error::Sim) when the demonstration cannot be simulated, [`Error::Pipeline`](crate::Error::Pipeline) when
+/// Phase I rejects one of its frames.
 pub fn learn_episode(spec: &EpisodeSpec) -> Result<LearnedEpisode> {
     let mut s = grasp_sim::ScenarioConfig::from_name("dinner").expect("dinner");
     s.set_actions(spec.length);
@@ -161,6 +166,10 @@ pub fn learn_episode(spec: &EpisodeSpec) -> Result<LearnedEpisode> {
 /// `cfg.jobs` threads, each episode by `episode`, and sums the episodes into rows;
 /// `on_row` hears each row as it is done. The one driver of the in-process table
 /// ([`run`]) and the served one ([`crate::table4_served::run_served`]).
+///
+/// # Errors
+///
+/// [`Error`](crate::Error) of the first episode that fails (what `episode` returns).
 pub fn run_rows<F, Fut>(
     cfg: &Table4Config,
     episode: F,
@@ -230,6 +239,11 @@ where
 /// `on_row` hears each row as it is done. Each episode has its own simulated bank,
 /// seeded from [`BANK_SEED`] and the episode's seed: a bank draws skill outcomes in the
 /// order its calls arrive, so a shared one would make the figures depend on `jobs`.
+///
+/// # Errors
+///
+/// [`Error`](crate::Error) of the first episode that fails: its simulation, learning, bank or orchestrator
+/// (see [`Error`](crate::Error)).
 pub fn run(cfg: &Table4Config, on_row: &mut dyn FnMut(&Table4Row)) -> Result<Vec<Table4Row>> {
     run_rows(cfg, episode, on_row)
 }

@@ -20,6 +20,11 @@ pub type ServedRow = crate::table4::Table4Row;
 
 /// Runs every (length, retries) row through `grasp serve`, in that order, on the
 /// table of `cfg.objects`; `on_row` hears each row as it is done.
+///
+/// # Errors
+///
+/// [`Error`] of the first episode that fails: its simulation, learning, bank, `grasp
+/// serve` or the robot ([`Error::Robot`]).
 pub fn run_served(
     cfg: &Table4Config,
     on_row: &mut dyn FnMut(&ServedRow),
@@ -62,6 +67,11 @@ async fn episode(spec: EpisodeSpec) -> Result<EpisodeFigures> {
 /// the simulated table of `objects` as the robot (detector seed `robot_seed`); `goal`,
 /// the demonstration's end, scores the episode. `grasp demo --served` and the served
 /// Table IV run through here.
+///
+/// # Errors
+///
+/// [`Error::BankStart`] / [`Error::BankStop`] when a server does not start or stop,
+/// [`Error::Robot`] when the served episode fails.
 pub async fn serve_and_drive(
     actions: Vec<grasp_run::TaskAction>,
     bank_url: &str,
