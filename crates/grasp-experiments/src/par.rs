@@ -135,7 +135,7 @@ pub async fn episode_bank(
         std::net::SocketAddr::from(([127, 0, 0, 1], 0)),
     )
     .await
-    .map_err(crate::error::Error::BankStart)
+    .map_err(|e| crate::error::Error::BankStart(Box::new(e)))
 }
 
 fn in_seed_order<T>(mut v: Vec<(u64, T)>) -> Vec<T> {

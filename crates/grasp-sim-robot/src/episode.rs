@@ -30,17 +30,29 @@ pub async fn sim_bank(outcomes: OutcomeModel, seed: u64) -> Result<Bank, BankErr
     b.build().await
 }
 
+/// Why a sim bank's server did not start ([`serve_sim_bank`]).
+#[derive(Debug, thiserror::Error)]
+pub enum SimBankError {
+    /// The bank could not be built.
+    #[error(transparent)]
+    Bank(#[from] BankError),
+    /// Its server could not start.
+    #[error(transparent)]
+    Server(#[from] grasp_openpi::ServerError),
+}
+
 /// Starts a sim bank's server on `addr` (port 0: any free port).
 ///
 /// # Errors
 ///
-/// The bank's error ([`sim_bank`]) or the server's (`grasp_openpi::ServerError`: the
-/// address cannot be bound, or is not loopback without an API key).
+/// [`SimBankError::Bank`] when the bank cannot be built ([`sim_bank`]),
+/// [`SimBankError::Server`] when its server cannot start (the address cannot be bound,
+/// or is not loopback without an API key).
 pub async fn serve_sim_bank(
     outcomes: OutcomeModel,
     seed: u64,
     addr: SocketAddr,
-) -> Result<ServerHandle, Box<dyn std::error::Error + Send + Sync>> {
+) -> Result<ServerHandle, SimBankError> {
     let bank = Arc::new(sim_bank(outcomes, seed).await?);
     let server = Server::bind(
         bank,
