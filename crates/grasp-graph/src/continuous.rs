@@ -24,6 +24,10 @@
 //!   below `remove_below`.
 //! * **Nodes** not detected for `node_ttl_s` seconds are removed with their relations.
 //!
+//! The stored cells are a vector sorted by (subject, object, layer), walked beside the
+//! frame's sorted edges, and a re-detection of a cell's relation takes an inline fast
+//! path.
+//!
 //! A cell with no state, no candidate and no history stays so until an edge brings
 //! a predicate, so only the other cells are stored: at 20 objects three of a pair's
 //! four cells are such, and a frame's cost follows the relations, not `4 n (n - 1)`.

@@ -1,4 +1,11 @@
 //! The per-frame multi-layer scene graph (paper III-A, `G' = {V, E, L}`).
+//!
+//! A relation's predicate distribution is columnar (`RelScores::Dist`: the scores
+//! contiguous, the predicates implied by position in a shared list). The builder makes,
+//! once per (class pair, list), a plan of each position's layer, and per pair one SIMD
+//! pass (`simd.rs`) marks the scores that reach the threshold; only those can win a layer.
+//! A test compares it with the plain per-layer argmax on ties, NaN, infinities,
+//! duplicates and mixed lists.
 
 mod simd;
 

@@ -3,6 +3,12 @@
 //! centred, and the border filled with grey 114; pixels become RGB floats in [0, 1],
 //! channels first. [`Letterbox::to_original`] maps a box of the model's frame back to
 //! the original image's pixels.
+//!
+//! The resize is a port of OpenCV's 8-bit fixed-point `INTER_LINEAR` (with its area path
+//! at exactly half size). The passes are written so LLVM vectorises them and are built
+//! twice (plain and AVX2, picked at run time), with SSE2/AVX2 kernels for the horizontal
+//! pass and for 1280x720 at exactly half; the `unsafe` is confined to `simd.rs`, and a
+//! test compares every build with the scalar reference bit for bit on 25 geometries.
 
 use grasp_core::letterbox::Unletterbox;
 use grasp_core::BBox;

@@ -4,6 +4,13 @@
 //! pixels; `id` is ignored). An 8th column holding `-1` means "no class"; any other value must
 //! be a non-negative integer class. Output lines are `frame,id,x,y,w,h,score,-1,-1,-1` with
 //! two decimals for the box and four for the score, the layout of the golden files.
+//!
+//! Rows are written without `core::fmt` (`scaled`, `RowBuf`). A box number with two
+//! decimals is `round(x · 100)` from one multiplication: the product is below 2^52, where
+//! every half-integer is a double and rounding is monotonic, so it rounds as the exact
+//! value does unless its fraction is exactly one half; those, and numbers out of range,
+//! take `zmij`'s shortest decimal and then `core::fmt`. The digits go straight into a
+//! buffer that always has room for one more row.
 
 use std::fmt;
 use std::io::{self, BufRead, Write};
