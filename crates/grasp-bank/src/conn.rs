@@ -43,6 +43,48 @@ use grasp_openpi::PolicySession;
 /// Bound on [`Session::cancel`], so that a stuck backend cannot stall a connection.
 const CANCEL_TIMEOUT: Duration = Duration::from_secs(5);
 
+/// A key of a request that has the wrong type (`grasp serve` reads the same keys).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("observation key `{key}`: {message}")]
+pub struct BadKey {
+    /// The key.
+    pub key: &'static str,
+    /// What is wrong.
+    pub message: String,
+}
+
+/// Takes the `skill` key out of a request map: a str, or absent or nil (`None`).
+///
+/// # Errors
+///
+/// [`BadKey`] when it is another kind of value.
+pub fn take_skill(obs: &mut Value) -> Result<Option<String>, BadKey> {
+    match obs.remove("skill") {
+        None | Some(Value::Nil) => Ok(None),
+        Some(Value::Str(s)) => Ok(Some(s)),
+        Some(v) => Err(BadKey {
+            key: "skill",
+            message: format!("must be a str, got {}", v.kind()),
+        }),
+    }
+}
+
+/// Takes the `restart` key out of a request map: a bool, or absent or nil (`false`).
+///
+/// # Errors
+///
+/// [`BadKey`] when it is another kind of value.
+pub fn take_restart(obs: &mut Value) -> Result<bool, BadKey> {
+    match obs.remove("restart") {
+        None | Some(Value::Nil) => Ok(false),
+        Some(Value::Bool(b)) => Ok(b),
+        Some(v) => Err(BadKey {
+            key: "restart",
+            message: format!("must be a bool, got {}", v.kind()),
+        }),
+    }
+}
+
 /// Why a request failed. Sent to the client as the error text (then close 1011).
 #[derive(Debug, thiserror::Error)]
 pub enum CallError {
@@ -53,13 +95,8 @@ pub enum CallError {
     #[error("the observation must be a msgpack map, got {0}")]
     NotAMap(&'static str),
     /// A bank key has the wrong type.
-    #[error("observation key `{key}`: {message}")]
-    BadKey {
-        /// The key.
-        key: &'static str,
-        /// What is wrong.
-        message: String,
-    },
+    #[error(transparent)]
+    BadKey(#[from] BadKey),
     /// No skill could be picked.
     #[error(transparent)]
     Match(#[from] MatchError),
@@ -135,26 +172,8 @@ impl Connection {
         if !matches!(obs, Value::Map(_)) {
             return Err(CallError::NotAMap(obs.kind()));
         }
-        let skill_key = match obs.remove("skill") {
-            None | Some(Value::Nil) => None,
-            Some(Value::Str(s)) => Some(s),
-            Some(v) => {
-                return Err(CallError::BadKey {
-                    key: "skill",
-                    message: format!("must be a str, got {}", v.kind()),
-                })
-            }
-        };
-        let restart = match obs.remove("restart") {
-            None | Some(Value::Nil) => false,
-            Some(Value::Bool(b)) => b,
-            Some(v) => {
-                return Err(CallError::BadKey {
-                    key: "restart",
-                    message: format!("must be a bool, got {}", v.kind()),
-                })
-            }
-        };
+        let skill_key = take_skill(&mut obs)?;
+        let restart = take_restart(&mut obs)?;
         let prompt = ["prompt", "task"]
             .iter()
             .find_map(|k| obs.get(k).and_then(Value::as_str));

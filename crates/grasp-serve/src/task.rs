@@ -30,7 +30,10 @@ use crate::frames::{FrameParser, FRAMES_KEY, FRAME_KEY};
 use crate::perception::ServedPerception;
 use crate::status::{outcome_word, result_value, Phase, Status};
 use grasp_bank::bounds::check_chunk;
-use grasp_bank::{BackendSpec, ClientSkills, MatchError, RegistryError, SkillSpec};
+use grasp_bank::{
+    take_restart, take_skill, BackendSpec, BadKey, ClientSkills, MatchError, RegistryError,
+    SkillSpec,
+};
 use grasp_core::Vocab;
 use grasp_domain::Domain;
 use grasp_openpi::value::shape_text;
@@ -120,13 +123,8 @@ pub enum ServeError {
 #[derive(Debug, thiserror::Error)]
 pub enum CallError {
     /// A key the server reads has the wrong type.
-    #[error("observation key `{key}`: {message}")]
-    BadKey {
-        /// The key.
-        key: &'static str,
-        /// What is wrong.
-        message: String,
-    },
+    #[error(transparent)]
+    BadKey(#[from] BadKey),
     /// `skill` names another policy than [`TASK_SKILL`].
     #[error(transparent)]
     Match(#[from] MatchError),
@@ -435,33 +433,17 @@ impl TaskConnection {
     /// [`CallError`]: a `skill` or `restart` key of the wrong type, another
     /// policy's name, or the task failed (it is then over).
     pub async fn call(&mut self, mut obs: Value) -> Result<Value, CallError> {
-        match obs.remove("skill") {
-            None | Some(Value::Nil) => {}
-            Some(Value::Str(s)) if s == TASK_SKILL => {}
-            Some(Value::Str(s)) => {
+        match take_skill(&mut obs)? {
+            Some(s) if s != TASK_SKILL => {
                 return Err(MatchError::UnknownSkill {
                     name: s,
                     known: vec![TASK_SKILL.to_owned()],
                 }
                 .into())
             }
-            Some(v) => {
-                return Err(CallError::BadKey {
-                    key: "skill",
-                    message: format!("must be a str, got {}", v.kind()),
-                })
-            }
+            _ => {}
         }
-        let restart = match obs.remove("restart") {
-            None | Some(Value::Nil) => false,
-            Some(Value::Bool(b)) => b,
-            Some(v) => {
-                return Err(CallError::BadKey {
-                    key: "restart",
-                    message: format!("must be a bool, got {}", v.kind()),
-                })
-            }
-        };
+        let restart = take_restart(&mut obs)?;
         let policy = self.policy.clone();
         let failed = |source| CallError::Task {
             describe: policy.describe.clone(),
