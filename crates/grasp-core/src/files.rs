@@ -342,6 +342,17 @@ mod tests {
         fs::remove_dir_all(&dir).unwrap();
     }
 
+    /// `dir/out.fifo`, made by `mkfifo`.
+    fn make_fifo(dir: &Path) -> PathBuf {
+        let fifo = dir.join("out.fifo");
+        let made = std::process::Command::new("mkfifo")
+            .arg(&fifo)
+            .status()
+            .unwrap();
+        assert!(made.success());
+        fifo
+    }
+
     /// A FIFO stands for `/dev/null` and `/dev/stdout`: a test must never risk
     /// replacing the real ones.
     #[test]
@@ -349,12 +360,7 @@ mod tests {
         use std::os::unix::fs::FileTypeExt;
         let dir = scratch("fifo");
         fs::create_dir_all(&dir).unwrap();
-        let fifo = dir.join("out.fifo");
-        let made = std::process::Command::new("mkfifo")
-            .arg(&fifo)
-            .status()
-            .unwrap();
-        assert!(made.success());
+        let fifo = make_fifo(&dir);
         let reader = {
             let fifo = fifo.clone();
             std::thread::spawn(move || fs::read_to_string(fifo).unwrap())
@@ -412,12 +418,7 @@ mod tests {
         use std::os::unix::fs::FileTypeExt;
         let dir = scratch("stream-fifo");
         fs::create_dir_all(&dir).unwrap();
-        let fifo = dir.join("out.fifo");
-        let made = std::process::Command::new("mkfifo")
-            .arg(&fifo)
-            .status()
-            .unwrap();
-        assert!(made.success());
+        let fifo = make_fifo(&dir);
         let reader = {
             let fifo = fifo.clone();
             std::thread::spawn(move || fs::read_to_string(fifo).unwrap())
