@@ -36,6 +36,23 @@ fn pages() -> Vec<PathBuf> {
     pages
 }
 
+/// Each page as its path from the repository's root and its text.
+fn page_texts() -> Vec<(String, String)> {
+    let root = workspace();
+    pages()
+        .into_iter()
+        .map(|page| {
+            let text = std::fs::read_to_string(&page).unwrap();
+            let name = page
+                .strip_prefix(&root)
+                .unwrap_or(&page)
+                .display()
+                .to_string();
+            (name, text)
+        })
+        .collect()
+}
+
 /// `(line number, line)` of each shell command in the page's `sh` blocks, continuation
 /// lines joined (numbered by their first line).
 fn shell_lines(text: &str) -> Vec<(usize, String)> {
@@ -152,16 +169,9 @@ fn grasp_args(words: &[String]) -> Option<Vec<String>> {
 
 #[test]
 fn every_grasp_command_the_guide_shows_parses() {
-    let root = workspace();
     let mut checked = 0;
     let mut failures = Vec::new();
-    for page in pages() {
-        let text = std::fs::read_to_string(&page).unwrap();
-        let name = page
-            .strip_prefix(&root)
-            .unwrap_or(&page)
-            .display()
-            .to_string();
+    for (name, text) in page_texts() {
         for (line_no, line) in shell_lines(&text) {
             for cmd in commands(&concrete(&line)) {
                 let Some(args) = grasp_args(&cmd) else {
@@ -387,17 +397,10 @@ fn unknown_flags(cmd: &clap::Command, words: &[&str]) -> Result<Vec<String>, Str
 
 #[test]
 fn every_flag_the_guides_prose_names_exists() {
-    let root = workspace();
     let cmd = grasp_cli::command();
     let mut checked = 0;
     let mut failures = Vec::new();
-    for page in pages() {
-        let text = std::fs::read_to_string(&page).unwrap();
-        let name = page
-            .strip_prefix(&root)
-            .unwrap_or(&page)
-            .display()
-            .to_string();
+    for (name, text) in page_texts() {
         for (line_no, span) in inline_spans(&text) {
             let concrete = concrete(&span);
             let words: Vec<&str> = concrete.split_whitespace().collect();
