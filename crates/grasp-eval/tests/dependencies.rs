@@ -20,7 +20,7 @@ fn forbidden(name: &str) -> bool {
         name,
         "grasp-bank"
             | "grasp-serve"
-            | "grasp-run"
+            | "grasp-orchestrator"
             | "grasp-sim"
             | "grasp-sim-robot"
             | "grasp-experiments"

@@ -14,7 +14,7 @@ pub enum Error {
     Pipeline(#[from] grasp_learn::PipelineError),
     /// Phase II (the orchestrator or its environment) failed.
     #[error(transparent)]
-    Run(#[from] grasp_run::RunError),
+    Run(#[from] grasp_orchestrator::RunError),
     /// The simulated policy bank did not start.
     #[error("starting the bank: {0}")]
     BankStart(Box<dyn std::error::Error + Send + Sync>),

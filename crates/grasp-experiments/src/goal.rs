@@ -4,7 +4,7 @@
 
 use crate::error::Result;
 use crate::pipeline::learn_domain_on;
-use grasp_run::goal::GoalOutcome;
+use grasp_orchestrator::goal::GoalOutcome;
 use grasp_sim::Place;
 use serde::Serialize;
 
@@ -157,7 +157,7 @@ async fn episode(
         grasp_sim::WorldConfig::default(),
         e ^ 0x600D,
         &url,
-        grasp_run::RunConfig {
+        grasp_orchestrator::RunConfig {
             retries,
             ..Default::default()
         },

@@ -3,7 +3,7 @@
 
 use crate::error::Result;
 use crate::pipeline::{action_keys, learn_frames};
-use grasp_run::orchestrator::ActionResult;
+use grasp_orchestrator::orchestrator::ActionResult;
 use grasp_sim::Place;
 use serde::Serialize;
 
@@ -124,7 +124,7 @@ pub struct LearnedEpisode {
     /// The learned actions were all right (scored against the demonstration's truth).
     pub actions_right: bool,
     /// The task: the learned actions, in order.
-    pub actions: Vec<grasp_run::TaskAction>,
+    pub actions: Vec<grasp_orchestrator::TaskAction>,
     /// The table's objects and where the demonstration left each, in table order.
     pub goal: Vec<(String, Place)>,
 }
@@ -154,7 +154,7 @@ pub fn learn_episode(spec: &EpisodeSpec) -> Result<LearnedEpisode> {
     let actions_right = grasp_eval::score_demo(&keys, &truth).all_right;
     let model = grasp_learn::ActionModel::build(&learned, &vocab, "dinner");
     let actions =
-        grasp_run::TaskAction::from_report(&model.report(&vocab, serde_json::Value::Null));
+        grasp_orchestrator::TaskAction::from_report(&model.report(&vocab, serde_json::Value::Null));
     Ok(LearnedEpisode {
         actions_right,
         actions,
@@ -251,7 +251,7 @@ pub fn run(cfg: &Table4Config, on_row: &mut dyn FnMut(&Table4Row)) -> Result<Vec
 /// One in-process episode: the orchestrator drives the simulated table itself.
 async fn episode(spec: EpisodeSpec) -> Result<EpisodeFigures> {
     let learned = learn_episode(&spec)?;
-    let run = grasp_run::RunConfig {
+    let run = grasp_orchestrator::RunConfig {
         retries: spec.retries,
         ..Default::default()
     };

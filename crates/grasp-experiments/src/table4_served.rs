@@ -37,7 +37,7 @@ pub fn run_served(
 async fn episode(spec: EpisodeSpec) -> Result<EpisodeFigures> {
     let learned = learn_episode(&spec)?;
     let skills = crate::par::episode_bank(spec.outcomes.clone(), BANK_SEED, spec.seed).await?;
-    let run = grasp_run::RunConfig {
+    let run = grasp_orchestrator::RunConfig {
         retries: spec.retries,
         ..Default::default()
     };
@@ -73,9 +73,9 @@ async fn episode(spec: EpisodeSpec) -> Result<EpisodeFigures> {
 /// [`Error::BankStart`] / [`Error::BankStop`] when a server does not start or stop,
 /// [`Error::Robot`] when the served episode fails.
 pub async fn serve_and_drive(
-    actions: Vec<grasp_run::TaskAction>,
+    actions: Vec<grasp_orchestrator::TaskAction>,
     bank_url: &str,
-    run: grasp_run::RunConfig,
+    run: grasp_orchestrator::RunConfig,
     robot_seed: u64,
     objects: &[String],
     goal: Option<&[(String, grasp_sim::Place)]>,

@@ -16,7 +16,7 @@
 use crate::status::{Phase, Status};
 use grasp_core::{Frame, Vocab};
 use grasp_openpi::{NdArray, Value};
-use grasp_run::{AsyncEnvironment, Observation, SkillTarget};
+use grasp_orchestrator::{AsyncEnvironment, Observation, SkillTarget};
 use std::sync::{Arc, Mutex};
 use std::task::Poll;
 

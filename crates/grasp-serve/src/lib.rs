@@ -12,7 +12,7 @@
 //!
 //! * [`task`]: the served task, a [`grasp_openpi::Policy`] (the wire's key, size,
 //!   time and connection rules) whose every connection runs one task at a time:
-//!   today's [`grasp_run::Orchestrator`], polled on the connection's own tokio task.
+//!   today's [`grasp_orchestrator::Orchestrator`], polled on the connection's own tokio task.
 //! * [`env`](mod@env): [`RobotEnv`], the orchestrator's environment whose act and
 //!   hold wait for the robot's requests.
 //! * [`frames`]: reading `grasp/frame` / `grasp/frames` with the native reader.
@@ -30,7 +30,7 @@ pub mod task;
 
 pub use env::RobotEnv;
 pub use frames::{FrameParser, FramesError};
-pub use perception::{Perception, PerceptionError, RgbImage, ServedPerception};
+pub use perception::{ModelError, Perception, PerceptionError, RgbImage, ServedPerception};
 pub use status::{Phase, Status};
 pub use task::{
     task_policy, task_policy_with, CallError, ServeConfig, ServeError, Task, TaskConnection,

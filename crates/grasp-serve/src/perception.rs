@@ -51,8 +51,53 @@ pub trait Perception: Send + Sync {
     ///
     /// # Errors
     ///
-    /// The model's failure in words (the server fails that request with it).
-    fn perceive(&self, image: RgbImage<'_>, index: u64) -> Result<FrameRecord, String>;
+    /// [`ModelError`]: the model's failure, its own error inside (the server fails
+    /// that request with it).
+    fn perceive(&self, image: RgbImage<'_>, index: u64) -> Result<FrameRecord, ModelError>;
+}
+
+/// Why a [`Perception`] model gave no frame: the implementation's own error, kept as
+/// it is (so its type and causes survive), shown as its text.
+#[derive(Debug)]
+pub struct ModelError(Box<dyn std::error::Error + Send + Sync + 'static>);
+
+impl ModelError {
+    /// The model's error `e`.
+    pub fn new(e: impl std::error::Error + Send + Sync + 'static) -> Self {
+        Self(Box::new(e))
+    }
+
+    /// A failure with no error type of its own, in words.
+    pub fn msg(text: impl Into<String>) -> Self {
+        Self(text.into().into())
+    }
+
+    /// The model's error.
+    pub fn inner(&self) -> &(dyn std::error::Error + Send + Sync + 'static) {
+        &*self.0
+    }
+}
+
+impl std::fmt::Display for ModelError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        self.0.fmt(f)
+    }
+}
+
+impl std::error::Error for ModelError {}
+
+impl PartialEq for ModelError {
+    /// Two failures are equal when they read the same.
+    fn eq(&self, other: &Self) -> bool {
+        self.to_string() == other.to_string()
+    }
+}
+
+impl Clone for ModelError {
+    /// A copy in words (the model's error type is not `Clone`).
+    fn clone(&self) -> Self {
+        Self::msg(self.0.to_string())
+    }
 }
 
 /// Why a request's image gave no frame ([`ServedPerception::complete`]).
@@ -100,9 +145,9 @@ pub enum PerceptionError {
         /// Height in pixels.
         height: usize,
     },
-    /// The model failed (its words).
-    #[error("{0}")]
-    Model(String),
+    /// The model failed.
+    #[error("perception: {0}")]
+    Model(ModelError),
     /// The blocking thread that ran the model panicked or was cancelled.
     #[error("the perception thread failed: {0}")]
     Thread(String),
@@ -254,18 +299,18 @@ mod tests {
     struct Fake(Mutex<Vec<(u32, u32, u64)>>);
 
     impl Perception for Fake {
-        fn perceive(&self, img: RgbImage<'_>, index: u64) -> Result<FrameRecord, String> {
+        fn perceive(&self, img: RgbImage<'_>, index: u64) -> Result<FrameRecord, ModelError> {
             self.0.lock().unwrap().push((img.width, img.height, index));
             let i = img
                 .rgb
                 .chunks_exact(3)
                 .position(|p| p == [255, 0, 0])
-                .ok_or("no red pixel")?;
+                .ok_or_else(|| ModelError::msg("no red pixel"))?;
             let (x, y) = ((i as u32 % img.width) as f64, (i as u32 / img.width) as f64);
             let mut rec = FrameRecord::new();
             rec.fill(&serde_json::json!({"frame": index, "objects": [
                 {"label": "hand", "box": [x, y, x + 1.0, y + 1.0], "score": 0.9}]}))
-                .map_err(|e| e.to_string())?;
+                .map_err(ModelError::new)?;
             Ok(rec)
         }
     }

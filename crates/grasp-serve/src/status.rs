@@ -1,7 +1,7 @@
 //! What the robot is told with every reply: the `grasp` entry.
 
 use grasp_openpi::Value;
-use grasp_run::{ActionOutcome, ActionResult};
+use grasp_orchestrator::{ActionOutcome, ActionResult};
 
 /// Where the task stands, as the reply's `grasp.phase` names it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

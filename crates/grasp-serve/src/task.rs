@@ -38,9 +38,9 @@ use grasp_core::Vocab;
 use grasp_domain::Domain;
 use grasp_openpi::value::shape_text;
 use grasp_openpi::{Client, ClientConfig, NdArray, Policy, PolicySession, Value};
-use grasp_run::goal::{run_goal_instances, GoalAtom};
-use grasp_run::orchestrator::skills_for;
-use grasp_run::{ActionOutcome, Orchestrator, RunConfig, TaskAction};
+use grasp_orchestrator::goal::{run_goal_instances, GoalAtom};
+use grasp_orchestrator::orchestrator::skills_for;
+use grasp_orchestrator::{ActionOutcome, Orchestrator, RunConfig, TaskAction};
 use std::future::Future;
 use std::pin::Pin;
 use std::sync::{Arc, Mutex};
@@ -693,7 +693,7 @@ async fn run_task(cfg: Arc<ServeConfig>, mut env: RobotEnv) -> Result<Value, Str
         } => {
             lock(&status).phase = Phase::CheckingPreconditions;
             let r = run_goal_instances(&mut o, domain, goal, *replans).await;
-            let reached = r.outcome == grasp_run::goal::GoalOutcome::Reached;
+            let reached = r.outcome == grasp_orchestrator::goal::GoalOutcome::Reached;
             let summary = Value::map([
                 (
                     "outcome",
@@ -751,7 +751,7 @@ mod tests {
             task: Task::Actions(actions),
             bank_url: String::new(),
             bank_api_key: None,
-            run: grasp_run::RunConfig::default(),
+            run: grasp_orchestrator::RunConfig::default(),
             fps: 30.0,
             horizon: 50,
             classes: Vec::new(),

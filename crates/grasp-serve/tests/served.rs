@@ -3,7 +3,7 @@
 //! a robot can cause each end with a clear error while the server keeps serving.
 
 use grasp_openpi::{Client, ClientConfig, Server, ServerConfig, ServerHandle, Value};
-use grasp_run::{RunConfig, TaskAction};
+use grasp_orchestrator::{RunConfig, TaskAction};
 use grasp_serve::{task_policy, ServeConfig, Task};
 use grasp_sim::skills::OutcomeModel;
 use grasp_sim::{Place, WorldConfig};

@@ -3,7 +3,7 @@
 //! after the last one ended refused without `restart: true`, and the errors of keys of the wrong type.
 
 use grasp_openpi::{Client, ClientConfig, Server, ServerConfig, ServerHandle, Value};
-use grasp_run::{RunConfig, TaskAction};
+use grasp_orchestrator::{RunConfig, TaskAction};
 use grasp_serve::{task_policy, ServeConfig, Task};
 use grasp_sim::skills::OutcomeModel;
 use grasp_sim_robot::episode::serve_sim_bank;

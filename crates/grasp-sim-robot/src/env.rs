@@ -3,7 +3,7 @@
 
 use grasp_core::{Frame, Vocab};
 use grasp_openpi::Value;
-use grasp_run::{Environment, Observation, SkillTarget};
+use grasp_orchestrator::{Environment, Observation, SkillTarget};
 use grasp_sim::{Place, SimView, World, WorldConfig};
 use std::collections::{BTreeMap, BTreeSet};
 

@@ -1,10 +1,10 @@
 //! The simulated tabletop as a robot, for Phase II without hardware.
 //!
-//! The orchestrator (`grasp-run`) knows nothing of the simulator; this crate puts
+//! The orchestrator (`grasp-orchestrator`) knows nothing of the simulator; this crate puts
 //! the simulated dinner table behind the same interfaces a real robot uses:
 //!
 //! * [`env`](mod@env): [`SimEnv`], the world (`grasp_sim::World`) behind
-//!   [`grasp_run::Environment`], its observation carrying the world's true state
+//!   [`grasp_orchestrator::Environment`], its observation carrying the world's true state
 //!   under `sim` for the scripted skills.
 //! * [`backend`]: [`SimBackend`], the policy bank's `sim` backend: scripted skills
 //!   with the paper's outcome model (Table III).

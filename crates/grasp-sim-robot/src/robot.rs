@@ -12,7 +12,7 @@
 use crate::env::SimEnv;
 use grasp_core::Frame;
 use grasp_openpi::{Client, ClientConfig, ClientError, Value};
-use grasp_run::Environment;
+use grasp_orchestrator::Environment;
 use grasp_sim::{Place, WorldConfig};
 
 /// Columns of an action row the simulated robot takes: its state's (hand x, hand y,

@@ -4,7 +4,7 @@
 
 use grasp_core::LayerTable;
 use grasp_learn::{ActionModel, LearnConfig, Learner};
-use grasp_run::{ActionOutcome, RunConfig, TaskAction};
+use grasp_orchestrator::{ActionOutcome, RunConfig, TaskAction};
 use grasp_sim::skills::OutcomeModel;
 use grasp_sim::{DinnerConfig, GroundTruth, ScenarioConfig, WorldConfig};
 use grasp_sim_robot::episode::{

@@ -1,5 +1,5 @@
-//! A toy robot behind [`grasp_run::Environment`], written with `grasp-run` as its
-//! only grasp dependency: everything it names comes from `grasp_run`.
+//! A toy robot behind [`grasp_orchestrator::Environment`], written with `grasp-orchestrator` as its
+//! only grasp dependency: everything it names comes from `grasp_orchestrator`.
 //!
 //! The robot is a one-dimensional table seen by a camera from the front: a hand that
 //! moves along it, a knife and a plate. Its perception is scripted: each control
@@ -15,7 +15,7 @@
 
 #![warn(missing_docs)]
 
-use grasp_run::{
+use grasp_orchestrator::{
     Atom, BBox, Environment, Frame, NdArray, Object, ObjectKind, ObjectRecord, Observation,
     SkillTarget, TaskAction, Value, Vocab,
 };

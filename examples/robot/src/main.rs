@@ -11,7 +11,7 @@
 //! bad command line.
 
 use example_robot::{demonstrated_task, ToyTable};
-use grasp_run::{Client, ClientConfig, Orchestrator, RunConfig, TaskAction};
+use grasp_orchestrator::{Client, ClientConfig, Orchestrator, RunConfig, TaskAction};
 use std::process::ExitCode;
 
 const USAGE: &str = "usage: example-robot <bank-url> [report.json]";
@@ -81,7 +81,7 @@ async fn main() -> ExitCode {
     let done = run
         .actions
         .iter()
-        .filter(|r| r.outcome == grasp_run::ActionOutcome::Done)
+        .filter(|r| r.outcome == grasp_orchestrator::ActionOutcome::Done)
         .count();
     println!(
         "{done}/{} actions done in {} control steps; the knife is at {:.2}",

@@ -1,5 +1,5 @@
 //! The toy robot end to end: its binary against a bank serving `skills.toml` in
-//! this process, and its dependencies among grasp's crates (`grasp-run` alone).
+//! this process, and its dependencies among grasp's crates (`grasp-orchestrator` alone).
 
 use grasp_bank::{Bank, Registry};
 use grasp_openpi::{Server, ServerConfig};
@@ -103,9 +103,9 @@ fn a_task_the_bank_has_no_skill_for_fails_and_a_bad_command_line_exits_2() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("usage: example-robot <bank-url>"));
 }
 
-/// The promise of docs/phase2.md and ARCHITECTURE.md: a robot depends on `grasp-run` alone. Among the
+/// The promise of docs/phase2.md and ARCHITECTURE.md: a robot depends on `grasp-orchestrator` alone. Among the
 /// workspace's crates (grasp's), the example's normal dependencies are exactly
-/// `grasp-run`; the bank it is tested against, and the wire's server that serves
+/// `grasp-orchestrator`; the bank it is tested against, and the wire's server that serves
 /// it, are dev-dependencies.
 #[test]
 fn the_robot_depends_on_grasp_run_alone() {
@@ -130,7 +130,7 @@ fn the_robot_depends_on_grasp_run_alone() {
         .iter()
         .map(|p| p["name"].as_str().unwrap())
         .collect();
-    assert!(members.contains(&"grasp-run") && members.contains(&"grasp-bank"));
+    assert!(members.contains(&"grasp-orchestrator") && members.contains(&"grasp-bank"));
     let robot = packages
         .iter()
         .find(|p| p["name"] == "example-robot")
@@ -146,6 +146,6 @@ fn the_robot_depends_on_grasp_run_alone() {
         v.sort_unstable();
         v
     };
-    assert_eq!(grasp(None), ["grasp-run"]);
+    assert_eq!(grasp(None), ["grasp-orchestrator"]);
     assert_eq!(grasp(Some("dev")), ["grasp-bank", "grasp-openpi"]);
 }

@@ -8,7 +8,7 @@ use grasp_core::files::write_all_atomic;
 use grasp_core::LayerTable;
 use grasp_eval::score_demo;
 use grasp_learn::{ActionModel, LearnConfig, Pipeline, TimelineOptions};
-use grasp_run::TaskAction;
+use grasp_orchestrator::TaskAction;
 use grasp_sim::ScenarioConfig;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -175,7 +175,7 @@ fn reproduce(
     a: &Args,
     actions: &[TaskAction],
     truth: &grasp_sim::GroundTruth,
-) -> Result<grasp_domain::RunResults<grasp_run::ActionResult, String>> {
+) -> Result<grasp_domain::RunResults<grasp_orchestrator::ActionResult, String>> {
     let outcomes = super::sim_outcomes(a.perfect_skills);
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
@@ -198,7 +198,7 @@ fn reproduce(
                 "the paper's success rates"
             }
         );
-        let cfg = grasp_run::RunConfig {
+        let cfg = grasp_orchestrator::RunConfig {
             retries: a.retries,
             ..Default::default()
         };
@@ -277,7 +277,7 @@ fn reproduce_served(
         );
         let goal = grasp_sim_robot::episode::final_places_of(truth);
         let objects: Vec<String> = goal.iter().map(|(c, _)| c.clone()).collect();
-        let run = grasp_run::RunConfig {
+        let run = grasp_orchestrator::RunConfig {
             retries: a.retries,
             ..Default::default()
         };

@@ -500,11 +500,11 @@ impl grasp_serve::Perception for PerceiverPool {
         &self,
         img: grasp_serve::RgbImage<'_>,
         index: u64,
-    ) -> std::result::Result<grasp_core::input::FrameRecord, String> {
+    ) -> std::result::Result<grasp_core::input::FrameRecord, grasp_serve::ModelError> {
         let f = self
             .0
             .perceive(img.width, img.height, img.rgb, index)
-            .map_err(|e| format!("perception: {e}"))?;
+            .map_err(grasp_serve::ModelError::new)?;
         Ok(grasp_core::input::FrameRecord::from_frame(
             &f,
             self.0.vocab(),

@@ -3,7 +3,7 @@
 use crate::BadInput;
 use anyhow::{anyhow, Context, Result};
 use grasp_openpi::{Client, ClientConfig};
-use grasp_run::{ActionOutcome, ActionResult, Orchestrator, RunConfig, TaskAction};
+use grasp_orchestrator::{ActionOutcome, ActionResult, Orchestrator, RunConfig, TaskAction};
 use grasp_sim::{GroundTruth, NoiseConfig, Place, WorldConfig};
 use grasp_sim_robot::episode::final_places;
 use grasp_sim_robot::SimEnv;
@@ -117,7 +117,7 @@ pub fn print_result(r: &ActionResult) {
 
 pub fn run(a: Args) -> Result<()> {
     if a.env != "sim" {
-        return Err(BadInput(anyhow!("--env {}: the built-in environment is sim; a real robot implements grasp_run::Environment", a.env)).into());
+        return Err(BadInput(anyhow!("--env {}: the built-in environment is sim; a real robot implements grasp_orchestrator::Environment", a.env)).into());
     }
     let goal = match &a.truth {
         Some(p) => {
@@ -348,9 +348,11 @@ async fn orchestrator(a: &Args, world: WorldConfig) -> Result<Orchestrator<SimEn
 }
 
 /// The goal's atoms, read from a problem file.
-pub(crate) fn goal_places_of(goal: &std::path::Path) -> Result<Vec<grasp_run::goal::GoalAtom>> {
+pub(crate) fn goal_places_of(
+    goal: &std::path::Path,
+) -> Result<Vec<grasp_orchestrator::goal::GoalAtom>> {
     let p = grasp_plan::read_problem(goal).map_err(|e| BadInput(anyhow!("{e}")))?;
-    let atoms = grasp_run::goal::goal_instances(&p);
+    let atoms = grasp_orchestrator::goal::goal_instances(&p);
     if atoms.is_empty() {
         return Err(BadInput(anyhow!(
             "{}: the goal names no relation between typed objects",
@@ -365,7 +367,7 @@ fn run_goal(
     a: &Args,
     goal: &std::path::Path,
     world: WorldConfig,
-    atoms: Vec<grasp_run::goal::GoalAtom>,
+    atoms: Vec<grasp_orchestrator::goal::GoalAtom>,
 ) -> Result<()> {
     if let Some(out) = &a.out {
         check_out(out)?;
@@ -387,7 +389,9 @@ fn run_goal(
             dpath.display(),
             crate::count(o.skills().len(), "skill")
         );
-        let r = grasp_run::goal::run_goal_instances(&mut o, &domain, &atoms, a.task.replans).await;
+        let r =
+            grasp_orchestrator::goal::run_goal_instances(&mut o, &domain, &atoms, a.task.replans)
+                .await;
         Ok::<_, anyhow::Error>((r, o.env().world.places()))
     })?;
     for s in &r.steps {
@@ -406,7 +410,7 @@ fn run_goal(
         let w = |w: &mut dyn std::io::Write| w.write_all(text.as_bytes());
         crate::write_file(out, &w)?;
     }
-    if r.outcome == grasp_run::goal::GoalOutcome::Reached {
+    if r.outcome == grasp_orchestrator::goal::GoalOutcome::Reached {
         Ok(())
     } else {
         Err(crate::ExitWith(1, anyhow!("the goal was not reached: {}", r.outcome)).into())

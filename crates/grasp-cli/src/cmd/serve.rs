@@ -4,7 +4,7 @@ use crate::BadInput;
 use anyhow::{anyhow, Context, Result};
 use grasp_bank::{Backend, BackendSpec, Bank, Registry};
 use grasp_openpi::{Server, ServerConfig};
-use grasp_run::RunConfig;
+use grasp_orchestrator::RunConfig;
 use grasp_serve::{task_policy_with, ServeConfig, Task};
 use grasp_sim_robot::SimBackend;
 use std::net::SocketAddr;

@@ -4,7 +4,7 @@
 //! `grasp-sim-robot`.
 //!
 //! Every type a robot names to implement [`Environment`] is re-exported here (and
-//! at the crate root), so that a robot crate depends on `grasp-run` alone: the
+//! at the crate root), so that a robot crate depends on `grasp-orchestrator` alone: the
 //! perception frames it returns ([`Frame`] of [`Object`]s with their [`BBox`]es and
 //! maybe [`Relation`]s, names interned in its [`Vocab`]) and the openpi wire's
 //! [`Value`] and [`NdArray`] its [`Observation`] carries (camera images as

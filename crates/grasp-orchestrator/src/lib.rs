@@ -6,7 +6,7 @@
 //!   online action stream.
 //! * [`env`](mod@env): the environment interface (observe, act) that a robot
 //!   implements, with the types it names re-exported (here too), so that a robot
-//!   crate depends on `grasp-run` alone (`examples/robot` is one).
+//!   crate depends on `grasp-orchestrator` alone (`examples/robot` is one).
 //! * [`orchestrator`]: maps each action to skills by their signatures, checks the
 //!   preconditions on the live continuous scene graph, calls the skills through the
 //!   policy bank, checks the effects, retries.
@@ -28,7 +28,7 @@ pub use orchestrator::{
 };
 pub use task::TaskAction;
 
-// What a robot crate names besides the trait, so that it depends on `grasp-run`
+// What a robot crate names besides the trait, so that it depends on `grasp-orchestrator`
 // alone: its perception and observations (`env`), the connection to the policy
 // bank, the learned actions' terms, the live graph's parameters.
 pub use env::{
