@@ -12,7 +12,10 @@
 //!   new run;
 //! * every reply carries `done` and `done_reason`: the backend's own reason (e.g.
 //!   `effects_seen`), else `step_limit` on the `max_steps`-th call of the run, else
-//!   `time_limit` once `max_seconds` have passed since the run started. An `infer`
+//!   `time_limit` once `max_seconds` have passed since the run started: the robot's
+//!   time when the request says it (`robot_seconds`, the seconds of robot time since
+//!   the run's first request, which the orchestrator sends, so that a simulator
+//!   slower than real time is not cut short), else wall time. An `infer`
 //!   that would overrun the time limit is abandoned at the limit and answered with
 //!   `done: true, done_reason: "time_limit"` and an empty `[0, action_dim]` chunk;
 //! * a reply with `done: true` ends the run; the next request for that skill
@@ -82,6 +85,29 @@ pub fn take_restart(obs: &mut Value) -> Result<bool, BadKey> {
             key: "restart",
             message: format!("must be a bool, got {}", v.kind()),
         }),
+    }
+}
+
+/// Takes the `robot_seconds` key out of a request map: a finite number of seconds of
+/// at least 0, or absent or nil (`None`).
+///
+/// # Errors
+///
+/// [`BadKey`] when it is another kind of value, negative or not finite.
+pub fn take_robot_seconds(obs: &mut Value) -> Result<Option<f64>, BadKey> {
+    let bad = |message: String| BadKey {
+        key: "robot_seconds",
+        message,
+    };
+    match obs.remove("robot_seconds") {
+        None | Some(Value::Nil) => Ok(None),
+        Some(v) => match v.as_f64() {
+            Some(x) if x.is_finite() && x >= 0.0 => Ok(Some(x)),
+            Some(x) => Err(bad(format!(
+                "must be a finite number of seconds of at least 0, got {x}"
+            ))),
+            None => Err(bad(format!("must be a number, got {}", v.kind()))),
+        },
     }
 }
 
@@ -174,6 +200,7 @@ impl Connection {
         }
         let skill_key = take_skill(&mut obs)?;
         let restart = take_restart(&mut obs)?;
+        let robot_seconds = take_robot_seconds(&mut obs)?;
         let prompt = ["prompt", "task"]
             .iter()
             .find_map(|k| obs.get(k).and_then(Value::as_str));
@@ -205,7 +232,11 @@ impl Connection {
         }
         let run = self.run.as_mut().expect("a run was just ensured");
         let limit = Duration::from_secs_f64(spec.limits.max_seconds);
-        let left = limit.saturating_sub(run.started.elapsed());
+        // The robot's time when it says it (module docs), else the bank's clock.
+        let elapsed = |run: &Run| {
+            robot_seconds.map_or_else(|| run.started.elapsed(), Duration::from_secs_f64)
+        };
+        let left = limit.saturating_sub(elapsed(run));
         run.steps += 1;
         let step_no = run.steps;
         let t0 = Instant::now();
@@ -258,7 +289,7 @@ impl Connection {
                 }
                 let limit_reason = if step_no >= spec.limits.max_steps {
                     Some("step_limit")
-                } else if run.started.elapsed() >= limit {
+                } else if robot_seconds.is_none() && run.started.elapsed() >= limit {
                     Some("time_limit")
                 } else {
                     None

@@ -509,3 +509,46 @@ async fn pings_are_answered_during_a_long_call() {
     assert!(matches!(reply, Some(Ok(Message::Binary(_)))), "{reply:?}");
     server.shutdown().await.unwrap();
 }
+
+/// A request's `robot_seconds` is the clock of the time limit: a robot slower than real
+/// time (a simulator) is not cut short by wall time, and its own time ends the run.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_time_limit_counts_the_robots_time_when_it_is_sent() {
+    let (spec, b, _stats) = scripted(
+        "pick_knife",
+        "Pick up the knife",
+        ScriptedConfig {
+            delay: Duration::from_millis(150),
+            ..cfg()
+        },
+    );
+    let spec = with_limits(spec, 100, 0.5);
+    let bank = Bank::builder().skill(spec, b).build().await.unwrap();
+    let server = serve(bank, ServerConfig::default()).await;
+    let mut c = Client::connect(&url(&server), ClientConfig::default())
+        .await
+        .unwrap();
+    let at = |t: f64| {
+        let mut o = observation("pick_knife");
+        o.insert("robot_seconds", Value::Float(t));
+        o
+    };
+    // Six calls of 150 ms: 0.9 s of wall time, past the 0.5 s limit, but only 0.1 s of
+    // the robot's.
+    for i in 0..6 {
+        let r = within(5, "call", c.infer(&at(0.02 * i as f64)))
+            .await
+            .unwrap();
+        assert!(!r.done, "call {i}: {:?}", r.done_reason);
+    }
+    let r = within(5, "late call", c.infer(&at(0.5))).await.unwrap();
+    assert!(r.done);
+    assert_eq!(r.done_reason.as_deref(), Some("time_limit"));
+    assert_eq!(r.actions.shape(), &[0, 6]);
+    // A bad value is refused, naming the key.
+    let mut bad = observation("pick_knife");
+    bad.insert("robot_seconds", Value::Float(-1.0));
+    let e = within(5, "bad call", c.infer(&bad)).await.unwrap_err();
+    assert!(e.to_string().contains("robot_seconds"), "{e}");
+    server.shutdown().await.unwrap();
+}

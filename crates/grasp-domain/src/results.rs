@@ -38,11 +38,19 @@ pub struct RunCall {
     pub calls: usize,
     /// Control steps executed.
     pub steps: usize,
-    /// Why the bank ended the run.
+    /// Why the run ended: `effects` (its effects held), `policy` (the policy said
+    /// done), `timeout` (a time or step limit), `stalled` (the scene stopped changing).
     #[serde(default)]
     pub done_reason: Option<String>,
+    /// The bank's own reason when its last reply said done (`completed`,
+    /// `time_limit`, ...).
+    #[serde(default)]
+    pub bank_reason: Option<String>,
     /// Whether the skill's effects held on the live graph afterwards.
     pub effects_seen: bool,
+    /// Robot time of the run, in seconds.
+    #[serde(default)]
+    pub robot_seconds: f64,
     /// Wall time, in seconds.
     #[serde(default)]
     pub seconds: f64,

@@ -148,7 +148,8 @@ async fn episode(
     }
     let other = s.generate(e * 1000 + 999)?;
     let goal = grasp_sim_robot::episode::final_places_of(&other.truth);
-    let bank = crate::par::episode_bank(grasp_sim::OutcomeModel::default(), BANK_SEED, e).await?;
+    let bank =
+        crate::par::episode_bank(grasp_sim::OutcomeModel::default(), BANK_SEED, e, false).await?;
     let url = format!("ws://{}", bank.local_addr());
     let result = grasp_sim_robot::episode::reach_goal_on(
         &domain,

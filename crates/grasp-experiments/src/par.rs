@@ -127,11 +127,13 @@ pub async fn episode_bank(
     outcomes: grasp_sim::OutcomeModel,
     base: u64,
     seed: u64,
+    never_done: bool,
 ) -> crate::error::Result<grasp_openpi::ServerHandle> {
     let mixed = base ^ grasp_sim::rng::SimRng::stream(seed, "bench/bank").next_u64();
     grasp_sim_robot::episode::serve_sim_bank(
         outcomes,
         mixed,
+        never_done,
         std::net::SocketAddr::from(([127, 0, 0, 1], 0)),
     )
     .await

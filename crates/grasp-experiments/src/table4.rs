@@ -26,6 +26,9 @@ pub struct Table4Config {
     /// The table's movable objects (`fork, knife, knife, spoon`: two knives);
     /// `None`: fork, knife, spoon.
     pub objects: Option<Vec<String>>,
+    /// Skills never say done (as VLA policies): the orchestrator must end them on
+    /// their effects.
+    pub never_done: bool,
 }
 
 /// An episode whose task failed: where the objects ended and what each action did.
@@ -62,6 +65,12 @@ pub struct Table4Row {
     pub targeted: u64,
     /// Robot requests over all episodes (the served table; 0 in process).
     pub requests: u64,
+    /// Robot time over all episodes (control steps over the frame rate), in
+    /// seconds.
+    pub robot_seconds: f64,
+    /// How the skill runs ended over all episodes, `effects`, `policy`, `timeout`,
+    /// `stalled` ([`grasp_orchestrator::DoneReason`]).
+    pub ended: EndCounts,
     /// The episodes whose task failed, in seed order (in process: the served
     /// episodes' results come as the robot saw them and are not kept).
     pub failures: Vec<FailedEpisode>,
@@ -76,9 +85,58 @@ impl Table4Row {
     pub fn success_rate(&self) -> f64 {
         self.task_success as f64 / self.episodes as f64
     }
+    /// Robot seconds per episode.
+    pub fn robot_seconds_per_episode(&self) -> f64 {
+        self.robot_seconds / self.episodes as f64
+    }
     /// Skill calls per episode.
     pub fn calls_per_episode(&self) -> f64 {
         self.skill_calls as f64 / self.episodes as f64
+    }
+}
+
+/// Skill runs by how they ended ([`grasp_orchestrator::DoneReason`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct EndCounts {
+    /// Ended as their effects held.
+    pub effects: u64,
+    /// Ended as the policy said done.
+    pub policy: u64,
+    /// Ended at a time or step limit.
+    pub timeout: u64,
+    /// Ended as the scene stopped changing.
+    pub stalled: u64,
+}
+
+impl EndCounts {
+    /// Counts the runs of `actions`.
+    pub fn of(actions: &[ActionResult]) -> Self {
+        let mut n = Self::default();
+        for c in actions.iter().flat_map(|a| &a.calls) {
+            n.add(c.done_reason);
+        }
+        n
+    }
+
+    /// Counts one run.
+    pub fn add(&mut self, r: grasp_orchestrator::DoneReason) {
+        use grasp_orchestrator::DoneReason::*;
+        match r {
+            Effects => self.effects += 1,
+            Policy => self.policy += 1,
+            Timeout => self.timeout += 1,
+            Stalled => self.stalled += 1,
+        }
+    }
+
+    /// The sum of two counts.
+    pub fn plus(self, o: Self) -> Self {
+        Self {
+            effects: self.effects + o.effects,
+            policy: self.policy + o.policy,
+            timeout: self.timeout + o.timeout,
+            stalled: self.stalled + o.stalled,
+        }
     }
 }
 
@@ -96,6 +154,8 @@ pub struct EpisodeSpec {
     pub outcomes: grasp_sim::OutcomeModel,
     /// The table's movable objects (`None`: fork, knife, spoon).
     pub objects: Option<Vec<String>>,
+    /// Skills never say done ([`Table4Config::never_done`]).
+    pub never_done: bool,
 }
 
 /// What one episode gave, summed into its row.
@@ -113,6 +173,10 @@ pub struct EpisodeFigures {
     pub targeted: u64,
     /// Robot requests (0 in process: there is no robot on a wire).
     pub requests: u64,
+    /// Robot time (control steps over the frame rate), in seconds.
+    pub robot_seconds: f64,
+    /// How its skill runs ended (all zero where the episode cannot say).
+    pub ended: EndCounts,
     /// What went wrong, when the task failed and the episode can say.
     pub failure: Option<FailedEpisode>,
 }
@@ -194,6 +258,7 @@ where
             for &retries in &cfg.retries {
                 let outcomes = outcomes.clone();
                 let objects = cfg.objects.clone();
+                let never_done = cfg.never_done;
                 let episode = episode.clone();
                 let per_seed =
                     crate::par::map_seeds_async(0..cfg.episodes, cfg.jobs, move |seed| {
@@ -203,6 +268,7 @@ where
                             retries,
                             outcomes: outcomes.clone(),
                             objects: objects.clone(),
+                            never_done,
                         })
                     })
                     .await?;
@@ -216,6 +282,8 @@ where
                     wrong_instance: 0,
                     targeted: 0,
                     requests: 0,
+                    robot_seconds: 0.0,
+                    ended: EndCounts::default(),
                     failures: Vec::new(),
                 };
                 for e in per_seed {
@@ -225,6 +293,8 @@ where
                     row.wrong_instance += e.wrong_instance;
                     row.targeted += e.targeted;
                     row.requests += e.requests;
+                    row.robot_seconds += e.robot_seconds;
+                    row.ended = row.ended.plus(e.ended);
                     row.failures.extend(e.failure);
                 }
                 on_row(&row);
@@ -255,7 +325,9 @@ async fn episode(spec: EpisodeSpec) -> Result<EpisodeFigures> {
         retries: spec.retries,
         ..Default::default()
     };
-    let bank = crate::par::episode_bank(spec.outcomes.clone(), BANK_SEED, spec.seed).await?;
+    let bank =
+        crate::par::episode_bank(spec.outcomes.clone(), BANK_SEED, spec.seed, spec.never_done)
+            .await?;
     let url = format!("ws://{}", bank.local_addr());
     let e = grasp_sim_robot::episode::reproduce_on(
         &learned.actions,
@@ -281,6 +353,8 @@ async fn episode(spec: EpisodeSpec) -> Result<EpisodeFigures> {
         wrong_instance: e.wrong_instance as u64,
         targeted: e.targeted as u64,
         requests: 0,
+        robot_seconds: e.run.steps as f64 / grasp_sim::WorldConfig::default().fps,
+        ended: EndCounts::of(&e.run.actions),
         failure,
     })
 }
@@ -305,6 +379,7 @@ mod tests {
             jobs: 2,
             perfect_skills: true,
             objects: Some(objects.clone()),
+            never_done: false,
         };
         let mut heard = Vec::new();
         let rows = run_rows(
@@ -357,6 +432,7 @@ mod tests {
             jobs,
             perfect_skills: false,
             objects: None,
+            never_done: false,
         };
         let counts = |r: &Table4Row| (r.actions_right, r.task_success, r.skill_calls);
         let one = run(&cfg(1), &mut |_| {}).unwrap();

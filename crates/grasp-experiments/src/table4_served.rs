@@ -36,7 +36,9 @@ pub fn run_served(
 /// `grasp serve` and driven by the simulated table as its robot.
 async fn episode(spec: EpisodeSpec) -> Result<EpisodeFigures> {
     let learned = learn_episode(&spec)?;
-    let skills = crate::par::episode_bank(spec.outcomes.clone(), BANK_SEED, spec.seed).await?;
+    let skills =
+        crate::par::episode_bank(spec.outcomes.clone(), BANK_SEED, spec.seed, spec.never_done)
+            .await?;
     let run = grasp_orchestrator::RunConfig {
         retries: spec.retries,
         ..Default::default()
@@ -132,6 +134,7 @@ mod tests {
             jobs: 2,
             perfect_skills: false,
             objects: None,
+            never_done: false,
         };
         let local = crate::table4::run(&cfg, &mut |_| {}).unwrap();
         let served = run_served(&cfg, &mut |_| {}).unwrap();
@@ -151,6 +154,7 @@ mod tests {
             jobs: 2,
             perfect_skills: false,
             objects,
+            never_done: false,
         };
         let two_knives: Vec<String> = ["fork", "knife", "knife", "spoon"]
             .iter()
@@ -170,6 +174,7 @@ mod tests {
                 retries: 0,
                 outcomes: grasp_sim::OutcomeModel::perfect(),
                 objects,
+                never_done: false,
             };
             let l = learn_episode(&spec(Some(two_knives.clone()))).unwrap();
             let classes: Vec<&str> = l.goal.iter().map(|(c, _)| c.as_str()).collect();

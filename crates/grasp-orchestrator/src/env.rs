@@ -95,6 +95,10 @@ pub trait Environment {
     /// Default: nothing (a real policy gets the target in its observation, or does
     /// without); the simulator counts actions on the wrong instance with it.
     fn skill_target(&mut self, _target: &SkillTarget) {}
+    /// Hears how a skill run ended (its [`DoneReason`](crate::DoneReason), whether its
+    /// effects were seen after perception settled): `grasp serve` tells the robot.
+    /// Does nothing by default.
+    fn skill_ended(&mut self, _call: &crate::SkillCall) {}
 }
 
 /// A robot and its perception whose act and hold may wait without holding a thread:
@@ -121,6 +125,8 @@ pub trait AsyncEnvironment {
     /// Hears which live instance the next skill acts on
     /// ([`Environment::skill_target`]).
     fn skill_target(&mut self, target: &SkillTarget);
+    /// Hears how a skill run ended ([`Environment::skill_ended`]).
+    fn skill_ended(&mut self, call: &crate::SkillCall);
 }
 
 /// An [`Environment`] acts when called; the future is ready at once.
@@ -145,5 +151,8 @@ impl<E: Environment> AsyncEnvironment for E {
     }
     fn skill_target(&mut self, target: &SkillTarget) {
         Environment::skill_target(self, target)
+    }
+    fn skill_ended(&mut self, call: &crate::SkillCall) {
+        Environment::skill_ended(self, call)
     }
 }

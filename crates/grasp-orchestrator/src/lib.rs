@@ -24,7 +24,8 @@ pub mod task;
 
 pub use env::{AsyncEnvironment, Environment, Observation, SkillTarget};
 pub use orchestrator::{
-    ActionOutcome, ActionResult, Orchestrator, RunConfig, RunError, RunResult, SkillCall,
+    ActionOutcome, ActionResult, DoneReason, Orchestrator, RunConfig, RunError, RunResult,
+    SkillCall,
 };
 pub use task::TaskAction;
 

@@ -16,7 +16,7 @@
 use crate::status::{Phase, Status};
 use grasp_core::{Frame, Vocab};
 use grasp_openpi::{NdArray, Value};
-use grasp_orchestrator::{AsyncEnvironment, Observation, SkillTarget};
+use grasp_orchestrator::{AsyncEnvironment, Observation, SkillCall, SkillTarget};
 use std::sync::{Arc, Mutex};
 use std::task::Poll;
 
@@ -184,4 +184,14 @@ impl AsyncEnvironment for RobotEnv {
     }
 
     fn skill_target(&mut self, _target: &SkillTarget) {}
+
+    fn skill_ended(&mut self, call: &SkillCall) {
+        self.status().last_skill = Some(Value::map([
+            ("skill", Value::from(call.skill.as_str())),
+            ("attempt", Value::from(i64::from(call.attempt))),
+            ("done_reason", Value::from(call.done_reason.as_str())),
+            ("effects_seen", Value::Bool(call.effects_seen)),
+            ("robot_seconds", Value::Float(call.robot_seconds)),
+        ]));
+    }
 }

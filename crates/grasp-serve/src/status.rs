@@ -85,6 +85,9 @@ pub struct Status {
     pub phase: Phase,
     /// The last finished action.
     pub last: Option<Value>,
+    /// The last finished skill run: `skill`, `attempt`, `done_reason` (`effects`,
+    /// `policy`, `timeout`, `stalled`), `effects_seen`, `robot_seconds`.
+    pub last_skill: Option<Value>,
 }
 
 impl Status {
@@ -97,6 +100,7 @@ impl Status {
             attempt: 0,
             phase: Phase::Starting,
             last: None,
+            last_skill: None,
         }
     }
 
@@ -121,6 +125,9 @@ impl Status {
         }
         if let Some(l) = &self.last {
             v.insert("last", l.clone());
+        }
+        if let Some(l) = &self.last_skill {
+            v.insert("last_skill", l.clone());
         }
         v
     }

@@ -74,10 +74,10 @@ const GOAL: [Place; 3] = [Place::Left, Place::Right, Place::Loading];
 async fn the_served_task_matches_the_in_process_one() {
     for seed in [1u64, 2] {
         // Two banks with the same seed: outcomes drawn in the same order.
-        let a = serve_sim_bank(OutcomeModel::default(), seed, any_port())
+        let a = serve_sim_bank(OutcomeModel::default(), seed, false, any_port())
             .await
             .unwrap();
-        let b = serve_sim_bank(OutcomeModel::default(), seed, any_port())
+        let b = serve_sim_bank(OutcomeModel::default(), seed, false, any_port())
             .await
             .unwrap();
         let served = serve(&a).await;
@@ -146,7 +146,7 @@ fn frame(index: i64) -> Value {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn faults_end_clearly_and_the_server_keeps_serving() {
-    let skills = serve_sim_bank(OutcomeModel::perfect(), 3, any_port())
+    let skills = serve_sim_bank(OutcomeModel::perfect(), 3, false, any_port())
         .await
         .unwrap();
     let served = serve(&skills).await;

@@ -79,7 +79,7 @@ fn phase(v: &Value) -> Option<&str> {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn replies_name_the_task_and_restart_starts_it_over() {
-    let skills = serve_sim_bank(OutcomeModel::perfect(), 3, any_port())
+    let skills = serve_sim_bank(OutcomeModel::perfect(), 3, false, any_port())
         .await
         .unwrap();
     let served = serve(&skills, 600.0).await;
@@ -173,7 +173,7 @@ async fn replies_name_the_task_and_restart_starts_it_over() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_task_past_its_time_ends_and_only_restart_starts_another() {
-    let skills = serve_sim_bank(OutcomeModel::perfect(), 3, any_port())
+    let skills = serve_sim_bank(OutcomeModel::perfect(), 3, false, any_port())
         .await
         .unwrap();
     let served = serve(&skills, 1.0).await;

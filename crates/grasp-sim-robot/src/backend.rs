@@ -6,6 +6,11 @@
 //! (default: the paper's Table III), plans the motion (on tokio's blocking pool, at
 //! most [`grasp_sim::skills::MAX_PLAN_ROWS`] rows), then serves it chunk by chunk;
 //! the last chunk says done (`completed`). The bank enforces the step and time limits.
+//!
+//! With the skill's backend option `never_done = true` (`backend = { kind = "sim",
+//! never_done = true }`) a run never says done: once its motion is over it holds the
+//! last pose, chunk after chunk, as a VLA policy does (SmolVLA, pi0, ACT never say
+//! done), so the orchestrator must end it on its effects, a stall or the time limit.
 //! With the observation's optional `target` entry (the box of the instance the
 //! orchestrator bound the action to), a pick goes for the object of its class nearest
 //! that box: with two knives, the one the action means.
@@ -40,6 +45,7 @@ impl SimBackend {
 
 struct SimSession {
     skill: String,
+    never_done: bool,
     outcomes: OutcomeModel,
     rng: SimRng,
     plan: Option<Vec<[f32; 6]>>,
@@ -58,6 +64,7 @@ impl Backend for SimBackend {
                     message: format!("the sim backend knows pick_<fork|knife|spoon> and place_<left|right|inside>, not {:?}", skill.name),
                 });
             }
+            let never_done = never_done(skill)?;
             let run = self.runs.fetch_add(1, Ordering::Relaxed);
             let rng = SimRng::stream(
                 self.seed ^ run.wrapping_mul(0x9E37_79B9_7F4A_7C15),
@@ -65,6 +72,7 @@ impl Backend for SimBackend {
             );
             Ok(Box::new(SimSession {
                 skill: skill.name.clone(),
+                never_done,
                 outcomes: self.outcomes.clone(),
                 rng,
                 plan: None,
@@ -107,6 +115,14 @@ impl Session for SimSession {
                 self.plan = Some(rows);
             }
             let plan = self.plan.as_ref().expect("planned");
+            if self.never_done && self.next >= plan.len() {
+                // The motion is over: hold its last pose (the rest pose if it had none).
+                let last = plan.last().copied().unwrap_or_default();
+                let chunk: Vec<f32> = std::iter::repeat_n(last, HORIZON).flatten().collect();
+                let actions = NdArray::from_slice(vec![HORIZON, 6], &chunk)
+                    .map_err(|e| BackendError::Policy(e.to_string()))?;
+                return Ok(Step::actions(actions));
+            }
             let end = (self.next + HORIZON).min(plan.len());
             let chunk: Vec<f32> = plan[self.next..end].iter().flatten().copied().collect();
             let rows = end - self.next;
@@ -114,11 +130,25 @@ impl Session for SimSession {
             let actions = NdArray::from_slice(vec![rows, 6], &chunk)
                 .map_err(|e| BackendError::Policy(e.to_string()))?;
             let mut step = Step::actions(actions);
-            if self.next >= plan.len() {
+            if self.next >= plan.len() && !self.never_done {
                 step.done = Some("completed".into());
             }
             Ok(step)
         })
+    }
+}
+
+/// The backend options a `sim` skill may have: `never_done` (module docs).
+pub const OPTIONS: &[&str] = &["never_done"];
+
+/// The skill's `never_done` option (false when absent).
+fn never_done(skill: &SkillSpec) -> Result<bool, BackendError> {
+    match skill.backend.options.get("never_done") {
+        None => Ok(false),
+        Some(v) => v.as_bool().ok_or_else(|| BackendError::Config {
+            field: "never_done".into(),
+            message: format!("must be true or false, got {v}"),
+        }),
     }
 }
 

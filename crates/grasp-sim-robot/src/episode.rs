@@ -13,18 +13,26 @@ use std::net::SocketAddr;
 use std::sync::Arc;
 
 /// A bank serving the dinner-table skills (shipped with the bank) with the `sim`
-/// backend.
+/// backend; with `never_done`, skills that never say done (as VLA policies), which
+/// the orchestrator ends on their effects.
 ///
 /// # Errors
 ///
 /// [`BankError`] when the shipped registry does not read or the bank cannot be built.
-pub async fn sim_bank(outcomes: OutcomeModel, seed: u64) -> Result<Bank, BankError> {
+pub async fn sim_bank(
+    outcomes: OutcomeModel,
+    seed: u64,
+    never_done: bool,
+) -> Result<Bank, BankError> {
     let registry = Registry::from_toml_str(grasp_bank::DINNER_SKILLS).map_err(BankError::from)?;
     let backend = SimBackend::new(outcomes, seed);
     let mut b = Bank::builder();
     for s in registry.skills() {
         let mut spec = s.clone();
         spec.backend = BackendSpec::kind("sim");
+        if never_done {
+            spec.backend = spec.backend.with("never_done", true);
+        }
         b = b.skill(spec, backend.clone());
     }
     b.build().await
@@ -41,7 +49,8 @@ pub enum SimBankError {
     Server(#[from] grasp_openpi::ServerError),
 }
 
-/// Starts a sim bank's server on `addr` (port 0: any free port).
+/// Starts a sim bank's server on `addr` (port 0: any free port); `never_done` as in
+/// [`sim_bank`].
 ///
 /// # Errors
 ///
@@ -51,9 +60,10 @@ pub enum SimBankError {
 pub async fn serve_sim_bank(
     outcomes: OutcomeModel,
     seed: u64,
+    never_done: bool,
     addr: SocketAddr,
 ) -> Result<ServerHandle, SimBankError> {
-    let bank = Arc::new(sim_bank(outcomes, seed).await?);
+    let bank = Arc::new(sim_bank(outcomes, seed, never_done).await?);
     let server = Server::bind(
         bank,
         ServerConfig {

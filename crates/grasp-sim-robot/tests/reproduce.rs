@@ -4,7 +4,7 @@
 
 use grasp_core::LayerTable;
 use grasp_learn::{ActionModel, LearnConfig, Learner};
-use grasp_orchestrator::{ActionOutcome, RunConfig, TaskAction};
+use grasp_orchestrator::{ActionOutcome, DoneReason, RunConfig, TaskAction};
 use grasp_sim::skills::OutcomeModel;
 use grasp_sim::{DinnerConfig, GroundTruth, ScenarioConfig, WorldConfig};
 use grasp_sim_robot::episode::{
@@ -29,7 +29,7 @@ fn learn(seed: u64, actions: usize) -> (Vec<TaskAction>, GroundTruth) {
 }
 
 async fn bank(outcomes: OutcomeModel) -> (grasp_openpi::ServerHandle, String) {
-    let h = serve_sim_bank(outcomes, 7, SocketAddr::from(([127, 0, 0, 1], 0)))
+    let h = serve_sim_bank(outcomes, 7, false, SocketAddr::from(([127, 0, 0, 1], 0)))
         .await
         .unwrap();
     let url = format!("ws://{}", h.local_addr());
@@ -233,4 +233,92 @@ async fn two_knives_each_action_acts_on_its_own_knife() {
     assert_eq!(knives.len(), 2);
     assert!(knives.iter().any(|(_, p)| *p == Some(Inside)));
     assert!(knives.iter().any(|(_, p)| *p == Some(Left)));
+}
+
+async fn never_done_bank(outcomes: OutcomeModel) -> (grasp_openpi::ServerHandle, String) {
+    let h = serve_sim_bank(outcomes, 7, true, SocketAddr::from(([127, 0, 0, 1], 0)))
+        .await
+        .unwrap();
+    let url = format!("ws://{}", h.local_addr());
+    (h, url)
+}
+
+/// Skills that never say done (as VLA policies) are ended on their effects: the
+/// demonstration is reproduced, every run ends as `effects`, none runs to its limit.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn skills_that_never_say_done_end_on_their_effects() {
+    let (_h, url) = never_done_bank(OutcomeModel::perfect()).await;
+    for seed in [1u64, 2] {
+        let (actions, truth) = learn(seed, 3);
+        let e = reproduce(
+            &actions,
+            final_places(&truth),
+            WorldConfig::default(),
+            seed,
+            &url,
+            RunConfig {
+                retries: 0,
+                ..Default::default()
+            },
+        )
+        .await
+        .unwrap();
+        assert!(e.task_success, "seed {seed}: {:?}", e.places);
+        for a in &e.run.actions {
+            assert_eq!(a.outcome, ActionOutcome::Done, "seed {seed}: {a:#?}");
+            for c in &a.calls {
+                assert_eq!(c.done_reason, DoneReason::Effects, "seed {seed}: {c:?}");
+                assert!(c.bank_reason.is_none(), "{c:?}");
+                assert!(c.robot_seconds < 10.0, "{c:?}");
+            }
+        }
+    }
+}
+
+/// A never-done skill whose grasp misses holds still afterwards: the run ends as
+/// `stalled` after `stall_seconds` of robot time, long before its 60 s limit; with
+/// stalls off (`stall_seconds` past the limit) it ends as `timeout` at the limit,
+/// counted in the robot's time.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_skill_that_stops_changing_the_scene_ends_as_stalled_else_at_its_time_limit() {
+    let mut outcomes = OutcomeModel::perfect();
+    outcomes.success.insert("pick_fork".into(), 0.0);
+    let (_h, url) = never_done_bank(outcomes).await;
+    let (seed, (actions, truth)) = (0u64..)
+        .map(|s| (s, learn(s, 1)))
+        .find(|(_, (a, _))| {
+            a.iter()
+                .any(|a| a.trigger.object().is_some_and(|o| o.starts_with("fork")))
+        })
+        .unwrap();
+    let run = |config: RunConfig| {
+        let (actions, url) = (actions.clone(), url.clone());
+        let goal = final_places(&truth);
+        async move {
+            reproduce(&actions, goal, WorldConfig::default(), seed, &url, config)
+                .await
+                .unwrap()
+        }
+    };
+    let e = run(RunConfig {
+        retries: 0,
+        stall_seconds: 3.0,
+        ..Default::default()
+    })
+    .await;
+    let c = &e.run.actions[0].calls[0];
+    assert_eq!(c.skill, "pick_fork");
+    assert_eq!(c.done_reason, DoneReason::Stalled, "{c:?}");
+    assert!(c.robot_seconds >= 3.0 && c.robot_seconds < 15.0, "{c:?}");
+    assert!(!c.effects_seen);
+    let e = run(RunConfig {
+        retries: 0,
+        stall_seconds: 1e9,
+        ..Default::default()
+    })
+    .await;
+    let c = &e.run.actions[0].calls[0];
+    assert_eq!(c.done_reason, DoneReason::Timeout, "{c:?}");
+    // The shipped skills' limit is 60 s; chunks are 50 steps (1.7 s at 30 Hz).
+    assert!(c.robot_seconds >= 60.0 && c.robot_seconds < 62.0, "{c:?}");
 }

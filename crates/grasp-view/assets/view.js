@@ -300,6 +300,12 @@
     const m = (a.pw[0] + a.ew[1]) / 2, half = Math.max(v1 - v0, 1) / 2;
     if (a.pw[0] < v0 || a.ew[1] > v1) setView(m - half, m + half); else draw();
   }
+  // How a skill run ended: `effects`, `policy`, `timeout` or `stalled`, and the bank's
+  // own word when it said done.
+  function ended(c) {
+    const why = c.done_reason || '?';
+    return c.bank_reason && c.bank_reason !== why ? `ended: ${why} (bank: ${c.bank_reason})` : `ended: ${why}`;
+  }
   function runDetails(r, parent) {
     const d = html('div', null, 'run', parent);
     html('h4', 'Phase II', null, d);
@@ -310,7 +316,7 @@
     html('div', `${o}; ${r.attempts} attempt(s); plan ${r.plan.join(', ') || '(none)'}`, 'outcome', d);
     const ul = html('ul', null, 'calls', d);
     for (const c of r.calls) {
-      html('li', `try ${c.attempt + 1}: ${c.skill}, ${c.steps} steps, ${c.done_reason || '?'}, effects ${c.effects_seen ? 'seen' : 'not seen'}`, null, ul);
+      html('li', `try ${c.attempt + 1}: ${c.skill}, ${c.steps} steps, ${ended(c)}, effects ${c.effects_seen ? 'seen' : 'not seen'}`, null, ul);
     }
   }
   function markSchema(name, list) {
@@ -427,7 +433,7 @@
         const w = Math.max(1, c.steps) * k;
         const r = svg('rect', { class: 'call ' + (c.effects_seen ? 'ok' : 'bad'), x, y: 22, width: Math.max(1, w - 1), height: 18, 'data-skill': c.skill }, g);
         r.addEventListener('click', () => showRun(a));
-        r.addEventListener('mousemove', (ev) => tip(ev, `${a.index + 1}. ${c.skill} (try ${c.attempt + 1})\n${c.steps} steps, ${c.done_reason || '?'}, effects ${c.effects_seen ? 'seen' : 'not seen'}`));
+        r.addEventListener('mousemove', (ev) => tip(ev, `${a.index + 1}. ${c.skill} (try ${c.attempt + 1})\n${c.steps} steps, ${ended(c)}, effects ${c.effects_seen ? 'seen' : 'not seen'}`));
         r.addEventListener('mouseleave', untip);
         if (w > 60) { const t = svg('text', { x: x + 3, y: 35, fill: '#fff' }, g); t.textContent = c.skill; }
         x += w;

@@ -3,12 +3,12 @@
 //! The layout is the wire's, read by clients in any language: each skill a map with
 //! `name`, `instruction`, `parameters` (maps `name`, `type`), `preconditions` and
 //! `effects` (maps `predicate`, `args`, `negated`, `pddl`), `backend` (the kind only:
-//! options may hold URLs and keys), `limits` (`max_steps`, `max_seconds`) and
-//! `action_dim`.
+//! options may hold URLs and keys), `limits` (`max_steps`, `max_seconds`),
+//! `until` (`effects`, `policy`, `both`) and `action_dim`.
 
 use grasp_domain::{Atom, Literal, TypedName};
 
-use super::{BackendSpec, SkillSpec};
+use super::{BackendSpec, SkillSpec, Until};
 use grasp_openpi::value::Value;
 
 /// The skills a bank's metadata map lists under `skills`, read back (module docs);
@@ -62,6 +62,7 @@ impl SkillSpec {
                     ("max_seconds", Value::Float(self.limits.max_seconds)),
                 ]),
             ),
+            ("until", Value::from(self.until.as_str())),
             ("action_dim", Value::Int(self.action_dim as i64)),
         ])
     }
@@ -103,6 +104,13 @@ impl SkillSpec {
             if let Some(x) = l.get("max_seconds").and_then(Value::as_f64) {
                 s.limits.max_seconds = x;
             }
+        }
+        if let Some(u) = v
+            .get("until")
+            .and_then(Value::as_str)
+            .and_then(Until::parse)
+        {
+            s.until = u;
         }
         if let Some(d) = v.get("action_dim").and_then(Value::as_i64) {
             s.action_dim = usize::try_from(d).unwrap_or(0);

@@ -24,7 +24,13 @@
 //! effects = ["right_of(?o, ?p)", "not holding(?h, ?o)"]
 //! backend = { kind = "openpi", url = "ws://127.0.0.1:8001" }
 //! limits = { max_seconds = 60 }
+//! until = "both"          # optional: "effects", "policy" or "both" (the default)
 //! ```
+//!
+//! `until` says what ends a run of the skill besides its limits ([`Until`]): the
+//! orchestrator watching its effects hold on the live scene graph (`effects`: for
+//! VLA policies, which never say done), the policy saying done (`policy`), or
+//! whichever comes first (`both`).
 //!
 //! Parameters are a PDDL typed list (`"?a ?b - type"`; a variable without a type is an
 //! `object`). Literals are written `pred(?x, ?y)` or in PDDL form `(pred ?x ?y)`,
@@ -75,6 +81,54 @@ impl Default for Limits {
     }
 }
 
+/// What ends a run of a skill besides its limits (the registry's `until`). The
+/// orchestrator watches the skill's effects on the live continuous scene graph after
+/// every action chunk; a run also ends when the robot stops changing the scene
+/// (stalled) and at its time limit, whatever this says.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Until {
+    /// When its effects hold on the live graph (refined over theta frames); a `done`
+    /// of the policy is ignored. For policies that never say done (SmolVLA, pi0, ACT).
+    Effects,
+    /// When the policy says done; the effects are checked afterwards (the paper's
+    /// orchestrator).
+    Policy,
+    /// Whichever comes first.
+    #[default]
+    Both,
+}
+
+impl Until {
+    /// The registry's word for it (`effects`, `policy`, `both`).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Until::Effects => "effects",
+            Until::Policy => "policy",
+            Until::Both => "both",
+        }
+    }
+
+    /// Reads the registry's word; `None` for another.
+    pub fn parse(word: &str) -> Option<Until> {
+        match word {
+            "effects" => Some(Until::Effects),
+            "policy" => Some(Until::Policy),
+            "both" => Some(Until::Both),
+            _ => None,
+        }
+    }
+
+    /// Whether a run ends as soon as its effects hold.
+    pub fn on_effects(self) -> bool {
+        matches!(self, Until::Effects | Until::Both)
+    }
+
+    /// Whether a run ends when the policy says done.
+    pub fn on_policy(self) -> bool {
+        matches!(self, Until::Policy | Until::Both)
+    }
+}
+
 /// Which backend runs a skill: a kind (`openpi`, `scripted`, `sim`, ...) and the
 /// kind's own options, checked by the factory registered for the kind
 /// (see [`crate::BankBuilder::factory`]).
@@ -119,6 +173,8 @@ pub struct SkillSpec {
     pub backend: BackendSpec,
     /// Per-run limits.
     pub limits: Limits,
+    /// What ends a run besides the limits.
+    pub until: Until,
     /// Width of an action chunk, used for the empty chunk of a reply that ends a run
     /// without calling the backend.
     pub action_dim: usize,
@@ -136,6 +192,7 @@ impl SkillSpec {
             effects: Vec::new(),
             backend: BackendSpec::kind("scripted"),
             limits: Limits::default(),
+            until: Until::default(),
             action_dim: 6,
         }
     }

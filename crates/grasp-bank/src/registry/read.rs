@@ -17,7 +17,7 @@ use serde::de::{self, Deserializer, MapAccess, SeqAccess, Visitor};
 use serde::Deserialize;
 
 use super::validate::{too_long, too_wide};
-use super::{BackendSpec, Limits, Registry, RegistryError, SkillSpec};
+use super::{BackendSpec, Limits, Registry, RegistryError, SkillSpec, Until};
 use crate::bounds::{number_text, MAX_ACTION_DIM, MAX_SECONDS};
 
 /// The whole file. Skills stay TOML until their name is known.
@@ -39,6 +39,8 @@ struct RawDefaults {
     max_seconds: Option<f64>,
     #[serde(default, deserialize_with = "action_width")]
     action_dim: Option<usize>,
+    #[serde(default, deserialize_with = "until")]
+    until: Option<Until>,
 }
 
 /// A skill's `limits`.
@@ -74,6 +76,8 @@ struct RawSkill {
     limits: RawLimits,
     #[serde(default, deserialize_with = "action_width")]
     action_dim: Option<usize>,
+    #[serde(default, deserialize_with = "until")]
+    until: Option<Until>,
 }
 
 type PathError = serde_path_to_error::Error<toml::de::Error>;
@@ -166,8 +170,19 @@ impl RawSkill {
             .action_dim
             .or(defaults.action_dim)
             .unwrap_or(s.action_dim);
+        s.until = self.until.or(defaults.until).unwrap_or_default();
         Ok(s)
     }
+}
+
+/// `until`: `"effects"`, `"policy"` or `"both"`.
+fn until<'de, D: Deserializer<'de>>(d: D) -> Result<Option<Until>, D::Error> {
+    let word = String::deserialize(d)?;
+    Until::parse(&word).map(Some).ok_or_else(|| {
+        de::Error::custom(format!(
+            "must be \"effects\", \"policy\" or \"both\", got {word:?}"
+        ))
+    })
 }
 
 /// An integer of at least 1 (counts and widths).
@@ -337,6 +352,38 @@ mod tests {
 
     fn err_of(toml_text: &str) -> String {
         Registry::from_toml_str(toml_text).unwrap_err().to_string()
+    }
+
+    #[test]
+    fn until_comes_from_the_skill_else_the_defaults_else_both() {
+        let skill = |name: &str, extra: &str| {
+            format!("[[skill]]\nname = \"{name}\"\ninstruction = \"do {name}\"\nbackend = \"scripted\"\n{extra}")
+        };
+        let text = format!(
+            "[defaults]\nuntil = \"effects\"\n{}{}",
+            skill("a", ""),
+            skill("b", "until = \"policy\"\n")
+        );
+        let r = Registry::from_toml_str(&text).unwrap();
+        assert_eq!(r.get("a").unwrap().until, Until::Effects);
+        assert_eq!(r.get("b").unwrap().until, Until::Policy);
+        let r = Registry::from_toml_str(&skill("c", "")).unwrap();
+        assert_eq!(r.get("c").unwrap().until, Until::Both);
+        // The metadata a client reads carries it.
+        let back = SkillSpec::from_value(&r.get("c").unwrap().to_value()).unwrap();
+        assert_eq!(back.until, Until::Both);
+        let spec = Registry::from_toml_str(&text)
+            .unwrap()
+            .into_skills()
+            .remove(1);
+        assert_eq!(
+            SkillSpec::from_value(&spec.to_value()).unwrap().until,
+            Until::Policy
+        );
+        assert_eq!(
+            err_of(&skill("d", "until = \"done\"\n")),
+            "skill \"d\": until: must be \"effects\", \"policy\" or \"both\", got \"done\""
+        );
     }
 
     #[test]

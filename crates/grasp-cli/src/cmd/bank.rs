@@ -91,7 +91,7 @@ fn serve(a: ServeArgs) -> Result<()> {
             let sim = sim.clone();
             b = b
                 .factory("sim", move |spec| {
-                    grasp_bank::backend::check_keys(spec, &[])?;
+                    grasp_bank::backend::check_keys(spec, grasp_sim_robot::backend::OPTIONS)?;
                     Ok(sim.clone())
                 })
                 .registry(registry);

@@ -313,6 +313,12 @@ pub struct Table4Args {
     /// The table's movable objects, left to right, comma-separated: 1 to 4 of fork, knife, spoon, a class possibly twice (`fork,knife,knife,spoon`) [default: fork,knife,spoon]. Adds a column: actions executed on the wrong instance, of the actions run.
     #[arg(long, value_delimiter = ',')]
     pub objects: Option<Vec<String>>,
+    /// The simulated skills never say done, as VLA policies (SmolVLA, pi0, ACT) do not:
+    /// once their motion is over they hold still, and the orchestrator must end each
+    /// run on its effects (or a stall, or the time limit). Compare with the table
+    /// without it: task success and robot time per episode.
+    #[arg(long)]
+    pub never_done: bool,
 }
 
 /// `--objects`, checked.
@@ -341,8 +347,12 @@ fn table4(a: Table4Args) -> Result<()> {
         jobs: a.jobs,
         perfect_skills: a.perfect_skills,
         objects: objects_arg(&a.objects)?,
+        never_done: a.never_done,
     };
     println!("Phase II in simulation: {} episodes per row, skill success pick knife 0.8 / fork 0.6 / spoon 0.7, place 1.0", a.episodes);
+    if a.never_done {
+        println!("skills never say done: each run ends on its effects, a stall or its time limit");
+    }
     if let Some(o) = &cfg.objects {
         println!("objects on the table: {}", o.join(", "));
     }
@@ -352,12 +362,14 @@ fn table4(a: Table4Args) -> Result<()> {
         String::new()
     };
     println!(
-        "{:>7} {:>8} {:>22} {:>22} {:>11} {:>10} {:>11} {:>8}{wrong_head}",
+        "{:>7} {:>8} {:>22} {:>22} {:>11} {:>10} {:>22} {:>10} {:>11} {:>8}{wrong_head}",
         "skills",
         "retries",
         "action acc. [95% CI]",
         "task success [95% CI]",
         "skill calls",
+        "robot s",
+        "ended eff/pol/out/stl",
         "paper acc",
         "paper succ",
         "full FT"
@@ -396,11 +408,14 @@ fn table4(a: Table4Args) -> Result<()> {
         } else {
             String::new()
         };
+        let e = r.ended;
+        let ended = format!("{}/{}/{}/{}", e.effects, e.policy, e.timeout, e.stalled);
         println!(
-            "{n:>7} {retries:>8} {:>8.3} [{alo:.2}, {ahi:.2}] {:>8.3} [{slo:.2}, {shi:.2}] {:>11.1} {pa:>10} {ps:>11} {pf:>8}{wrong}",
+            "{n:>7} {retries:>8} {:>8.3} [{alo:.2}, {ahi:.2}] {:>8.3} [{slo:.2}, {shi:.2}] {:>11.1} {:>10.1} {ended:>22} {pa:>10} {ps:>11} {pf:>8}{wrong}",
             r.action_accuracy(),
             r.success_rate(),
-            r.calls_per_episode()
+            r.calls_per_episode(),
+            r.robot_seconds_per_episode()
         );
     })?;
     eprintln!("({:.1} s)", started.elapsed().as_secs_f64());

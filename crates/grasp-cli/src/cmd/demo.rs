@@ -185,6 +185,7 @@ fn reproduce(
         let handle = grasp_sim_robot::episode::serve_sim_bank(
             outcomes,
             a.seed,
+            false,
             std::net::SocketAddr::from(([127, 0, 0, 1], 0)),
         )
         .await
@@ -262,6 +263,7 @@ fn reproduce_served(
         let skills = grasp_sim_robot::episode::serve_sim_bank(
             outcomes,
             a.seed,
+            false,
             std::net::SocketAddr::from(([127, 0, 0, 1], 0)),
         )
         .await

@@ -116,7 +116,7 @@ async fn skills_bank(a: &Args, path: &std::path::Path) -> Result<grasp_openpi::S
     } else {
         b = b
             .factory("sim", move |spec| {
-                grasp_bank::backend::check_keys(spec, &[])?;
+                grasp_bank::backend::check_keys(spec, grasp_sim_robot::backend::OPTIONS)?;
                 Ok(sim.clone())
             })
             .registry(registry);

@@ -22,6 +22,31 @@ pub(crate) struct Scene<'a> {
     recent: u64,
 }
 
+/// The live scene as the stall check sees it ([`Scene::fingerprint`]).
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct Fingerprint {
+    state: Vec<Atom>,
+    /// The box centres of the live agents (else of every live node), by id.
+    centres: Vec<(NodeId, (f64, f64))>,
+}
+
+impl Fingerprint {
+    /// Whether `now` differs from this: another refined relation, or a node in both
+    /// whose centre moved more than `pixels` (a node that comes or goes, such as a
+    /// false detection, is no change).
+    pub(crate) fn changed(&self, now: &Fingerprint, pixels: f64) -> bool {
+        self.state != now.state
+            || self.centres.iter().any(|(id, a)| {
+                now.centres
+                    .binary_search_by_key(id, |c| c.0)
+                    .is_ok_and(|i| {
+                        let b = now.centres[i].1;
+                        (a.0 - b.0).hypot(a.1 - b.1) > pixels
+                    })
+            })
+    }
+}
+
 impl<'a> Scene<'a> {
     /// The graph of the robot's perception, its names in `vocab`, at `fps` frames a
     /// second.
@@ -140,6 +165,34 @@ impl<'a> Scene<'a> {
             .collect();
         v.sort();
         v
+    }
+
+    /// What the stall check compares ([`Fingerprint`]): the refined relations among
+    /// the live objects and where each live agent is (every live object when no agent
+    /// is in view).
+    pub(crate) fn fingerprint(&self) -> Fingerprint {
+        let live: Vec<&grasp_graph::NodeState> = match self.graph.frame() {
+            Some(now) => self
+                .graph
+                .nodes()
+                .filter(|n| now - n.last_frame <= self.recent)
+                .collect(),
+            None => Vec::new(),
+        };
+        let agents = live.iter().any(|n| self.graph.is_agent(n.id));
+        let mut centres: Vec<(NodeId, (f64, f64))> = live
+            .iter()
+            .filter(|n| !agents || self.graph.is_agent(n.id))
+            .map(|n| {
+                let b = n.bbox;
+                (n.id, ((b.x1 + b.x2) / 2.0, (b.y1 + b.y2) / 2.0))
+            })
+            .collect();
+        centres.sort_by_key(|c| c.0);
+        Fingerprint {
+            state: self.state(),
+            centres,
+        }
     }
 
     /// The refined topological relations among the objects seen in the last second.
@@ -315,5 +368,28 @@ pub(crate) mod tests {
         assert_eq!(s.candidates(Some("knife")), [(3, 4)]);
         assert_eq!(s.centre(4), Some((110.0, 120.0)));
         assert!(s.objects().iter().all(|o| o.2 != 7));
+    }
+
+    #[test]
+    fn a_fingerprint_changes_with_a_relation_or_a_move_past_the_pixels_not_a_new_node() {
+        let at = |centres: &[(NodeId, (f64, f64))], state: &[Atom]| Fingerprint {
+            state: state.to_vec(),
+            centres: centres.to_vec(),
+        };
+        let a = at(&[(1, (10.0, 10.0)), (5, (50.0, 50.0))], &[]);
+        // Jitter below the pixels, a node that came or went: no change.
+        assert!(!a.changed(&at(&[(1, (13.0, 14.0)), (5, (50.0, 50.0))], &[]), 8.0));
+        assert!(!a.changed(&at(&[(1, (10.0, 10.0))], &[]), 8.0));
+        assert!(!a.changed(
+            &at(
+                &[(1, (10.0, 10.0)), (5, (50.0, 50.0)), (9, (0.0, 0.0))],
+                &[]
+            ),
+            8.0
+        ));
+        // A move past them, a relation that changed: a change.
+        assert!(a.changed(&at(&[(1, (19.0, 10.0)), (5, (50.0, 50.0))], &[]), 8.0));
+        let on = Atom::new("right_of", vec!["knife_4".into(), "plate_2".into()]);
+        assert!(a.changed(&at(&[(1, (10.0, 10.0)), (5, (50.0, 50.0))], &[on]), 8.0));
     }
 }

@@ -13,8 +13,15 @@
 //!    the robot's perception with the same Phase I stack (tracking, QSR, refinement).
 //!    The paper skips an action whose preconditions fail; so does this, after
 //!    watching for up to [`RunConfig::precondition_wait`] control steps.
-//! 3. **Call** each skill through the bank until it says done, executing its action
-//!    chunks, then let perception settle and **check its effects** on the live graph.
+//! 3. **Call** each skill through the bank, executing its action chunks and watching
+//!    its **effects** on the live graph after every chunk: a run ends once its
+//!    effects hold (refined over theta frames, and held for
+//!    [`RunConfig::effects_hold_seconds`]: a pick ends when `holding` holds),
+//!    when the policy says done, when the robot stops changing the scene
+//!    ([`RunConfig::stall_seconds`]), or at the skill's time limit in the robot's time
+//!    (its frames' `t`); the registry's `until` ([`grasp_bank::Until`]) says whether
+//!    effects, the policy's done or both end it. Each run's end is its
+//!    [`DoneReason`]. Then perception settles and the effects are checked again.
 //!    Going past the paper (its Discussion, section V, proposes it): when effects
 //!    are missing the action is attempted again, up to [`RunConfig::retries`] times
 //!    (default 2; 0 is the paper's behaviour); skills whose effects already hold are
@@ -67,6 +74,20 @@ pub struct RunConfig {
     /// state yet: a missed detection, refinement's theta frames); default 30, checked
     /// every 5 steps.
     pub precondition_wait: usize,
+    /// A skill run ends as `stalled` when the live scene graph has not changed for this
+    /// many seconds of robot time: no refined relation changed and no live agent's
+    /// box (every live object's when no agent is in view) moved more than
+    /// [`STALL_PIXELS`]; default 5. A policy that stopped moving
+    /// (or holds still after a failed grasp) is then not left to run to its time
+    /// limit.
+    pub stall_seconds: f64,
+    /// A skill run ends on its effects once they have held on the live graph at
+    /// every check (after each action chunk) for this many seconds of robot time;
+    /// default 1. State refinement confirms a relation after theta frames, but a
+    /// gripper over an object overlaps it before it closes: from boxes alone,
+    /// `holding` holds a moment before the grasp does, and a pick cut there drops
+    /// the object. 0 ends the run at the first check that sees them.
+    pub effects_hold_seconds: f64,
     /// The perception stack of the live continuous scene graph: Phase I's
     /// parameters (tracking, QSR, state refinement), default
     /// [`LearnConfig::default`].
@@ -80,6 +101,8 @@ impl Default for RunConfig {
             settle_frames: 12,
             max_calls_per_skill: 200,
             precondition_wait: 30,
+            stall_seconds: 5.0,
+            effects_hold_seconds: 1.0,
             perception: LearnConfig::default(),
         }
     }
@@ -100,7 +123,45 @@ pub enum RunError {
     Env(String),
 }
 
-/// One call of a skill (one run, until it said done).
+/// How far (pixels) a live agent's box centre must move for the scene to count as
+/// changed ([`RunConfig::stall_seconds`]): well past a detector's jitter (a few
+/// pixels), well below an arm's motion over a chunk.
+pub const STALL_PIXELS: f64 = 8.0;
+
+/// Why a skill run ended (serialized `effects`, `policy`, `timeout`, `stalled`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DoneReason {
+    /// Its effects held on the live graph.
+    Effects,
+    /// The policy said done (or sent no actions).
+    Policy,
+    /// Its time limit (robot time) or step limit, or the orchestrator's bound on
+    /// calls.
+    Timeout,
+    /// The scene did not change for [`RunConfig::stall_seconds`].
+    Stalled,
+}
+
+impl DoneReason {
+    /// Its word (`effects`, `policy`, `timeout`, `stalled`).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            DoneReason::Effects => "effects",
+            DoneReason::Policy => "policy",
+            DoneReason::Timeout => "timeout",
+            DoneReason::Stalled => "stalled",
+        }
+    }
+}
+
+impl std::fmt::Display for DoneReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// One run of a skill, from its first call to its end ([`DoneReason`]).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct SkillCall {
     /// The skill's name in the policy bank (`pick_knife`).
@@ -112,10 +173,15 @@ pub struct SkillCall {
     pub calls: usize,
     /// Control steps executed.
     pub steps: usize,
-    /// Why the bank ended the run (`completed`, `step_limit`, `time_limit`...).
-    pub done_reason: Option<String>,
+    /// Why the run ended.
+    pub done_reason: DoneReason,
+    /// The bank's own reason when its last reply said done (`completed`,
+    /// `step_limit`, `time_limit`, a backend's word).
+    pub bank_reason: Option<String>,
     /// The skill's effects held on the live graph afterwards.
     pub effects_seen: bool,
+    /// Robot time of the run (its frames' `t`, settling excluded), in seconds.
+    pub robot_seconds: f64,
     /// Wall time of the run, settling included, in seconds.
     pub seconds: f64,
 }

@@ -4,9 +4,13 @@
 //! done, check its effects, retry.
 
 use super::binding::Bindings;
+use super::check::Fingerprint;
 use super::check::Scene;
 use super::select::{plan, BoundSkill};
-use super::{ActionOutcome, ActionResult, RunConfig, RunError, RunResult, SkillCall};
+use super::{
+    ActionOutcome, ActionResult, DoneReason, RunConfig, RunError, RunResult, SkillCall,
+    STALL_PIXELS,
+};
 use crate::env::{AsyncEnvironment, SkillTarget};
 use crate::task::TaskAction;
 use grasp_bank::{ClientSkills, SkillSpec};
@@ -27,6 +31,8 @@ pub struct Orchestrator<E: AsyncEnvironment> {
     live: Learner,
     vocab: Vocab,
     steps: u64,
+    /// The latest frame time seen (the robot's clock).
+    robot_t: f64,
     /// The action's objects bound to live nodes, kept across actions.
     binding: Bindings,
 }
@@ -53,6 +59,7 @@ impl<E: AsyncEnvironment> Orchestrator<E> {
             live,
             vocab,
             steps: 0,
+            robot_t: 0.0,
             binding: Bindings::default(),
         };
         let frames = o.env.hold(o.config.settle_frames.max(1)).await;
@@ -76,6 +83,9 @@ impl<E: AsyncEnvironment> Orchestrator<E> {
     fn perceive(&mut self, frames: Vec<grasp_core::Frame>) -> Result<(), RunError> {
         for f in frames {
             self.steps += 1;
+            if f.t.is_finite() && f.t > self.robot_t {
+                self.robot_t = f.t;
+            }
             self.live.push(f, &mut self.vocab)?;
         }
         Ok(())
@@ -118,7 +128,27 @@ impl<E: AsyncEnvironment> Orchestrator<E> {
         self.binding.target(&self.scene(), index, skill, action)
     }
 
-    /// Runs one skill until the bank says done; then lets perception settle.
+    /// Robot time since `since` (a [`Clock`] read at the run's start): the frames' `t`
+    /// when they advance, else the control steps over the frame rate.
+    fn robot_seconds(&self, since: Clock) -> f64 {
+        let dt = self.robot_t - since.t;
+        if dt > 0.0 {
+            dt
+        } else {
+            (self.steps - since.steps) as f64 / self.env.fps().max(f64::MIN_POSITIVE)
+        }
+    }
+
+    /// The robot's clock now.
+    fn clock(&self) -> Clock {
+        Clock {
+            t: self.robot_t,
+            steps: self.steps,
+        }
+    }
+
+    /// Runs one skill until it ends ([`DoneReason`]: its effects hold, the policy says
+    /// done, the scene stalls, its time limit); then lets perception settle.
     async fn call(
         &mut self,
         skill: &BoundSkill,
@@ -132,15 +162,27 @@ impl<E: AsyncEnvironment> Orchestrator<E> {
             attempt,
             calls: 0,
             steps: 0,
-            done_reason: None,
+            done_reason: DoneReason::Timeout,
+            bank_reason: None,
             effects_seen: false,
+            robot_seconds: 0.0,
             seconds: 0.0,
         };
         self.env.skill_started(&skill.spec.name, attempt);
         if let Some(t) = self.target(index, &skill.spec.name, action) {
             self.env.skill_target(&t);
         }
-        while call.calls < self.config.max_calls_per_skill {
+        let until = skill.spec.until;
+        let limit = skill.spec.limits.max_seconds;
+        let start = self.clock();
+        let mut stall = Stall::new(self.scene().fingerprint(), 0.0);
+        // Robot time since which the effects have held at every check.
+        let mut held_since: Option<f64> = None;
+        loop {
+            if call.calls >= self.config.max_calls_per_skill {
+                call.done_reason = DoneReason::Timeout;
+                break;
+            }
             let mut obs = self.env.observe().to_value();
             obs.insert("skill", Value::from(skill.spec.name.as_str()));
             obs.insert("prompt", Value::from(skill.spec.instruction.as_str()));
@@ -150,17 +192,53 @@ impl<E: AsyncEnvironment> Orchestrator<E> {
             if call.calls == 0 {
                 obs.insert("restart", Value::Bool(true));
             }
+            obs.insert("robot_seconds", Value::Float(self.robot_seconds(start)));
             let reply = self.client.infer(&obs).await?;
             call.calls += 1;
             let rows = chunk_rows(&reply.actions);
             call.steps += rows.len();
             let frames = self.env.act(&rows).await;
             self.perceive(frames)?;
-            if reply.done || rows.is_empty() {
-                call.done_reason = reply.done_reason.clone();
+            let now = self.robot_seconds(start);
+            if until.on_effects() && self.unmet(&skill.effects, action).is_empty() {
+                let since = *held_since.get_or_insert(now);
+                if now - since >= self.config.effects_hold_seconds {
+                    call.done_reason = DoneReason::Effects;
+                    break;
+                }
+            } else {
+                held_since = None;
+            }
+            if reply.done {
+                call.bank_reason = reply.done_reason.clone();
+                // The bank's limits end the run whatever `until` says.
+                if matches!(
+                    reply.done_reason.as_deref(),
+                    Some("time_limit" | "step_limit")
+                ) {
+                    call.done_reason = DoneReason::Timeout;
+                    break;
+                }
+                if until.on_policy() {
+                    call.done_reason = DoneReason::Policy;
+                    break;
+                }
+                // `until = "effects"`: the policy's done is not the end; its next
+                // request starts a new run of the skill in the bank.
+            } else if rows.is_empty() && until.on_policy() {
+                call.done_reason = DoneReason::Policy;
+                break;
+            }
+            if now >= limit {
+                call.done_reason = DoneReason::Timeout;
+                break;
+            }
+            if stall.still(self.scene().fingerprint(), now) >= self.config.stall_seconds {
+                call.done_reason = DoneReason::Stalled;
                 break;
             }
         }
+        call.robot_seconds = self.robot_seconds(start);
         let frames = self.env.hold(self.config.settle_frames).await;
         self.perceive(frames)?;
         call.seconds = started.elapsed().as_secs_f64();
@@ -247,6 +325,7 @@ impl<E: AsyncEnvironment> Orchestrator<E> {
                 match self.call(s, attempt, index, action).await {
                     Ok(mut c) => {
                         c.effects_seen = self.unmet(&s.effects, action).is_empty();
+                        self.env.skill_ended(&c);
                         let ok = c.effects_seen;
                         result.calls.push(c);
                         if !ok {
@@ -303,6 +382,37 @@ impl<E: AsyncEnvironment> Orchestrator<E> {
     /// The refined topological relations among the live objects, now.
     pub fn live_state(&self) -> Vec<Atom> {
         self.scene().state()
+    }
+}
+
+/// The robot's clock at a moment: its latest frame time and the control steps so far.
+#[derive(Debug, Clone, Copy)]
+struct Clock {
+    t: f64,
+    steps: u64,
+}
+
+/// When the live scene last changed, for [`RunConfig::stall_seconds`].
+struct Stall {
+    /// The scene at its last change.
+    at: Fingerprint,
+    /// Robot time of that change.
+    since: f64,
+}
+
+impl Stall {
+    fn new(at: Fingerprint, since: f64) -> Self {
+        Self { at, since }
+    }
+
+    /// Robot seconds the scene has stayed as it was at its last change, given the
+    /// scene `now` at robot time `t` (a change resets it).
+    fn still(&mut self, now: Fingerprint, t: f64) -> f64 {
+        if self.at.changed(&now, STALL_PIXELS) {
+            self.at = now;
+            self.since = t;
+        }
+        t - self.since
     }
 }
 
