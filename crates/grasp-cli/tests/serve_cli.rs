@@ -707,3 +707,143 @@ print(sum(r["outcome"] == "done" for r in results), "of", len(results), "done")
     let got = std::fs::read_to_string(dir.path().join("end.txt")).unwrap();
     assert_eq!(got.trim(), end, "{}", text(&o));
 }
+
+/// Connects a Rust openpi client to a served task and sends it `requests` until a reply
+/// carries actions: the server's metadata, and the phase and rows of the last reply (or
+/// the error that ended it).
+fn drive_until_acting(
+    port: u16,
+    requests: impl Iterator<Item = grasp_openpi::Value>,
+) -> (grasp_openpi::Value, Result<(String, usize), String>) {
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .unwrap();
+    rt.block_on(async {
+        let mut c = grasp_openpi::Client::connect(
+            &format!("ws://127.0.0.1:{port}"),
+            grasp_openpi::ClientConfig::default(),
+        )
+        .await
+        .unwrap();
+        let meta = c.metadata().clone();
+        let mut last = Err("no request".to_owned());
+        for obs in requests {
+            match c.infer(&obs).await {
+                Err(e) => return (meta, Err(e.to_string())),
+                Ok(r) => {
+                    let phase = r
+                        .rest
+                        .get("grasp")
+                        .and_then(|g| g.get("phase"))
+                        .and_then(grasp_openpi::Value::as_str)
+                        .unwrap_or("")
+                        .to_owned();
+                    let rows = r.actions.shape().first().copied().unwrap_or(0);
+                    last = Ok((phase, rows));
+                    if rows > 0 {
+                        break;
+                    }
+                }
+            }
+        }
+        (meta, last)
+    })
+}
+
+/// Issue 26 part 5: `grasp serve` perceives with the parameters `grasp learn` recorded
+/// in report.json (it used the defaults), `--config` overrides them, and the in-process
+/// skills bank takes messages as large as `--max-message-bytes` (it capped them at
+/// 2 MiB, so a 720p image failed every skill call).
+#[test]
+fn grasp_serve_perceives_as_grasp_learn_did_and_its_bank_takes_large_images() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path().to_str().unwrap();
+    let o = run(&["sim", "--out", d, "--seed", "4", "--actions", "2"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let o = run(&[
+        "learn",
+        &format!("{d}/frames.jsonl"),
+        "--out",
+        &format!("{d}/out"),
+        "--theta",
+        "5",
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let report = dir.path().join("out/report.json");
+    let theta = |meta: &grasp_openpi::Value| {
+        meta.get("perception")
+            .and_then(|p| p.get("theta"))
+            .and_then(grasp_openpi::Value::as_i64)
+    };
+    // A 1280x720 RGB image (2.7 MB) with each of the demonstration's first frames (the
+    // objects in their loading slots: the first action's pick runs), and the simulator's
+    // view for the sim skills.
+    let frames: Vec<serde_json::Value> = std::fs::read_to_string(dir.path().join("frames.jsonl"))
+        .unwrap()
+        .lines()
+        .filter(|l| !l.contains("\"header\""))
+        .take(200)
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let sim = serde_json::json!({"hand": [606.0, 280.0], "grip": false, "held": null,
+        "objects": {"fork": [260.0, 370.0], "knife": [320.0, 370.0], "spoon": [380.0, 370.0]}});
+    let requests = || {
+        let sim = json_value(&sim);
+        frames.iter().map(move |f| {
+            let img = grasp_openpi::NdArray::new(
+                grasp_openpi::DType::U8,
+                vec![720, 1280, 3],
+                vec![7u8; 720 * 1280 * 3],
+            )
+            .unwrap();
+            let state = grasp_openpi::NdArray::from_slice(vec![6], &[0f32; 6]).unwrap();
+            let mut o = grasp_openpi::Value::map([("observation/image", img.into())]);
+            o.insert("state", state.into());
+            o.insert("sim", sim.clone());
+            o.insert("grasp/frame", json_value(f));
+            o
+        })
+    };
+    {
+        let s = serve(
+            &report,
+            &["--perfect-skills", "--max-message-bytes", "8000000"],
+        );
+        let (meta, last) = drive_until_acting(s.port, requests());
+        assert_eq!(theta(&meta), Some(5), "{meta:?}");
+        let (phase, rows) = last.unwrap();
+        assert!(phase == "acting" && rows > 0, "{phase} {rows}");
+    }
+    let cfg = dir.path().join("perception.toml");
+    let o = run(&["learn", "--print-config", "--theta", "4"]);
+    assert!(o.status.success(), "{}", text(&o));
+    std::fs::write(&cfg, &o.stdout).unwrap();
+    let s = serve(
+        &report,
+        &["--perfect-skills", "--config", cfg.to_str().unwrap()],
+    );
+    let (meta, _) = drive_until_acting(s.port, std::iter::empty());
+    assert_eq!(theta(&meta), Some(4), "{meta:?}");
+}
+
+/// A JSON value as the wire's value (maps, arrays, numbers, strings).
+fn json_value(v: &serde_json::Value) -> grasp_openpi::Value {
+    use grasp_openpi::Value as V;
+    match v {
+        serde_json::Value::Null => V::Nil,
+        serde_json::Value::Bool(b) => V::Bool(*b),
+        serde_json::Value::Number(n) => match n.as_i64() {
+            Some(i) => V::Int(i),
+            None => V::Float(n.as_f64().unwrap()),
+        },
+        serde_json::Value::String(s) => V::from(s.as_str()),
+        serde_json::Value::Array(a) => V::Array(a.iter().map(json_value).collect()),
+        serde_json::Value::Object(m) => V::map(
+            m.iter()
+                .map(|(k, x)| (k.as_str(), json_value(x)))
+                .collect::<Vec<_>>(),
+        ),
+    }
+}

@@ -349,6 +349,7 @@ pub async fn task_policy_with(
         ("action_dim", Value::from(action_dim as i64)),
         ("action_horizon", Value::from(cfg.horizon as i64)),
         ("fps", Value::from(cfg.fps)),
+        ("perception", perception_value(&cfg.run.perception)),
         (
             "skill_bank",
             Value::Array(
@@ -725,6 +726,25 @@ async fn run_task(cfg: Arc<ServeConfig>, mut env: RobotEnv) -> Result<Value, Str
         ),
     );
     Ok(grasp)
+}
+
+/// The metadata's `perception` entry: what the live scene graph perceives with (the
+/// parameters `grasp learn` recorded, or `--config`'s): `agent_classes`, `alpha`,
+/// `theta`.
+fn perception_value(p: &grasp_orchestrator::LearnConfig) -> Value {
+    Value::map([
+        (
+            "agent_classes",
+            Value::Array(
+                p.agent_classes
+                    .iter()
+                    .map(|c| Value::from(c.as_str()))
+                    .collect(),
+            ),
+        ),
+        ("alpha", Value::Float(p.alpha)),
+        ("theta", Value::from(i64::from(p.graph.theta))),
+    ])
 }
 
 #[cfg(test)]

@@ -3,7 +3,7 @@
 use crate::BadInput;
 use anyhow::{anyhow, Context, Result};
 use grasp_openpi::{Client, ClientConfig};
-use grasp_orchestrator::{ActionOutcome, ActionResult, Orchestrator, RunConfig, TaskAction};
+use grasp_orchestrator::{ActionOutcome, ActionResult, Orchestrator, TaskAction};
 use grasp_sim::{GroundTruth, NoiseConfig, Place, WorldConfig};
 use grasp_sim_robot::episode::final_places;
 use grasp_sim_robot::SimEnv;
@@ -30,9 +30,55 @@ pub struct TaskArgs {
     /// Extra attempts of an action whose effects are missing (0 = the paper's orchestrator).
     #[arg(long, default_value_t = 2)]
     pub retries: u32,
+    /// Perception parameters of the live scene graph, a TOML file in the layout of `grasp learn
+    /// --print-config` (tracking, QSR, agent classes, theta). Default: those `grasp learn`
+    /// recorded in the report.json of --actions (so the robot's scene is perceived as the
+    /// demonstration was), else the defaults.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// A skill run ends as stalled when the scene has not changed for this many seconds of robot
+    /// time (no refined relation changed, no agent moved more than a few pixels).
+    #[arg(long, default_value_t = 5.0)]
+    pub stall_seconds: f64,
 }
 
 impl TaskArgs {
+    /// The orchestrator's parameters: --retries, --stall-seconds, and the perception of
+    /// [`TaskArgs::perception`].
+    pub fn run_config(&self) -> Result<grasp_orchestrator::RunConfig> {
+        if !(self.stall_seconds.is_finite()
+            && self.stall_seconds > 0.0
+            && self.stall_seconds <= grasp_bank::bounds::MAX_SECONDS)
+        {
+            return Err(BadInput(anyhow!(
+                "--stall-seconds {}: must be a positive number of seconds, at most a day",
+                self.stall_seconds
+            ))
+            .into());
+        }
+        Ok(grasp_orchestrator::RunConfig {
+            retries: self.retries,
+            stall_seconds: self.stall_seconds,
+            perception: self.perception()?,
+            ..grasp_orchestrator::RunConfig::default()
+        })
+    }
+
+    /// The live scene graph's perception: --config, else what `grasp learn` recorded in
+    /// the report of --actions (`extra.config`), else the defaults.
+    pub fn perception(&self) -> Result<grasp_orchestrator::LearnConfig> {
+        if let Some(p) = &self.config {
+            let text = std::fs::read_to_string(p)
+                .map_err(|e| BadInput(anyhow!("--config {}: {e}", p.display())))?;
+            return Ok(toml::from_str(&text)
+                .map_err(|e| BadInput(anyhow!("--config {}: {e}", p.display())))?);
+        }
+        match &self.actions {
+            Some(path) if path.as_os_str() != "-" => recorded_config(path),
+            _ => Ok(grasp_orchestrator::LearnConfig::default()),
+        }
+    }
+
     /// The task to serve, read whole: the actions of the file, or the goal with its
     /// domain (`grasp serve`).
     pub fn serve_task(&self) -> Result<grasp_serve::Task> {
@@ -304,6 +350,25 @@ pub(crate) fn read_actions(path: &std::path::Path) -> Result<Vec<TaskAction>> {
     Ok(out)
 }
 
+/// The perception parameters a report.json records under `extra.config`; the defaults
+/// for an action stream or a report without them.
+fn recorded_config(path: &std::path::Path) -> Result<grasp_orchestrator::LearnConfig> {
+    let label = path.display();
+    let text = std::fs::read_to_string(path).map_err(|e| BadInput(anyhow!("{label}: {e}")))?;
+    let Ok(v) = serde_json::from_str::<serde_json::Value>(text.trim_start_matches('\u{feff}'))
+    else {
+        return Ok(grasp_orchestrator::LearnConfig::default());
+    };
+    match v.pointer("/extra/config") {
+        None | Some(serde_json::Value::Null) => Ok(grasp_orchestrator::LearnConfig::default()),
+        Some(c) => Ok(serde_json::from_value(c.clone()).map_err(|e| {
+            BadInput(anyhow!(
+                "{label}: extra.config (the perception parameters grasp learn recorded): {e}; give --config to set them"
+            ))
+        })?),
+    }
+}
+
 /// Refuses an --out that cannot be written before any robot time is spent.
 fn check_out(out: &std::path::Path) -> Result<()> {
     let dir = out
@@ -336,15 +401,7 @@ async fn orchestrator(a: &Args, world: WorldConfig) -> Result<Orchestrator<SimEn
     )
     .await
     .with_context(|| format!("connecting to the policy bank at {}", a.bank))?;
-    Ok(Orchestrator::new(
-        env,
-        client,
-        RunConfig {
-            retries: a.task.retries,
-            ..RunConfig::default()
-        },
-    )
-    .await?)
+    Ok(Orchestrator::new(env, client, a.task.run_config()?).await?)
 }
 
 /// The goal's atoms, read from a problem file.

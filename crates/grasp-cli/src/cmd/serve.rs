@@ -4,7 +4,6 @@ use crate::BadInput;
 use anyhow::{anyhow, Context, Result};
 use grasp_bank::{Backend, BackendSpec, Bank, Registry};
 use grasp_openpi::{Server, ServerConfig};
-use grasp_orchestrator::RunConfig;
 use grasp_serve::{task_policy_with, ServeConfig, Task};
 use grasp_sim_robot::SimBackend;
 use std::net::SocketAddr;
@@ -102,7 +101,13 @@ pub struct Args {
 }
 
 /// Starts an in-process bank of the registry's skills on a free loopback port.
-async fn skills_bank(a: &Args, path: &std::path::Path) -> Result<grasp_openpi::ServerHandle> {
+/// Its messages may be as large as the robot's (`max_message_bytes`): a request carries the
+/// robot's camera images on to the skills.
+async fn skills_bank(
+    a: &Args,
+    path: &std::path::Path,
+    max_message_bytes: usize,
+) -> Result<grasp_openpi::ServerHandle> {
     let registry = Registry::load(path).map_err(|e| BadInput(anyhow!("{e}")))?;
     let outcomes = super::sim_outcomes(a.perfect_skills);
     let sim: Arc<dyn Backend> = SimBackend::new(outcomes, a.seed);
@@ -129,6 +134,7 @@ async fn skills_bank(a: &Args, path: &std::path::Path) -> Result<grasp_openpi::S
         Arc::new(bank),
         ServerConfig {
             addr: SocketAddr::from(([127, 0, 0, 1], 0)),
+            max_message_bytes,
             ..ServerConfig::default()
         },
     )
@@ -179,6 +185,7 @@ pub fn run(a: Args) -> Result<()> {
         .into());
     }
     let task = a.task.serve_task()?;
+    let run = a.task.run_config()?;
     if !(1..=64).contains(&a.perception_sessions) {
         return Err(BadInput(anyhow!(
             "--perception-sessions {}: expected 1 to 64",
@@ -228,7 +235,7 @@ pub fn run(a: Args) -> Result<()> {
         let (url, local) = match (&a.bank, &a.skills) {
             (Some(url), _) => (url.clone(), None),
             (None, Some(path)) => {
-                let h = skills_bank(&a, path).await?;
+                let h = skills_bank(&a, path, max_message_bytes).await?;
                 (format!("ws://{}", h.local_addr()), Some(h))
             }
             (None, None) => unreachable!("clap requires --skills or --bank"),
@@ -243,10 +250,7 @@ pub fn run(a: Args) -> Result<()> {
             task,
             bank_url: url.clone(),
             bank_api_key: a.bank_api_key.clone(),
-            run: RunConfig {
-                retries: a.task.retries,
-                ..RunConfig::default()
-            },
+            run,
             fps: a.fps,
             horizon: a.horizon,
             classes: Vec::new(),
