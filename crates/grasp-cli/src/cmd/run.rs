@@ -102,8 +102,10 @@ impl TaskArgs {
 /// plate to its right becomes pick_knife then place_right). Its preconditions are checked
 /// on the live continuous scene graph, built from the environment's perception with the
 /// Phase I stack; an action whose preconditions fail is skipped (the paper's behaviour).
-/// Each skill runs until the bank says done; then its effects are checked, and the action is
-/// attempted again up to --retries times.
+/// Each skill runs until its effects hold on the live graph, the policy says done (the registry's
+/// `until` says which may end it), the scene stops changing for --stall-seconds, or its time
+/// limit in the robot's time; then its effects are checked, and the action is attempted again up
+/// to --retries times.
 ///
 /// --actions takes a report.json of `grasp learn`, or a JSON Lines stream of actions
 /// (`grasp learn --actions-jsonl`), read as it grows: with `-` the actions are reproduced
