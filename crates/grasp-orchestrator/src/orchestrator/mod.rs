@@ -88,6 +88,12 @@ pub struct RunConfig {
     /// `holding` holds a moment before the grasp does, and a pick cut there drops
     /// the object. 0 ends the run at the first check that sees them.
     pub effects_hold_seconds: f64,
+    /// A skill's action chunk is executed in pieces of at most this many control
+    /// steps, the run's end (effects, stall, time limit) checked after each, and the
+    /// rest of the chunk dropped once the run is over (openpi's clients execute the
+    /// first steps of a chunk the same way); default 10 (a third of a second at 30 Hz).
+    /// Through `grasp serve` each piece is one reply to the robot.
+    pub check_steps: usize,
     /// The perception stack of the live continuous scene graph: Phase I's
     /// parameters (tracking, QSR, state refinement), default
     /// [`LearnConfig::default`].
@@ -103,6 +109,7 @@ impl Default for RunConfig {
             precondition_wait: 30,
             stall_seconds: 5.0,
             effects_hold_seconds: 1.0,
+            check_steps: 10,
             perception: LearnConfig::default(),
         }
     }

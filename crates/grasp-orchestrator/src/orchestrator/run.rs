@@ -139,6 +139,36 @@ impl<E: AsyncEnvironment> Orchestrator<E> {
         }
     }
 
+    /// Whether the run of `skill` (started at `start`) is over after what perception
+    /// saw so far, and why: its effects have held for
+    /// [`RunConfig::effects_hold_seconds`] (when its `until` allows), its time limit in
+    /// robot time, a stall. `held_since` and `stall` carry what earlier checks saw.
+    fn run_ended(
+        &self,
+        skill: &BoundSkill,
+        action: &TaskAction,
+        start: Clock,
+        held_since: &mut Option<f64>,
+        stall: &mut Stall,
+    ) -> Option<DoneReason> {
+        let now = self.robot_seconds(start);
+        if skill.spec.until.on_effects() && self.unmet(&skill.effects, action).is_empty() {
+            let since = *held_since.get_or_insert(now);
+            if now - since >= self.config.effects_hold_seconds {
+                return Some(DoneReason::Effects);
+            }
+        } else {
+            *held_since = None;
+        }
+        if now >= skill.spec.limits.max_seconds {
+            return Some(DoneReason::Timeout);
+        }
+        if stall.still(self.scene().fingerprint(), now) >= self.config.stall_seconds {
+            return Some(DoneReason::Stalled);
+        }
+        None
+    }
+
     /// The robot's clock now.
     fn clock(&self) -> Clock {
         Clock {
@@ -173,7 +203,6 @@ impl<E: AsyncEnvironment> Orchestrator<E> {
             self.env.skill_target(&t);
         }
         let until = skill.spec.until;
-        let limit = skill.spec.limits.max_seconds;
         let start = self.clock();
         let mut stall = Stall::new(self.scene().fingerprint(), 0.0);
         // Robot time since which the effects have held at every check.
@@ -196,18 +225,25 @@ impl<E: AsyncEnvironment> Orchestrator<E> {
             let reply = self.client.infer(&obs).await?;
             call.calls += 1;
             let rows = chunk_rows(&reply.actions);
-            call.steps += rows.len();
-            let frames = self.env.act(&rows).await;
-            self.perceive(frames)?;
-            let now = self.robot_seconds(start);
-            if until.on_effects() && self.unmet(&skill.effects, action).is_empty() {
-                let since = *held_since.get_or_insert(now);
-                if now - since >= self.config.effects_hold_seconds {
-                    call.done_reason = DoneReason::Effects;
+            // The chunk in pieces of `check_steps` rows, the run's end checked after
+            // each: the rest of a chunk is not executed once the run is over.
+            let mut ended = None;
+            let mut pieces = rows.chunks(self.config.check_steps.max(1)).peekable();
+            if pieces.peek().is_none() {
+                ended = self.run_ended(skill, action, start, &mut held_since, &mut stall);
+            }
+            for piece in pieces {
+                call.steps += piece.len();
+                let frames = self.env.act(piece).await;
+                self.perceive(frames)?;
+                ended = self.run_ended(skill, action, start, &mut held_since, &mut stall);
+                if ended.is_some() {
                     break;
                 }
-            } else {
-                held_since = None;
+            }
+            if let Some(reason) = ended {
+                call.done_reason = reason;
+                break;
             }
             if reply.done {
                 call.bank_reason = reply.done_reason.clone();
@@ -227,14 +263,6 @@ impl<E: AsyncEnvironment> Orchestrator<E> {
                 // request starts a new run of the skill in the bank.
             } else if rows.is_empty() && until.on_policy() {
                 call.done_reason = DoneReason::Policy;
-                break;
-            }
-            if now >= limit {
-                call.done_reason = DoneReason::Timeout;
-                break;
-            }
-            if stall.still(self.scene().fingerprint(), now) >= self.config.stall_seconds {
-                call.done_reason = DoneReason::Stalled;
                 break;
             }
         }
