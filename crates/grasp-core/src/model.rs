@@ -47,6 +47,13 @@ impl BBox {
     pub fn center(&self) -> (f64, f64) {
         ((self.x1 + self.x2) * 0.5, (self.y1 + self.y2) * 0.5)
     }
+    /// The area the two boxes share (0 when they do not overlap).
+    pub fn intersection(&self, other: &BBox) -> f64 {
+        let iw = (self.x2.min(other.x2) - self.x1.max(other.x1)).max(0.0);
+        let ih = (self.y2.min(other.y2) - self.y1.max(other.y1)).max(0.0);
+        iw * ih
+    }
+
     /// Intersection over union; 0 when both boxes are empty.
     pub fn iou(&self, other: &BBox) -> f64 {
         let iw = (self.x2.min(other.x2) - self.x1.max(other.x1)).max(0.0);

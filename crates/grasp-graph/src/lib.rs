@@ -16,4 +16,4 @@ pub mod qsr;
 
 pub use continuous::{Change, ContinuousGraph, GraphConfig, NodeState};
 pub use multilayer::{Edge, FrameGraph, MultiLayerBuilder, MultiLayerConfig, Node};
-pub use qsr::{QsrConfig, QsrSource};
+pub use qsr::{QsrConfig, QsrMemory, QsrRules, QsrSource};

@@ -30,8 +30,35 @@
 //! * **Score** of a relation: the smaller of the two detection scores (a relation is
 //!   no more certain than its least certain end). Relations scoring below
 //!   [`QsrConfig::min_score`] are dropped.
+//!
+//! Those are the paper's rules ([`QsrRules::Paper`]), made for a human hand over a
+//! dinner table. A robot scene breaks each of them: a gripper's box is several times
+//! the held object's (their IoU stays under any useful threshold), there are several
+//! containers of one class (one reference elected per frame by score flips between
+//! them), and the gripper overlaps the container it hovers over. The container rules
+//! ([`QsrRules::Containers`]) are for such a scene:
+//!
+//! * **Static objects.** The objects of the reference class and of every *container
+//!   class*: a class one of whose objects was seen enclosing another object (the
+//!   other's centre in its box shrunk by [`InsideRule::margin`], its area at least
+//!   [`CONTAINER_AREA_RATIO`] times the other's). A class stays a container class for
+//!   the rest of the stream ([`QsrMemory`]). Static objects get no topological relation
+//!   and are never held.
+//! * **Places.** Every other non-agent object is `inside` the smallest static object
+//!   that encloses it; else it takes the directions towards the static object it was
+//!   last related to (kept by track id; while that object is out of view, for up to
+//!   [`KEEP_S`], no relation), else towards the nearest one. So `inside(can, bin_6)` and `inside(can, bin_10)` are relations to two
+//!   instances, and no reference is re-elected per frame.
+//! * **Holding** by the share of the object's own area the agent's box covers
+//!   (intersection over the object's area) of at least [`QsrConfig::holding_cover`]: a
+//!   big gripper box over a small object holds it. The duplicate removal is the paper's
+//!   (greedy by decreasing cover, one object per agent, one agent per object).
+//!
+//! [`QsrRules::Auto`], the default, takes the paper's rules when an agent class is a
+//! human's ([`HUMAN_AGENTS`]: the paper's demonstrator), the container rules otherwise
+//! (a `gripper`, a `robot`).
 
-use grasp_core::{ClassId, Frame, Layer, PredId, RelScores, Relation, Vocab};
+use grasp_core::{BBox, ClassId, Frame, Layer, PredId, RelScores, Relation, Vocab};
 use serde::{Deserialize, Serialize};
 
 /// Predicate names produced by the QSR source (in the default layer table, `left_of`
@@ -47,6 +74,56 @@ pub const BELOW: &str = "below";
 pub const INSIDE: &str = "inside";
 /// `<agent, holding, o>`: the functional relation that triggers an action.
 pub const HOLDING: &str = "holding";
+
+/// The agent classes of a human demonstrator: with one of them among the agents,
+/// [`QsrRules::Auto`] takes the paper's rules.
+pub const HUMAN_AGENTS: [&str; 2] = ["hand", "person"];
+
+/// Under the container rules, an object encloses another only when its area is at
+/// least this many times the other's (a box on a box is not a container).
+pub const CONTAINER_AREA_RATIO: f64 = 2.0;
+
+/// Under the container rules, how long (seconds) an object's place stays relative to
+/// the static object it was last related to while that object is out of view (a
+/// missed detection): meanwhile the object gets no relation, after it the nearest
+/// static object in view.
+pub const KEEP_S: f64 = 1.0;
+
+/// The container rules' default [`QsrConfig::holding_cover`].
+pub const DEFAULT_HOLDING_COVER: f64 = 0.5;
+
+/// Which rules make the relations (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum QsrRules {
+    /// The paper's rules when an agent class is a human's ([`HUMAN_AGENTS`]), the
+    /// container rules otherwise.
+    #[default]
+    Auto,
+    /// The paper's (IV-C): one reference object of the reference class, the
+    /// best-scored in each frame; holding by IoU.
+    Paper,
+    /// A robot scene's: every static object (the reference class, container classes)
+    /// a place, kept by track id; holding by the cover of the object's own area;
+    /// static objects never held.
+    Containers,
+}
+
+impl QsrRules {
+    /// Whether this is [`QsrRules::Auto`] (then it is left out of a written config).
+    pub fn is_auto(&self) -> bool {
+        *self == QsrRules::Auto
+    }
+
+    /// The name, as a config file and `grasp learn --qsr-rules` spell it.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            QsrRules::Auto => "auto",
+            QsrRules::Paper => "paper",
+            QsrRules::Containers => "containers",
+        }
+    }
+}
 
 /// How the direction of an object from the reference is decided.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -103,6 +180,14 @@ pub struct QsrConfig {
     pub scale_by_reference: bool,
     /// Relations scoring below this are dropped.
     pub min_score: f64,
+    /// Which rules apply (default [`QsrRules::Auto`], left out of a written config).
+    #[serde(skip_serializing_if = "QsrRules::is_auto")]
+    pub rules: QsrRules,
+    /// Container rules: the least share of an object's own area an agent's box must
+    /// cover for `holding` (default [`DEFAULT_HOLDING_COVER`]; left out of a written
+    /// config when not set).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub holding_cover: Option<f64>,
 }
 
 impl Default for QsrConfig {
@@ -116,6 +201,8 @@ impl Default for QsrConfig {
             direction: DirectionRule::DominantAxis,
             scale_by_reference: true,
             min_score: 0.0,
+            rules: QsrRules::Auto,
+            holding_cover: None,
         }
     }
 }
@@ -154,7 +241,72 @@ impl QsrConfig {
         if !(0.0..=1.0).contains(&self.min_score) {
             return bad(format!("min_score {} not in [0, 1]", self.min_score));
         }
+        if let Some(c) = self.holding_cover {
+            if !(c > 0.0 && c <= 1.0) {
+                return bad(format!("holding_cover {c} not in (0, 1]"));
+            }
+        }
         Ok(())
+    }
+
+    /// The rules that apply: [`QsrConfig::rules`], with [`QsrRules::Auto`] resolved
+    /// by [`QsrConfig::agent_classes`] (the paper's when one of them is a human's,
+    /// [`HUMAN_AGENTS`]; the container rules otherwise). Never `Auto`.
+    pub fn resolved_rules(&self) -> QsrRules {
+        match self.rules {
+            QsrRules::Auto => {
+                let human = self
+                    .agent_classes
+                    .iter()
+                    .any(|a| HUMAN_AGENTS.contains(&a.as_str()));
+                if human || self.agent_classes.is_empty() {
+                    QsrRules::Paper
+                } else {
+                    QsrRules::Containers
+                }
+            }
+            r => r,
+        }
+    }
+
+    /// The container rules' cover threshold: [`QsrConfig::holding_cover`], else
+    /// [`DEFAULT_HOLDING_COVER`].
+    pub fn cover(&self) -> f64 {
+        self.holding_cover.unwrap_or(DEFAULT_HOLDING_COVER)
+    }
+
+    /// Writes into the config the rules that `agents` (the learner's agent classes,
+    /// which replace [`QsrConfig::agent_classes`]) resolve it to, when they are the
+    /// container rules: then the record says `rules = "containers"` with its cover
+    /// threshold. The paper's rules by [`QsrRules::Auto`] stay as given, so a record of
+    /// the paper's setting is what it always was (and reads back to the same rules).
+    pub fn record_rules(&mut self, agents: &[String]) {
+        let used = QsrConfig {
+            agent_classes: agents.to_vec(),
+            ..self.clone()
+        };
+        if used.resolved_rules() == QsrRules::Containers {
+            self.rules = QsrRules::Containers;
+            self.holding_cover = Some(used.cover());
+        }
+    }
+}
+
+/// What the container rules remember from frame to frame ([`QsrSource::annotate_with`]):
+/// the container classes found so far, and the static object each object was last
+/// placed relative to (by track id). Bounded by the classes and the live objects.
+#[derive(Debug, Clone, Default)]
+pub struct QsrMemory {
+    containers: Vec<ClassId>,
+    /// Object id -> the static object it was last placed relative to, and when that
+    /// one was last in view.
+    last: rustc_hash::FxHashMap<grasp_core::NodeId, (grasp_core::NodeId, f64)>,
+}
+
+impl QsrMemory {
+    /// The container classes found so far (in the order found).
+    pub fn container_classes(&self) -> &[ClassId] {
+        &self.containers
     }
 }
 
@@ -194,6 +346,7 @@ impl QsrPredicates {
 #[derive(Debug, Clone)]
 pub struct QsrSource {
     cfg: QsrConfig,
+    rules: QsrRules,
     reference: Option<ClassId>,
     agents: Vec<ClassId>,
     preds: QsrPredicates,
@@ -224,6 +377,7 @@ impl QsrSource {
         vocab: &mut Vocab,
     ) -> Self {
         Self {
+            rules: cfg.resolved_rules(),
             cfg,
             reference,
             agents,
@@ -239,6 +393,11 @@ impl QsrSource {
     /// The ids of the six predicates.
     pub fn predicates(&self) -> &QsrPredicates {
         &self.preds
+    }
+
+    /// The rules in use ([`QsrConfig::resolved_rules`]; never `Auto`).
+    pub fn rules(&self) -> QsrRules {
+        self.rules
     }
 
     /// The id of the reference class, when there is one.
@@ -265,9 +424,31 @@ impl QsrSource {
         frame.relations = out;
     }
 
+    /// Replaces `frame.relations` with its QSR relations, the container rules
+    /// remembering in `memory` what they found in the frames before (the paper's rules
+    /// remember nothing). One memory per stream.
+    pub fn annotate_with(&self, frame: &mut Frame, memory: &mut QsrMemory) {
+        let mut out = std::mem::take(&mut frame.relations);
+        self.relations_with(frame, memory, &mut out);
+        frame.relations = out;
+    }
+
+    /// Appends the QSR relations of `frame` to `out` (cleared first), the container
+    /// rules remembering in `memory` (see [`annotate_with`](Self::annotate_with)).
+    pub fn relations_with(&self, frame: &Frame, memory: &mut QsrMemory, out: &mut Vec<Relation>) {
+        match self.rules {
+            QsrRules::Containers => self.containers_into(frame, memory, out),
+            _ => self.relations_into(frame, out),
+        }
+    }
+
     /// Appends the QSR relations of `frame` to `out` (cleared first): topological ones
-    /// in object order, then holding ones by decreasing IoU.
+    /// in object order, then holding ones by decreasing IoU (the container rules: by
+    /// decreasing cover, with a memory of this frame alone).
     pub fn relations_into(&self, frame: &Frame, out: &mut Vec<Relation>) {
+        if self.rules == QsrRules::Containers {
+            return self.containers_into(frame, &mut QsrMemory::default(), out);
+        }
         out.clear();
         let objs = &frame.objects;
         let is_agent = |c: ClassId| self.agents.contains(&c);
@@ -335,6 +516,146 @@ impl QsrSource {
                 let iou = ao.bbox.iou(&oo.bbox);
                 if iou >= self.cfg.holding_iou {
                     cands.push((iou, a, o));
+                }
+            }
+        }
+        cands.sort_by(|x, y| y.0.total_cmp(&x.0).then((x.1, x.2).cmp(&(y.1, y.2))));
+        let mut agent_used = vec![false; objs.len()];
+        let mut obj_used = vec![false; objs.len()];
+        for (_, a, o) in cands {
+            if agent_used[a] || obj_used[o] {
+                continue;
+            }
+            agent_used[a] = true;
+            obj_used[o] = true;
+            out.push(single(a, o, self.preds.holding, Layer::Functional));
+        }
+
+        let min = self.cfg.min_score;
+        if min > 0.0 {
+            out.retain(|r| matches!(r.scores, RelScores::Single { score, .. } if score >= min));
+        }
+    }
+
+    /// The container rules (see the module docs).
+    fn containers_into(&self, frame: &Frame, mem: &mut QsrMemory, out: &mut Vec<Relation>) {
+        out.clear();
+        let objs = &frame.objects;
+        let is_agent = |c: ClassId| self.agents.contains(&c);
+        let margin = self.cfg.inside.margin;
+        let encloses = |c: &BBox, o: &BBox| {
+            let (cx, cy) = o.center();
+            let (mx, my) = (c.width() * margin, c.height() * margin);
+            cx >= c.x1 + mx && cx <= c.x2 - mx && cy >= c.y1 + my && cy <= c.y2 - my
+        };
+        // Container classes: an object enclosing a smaller non-agent object.
+        for (i, c) in objs.iter().enumerate() {
+            if is_agent(c.class) || mem.containers.contains(&c.class) {
+                continue;
+            }
+            let found = objs.iter().enumerate().any(|(j, o)| {
+                j != i
+                    && !is_agent(o.class)
+                    && c.bbox.area() >= CONTAINER_AREA_RATIO * o.bbox.area()
+                    && encloses(&c.bbox, &o.bbox)
+            });
+            if found {
+                mem.containers.push(c.class);
+            }
+        }
+        let is_static =
+            |c: ClassId| !is_agent(c) && (Some(c) == self.reference || mem.containers.contains(&c));
+        let single = |s: usize, o: usize, predicate: PredId, layer: Layer| Relation {
+            subject: s,
+            object: o,
+            scores: RelScores::Single {
+                predicate,
+                score: objs[s].score.min(objs[o].score),
+                layer: Some(layer),
+            },
+        };
+
+        // Places: inside the smallest enclosing static object, else the directions
+        // towards the one last related to (by id), else the nearest.
+        for (i, o) in objs.iter().enumerate() {
+            if is_agent(o.class) || is_static(o.class) {
+                continue;
+            }
+            let inside = objs
+                .iter()
+                .enumerate()
+                .filter(|(j, c)| *j != i && is_static(c.class) && encloses(&c.bbox, &o.bbox))
+                .min_by(|(a, x), (b, y)| x.bbox.area().total_cmp(&y.bbox.area()).then(a.cmp(b)))
+                .map(|(j, _)| j);
+            if let Some(r) = inside {
+                out.push(single(i, r, self.preds.inside, Layer::Topological));
+                if let (Some(oi), Some(ri)) = (o.id, objs[r].id) {
+                    mem.last.insert(oi, (ri, frame.t));
+                }
+                continue;
+            }
+            // The static object last related to, while it is in view; while it is out of
+            // view (a missed detection) for up to KEEP_S, no relation: no re-election.
+            let mut kept = None;
+            if let Some(&(ri, seen_t)) = o.id.and_then(|oi| mem.last.get(&oi)) {
+                kept = objs
+                    .iter()
+                    .position(|c| c.id == Some(ri) && is_static(c.class));
+                if kept.is_none() && frame.t - seen_t <= KEEP_S {
+                    continue;
+                }
+            }
+            let (ocx, ocy) = o.bbox.center();
+            let dist = |c: &grasp_core::Object| {
+                let (x, y) = c.bbox.center();
+                (x - ocx).powi(2) + (y - ocy).powi(2)
+            };
+            let nearest = || {
+                objs.iter()
+                    .enumerate()
+                    .filter(|(j, c)| *j != i && is_static(c.class))
+                    .min_by(|(a, x), (b, y)| dist(x).total_cmp(&dist(y)).then(a.cmp(b)))
+                    .map(|(j, _)| j)
+            };
+            let Some(r) = kept.or_else(nearest) else {
+                continue;
+            };
+            if let (Some(oi), Some(ri)) = (o.id, objs[r].id) {
+                mem.last.insert(oi, (ri, frame.t));
+            }
+            let rb = objs[r].bbox;
+            let (rcx, rcy) = rb.center();
+            let (sx, sy) = if self.cfg.scale_by_reference {
+                (rb.width().max(1e-9), rb.height().max(1e-9))
+            } else {
+                (1.0, 1.0)
+            };
+            let (dx, dy) = ((ocx - rcx) / sx, (ocy - rcy) / sy);
+            for p in self.directions(dx, dy).into_iter().flatten() {
+                out.push(single(i, r, p, Layer::Topological));
+            }
+        }
+        // Forget what is older than KEEP_S (objects long out of view).
+        let now = frame.t;
+        mem.last.retain(|_, (_, t)| now - *t <= KEEP_S);
+
+        // Holding by the cover of the object's own area; static objects never held.
+        let threshold = self.cfg.cover();
+        let mut cands: Vec<(f64, usize, usize)> = Vec::new();
+        for (a, ao) in objs.iter().enumerate() {
+            if !is_agent(ao.class) {
+                continue;
+            }
+            for (o, oo) in objs.iter().enumerate() {
+                if is_agent(oo.class)
+                    || is_static(oo.class)
+                    || (!self.cfg.hold_reference && Some(oo.class) == self.reference)
+                {
+                    continue;
+                }
+                let cover = ao.bbox.intersection(&oo.bbox) / oo.bbox.area().max(1e-9);
+                if cover >= threshold {
+                    cands.push((cover, a, o));
                 }
             }
         }
@@ -653,6 +974,140 @@ mod tests {
         s.src.annotate(&mut f);
         assert_eq!(f.relations, one);
         assert_eq!(one.len(), 1);
+    }
+
+    /// A robot scene: `(class, box, id)`, scores 0.9.
+    fn robot(objs: &[(&str, [f64; 4], u64)]) -> (Vocab, QsrSource, Frame) {
+        let mut vocab = Vocab::default();
+        let cfg = QsrConfig {
+            agent_classes: vec!["gripper".into()],
+            ..QsrConfig::default()
+        };
+        let src = QsrSource::new(cfg, &mut vocab);
+        let objects = objs
+            .iter()
+            .map(|(c, b, id)| Object {
+                id: Some(*id),
+                class: vocab.classes.intern(c),
+                bbox: BBox::from(*b),
+                score: 0.9,
+            })
+            .collect();
+        let frame = Frame {
+            index: 0,
+            t: 0.0,
+            objects,
+            relations: vec![],
+        };
+        (vocab, src, frame)
+    }
+
+    /// `(subject id, predicate, object id)` of each relation.
+    fn named(v: &Vocab, f: &Frame, rels: &[Relation]) -> Vec<(u64, String, u64)> {
+        rels.iter()
+            .map(|r| match r.scores {
+                RelScores::Single { predicate, .. } => (
+                    f.objects[r.subject].id.unwrap(),
+                    v.predicate_name(predicate).to_owned(),
+                    f.objects[r.object].id.unwrap(),
+                ),
+                RelScores::Dist(_) => unreachable!(),
+            })
+            .collect()
+    }
+
+    const SOURCE: [f64; 4] = [20.0, 320.0, 330.0, 450.0];
+    const BIN_A: [f64; 4] = [340.0, 320.0, 410.0, 450.0];
+    const BIN_B: [f64; 4] = [415.0, 320.0, 485.0, 450.0];
+
+    #[test]
+    fn auto_rules_follow_the_agents() {
+        let rules = |agents: &[&str]| {
+            QsrConfig {
+                agent_classes: agents.iter().map(|a| a.to_string()).collect(),
+                ..QsrConfig::default()
+            }
+            .resolved_rules()
+        };
+        assert_eq!(rules(&["hand", "person"]), QsrRules::Paper);
+        assert_eq!(rules(&["person"]), QsrRules::Paper);
+        assert_eq!(rules(&["gripper"]), QsrRules::Containers);
+        assert_eq!(rules(&["robot", "hand"]), QsrRules::Paper);
+        let forced = QsrConfig {
+            agent_classes: vec!["gripper".into()],
+            rules: QsrRules::Paper,
+            ..QsrConfig::default()
+        };
+        assert_eq!(forced.resolved_rules(), QsrRules::Paper);
+        // The record of the paper's setting is what it always was; the container
+        // rules are written out with their threshold.
+        let mut paper = QsrConfig::default();
+        paper.record_rules(&["hand".into()]);
+        assert_eq!(paper, QsrConfig::default());
+        let mut robot = QsrConfig::default();
+        robot.record_rules(&["gripper".into()]);
+        assert_eq!(robot.rules, QsrRules::Containers);
+        assert_eq!(robot.holding_cover, Some(DEFAULT_HOLDING_COVER));
+        assert!(QsrConfig {
+            holding_cover: Some(0.0),
+            ..QsrConfig::default()
+        }
+        .validate()
+        .is_err());
+    }
+
+    #[test]
+    fn containers_are_instances_and_a_big_gripper_holds_a_small_object() {
+        // A can in the source bin under a gripper box eight times its area.
+        let can = box_at(100.0, 390.0, 26.0, 34.0);
+        let gripper = box_at(100.0, 380.0, 72.0, 96.0);
+        let (v, src, mut f) = robot(&[
+            ("gripper", gripper, 1),
+            ("bin", SOURCE, 2),
+            ("bin", BIN_A, 3),
+            ("bin", BIN_B, 4),
+            ("can", can, 7),
+        ]);
+        assert!(BBox::from(gripper).iou(&BBox::from(can)) < 0.15);
+        let mut mem = QsrMemory::default();
+        let mut out = Vec::new();
+        src.relations_with(&f, &mut mem, &mut out);
+        assert_eq!(
+            named(&v, &f, &out),
+            vec![(7, "inside".into(), 2), (1, "holding".into(), 7)]
+        );
+        assert_eq!(mem.container_classes(), &[v.classes.get("bin").unwrap()]);
+        // The can lifted out of the bin, nearer bin A than the source: it stays placed
+        // relative to the source (kept by id) until a bin encloses it.
+        f.objects[4].bbox = BBox::from(box_at(335.0, 250.0, 26.0, 34.0));
+        f.objects[0].bbox = BBox::from(box_at(335.0, 240.0, 72.0, 96.0));
+        src.relations_with(&f, &mut mem, &mut out);
+        let r = named(&v, &f, &out);
+        assert_eq!((r[0].0, r[0].2), (7, 2), "{r:?}");
+        assert_eq!(r[1], (1, "holding".into(), 7));
+        // Put in bin B: inside it, another instance of the class.
+        f.objects[4].bbox = BBox::from(box_at(450.0, 390.0, 26.0, 34.0));
+        f.objects[0].bbox = BBox::from(box_at(450.0, 300.0, 72.0, 96.0));
+        src.relations_with(&f, &mut mem, &mut out);
+        assert_eq!(named(&v, &f, &out), vec![(7, "inside".into(), 4)]);
+    }
+
+    #[test]
+    fn a_gripper_never_holds_a_container() {
+        // The gripper inside an empty bin's box, once the bins are known containers.
+        let (v, src, mut f) = robot(&[
+            ("bin", SOURCE, 2),
+            ("can", box_at(100.0, 390.0, 26.0, 34.0), 7),
+            ("bin", [340.0, 320.0, 400.0, 390.0], 3),
+            ("gripper", box_at(370.0, 355.0, 56.0, 64.0), 1),
+        ]);
+        let mut mem = QsrMemory::default();
+        let mut out = Vec::new();
+        src.relations_with(&f, &mut mem, &mut out);
+        assert_eq!(named(&v, &f, &out), vec![(7, "inside".into(), 2)]);
+        // Without the memory of the bins, this frame's alone still finds them.
+        f.objects.truncate(4);
+        assert_eq!(src.relations(&f), out);
     }
 
     #[test]
