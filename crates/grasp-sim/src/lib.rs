@@ -6,6 +6,9 @@
 //!   moves fork, knife and spoon from a loading area to the left of, the right of or
 //!   inside a static plate, 1 to 6 pick-and-places. Frames are detections only; the
 //!   relations come from the QSR source ([`grasp_graph::qsr`]) after tracking.
+//! * [`bins`]: a robot scene, box-only: a gripper moves four objects one by one from a
+//!   source bin into four compartments, every container of class `bin` (robosuite's
+//!   PickPlace), with the true source and destination container of each move.
 //! * [`kitchen`]: a person moves cup, bowl and bottle between table, shelf, sink and
 //!   counter, seen through a scene-graph model: frames carry full predicate
 //!   distributions with REACT's long-tailed bias toward coarse predicates (IV-A,
@@ -33,6 +36,7 @@
 //! gets. The library never prints and never exits; bad configurations are
 //! [`SimError`]s.
 
+pub mod bins;
 pub mod dinner;
 pub mod kitchen;
 pub mod noise;
