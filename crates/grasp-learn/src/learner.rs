@@ -9,7 +9,7 @@
 
 use crate::extract::{ActionExtractor, ExtractConfig, GroundedAction};
 use grasp_core::{ClassId, Frame, Layer, LayerTable, NodeId, PredId, Triple, Vocab};
-use grasp_graph::qsr::{QsrConfig, QsrSource};
+use grasp_graph::qsr::{QsrConfig, QsrMemory, QsrRules, QsrSource};
 use grasp_graph::{
     Change, ContinuousGraph, FrameGraph, GraphConfig, MultiLayerBuilder, MultiLayerConfig,
 };
@@ -44,7 +44,9 @@ pub struct LearnConfig {
     /// [`RelationMode::Auto`]).
     pub relations: RelationMode,
     /// The QSR source (paper IV-C) for detection-only input; its agent classes are
-    /// those of the learner.
+    /// those of the learner ([`LearnConfig::agent_classes`], which also resolve its
+    /// `rules = "auto"`: the paper's rules for a human's hand, the container rules
+    /// for a robot's gripper).
     pub qsr: QsrConfig,
     /// Classes whose nodes are agents (paper: person; the dinner table's hand too).
     pub agent_classes: Vec<String>,
@@ -152,6 +154,8 @@ pub struct Learner {
     extractor: ActionExtractor,
     tracker: Option<Box<dyn Tracker>>,
     qsr: Option<QsrSource>,
+    /// What the container rules remember from frame to frame.
+    qsr_memory: QsrMemory,
     input_relations_seen: bool,
     /// The last frame's relations came from QSR.
     qsr_now: bool,
@@ -182,6 +186,7 @@ impl Learner {
             extractor: ActionExtractor::new(config.extract),
             tracker: None,
             qsr: None,
+            qsr_memory: QsrMemory::default(),
             input_relations_seen: false,
             qsr_now: false,
             fg: FrameGraph::default(),
@@ -229,9 +234,28 @@ impl Learner {
 
     /// QSR's reference class (paper IV-C: the plate), when the last frame's
     /// relations came from QSR and it has one.
+    /// Under the container rules, the reference class is only a container class known
+    /// from the start: see [`qsr_containers`](Self::qsr_containers).
     pub fn qsr_reference(&self) -> Option<ClassId> {
         match (self.qsr_now, &self.qsr) {
-            (true, Some(q)) => q.reference_class(),
+            (true, Some(q)) if q.rules() == QsrRules::Paper => q.reference_class(),
+            _ => None,
+        }
+    }
+
+    /// The QSR rules in use, once a frame's relations came from QSR (never `Auto`).
+    pub fn qsr_rules(&self) -> Option<QsrRules> {
+        self.qsr.as_ref().map(QsrSource::rules)
+    }
+
+    /// Under the container rules, when the last frame's relations came from QSR: the
+    /// container classes found so far, and the reference class (a container class
+    /// from the start) when there is one.
+    pub fn qsr_containers(&self) -> Option<(&[ClassId], Option<ClassId>)> {
+        match (self.qsr_now, &self.qsr) {
+            (true, Some(q)) if q.rules() == QsrRules::Containers => {
+                Some((self.qsr_memory.container_classes(), q.reference_class()))
+            }
             _ => None,
         }
     }
@@ -339,7 +363,7 @@ impl Learner {
                 QsrSource::new(qcfg, vocab)
             });
             frame.relations.clear();
-            q.annotate(frame);
+            q.annotate_with(frame, &mut self.qsr_memory);
         }
         self.resolve_agents(vocab);
         self.builder.build(frame, vocab, &mut self.fg);

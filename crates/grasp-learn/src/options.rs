@@ -11,6 +11,7 @@ use crate::generalize::{FromPlace, Lift, ModelConfig};
 use crate::learner::{LearnConfig, Learned};
 use crate::model::Merge;
 use crate::tracking::Grouping;
+use grasp_graph::qsr::QsrRules;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use thiserror::Error;
@@ -80,6 +81,17 @@ pub struct LearnOptions {
     pub negative_preconditions: Option<bool>,
     /// Whether the agent is a parameter of each schema.
     pub agent_parameter: Option<bool>,
+    /// Which QSR rules make the relations of detection-only input (`auto`, `paper`,
+    /// `containers`).
+    pub qsr_rules: Option<QsrRules>,
+    /// QSR's reference class (the paper's plate; under the container rules a class of
+    /// containers known from the start); empty for none.
+    pub reference_class: Option<String>,
+    /// QSR's paper rules: the least IoU of an agent's and an object's boxes for holding.
+    pub holding_iou: Option<f64>,
+    /// QSR's container rules: the least share of an object's own area an agent's box
+    /// covers for holding.
+    pub holding_cover: Option<f64>,
 }
 
 impl LearnOptions {
@@ -140,6 +152,16 @@ impl LearnOptions {
         if let Some(a) = &self.agent_classes {
             c.agent_classes = a.clone();
         }
+        if let Some(r) = self.qsr_rules {
+            c.qsr.rules = r;
+        }
+        if let Some(r) = &self.reference_class {
+            c.qsr.reference_class = (!r.is_empty()).then(|| r.clone());
+        }
+        set(&mut c.qsr.holding_iou, self.holding_iou);
+        if let Some(v) = self.holding_cover {
+            c.qsr.holding_cover = Some(v);
+        }
     }
 }
 
@@ -193,6 +215,9 @@ impl LearnConfig {
                 return bad(format!("{name} = {v} is above its upper bound {max}"));
             }
         }
+        self.qsr
+            .validate()
+            .map_err(|e| InvalidConfig(e.to_string()))?;
         self.tracking
             .ocsort
             .validate()

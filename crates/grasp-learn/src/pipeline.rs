@@ -17,6 +17,7 @@ use crate::timeline::{TimelineOptions, TimelineRecorder};
 use grasp_core::input::{FrameReader, Header, InputError};
 use grasp_core::{Frame, Layer, LayerTable, NodeId, Vocab};
 use grasp_domain::StreamAction;
+use grasp_graph::qsr::QsrRules;
 use std::fmt;
 use std::io::{self, BufRead, Write};
 use thiserror::Error;
@@ -96,14 +97,19 @@ pub struct Progress {
 }
 
 /// What the pipeline saw, for a [`Hint`] when nothing came of the demonstration.
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Default)]
 struct Seen {
+    /// The classes in view, by id (`classes[c]`: class `c` was seen).
+    classes: Vec<bool>,
     /// A node of an agent class was in view.
     agent: bool,
     /// A functional relation from an agent was refined (an agent held something).
     held: bool,
     /// An object of QSR's reference class was in view while QSR made the relations.
     reference: bool,
+    /// The container rules made the relations, and no static object was found
+    /// (`Some(false)`), or one was (`Some(true)`).
+    containers: Option<bool>,
 }
 
 /// Why a demonstration gave no action, or a problem with an empty goal, from what
@@ -115,15 +121,31 @@ pub enum Hint {
     NoAgent {
         /// The agent classes in use.
         agent_classes: Vec<String>,
+        /// The classes that were in view, by name.
+        seen: Vec<String>,
     },
     /// Agents were in view but never held anything: no functional relation from an
     /// agent was refined.
-    NeverHeld,
+    NeverHeld {
+        /// When QSR made the relations: its holding rule, in words.
+        qsr_holding: Option<String>,
+    },
     /// The relations came from QSR (paper IV-C) and no object of its reference class
     /// was in view, so no object had a place.
     NoReference {
         /// QSR's reference class.
         class: String,
+        /// The classes that were in view, by name.
+        seen: Vec<String>,
+    },
+    /// The relations came from QSR's container rules and no static object was found:
+    /// no object of the reference class was in view, and no object's box ever enclosed
+    /// another's, so no object had a place.
+    NoContainer {
+        /// QSR's reference class, when there is one.
+        class: Option<String>,
+        /// The classes that were in view, by name.
+        seen: Vec<String>,
     },
     /// Objects were held, but no topological relation between objects was ever
     /// refined: an action needs the held object's place before and after.
@@ -144,22 +166,48 @@ pub enum Hint {
         /// The last frame.
         last_frame: u64,
     },
+    /// Actions were found, but no relation was refined at the frame the initial state
+    /// is read at, so the problem's init is empty.
+    EmptyInit {
+        /// The frame init was read at.
+        init_frame: u64,
+    },
 }
 
 impl fmt::Display for Hint {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            Hint::NoAgent { agent_classes } => write!(
+            Hint::NoAgent {
+                agent_classes,
+                seen,
+            } => write!(
                 f,
-                "no action: no object of an agent class ({}) was in view; only an agent's functional relation (such as holding) triggers an action (agent_classes names them)",
-                agent_classes.join(", ")
+                "no action: no object of an agent class ({}) was in view; only an agent's functional relation (such as holding) triggers an action (agent_classes names them; classes seen: {})",
+                agent_classes.join(", "),
+                names(seen)
             ),
-            Hint::NeverHeld => f.write_str(
-                "no action: agents were in view but never held anything (no functional relation from an agent, such as holding, was refined)",
-            ),
-            Hint::NoReference { class } => write!(
+            Hint::NeverHeld { qsr_holding } => {
+                f.write_str(
+                    "no action: agents were in view but never held anything (no functional relation from an agent, such as holding, was refined)",
+                )?;
+                match qsr_holding {
+                    Some(rule) => write!(f, "; QSR holds by {rule}"),
+                    None => Ok(()),
+                }
+            }
+            Hint::NoReference { class, seen } => write!(
                 f,
-                "no action: no reference object ({class}) was in view; the QSR relations place objects relative to it, so no held object had a place before or after"
+                "no action: no reference object ({class}) was in view; the QSR relations place objects relative to it, so no held object had a place before or after (reference class `{class}` not in the stream; classes seen: {}; --reference-class names another, --qsr-rules containers places objects in the containers found)",
+                names(seen)
+            ),
+            Hint::NoContainer { class, seen } => write!(
+                f,
+                "no action: QSR's container rules found no static object ({}no object's box ever enclosed another's centre), so no held object had a place before or after (classes seen: {}; --reference-class names the class of the places)",
+                match class {
+                    Some(c) => format!("reference class `{c}` not in the stream, and "),
+                    None => String::new(),
+                },
+                names(seen)
             ),
             Hint::NoPlaces => f.write_str(
                 "no action: objects were held, but no topological relation between objects (on, left of, ...) was ever refined; an action needs the held object's place before and after",
@@ -177,7 +225,20 @@ impl fmt::Display for Hint {
                 "the problem's goal is empty: the moved objects ({}) have no topological relation at the last frame ({last_frame}); were they still held, or out of view?",
                 moved.join(", ")
             ),
+            Hint::EmptyInit { init_frame } => write!(
+                f,
+                "the problem's init is empty: no relation was refined at frame {init_frame}, where the state before the first action is read (zeta frames before its onset); did the stream start with the action, or were the objects out of view?"
+            ),
         }
+    }
+}
+
+/// `a, b, c`, or `none`.
+fn names(v: &[String]) -> String {
+    if v.is_empty() {
+        "none".to_owned()
+    } else {
+        v.join(", ")
     }
 }
 
@@ -362,22 +423,30 @@ impl<'s> Pipeline<'s> {
             });
         };
         let qsr_reference = l.qsr_reference();
+        let qsr_rules = l.qsr_rules();
         let fruitless = l.fruitless();
         let learned = l.finish();
         if let Some(r) = self.recorder {
             r.finish(&learned).map_err(PipelineError::Timeline)?;
         }
+        let mut config = self.config;
+        // The report records the QSR rules used, when QSR made relations.
+        if qsr_rules.is_some() {
+            let agents = config.agent_classes.clone();
+            config.qsr.record_rules(&agents);
+        }
         let hint = hint(
-            &self.config,
-            self.seen,
+            &config,
+            &self.seen,
             qsr_reference.map(|c| vocab.class_name(c).to_owned()),
+            qsr_rules,
             fruitless,
             &learned,
             vocab,
         );
         Ok(Finished {
             learned,
-            config: self.config,
+            config,
             hint,
         })
     }
@@ -386,6 +455,20 @@ impl<'s> Pipeline<'s> {
 /// Notes what the frame just pushed showed, each fact until it is seen once.
 fn note(seen: &mut Seen, l: &Learner, frame: &Frame, vocab: &Vocab) {
     let g = l.graph();
+    for o in &frame.objects {
+        let c = o.class as usize;
+        if c >= seen.classes.len() {
+            seen.classes.resize(c + 1, false);
+        }
+        seen.classes[c] = true;
+    }
+    if let Some((found, reference)) = l.qsr_containers() {
+        if seen.containers != Some(true) {
+            let any = !found.is_empty()
+                || reference.is_some_and(|r| frame.objects.iter().any(|o| o.class == r));
+            seen.containers = Some(any);
+        }
+    }
     if !seen.agent {
         let agents = &l.config.agent_classes;
         seen.agent = frame
@@ -407,8 +490,9 @@ fn note(seen: &mut Seen, l: &Learner, frame: &Frame, vocab: &Vocab) {
 /// The first cause that holds, when the stream gave no action or an empty goal.
 fn hint(
     config: &LearnConfig,
-    seen: Seen,
+    seen: &Seen,
     qsr_reference: Option<String>,
+    qsr_rules: Option<QsrRules>,
     fruitless: crate::extract::Fruitless,
     learned: &Learned,
     vocab: &Vocab,
@@ -417,7 +501,9 @@ fn hint(
         let moved = crate::model::moved_objects(learned);
         let goal = crate::model::goal_triples(learned, &moved).next().is_some();
         if goal {
-            return None;
+            return learned.init.is_empty().then_some(Hint::EmptyInit {
+                init_frame: learned.init_frame,
+            });
         }
         let name = |id: NodeId| {
             grasp_domain::object_name(learned.classes.get(&id).map(|&c| vocab.class_name(c)), id)
@@ -427,14 +513,42 @@ fn hint(
             last_frame: learned.last_frame.unwrap_or(0),
         });
     }
+    let seen_names = || {
+        let mut v: Vec<String> = (0..seen.classes.len())
+            .filter(|&c| seen.classes[c] && c < vocab.classes.len())
+            .map(|c| vocab.class_name(c as grasp_core::ClassId).to_owned())
+            .collect();
+        v.sort();
+        v
+    };
     Some(if !seen.agent {
         Hint::NoAgent {
             agent_classes: config.agent_classes.clone(),
+            seen: seen_names(),
         }
     } else if !seen.held {
-        Hint::NeverHeld
+        Hint::NeverHeld {
+            qsr_holding: qsr_rules.map(|r| match r {
+                QsrRules::Containers => format!(
+                    "the share of the object's own area the agent's box covers, at least {} (--holding-cover)",
+                    config.qsr.cover()
+                ),
+                _ => format!(
+                    "the IoU of the agent's and the object's boxes, at least {} (--holding-iou; --qsr-rules containers holds by the share of the object's area covered)",
+                    config.qsr.holding_iou
+                ),
+            }),
+        }
     } else if let (false, Some(class)) = (seen.reference, qsr_reference) {
-        Hint::NoReference { class }
+        Hint::NoReference {
+            class,
+            seen: seen_names(),
+        }
+    } else if seen.containers == Some(false) {
+        Hint::NoContainer {
+            class: config.qsr.reference_class.clone(),
+            seen: seen_names(),
+        }
     } else if learned.topological.is_empty() {
         Hint::NoPlaces
     } else {
@@ -443,4 +557,111 @@ fn hint(
             no_change: fruitless.no_change,
         }
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::extract::{Fruitless, GroundedAction};
+    use grasp_core::Triple;
+
+    fn triple(vocab: &mut Vocab, s: NodeId, p: &str, o: NodeId) -> Triple {
+        Triple {
+            subject: s,
+            predicate: vocab.predicates.intern(p),
+            object: o,
+        }
+    }
+
+    /// A stream with an action and a goal but no relation at the init frame says the
+    /// init is empty; with init it says nothing.
+    #[test]
+    fn an_empty_init_gets_a_hint() {
+        let mut vocab = Vocab::default();
+        let (g, can, bin) = (
+            vocab.classes.intern("gripper"),
+            vocab.classes.intern("can"),
+            vocab.classes.intern("bin"),
+        );
+        let mut learned = Learned::default();
+        learned.classes.extend([(1, g), (7, can), (3, bin)]);
+        let inside = triple(&mut vocab, 7, "inside", 3);
+        learned.actions.push(GroundedAction {
+            trigger: triple(&mut vocab, 1, "holding", 7),
+            start_frame: 40,
+            end_frame: 80,
+            emitted_frame: 90,
+            confidence: 1.0,
+            pre: vec![],
+            add: vec![inside],
+            del: vec![],
+        });
+        learned.last = vec![inside];
+        learned.init_frame = 30;
+        let config = LearnConfig::default();
+        let seen = Seen::default();
+        let h = hint(
+            &config,
+            &seen,
+            None,
+            None,
+            Fruitless::default(),
+            &learned,
+            &vocab,
+        );
+        assert_eq!(h, Some(Hint::EmptyInit { init_frame: 30 }));
+        assert!(h.unwrap().to_string().contains("init is empty"));
+        learned.init = vec![(Layer::Topological, triple(&mut vocab, 7, "inside", 2))];
+        let h = hint(
+            &config,
+            &seen,
+            None,
+            None,
+            Fruitless::default(),
+            &learned,
+            &vocab,
+        );
+        assert_eq!(h, None);
+    }
+
+    /// No action, QSR's container rules, and no container: the hint says so and names
+    /// the classes in view.
+    #[test]
+    fn no_container_names_the_classes_seen() {
+        let mut vocab = Vocab::default();
+        let seen = Seen {
+            classes: vec![true, false, true],
+            agent: true,
+            held: true,
+            reference: false,
+            containers: Some(false),
+        };
+        vocab.classes.intern("gripper");
+        vocab.classes.intern("plate");
+        vocab.classes.intern("can");
+        let learned = Learned::default();
+        let h = hint(
+            &LearnConfig::default(),
+            &seen,
+            None,
+            Some(QsrRules::Containers),
+            Fruitless::default(),
+            &learned,
+            &vocab,
+        )
+        .unwrap();
+        assert_eq!(
+            h,
+            Hint::NoContainer {
+                class: Some("plate".into()),
+                seen: vec!["can".into(), "gripper".into()]
+            }
+        );
+        let text = h.to_string();
+        assert!(
+            text.contains("reference class `plate` not in the stream")
+                && text.contains("classes seen: can, gripper"),
+            "{text}"
+        );
+    }
 }

@@ -9,6 +9,7 @@ use grasp_core::files::write_all_atomic;
 use grasp_core::input::{Format, FrameReader, ReaderOptions};
 use grasp_core::LayerTable;
 use grasp_domain::ReportAction;
+use grasp_graph::QsrRules;
 use grasp_learn::model::Merge;
 use grasp_learn::options::report_extra;
 use grasp_learn::{
@@ -65,6 +66,21 @@ pub enum FromPlaceArg {
     Destination,
     /// Keep it: a schema applies only from the place it was seen taken from.
     Observed,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+pub enum QsrRulesArg {
+    /// The paper's rules when an agent class is a human's (hand, person), the container
+    /// rules otherwise (a robot's gripper).
+    Auto,
+    /// The paper's (IV-C): one reference object (the best-scored of --reference-class in
+    /// each frame), holding by IoU (--holding-iou).
+    Paper,
+    /// A robot scene's: objects placed in the containers that enclose them (the
+    /// reference class and every class seen enclosing another object; each container
+    /// an instance, kept by track id), holding by the share of the object's own area the
+    /// agent's box covers (--holding-cover), containers never held.
+    Containers,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -188,6 +204,22 @@ pub struct Args {
     #[arg(long, value_delimiter = ',')]
     pub agent_classes: Option<Vec<String>>,
 
+    /// Which QSR rules make the relations of detection-only input (docs/perception.md, "Relations from boxes") [default: auto].
+    #[arg(long, value_enum)]
+    pub qsr_rules: Option<QsrRulesArg>,
+
+    /// QSR's reference class: the paper's rules place every object relative to one object of it; the container rules take it as a class of containers from the first frame; "" for none [default: plate].
+    #[arg(long)]
+    pub reference_class: Option<String>,
+
+    /// QSR's paper rules: an agent holds an object when the IoU of their boxes is at least this [default: 0.1].
+    #[arg(long)]
+    pub holding_iou: Option<f64>,
+
+    /// QSR's container rules: an agent holds an object when its box covers at least this share of the object's own box [default: 0.5].
+    #[arg(long)]
+    pub holding_cover: Option<f64>,
+
     /// Predicate-to-layer table (TOML; see data/layers.toml) [default: the shipped IndoorVG-style table].
     #[arg(long)]
     pub layers: Option<PathBuf>,
@@ -279,6 +311,14 @@ impl Args {
             mutex_deletes: self.no_mutex_deletes.then_some(false),
             negative_preconditions: self.no_negative_preconditions.then_some(false),
             agent_parameter: self.agent_parameter.then_some(true),
+            qsr_rules: self.qsr_rules.map(|r| match r {
+                QsrRulesArg::Auto => QsrRules::Auto,
+                QsrRulesArg::Paper => QsrRules::Paper,
+                QsrRulesArg::Containers => QsrRules::Containers,
+            }),
+            reference_class: self.reference_class.clone(),
+            holding_iou: self.holding_iou,
+            holding_cover: self.holding_cover,
         }
         .apply(&mut c);
         c.validate().map_err(|e| BadInput(anyhow!("{e}")))?;
