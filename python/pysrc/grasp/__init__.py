@@ -115,8 +115,9 @@ class Learner:
     ``config`` takes ``grasp learn``'s flag names with ``_`` for ``-`` (``alpha``,
     ``theta``, ``sigma``, ``zeta``, ``slack``, ``rel_threshold``, ``decay``,
     ``remove_below``, ``node_ttl``, ``agent_classes``, ``mode``, ``tracker_grouping``,
-    ``tracker_det_thresh``, ``tracker_max_age``, ``tracker_min_hits``), the action
-    model's (``paper``, ``lift`` ``"kind"``/``"class"``, ``from_place``
+    ``tracker_det_thresh``, ``tracker_max_age``, ``tracker_min_hits``, QSR's
+    ``qsr_rules`` ``"auto"``/``"paper"``/``"containers"``, ``reference_class``,
+    ``holding_iou``, ``holding_cover``), the action model's (``paper``, ``lift`` ``"kind"``/``"class"``, ``from_place``
     ``"any"``/``"destination"``/``"observed"``, and the booleans ``mutex_deletes``,
     ``negative_preconditions``, ``agent_parameter``: the ``--no-...`` flags are
     ``...=False``) and the reader's (``format``, ``fps``, ``lenient``, ``layers``,
