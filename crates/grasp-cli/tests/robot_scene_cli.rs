@@ -176,9 +176,16 @@ fn check_true_moves(demo: &BinsDemo, out: &Path, report: &Value, ids: &BTreeMap<
 
 #[test]
 fn box_only_robot_scene_learns_the_true_moves_and_containers() {
-    for (ids, seed) in [(true, 1), (false, 2), (true, 3)] {
+    // The last: a gripper box sixteen times the can's (IoU about 0.06, robosuite's).
+    for (ids, seed, gripper_scale) in [
+        (true, 1, 1.0),
+        (false, 2, 1.0),
+        (true, 3, 1.0),
+        (false, 4, 2.0),
+    ] {
         let cfg = BinsConfig {
             ids,
+            gripper_scale,
             ..BinsConfig::default()
         };
         let demo = bins::generate(&cfg, seed).unwrap();

@@ -52,7 +52,8 @@
 //! * **Holding** by the share of the object's own area the agent's box covers
 //!   (intersection over the object's area) of at least [`QsrConfig::holding_cover`]: a
 //!   big gripper box over a small object holds it. The duplicate removal is the paper's
-//!   (greedy by decreasing cover, one object per agent, one agent per object).
+//!   (greedy by decreasing cover, one object per agent, one agent per object; between
+//!   objects covered alike, the one nearer the agent's centre).
 //!
 //! [`QsrRules::Auto`], the default, takes the paper's rules when an agent class is a
 //! human's ([`HUMAN_AGENTS`]: the paper's demonstrator), the container rules otherwise
@@ -641,7 +642,7 @@ impl QsrSource {
 
         // Holding by the cover of the object's own area; static objects never held.
         let threshold = self.cfg.cover();
-        let mut cands: Vec<(f64, usize, usize)> = Vec::new();
+        let mut cands: Vec<(f64, f64, usize, usize)> = Vec::new();
         for (a, ao) in objs.iter().enumerate() {
             if !is_agent(ao.class) {
                 continue;
@@ -655,14 +656,21 @@ impl QsrSource {
                 }
                 let cover = ao.bbox.intersection(&oo.bbox) / oo.bbox.area().max(1e-9);
                 if cover >= threshold {
-                    cands.push((cover, a, o));
+                    let ((ax, ay), (ox, oy)) = (ao.bbox.center(), oo.bbox.center());
+                    cands.push((cover, (ax - ox).powi(2) + (ay - oy).powi(2), a, o));
                 }
             }
         }
-        cands.sort_by(|x, y| y.0.total_cmp(&x.0).then((x.1, x.2).cmp(&(y.1, y.2))));
+        // Greedy by decreasing cover; between objects covered alike (a big gripper box
+        // over two whole objects), the one nearer the agent's centre.
+        cands.sort_by(|x, y| {
+            y.0.total_cmp(&x.0)
+                .then(x.1.total_cmp(&y.1))
+                .then((x.2, x.3).cmp(&(y.2, y.3)))
+        });
         let mut agent_used = vec![false; objs.len()];
         let mut obj_used = vec![false; objs.len()];
-        for (_, a, o) in cands {
+        for (_, _, a, o) in cands {
             if agent_used[a] || obj_used[o] {
                 continue;
             }
@@ -1090,6 +1098,18 @@ mod tests {
         f.objects[0].bbox = BBox::from(box_at(450.0, 300.0, 72.0, 96.0));
         src.relations_with(&f, &mut mem, &mut out);
         assert_eq!(named(&v, &f, &out), vec![(7, "inside".into(), 4)]);
+    }
+
+    #[test]
+    fn a_big_gripper_over_two_whole_objects_holds_the_nearer() {
+        let (v, src, f) = robot(&[
+            ("bin", SOURCE, 2),
+            ("can", box_at(100.0, 390.0, 26.0, 34.0), 7),
+            ("milk", box_at(150.0, 390.0, 30.0, 50.0), 8),
+            ("gripper", box_at(140.0, 380.0, 112.0, 128.0), 1),
+        ]);
+        let r = named(&v, &f, &src.relations(&f));
+        assert_eq!(r.last(), Some(&(1, "holding".into(), 8)), "{r:?}");
     }
 
     #[test]

@@ -68,6 +68,10 @@ pub struct BinsConfig {
     pub ids: bool,
     /// Gripper speed, pixels per second.
     pub speed: f64,
+    /// The gripper's box, scaled from its default 56 x 64 (about four times the can's
+    /// area) by this factor on each side: 2 gives about sixteen times the can's area, an
+    /// IoU with the held can of about 0.06 (robosuite's camera).
+    pub gripper_scale: f64,
 }
 
 impl Default for BinsConfig {
@@ -80,6 +84,7 @@ impl Default for BinsConfig {
             miss: 0.02,
             ids: true,
             speed: 300.0,
+            gripper_scale: 1.0,
         }
     }
 }
@@ -169,6 +174,12 @@ pub fn generate(cfg: &BinsConfig, seed: u64) -> Result<BinsDemo, crate::SimError
     }
     if !(cfg.jitter_px.is_finite() && (0.0..=10.0).contains(&cfg.jitter_px)) {
         return bad(format!("jitter_px {} not in [0, 10]", cfg.jitter_px));
+    }
+    if !(cfg.gripper_scale.is_finite() && (0.5..=3.0).contains(&cfg.gripper_scale)) {
+        return bad(format!(
+            "gripper_scale {} not in [0.5, 3]",
+            cfg.gripper_scale
+        ));
     }
     if !(0.0..0.5).contains(&cfg.miss) {
         return bad(format!("miss {} not in [0, 0.5)", cfg.miss));
@@ -302,7 +313,13 @@ pub fn generate(cfg: &BinsConfig, seed: u64) -> Result<BinsDemo, crate::SimError
             &mut noise,
             gripper_id,
             gripper_c,
-            centered(*g, GRIPPER_SIZE),
+            centered(
+                *g,
+                (
+                    GRIPPER_SIZE.0 * cfg.gripper_scale,
+                    GRIPPER_SIZE.1 * cfg.gripper_scale,
+                ),
+            ),
             held.is_some(),
         );
         for c in &containers {
