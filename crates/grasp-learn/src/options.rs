@@ -368,4 +368,35 @@ mod tests {
         c.graph.theta = 0;
         assert!(c.validate().unwrap_err().0.starts_with("theta = 0"));
     }
+
+    /// QSR's parameters are checked with the others: a `[qsr]` table of `--config` (or
+    /// a flag) out of range was taken as it was before.
+    #[test]
+    fn validate_checks_the_qsr_parameters() {
+        let mut c = LearnConfig::default();
+        c.qsr.holding_iou = 0.0;
+        assert_eq!(
+            c.validate().unwrap_err().0,
+            "qsr config: holding_iou 0 not in (0, 1]"
+        );
+        let mut c = LearnConfig::default();
+        LearnOptions {
+            holding_cover: Some(1.5),
+            ..LearnOptions::default()
+        }
+        .apply(&mut c);
+        assert!(c.validate().unwrap_err().0.contains("holding_cover 1.5"));
+        let mut c = LearnConfig::default();
+        LearnOptions {
+            qsr_rules: Some(QsrRules::Containers),
+            reference_class: Some(String::new()),
+            holding_iou: Some(0.2),
+            ..LearnOptions::default()
+        }
+        .apply(&mut c);
+        assert!(c.validate().is_ok());
+        assert_eq!(c.qsr.rules, QsrRules::Containers);
+        assert_eq!(c.qsr.reference_class, None);
+        assert_eq!(c.qsr.holding_iou, 0.2);
+    }
 }
