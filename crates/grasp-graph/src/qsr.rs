@@ -58,6 +58,12 @@
 //! [`QsrRules::Auto`], the default, takes the paper's rules when an agent class is a
 //! human's ([`HUMAN_AGENTS`]: the paper's demonstrator), the container rules otherwise
 //! (a `gripper`, a `robot`).
+//!
+//! Where it runs: the streaming learner (`grasp_learn::Learner`) applies QSR to each
+//! frame after the detector threshold and tracking, so every object it sees carries a
+//! track id (the input's, or OC-SORT's) and the relations name tracks; the learner keeps
+//! one [`QsrMemory`] per stream. Without ids (this module used on its own) the container
+//! rules still work frame by frame, only without the kept reference.
 
 use grasp_core::{BBox, ClassId, Frame, Layer, PredId, RelScores, Relation, Vocab};
 use serde::{Deserialize, Serialize};
