@@ -174,6 +174,9 @@ pub struct QsrConfig {
     /// relations, only holding.
     pub reference_class: Option<String>,
     /// Classes whose objects are agents (they hold, and get no topological relation).
+    /// The learner replaces them with its own (`LearnConfig::agent_classes`: the header's
+    /// or `--agent-classes`), so in a report's config the agents used are those, and this
+    /// field keeps its default.
     pub agent_classes: Vec<String>,
     /// Minimum IoU of an agent's box and an object's box for `holding`.
     pub holding_iou: f64,
