@@ -12,6 +12,7 @@
 //! | `call_timeout_s` | none | bound on one remote call (the bank's time limit bounds it anyway) |
 //! | `pool` | 2 | idle connections kept warm |
 //! | `restart` | true | send `restart: true` with the first request of each run |
+//! | `policy` | none | the policy to run at a remote that serves several (`grasp-lerobot serve` with several `--policy`, another bank), sent as the `skill` key of every request |
 //!
 //! Loading connects once and keeps that connection in a small pool, so the first
 //! call pays no handshake and a remote that is down stops the bank at start with a
@@ -27,8 +28,13 @@
 //! that fails too the call fails with [`BackendError::Dropped`] or
 //! [`BackendError::Unreachable`], naming the URL.
 //!
-//! What is forwarded: the observation as the bank got it, without the bank's own
-//! keys, with `prompt` set to the skill's instruction when the client sent none.
+//! What is forwarded: the observation as the bank got it (`target` and every other
+//! entry unchanged), without the bank's own keys, with `prompt` set to the skill's
+//! instruction when the client sent none (the orchestrator sends it), and `skill` set
+//! to the `policy` option when there is one. So several skills may share one `url`:
+//! one multi-task policy (pi0.5, SmolVLA trained on many tasks) told each skill's
+//! instruction as its `prompt`, or one worker of several policies told which by
+//! `policy`.
 //! What comes back: the remote's `actions` (converted to f32), its other keys as
 //! extras, its `server_timing` renamed `remote_server_timing`, and a `done: true`
 //! (with `done_reason`) if the remote says so (e.g. a chained bank).
@@ -61,6 +67,8 @@ pub struct OpenpiConfig {
     pub pool: usize,
     /// Whether the first request of each run carries `restart: true`.
     pub restart: bool,
+    /// The remote's policy to run, sent as every request's `skill` key.
+    pub policy: Option<String>,
 }
 
 impl OpenpiConfig {
@@ -73,6 +81,7 @@ impl OpenpiConfig {
             call_timeout: None,
             pool: 2,
             restart: true,
+            policy: None,
         }
     }
 
@@ -81,7 +90,7 @@ impl OpenpiConfig {
     /// # Errors
     ///
     /// [`BackendError::Config`] naming the option that is unknown, missing (`url`), of the wrong
-    /// type, not a `ws://` URL or out of range.
+    /// type, not a `ws://` URL, out of range or blank (`policy`).
     pub fn from_skill(skill: &SkillSpec) -> Result<OpenpiConfig, BackendError> {
         check_keys(
             skill,
@@ -92,6 +101,7 @@ impl OpenpiConfig {
                 "call_timeout_s",
                 "pool",
                 "restart",
+                "policy",
             ],
         )?;
         let url = match opt(skill, "url") {
@@ -140,6 +150,22 @@ impl OpenpiConfig {
                 return Err(BackendError::Config {
                     field: "restart".into(),
                     message: format!("must be true or false, got {v}"),
+                })
+            }
+        }
+        match opt(skill, "policy") {
+            None => {}
+            Some(toml::Value::String(p)) if !p.trim().is_empty() => c.policy = Some(p.clone()),
+            Some(toml::Value::String(_)) => {
+                return Err(BackendError::Config {
+                    field: "policy".into(),
+                    message: "must not be blank (the name of a policy at the remote)".into(),
+                })
+            }
+            Some(v) => {
+                return Err(BackendError::Config {
+                    field: "policy".into(),
+                    message: format!("must be a string, got {v}"),
                 })
             }
         }
@@ -216,12 +242,16 @@ impl Backend for OpenpiBackend {
                 idle: self.idle.clone(),
                 pool: self.config.pool,
                 restart: self.config.restart,
+                policy: self.config.policy.clone(),
             }) as Box<dyn Session>)
         })
     }
 
     fn describe(&self) -> String {
-        format!("openpi {}", self.config.url)
+        match &self.config.policy {
+            None => format!("openpi {}", self.config.url),
+            Some(p) => format!("openpi {} policy {p:?}", self.config.url),
+        }
     }
 }
 
@@ -235,6 +265,8 @@ struct OpenpiSession {
     pool: usize,
     /// Set until the run's first request, which then carries `restart: true`.
     restart: bool,
+    /// Sent as every request's `skill` key.
+    policy: Option<String>,
 }
 
 impl Session for OpenpiSession {
@@ -246,10 +278,17 @@ impl Session for OpenpiSession {
                 reason: "the connection of this run was abandoned".into(),
             })?;
             self.in_flight = true;
-            let r = if std::mem::take(&mut self.restart) {
-                let mut first = obs.clone();
-                first.insert("restart", Value::Bool(true));
-                client.infer_value(&first).await
+            let restart = std::mem::take(&mut self.restart);
+            let r = if restart || self.policy.is_some() {
+                // A clone shares the arrays' bytes: only the map is copied.
+                let mut request = obs.clone();
+                if let Some(p) = &self.policy {
+                    request.insert("skill", Value::from(p.as_str()));
+                }
+                if restart {
+                    request.insert("restart", Value::Bool(true));
+                }
+                client.infer_value(&request).await
             } else {
                 client.infer_value(obs).await
             };
@@ -415,6 +454,25 @@ mod tests {
             .with("restart", "yes");
         let e = OpenpiConfig::from_skill(&s).unwrap_err().to_string();
         assert!(e.contains("restart") && e.contains("true or false"), "{e}");
+        s.backend = crate::BackendSpec::kind("openpi").with("url", "ws://127.0.0.1:1");
+        assert_eq!(OpenpiConfig::from_skill(&s).unwrap().policy, None);
+        s.backend = crate::BackendSpec::kind("openpi")
+            .with("url", "ws://127.0.0.1:1")
+            .with("policy", "pick_knife");
+        assert_eq!(
+            OpenpiConfig::from_skill(&s).unwrap().policy.as_deref(),
+            Some("pick_knife")
+        );
+        for (bad, says) in [
+            (toml::Value::from(" "), "must not be blank"),
+            (toml::Value::from(3), "must be a string, got 3"),
+        ] {
+            s.backend = crate::BackendSpec::kind("openpi")
+                .with("url", "ws://127.0.0.1:1")
+                .with("policy", bad);
+            let e = OpenpiConfig::from_skill(&s).unwrap_err().to_string();
+            assert!(e.starts_with("backend.policy: ") && e.contains(says), "{e}");
+        }
         s.backend = crate::BackendSpec::kind("openpi").with("uri", "ws://x");
         let e = OpenpiConfig::from_skill(&s).unwrap_err().to_string();
         assert!(e.starts_with("backend.uri: unknown option"), "{e}");
