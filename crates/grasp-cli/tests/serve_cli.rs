@@ -1,7 +1,8 @@
 //! `grasp serve` through the real binaries: `grasp sim-robot` completes episodes,
 //! openpi's unmodified Python client drives a served task with native frames,
-//! the LeRobot worker serves a tiny ACT policy through `grasp bank serve`, and
-//! `grasp-lerobot robot` runs a LeRobot robot (a test double of its API) to done.
+//! the LeRobot worker serves a tiny ACT policy through `grasp bank serve` (and six of
+//! them from one process), and `grasp-lerobot robot` runs a LeRobot robot (a test double
+//! of its API) to done.
 
 mod common;
 use common::*;
@@ -411,6 +412,32 @@ fn the_lerobot_worker_resets_its_policy_when_the_bank_retries_a_skill() {
         "{}",
         text(&o)
     );
+}
+
+#[test]
+fn one_lerobot_worker_serves_a_six_skill_bank_with_two_policies_loaded() {
+    if !grasp_test_support::tools_wanted(
+        "LeRobot in .venv-lerobot (GRASP_LEROBOT_PYTHON) and openpi-client in .venv (GRASP_PYTHON)",
+    ) {
+        return;
+    }
+    // python/grasp-lerobot/tests/test_multi_policy.py: six tiny ACT policies in one
+    // `grasp-lerobot serve --max-loaded 2` behind `grasp bank serve`
+    // (crates/grasp-bank/data/lerobot_skills.toml); each skill's chunk is its policy's own,
+    // policies are unloaded and reloaded, an unknown one is an error the worker survives.
+    let test = workspace().join("python/grasp-lerobot/tests/test_multi_policy.py");
+    let o = Command::new(lerobot_python())
+        .arg(&test)
+        .env("GRASP_BIN", env!("CARGO_BIN_EXE_grasp"))
+        .env("PYTHONPATH", checkout_pythonpath())
+        .env("HF_HUB_OFFLINE", "1")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.trim_end().ends_with("ok"), "{}", text(&o));
+    // The memory and time figures, for `cargo test -- --nocapture`.
+    eprintln!("{out}");
 }
 
 /// PYTHONPATH for this checkout's grasp-lerobot (not wherever the venv's editable

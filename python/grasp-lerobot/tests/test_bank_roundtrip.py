@@ -52,13 +52,21 @@ def wait_healthz(port, proc, what, timeout=120):
     raise AssertionError(f"{what} did not answer /healthz within {timeout} s")
 
 
-def make_policy(d):
+#: ACT's own sizes (LeRobot's defaults: a ResNet-18 backbone, 512-wide transformer,
+#: 4 encoder layers), for measuring memory with a policy of a real size.
+ACT_DEFAULT_SIZE = {"dim_model": 512, "n_heads": 8, "dim_feedforward": 3200, "n_encoder_layers": 4, "n_decoder_layers": 1}
+ACT_TINY_SIZE = {"dim_model": 32, "n_heads": 2, "dim_feedforward": 64, "n_encoder_layers": 1, "n_decoder_layers": 1}
+
+
+def make_policy(d, seed=0, size=None):
+    """A tiny ACT policy with random weights (``seed``), saved to ``d``; ``size``
+    (e.g. :data:`ACT_DEFAULT_SIZE`) overrides its dimensions."""
     import torch
     from lerobot.configs.types import FeatureType, PolicyFeature
     from lerobot.policies.act.configuration_act import ACTConfig
     from lerobot.policies.act.modeling_act import ACTPolicy
 
-    torch.manual_seed(0)
+    torch.manual_seed(seed)
     cfg = ACTConfig(
         input_features={
             "observation.state": PolicyFeature(type=FeatureType.STATE, shape=(STATE_DIM,)),
@@ -67,11 +75,7 @@ def make_policy(d):
         output_features={"action": PolicyFeature(type=FeatureType.ACTION, shape=(ACTION_DIM,))},
         chunk_size=CHUNK,
         n_action_steps=CHUNK,
-        dim_model=32,
-        n_heads=2,
-        dim_feedforward=64,
-        n_encoder_layers=1,
-        n_decoder_layers=1,
+        **(size or ACT_TINY_SIZE),
         use_vae=False,
         pretrained_backbone_weights=None,
         device="cpu",

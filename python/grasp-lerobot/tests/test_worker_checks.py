@@ -249,6 +249,123 @@ def test_the_wire_refuses_a_non_finite_state_naming_the_key():
     assert isinstance(text, str) and "observation key 'state' (the state): the value at 0 is nan" in text, text
 
 
+# ---- one worker, several policies ------------------------------------------------
+
+SIX = ["pick_knife", "pick_fork", "pick_spoon", "place_left", "place_right", "place_inside"]
+
+
+def test_policies_are_named_and_picked_as_the_bank_picks_skills():
+    assert w.PolicySpec.parse("pick_knife=ckpt/a") == w.PolicySpec("pick_knife", Path("ckpt/a"))
+    assert w.PolicySpec.parse("ckpt/pick_knife") == w.PolicySpec("pick_knife", Path("ckpt/pick_knife"))
+    assert w.PolicySpec.parse("/data/run=3/pick_fork").name == "pick_fork"  # an = in the path
+    raises(lambda: w.parse_policies(["a=x", "b=y", "a=z"]), "two policies are named 'a' (x and z): name them with NAME=DIR")
+    raises(lambda: w.parse_policies(["ckpt/a", "other/a"]), "two policies are named 'a'")
+    raises(lambda: w.PolicySpec.parse("pick knife=x"), "--policy 'pick knife=x': expected NAME=DIR")
+    # The bank's rules (crates/grasp-bank/src/matching.rs), against the names.
+    for prompt, want in [
+        ("Pick up the knife from the table", "pick_knife"),
+        ("Place the object to the left of the plate", "place_left"),
+        ("Place the object to the right of the plate", "place_right"),
+        ("Place the object inside the plate", "place_inside"),
+        ("place_inside", "place_inside"),
+        ("  Pick Fork. ", "pick_fork"),
+        ("Place the fork inside the bin_10", "place_inside"),
+    ]:
+        assert w.pick({"prompt": prompt}, SIX) == want, prompt
+        assert w.pick({"task": prompt}, SIX) == want, prompt
+    # `skill` first, exactly.
+    assert w.pick({"skill": "place_left", "prompt": "Pick up the knife"}, SIX) == "place_left"
+    for obs, says in [
+        ({"skill": "open_fridge"}, "unknown policy 'open_fridge' (the request's skill key); known policies: pick_knife, pick_fork, pick_spoon, place_left, place_right, place_inside"),
+        ({"prompt": "open the fridge"}, "prompt 'open the fridge' matches no policy name (best overlap 0.00 < 0.30)"),
+        ({"prompt": "pick up"}, "prompt 'pick up' matches several policies equally well: pick_knife, pick_fork, pick_spoon"),
+        ({"state": 1}, "the observation names no policy: send a `skill` (one of pick_knife, "),
+    ]:
+        raises(lambda: w.pick(obs, SIX), says, kind=w.PolicyChoiceError)
+    raises(lambda: w.pick({"skill": 3}, SIX), "observation key 'skill': must be a str, got int")
+
+
+class Named(StandIn):
+    """A stand-in policy answering a chunk filled with its number."""
+
+    def __init__(self, n):
+        super().__init__(float(n))
+
+
+def test_a_policy_set_keeps_at_most_max_loaded_the_least_recently_used_unloaded():
+    import gc
+    import weakref
+
+    gc.disable()  # an unloaded policy must be freed by its last reference going, not a collection
+    try:
+        loads = []
+
+        def loader(sp):
+            loads.append(sp.name)
+            return w.PolicyWorker(Named(SIX.index(sp.name)))
+
+        ps = w.PolicySet([w.PolicySpec(n, Path(n)) for n in SIX], max_loaded=2, loader=loader)
+        for n in SIX:  # start() reads configurations; here the stand-ins are their own
+            ps.shapes[n] = w.PolicyShape.of(StandIn().config)
+        for n in SIX[:2]:
+            ps.acquire(n)
+        assert list(ps.loaded) == SIX[:2]
+        wk, timing = ps.acquire("pick_knife")
+        assert timing is None and list(ps.loaded) == ["pick_fork", "pick_knife"]  # a hit moves it last
+        knife = weakref.ref(wk.policy)
+        del wk
+        wk, timing = ps.acquire("place_inside")
+        assert set(timing) == {"unload_ms", "load_ms"}, timing
+        assert list(ps.loaded) == ["pick_knife", "place_inside"], "the least recently used (pick_fork) goes"
+        assert wk.infer(observation())[0][0, 0] == 5.0
+        del wk
+        ps.acquire("pick_spoon")
+        assert list(ps.loaded) == ["place_inside", "pick_spoon"]
+        assert knife() is None, "an unloaded policy stays in memory"
+        assert loads == ["pick_knife", "pick_fork", "place_inside", "pick_spoon"] and ps.unloads == 2
+    finally:
+        gc.enable()
+    raises(lambda: w.PolicySet([w.PolicySpec("a", Path("a"))], max_loaded=0), "--max-loaded 0: at least one policy must fit")
+    meta = ps.metadata()
+    assert [p["name"] for p in meta["policies"]] == SIX and meta["max_loaded"] == 2, meta
+    assert meta["policies"][0]["action_dim"] == DIM and meta["policies"][0]["observation_keys"][0] == "observation.state"
+
+
+def test_a_worker_of_several_policies_answers_each_and_survives_an_unknown_one():
+    ps = w.PolicySet([w.PolicySpec(n, Path(n)) for n in SIX], max_loaded=2, loader=lambda sp: w.PolicyWorker(Named(SIX.index(sp.name))))
+    for n in SIX:
+        ps.shapes[n] = w.PolicyShape.of(StandIn().config)
+    with served(ps) as port:
+        with connect(f"ws://127.0.0.1:{port}") as ws:
+            meta = wire.unpackb(ws.recv())
+            assert [p["name"] for p in meta["policies"]] == SIX
+            for i, n in enumerate(SIX + SIX[:1]):
+                ws.send(wire.packb(observation(skill=n)))
+                r = wire.unpackb(ws.recv())
+                assert r["policy"] == n and r["actions"][0, 0] == SIX.index(n), (n, r)
+                assert "load_ms" in r["policy_timing"], n  # two slots, each call another policy
+            ws.send(wire.packb(observation(prompt="Place the object to the right of the plate")))
+            assert wire.unpackb(ws.recv())["policy"] == "place_right"
+            ws.send(wire.packb(observation(skill="open_fridge")))
+            text = ws.recv()
+        assert isinstance(text, str) and "PolicyChoiceError: unknown policy 'open_fridge'" in text, text
+        with connect(f"ws://127.0.0.1:{port}") as ws:
+            wire.unpackb(ws.recv())
+            ws.send(wire.packb(observation(skill="pick_spoon")))
+            assert wire.unpackb(ws.recv())["actions"][0, 0] == 2.0
+    assert ps.loads == 9 and len(ps.loaded) == 2, (ps.loads, list(ps.loaded))
+
+
+def test_bad_policy_flags_are_exit_2_naming_them():
+    for args, says in [
+        (["serve", "--policy", "a=x", "--policy", "a=y"], "error: --policy: two policies are named 'a' (x and y)"),
+        (["serve", "--policy", "a=x", "--policy", "b=y", "--max-loaded", "0"], "error: --max-loaded 0: at least one policy must fit on the device"),
+        (["serve", "--policy", "a=/nonexistent/a", "--policy", "b=/nonexistent/b"], "error: /nonexistent/a: no config.json"),
+    ]:
+        code, out, err = run_cli(args)
+        assert code == 2 and says in err, (args, code, err)
+
+
 # ---- robots whose SDK is missing ----------------------------------------------------
 
 

@@ -11,12 +11,20 @@ def _serve(a):
     from . import worker as w
 
     keys = w.KeyMap.parse(a.state_key, a.image or ())
-    policy, pre, post = w.load_policy(a.policy, a.device)
-    wk = w.PolicyWorker(policy, pre, post, keys, a.device)
-    print(f"grasp-lerobot: {wk.type} policy from {a.policy}: action_dim {wk.action_dim}, chunk {wk.chunk}, cameras {wk.image_names or 'none'}", file=sys.stderr, flush=True)
+    if len(a.policy) == 1 and a.max_loaded is None:
+        policy, pre, post = w.load_policy(w.policy_path(a.policy[0]), a.device)
+        served = wk = w.PolicyWorker(policy, pre, post, keys, a.device)
+        print(f"grasp-lerobot: {wk.type} policy from {a.policy[0]}: action_dim {wk.action_dim}, chunk {wk.chunk}, cameras {wk.image_names or 'none'}", file=sys.stderr, flush=True)
+    else:
+        served = w.PolicySet(w.parse_policies(a.policy), keys, a.device, a.max_loaded).start()
+        print(f"grasp-lerobot: {len(served)} policies, at most {served.max_loaded} loaded at once (least recently used unloaded)", file=sys.stderr, flush=True)
+        for name, sp in served.specs.items():
+            sh = served.shapes[name]
+            state = "loaded" if name in served.loaded else "not loaded"
+            print(f"  {name}: {sh.type} policy from {sp.path}: action_dim {sh.action_dim}, chunk {sh.chunk}, cameras {sh.image_names or 'none'} ({state})", file=sys.stderr, flush=True)
     print(f"listening on ws://{a.host}:{a.port} (GET /healthz)", file=sys.stderr, flush=True)
     try:
-        asyncio.run(w.serve(wk, a.host, a.port, a.api_key, a.max_message_bytes))
+        asyncio.run(w.serve(served, a.host, a.port, a.api_key, a.max_message_bytes))
     except KeyboardInterrupt:
         pass
     return 0
@@ -117,9 +125,12 @@ def _robot(a, robot_args):
 def main(argv=None):
     p = argparse.ArgumentParser(prog="grasp-lerobot", description="LeRobot policies on the openpi wire, for grasp's policy bank (serve), and LeRobot robots as the robot side of grasp serve (robot).")
     sub = p.add_subparsers(dest="cmd", required=True)
-    s = sub.add_parser("serve", help="serve a LeRobot pretrained policy directory on the openpi wire",
-                       description="Serve one LeRobot pretrained policy (ACT, SmolVLA, Diffusion, pi0: config.json, weights and the processors saved with it) on the openpi wire, so a bank skill with backend kind openpi forwards to it. Replies carry the whole action chunk. The policy is reset on each new connection, when the task text changes, and on restart: true.")
-    s.add_argument("--policy", required=True, help="the pretrained policy directory (config.json + model.safetensors)")
+    s = sub.add_parser("serve", help="serve LeRobot pretrained policy directories on the openpi wire",
+                       description="Serve LeRobot pretrained policies (ACT, SmolVLA, Diffusion, pi0: config.json, weights and the processors saved with it) on the openpi wire, so a bank skill with backend kind openpi forwards to it. Replies carry the whole action chunk. With several --policy, one process serves them all: a request picks one by its skill key (the policy's name; the bank sends it when the skill's backend says policy = NAME) or else by its prompt, matched to the names as the bank matches prompts to instructions; at most --max-loaded are in memory, the least recently used unloaded and loaded again on demand. A policy is reset before a connection's first request to it, when the request's policy or task text changes, and on restart: true.")
+    s.add_argument("--policy", required=True, action="append", metavar="[NAME=]DIR",
+                   help="a pretrained policy directory (config.json + model.safetensors), named NAME or else by the directory's own name (ckpt/pick_knife: pick_knife); repeatable: one process serves them all")
+    s.add_argument("--max-loaded", type=int, default=None, metavar="N",
+                   help="at most N policies in memory at once (default: all); a request for another unloads the least recently used and loads it (its load time in policy_timing.load_ms)")
     s.add_argument("--host", default="127.0.0.1", help="address to listen on; anything but loopback needs --api-key")
     s.add_argument("--port", type=int, default=8001, help="port (default 8001)")
     s.add_argument("--device", default="cpu", choices=["cpu", "cuda"], help="torch device")
