@@ -118,7 +118,7 @@ fn target(i: usize) -> Value {
             ),
         ])
     };
-    if i % 2 == 0 {
+    if i.is_multiple_of(2) {
         instance("knife_4", "knife", 4, 10.0 * i as f64)
     } else {
         Value::Array(vec![

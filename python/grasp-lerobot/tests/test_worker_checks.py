@@ -332,14 +332,38 @@ def test_a_policy_set_keeps_at_most_max_loaded_the_least_recently_used_unloaded(
 
 
 def test_a_worker_of_several_policies_answers_each_and_survives_an_unknown_one():
-    ps = w.PolicySet([w.PolicySpec(n, Path(n)) for n in SIX], max_loaded=2, loader=lambda sp: w.PolicyWorker(Named(SIX.index(sp.name))))
+    import weakref
+
+    made = {}
+
+    def loader(sp):
+        wk = w.PolicyWorker(Named(SIX.index(sp.name)))
+        made.setdefault(sp.name, []).append(weakref.ref(wk.policy))
+        return wk
+
+    ps = w.PolicySet([w.PolicySpec(n, Path(n)) for n in SIX], max_loaded=2, loader=loader)
     for n in SIX:
         ps.shapes[n] = w.PolicyShape.of(StandIn().config)
     with served(ps) as port:
+        # A connection idle after its request keeps no policy in memory once it is unloaded.
+        with connect(f"ws://127.0.0.1:{port}") as idle:
+            wire.unpackb(idle.recv())
+            idle.send(wire.packb(observation(skill="place_left")))
+            assert wire.unpackb(idle.recv())["policy"] == "place_left"
+            with connect(f"ws://127.0.0.1:{port}") as ws:
+                wire.unpackb(ws.recv())
+                for n in SIX[:2]:
+                    ws.send(wire.packb(observation(skill=n)))
+                    wire.unpackb(ws.recv())
+            assert "place_left" not in ps.loaded
+            assert all(r() is None for r in made["place_left"]), "an unloaded policy is kept by the connection that used it last"
+            alive = [n for n, refs in made.items() for r in refs if r() is not None]
+            assert sorted(alive) == sorted(ps.loaded), (alive, list(ps.loaded))
+        ps.loads = 0
         with connect(f"ws://127.0.0.1:{port}") as ws:
             meta = wire.unpackb(ws.recv())
             assert [p["name"] for p in meta["policies"]] == SIX
-            for i, n in enumerate(SIX + SIX[:1]):
+            for n in SIX[2:] + SIX[:3]:
                 ws.send(wire.packb(observation(skill=n)))
                 r = wire.unpackb(ws.recv())
                 assert r["policy"] == n and r["actions"][0, 0] == SIX.index(n), (n, r)
@@ -353,7 +377,8 @@ def test_a_worker_of_several_policies_answers_each_and_survives_an_unknown_one()
             wire.unpackb(ws.recv())
             ws.send(wire.packb(observation(skill="pick_spoon")))
             assert wire.unpackb(ws.recv())["actions"][0, 0] == 2.0
-    assert ps.loads == 9 and len(ps.loaded) == 2, (ps.loads, list(ps.loaded))
+    # Seven misses, then place_right (a miss), then pick_spoon (loaded).
+    assert ps.loads == 8 and list(ps.loaded) == ["place_right", "pick_spoon"], (ps.loads, list(ps.loaded))
 
 
 def test_bad_policy_flags_are_exit_2_naming_them():

@@ -150,13 +150,9 @@ def load_policy(path, device="cpu"):
     when saved with it, the pre- and post-processors), after
     :func:`check_processors`."""
     path = Path(path)
-    if not (path / "config.json").is_file():
-        raise FileNotFoundError(f"{path}: no config.json (a LeRobot pretrained policy directory has config.json and model.safetensors)")
-    check_processors(path)
-    from lerobot.configs.policies import PreTrainedConfig
+    cfg = read_config(path)
     from lerobot.policies.factory import get_policy_class, make_pre_post_processors
 
-    cfg = PreTrainedConfig.from_pretrained(str(path), local_files_only=True)
     cfg.device = device
     policy = get_policy_class(cfg.type).from_pretrained(str(path), config=cfg, local_files_only=True)
     policy.to(device)
