@@ -15,7 +15,9 @@ It then measures what the note reports: the worker's start time (spawn to ``/hea
 and memory (RSS) with one policy and with six loaded, and the time of a call that must
 reload its policy (a miss of the least-recently-used cache) against one that finds it
 loaded (a hit). ``GRASP_LEROBOT_POLICY_SIZE=default`` builds the policies at ACT's own
-size (a ResNet-18 backbone, 52M parameters) instead of tiny ones.
+size (LeRobot's defaults: a ResNet-18 backbone, a 512-wide transformer) instead of tiny
+ones; ``GRASP_LEROBOT_SEPARATE=1`` also starts six workers of one policy each, side by
+side (a bank as it was before), and sums their memory.
 
 Run with the LeRobot venv's Python; needs GRASP_BIN (the grasp binary). Fails, never
 skips. Prints one JSON line with the measurements, then ``ok``.
@@ -56,6 +58,15 @@ def rss_mib(pid):
         if key in ("VmRSS", "VmHWM"):
             fields[key] = int(value.split()[0]) / 1024.0
     return round(fields["VmRSS"], 1), round(fields["VmHWM"], 1)
+
+
+def pss_mib(pid):
+    """The process's proportional share of memory in MiB (``smaps_rollup``: pages shared
+    with other processes, torch's libraries between workers, counted in part)."""
+    for line in Path(f"/proc/{pid}/smaps_rollup").read_text().splitlines():
+        if line.startswith("Pss:"):
+            return round(int(line.split()[1]) / 1024.0, 1)
+    raise AssertionError(f"no Pss in /proc/{pid}/smaps_rollup")
 
 
 class Worker:
@@ -229,7 +240,23 @@ def main():
                         assert np.allclose(r["actions"], expected[name], atol=1e-5)
                 m[f"{label}_start_s"] = w.start_s
                 m[f"{label}_rss_mib"], _ = rss_mib(w.proc.pid)
+                m[f"{label}_pss_mib"] = pss_mib(w.proc.pid)
                 w.stop()
+            if os.environ.get("GRASP_LEROBOT_SEPARATE") == "1":
+                # Today's bank: six workers of one policy each, running side by side (their
+                # shared pages counted once between them: the sum of their Pss).
+                t0 = time.perf_counter()
+                sep = [Worker([p]) for p in policies]
+                workers.extend(sep)
+                m["separate_six_start_s"] = round(time.perf_counter() - t0, 2)
+                for (name, _), w in zip(policies, sep):
+                    with connect(f"ws://127.0.0.1:{w.port}", compression=None, max_size=None) as ws:
+                        wire.unpackb(ws.recv())
+                        assert np.allclose(call(ws, obs)["actions"], expected[name], atol=1e-5)
+                m["separate_six_rss_sum_mib"] = round(sum(rss_mib(w.proc.pid)[0] for w in sep), 1)
+                m["separate_six_pss_sum_mib"] = round(sum(pss_mib(w.proc.pid) for w in sep), 1)
+                for w in sep:
+                    w.stop()
         finally:
             if bank is not None:
                 bank.terminate()
