@@ -29,6 +29,8 @@ pub struct Table4Config {
     /// Skills never say done (as VLA policies): the orchestrator must end them on
     /// their effects.
     pub never_done: bool,
+    /// The orchestrator's stall time ([`grasp_orchestrator::RunConfig::stall_seconds`]).
+    pub stall_seconds: f64,
 }
 
 /// An episode whose task failed: where the objects ended and what each action did.
@@ -156,6 +158,8 @@ pub struct EpisodeSpec {
     pub objects: Option<Vec<String>>,
     /// Skills never say done ([`Table4Config::never_done`]).
     pub never_done: bool,
+    /// [`Table4Config::stall_seconds`].
+    pub stall_seconds: f64,
 }
 
 /// What one episode gave, summed into its row.
@@ -259,6 +263,7 @@ where
                 let outcomes = outcomes.clone();
                 let objects = cfg.objects.clone();
                 let never_done = cfg.never_done;
+                let stall_seconds = cfg.stall_seconds;
                 let episode = episode.clone();
                 let per_seed =
                     crate::par::map_seeds_async(0..cfg.episodes, cfg.jobs, move |seed| {
@@ -269,6 +274,7 @@ where
                             outcomes: outcomes.clone(),
                             objects: objects.clone(),
                             never_done,
+                            stall_seconds,
                         })
                     })
                     .await?;
@@ -323,6 +329,7 @@ async fn episode(spec: EpisodeSpec) -> Result<EpisodeFigures> {
     let learned = learn_episode(&spec)?;
     let run = grasp_orchestrator::RunConfig {
         retries: spec.retries,
+        stall_seconds: spec.stall_seconds,
         ..Default::default()
     };
     let bank =
@@ -380,6 +387,7 @@ mod tests {
             perfect_skills: true,
             objects: Some(objects.clone()),
             never_done: false,
+            stall_seconds: 3.0,
         };
         let mut heard = Vec::new();
         let rows = run_rows(
@@ -433,6 +441,7 @@ mod tests {
             perfect_skills: false,
             objects: None,
             never_done: false,
+            stall_seconds: 3.0,
         };
         let counts = |r: &Table4Row| (r.actions_right, r.task_success, r.skill_calls);
         let one = run(&cfg(1), &mut |_| {}).unwrap();

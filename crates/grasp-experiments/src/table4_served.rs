@@ -135,6 +135,7 @@ mod tests {
             perfect_skills: false,
             objects: None,
             never_done: false,
+            stall_seconds: 3.0,
         };
         let local = crate::table4::run(&cfg, &mut |_| {}).unwrap();
         let served = run_served(&cfg, &mut |_| {}).unwrap();
@@ -155,6 +156,7 @@ mod tests {
             perfect_skills: false,
             objects,
             never_done: false,
+            stall_seconds: 3.0,
         };
         let two_knives: Vec<String> = ["fork", "knife", "knife", "spoon"]
             .iter()
@@ -175,6 +177,7 @@ mod tests {
                 outcomes: grasp_sim::OutcomeModel::perfect(),
                 objects,
                 never_done: false,
+                stall_seconds: 3.0,
             };
             let l = learn_episode(&spec(Some(two_knives.clone()))).unwrap();
             let classes: Vec<&str> = l.goal.iter().map(|(c, _)| c.as_str()).collect();

@@ -319,6 +319,10 @@ pub struct Table4Args {
     /// without it: task success and robot time per episode.
     #[arg(long)]
     pub never_done: bool,
+    /// A skill run ends as stalled when the scene has not changed for this many seconds of robot
+    /// time (as `grasp run --stall-seconds`).
+    #[arg(long, default_value_t = 3.0)]
+    pub stall_seconds: f64,
 }
 
 /// `--objects`, checked.
@@ -348,7 +352,15 @@ fn table4(a: Table4Args) -> Result<()> {
         perfect_skills: a.perfect_skills,
         objects: objects_arg(&a.objects)?,
         never_done: a.never_done,
+        stall_seconds: a.stall_seconds,
     };
+    if !(a.stall_seconds.is_finite() && a.stall_seconds > 0.0 && a.stall_seconds <= 86_400.0) {
+        return Err(crate::BadInput(anyhow::anyhow!(
+            "--stall-seconds {}: must be a positive number of seconds, at most a day",
+            a.stall_seconds
+        ))
+        .into());
+    }
     println!("Phase II in simulation: {} episodes per row, skill success pick knife 0.8 / fork 0.6 / spoon 0.7, place 1.0", a.episodes);
     if a.never_done {
         println!("skills never say done: each run ends on its effects, a stall or its time limit");

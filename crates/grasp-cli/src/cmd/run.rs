@@ -38,7 +38,7 @@ pub struct TaskArgs {
     pub config: Option<PathBuf>,
     /// A skill run ends as stalled when the scene has not changed for this many seconds of robot
     /// time (no refined relation changed, no agent moved more than a few pixels).
-    #[arg(long, default_value_t = 5.0)]
+    #[arg(long, default_value_t = 3.0)]
     pub stall_seconds: f64,
 }
 

@@ -14,7 +14,8 @@
 //!    The paper skips an action whose preconditions fail; so does this, after
 //!    watching for up to [`RunConfig::precondition_wait`] control steps.
 //! 3. **Call** each skill through the bank, executing its action chunks and watching
-//!    its **effects** on the live graph after every chunk: a run ends once its
+//!    its **effects** on the live graph after every [`RunConfig::check_steps`] control
+//!    steps: a run ends once its
 //!    effects hold (refined over theta frames, and held for
 //!    [`RunConfig::effects_hold_seconds`]: a pick ends when `holding` holds),
 //!    when the policy says done, when the robot stops changing the scene
@@ -77,7 +78,7 @@ pub struct RunConfig {
     /// A skill run ends as `stalled` when the live scene graph has not changed for this
     /// many seconds of robot time: no refined relation changed and no live agent's
     /// box (every live object's when no agent is in view) moved more than
-    /// [`STALL_PIXELS`]; default 5. A policy that stopped moving
+    /// [`STALL_PIXELS`]; default 3. A policy that stopped moving
     /// (or holds still after a failed grasp) is then not left to run to its time
     /// limit.
     pub stall_seconds: f64,
@@ -107,7 +108,7 @@ impl Default for RunConfig {
             settle_frames: 12,
             max_calls_per_skill: 200,
             precondition_wait: 30,
-            stall_seconds: 5.0,
+            stall_seconds: 3.0,
             effects_hold_seconds: 1.0,
             check_steps: 10,
             perception: LearnConfig::default(),
