@@ -728,6 +728,13 @@ fn paper_settings_reproduce_the_class_level_outputs() {
                 i.as_object_mut().unwrap().remove("input");
             }
             extra["config"].as_object_mut().unwrap().remove("model");
+            // where each object was (issue 26): not a paper output
+            for obj in v["objects"].as_object_mut().unwrap().values_mut() {
+                let obj = obj.as_object_mut().unwrap();
+                for k in ["box", "last_box", "id_given"] {
+                    obj.remove(k);
+                }
+            }
             v
         };
         assert_eq!(report(&out), report(&pinned), "{name}/report.json");

@@ -46,7 +46,7 @@ pub enum ReportError {
 }
 
 /// One object of the demonstration, as the report lists it under its PDDL name.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ObjectRecord {
     /// The node id of the continuous scene graph (the track id).
     pub id: u64,
@@ -54,6 +54,39 @@ pub struct ObjectRecord {
     pub class: String,
     /// Its kind in the ontology.
     pub kind: ObjectKind,
+    /// Where the object was in the demonstration: its box (`[x1, y1, x2, y2]`,
+    /// pixels) in the first frame it was seen in (its node's first detection), before
+    /// any action moved it for an object seen from the start; a static object stays
+    /// there. Phase II binds a static
+    /// object of a class with several live instances to the one nearest it. Absent
+    /// in records of older writers (JSON key `box`).
+    #[serde(rename = "box", default, skip_serializing_if = "Option::is_none")]
+    pub bbox: Option<[f64; 4]>,
+    /// For a movable object, its box when last seen (the end of the demonstration in
+    /// a report, the end of the action in a stream line): where the actions left it.
+    /// Absent for agents and static objects, and in records of older writers.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub last_box: Option<[f64; 4]>,
+    /// `id` is the perception's own id (the input's frames carried ids), not one the
+    /// tracker made: a perception that gives stable ids gives this object the same id
+    /// in Phase II, which binds by it. Written only when true.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub id_given: bool,
+}
+
+impl ObjectRecord {
+    /// A record without a demonstrated box and with a tracker's id (goal mode's live
+    /// objects, tests).
+    pub fn new(id: u64, class: impl Into<String>, kind: ObjectKind) -> ObjectRecord {
+        ObjectRecord {
+            id,
+            class: class.into(),
+            kind,
+            bbox: None,
+            last_box: None,
+            id_given: false,
+        }
+    }
 }
 
 /// One grounded action, objects by name: what Algorithm 1 extracted.
@@ -363,6 +396,27 @@ mod tests {
             "holding(hand_1, knife_4)"
         );
         assert_eq!(r.objects["knife_4"].kind, ObjectKind::Movable);
+        let text = serde_json::to_string(&r).unwrap();
+        assert_eq!(Report::from_json(&text).unwrap(), r);
+    }
+
+    #[test]
+    fn object_boxes_and_given_ids_are_optional_and_round_trip() {
+        // an older writer's record: no box, a tracker's id
+        let r = Report::from_value(report()).unwrap();
+        assert_eq!(r.objects["plate_2"].bbox, None);
+        assert!(!r.objects["plate_2"].id_given);
+        let text = serde_json::to_string(&r.objects["plate_2"]).unwrap();
+        assert_eq!(text, r#"{"id":2,"class":"plate","kind":"static"}"#);
+        let mut v = report();
+        v["objects"]["plate_2"]["box"] = serde_json::json!([10.0, 20.0, 110.0, 80.0]);
+        v["objects"]["plate_2"]["id_given"] = true.into();
+        v["objects"]["knife_4"]["last_box"] = serde_json::json!([1.0, 2.0, 3.0, 4.0]);
+        let r = Report::from_value(v).unwrap();
+        let plate = &r.objects["plate_2"];
+        assert_eq!(plate.bbox, Some([10.0, 20.0, 110.0, 80.0]));
+        assert!(plate.id_given);
+        assert_eq!(r.objects["knife_4"].last_box, Some([1.0, 2.0, 3.0, 4.0]));
         let text = serde_json::to_string(&r).unwrap();
         assert_eq!(Report::from_json(&text).unwrap(), r);
     }

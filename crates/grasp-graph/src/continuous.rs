@@ -82,6 +82,9 @@ pub struct NodeState {
     pub class: ClassId,
     /// The box of the latest detection.
     pub bbox: BBox,
+    /// The box of the first detection (where the object was before anything moved
+    /// it, for an object seen from the start).
+    pub first_bbox: BBox,
     /// The confidence of the latest detection.
     pub score: f64,
     /// The first frame the node was seen in.
@@ -625,6 +628,7 @@ impl ContinuousGraph {
                 id: n.id,
                 class: n.class,
                 bbox: n.bbox,
+                first_bbox: n.bbox,
                 score: n.score,
                 first_frame: frame,
                 last_frame: frame,

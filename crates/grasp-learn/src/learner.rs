@@ -8,7 +8,7 @@
 //! the defaults; see [`Learner::new`] and [`ExtractConfig::slack`]).
 
 use crate::extract::{ActionExtractor, ExtractConfig, GroundedAction};
-use grasp_core::{ClassId, Frame, Layer, LayerTable, NodeId, PredId, Triple, Vocab};
+use grasp_core::{BBox, ClassId, Frame, Layer, LayerTable, NodeId, PredId, Triple, Vocab};
 use grasp_graph::qsr::{QsrConfig, QsrSource};
 use grasp_graph::{
     Change, ContinuousGraph, FrameGraph, GraphConfig, MultiLayerBuilder, MultiLayerConfig,
@@ -139,6 +139,14 @@ pub struct Learned {
     /// these predicates exclude each other: the mutex groups of the action model
     /// ([`crate::generalize`]). Bounded by objects times predicates.
     pub topological: BTreeMap<NodeId, BTreeSet<PredId>>,
+    /// Where each node of `classes` was: its first box (the first frame it was
+    /// seen in: before any action moved it, for an object seen from the start), and
+    /// its latest box (the last frame it was seen in, at [`Learner::finish`]); the
+    /// report's demonstrated boxes.
+    pub boxes: BTreeMap<NodeId, (BBox, BBox)>,
+    /// Some frame came without ids and the tracker gave them: the node ids are the
+    /// tracker's, not the perception's own.
+    pub tracked: bool,
 }
 
 /// The streaming learner: Phase I over one demonstration, frame by frame
@@ -258,6 +266,12 @@ impl Learner {
     fn note_node(&mut self, id: NodeId) {
         if let Some(n) = self.graph.node(id) {
             self.learned.classes.entry(id).or_insert(n.class);
+            let b = self
+                .learned
+                .boxes
+                .entry(id)
+                .or_insert((n.first_bbox, n.bbox));
+            b.1 = n.bbox;
             if self.graph.is_agent(id) {
                 self.learned.agents.insert(id);
             }
@@ -296,6 +310,7 @@ impl Learner {
         frame.retain_objects(|o| o.score >= alpha);
         self.learned.below_alpha += (before - frame.objects.len()) as u64;
         if frame.objects.iter().any(|o| o.id.is_none()) {
+            self.learned.tracked = true;
             if self.tracker.is_none() {
                 let t = crate::tracking::OcSortTracker::new(
                     &self.config.tracking,
@@ -445,6 +460,13 @@ impl Learner {
             for t in self.learned.last.clone() {
                 self.note_node(t.subject);
                 self.note_node(t.object);
+            }
+            // Where each object was last seen (a node the graph has dropped keeps
+            // the box it had when last noted).
+            for (id, b) in &mut self.learned.boxes {
+                if let Some(n) = self.graph.node(*id) {
+                    b.1 = n.bbox;
+                }
             }
         }
         self.learned

@@ -34,6 +34,11 @@ pub struct ObjectInfo {
     pub class: String,
     /// Agent, movable or static, by the ontology rule of the module doc.
     pub kind: ObjectKind,
+    /// Its box when first noted and its latest box in the demonstration
+    /// ([`Learned::boxes`]).
+    pub boxes: Option<(grasp_core::BBox, grasp_core::BBox)>,
+    /// The id is the input's own, not the tracker's ([`Learned::tracked`]).
+    pub id_given: bool,
 }
 
 /// A lifted atom: a predicate over parameter indices.
@@ -147,6 +152,8 @@ impl ActionModel {
                     id,
                     class: cname,
                     kind,
+                    boxes: learned.boxes.get(&id).copied(),
+                    id_given: !learned.tracked,
                 },
             );
         }

@@ -102,9 +102,13 @@ impl ActionModel {
                     (
                         o.name.clone(),
                         ObjectRecord {
-                            id: o.id,
-                            class: o.class.clone(),
-                            kind: o.kind,
+                            bbox: o.boxes.map(|b| b.0.to_array()),
+                            last_box: o
+                                .boxes
+                                .filter(|_| o.kind == ObjectKind::Movable)
+                                .map(|b| b.1.to_array()),
+                            id_given: o.id_given,
+                            ..ObjectRecord::new(o.id, o.class.clone(), o.kind)
                         },
                     )
                 })
@@ -177,12 +181,18 @@ impl Learner {
                     .classes
                     .get(&id)
                     .map_or("unknown", |&c| vocab.class_name(c));
+                let boxes = self.learned().boxes.get(&id);
+                let now = self.graph().node(id).map(|n| n.bbox);
                 objects.insert(
                     name(id),
                     ObjectRecord {
-                        id,
-                        class: class.to_owned(),
-                        kind,
+                        bbox: boxes.map(|b| b.0.to_array()),
+                        last_box: now
+                            .or(boxes.map(|b| b.1))
+                            .filter(|_| kind == ObjectKind::Movable)
+                            .map(|b| b.to_array()),
+                        id_given: !self.learned().tracked,
+                        ..ObjectRecord::new(id, class, kind)
                     },
                 );
             }

@@ -357,7 +357,7 @@ pub async fn run_goal_instances<E: AsyncEnvironment>(
             .into_iter()
             .filter_map(|(name, class, id)| {
                 let kind = domain.kind_of_type(&class_type(&class))?;
-                Some((name, ObjectRecord { id, class, kind }))
+                Some((name, ObjectRecord::new(id, class, kind)))
             })
             .collect();
         let state: Vec<Atom> = o
@@ -489,11 +489,7 @@ mod tests {
     :effect (and (left_of ?o ?p) (not (below ?o ?p)))))";
 
     fn objects() -> BTreeMap<String, ObjectRecord> {
-        let rec = |id, class: &str, kind| ObjectRecord {
-            id,
-            class: class.into(),
-            kind,
-        };
+        let rec = |id, class: &str, kind| ObjectRecord::new(id, class, kind);
         [
             ("hand_1".to_string(), rec(1, "hand", ObjectKind::Agent)),
             (

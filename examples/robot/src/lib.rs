@@ -209,11 +209,7 @@ impl Environment for ToyTable {
 /// to its left (what `grasp learn` would report, in its object names).
 pub fn demonstrated_task() -> Vec<TaskAction> {
     let at = |p: &str| Atom::binary(p, "knife_2", "plate_3");
-    let rec = |id, class: &str, kind| ObjectRecord {
-        id,
-        class: class.into(),
-        kind,
-    };
+    let rec = |id, class: &str, kind| ObjectRecord::new(id, class, kind);
     vec![TaskAction {
         trigger: Atom::binary("holding", "hand_1", "knife_2"),
         pre: vec![at("right_of")],

@@ -317,11 +317,7 @@ mod tests {
     /// `hand_1` moves `knife` from `from` to `to` of `plate_2` (names of the
     /// demonstration: the live ids differ).
     fn action(knife: &str, from: &str, to: &str) -> TaskAction {
-        let rec = |id, class: &str, kind| ObjectRecord {
-            id,
-            class: class.into(),
-            kind,
-        };
+        let rec = |id, class: &str, kind| ObjectRecord::new(id, class, kind);
         let at = |p: &str| Atom::binary(p, knife, "plate_2");
         TaskAction {
             trigger: Atom::binary("holding", "hand_1", knife),

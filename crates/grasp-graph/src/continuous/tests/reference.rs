@@ -303,6 +303,7 @@ impl ContinuousGraph {
                 id: n.id,
                 class: n.class,
                 bbox: n.bbox,
+                first_bbox: n.bbox,
                 score: n.score,
                 first_frame: frame,
                 last_frame: frame,
