@@ -72,6 +72,27 @@ pub struct SkillTarget {
     pub node: u64,
     /// That node's latest box, `[x1, y1, x2, y2]` in pixels.
     pub bbox: [f64; 4],
+    /// Every parameter of the skill with the instance it is bound to, in the skill's
+    /// order (the place's destination container too); the observation's `targets`
+    /// entry.
+    pub params: Vec<BoundParam>,
+}
+
+/// One parameter of the skill about to run, bound to an object of the action and
+/// the live instance standing for it: an entry of the observation's `targets`
+/// (`crates/grasp-bank/README.md`, wire section).
+#[derive(Debug, Clone, PartialEq)]
+pub struct BoundParam {
+    /// The skill's parameter (`?b`).
+    pub param: String,
+    /// The action's name of the object (`bin_10`).
+    pub name: String,
+    /// Its class (`bin`).
+    pub class: String,
+    /// The live node it is bound to; `None` while no live node of its class is seen.
+    pub node: Option<u64>,
+    /// That node's latest box, `[x1, y1, x2, y2]` in pixels.
+    pub bbox: Option<[f64; 4]>,
 }
 
 /// A robot and its perception.

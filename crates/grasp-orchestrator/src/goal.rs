@@ -228,8 +228,10 @@ pub async fn run_goal<E: AsyncEnvironment>(
     run_goal_instances(o, domain, &goal, max_replans).await
 }
 
-/// The live objects standing for the goal's objects: a class with one goal object
-/// takes its live object first by name; a class with several takes as many live
+/// The live objects standing for the goal's objects: with `by_name` (the live
+/// perception gives its own, stable ids), a goal object named as a live object of
+/// its class (`bin_10`) is that object; otherwise a class with one goal object takes
+/// its live object first by name; a class with several takes as many live
 /// instances, among its longest-lived, matched so that most goal atoms already
 /// hold. `None` when a class has fewer live instances than goal objects.
 fn match_goal(
@@ -237,6 +239,7 @@ fn match_goal(
     objects: &BTreeMap<String, ObjectRecord>,
     first_seen: &dyn Fn(u64) -> u64,
     state: &[Atom],
+    by_name: bool,
 ) -> Option<BTreeMap<(String, String), String>> {
     let mut keys: BTreeMap<String, Vec<String>> = BTreeMap::new();
     for g in goal {
@@ -254,6 +257,20 @@ fn match_goal(
             .filter(|(_, o)| class_type(&o.class) == *class)
             .map(|(n, _)| n)
             .collect();
+        let mut ks = ks.clone();
+        if by_name {
+            ks.retain(|k| match live.iter().position(|n| *n == k) {
+                Some(i) => {
+                    out.insert((class.clone(), k.clone()), live.remove(i).clone());
+                    false
+                }
+                None => true,
+            });
+            if ks.is_empty() {
+                continue;
+            }
+        }
+        let ks = &ks;
         if ks.len() == 1 {
             out.insert((class.clone(), ks[0].clone()), live.first()?.to_string());
             continue;
@@ -371,7 +388,7 @@ pub async fn run_goal_instances<E: AsyncEnvironment>(
         // (in a block: no borrow of the orchestrator lives across an await)
         let matched = {
             let first_seen = |id: u64| o.first_seen(id).unwrap_or(u64::MAX);
-            match_goal(goal, &objects, &first_seen, &state)
+            match_goal(goal, &objects, &first_seen, &state, o.perception_ids())
         };
         let Some(matched) = matched else {
             result.outcome = GoalOutcome::Error {
@@ -384,7 +401,8 @@ pub async fn run_goal_instances<E: AsyncEnvironment>(
             .iter()
             .map(|g| Atom::binary(g.predicate.clone(), inst(&g.subject), inst(&g.object)))
             .collect();
-        // Classes with several goal objects: the steps act on the instances they
+        // Classes with several goal objects, and static objects (the destination
+        // container of several of one class): the steps act on the instances they
         // name, not on any live object of the class.
         let mut per_class: BTreeMap<String, BTreeSet<&str>> = BTreeMap::new();
         for g in goal {
@@ -396,9 +414,10 @@ pub async fn run_goal_instances<E: AsyncEnvironment>(
             }
         }
         for (name, rec) in &objects {
-            if per_class
-                .get(&class_type(&rec.class))
-                .is_some_and(|k| k.len() > 1)
+            if rec.kind == ObjectKind::Static
+                || per_class
+                    .get(&class_type(&rec.class))
+                    .is_some_and(|k| k.len() > 1)
             {
                 o.bind(name.clone(), rec.id);
             }
@@ -543,23 +562,39 @@ mod tests {
         let goal = [g("left_of", "a"), g("below", "b")];
         // knife_13 already below the plate: it stands for `b`, knife_12 for `a`
         let state = [Atom::binary("below", "knife_13", "plate_2")];
-        let m = match_goal(&goal, &objects, &|id| id, &state).unwrap();
+        let m = match_goal(&goal, &objects, &|id| id, &state, false).unwrap();
         assert_eq!(m[&("knife".into(), "a".into())], "knife_12");
         assert_eq!(m[&("knife".into(), "b".into())], "knife_13");
         let state = [Atom::binary("below", "knife_12", "plate_2")];
-        let m = match_goal(&goal, &objects, &|id| id, &state).unwrap();
+        let m = match_goal(&goal, &objects, &|id| id, &state, false).unwrap();
         assert_eq!(m[&("knife".into(), "a".into())], "knife_13");
         assert_eq!(m[&("knife".into(), "b".into())], "knife_12");
         // three knives in the goal, two in view
         let goal3 = [g("left_of", "a"), g("below", "b"), g("below", "c")];
-        assert!(match_goal(&goal3, &objects, &|id| id, &state).is_none());
+        assert!(match_goal(&goal3, &objects, &|id| id, &state, false).is_none());
         // class-level goals: one knife, the first by name
         let one = [GoalAtom::from_class_atom(&ClassAtom {
             predicate: "left_of".into(),
             subject_class: "knife".into(),
             object_class: "plate".into(),
         })];
-        let m = match_goal(&one, &objects, &|id| id, &state).unwrap();
+        let m = match_goal(&one, &objects, &|id| id, &state, false).unwrap();
         assert_eq!(m[&("knife".into(), "knife".into())], "knife_12");
+        // a perception with stable ids: a goal object named as a live one is it,
+        // whatever holds already
+        let named = |p: &str, key: &str| GoalAtom {
+            subject: GoalObject {
+                class: "knife".into(),
+                key: key.into(),
+            },
+            ..g(p, "x")
+        };
+        let goal = [named("left_of", "knife_13"), named("below", "knife_12")];
+        let state = [Atom::binary("below", "knife_13", "plate_2")];
+        let m = match_goal(&goal, &objects, &|id| id, &state, true).unwrap();
+        assert_eq!(m[&("knife".into(), "knife_13".into())], "knife_13");
+        assert_eq!(m[&("knife".into(), "knife_12".into())], "knife_12");
+        let m = match_goal(&goal, &objects, &|id| id, &state, false).unwrap();
+        assert_eq!(m[&("knife".into(), "knife_12".into())], "knife_13");
     }
 }

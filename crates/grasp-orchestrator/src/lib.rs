@@ -22,10 +22,10 @@ pub mod goal;
 pub mod orchestrator;
 pub mod task;
 
-pub use env::{AsyncEnvironment, Environment, Observation, SkillTarget};
+pub use env::{AsyncEnvironment, BoundParam, Environment, Observation, SkillTarget};
 pub use orchestrator::{
-    ActionOutcome, ActionResult, DoneReason, Orchestrator, RunConfig, RunError, RunResult,
-    SkillCall,
+    ActionOutcome, ActionResult, BindingWarning, DoneReason, Orchestrator, RunConfig, RunError,
+    RunResult, SkillCall,
 };
 pub use task::TaskAction;
 

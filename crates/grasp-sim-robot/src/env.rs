@@ -266,6 +266,7 @@ mod tests {
             class: "knife".into(),
             node: 9,
             bbox: [c.0 - 12.0, c.1 - 52.0, c.0 + 12.0, c.1 + 52.0],
+            params: Vec::new(),
         }
     }
 

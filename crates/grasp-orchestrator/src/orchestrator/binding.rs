@@ -10,13 +10,64 @@
 //! Objects stay where the robot leaves them, so a tracker that swaps two knives' ids
 //! is caught by where each was left ([`Bindings::follow_swaps`],
 //! [`Bindings::note_places`]).
+//!
+//! **Static objects** (containers, fixtures, destinations: a compartment the action
+//! puts something into has no precondition that tells it from the others) are bound
+//! first, and by what the demonstration recorded of them: by the perception's own id
+//! when the demonstration's ids were the input's ([`ObjectRecord::id_given`]) and the
+//! live frames carry ids too (the live node of that id and class); else by where they
+//! were ([`ObjectRecord::bbox`]: the live node of the class nearest the demonstrated
+//! box); else as any object, by class and preconditions, and when that leaves several
+//! live nodes of the class to choose from, a [`BindingWarning`] names the ambiguity.
 
 use super::check::Scene;
-use crate::env::SkillTarget;
+use crate::env::{BoundParam, SkillTarget};
 use crate::task::TaskAction;
 use grasp_core::NodeId;
-use grasp_domain::{Atom, ObjectKind};
+use grasp_domain::{Atom, ObjectKind, ObjectRecord};
+use serde::Serialize;
 use std::collections::{BTreeMap, BTreeSet};
+
+/// Something the binding of a task's objects to live instances could not settle.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+#[serde(tag = "warning", rename_all = "snake_case")]
+pub enum BindingWarning {
+    /// A static object of the task (a destination container, say) is bound by class
+    /// alone: several live nodes of its class, and neither a perception id, nor a
+    /// demonstrated box, nor a precondition of its action tells which one the
+    /// demonstration meant. Re-learn with a perception that gives ids, or with a
+    /// grasp that records boxes in `report.json`.
+    AmbiguousByClass {
+        /// The object's name in the task (`bin_10`).
+        name: String,
+        /// Its class (`bin`).
+        class: String,
+        /// The live nodes of that class it could stand for.
+        candidates: Vec<NodeId>,
+    },
+}
+
+impl std::fmt::Display for BindingWarning {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            BindingWarning::AmbiguousByClass {
+                name,
+                class,
+                candidates,
+            } => {
+                let ids: Vec<String> = candidates.iter().map(|c| c.to_string()).collect();
+                write!(
+                    f,
+                    "{name} is bound by class alone: {} live {class} objects (nodes {}) and \
+                     no perception id, demonstrated box or precondition tells which one the \
+                     demonstration meant",
+                    candidates.len(),
+                    ids.join(", ")
+                )
+            }
+        }
+    }
+}
 
 /// How far an object's box centre may seem to move while nothing moves it (pixels;
 /// detection jitter is a few, objects lie 45 apart or more).
@@ -37,6 +88,22 @@ pub(crate) struct Bindings {
     /// stay where the robot leaves them, so a tracker that swaps two knives' ids is
     /// caught.
     left_at: BTreeMap<String, (f64, f64)>,
+    /// The ambiguities found so far, each object once.
+    warnings: Vec<BindingWarning>,
+}
+
+/// The centre of a box `[x1, y1, x2, y2]`.
+fn box_centre(b: &[f64; 4]) -> (f64, f64) {
+    ((b[0] + b[2]) / 2.0, (b[1] + b[3]) / 2.0)
+}
+
+/// Whether a positive precondition of `action` relates `name` to another object
+/// (which then tells its instance apart: the bin the object is in).
+fn named_by_preconditions(action: &TaskAction, name: &str) -> bool {
+    action
+        .pre
+        .iter()
+        .any(|a| a.args.iter().any(|x| x == name) && a.args.iter().any(|x| x != name))
 }
 
 impl Bindings {
@@ -76,6 +143,63 @@ impl Bindings {
             .collect()
     }
 
+    /// The ambiguities found so far ([`BindingWarning`]), each object once, in the
+    /// order found.
+    pub(crate) fn warnings(&self) -> &[BindingWarning] {
+        &self.warnings
+    }
+
+    /// The live node a static object stands for by what the demonstration recorded
+    /// of it (see the module doc): the node of its perception id, else the node of
+    /// `pool` nearest its demonstrated box, not one of `taken`.
+    fn static_node(
+        scene: &Scene,
+        rec: &ObjectRecord,
+        live_ids: bool,
+        pool: &[(u64, NodeId)],
+        taken: &BTreeSet<NodeId>,
+    ) -> Option<NodeId> {
+        if rec.id_given && live_ids && scene.is_live(rec.id) && scene.is_of(rec.id, &rec.class) {
+            return Some(rec.id);
+        }
+        let at = box_centre(rec.bbox.as_ref()?);
+        pool.iter()
+            .filter(|(_, id)| !taken.contains(id))
+            .filter_map(|&(_, id)| Some((id, dist(scene.centre(id)?, at))))
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|(id, _)| id)
+    }
+
+    /// Notes the static objects of `action` not bound yet that would be bound by
+    /// class alone among several live nodes ([`BindingWarning::AmbiguousByClass`]);
+    /// `live_ids`: the live frames carry the perception's own ids. Each object is
+    /// noted once.
+    pub(crate) fn note_ambiguities(&mut self, scene: &Scene, action: &TaskAction, live_ids: bool) {
+        for (name, rec) in &action.objects {
+            if rec.kind != ObjectKind::Static
+                || self.bound.get(name).is_some_and(|&id| scene.is_live(id))
+                || self.warnings.iter().any(|w| match w {
+                    BindingWarning::AmbiguousByClass { name: n, .. } => n == name,
+                })
+            {
+                continue;
+            }
+            let c = Self::candidates(scene, name, action);
+            if c.len() < 2
+                || rec.bbox.is_some()
+                || (rec.id_given && live_ids && c.iter().any(|&(_, id)| id == rec.id))
+                || named_by_preconditions(action, name)
+            {
+                continue;
+            }
+            self.warnings.push(BindingWarning::AmbiguousByClass {
+                name: name.clone(),
+                class: rec.class.clone(),
+                candidates: c.iter().map(|&(_, id)| id).collect(),
+            });
+        }
+    }
+
     /// The live nodes of an action's object's class, longest-lived first.
     fn candidates(scene: &Scene, name: &str, action: &TaskAction) -> Vec<(u64, NodeId)> {
         scene.candidates(action.class_of(name))
@@ -112,12 +236,14 @@ impl Bindings {
 
     /// Binds each object of `action` not bound to a live node yet (see the module
     /// doc): agents and static objects first, so that the movable objects' relations
-    /// to them can be checked.
-    pub(crate) fn bind_action(&mut self, scene: &Scene, action: &TaskAction) {
+    /// to them can be checked. `live_ids`: the live frames carry the perception's own
+    /// ids (a static object may be bound by its demonstrated id).
+    pub(crate) fn bind_action(&mut self, scene: &Scene, action: &TaskAction, live_ids: bool) {
+        self.note_ambiguities(scene, action, live_ids);
         let mut names: Vec<(&String, ObjectKind)> =
             action.objects.iter().map(|(n, o)| (n, o.kind)).collect();
         names.sort_by_key(|&(n, k)| (k == ObjectKind::Movable, n.clone()));
-        for (name, _) in names {
+        for (name, kind) in names {
             if self.bound.get(name).is_some_and(|&id| scene.is_live(id)) {
                 continue;
             }
@@ -139,6 +265,14 @@ impl Bindings {
                 established
             };
             let taken = self.taken_by_others(scene, name);
+            if kind == ObjectKind::Static {
+                let rec = &action.objects[name];
+                if let Some(id) = Self::static_node(scene, rec, live_ids, &pool, &taken) {
+                    self.bound.insert(name.clone(), id);
+                    self.fresh.insert(name.clone());
+                    continue;
+                }
+            }
             let about: Vec<&Atom> = action
                 .pre
                 .iter()
@@ -304,7 +438,34 @@ impl Bindings {
             class: action.class_of(name)?.to_owned(),
             node: id,
             bbox: n.bbox.to_array(),
+            params: Vec::new(),
         })
+    }
+
+    /// The instance an object of the action stands for, as a skill's parameter
+    /// `param` is told it: its bound node while the graph keeps it (its latest box),
+    /// else the one standing for it now, else none.
+    pub(crate) fn param(
+        &self,
+        scene: &Scene,
+        param: &str,
+        name: &str,
+        action: &TaskAction,
+    ) -> BoundParam {
+        let g = scene.graph();
+        let node = self
+            .bound
+            .get(name)
+            .copied()
+            .filter(|&id| g.node(id).is_some())
+            .or_else(|| self.node(scene, name, action));
+        BoundParam {
+            param: param.to_owned(),
+            name: name.to_owned(),
+            class: action.class_of(name).unwrap_or_default().to_owned(),
+            node,
+            bbox: node.and_then(|id| g.node(id)).map(|n| n.bbox.to_array()),
+        }
     }
 }
 
@@ -365,7 +526,7 @@ mod tests {
         let live = two_knives();
         let mut b = Bindings::default();
         let below = action("knife_4", "below", "right_of");
-        b.bind_action(&live.scene(), &below);
+        b.bind_action(&live.scene(), &below, false);
         assert_eq!(bound(&b), [("hand_1", 1), ("knife_4", 5), ("plate_2", 2)]);
         assert!(b
             .unmet(&live.scene(), &[(below.pre[0].clone(), true)], &below)
@@ -379,11 +540,19 @@ mod tests {
         assert_eq!(t.bbox, [300.0, 100.0, 320.0, 140.0]);
         // the preconditions of another action point at the other knife
         let mut b = Bindings::default();
-        b.bind_action(&live.scene(), &action("knife_4", "right_of", "left_of"));
+        b.bind_action(
+            &live.scene(),
+            &action("knife_4", "right_of", "left_of"),
+            false,
+        );
         assert_eq!(b.map()["knife_4"], 3);
         // none holding of either: the longest-lived
         let mut b = Bindings::default();
-        b.bind_action(&live.scene(), &action("knife_4", "inside", "left_of"));
+        b.bind_action(
+            &live.scene(),
+            &action("knife_4", "inside", "left_of"),
+            false,
+        );
         assert_eq!(b.map()["knife_4"], 3);
     }
 
@@ -393,14 +562,14 @@ mod tests {
         let s = live.scene();
         let mut b = Bindings::default();
         b.begin_action();
-        b.bind_action(&s, &action("knife_4", "right_of", "left_of"));
+        b.bind_action(&s, &action("knife_4", "right_of", "left_of"), false);
         b.keep_fresh();
         assert_eq!(b.map()["knife_4"], 3);
         // a later action naming knife_4 acts on knife 3, although its preconditions
         // hold of knife 5 (and then are not met)
         let below = action("knife_4", "below", "right_of");
         b.begin_action();
-        b.bind_action(&s, &below);
+        b.bind_action(&s, &below, false);
         assert_eq!(b.map()["knife_4"], 3);
         assert_eq!(
             b.unmet(&s, &[(below.pre[0].clone(), true)], &below),
@@ -408,7 +577,7 @@ mod tests {
         );
         // another knife of the run whose preconditions hold of neither does not take
         // knife 3, the longest-lived
-        b.bind_action(&s, &action("knife_6", "inside", "right_of"));
+        b.bind_action(&s, &action("knife_6", "inside", "right_of"), false);
         assert_eq!(b.map()["knife_6"], 5);
         // that action is skipped: knife_6 is forgotten, knife_4 kept
         b.unbind_fresh();
@@ -416,7 +585,7 @@ mod tests {
         // a skipped first action leaves nothing bound
         let mut b = Bindings::default();
         b.begin_action();
-        b.bind_action(&s, &below);
+        b.bind_action(&s, &below, false);
         b.unbind_fresh();
         assert!(b.map().is_empty());
     }
@@ -429,7 +598,7 @@ mod tests {
         let second = action("knife_6", "right_of", "left_of");
         for a in [&first, &second] {
             b.begin_action();
-            b.bind_action(&live.scene(), a);
+            b.bind_action(&live.scene(), a, false);
             b.keep_fresh();
             b.note_places(&live.scene(), a);
         }

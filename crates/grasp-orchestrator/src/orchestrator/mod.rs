@@ -36,17 +36,23 @@
 //! (a false detection makes a short-lived node). The moved object's node and box go
 //! to the skill as the observation's `target` entry and to
 //! [`Environment::skill_target`](crate::Environment::skill_target), so that with two knives the policy picks the one
-//! the action means.
+//! the action means. Static objects (containers) are bound by the perception's id or
+//! the demonstrated box first, and an ambiguity left is a [`BindingWarning`]. Every
+//! bound parameter goes to the skill as the observation's `targets`, and its
+//! instruction is filled with the bound instances (`Place the {?o} inside the {?b}`;
+//! `observation`).
 //!
 //! The parts: `select` maps an action to skills by their signatures, `binding`
 //! binds its objects to live instances, `check` checks conditions on the live
-//! graph, and `run` is the loop ([`Orchestrator::run`]: calls, retries, skipping).
+//! graph, `observation` is what a skill is told, and `run` is the loop ([`Orchestrator::run`]: calls, retries, skipping).
 
 mod binding;
 mod check;
+mod observation;
 mod run;
 mod select;
 
+pub use binding::BindingWarning;
 pub use run::Orchestrator;
 pub use select::{skills_for, NoSkillError};
 
@@ -263,4 +269,8 @@ pub struct RunResult {
     pub steps: u64,
     /// Wall time of [`Orchestrator::run`], in seconds.
     pub seconds: f64,
+    /// What the binding of the task's objects could not settle
+    /// ([`Orchestrator::warnings`]); absent when empty.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub warnings: Vec<BindingWarning>,
 }

@@ -3,9 +3,10 @@
 //! preconditions ([`super::check`]), call each skill through the bank until it says
 //! done, check its effects, retry.
 
-use super::binding::Bindings;
+use super::binding::{BindingWarning, Bindings};
 use super::check::Fingerprint;
 use super::check::Scene;
+use super::observation::{bound_params, prompt, target_value, targets_value};
 use super::select::{plan, BoundSkill};
 use super::{
     ActionOutcome, ActionResult, DoneReason, RunConfig, RunError, RunResult, SkillCall,
@@ -99,7 +100,39 @@ impl<E: AsyncEnvironment> Orchestrator<E> {
     /// Binds the objects of `action` not bound to a live node yet.
     fn bind_action(&mut self, action: &TaskAction) {
         let scene = Scene::new(self.live.graph(), &self.vocab, self.env.fps());
-        self.binding.bind_action(&scene, action);
+        self.binding.bind_action(&scene, action, self.live_ids());
+    }
+
+    /// The live frames carry the perception's own ids (the tracker never ran).
+    fn live_ids(&self) -> bool {
+        !self.live.learned().tracked
+    }
+
+    /// Whether the live perception gives its own ids (every frame so far came with
+    /// ids, none from the tracker): then a live node's name (`bin_10`) is stable, and
+    /// goal mode takes a goal object of that name to be that node.
+    pub fn perception_ids(&self) -> bool {
+        self.live_ids()
+    }
+
+    /// Looks for what binding the objects of `actions` to the live scene cannot
+    /// settle, before any of them runs (static objects left to class alone among
+    /// several live instances: see [`BindingWarning`]), and returns every warning so
+    /// far. [`Orchestrator::run`] calls it first; a caller of
+    /// [`Orchestrator::run_action`] may too (actions met later are checked as they
+    /// bind).
+    pub fn check_bindings(&mut self, actions: &[TaskAction]) -> &[BindingWarning] {
+        let live_ids = self.live_ids();
+        let scene = Scene::new(self.live.graph(), &self.vocab, self.env.fps());
+        for a in actions {
+            self.binding.note_ambiguities(&scene, a, live_ids);
+        }
+        self.binding.warnings()
+    }
+
+    /// What binding the task's objects could not settle so far, each object once.
+    pub fn warnings(&self) -> &[BindingWarning] {
+        self.binding.warnings()
     }
 
     /// The literals that do not hold on the live graph now.
@@ -123,9 +156,19 @@ impl<E: AsyncEnvironment> Orchestrator<E> {
         self.binding.map()
     }
 
-    /// The instance the action's moved object is bound to, for skill `skill`.
-    fn target(&self, index: usize, skill: &str, action: &TaskAction) -> Option<SkillTarget> {
-        self.binding.target(&self.scene(), index, skill, action)
+    /// The instance the action's moved object is bound to, for `skill`, with every
+    /// parameter of the skill and its instance.
+    fn target(&self, index: usize, skill: &BoundSkill, action: &TaskAction) -> Option<SkillTarget> {
+        let mut t = self
+            .binding
+            .target(&self.scene(), index, &skill.spec.name, action)?;
+        t.params = self.params(skill, action);
+        Some(t)
+    }
+
+    /// Every parameter of `skill` with the instance it is bound to, in its order.
+    fn params(&self, skill: &BoundSkill, action: &TaskAction) -> Vec<crate::env::BoundParam> {
+        bound_params(&self.binding, &self.scene(), skill, action)
     }
 
     /// Robot time since `since` (a [`Clock`] read at the run's start): the frames' `t`
@@ -169,9 +212,10 @@ impl<E: AsyncEnvironment> Orchestrator<E> {
             seconds: 0.0,
         };
         self.env.skill_started(&skill.spec.name, attempt);
-        if let Some(t) = self.target(index, &skill.spec.name, action) {
+        if let Some(t) = self.target(index, skill, action) {
             self.env.skill_target(&t);
         }
+        let prompt = prompt(&self.binding, &self.scene(), skill, action);
         let until = skill.spec.until;
         let limit = skill.spec.limits.max_seconds;
         let start = self.clock();
@@ -185,10 +229,11 @@ impl<E: AsyncEnvironment> Orchestrator<E> {
             }
             let mut obs = self.env.observe().to_value();
             obs.insert("skill", Value::from(skill.spec.name.as_str()));
-            obs.insert("prompt", Value::from(skill.spec.instruction.as_str()));
-            if let Some(t) = self.target(index, &skill.spec.name, action) {
+            obs.insert("prompt", Value::from(prompt.as_str()));
+            if let Some(t) = self.target(index, skill, action) {
                 obs.insert("target", target_value(&t));
             }
+            obs.insert("targets", targets_value(&self.params(skill, action)));
             if call.calls == 0 {
                 obs.insert("restart", Value::Bool(true));
             }
@@ -357,6 +402,7 @@ impl<E: AsyncEnvironment> Orchestrator<E> {
     /// Reproduces the actions in order.
     pub async fn run(&mut self, actions: &[TaskAction]) -> RunResult {
         let started = Instant::now();
+        self.check_bindings(actions);
         let mut out = Vec::with_capacity(actions.len());
         for (i, a) in actions.iter().enumerate() {
             out.push(self.run_action(i, a).await);
@@ -365,6 +411,7 @@ impl<E: AsyncEnvironment> Orchestrator<E> {
             actions: out,
             steps: self.steps,
             seconds: started.elapsed().as_secs_f64(),
+            warnings: self.warnings().to_vec(),
         }
     }
 
@@ -414,20 +461,6 @@ impl Stall {
         }
         t - self.since
     }
-}
-
-/// The observation's `target` entry: `name`, `class`, `id` (the live node) and
-/// `box` (`[x1, y1, x2, y2]`, pixels).
-fn target_value(t: &SkillTarget) -> Value {
-    Value::map([
-        ("name", Value::from(t.name.as_str())),
-        ("class", Value::from(t.class.as_str())),
-        ("id", Value::UInt(t.node)),
-        (
-            "box",
-            Value::Array(t.bbox.iter().map(|&x| Value::from(x)).collect()),
-        ),
-    ])
 }
 
 /// The rows of a `[horizon, dim]` chunk.

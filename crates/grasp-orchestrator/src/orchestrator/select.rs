@@ -20,6 +20,8 @@ use std::collections::BTreeMap;
 #[derive(Debug, Clone)]
 pub(crate) struct BoundSkill {
     pub(crate) spec: SkillSpec,
+    /// Each parameter (`?o`) -> the action's object it is bound to.
+    pub(crate) binding: BTreeMap<String, String>,
     pub(crate) pre: Vec<(Atom, bool)>,
     pub(crate) effects: Vec<(Atom, bool)>,
 }
@@ -106,6 +108,7 @@ fn bind(skill: &SkillSpec, goals: &[&Atom], action: &TaskAction) -> Option<Bound
             .map(ground)
             .collect::<Option<_>>()?,
         effects: skill.effects.iter().map(ground).collect::<Option<_>>()?,
+        binding,
     })
 }
 
