@@ -88,6 +88,10 @@ pub struct Status {
     /// The last finished skill run: `skill`, `attempt`, `done_reason` (`effects`,
     /// `policy`, `timeout`, `stalled`), `effects_seen`, `robot_seconds`.
     pub last_skill: Option<Value>,
+    /// What binding the task's objects to live instances could not settle
+    /// ([`grasp_orchestrator::BindingWarning`], in words); `warnings` on the wire
+    /// when there are some.
+    pub warnings: Vec<String>,
 }
 
 impl Status {
@@ -101,6 +105,7 @@ impl Status {
             phase: Phase::Starting,
             last: None,
             last_skill: None,
+            warnings: Vec::new(),
         }
     }
 
@@ -128,6 +133,10 @@ impl Status {
         }
         if let Some(l) = &self.last_skill {
             v.insert("last_skill", l.clone());
+        }
+        if !self.warnings.is_empty() {
+            let w = self.warnings.iter().map(|w| Value::from(w.as_str()));
+            v.insert("warnings", Value::Array(w.collect()));
         }
         v
     }

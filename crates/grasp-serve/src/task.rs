@@ -653,6 +653,8 @@ async fn run_task(cfg: Arc<ServeConfig>, mut env: RobotEnv) -> Result<Value, Str
     let (results, summary) = match &cfg.task {
         Task::Actions(actions) => {
             lock(&status).actions = actions.len();
+            o.check_bindings(actions);
+            lock(&status).warnings = o.warnings().iter().map(|w| w.to_string()).collect();
             let mut results = Vec::with_capacity(actions.len());
             for (i, a) in actions.iter().enumerate() {
                 {

@@ -115,6 +115,15 @@ pub fn print_result(r: &ActionResult) {
     );
 }
 
+/// Prints the binding warnings after the first `printed` (to standard error) and
+/// returns how many there are.
+pub fn print_warnings(w: &[grasp_orchestrator::BindingWarning], printed: usize) -> usize {
+    for w in w.iter().skip(printed) {
+        eprintln!("warning: {w}");
+    }
+    w.len()
+}
+
 pub fn run(a: Args) -> Result<()> {
     if a.env != "sim" {
         return Err(BadInput(anyhow!("--env {}: the built-in environment is sim; a real robot implements grasp_orchestrator::Environment", a.env)).into());
@@ -164,9 +173,13 @@ pub fn run(a: Args) -> Result<()> {
             a.bank
         );
         let mut results = Vec::new();
+        let mut warned = 0;
         if let Some(actions) = preloaded {
+            o.check_bindings(&actions);
+            warned = print_warnings(o.warnings(), warned);
             for (index, act) in actions.iter().enumerate() {
                 let r = o.run_action(index, act).await;
+                warned = print_warnings(o.warnings(), warned);
                 print_result(&r);
                 results.push(r);
             }
@@ -223,8 +236,11 @@ pub fn run(a: Args) -> Result<()> {
             Some(actions) => Some(actions),
             None => next(&mut *lines, index)?,
         } {
+            o.check_bindings(&actions);
+            warned = print_warnings(o.warnings(), warned);
             for act in actions {
                 let r = o.run_action(index, &act).await;
+                warned = print_warnings(o.warnings(), warned);
                 print_result(&r);
                 results.push(r);
                 index += 1;
