@@ -20,6 +20,28 @@ pub(super) fn too_wide(n: u64) -> String {
 }
 
 impl SkillSpec {
+    /// The first placeholder `{?x}` of the instruction (the orchestrator fills it
+    /// with the instance bound to parameter `?x`) that names no parameter, as `?x`.
+    fn unknown_placeholder(&self) -> Option<&str> {
+        let mut rest = self.instruction.as_str();
+        while let Some(i) = rest.find("{?") {
+            let after = &rest[i + 1..];
+            if let Some(j) = after.find('}') {
+                let var = &after[..j];
+                if var[1..]
+                    .chars()
+                    .all(|c| c.is_alphanumeric() || c == '_' || c == '-')
+                    && !var[1..].is_empty()
+                    && !self.parameters.iter().any(|p| p.name == var)
+                {
+                    return Some(var);
+                }
+            }
+            rest = after;
+        }
+        None
+    }
+
     /// Checks the invariants the TOML reader checks (for specs built in code): PDDL
     /// names, a non-empty instruction, distinct parameters, every `?variable` of a
     /// literal declared, positive limits and action width.
@@ -44,6 +66,20 @@ impl SkillSpec {
         }
         if self.instruction.trim().is_empty() {
             return Err(err("instruction", "must not be empty".into()));
+        }
+        if let Some(v) = self.unknown_placeholder() {
+            let params: Vec<&str> = self.parameters.iter().map(|p| p.name.as_str()).collect();
+            return Err(err(
+                "instruction",
+                format!(
+                    "{{{v}}} names no parameter of the skill (its parameters: {})",
+                    if params.is_empty() {
+                        "none".to_owned()
+                    } else {
+                        params.join(", ")
+                    }
+                ),
+            ));
         }
         for (i, p) in self.parameters.iter().enumerate() {
             let ok = p.name.strip_prefix('?').is_some_and(is_symbol) && is_symbol(&p.ty);
@@ -128,5 +164,36 @@ impl SkillSpec {
             });
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::Registry;
+
+    fn skill(instruction: &str) -> String {
+        format!(
+            "[[skill]]\nname = \"place_inside\"\ninstruction = \"{instruction}\"\n\
+             parameters = [\"?o - movable\", \"?b - bin\"]\nbackend = \"scripted\"\n"
+        )
+    }
+
+    #[test]
+    fn an_instruction_names_only_parameters_in_its_placeholders() {
+        for ok in [
+            "Place the {?o} inside the {?b}",
+            "Place the held object inside the bin",
+            "Braces {like this} and {?} and {? o} stay text",
+        ] {
+            assert!(Registry::from_toml_str(&skill(ok)).is_ok(), "{ok}");
+        }
+        let e = Registry::from_toml_str(&skill("Place the {?o} inside the {?bin}"))
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            e,
+            "skill \"place_inside\": instruction: {?bin} names no parameter of the skill \
+             (its parameters: ?o, ?b)"
+        );
     }
 }
