@@ -141,3 +141,21 @@ impl Status {
         v
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn binding_warnings_reach_the_robot_only_when_there_are_some() {
+        let mut s = Status::new(4);
+        assert_eq!(s.to_value(None).get("warnings"), None);
+        s.warnings = vec!["bin_10 is bound by class alone".into()];
+        assert_eq!(
+            s.to_value(None).get("warnings"),
+            Some(&Value::Array(vec![Value::from(
+                "bin_10 is bound by class alone"
+            )]))
+        );
+    }
+}
