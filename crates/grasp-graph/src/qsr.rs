@@ -530,21 +530,9 @@ impl QsrSource {
             }
         }
         cands.sort_by(|x, y| y.0.total_cmp(&x.0).then((x.1, x.2).cmp(&(y.1, y.2))));
-        let mut agent_used = vec![false; objs.len()];
-        let mut obj_used = vec![false; objs.len()];
-        for (_, a, o) in cands {
-            if agent_used[a] || obj_used[o] {
-                continue;
-            }
-            agent_used[a] = true;
-            obj_used[o] = true;
-            out.push(single(a, o, self.preds.holding, Layer::Functional));
-        }
-
-        let min = self.cfg.min_score;
-        if min > 0.0 {
-            out.retain(|r| matches!(r.scores, RelScores::Single { score, .. } if score >= min));
-        }
+        let held = one_each(cands.into_iter().map(|(_, a, o)| (a, o)), objs.len());
+        out.extend(held.map(|(a, o)| single(a, o, self.preds.holding, Layer::Functional)));
+        self.drop_below_min(out);
     }
 
     /// The container rules (see the module docs).
@@ -677,17 +665,13 @@ impl QsrSource {
                 .then(x.1.total_cmp(&y.1))
                 .then((x.2, x.3).cmp(&(y.2, y.3)))
         });
-        let mut agent_used = vec![false; objs.len()];
-        let mut obj_used = vec![false; objs.len()];
-        for (_, _, a, o) in cands {
-            if agent_used[a] || obj_used[o] {
-                continue;
-            }
-            agent_used[a] = true;
-            obj_used[o] = true;
-            out.push(single(a, o, self.preds.holding, Layer::Functional));
-        }
+        let held = one_each(cands.into_iter().map(|(_, _, a, o)| (a, o)), objs.len());
+        out.extend(held.map(|(a, o)| single(a, o, self.preds.holding, Layer::Functional)));
+        self.drop_below_min(out);
+    }
 
+    /// Drops the relations scoring below [`QsrConfig::min_score`].
+    fn drop_below_min(&self, out: &mut Vec<Relation>) {
         let min = self.cfg.min_score;
         if min > 0.0 {
             out.retain(|r| matches!(r.scores, RelScores::Single { score, .. } if score >= min));
@@ -720,6 +704,23 @@ impl QsrSource {
             }
         }
     }
+}
+
+/// The paper's duplicate removal: of the `(agent, object)` candidates, best first, each
+/// taken unless its agent already holds or its object is already held (indexes below `n`).
+fn one_each(
+    cands: impl Iterator<Item = (usize, usize)>,
+    n: usize,
+) -> impl Iterator<Item = (usize, usize)> {
+    let (mut agent_used, mut obj_used) = (vec![false; n], vec![false; n]);
+    cands.filter(move |&(a, o)| {
+        let free = !agent_used[a] && !obj_used[o];
+        if free {
+            agent_used[a] = true;
+            obj_used[o] = true;
+        }
+        free
+    })
 }
 
 #[cfg(test)]

@@ -29,9 +29,22 @@ fn learn(seed: u64, actions: usize) -> (Vec<TaskAction>, GroundTruth) {
 }
 
 async fn bank(outcomes: OutcomeModel) -> (grasp_openpi::ServerHandle, String) {
-    let h = serve_sim_bank(outcomes, 7, false, SocketAddr::from(([127, 0, 0, 1], 0)))
-        .await
-        .unwrap();
+    sim_bank_of(outcomes, false).await
+}
+
+/// A sim bank on a free loopback port, its skills never saying done with `never_done`.
+async fn sim_bank_of(
+    outcomes: OutcomeModel,
+    never_done: bool,
+) -> (grasp_openpi::ServerHandle, String) {
+    let h = serve_sim_bank(
+        outcomes,
+        7,
+        never_done,
+        SocketAddr::from(([127, 0, 0, 1], 0)),
+    )
+    .await
+    .unwrap();
     let url = format!("ws://{}", h.local_addr());
     (h, url)
 }
@@ -236,11 +249,7 @@ async fn two_knives_each_action_acts_on_its_own_knife() {
 }
 
 async fn never_done_bank(outcomes: OutcomeModel) -> (grasp_openpi::ServerHandle, String) {
-    let h = serve_sim_bank(outcomes, 7, true, SocketAddr::from(([127, 0, 0, 1], 0)))
-        .await
-        .unwrap();
-    let url = format!("ws://{}", h.local_addr());
-    (h, url)
+    sim_bank_of(outcomes, true).await
 }
 
 /// Skills that never say done (as VLA policies) are ended on their effects: the
