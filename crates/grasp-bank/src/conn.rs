@@ -94,7 +94,7 @@ pub fn take_restart(obs: &mut Value) -> Result<bool, BadKey> {
 /// # Errors
 ///
 /// [`BadKey`] when it is another kind of value, negative or not finite.
-pub fn take_robot_seconds(obs: &mut Value) -> Result<Option<f64>, BadKey> {
+fn take_robot_seconds(obs: &mut Value) -> Result<Option<f64>, BadKey> {
     let bad = |message: String| BadKey {
         key: "robot_seconds",
         message,
@@ -232,11 +232,13 @@ impl Connection {
         }
         let run = self.run.as_mut().expect("a run was just ensured");
         let limit = Duration::from_secs_f64(spec.limits.max_seconds);
-        // The robot's time when it says it (module docs), else the bank's clock.
-        let elapsed = |run: &Run| {
-            robot_seconds.map_or_else(|| run.started.elapsed(), Duration::from_secs_f64)
-        };
-        let left = limit.saturating_sub(elapsed(run));
+        // The robot's time when it says it (module docs; past `Duration`'s range it
+        // saturates), else the bank's clock.
+        let elapsed = robot_seconds.map_or_else(
+            || run.started.elapsed(),
+            |x| Duration::try_from_secs_f64(x).unwrap_or(Duration::MAX),
+        );
+        let left = limit.saturating_sub(elapsed);
         run.steps += 1;
         let step_no = run.steps;
         let t0 = Instant::now();

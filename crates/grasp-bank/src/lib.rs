@@ -44,7 +44,7 @@ pub use backend::openpi::{OpenpiBackend, OpenpiConfig};
 pub use backend::scripted::{ScriptedBackend, ScriptedConfig, ScriptedStats};
 pub use backend::{Backend, BackendError, BackendFactory, BoxFuture, Session, Step};
 pub use bank::{Bank, BankBuilder, BankConfig, BankError};
-pub use conn::{take_restart, take_robot_seconds, take_skill, BadKey, CallError, Connection};
+pub use conn::{take_restart, take_skill, BadKey, CallError, Connection};
 pub use grasp_domain::{Atom, Literal, TypedName};
 /// The wire's types that the bank's own API names (steps, metadata, errors); the
 /// server, the client and the codec are [`grasp_openpi`]'s.

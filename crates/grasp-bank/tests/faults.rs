@@ -545,6 +545,11 @@ async fn the_time_limit_counts_the_robots_time_when_it_is_sent() {
     assert!(r.done);
     assert_eq!(r.done_reason.as_deref(), Some("time_limit"));
     assert_eq!(r.actions.shape(), &[0, 6]);
+    // A time past any duration ends the run too (the bank does not fall over).
+    let r = within(5, "call at 1e30 s", c.infer(&at(1e30)))
+        .await
+        .unwrap();
+    assert_eq!(r.done_reason.as_deref(), Some("time_limit"));
     // A bad value is refused, naming the key.
     let mut bad = observation("pick_knife");
     bad.insert("robot_seconds", Value::Float(-1.0));
