@@ -807,17 +807,30 @@ fn grasp_serve_perceives_as_grasp_learn_did_and_its_bank_takes_large_images() {
     // A 1280x720 RGB image (2.7 MB) with each of the demonstration's first frames (the
     // objects in their loading slots: the first action's pick runs), and the simulator's
     // view for the sim skills.
-    let frames: Vec<serde_json::Value> = std::fs::read_to_string(dir.path().join("frames.jsonl"))
+    // Each frame as its JSON text, which the wire takes as well as a map.
+    let frames: Vec<String> = std::fs::read_to_string(dir.path().join("frames.jsonl"))
         .unwrap()
         .lines()
         .filter(|l| !l.contains("\"header\""))
         .take(200)
-        .map(|l| serde_json::from_str(l).unwrap())
+        .map(str::to_owned)
         .collect();
-    let sim = serde_json::json!({"hand": [606.0, 280.0], "grip": false, "held": null,
-        "objects": {"fork": [260.0, 370.0], "knife": [320.0, 370.0], "spoon": [380.0, 370.0]}});
     let requests = || {
-        let sim = json_value(&sim);
+        use grasp_openpi::Value as V;
+        let point = |x: f64, y: f64| V::Array(vec![V::Float(x), V::Float(y)]);
+        let sim = V::map([
+            ("hand", point(606.0, 280.0)),
+            ("grip", V::Bool(false)),
+            ("held", V::Nil),
+            (
+                "objects",
+                V::map([
+                    ("fork", point(260.0, 370.0)),
+                    ("knife", point(320.0, 370.0)),
+                    ("spoon", point(380.0, 370.0)),
+                ]),
+            ),
+        ]);
         frames.iter().map(move |f| {
             let img = grasp_openpi::NdArray::new(
                 grasp_openpi::DType::U8,
@@ -826,10 +839,10 @@ fn grasp_serve_perceives_as_grasp_learn_did_and_its_bank_takes_large_images() {
             )
             .unwrap();
             let state = grasp_openpi::NdArray::from_slice(vec![6], &[0f32; 6]).unwrap();
-            let mut o = grasp_openpi::Value::map([("observation/image", img.into())]);
+            let mut o = V::map([("observation/image", img.into())]);
             o.insert("state", state.into());
             o.insert("sim", sim.clone());
-            o.insert("grasp/frame", json_value(f));
+            o.insert("grasp/frame", V::from(f.as_str()));
             o
         })
     };
@@ -853,24 +866,4 @@ fn grasp_serve_perceives_as_grasp_learn_did_and_its_bank_takes_large_images() {
     );
     let (meta, _) = drive_until_acting(s.port, std::iter::empty());
     assert_eq!(theta(&meta), Some(4), "{meta:?}");
-}
-
-/// A JSON value as the wire's value (maps, arrays, numbers, strings).
-fn json_value(v: &serde_json::Value) -> grasp_openpi::Value {
-    use grasp_openpi::Value as V;
-    match v {
-        serde_json::Value::Null => V::Nil,
-        serde_json::Value::Bool(b) => V::Bool(*b),
-        serde_json::Value::Number(n) => match n.as_i64() {
-            Some(i) => V::Int(i),
-            None => V::Float(n.as_f64().unwrap()),
-        },
-        serde_json::Value::String(s) => V::from(s.as_str()),
-        serde_json::Value::Array(a) => V::Array(a.iter().map(json_value).collect()),
-        serde_json::Value::Object(m) => V::map(
-            m.iter()
-                .map(|(k, x)| (k.as_str(), json_value(x)))
-                .collect::<Vec<_>>(),
-        ),
-    }
 }

@@ -1,7 +1,7 @@
 //! The loop (paper III-D, Fig. 1 left): for each action, map it to skills
 //! ([`super::select`]), bind its objects ([`super::binding`]), check its
-//! preconditions ([`super::check`]), call each skill through the bank until it says
-//! done, check its effects, retry.
+//! preconditions ([`super::check`]), call each skill through the bank until its run
+//! ends ([`DoneReason`]), check its effects, retry.
 
 use super::binding::{BindingWarning, Bindings};
 use super::check::Fingerprint;
@@ -100,19 +100,15 @@ impl<E: AsyncEnvironment> Orchestrator<E> {
     /// Binds the objects of `action` not bound to a live node yet.
     fn bind_action(&mut self, action: &TaskAction) {
         let scene = Scene::new(self.live.graph(), &self.vocab, self.env.fps());
-        self.binding.bind_action(&scene, action, self.live_ids());
-    }
-
-    /// The live frames carry the perception's own ids (the tracker never ran).
-    fn live_ids(&self) -> bool {
-        !self.live.learned().tracked
+        self.binding
+            .bind_action(&scene, action, self.perception_ids());
     }
 
     /// Whether the live perception gives its own ids (every frame so far came with
     /// ids, none from the tracker): then a live node's name (`bin_10`) is stable, and
     /// goal mode takes a goal object of that name to be that node.
     pub fn perception_ids(&self) -> bool {
-        self.live_ids()
+        !self.live.learned().tracked
     }
 
     /// Looks for what binding the objects of `actions` to the live scene cannot
@@ -122,7 +118,7 @@ impl<E: AsyncEnvironment> Orchestrator<E> {
     /// [`Orchestrator::run_action`] may too (actions met later are checked as they
     /// bind).
     pub fn check_bindings(&mut self, actions: &[TaskAction]) -> &[BindingWarning] {
-        let live_ids = self.live_ids();
+        let live_ids = self.perception_ids();
         let scene = Scene::new(self.live.graph(), &self.vocab, self.env.fps());
         for a in actions {
             self.binding.note_ambiguities(&scene, a, live_ids);
@@ -259,7 +255,11 @@ impl<E: AsyncEnvironment> Orchestrator<E> {
             let mut obs = self.env.observe().to_value();
             obs.insert("skill", Value::from(skill.spec.name.as_str()));
             obs.insert("prompt", Value::from(prompt.as_str()));
-            if let Some(t) = self.target(index, skill, action) {
+            // `target` names the moved object only; `targets` every parameter.
+            if let Some(t) = self
+                .binding
+                .target(&self.scene(), index, &skill.spec.name, action)
+            {
                 obs.insert("target", target_value(&t));
             }
             obs.insert("targets", targets_value(&self.params(skill, action)));
@@ -273,11 +273,10 @@ impl<E: AsyncEnvironment> Orchestrator<E> {
             // The chunk in pieces of `check_steps` rows, the run's end checked after
             // each: the rest of a chunk is not executed once the run is over.
             let mut ended = None;
-            let mut pieces = rows.chunks(self.config.check_steps.max(1)).peekable();
-            if pieces.peek().is_none() {
+            if rows.is_empty() {
                 ended = self.run_ended(skill, action, start, &mut held_since, &mut stall);
             }
-            for piece in pieces {
+            for piece in rows.chunks(self.config.check_steps.max(1)) {
                 call.steps += piece.len();
                 let frames = self.env.act(piece).await;
                 self.perceive(frames)?;
