@@ -160,6 +160,16 @@ pub struct InsideRule {
     pub margin: f64,
 }
 
+impl InsideRule {
+    /// Whether `object`'s centre lies in `container`'s box shrunk by the margin.
+    pub fn encloses(&self, container: &BBox, object: &BBox) -> bool {
+        let (cx, cy) = object.center();
+        let c = container;
+        let (mx, my) = (c.width() * self.margin, c.height() * self.margin);
+        cx >= c.x1 + mx && cx <= c.x2 - mx && cy >= c.y1 + my && cy <= c.y2 - my
+    }
+}
+
 impl Default for InsideRule {
     fn default() -> Self {
         Self { margin: 0.15 }
@@ -223,6 +233,16 @@ impl Default for QsrConfig {
 pub struct QsrConfigError(pub String);
 
 impl QsrConfig {
+    /// What an offset from `reference`'s centre is divided by: its width and height
+    /// when [`QsrConfig::scale_by_reference`], else 1.
+    fn offset_scale(&self, reference: &BBox) -> (f64, f64) {
+        if self.scale_by_reference {
+            (reference.width().max(1e-9), reference.height().max(1e-9))
+        } else {
+            (1.0, 1.0)
+        }
+    }
+
     /// Checks the numeric parameters.
     ///
     /// # Errors
@@ -486,21 +506,13 @@ impl QsrSource {
         if let Some(r) = reference {
             let rb = objs[r].bbox;
             let (rcx, rcy) = rb.center();
-            let (mx, my) = (
-                rb.width() * self.cfg.inside.margin,
-                rb.height() * self.cfg.inside.margin,
-            );
-            let (sx, sy) = if self.cfg.scale_by_reference {
-                (rb.width().max(1e-9), rb.height().max(1e-9))
-            } else {
-                (1.0, 1.0)
-            };
+            let (sx, sy) = self.cfg.offset_scale(&rb);
             for (i, o) in objs.iter().enumerate() {
                 if i == r || is_agent(o.class) {
                     continue;
                 }
                 let (cx, cy) = o.bbox.center();
-                if cx >= rb.x1 + mx && cx <= rb.x2 - mx && cy >= rb.y1 + my && cy <= rb.y2 - my {
+                if self.cfg.inside.encloses(&rb, &o.bbox) {
                     out.push(single(i, r, self.preds.inside, Layer::Topological));
                     continue;
                 }
@@ -540,12 +552,7 @@ impl QsrSource {
         out.clear();
         let objs = &frame.objects;
         let is_agent = |c: ClassId| self.agents.contains(&c);
-        let margin = self.cfg.inside.margin;
-        let encloses = |c: &BBox, o: &BBox| {
-            let (cx, cy) = o.center();
-            let (mx, my) = (c.width() * margin, c.height() * margin);
-            cx >= c.x1 + mx && cx <= c.x2 - mx && cy >= c.y1 + my && cy <= c.y2 - my
-        };
+        let encloses = |c: &BBox, o: &BBox| self.cfg.inside.encloses(c, o);
         // Container classes: an object enclosing a smaller non-agent object.
         for (i, c) in objs.iter().enumerate() {
             if is_agent(c.class) || mem.containers.contains(&c.class) {
@@ -623,11 +630,7 @@ impl QsrSource {
             }
             let rb = objs[r].bbox;
             let (rcx, rcy) = rb.center();
-            let (sx, sy) = if self.cfg.scale_by_reference {
-                (rb.width().max(1e-9), rb.height().max(1e-9))
-            } else {
-                (1.0, 1.0)
-            };
+            let (sx, sy) = self.cfg.offset_scale(&rb);
             let (dx, dy) = ((ocx - rcx) / sx, (ocy - rcy) / sy);
             for p in self.directions(dx, dy).into_iter().flatten() {
                 out.push(single(i, r, p, Layer::Topological));
